@@ -1,0 +1,1 @@
+//! Couplers between grainflow actors

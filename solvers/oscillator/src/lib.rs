@@ -1,0 +1,1 @@
+//! Harmonic-oscillator actors with analytic solutions, used to prove the runtime
