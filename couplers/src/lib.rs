@@ -1,1 +1,11 @@
-//! Couplers between grainflow actors
+//! Couplers between grainflow actors. Each coupler is its own module and knows field types,
+//! never a solver's internals.
+
+pub mod spring;
+
+use grainflow_runtime::Registry;
+
+/// Registers every coupler of this crate.
+pub fn register(reg: &mut Registry) {
+    spring::register(reg);
+}

@@ -92,6 +92,10 @@ impl Inputs {
     pub fn get(&self, port: &str) -> Option<&SharedField> {
         self.fields.iter().find(|(p, _)| p == port).map(|(_, f)| f)
     }
+    /// Every bound input, in binding order.
+    pub fn entries(&self) -> impl Iterator<Item = (&str, &SharedField)> {
+        self.fields.iter().map(|(p, f)| (p.as_str(), f))
+    }
     /// Value of a scalar input, `None` if the port is unbound or not yet published.
     pub fn scalar(&self, port: &str) -> Option<f64> {
         self.get(port).and_then(|f| f.as_scalar())

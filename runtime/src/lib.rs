@@ -9,10 +9,13 @@
 pub mod actor;
 pub mod config;
 pub mod field;
+pub mod output;
 pub mod par;
 pub mod registry;
 pub mod report;
+pub mod scheduler;
 pub mod time;
+pub mod trace;
 
 pub use actor::{Actor, ActorError, AdvanceReport, Coupler, Inputs, PortSpec, Ports, Window};
 pub use config::node::{ConfigError, Node};

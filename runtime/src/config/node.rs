@@ -189,68 +189,69 @@ impl Node {
             path: path.into(),
             msg: m,
         })? {
-            cur =
-                match seg {
-                    Seg::Key(k) => {
-                        if !walked.is_empty() {
-                            walked.push('.');
-                        }
-                        walked.push_str(&k);
-                        let loc = cur.loc.clone();
-                        if cur.is_null() {
-                            cur.value = Value::Map(Vec::new());
-                        }
-                        match &mut cur.value {
-                            Value::Map(m) => {
-                                if let Some(i) = m.iter().position(|(kk, _, _)| *kk == k) {
-                                    &mut m[i].2
-                                } else {
-                                    m.push((
-                                        k,
-                                        loc.clone(),
-                                        Node {
-                                            loc,
-                                            value: Value::Null,
-                                        },
-                                    ));
-                                    &mut m.last_mut().expect("just pushed").2
-                                }
+            cur = match seg {
+                Seg::Key(k) => {
+                    if !walked.is_empty() {
+                        walked.push('.');
+                    }
+                    walked.push_str(&k);
+                    let loc = cur.loc.clone();
+                    if cur.is_null() {
+                        cur.value = Value::Map(Vec::new());
+                    }
+                    match &mut cur.value {
+                        Value::Map(m) => {
+                            if let Some(i) = m.iter().position(|(kk, _, _)| *kk == k) {
+                                &mut m[i].2
+                            } else {
+                                m.push((
+                                    k,
+                                    loc.clone(),
+                                    Node {
+                                        loc,
+                                        value: Value::Null,
+                                    },
+                                ));
+                                &mut m.last_mut().expect("just pushed").2
                             }
-                            _ => {
-                                return Err(ConfigError {
-                                    loc: Some(loc),
-                                    path: walked,
-                                    msg: format!("--set `{path}`: this node is not a mapping"),
-                                })
-                            }
+                        }
+                        _ => {
+                            return Err(ConfigError {
+                                loc: Some(loc),
+                                path: walked,
+                                msg: format!("--set `{path}`: this node is not a mapping"),
+                            })
                         }
                     }
-                    Seg::Index(i) => {
-                        walked.push_str(&format!("[{i}]"));
-                        let loc = cur.loc.clone();
-                        let len = match &cur.value {
-                            Value::Seq(s) => s.len(),
-                            _ => usize::MAX,
-                        };
-                        match &mut cur.value {
-                            Value::Seq(s) if i < len => &mut s[i],
-                            Value::Seq(_) => return Err(ConfigError {
+                }
+                Seg::Index(i) => {
+                    walked.push_str(&format!("[{i}]"));
+                    let loc = cur.loc.clone();
+                    let len = match &cur.value {
+                        Value::Seq(s) => s.len(),
+                        _ => usize::MAX,
+                    };
+                    match &mut cur.value {
+                        Value::Seq(s) if i < len => &mut s[i],
+                        Value::Seq(_) => {
+                            return Err(ConfigError {
                                 loc: Some(loc),
                                 path: walked,
                                 msg: format!(
                                     "--set `{path}`: index {i} is past the end of a list of {len}"
                                 ),
-                            }),
-                            _ => {
-                                return Err(ConfigError {
-                                    loc: Some(loc),
-                                    path: walked,
-                                    msg: format!("--set `{path}`: this node is not a list"),
-                                })
-                            }
+                            })
+                        }
+                        _ => {
+                            return Err(ConfigError {
+                                loc: Some(loc),
+                                path: walked,
+                                msg: format!("--set `{path}`: this node is not a list"),
+                            })
                         }
                     }
-                };
+                }
+            };
         }
         *cur = new;
         Ok(())

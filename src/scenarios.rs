@@ -1,0 +1,49 @@
+//! Scenes shipped with grainflow (embedded in the binary) and loading a scene by path or name.
+
+use grainflow_runtime::config::scene::Scene;
+use std::path::PathBuf;
+
+/// Embedded scenes: name and YAML text (the files under `scenarios/`).
+pub const SCENES: &[(&str, &str)] = &[
+    (
+        "coupled_oscillators",
+        include_str!("../scenarios/coupled_oscillators.yaml"),
+    ),
+    (
+        "single_oscillator",
+        include_str!("../scenarios/single_oscillator.yaml"),
+    ),
+];
+
+/// The scene `grainflow run` runs when given none.
+pub const DEFAULT_SCENE: &str = "coupled_oscillators";
+
+/// Reads a scene from a file path, or an embedded scene by name. Returns the scene and the
+/// directory relative paths in it resolve against.
+pub fn load(arg: Option<&str>, overrides: &[String]) -> Result<(Scene, PathBuf), String> {
+    let arg = arg.unwrap_or(DEFAULT_SCENE);
+    let path = PathBuf::from(arg);
+    if path.exists() {
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        let base = path.parent().map(|p| p.to_path_buf()).unwrap_or_default();
+        let scene = Scene::from_yaml(&text, arg, overrides).map_err(|e| e.to_string())?;
+        return Ok((scene, base));
+    }
+    if let Some((name, text)) = SCENES
+        .iter()
+        .find(|(n, _)| *n == arg || format!("{n}.yaml") == arg)
+    {
+        let scene = Scene::from_yaml(text, &format!("scenarios/{name}.yaml"), overrides)
+            .map_err(|e| e.to_string())?;
+        return Ok((scene, PathBuf::from(".")));
+    }
+    Err(format!(
+        "no scene file `{arg}` and no embedded scene of that name; embedded scenes: {}",
+        SCENES
+            .iter()
+            .map(|(n, _)| *n)
+            .collect::<Vec<_>>()
+            .join(", ")
+    ))
+}

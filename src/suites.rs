@@ -1,0 +1,444 @@
+//! Validation suites (`grainflow validate`) and benchmarks (`grainflow bench`).
+//!
+//! The `runtime` suite proves the scheduler on the coupled-oscillator scenes, whose closed-form
+//! solution is known: sub-cycling, the coupling's convergence order, rollback equivalence,
+//! determinism and bit-for-bit resume.
+
+use crate::{registry, run_scene, scenarios};
+use grainflow_runtime::actor::{Actor, ActorError, AdvanceReport, PortSpec, Ports, Window};
+use grainflow_runtime::scheduler::{RunOptions, RunSummary};
+use grainflow_runtime::{
+    ActorEntry, BenchLine, CheckLine, ErrorKind, Field, FieldKind, Registry, Time,
+};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Suites compiled into this binary.
+pub fn suite_names() -> Vec<&'static str> {
+    let mut v = vec!["runtime"];
+    if cfg!(feature = "dem") {
+        v.push("dem");
+    }
+    v
+}
+
+/// Runs one validation suite.
+pub fn validate(suite: &str, quick: bool) -> Result<Vec<CheckLine>, String> {
+    match suite {
+        "runtime" => runtime_suite(quick),
+        #[cfg(feature = "dem")]
+        "dem" => Ok(grainflow_dem::validation(quick)),
+        other => Err(format!(
+            "no validation suite `{other}`; suites: {}",
+            suite_names().join(", ")
+        )),
+    }
+}
+
+/// Runs one benchmark suite.
+pub fn bench(suite: &str, quick: bool) -> Result<Vec<BenchLine>, String> {
+    match suite {
+        "runtime" => Ok(runtime_bench(quick)),
+        other => Err(format!("no benchmark suite `{other}`; suites: runtime")),
+    }
+}
+
+/// Runs an embedded scene with overrides; no output file unless `out` is given.
+pub fn run_embedded(
+    name: &str,
+    overrides: &[String],
+    opts: &RunOptions,
+) -> Result<RunSummary, String> {
+    let (scene, base) = scenarios::load(Some(name), overrides)?;
+    run_scene(scene, &registry(), &base, opts).map_err(|e| e.to_string())
+}
+
+/// A scratch directory for validation files.
+pub fn scratch_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("grainflow-{tag}-{}", std::process::id()));
+    let _ = std::fs::create_dir_all(&d);
+    d
+}
+
+/// Largest check error of a run (its checks compare against the closed form).
+fn max_check_error(s: &RunSummary) -> f64 {
+    s.checks.iter().map(|c| c.error).fold(0.0, f64::max)
+}
+
+/// Coupled-oscillator error against the closed form at a fixed window `w` (s).
+pub fn coupled_error(w: f64, extrapolate: bool) -> Result<(f64, f64), String> {
+    let o = vec![
+        format!("schedule.max_window={w}"),
+        "schedule.window=fixed".into(),
+        format!("couplers[0].params.extrapolate={extrapolate}"),
+    ];
+    let t0 = Instant::now();
+    let s = run_embedded("coupled_oscillators", &o, &RunOptions::default())?;
+    Ok((max_check_error(&s), t0.elapsed().as_secs_f64()))
+}
+
+/// Every dataset of two run files outside `/timing` compared bit for bit; returns the number of
+/// datasets compared, or the first difference.
+pub fn compare_runs(a: &Path, b: &Path) -> Result<usize, String> {
+    fn walk(ga: &hdf5::Group, gb: &hdf5::Group, path: &str, n: &mut usize) -> Result<(), String> {
+        let mut names = ga.member_names().map_err(|e| e.to_string())?;
+        names.sort();
+        let mut nb = gb.member_names().map_err(|e| e.to_string())?;
+        nb.sort();
+        let strip = |v: &Vec<String>| {
+            v.iter()
+                .filter(|x| x.as_str() != "timing")
+                .cloned()
+                .collect::<Vec<_>>()
+        };
+        if strip(&names) != strip(&nb) {
+            return Err(format!("{path}: members differ: {names:?} vs {nb:?}"));
+        }
+        for m in strip(&names) {
+            let p = format!("{path}/{m}");
+            if let (Ok(da), Ok(db)) = (ga.dataset(&m), gb.dataset(&m)) {
+                if da.shape() != db.shape() {
+                    return Err(format!("{p}: shapes {:?} vs {:?}", da.shape(), db.shape()));
+                }
+                let same = match da.dtype().map_err(|e| e.to_string())?.size() {
+                    8 => {
+                        let x: Vec<u64> = da.read_raw().map_err(|e| format!("{p}: {e}"))?;
+                        let y: Vec<u64> = db.read_raw().map_err(|e| format!("{p}: {e}"))?;
+                        x == y
+                    }
+                    _ => {
+                        let x: Vec<u8> = da.read_raw().map_err(|e| format!("{p}: {e}"))?;
+                        let y: Vec<u8> = db.read_raw().map_err(|e| format!("{p}: {e}"))?;
+                        x == y
+                    }
+                };
+                if !same {
+                    return Err(format!("{p}: values differ"));
+                }
+                *n += 1;
+            } else {
+                let sa = ga.group(&m).map_err(|e| format!("{p}: {e}"))?;
+                let sb = gb.group(&m).map_err(|e| format!("{p}: {e}"))?;
+                walk(&sa, &sb, &p, n)?;
+            }
+        }
+        Ok(())
+    }
+    let fa = hdf5::File::open(a).map_err(|e| format!("{}: {e}", a.display()))?;
+    let fb = hdf5::File::open(b).map_err(|e| format!("{}: {e}", b.display()))?;
+    let mut n = 0;
+    walk(&fa, &fb, "", &mut n)?;
+    Ok(n)
+}
+
+fn line(
+    name: &str,
+    measured: f64,
+    reference: f64,
+    tol: f64,
+    kind: ErrorKind,
+    t0: Instant,
+) -> CheckLine {
+    CheckLine::new(
+        name,
+        measured,
+        reference,
+        tol,
+        kind,
+        t0.elapsed().as_secs_f64(),
+    )
+}
+
+fn runtime_suite(quick: bool) -> Result<Vec<CheckLine>, String> {
+    let mut out = Vec::new();
+    // 1. Sub-cycling: with windows of 0.05 s (the output interval; the soft actor's stable step is
+    //    0.063 s) the stiff actor takes ceil(0.05 / (0.01·2π/100)) = 80 sub-steps per window and
+    //    the soft one a single step: stable steps two orders of magnitude apart.
+    let t0 = Instant::now();
+    let s = run_embedded(
+        "coupled_oscillators",
+        &["schedule.max_window=1.0".into()],
+        &RunOptions::default(),
+    )?;
+    let per_window = |name: &str| {
+        s.actors
+            .iter()
+            .find(|a| a.name == name)
+            .map(|a| a.substeps as f64 / a.windows as f64)
+            .unwrap_or(f64::NAN)
+    };
+    let dt = |omega: f64| 0.01 * 2.0 * std::f64::consts::PI / omega;
+    let w = 0.05;
+    out.push(line(
+        "runtime.subcycling_stiff_substeps_per_window",
+        per_window("stiff"),
+        (w / dt(100.0)).ceil(),
+        0.0,
+        ErrorKind::Absolute,
+        t0,
+    ));
+    out.push(line(
+        "runtime.subcycling_soft_substeps_per_window",
+        per_window("soft"),
+        (w / dt(1.0)).ceil(),
+        0.0,
+        ErrorKind::Absolute,
+        t0,
+    ));
+
+    // 2. Convergence order of the coupling, with and without the force-rate extrapolation.
+    let ws: &[f64] = if quick {
+        &[0.02, 0.01]
+    } else {
+        &[0.04, 0.02, 0.01, 0.005]
+    };
+    for (extrap, expected) in [(true, 2.0), (false, 1.0)] {
+        let t0 = Instant::now();
+        let errs: Vec<f64> = ws
+            .iter()
+            .map(|w| coupled_error(*w, extrap).map(|e| e.0))
+            .collect::<Result<_, _>>()?;
+        let n = errs.len();
+        let order = (errs[n - 2] / errs[n - 1]).log2();
+        let tag = if extrap {
+            "linear_extrapolation"
+        } else {
+            "constant_force"
+        };
+        out.push(line(
+            &format!("runtime.coupling_order_{tag}"),
+            order,
+            expected,
+            0.2,
+            ErrorKind::Absolute,
+            t0,
+        ));
+    }
+
+    // 3. The default scene meets its closed-form checks.
+    let t0 = Instant::now();
+    let s = run_embedded("coupled_oscillators", &[], &RunOptions::default())?;
+    out.push(line(
+        "runtime.coupled_error_vs_closed_form",
+        max_check_error(&s),
+        0.0,
+        1e-3,
+        ErrorKind::AtMost,
+        t0,
+    ));
+
+    // 4. Rollback: an injected instability at t = 0.5 s is retried at half the window; the result is
+    //    bit-identical to a run that lands on t = 0.505 s from the start.
+    let t0 = Instant::now();
+    let dir = scratch_dir("validate");
+    let (a, b) = (dir.join("rollback.h5"), dir.join("breakpoint.h5"));
+    let inj = "actors[1].params.inject_instability={from: 0.5, to: 0.501, above_window: 0.006}"
+        .to_string();
+    let sa = run_embedded(
+        "coupled_oscillators",
+        &[inj],
+        &RunOptions {
+            out: Some(a.clone()),
+            ..Default::default()
+        },
+    )?;
+    run_embedded(
+        "coupled_oscillators",
+        &["schedule.breakpoints=[0.505]".into()],
+        &RunOptions {
+            out: Some(b.clone()),
+            ..Default::default()
+        },
+    )?;
+    let diff = match compare_runs(&a, &b) {
+        Ok(_) => 0.0,
+        Err(e) => {
+            tracing::warn!("rollback run differs: {e}");
+            1.0
+        }
+    };
+    out.push(line(
+        "runtime.rollback_windows_rejected",
+        sa.rejected as f64,
+        1.0,
+        0.0,
+        ErrorKind::Absolute,
+        t0,
+    ));
+    out.push(line(
+        "runtime.rollback_equals_smaller_window",
+        diff,
+        0.0,
+        0.0,
+        ErrorKind::Absolute,
+        t0,
+    ));
+
+    // 5. Determinism: two runs give identical files.
+    let t0 = Instant::now();
+    let c = dir.join("repeat.h5");
+    run_embedded(
+        "coupled_oscillators",
+        &["schedule.breakpoints=[0.505]".into()],
+        &RunOptions {
+            out: Some(c.clone()),
+            ..Default::default()
+        },
+    )?;
+    let diff = if compare_runs(&b, &c).is_ok() {
+        0.0
+    } else {
+        1.0
+    };
+    out.push(line(
+        "runtime.repeat_run_identical",
+        diff,
+        0.0,
+        0.0,
+        ErrorKind::Absolute,
+        t0,
+    ));
+
+    // 6. Resume: stop at t = 1 s, resume from the checkpoint, compare with the uninterrupted run.
+    let t0 = Instant::now();
+    let full = dir.join("full.h5");
+    let part = dir.join("part.h5");
+    let ck = dir.join("part.ckpt.h5");
+    run_embedded(
+        "coupled_oscillators",
+        &[],
+        &RunOptions {
+            out: Some(full.clone()),
+            ..Default::default()
+        },
+    )?;
+    let s1 = run_embedded(
+        "coupled_oscillators",
+        &[],
+        &RunOptions {
+            out: Some(part.clone()),
+            stop_at: Some(1.0),
+            checkpoint: Some(ck.clone()),
+            ..Default::default()
+        },
+    )?;
+    let resumed_ok = s1.stopped_early;
+    run_embedded(
+        "coupled_oscillators",
+        &[],
+        &RunOptions {
+            out: Some(part.clone()),
+            resume: Some(ck.clone()),
+            ..Default::default()
+        },
+    )?;
+    let diff = if resumed_ok && compare_runs(&full, &part).is_ok() {
+        0.0
+    } else {
+        1.0
+    };
+    out.push(line(
+        "runtime.resume_matches_uninterrupted",
+        diff,
+        0.0,
+        0.0,
+        ErrorKind::Absolute,
+        t0,
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(out)
+}
+
+/// An actor that does nothing but take one sub-step per window: measures the scheduler's cost.
+struct Null;
+
+impl Actor for Null {
+    fn ports(&self) -> Ports {
+        null_ports()
+    }
+    fn stable_step(&self) -> f64 {
+        f64::INFINITY
+    }
+    fn advance(&mut self, _w: &Window<'_>) -> Result<AdvanceReport, ActorError> {
+        Ok(AdvanceReport { substeps: 1 })
+    }
+    fn publish(&mut self, _port: &str, now: Time) -> Result<Field, ActorError> {
+        Ok(Field::scalar("s", now.secs()))
+    }
+    fn snapshot(&self) -> Result<Vec<u8>, ActorError> {
+        Ok(Vec::new())
+    }
+    fn restore(&mut self, _s: &[u8]) -> Result<(), ActorError> {
+        Ok(())
+    }
+}
+
+fn null_ports() -> Ports {
+    Ports {
+        produces: vec![PortSpec::new("clock", FieldKind::Scalar, "s", "the time")],
+        consumes: vec![],
+    }
+}
+
+/// Registers the benchmark's `null` actor (a test registering its own kind).
+pub fn register_null(reg: &mut Registry) {
+    reg.register_actor(ActorEntry {
+        kind: "noop",
+        doc: "does nothing; measures scheduler overhead",
+        params: &[],
+        ports: null_ports,
+        build: |_ctx| Ok(Box::new(Null)),
+    });
+}
+
+fn runtime_bench(quick: bool) -> Vec<BenchLine> {
+    let mut reg = registry();
+    register_null(&mut reg);
+    let windows: u64 = if quick { 2_000 } else { 20_000 };
+    let mut out = Vec::new();
+    for n in [1usize, 2, 4] {
+        for rollback in [false, true] {
+            let end = windows as f64 * 1e-3;
+            let mut yaml = format!(
+                "name: bench\nschedule: {{ end_time: {end}, max_window: 1.0e-3, window: fixed, rollback: {rollback} }}\noutput: {{ fields: [] }}\nactors:\n"
+            );
+            for i in 0..n {
+                yaml.push_str(&format!("  - {{ name: a{i}, kind: noop }}\n"));
+            }
+            let scene =
+                match grainflow_runtime::config::scene::Scene::from_yaml(&yaml, "bench", &[]) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        eprintln!("bench scene: {e}");
+                        continue;
+                    }
+                };
+            let t0 = Instant::now();
+            let r = run_scene(scene, &reg, Path::new("."), &RunOptions::default());
+            let wall = t0.elapsed().as_secs_f64();
+            if let Err(e) = r {
+                eprintln!("bench run: {e}");
+                continue;
+            }
+            out.push(BenchLine {
+                name: format!(
+                    "runtime.window_overhead_{n}actors{}",
+                    if rollback { "_rollback" } else { "" }
+                ),
+                n: n as u64,
+                steps: windows,
+                threads: rayon_threads(),
+                wall_s: wall,
+                extra: vec![(
+                    "us_per_window".into(),
+                    format!("{:.2}", 1e6 * wall / windows as f64),
+                )],
+            });
+        }
+    }
+    out
+}
+
+fn rayon_threads() -> usize {
+    grainflow_runtime::par::threads()
+}
