@@ -10,7 +10,7 @@ output:
 actors:
   - name: osc
     kind: oscillator
-    params: { mass: 1.0, stiffness: 4.0, damping: 0.4, x0: 1.0, step_factor: 0.002 }
+    params: { mass: 1.0, stiffness: 4.0, damping: 0.4, x0: 1.0, step_factor: 0.001 }
 checks:
   - name: damped_position_at_1s
     field: osc.position

@@ -219,12 +219,13 @@ fn cmd_run(a: &Args) -> Result<i32, String> {
             .unwrap_or_else(|| PathBuf::from(format!("{}.h5", scene.name))),
         (None, None) => PathBuf::from(format!("{}.h5", scene.name)),
     };
+    let flag = interrupt_flag();
     let opts = RunOptions {
         out: Some(out.clone()),
         resume: resume.clone(),
         checkpoint: a.get("--checkpoint").map(PathBuf::from).or(resume),
         stop_at: a.num("--stop-at")?,
-        interrupt: Some(interrupt_flag()),
+        interrupt: Some(flag.clone()),
         progress: !a.has("--quiet"),
     };
     tracing::info!(scene = %scene.name, out = %out.display(), "running");
@@ -246,6 +247,9 @@ fn cmd_run(a: &Args) -> Result<i32, String> {
     for c in &summary.checks {
         println!("{c}");
         fail |= !c.pass;
+    }
+    if summary.stopped_early && flag.load(Ordering::SeqCst) {
+        return Ok(130);
     }
     Ok(if fail { 1 } else { 0 })
 }

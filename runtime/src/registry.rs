@@ -44,11 +44,14 @@ impl BuildCtx<'_> {
 
     /// An error about one parameter, located at its YAML key (or at `params` if it is defaulted).
     pub fn error(&self, field: &str, msg: impl Into<String>) -> ConfigError {
-        let loc = self
-            .params
-            .key_loc(field)
-            .cloned()
-            .unwrap_or_else(|| self.params.loc.clone());
+        // A value set by `--set` is located at the override, not at the file's key.
+        let key = self.params.key_loc(field).cloned();
+        let value = self.params.get(field).map(|n| n.loc.clone());
+        let loc = match (key, value) {
+            (Some(k), Some(v)) if v.source != k.source => v,
+            (Some(k), _) => k,
+            (None, _) => self.params.loc.clone(),
+        };
         ConfigError {
             loc: Some(loc),
             path: format!("{}.{field}", self.path),

@@ -289,6 +289,9 @@ struct ActorSlot {
     bindings: Vec<Binding>,
     /// Produced ports someone needs (a consumer, the output, a check), in declaration order.
     wanted: Arc<Vec<String>>,
+    /// Whether the actor exchanges anything with another component. Only coupled actors' stable
+    /// steps bound the window: an uncoupled actor sub-cycles up to the next output time.
+    coupled: bool,
     thread: ActorThread,
     stats: ActorStats,
 }
@@ -593,6 +596,8 @@ impl Simulation {
             }
         }
 
+        // Sources some consumer is bound to (their producers are coupled).
+        let bound_sources: Vec<String> = all_bindings.iter().flatten().map(|b| b.source.clone()).collect();
         // What each actor must publish.
         let mut needed: Vec<String> = all_bindings
             .iter()
@@ -612,7 +617,8 @@ impl Simulation {
                 .map(|p| p.name.clone())
                 .collect();
             let bindings = bind_iter.next().unwrap_or_default();
-            info!(actor = %name, wanted = ?wanted, "built actor");
+            let coupled = !bindings.is_empty() || bound_sources.iter().any(|b| b.split_once('.').map(|x| x.0) == Some(name.as_str()));
+            info!(actor = %name, wanted = ?wanted, coupled, "built actor");
             actors.push(ActorSlot {
                 stats: ActorStats {
                     name: name.clone(),
@@ -623,6 +629,7 @@ impl Simulation {
                 ports,
                 bindings,
                 wanted: Arc::new(wanted),
+                coupled,
             });
         }
         debug_assert_eq!(actors.len(), n_actors);
@@ -1217,7 +1224,8 @@ impl Simulation {
         let mut ck_written = None;
         while clock.t < end {
             let steps = self.stable_steps(clock.t)?;
-            let finite: Vec<f64> = steps.iter().copied().filter(|s| s.is_finite()).collect();
+            let finite: Vec<f64> =
+                steps.iter().zip(&self.actors).filter(|(s, a)| s.is_finite() && a.coupled).map(|(s, _)| *s).collect();
             let policy_s = match sched.window {
                 WindowPolicy::Slowest => finite.iter().copied().fold(f64::NAN, f64::max),
                 WindowPolicy::Fastest => finite.iter().copied().fold(f64::NAN, f64::min),

@@ -40,11 +40,12 @@ use serde::Deserialize;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum WindowPolicy {
-    /// The largest stable step of any actor: the slowest actor takes one step per window and the
-    /// others sub-cycle inside it (bounded by `max_window`).
+    /// The largest stable step of any coupled actor: the slowest actor takes one step per window
+    /// and the others sub-cycle inside it (bounded by `max_window`). Actors that exchange nothing
+    /// do not bound the window.
     #[default]
     Slowest,
-    /// The smallest stable step: every actor advances in lock step, no sub-cycling.
+    /// The smallest stable step of any coupled actor: lock step, no sub-cycling.
     Fastest,
     /// `max_window` only; stable steps just set each actor's sub-steps.
     Fixed,

@@ -169,13 +169,13 @@ impl grainflow_runtime::Actor for Oscillator {
         let (mut x, mut v) = (self.s.x, self.s.v);
         for (ts, dt) in subs.iter() {
             let _s = tracing::trace_span!("substep").entered();
-            // Velocity Verlet (kick-drift-kick); the velocity-dependent damping term is taken
-            // explicitly at the half step.
+            // Velocity Verlet (kick-drift-kick). The damping force is linear in v, so the closing
+            // kick is solved for v(t+dt) exactly (trapezoidal in the damping term): second order.
             let a0 = self.accel(x, v, f0 + fr * (ts - t0));
             let vh = v + 0.5 * dt * a0;
             x += dt * vh;
-            let a1 = self.accel(x, vh, f0 + fr * (ts + dt - t0));
-            v = vh + 0.5 * dt * a1;
+            let a1_no_damping = self.accel(x, 0.0, f0 + fr * (ts + dt - t0));
+            v = (vh + 0.5 * dt * a1_no_damping) / (1.0 + 0.5 * dt * self.p.damping / self.p.mass);
         }
         if !(x.is_finite() && v.is_finite()) || x.abs() > self.p.max_amplitude {
             return Err(ActorError::Unstable(format!(
@@ -278,6 +278,32 @@ mod tests {
             });
             run(&mut o, 3.0);
             errs.push((o.s.x - 0.1 * (2.0f64 * 3.0).cos()).abs());
+        }
+        let order = (errs[0] / errs[1]).log2();
+        assert!((order - 2.0).abs() < 0.1, "order {order}, errors {errs:?}");
+    }
+
+    #[test]
+    fn damped_oscillation_is_second_order() {
+        // m = 1, k = 4, c = 0.4: x = e^{-ζωt}(cos ω_d t + ζω/ω_d sin ω_d t), ζ = 0.1, ω = 2.
+        let (w, z) = (2.0f64, 0.1f64);
+        let wd = w * (1.0 - z * z).sqrt();
+        let t = 3.0;
+        let exact = (-z * w * t).exp() * ((wd * t).cos() + z * w / wd * (wd * t).sin());
+        let mut errs = Vec::new();
+        for f in [0.01, 0.005] {
+            let mut o = Oscillator::new(OscillatorParams {
+                mass: 1.0,
+                stiffness: 4.0,
+                damping: 0.4,
+                x0: 1.0,
+                v0: 0.0,
+                step_factor: f,
+                max_amplitude: 1e6,
+                inject_instability: None,
+            });
+            run(&mut o, t);
+            errs.push((o.s.x - exact).abs());
         }
         let order = (errs[0] / errs[1]).log2();
         assert!((order - 2.0).abs() < 0.1, "order {order}, errors {errs:?}");

@@ -1,0 +1,20 @@
+# The README's two commands: `make run` (the embedded default coupled scene) and `make test`.
+# Both install what they need first (scripts/setup.sh: Debian's libhdf5-dev).
+.PHONY: setup run test validate bench
+
+setup:
+	@bash scripts/setup.sh
+
+run: setup
+	cargo run --release -- run $(ARGS)
+
+test: setup
+	cargo fmt --all -- --check
+	cargo clippy --release --workspace --all-targets -- -D warnings
+	cargo test --release --workspace
+
+validate: setup
+	cargo run --release -- validate $(ARGS)
+
+bench: setup
+	cargo run --release -- bench $(ARGS)

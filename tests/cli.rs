@@ -1,0 +1,180 @@
+//! The `grainflow` binary as a user meets it: bad input, kill -9, Ctrl-C and resume, traces.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_grainflow"))
+}
+
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("grainflow-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn check(yaml: &str) -> (Output, String) {
+    let d = scratch(&format!("bad{}", yaml.len()));
+    let p = d.join("bad.yaml");
+    std::fs::write(&p, yaml).unwrap();
+    let o = bin().arg("check").arg(&p).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    let _ = std::fs::remove_dir_all(&d);
+    (o, err)
+}
+
+const GOOD: &str = "schedule:\n  end_time: 1.0\nactors:\n  - name: a\n    kind: oscillator\n    params:\n      mass: 1.0\n      stiffness: 4.0\n";
+
+fn assert_bad(yaml: &str, line: u32, needle: &str) {
+    let (o, err) = check(yaml);
+    assert_eq!(o.status.code(), Some(2), "exit code for:\n{yaml}\nstderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains(needle), "expected `{needle}` in: {err}");
+    assert!(err.contains(&format!("bad.yaml:{line}:")), "expected line {line} in: {err}");
+    assert_eq!(err.lines().count(), 1, "one clear message: {err}");
+}
+
+#[test]
+fn good_scene_checks() {
+    let (o, err) = check(GOOD);
+    assert!(o.status.success(), "{err}");
+}
+
+#[test]
+fn unknown_key() {
+    assert_bad(&GOOD.replace("actors:", "actorz: []\nactors:"), 3, "unknown key `actorz`, expected one of");
+}
+
+#[test]
+fn negative_mass() {
+    assert_bad(&GOOD.replace("mass: 1.0", "mass: -1.0"), 7, "`actors[0].params.mass`: must be a positive number of kg; got -1");
+}
+
+#[test]
+fn missing_actor() {
+    assert_bad(&format!("{GOOD}    inputs: {{ force: ghost.force }}\n"), 9, "no actor or coupler named `ghost`");
+    assert_bad("schedule:\n  end_time: 1.0\nactors: []\n", 3, "a scene needs at least one actor");
+}
+
+#[test]
+fn zero_end_time() {
+    assert_bad(&GOOD.replace("end_time: 1.0", "end_time: 0"), 2, "`schedule.end_time`: must be a positive number of seconds");
+}
+
+#[test]
+fn wrong_type() {
+    assert_bad(&GOOD.replace("stiffness: 4.0", "stiffness: [4.0]"), 8, "expected a number, found a list");
+    assert_bad(&GOOD.replace("end_time: 1.0", "end_time: soon"), 2, "expected a number, found a string");
+}
+
+#[test]
+fn yaml_syntax_error() {
+    // The parser notices the unclosed list on the next line.
+    assert_bad(&GOOD.replace("mass: 1.0", "mass: [1.0"), 8, "bad.yaml");
+}
+
+#[test]
+fn set_overrides_are_checked_too() {
+    let o = bin().args(["check", "single_oscillator", "--set", "actors[0].params.stiffness=-3"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err.contains("--set actors[0].params.stiffness=-3") && err.contains("must be a positive number of N/m"), "{err}");
+}
+
+fn h5_frames(p: &Path) -> (Vec<f64>, Vec<f64>) {
+    let f = hdf5::File::open(p).unwrap();
+    let t: Vec<f64> = f.dataset("time").unwrap().read_raw().unwrap();
+    let x: Vec<f64> = f.dataset("osc/position").unwrap().read_raw().unwrap();
+    (t, x)
+}
+
+/// kill -9 mid-run leaves every completed frame readable.
+#[test]
+fn sigkill_leaves_a_readable_file() {
+    let d = scratch("kill");
+    let out = d.join("killed.h5");
+    // ~10 ms of compute per frame, far longer than the run: it is killed mid-way.
+    let mut child = bin()
+        .args(["run", "single_oscillator", "--quiet", "--log", "warn", "--set", "schedule.end_time=1000", "--set", "output.interval=0.01"])
+        .args(["--set", "actors[0].params.step_factor=1e-9", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(3) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    child.kill().unwrap(); // SIGKILL
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "the run was killed, not finished");
+    let (t, x) = h5_frames(&out);
+    assert!(t.len() >= 3, "frames written before the kill: {}", t.len());
+    assert!(x.len() >= t.len(), "every frame in /time has its field value");
+    for (k, tk) in t.iter().enumerate() {
+        assert!((tk - 0.01 * k as f64).abs() < 1e-12, "frame {k} at {tk}");
+        assert!(x[k].is_finite() && x[k].abs() <= 1.0);
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Ctrl-C stops after the current window with a checkpoint; resuming matches an uninterrupted run.
+#[test]
+fn sigint_checkpoint_and_resume_match_an_uninterrupted_run() {
+    let d = scratch("int");
+    let (full, part) = (d.join("full.h5"), d.join("part.h5"));
+    let sets = ["--set", "schedule.end_time=50", "--set", "actors[0].params.step_factor=1e-5"];
+    let o = bin().args(["run", "coupled_oscillators", "--quiet", "--log", "warn"]).args(sets).arg("--out").arg(&full).output().unwrap();
+    assert!(o.status.code().is_some(), "{}", String::from_utf8_lossy(&o.stderr));
+    let child = bin()
+        .args(["run", "coupled_oscillators", "--quiet", "--log", "warn"])
+        .args(sets)
+        .arg("--out")
+        .arg(&part)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(700));
+    let st = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(st.success());
+    let o = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(130), "stopped by the interrupt: {stdout} {}", String::from_utf8_lossy(&o.stderr));
+    let ck = part.with_extension("ckpt.h5");
+    assert!(ck.exists(), "checkpoint written: {stdout}");
+    // The interrupted file is closed and readable.
+    let f = hdf5::File::open(&part).unwrap();
+    let frames = f.dataset("time").unwrap().shape()[0];
+    assert!(frames > 1 && frames < 1001, "frames {frames}");
+    drop(f);
+    let o = bin().args(["run", "--quiet", "--log", "warn", "--resume"]).arg(&ck).output().unwrap();
+    assert!(o.status.code() == Some(1) || o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cmp = grainflow::suites::compare_runs(&full, &part);
+    assert!(cmp.is_ok(), "{cmp:?}");
+    assert!(cmp.unwrap() >= 8, "datasets compared");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `--trace` writes a Chrome trace whose spans show exactly the scene's actors.
+#[test]
+fn trace_shows_the_actors_of_the_scene() {
+    let d = scratch("trace");
+    let tr = d.join("t.json");
+    let o = bin().args(["run", "single_oscillator", "--quiet", "--log", "warn", "--trace"]).arg(&tr).arg("--out").arg(d.join("o.h5")).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&tr).unwrap()).unwrap();
+    let ev = v.as_array().unwrap();
+    let windows = ev.iter().filter(|e| e["name"] == "window" && e["ph"] == "B").count();
+    let mut actors: Vec<String> =
+        ev.iter().filter(|e| e["name"] == "advance").filter_map(|e| e["args"]["actor"].as_str().map(String::from)).collect();
+    actors.dedup();
+    assert_eq!(actors, vec!["osc".to_string()]);
+    assert_eq!(windows, 20, "1 s in windows of 0.05 s: an uncoupled actor sub-cycles up to max_window");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("osc ") && stdout.contains("share"), "summary table: {stdout}");
+    let _ = std::fs::remove_dir_all(&d);
+}
