@@ -29,10 +29,17 @@ const GOOD: &str = "schedule:\n  end_time: 1.0\nactors:\n  - name: a\n    kind: 
 
 fn assert_bad(yaml: &str, line: u32, needle: &str) {
     let (o, err) = check(yaml);
-    assert_eq!(o.status.code(), Some(2), "exit code for:\n{yaml}\nstderr: {err}");
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "exit code for:\n{yaml}\nstderr: {err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
     assert!(err.contains(needle), "expected `{needle}` in: {err}");
-    assert!(err.contains(&format!("bad.yaml:{line}:")), "expected line {line} in: {err}");
+    assert!(
+        err.contains(&format!("bad.yaml:{line}:")),
+        "expected line {line} in: {err}"
+    );
     assert_eq!(err.lines().count(), 1, "one clear message: {err}");
 }
 
@@ -44,29 +51,57 @@ fn good_scene_checks() {
 
 #[test]
 fn unknown_key() {
-    assert_bad(&GOOD.replace("actors:", "actorz: []\nactors:"), 3, "unknown key `actorz`, expected one of");
+    assert_bad(
+        &GOOD.replace("actors:", "actorz: []\nactors:"),
+        3,
+        "unknown key `actorz`, expected one of",
+    );
 }
 
 #[test]
 fn negative_mass() {
-    assert_bad(&GOOD.replace("mass: 1.0", "mass: -1.0"), 7, "`actors[0].params.mass`: must be a positive number of kg; got -1");
+    assert_bad(
+        &GOOD.replace("mass: 1.0", "mass: -1.0"),
+        7,
+        "`actors[0].params.mass`: must be a positive number of kg; got -1",
+    );
 }
 
 #[test]
 fn missing_actor() {
-    assert_bad(&format!("{GOOD}    inputs: {{ force: ghost.force }}\n"), 9, "no actor or coupler named `ghost`");
-    assert_bad("schedule:\n  end_time: 1.0\nactors: []\n", 3, "a scene needs at least one actor");
+    assert_bad(
+        &format!("{GOOD}    inputs: {{ force: ghost.force }}\n"),
+        9,
+        "no actor or coupler named `ghost`",
+    );
+    assert_bad(
+        "schedule:\n  end_time: 1.0\nactors: []\n",
+        3,
+        "a scene needs at least one actor",
+    );
 }
 
 #[test]
 fn zero_end_time() {
-    assert_bad(&GOOD.replace("end_time: 1.0", "end_time: 0"), 2, "`schedule.end_time`: must be a positive number of seconds");
+    assert_bad(
+        &GOOD.replace("end_time: 1.0", "end_time: 0"),
+        2,
+        "`schedule.end_time`: must be a positive number of seconds",
+    );
 }
 
 #[test]
 fn wrong_type() {
-    assert_bad(&GOOD.replace("stiffness: 4.0", "stiffness: [4.0]"), 8, "expected a number, found a list");
-    assert_bad(&GOOD.replace("end_time: 1.0", "end_time: soon"), 2, "expected a number, found a string");
+    assert_bad(
+        &GOOD.replace("stiffness: 4.0", "stiffness: [4.0]"),
+        8,
+        "expected a number, found a list",
+    );
+    assert_bad(
+        &GOOD.replace("end_time: 1.0", "end_time: soon"),
+        2,
+        "expected a number, found a string",
+    );
 }
 
 #[test]
@@ -77,10 +112,22 @@ fn yaml_syntax_error() {
 
 #[test]
 fn set_overrides_are_checked_too() {
-    let o = bin().args(["check", "single_oscillator", "--set", "actors[0].params.stiffness=-3"]).output().unwrap();
+    let o = bin()
+        .args([
+            "check",
+            "single_oscillator",
+            "--set",
+            "actors[0].params.stiffness=-3",
+        ])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2));
-    assert!(err.contains("--set actors[0].params.stiffness=-3") && err.contains("must be a positive number of N/m"), "{err}");
+    assert!(
+        err.contains("--set actors[0].params.stiffness=-3")
+            && err.contains("must be a positive number of N/m"),
+        "{err}"
+    );
 }
 
 fn h5_frames(p: &Path) -> (Vec<f64>, Vec<f64>) {
@@ -97,7 +144,17 @@ fn sigkill_leaves_a_readable_file() {
     let out = d.join("killed.h5");
     // ~10 ms of compute per frame, far longer than the run: it is killed mid-way.
     let mut child = bin()
-        .args(["run", "single_oscillator", "--quiet", "--log", "warn", "--set", "schedule.end_time=1000", "--set", "output.interval=0.01"])
+        .args([
+            "run",
+            "single_oscillator",
+            "--quiet",
+            "--log",
+            "warn",
+            "--set",
+            "schedule.end_time=1000",
+            "--set",
+            "output.interval=0.01",
+        ])
         .args(["--set", "actors[0].params.step_factor=1e-9", "--out"])
         .arg(&out)
         .stdout(Stdio::null())
@@ -113,7 +170,10 @@ fn sigkill_leaves_a_readable_file() {
     assert!(!status.success(), "the run was killed, not finished");
     let (t, x) = h5_frames(&out);
     assert!(t.len() >= 3, "frames written before the kill: {}", t.len());
-    assert!(x.len() >= t.len(), "every frame in /time has its field value");
+    assert!(
+        x.len() >= t.len(),
+        "every frame in /time has its field value"
+    );
     for (k, tk) in t.iter().enumerate() {
         assert!((tk - 0.01 * k as f64).abs() < 1e-12, "frame {k} at {tk}");
         assert!(x[k].is_finite() && x[k].abs() <= 1.0);
@@ -126,9 +186,24 @@ fn sigkill_leaves_a_readable_file() {
 fn sigint_checkpoint_and_resume_match_an_uninterrupted_run() {
     let d = scratch("int");
     let (full, part) = (d.join("full.h5"), d.join("part.h5"));
-    let sets = ["--set", "schedule.end_time=50", "--set", "actors[0].params.step_factor=1e-5"];
-    let o = bin().args(["run", "coupled_oscillators", "--quiet", "--log", "warn"]).args(sets).arg("--out").arg(&full).output().unwrap();
-    assert!(o.status.code().is_some(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sets = [
+        "--set",
+        "schedule.end_time=50",
+        "--set",
+        "actors[0].params.step_factor=1e-5",
+    ];
+    let o = bin()
+        .args(["run", "coupled_oscillators", "--quiet", "--log", "warn"])
+        .args(sets)
+        .arg("--out")
+        .arg(&full)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.code().is_some(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let child = bin()
         .args(["run", "coupled_oscillators", "--quiet", "--log", "warn"])
         .args(sets)
@@ -139,11 +214,19 @@ fn sigint_checkpoint_and_resume_match_an_uninterrupted_run() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(700));
-    let st = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
     assert!(st.success());
     let o = child.wait_with_output().unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(130), "stopped by the interrupt: {stdout} {}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "stopped by the interrupt: {stdout} {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let ck = part.with_extension("ckpt.h5");
     assert!(ck.exists(), "checkpoint written: {stdout}");
     // The interrupted file is closed and readable.
@@ -151,8 +234,16 @@ fn sigint_checkpoint_and_resume_match_an_uninterrupted_run() {
     let frames = f.dataset("time").unwrap().shape()[0];
     assert!(frames > 1 && frames < 1001, "frames {frames}");
     drop(f);
-    let o = bin().args(["run", "--quiet", "--log", "warn", "--resume"]).arg(&ck).output().unwrap();
-    assert!(o.status.code() == Some(1) || o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = bin()
+        .args(["run", "--quiet", "--log", "warn", "--resume"])
+        .arg(&ck)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.code() == Some(1) || o.status.success(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let cmp = grainflow::suites::compare_runs(&full, &part);
     assert!(cmp.is_ok(), "{cmp:?}");
     assert!(cmp.unwrap() >= 8, "datasets compared");
@@ -164,17 +255,77 @@ fn sigint_checkpoint_and_resume_match_an_uninterrupted_run() {
 fn trace_shows_the_actors_of_the_scene() {
     let d = scratch("trace");
     let tr = d.join("t.json");
-    let o = bin().args(["run", "single_oscillator", "--quiet", "--log", "warn", "--trace"]).arg(&tr).arg("--out").arg(d.join("o.h5")).output().unwrap();
+    let o = bin()
+        .args([
+            "run",
+            "single_oscillator",
+            "--quiet",
+            "--log",
+            "warn",
+            "--trace",
+        ])
+        .arg(&tr)
+        .arg("--out")
+        .arg(d.join("o.h5"))
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&tr).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&tr).unwrap()).unwrap();
     let ev = v.as_array().unwrap();
-    let windows = ev.iter().filter(|e| e["name"] == "window" && e["ph"] == "B").count();
-    let mut actors: Vec<String> =
-        ev.iter().filter(|e| e["name"] == "advance").filter_map(|e| e["args"]["actor"].as_str().map(String::from)).collect();
+    let windows = ev
+        .iter()
+        .filter(|e| e["name"] == "window" && e["ph"] == "B")
+        .count();
+    let mut actors: Vec<String> = ev
+        .iter()
+        .filter(|e| e["name"] == "advance")
+        .filter_map(|e| e["args"]["actor"].as_str().map(String::from))
+        .collect();
     actors.dedup();
     assert_eq!(actors, vec!["osc".to_string()]);
-    assert_eq!(windows, 20, "1 s in windows of 0.05 s: an uncoupled actor sub-cycles up to max_window");
+    assert_eq!(
+        windows, 20,
+        "1 s in windows of 0.05 s: an uncoupled actor sub-cycles up to max_window"
+    );
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("osc ") && stdout.contains("share"), "summary table: {stdout}");
+    assert!(
+        stdout.contains("osc ") && stdout.contains("share"),
+        "summary table: {stdout}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `sweep` writes error against run time as CSV and SVG, one row per value.
+#[test]
+fn sweep_writes_csv_and_svg() {
+    let d = scratch("sweep");
+    let prefix = d.join("s");
+    let o = bin()
+        .args([
+            "sweep",
+            "coupled_oscillators",
+            "--param",
+            "schedule.max_window",
+            "--values",
+            "0.02,0.01",
+            "--set",
+            "schedule.window=fixed",
+            "--out",
+        ])
+        .arg(&prefix)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(prefix.with_extension("csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows.len(), 3, "{csv}");
+    assert!(rows[0].starts_with("value,wall_s,error"));
+    let err = |r: &str| r.split(',').nth(2).unwrap().parse::<f64>().unwrap();
+    // Second-order coupling: halving the window divides the error by about four.
+    let ratio = err(rows[1]) / err(rows[2]);
+    assert!((ratio.log2() - 2.0).abs() < 0.3, "ratio {ratio}");
+    let svg = std::fs::read_to_string(prefix.with_extension("svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("<polyline"));
     let _ = std::fs::remove_dir_all(&d);
 }

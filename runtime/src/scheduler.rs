@@ -597,7 +597,11 @@ impl Simulation {
         }
 
         // Sources some consumer is bound to (their producers are coupled).
-        let bound_sources: Vec<String> = all_bindings.iter().flatten().map(|b| b.source.clone()).collect();
+        let bound_sources: Vec<String> = all_bindings
+            .iter()
+            .flatten()
+            .map(|b| b.source.clone())
+            .collect();
         // What each actor must publish.
         let mut needed: Vec<String> = all_bindings
             .iter()
@@ -617,7 +621,10 @@ impl Simulation {
                 .map(|p| p.name.clone())
                 .collect();
             let bindings = bind_iter.next().unwrap_or_default();
-            let coupled = !bindings.is_empty() || bound_sources.iter().any(|b| b.split_once('.').map(|x| x.0) == Some(name.as_str()));
+            let coupled = !bindings.is_empty()
+                || bound_sources
+                    .iter()
+                    .any(|b| b.split_once('.').map(|x| x.0) == Some(name.as_str()));
             info!(actor = %name, wanted = ?wanted, coupled, "built actor");
             actors.push(ActorSlot {
                 stats: ActorStats {
@@ -1224,8 +1231,12 @@ impl Simulation {
         let mut ck_written = None;
         while clock.t < end {
             let steps = self.stable_steps(clock.t)?;
-            let finite: Vec<f64> =
-                steps.iter().zip(&self.actors).filter(|(s, a)| s.is_finite() && a.coupled).map(|(s, _)| *s).collect();
+            let finite: Vec<f64> = steps
+                .iter()
+                .zip(&self.actors)
+                .filter(|(s, a)| s.is_finite() && a.coupled)
+                .map(|(s, _)| *s)
+                .collect();
             let policy_s = match sched.window {
                 WindowPolicy::Slowest => finite.iter().copied().fold(f64::NAN, f64::max),
                 WindowPolicy::Fastest => finite.iter().copied().fold(f64::NAN, f64::min),
