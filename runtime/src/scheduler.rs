@@ -289,6 +289,9 @@ struct ActorSlot {
     bindings: Vec<Binding>,
     /// Produced ports someone needs (a consumer, the output, a check), in declaration order.
     wanted: Arc<Vec<String>>,
+    /// The subset of `wanted` that some consumer is bound to: published every window. The rest
+    /// (output and check fields) is published only when a frame or a check is due.
+    exchanged: Arc<Vec<String>>,
     /// Whether the actor exchanges anything with another component. Only coupled actors' stable
     /// steps bound the window: an uncoupled actor sub-cycles up to the next output time.
     coupled: bool,
@@ -620,6 +623,11 @@ impl Simulation {
                 .filter(|p| needed.contains(&format!("{name}.{}", p.name)))
                 .map(|p| p.name.clone())
                 .collect();
+            let exchanged: Vec<String> = wanted
+                .iter()
+                .filter(|p| bound_sources.contains(&format!("{name}.{p}")))
+                .cloned()
+                .collect();
             let bindings = bind_iter.next().unwrap_or_default();
             let coupled = !bindings.is_empty()
                 || bound_sources
@@ -636,6 +644,7 @@ impl Simulation {
                 ports,
                 bindings,
                 wanted: Arc::new(wanted),
+                exchanged: Arc::new(exchanged),
                 coupled,
             });
         }
@@ -734,22 +743,33 @@ impl Simulation {
         }
     }
 
-    /// Publishes every actor's wanted ports and runs the couplers, at time `now`.
-    fn exchange(&mut self, now: Time) -> Result<Option<(String, String)>, RunError> {
+    /// Publishes the ports consumers need (and, when `full`, the output and check ports too) and
+    /// runs the couplers, at time `now`.
+    fn exchange(&mut self, now: Time, full: bool) -> Result<Option<(String, String)>, RunError> {
         let _s = info_span!("exchange", t = now.secs()).entered();
-        for a in &self.actors {
+        let lists: Vec<Arc<Vec<String>>> = self
+            .actors
+            .iter()
+            .map(|a| {
+                if full {
+                    a.wanted.clone()
+                } else {
+                    a.exchanged.clone()
+                }
+            })
+            .collect();
+        for (a, ports) in self.actors.iter().zip(&lists) {
             a.thread.send(Cmd::Publish {
-                ports: a.wanted.clone(),
+                ports: ports.clone(),
                 now,
             });
         }
         let mut unstable = None;
-        for i in 0..self.actors.len() {
-            let r = self.actors[i].thread.recv();
-            let a = &self.actors[i];
+        for (a, list) in self.actors.iter().zip(&lists) {
+            let r = a.thread.recv();
             match r {
                 Reply::Published(Ok(fields)) => {
-                    for (port, f) in a.wanted.iter().zip(fields) {
+                    for (port, f) in list.iter().zip(fields) {
                         if f.data.has_non_finite() && unstable.is_none() {
                             unstable = Some((
                                 a.name.clone(),
@@ -910,6 +930,7 @@ impl Simulation {
         start: Time,
         end: Time,
         span: &tracing::Span,
+        full: bool,
     ) -> Result<Attempt, RunError> {
         for a in &self.actors {
             a.thread.send(Cmd::Advance {
@@ -950,7 +971,7 @@ impl Simulation {
         if let Some((actor, reason)) = first_unstable {
             return Ok(Attempt::Unstable { actor, reason });
         }
-        match self.exchange(end)? {
+        match self.exchange(end, full)? {
             Some((actor, reason)) => Ok(Attempt::Unstable { actor, reason }),
             None => Ok(Attempt::Ok),
         }
@@ -1198,7 +1219,7 @@ impl Simulation {
             info!(t = clock.t.secs(), "resumed from {}", rp.display());
         } else {
             let t_ex = Instant::now();
-            if let Some((a, r)) = self.exchange(Time::ZERO)? {
+            if let Some((a, r)) = self.exchange(Time::ZERO, true)? {
                 return Err(RunError::Unstable {
                     actor: a,
                     time: 0.0,
@@ -1272,7 +1293,15 @@ impl Simulation {
             let mut retries = 0u32;
             loop {
                 let t_ex = Instant::now();
-                let r = self.attempt(clock.t, clock.t + w, &span)?;
+                let t_end = clock.t + w;
+                let full = is_multiple(t_end, interval)
+                    || t_end == end
+                    || self
+                        .scene
+                        .checks
+                        .iter()
+                        .any(|c| c.at.map(Time::from_secs) == Some(t_end));
+                let r = self.attempt(clock.t, t_end, &span, full)?;
                 exch_wall += t_ex.elapsed().as_secs_f64();
                 match r {
                     Attempt::Ok => break,
