@@ -22,6 +22,7 @@ pub fn init(log: &str, chrome: Option<&std::path::Path>, chrome_level: &str) -> 
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(log));
     let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_target(false)
         .with_filter(filter);
     let (chrome_layer, guard) = match chrome {
