@@ -16,7 +16,7 @@ USAGE:
   grainflow check SCENE [--set PATH=VALUE]...
   grainflow list
   grainflow validate [SUITE...] [--quick] [--json FILE]
-  grainflow sweep SCENE --param PATH --values A,B,C [--set PATH=VALUE]... [--out PREFIX]
+  grainflow sweep SCENE --param PATH --values A,B,C [--check NAME] [--set PATH=VALUE]... [--out PREFIX]
   grainflow bench [SUITE...] [--quick] [--threads N]
 
 SCENE is a YAML file or the name of an embedded scene (default: coupled_oscillators).
@@ -41,6 +41,7 @@ const VALUED: &[&str] = &[
     "--json",
     "--param",
     "--values",
+    "--check",
 ];
 const SWITCHES: &[&str] = &["--quick", "--quiet", "--help", "-h"];
 
@@ -413,7 +414,15 @@ fn cmd_sweep(a: &Args) -> Result<i32, String> {
         let s = run_scene(scene, &registry(), &base, &RunOptions::default())
             .map_err(|e| e.to_string())?;
         let wall = t0.elapsed().as_secs_f64();
-        let err = s.checks.iter().map(|c| c.error).fold(0.0, f64::max);
+        let err = match a.get("--check") {
+            Some(n) => s
+                .checks
+                .iter()
+                .find(|c| c.name == n)
+                .map(|c| c.error)
+                .ok_or_else(|| format!("the scene has no check `{n}`"))?,
+            None => s.checks.iter().map(|c| c.error).fold(0.0, f64::max),
+        };
         let subs: u64 = s.actors.iter().map(|x| x.substeps).sum();
         csv.push_str(&format!("{v},{wall:.6},{err:.6e},{},{subs}", s.windows));
         for c in &s.checks {
@@ -437,7 +446,7 @@ fn cmd_sweep(a: &Args) -> Result<i32, String> {
     let svg = plot::loglog_svg(
         &format!("{scene_arg}: error against run time over {param}"),
         "wall time (s)",
-        "max check error",
+        a.get("--check").unwrap_or("max check error"),
         &[plot::Series {
             label: param.to_string(),
             points: rows.iter().map(|r| (r.1, r.2)).collect(),

@@ -65,7 +65,9 @@ fn max_check_error(s: &RunSummary) -> f64 {
     s.checks.iter().map(|c| c.error).fold(0.0, f64::max)
 }
 
-/// Coupled-oscillator error against the closed form at a fixed window `w` (s).
+/// Coupled-oscillator error of the soft oscillator's final position against the closed form, at a
+/// fixed window `w` (s), and the run's wall time. (The stiff one's error is set by its own
+/// sub-step, 3e-6 m, not by the window.)
 pub fn coupled_error(w: f64, extrapolate: bool) -> Result<(f64, f64), String> {
     let o = vec![
         format!("schedule.max_window={w}"),
@@ -74,7 +76,13 @@ pub fn coupled_error(w: f64, extrapolate: bool) -> Result<(f64, f64), String> {
     ];
     let t0 = Instant::now();
     let s = run_embedded("coupled_oscillators", &o, &RunOptions::default())?;
-    Ok((max_check_error(&s), t0.elapsed().as_secs_f64()))
+    let e = s
+        .checks
+        .iter()
+        .find(|c| c.name == "soft_position_at_end")
+        .map(|c| c.error)
+        .ok_or("no soft check")?;
+    Ok((e, t0.elapsed().as_secs_f64()))
 }
 
 /// Every dataset of two run files outside `/timing` compared bit for bit; returns the number of
@@ -149,6 +157,29 @@ fn line(
     )
 }
 
+/// 0 when two run files are bit-identical outside `/timing`, 1 otherwise (the difference logged).
+fn differs(a: &Path, b: &Path) -> f64 {
+    match compare_runs(a, b) {
+        Ok(_) => 0.0,
+        Err(e) => {
+            tracing::warn!("{} and {} differ: {e}", a.display(), b.display());
+            1.0
+        }
+    }
+}
+
+/// A check that must come out exactly zero (a count of differences).
+fn exact(name: &str, measured: f64, t0: Instant) -> CheckLine {
+    line(name, measured, 0.0, 0.0, ErrorKind::Absolute, t0)
+}
+
+fn to_file(p: &Path) -> RunOptions {
+    RunOptions {
+        out: Some(p.to_path_buf()),
+        ..Default::default()
+    }
+}
+
 fn runtime_suite(quick: bool) -> Result<Vec<CheckLine>, String> {
     let mut out = Vec::new();
     // 1. Sub-cycling: with windows of 0.05 s (the output interval; the soft actor's stable step is
@@ -187,10 +218,11 @@ fn runtime_suite(quick: bool) -> Result<Vec<CheckLine>, String> {
     ));
 
     // 2. Convergence order of the coupling, with and without the force-rate extrapolation.
+    // Windows that divide the output interval (0.05 s), so every window has the same length.
     let ws: &[f64] = if quick {
-        &[0.02, 0.01]
+        &[0.025, 0.0125]
     } else {
-        &[0.04, 0.02, 0.01, 0.005]
+        &[0.05, 0.025, 0.0125, 0.00625]
     };
     for (extrap, expected) in [(true, 2.0), (false, 1.0)] {
         let t0 = Instant::now();
@@ -231,32 +263,19 @@ fn runtime_suite(quick: bool) -> Result<Vec<CheckLine>, String> {
     //    bit-identical to a run that lands on t = 0.505 s from the start.
     let t0 = Instant::now();
     let dir = scratch_dir("validate");
-    let (a, b) = (dir.join("rollback.h5"), dir.join("breakpoint.h5"));
-    let inj = "actors[1].params.inject_instability={from: 0.5, to: 0.501, above_window: 0.006}"
-        .to_string();
-    let sa = run_embedded(
-        "coupled_oscillators",
-        &[inj],
-        &RunOptions {
-            out: Some(a.clone()),
-            ..Default::default()
-        },
-    )?;
+    let (a, b, c) = (
+        dir.join("rollback.h5"),
+        dir.join("breakpoint.h5"),
+        dir.join("repeat.h5"),
+    );
+    let inj = "actors[1].params.inject_instability={from: 0.5, to: 0.501, above_window: 0.006}";
+    let land = "schedule.breakpoints=[0.505]".to_string();
+    let sa = run_embedded("coupled_oscillators", &[inj.into()], &to_file(&a))?;
     run_embedded(
         "coupled_oscillators",
-        &["schedule.breakpoints=[0.505]".into()],
-        &RunOptions {
-            out: Some(b.clone()),
-            ..Default::default()
-        },
+        std::slice::from_ref(&land),
+        &to_file(&b),
     )?;
-    let diff = match compare_runs(&a, &b) {
-        Ok(_) => 0.0,
-        Err(e) => {
-            tracing::warn!("rollback run differs: {e}");
-            1.0
-        }
-    };
     out.push(line(
         "runtime.rollback_windows_rejected",
         sa.rejected as f64,
@@ -265,86 +284,41 @@ fn runtime_suite(quick: bool) -> Result<Vec<CheckLine>, String> {
         ErrorKind::Absolute,
         t0,
     ));
-    out.push(line(
+    out.push(exact(
         "runtime.rollback_equals_smaller_window",
-        diff,
-        0.0,
-        0.0,
-        ErrorKind::Absolute,
+        differs(&a, &b),
         t0,
     ));
 
     // 5. Determinism: two runs give identical files.
     let t0 = Instant::now();
-    let c = dir.join("repeat.h5");
-    run_embedded(
-        "coupled_oscillators",
-        &["schedule.breakpoints=[0.505]".into()],
-        &RunOptions {
-            out: Some(c.clone()),
-            ..Default::default()
-        },
-    )?;
-    let diff = if compare_runs(&b, &c).is_ok() {
-        0.0
-    } else {
-        1.0
-    };
-    out.push(line(
-        "runtime.repeat_run_identical",
-        diff,
-        0.0,
-        0.0,
-        ErrorKind::Absolute,
-        t0,
-    ));
+    run_embedded("coupled_oscillators", &[land], &to_file(&c))?;
+    out.push(exact("runtime.repeat_run_identical", differs(&b, &c), t0));
 
     // 6. Resume: stop at t = 1 s, resume from the checkpoint, compare with the uninterrupted run.
     let t0 = Instant::now();
-    let full = dir.join("full.h5");
-    let part = dir.join("part.h5");
-    let ck = dir.join("part.ckpt.h5");
-    run_embedded(
-        "coupled_oscillators",
-        &[],
-        &RunOptions {
-            out: Some(full.clone()),
-            ..Default::default()
-        },
-    )?;
-    let s1 = run_embedded(
-        "coupled_oscillators",
-        &[],
-        &RunOptions {
-            out: Some(part.clone()),
-            stop_at: Some(1.0),
-            checkpoint: Some(ck.clone()),
-            ..Default::default()
-        },
-    )?;
-    let resumed_ok = s1.stopped_early;
-    run_embedded(
-        "coupled_oscillators",
-        &[],
-        &RunOptions {
-            out: Some(part.clone()),
-            resume: Some(ck.clone()),
-            ..Default::default()
-        },
-    )?;
-    let diff = if resumed_ok && compare_runs(&full, &part).is_ok() {
-        0.0
-    } else {
-        1.0
+    let (full, part, ck) = (
+        dir.join("full.h5"),
+        dir.join("part.h5"),
+        dir.join("part.ckpt.h5"),
+    );
+    run_embedded("coupled_oscillators", &[], &to_file(&full))?;
+    let stop = RunOptions {
+        stop_at: Some(1.0),
+        checkpoint: Some(ck.clone()),
+        ..to_file(&part)
     };
-    out.push(line(
-        "runtime.resume_matches_uninterrupted",
-        diff,
-        0.0,
-        0.0,
-        ErrorKind::Absolute,
-        t0,
-    ));
+    let stopped = run_embedded("coupled_oscillators", &[], &stop)?.stopped_early;
+    run_embedded(
+        "coupled_oscillators",
+        &[],
+        &RunOptions {
+            resume: Some(ck),
+            ..to_file(&part)
+        },
+    )?;
+    let d = if stopped { differs(&full, &part) } else { 1.0 };
+    out.push(exact("runtime.resume_matches_uninterrupted", d, t0));
     let _ = std::fs::remove_dir_all(&dir);
     Ok(out)
 }

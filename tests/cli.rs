@@ -336,7 +336,14 @@ fn sweep_writes_csv_and_svg() {
 fn persistent_instability_stops_with_a_diagnostic() {
     let d = scratch("unstable");
     let o = bin()
-        .args(["run", "coupled_oscillators", "--quiet", "--log", "error", "--set"])
+        .args([
+            "run",
+            "coupled_oscillators",
+            "--quiet",
+            "--log",
+            "error",
+            "--set",
+        ])
         .arg("actors[1].params.inject_instability={from: 0.5, to: 0.6, above_window: 1.0e-9}")
         .arg("--out")
         .arg(d.join("u.h5"))
@@ -345,10 +352,17 @@ fn persistent_instability_stops_with_a_diagnostic() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(!err.contains("panicked"), "{err}");
-    assert!(err.contains("actor `soft` is unstable at t = 5.000000000e-1 s after 8 retries"), "{err}");
+    assert!(
+        err.contains("actor `soft` is unstable at t = 5.000000000e-1 s after 8 retries"),
+        "{err}"
+    );
     assert!(err.contains("injected: window of"), "{err}");
     // Frames before the failure are in the file.
     let f = hdf5::File::open(d.join("u.h5")).unwrap();
-    assert_eq!(f.dataset("time").unwrap().shape()[0], 11, "frames at 0, 0.05, ..., 0.5 s");
+    assert_eq!(
+        f.dataset("time").unwrap().shape()[0],
+        11,
+        "frames at 0, 0.05, ..., 0.5 s"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }

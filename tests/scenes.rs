@@ -46,7 +46,7 @@ fn embedded_scenes_pass_their_checks() {
 #[test]
 fn coupling_converges_at_the_expected_order() {
     for (extrap, expected) in [(true, 2.0), (false, 1.0)] {
-        let e: Vec<f64> = [0.02, 0.01, 0.005]
+        let e: Vec<f64> = [0.025, 0.0125, 0.00625]
             .iter()
             .map(|w| suites::coupled_error(*w, extrap).unwrap().0)
             .collect();
