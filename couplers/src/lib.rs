@@ -1,6 +1,7 @@
 //! Couplers between grainflow actors. Each coupler is its own module and knows field types,
 //! never a solver's internals.
 
+pub mod drag_law;
 pub mod spring;
 
 use grainflow_runtime::Registry;
