@@ -2,6 +2,7 @@
 //! never a solver's internals.
 
 pub mod drag_law;
+pub mod measure;
 pub mod spring;
 
 use grainflow_runtime::Registry;
@@ -9,4 +10,5 @@ use grainflow_runtime::Registry;
 /// Registers every coupler of this crate.
 pub fn register(reg: &mut Registry) {
     spring::register(reg);
+    measure::register(reg);
 }

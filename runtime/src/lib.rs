@@ -13,6 +13,7 @@ pub mod output;
 pub mod par;
 pub mod registry;
 pub mod report;
+pub mod rng;
 pub mod scheduler;
 pub mod time;
 pub mod trace;
