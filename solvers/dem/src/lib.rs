@@ -1,1 +1,29 @@
-//! Discrete element method actor: 2D disks and 3D spheres (Hurley 2015 ch. 2.4, 4)
+//! # grainflow-dem
+//!
+//! Discrete element method actor: 2D disks (per unit thickness, thesis ch. 3.2.2) and 3D spheres,
+//! generic over the dimension, with the contact laws of ch. 2.4 (linear) and ch. 4.3.1 (Hertz).
+//!
+//! - [`solver`]: state (struct of arrays), velocity Verlet, walls, stress by eq. (4.7);
+//! - [`model`]: contact laws, one module each, chosen by name;
+//! - [`cells`]: generic cell lists with a Verlet skin (no DEM specifics);
+//! - [`config`]: YAML params with located errors, the random packing generator;
+//! - [`actor`]: the runtime [`grainflow_runtime::Actor`] and [`register`];
+//! - [`validation`]: the check lines of `grainflow validate dem`; [`bench`]: `grainflow bench dem`.
+
+// Index loops over small fixed dimensions read closer to the equations than iterator chains.
+#![allow(clippy::needless_range_loop)]
+
+pub mod actor;
+pub mod bench;
+pub mod cells;
+pub mod config;
+pub mod geom;
+pub mod model;
+pub mod rng;
+pub mod solver;
+pub mod validation;
+
+pub use actor::{register, DemActor};
+pub use bench::bench;
+pub use solver::{Dem, Material, Setup, Wall, WallMotion};
+pub use validation::validation;

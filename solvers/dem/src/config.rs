@@ -1,0 +1,948 @@
+//! Typed YAML parameters of the `dem` actor, their validation with located errors, and the
+//! seeded random loose-packing generator.
+
+use crate::cells::Domain;
+use crate::model::{linear, Model};
+use crate::rng::SplitMix64;
+use crate::solver::{Material, ParticleInit, Setup, Wall, WallMotion};
+use grainflow_runtime::config::node::{Node, Value};
+use grainflow_runtime::{BuildCtx, ConfigError};
+use serde::Deserialize;
+
+/// `params:` of a `dem` actor.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemParams {
+    /// 2 (disks per unit thickness) or 3 (spheres).
+    #[serde(default = "default_dim")]
+    pub dimension: u8,
+    /// Contact model name.
+    #[serde(default = "default_model")]
+    pub model: Model,
+    /// One material for all particles ...
+    #[serde(default)]
+    pub material: Option<MaterialParams>,
+    /// ... or a list, indexed by the particles' `materials`.
+    #[serde(default)]
+    pub materials: Option<Vec<MaterialParams>>,
+    pub particles: ParticlesParams,
+    /// The box: `lo`, `hi` (m) and which axes are periodic.
+    pub domain: DomainParams,
+    #[serde(default)]
+    pub walls: Vec<WallParams>,
+    /// m/s², one component per dimension.
+    #[serde(default)]
+    pub gravity: Option<Vec<f64>>,
+    /// Background viscous damping rate (1/s), for quasi-static relaxation.
+    #[serde(default)]
+    pub global_damping: f64,
+    /// Verlet skin as a fraction of the largest diameter.
+    #[serde(default = "default_skin")]
+    pub skin: f64,
+    /// Overlap limit (fraction of the smaller radius) beyond which a step is unstable.
+    #[serde(default = "default_max_overlap")]
+    pub max_overlap: f64,
+    /// Step as a fraction of the contact duration of the stiffest pair.
+    #[serde(default = "default_dt_fraction")]
+    pub dt_fraction: f64,
+    /// Hertz: overlap (fraction of radius) at which the stable-step stiffness is taken.
+    #[serde(default = "default_ref_overlap")]
+    pub hertz_ref_overlap: f64,
+}
+
+fn default_dim() -> u8 {
+    3
+}
+fn default_model() -> Model {
+    Model::Hertz
+}
+fn default_skin() -> f64 {
+    0.1
+}
+fn default_max_overlap() -> f64 {
+    0.1
+}
+fn default_dt_fraction() -> f64 {
+    0.05
+}
+fn default_ref_overlap() -> f64 {
+    0.01
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialParams {
+    /// kg/m³
+    pub density: f64,
+    /// Normal stiffness: N/m for `linear` (N/m per unit thickness in 2D), Pa for `hertz`.
+    pub kn: f64,
+    /// Tangential stiffness; default `kn` (linear) or `kn / 2` (hertz).
+    #[serde(default)]
+    pub kt: Option<f64>,
+    /// Linear: damping ratio ζ in [0, 1).
+    #[serde(default)]
+    pub damping_ratio: Option<f64>,
+    /// Linear: coefficient of restitution in (0, 1] (alternative to `damping_ratio`).
+    #[serde(default)]
+    pub restitution: Option<f64>,
+    /// Hertz: γ_n (1/(m·s)).
+    #[serde(default)]
+    pub gamma_n: Option<f64>,
+    /// Particle-particle friction coefficient μ_p.
+    #[serde(default)]
+    pub mu: f64,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ParticlesParams {
+    Explicit(ExplicitParticles),
+    Random(RandomParticles),
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExplicitParticles {
+    /// m, one `[x, y(, z)]` per particle.
+    pub positions: Vec<Vec<f64>>,
+    /// m
+    pub radii: Vec<f64>,
+    /// m/s; default at rest.
+    #[serde(default)]
+    pub velocities: Option<Vec<Vec<f64>>>,
+    /// rad/s, 3 components in 3D, 1 (the z spin) in 2D; default zero.
+    #[serde(default)]
+    pub angular_velocities: Option<Vec<Vec<f64>>>,
+    /// Material index per particle; default 0.
+    #[serde(default)]
+    pub materials: Option<Vec<u16>>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomParticles {
+    pub count: usize,
+    /// m
+    pub radius_min: f64,
+    /// m
+    pub radius_max: f64,
+    /// Region to fill (m); default the domain.
+    #[serde(default)]
+    pub lo: Option<Vec<f64>>,
+    #[serde(default)]
+    pub hi: Option<Vec<f64>>,
+    /// Default: the scene seed.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    #[serde(default)]
+    pub material: u16,
+    /// Random velocity components uniform in [-speed, speed] (m/s).
+    #[serde(default)]
+    pub speed: f64,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainParams {
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+    #[serde(default)]
+    pub periodic: Option<Vec<bool>>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallParams {
+    /// `"x"`, `"y"`, `"z"` (quoted: YAML reads a bare `y` as a boolean) or 0, 1, 2.
+    pub axis: AxisParam,
+    /// `lower` (particles above, normal +axis) or `upper`.
+    pub side: String,
+    /// m; default the domain bound on that side.
+    #[serde(default)]
+    pub position: Option<f64>,
+    /// Particle-wall friction coefficient (0: frictionless).
+    #[serde(default)]
+    pub mu: f64,
+    #[serde(default)]
+    pub motion: Option<MotionParams>,
+    /// In-plane velocity of a sliding wall (m/s), one component per dimension.
+    #[serde(default)]
+    pub tangential_velocity: Option<Vec<f64>>,
+}
+
+/// A wall axis as written in YAML.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum AxisParam {
+    Index(i64),
+    Name(String),
+    /// What YAML makes of a bare `y`: reported with the fix.
+    Bool(bool),
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MotionParams {
+    Fixed,
+    /// m/s along the inward normal.
+    Velocity(f64),
+    Servo(ServoParams),
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoParams {
+    /// Target normal stress (Pa).
+    pub stress: f64,
+    /// m/(N·s); default `1 / (2 sqrt(k m))` of the stiffest contact and mean particle mass.
+    #[serde(default)]
+    pub gain: Option<f64>,
+}
+
+/// A segment of a YAML path.
+#[derive(Clone, Copy)]
+pub enum Seg<'a> {
+    K(&'a str),
+    I(usize),
+}
+
+/// An error located at the deepest existing node along `path` below `params`.
+pub fn located(ctx: &BuildCtx<'_>, path: &[Seg<'_>], msg: impl Into<String>) -> ConfigError {
+    let mut node: &Node = ctx.params;
+    let mut loc = node.loc.clone();
+    let mut text = ctx.path.clone();
+    let mut found = true;
+    for s in path {
+        match s {
+            Seg::K(k) => {
+                text.push('.');
+                text.push_str(k);
+                if found {
+                    if let Some(l) = node.key_loc(k) {
+                        loc = l.clone();
+                    }
+                    match node.get(k) {
+                        Some(n) => node = n,
+                        None => found = false,
+                    }
+                }
+            }
+            Seg::I(i) => {
+                text.push_str(&format!("[{i}]"));
+                if found {
+                    match &node.value {
+                        Value::Seq(v) if *i < v.len() => {
+                            node = &v[*i];
+                            loc = node.loc.clone();
+                        }
+                        _ => found = false,
+                    }
+                }
+            }
+        }
+    }
+    ConfigError {
+        loc: Some(loc),
+        path: text,
+        msg: msg.into(),
+    }
+}
+
+use Seg::{I, K};
+
+fn check_pos(ctx: &BuildCtx<'_>, p: &[Seg<'_>], v: f64, unit: &str) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(located(
+            ctx,
+            p,
+            format!("must be a positive number of {unit}; got {v}"),
+        ))
+    }
+}
+
+fn check_nonneg(ctx: &BuildCtx<'_>, p: &[Seg<'_>], v: f64, unit: &str) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(located(
+            ctx,
+            p,
+            format!("must be zero or a positive number of {unit}; got {v}"),
+        ))
+    }
+}
+
+fn vec_d<const D: usize>(
+    ctx: &BuildCtx<'_>,
+    p: &[Seg<'_>],
+    v: &[f64],
+    unit: &str,
+) -> Result<[f64; D], ConfigError> {
+    if v.iter().any(|a| !a.is_finite()) {
+        return Err(located(ctx, p, format!("must be finite numbers of {unit}")));
+    }
+    crate::geom::from_slice::<D>(v).ok_or_else(|| {
+        located(
+            ctx,
+            p,
+            format!(
+                "must have {D} components (one per dimension, `dimension: {D}`); got {}",
+                v.len()
+            ),
+        )
+    })
+}
+
+fn material(
+    ctx: &BuildCtx<'_>,
+    model: Model,
+    m: &MaterialParams,
+    p: &[Seg<'_>],
+) -> Result<Material, ConfigError> {
+    let at = |k: &'static str| {
+        let mut v = p.to_vec();
+        v.push(K(k));
+        v
+    };
+    check_pos(ctx, &at("density"), m.density, "kg/m³")?;
+    let kunit = match model {
+        Model::Linear => "N/m",
+        Model::Hertz => "Pa (force per area)",
+    };
+    check_pos(ctx, &at("kn"), m.kn, kunit)?;
+    let kt = match (m.kt, model) {
+        (Some(k), _) => {
+            check_nonneg(ctx, &at("kt"), k, kunit)?;
+            k
+        }
+        (None, Model::Linear) => m.kn,
+        (None, Model::Hertz) => 0.5 * m.kn,
+    };
+    check_nonneg(ctx, &at("mu"), m.mu, "1")?;
+    let damp = match model {
+        Model::Linear => {
+            if m.gamma_n.is_some() {
+                return Err(located(
+                    ctx,
+                    &at("gamma_n"),
+                    "`gamma_n` belongs to the `hertz` model; for `linear` give `damping_ratio` or `restitution`",
+                ));
+            }
+            match (m.damping_ratio, m.restitution) {
+                (Some(_), Some(_)) => {
+                    return Err(located(
+                        ctx,
+                        &at("restitution"),
+                        "give either `damping_ratio` or `restitution`, not both",
+                    ))
+                }
+                (Some(z), None) => {
+                    if !(z.is_finite() && (0.0..1.0).contains(&z)) {
+                        return Err(located(
+                            ctx,
+                            &at("damping_ratio"),
+                            format!("must lie in [0, 1) (underdamped contacts); got {z}"),
+                        ));
+                    }
+                    z
+                }
+                (None, Some(e)) => {
+                    if !(e.is_finite() && e > 0.0 && e <= 1.0) {
+                        return Err(located(
+                            ctx,
+                            &at("restitution"),
+                            format!("must lie in (0, 1]; got {e}"),
+                        ));
+                    }
+                    linear::damping_ratio_for_restitution(e)
+                }
+                (None, None) => 0.0,
+            }
+        }
+        Model::Hertz => {
+            for k in ["damping_ratio", "restitution"] {
+                let given = if k == "damping_ratio" {
+                    m.damping_ratio.is_some()
+                } else {
+                    m.restitution.is_some()
+                };
+                if given {
+                    return Err(located(
+                        ctx,
+                        &at(k),
+                        format!("`{k}` belongs to the `linear` model; for `hertz` give `gamma_n` (1/(m·s))"),
+                    ));
+                }
+            }
+            let g = m.gamma_n.unwrap_or(0.0);
+            check_nonneg(ctx, &at("gamma_n"), g, "1/(m·s)")?;
+            g
+        }
+    };
+    Ok(Material {
+        density: m.density,
+        kn: m.kn,
+        kt,
+        damp,
+        mu: m.mu,
+    })
+}
+
+fn axis_index(s: &str) -> Option<usize> {
+    match s {
+        "x" | "X" | "0" => Some(0),
+        "y" | "Y" | "1" => Some(1),
+        "z" | "Z" | "2" => Some(2),
+        _ => None,
+    }
+}
+
+/// Validates the params and builds the solver setup for dimension `D`.
+pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<D>, ConfigError> {
+    // materials
+    let mats: Vec<Material> = match (&p.material, &p.materials) {
+        (Some(_), Some(_)) => {
+            return Err(located(
+                ctx,
+                &[K("materials")],
+                "give either `material` (one for all) or `materials` (a list), not both",
+            ))
+        }
+        (Some(m), None) => vec![material(ctx, p.model, m, &[K("material")])?],
+        (None, Some(v)) => {
+            if v.is_empty() {
+                return Err(located(
+                    ctx,
+                    &[K("materials")],
+                    "must list at least one material",
+                ));
+            }
+            let mut out = Vec::new();
+            for (k, m) in v.iter().enumerate() {
+                out.push(material(ctx, p.model, m, &[K("materials"), I(k)])?);
+            }
+            out
+        }
+        (None, None) => {
+            return Err(located(
+                ctx,
+                &[K("material")],
+                "missing: give `material: {density, kn, mu, ...}` or a `materials:` list",
+            ))
+        }
+    };
+    if mats.len() > u16::MAX as usize {
+        return Err(located(
+            ctx,
+            &[K("materials")],
+            "too many materials (at most 65535)",
+        ));
+    }
+    // domain
+    let lo = vec_d::<D>(ctx, &[K("domain"), K("lo")], &p.domain.lo, "m")?;
+    let hi = vec_d::<D>(ctx, &[K("domain"), K("hi")], &p.domain.hi, "m")?;
+    for k in 0..D {
+        if hi[k].is_nan() || hi[k] <= lo[k] {
+            return Err(located(
+                ctx,
+                &[K("domain"), K("hi")],
+                format!(
+                    "component {k} must exceed `domain.lo` ({} <= {})",
+                    hi[k], lo[k]
+                ),
+            ));
+        }
+    }
+    let mut periodic = [false; D];
+    if let Some(pv) = &p.domain.periodic {
+        if pv.len() != D {
+            return Err(located(
+                ctx,
+                &[K("domain"), K("periodic")],
+                format!("must have {D} booleans (one per axis); got {}", pv.len()),
+            ));
+        }
+        periodic.copy_from_slice(pv);
+    }
+    let domain = Domain { lo, hi, periodic };
+    // scalars
+    check_nonneg(ctx, &[K("global_damping")], p.global_damping, "1/s")?;
+    check_pos(ctx, &[K("skin")], p.skin, "diameters")?;
+    if !(p.max_overlap > 0.0 && p.max_overlap < 1.0) {
+        return Err(located(
+            ctx,
+            &[K("max_overlap")],
+            format!(
+                "must lie in (0, 1) (fraction of the radius); got {}",
+                p.max_overlap
+            ),
+        ));
+    }
+    if !(p.dt_fraction > 0.0 && p.dt_fraction <= 0.3) {
+        return Err(located(
+            ctx,
+            &[K("dt_fraction")],
+            format!(
+                "must lie in (0, 0.3] (fraction of the contact duration); got {}",
+                p.dt_fraction
+            ),
+        ));
+    }
+    check_pos(ctx, &[K("hertz_ref_overlap")], p.hertz_ref_overlap, "radii")?;
+    let gravity = match &p.gravity {
+        Some(g) => vec_d::<D>(ctx, &[K("gravity")], g, "m/s²")?,
+        None => [0.0; D],
+    };
+    // periodic axes must hold the neighbour range twice
+    let rmax = match &p.particles {
+        ParticlesParams::Explicit(e) => e.radii.iter().cloned().fold(0.0, f64::max),
+        ParticlesParams::Random(r) => r.radius_max,
+    };
+    let range = 2.0 * rmax * (1.0 + p.skin);
+    for k in 0..D {
+        if periodic[k] && domain.length(k) < 2.0 * range {
+            return Err(located(
+                ctx,
+                &[K("domain"), K("periodic")],
+                format!(
+                    "periodic axis {k} is {:.4e} m long, shorter than twice the neighbour range {:.4e} m (largest diameter plus skin); enlarge the box",
+                    domain.length(k),
+                    range
+                ),
+            ));
+        }
+    }
+    // particles
+    let particles = match &p.particles {
+        ParticlesParams::Explicit(e) => explicit::<D>(ctx, e, mats.len())?,
+        ParticlesParams::Random(r) => random::<D>(ctx, r, &domain, mats.len())?,
+    };
+    if particles.is_empty() {
+        return Err(located(
+            ctx,
+            &[K("particles")],
+            "must define at least one particle",
+        ));
+    }
+    // walls
+    let mut walls = Vec::new();
+    for (k, w) in p.walls.iter().enumerate() {
+        let at = |f: &'static str| vec![K("walls"), I(k), K(f)];
+        let axes = if D == 3 {
+            "\"x\", \"y\", \"z\" or 0, 1, 2"
+        } else {
+            "\"x\", \"y\" or 0, 1"
+        };
+        let axis = match &w.axis {
+            AxisParam::Index(i) if (0..D as i64).contains(i) => *i as usize,
+            AxisParam::Name(n) if axis_index(n).is_some_and(|a| a < D) => axis_index(n).unwrap_or(0),
+            AxisParam::Bool(b) => {
+                return Err(located(
+                    ctx,
+                    &at("axis"),
+                    format!("YAML reads a bare `y`/`n` as the boolean {b}; quote the axis (`axis: \"y\"`) or give its index (`axis: 1`)"),
+                ))
+            }
+            other => {
+                let got = match other {
+                    AxisParam::Index(i) => i.to_string(),
+                    AxisParam::Name(n) => n.clone(),
+                    AxisParam::Bool(b) => b.to_string(),
+                };
+                return Err(located(
+                    ctx,
+                    &at("axis"),
+                    format!("must be one of the {D} axes ({axes}); got `{got}`"),
+                ));
+            }
+        };
+        if periodic[axis] {
+            return Err(located(
+                ctx,
+                &at("axis"),
+                format!(
+                    "axis {axis} is periodic (`domain.periodic`); a wall needs a non-periodic axis"
+                ),
+            ));
+        }
+        let upper = match w.side.as_str() {
+            "lower" => false,
+            "upper" => true,
+            s => {
+                return Err(located(
+                    ctx,
+                    &at("side"),
+                    format!("must be `lower` or `upper`; got `{s}`"),
+                ))
+            }
+        };
+        let pos = w
+            .position
+            .unwrap_or(if upper { hi[axis] } else { lo[axis] });
+        if !pos.is_finite() {
+            return Err(located(
+                ctx,
+                &at("position"),
+                "must be a finite number of m",
+            ));
+        }
+        check_nonneg(ctx, &at("mu"), w.mu, "1")?;
+        let motion = match &w.motion {
+            None | Some(MotionParams::Fixed) => WallMotion::Fixed,
+            Some(MotionParams::Velocity(v)) => {
+                if !v.is_finite() {
+                    return Err(located(ctx, &at("motion"), "velocity must be finite (m/s)"));
+                }
+                WallMotion::Velocity(*v)
+            }
+            Some(MotionParams::Servo(s)) => {
+                let sp = vec![K("walls"), I(k), K("motion"), K("servo"), K("stress")];
+                check_nonneg(ctx, &sp, s.stress, "Pa")?;
+                let gain = match s.gain {
+                    Some(g) => {
+                        let gp = vec![K("walls"), I(k), K("motion"), K("servo"), K("gain")];
+                        check_pos(ctx, &gp, g, "m/(N·s)")?;
+                        g
+                    }
+                    None => default_gain::<D>(p.model, &mats, &particles),
+                };
+                WallMotion::Servo {
+                    stress: s.stress,
+                    gain,
+                }
+            }
+        };
+        let vt = match &w.tangential_velocity {
+            Some(v) => vec_d::<D>(ctx, &at("tangential_velocity"), v, "m/s")?,
+            None => [0.0; D],
+        };
+        let vn = if let WallMotion::Velocity(v) = motion {
+            v
+        } else {
+            0.0
+        };
+        walls.push(Wall {
+            axis,
+            upper,
+            pos,
+            motion,
+            vn,
+            vt,
+            mu: w.mu,
+            force: [0.0; D],
+        });
+    }
+    let mut s = Setup::new(p.model, mats, domain);
+    s.particles = particles;
+    s.walls = walls;
+    s.gravity = gravity;
+    s.global_damping = p.global_damping;
+    s.skin_fraction = p.skin;
+    s.max_overlap = p.max_overlap;
+    s.dt_fraction = p.dt_fraction;
+    s.hertz_ref_overlap = p.hertz_ref_overlap;
+    Ok(s)
+}
+
+/// Default servo gain `1 / (2 sqrt(k m))`: critical damping of one mean particle on the stiffest
+/// contact spring (Hertz: linearised at 1 % of the mean radius).
+pub fn default_gain<const D: usize>(
+    model: Model,
+    mats: &[Material],
+    particles: &[ParticleInit<D>],
+) -> f64 {
+    let n = particles.len().max(1) as f64;
+    let rm = particles.iter().map(|q| q.r).sum::<f64>() / n;
+    let mm = particles
+        .iter()
+        .map(|q| {
+            let d = mats.get(q.mat as usize).map(|m| m.density).unwrap_or(0.0);
+            crate::solver::mass_and_inv_inertia::<D>(d, q.r).0
+        })
+        .sum::<f64>()
+        / n;
+    let kmax = mats.iter().map(|m| m.kn).fold(0.0, f64::max);
+    let k = match model {
+        Model::Linear => kmax,
+        Model::Hertz => 1.5 * kmax * (0.01 * rm * rm).sqrt(),
+    };
+    1.0 / (2.0 * (k * mm).sqrt())
+}
+
+fn explicit<const D: usize>(
+    ctx: &BuildCtx<'_>,
+    e: &ExplicitParticles,
+    nmat: usize,
+) -> Result<Vec<ParticleInit<D>>, ConfigError> {
+    let n = e.positions.len();
+    let base = [K("particles"), K("explicit")];
+    let at = |f: &'static str, i: Option<usize>| {
+        let mut v = base.to_vec();
+        v.push(K(f));
+        if let Some(i) = i {
+            v.push(I(i));
+        }
+        v
+    };
+    if e.radii.len() != n {
+        return Err(located(
+            ctx,
+            &at("radii", None),
+            format!(
+                "has {} entries but `positions` has {n}; give one radius per particle",
+                e.radii.len()
+            ),
+        ));
+    }
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let x = vec_d::<D>(ctx, &at("positions", Some(i)), &e.positions[i], "m")?;
+        check_pos(ctx, &at("radii", Some(i)), e.radii[i], "m")?;
+        let v = match &e.velocities {
+            Some(vs) => {
+                let row = vs.get(i).ok_or_else(|| {
+                    located(
+                        ctx,
+                        &at("velocities", None),
+                        format!("has {} entries, expected {n}", vs.len()),
+                    )
+                })?;
+                vec_d::<D>(ctx, &at("velocities", Some(i)), row, "m/s")?
+            }
+            None => [0.0; D],
+        };
+        let w = match &e.angular_velocities {
+            Some(ws) => {
+                let row = ws.get(i).ok_or_else(|| {
+                    located(
+                        ctx,
+                        &at("angular_velocities", None),
+                        format!("has {} entries, expected {n}", ws.len()),
+                    )
+                })?;
+                let want = if D == 2 { 1 } else { 3 };
+                if row.len() != want || row.iter().any(|a| !a.is_finite()) {
+                    return Err(located(
+                        ctx,
+                        &at("angular_velocities", Some(i)),
+                        format!("must be {want} finite number(s) of rad/s (2D: the z spin only)"),
+                    ));
+                }
+                if D == 2 {
+                    [0.0, 0.0, row[0]]
+                } else {
+                    [row[0], row[1], row[2]]
+                }
+            }
+            None => [0.0; 3],
+        };
+        let mat = match &e.materials {
+            Some(ms) => {
+                let m = *ms.get(i).ok_or_else(|| {
+                    located(
+                        ctx,
+                        &at("materials", None),
+                        format!("has {} entries, expected {n}", ms.len()),
+                    )
+                })?;
+                if m as usize >= nmat {
+                    return Err(located(
+                        ctx,
+                        &at("materials", Some(i)),
+                        format!("material index {m} out of range: {nmat} material(s) defined"),
+                    ));
+                }
+                m
+            }
+            None => 0,
+        };
+        out.push(ParticleInit {
+            x,
+            v,
+            w,
+            r: e.radii[i],
+            mat,
+        });
+    }
+    Ok(out)
+}
+
+fn random<const D: usize>(
+    ctx: &BuildCtx<'_>,
+    r: &RandomParticles,
+    dom: &Domain<D>,
+    nmat: usize,
+) -> Result<Vec<ParticleInit<D>>, ConfigError> {
+    let base = [K("particles"), K("random")];
+    let at = |f: &'static str| {
+        let mut v = base.to_vec();
+        v.push(K(f));
+        v
+    };
+    check_pos(ctx, &at("radius_min"), r.radius_min, "m")?;
+    check_pos(ctx, &at("radius_max"), r.radius_max, "m")?;
+    if r.radius_max < r.radius_min {
+        return Err(located(
+            ctx,
+            &at("radius_max"),
+            "must be at least `radius_min`",
+        ));
+    }
+    check_nonneg(ctx, &at("speed"), r.speed, "m/s")?;
+    if r.material as usize >= nmat {
+        return Err(located(
+            ctx,
+            &at("material"),
+            format!(
+                "material index {} out of range: {nmat} material(s) defined",
+                r.material
+            ),
+        ));
+    }
+    let lo = match &r.lo {
+        Some(v) => vec_d::<D>(ctx, &at("lo"), v, "m")?,
+        None => dom.lo,
+    };
+    let hi = match &r.hi {
+        Some(v) => vec_d::<D>(ctx, &at("hi"), v, "m")?,
+        None => dom.hi,
+    };
+    let seed = r.seed.unwrap_or(ctx.seed);
+    random_packing(
+        r.count,
+        r.radius_min,
+        r.radius_max,
+        lo,
+        hi,
+        dom.periodic,
+        seed,
+        r.material,
+        r.speed,
+    )
+    .map_err(|m| located(ctx, &at("count"), m))
+}
+
+/// Seeded random loose packing: random sequential addition of non-overlapping particles with
+/// radii uniform in `[rmin, rmax]` inside `[lo, hi]` (centres at least a radius from non-periodic
+/// faces), O(N) with a hash grid. Errors if `max(1000, 50 N)` attempts do not place all.
+#[allow(clippy::too_many_arguments)]
+pub fn random_packing<const D: usize>(
+    count: usize,
+    rmin: f64,
+    rmax: f64,
+    lo: [f64; D],
+    hi: [f64; D],
+    periodic: [bool; D],
+    seed: u64,
+    mat: u16,
+    speed: f64,
+) -> Result<Vec<ParticleInit<D>>, String> {
+    let mut rng = SplitMix64::new(seed);
+    let cell = 2.0 * rmax;
+    let mut nc = [1usize; D];
+    for k in 0..D {
+        let l = hi[k] - lo[k];
+        if l.is_nan() || l <= 2.0 * rmax {
+            return Err(format!(
+                "region is {l:.4e} m along axis {k}, too small for particles of radius {rmax:.4e} m"
+            ));
+        }
+        nc[k] = ((l / cell).floor() as usize).clamp(1, 1 << 12);
+    }
+    let total: usize = nc.iter().product();
+    if total > 50_000_000 {
+        return Err("region too large relative to the particle size".into());
+    }
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); total];
+    let cell_of = |x: &[f64; D]| {
+        let mut c = [0usize; D];
+        for k in 0..D {
+            let t = ((x[k] - lo[k]) / (hi[k] - lo[k]) * nc[k] as f64).floor();
+            c[k] = (t.max(0.0) as usize).min(nc[k] - 1);
+        }
+        c
+    };
+    let mut out: Vec<ParticleInit<D>> = Vec::with_capacity(count);
+    let max_tries = (50 * count).max(1000);
+    let mut tries = 0;
+    while out.len() < count {
+        tries += 1;
+        if tries > max_tries {
+            return Err(format!(
+                "placed only {} of {count} particles without overlap; enlarge the region or lower `count`",
+                out.len()
+            ));
+        }
+        let r = rmin + (rmax - rmin) * rng.uniform();
+        let mut x = [0.0; D];
+        for k in 0..D {
+            let (a, b) = if periodic[k] {
+                (lo[k], hi[k])
+            } else {
+                (lo[k] + r, hi[k] - r)
+            };
+            x[k] = a + (b - a) * rng.uniform();
+        }
+        let c = cell_of(&x);
+        let mut ok = true;
+        let nst = 3usize.pow(D as u32);
+        'st: for s in 0..nst {
+            let mut t = s;
+            let mut cc = [0usize; D];
+            for k in 0..D {
+                let o = (t % 3) as i64 - 1;
+                t /= 3;
+                let m = nc[k] as i64;
+                let mut v = c[k] as i64 + o;
+                if periodic[k] {
+                    v = v.rem_euclid(m);
+                } else if v < 0 || v >= m {
+                    continue 'st;
+                }
+                cc[k] = v as usize;
+            }
+            let mut l = 0;
+            for k in (0..D).rev() {
+                l = l * nc[k] + cc[k];
+            }
+            for &j in &grid[l] {
+                let q = &out[j as usize];
+                let mut d2 = 0.0;
+                for k in 0..D {
+                    let mut d = x[k] - q.x[k];
+                    if periodic[k] {
+                        let len = hi[k] - lo[k];
+                        d -= len * (d / len).round();
+                    }
+                    d2 += d * d;
+                }
+                if d2 < (r + q.r) * (r + q.r) {
+                    ok = false;
+                    break 'st;
+                }
+            }
+        }
+        if !ok {
+            continue;
+        }
+        let mut v = [0.0; D];
+        for vk in v.iter_mut() {
+            *vk = speed * (2.0 * rng.uniform() - 1.0);
+        }
+        let mut l = 0;
+        for k in (0..D).rev() {
+            l = l * nc[k] + c[k];
+        }
+        grid[l].push(out.len() as u32);
+        out.push(ParticleInit {
+            x,
+            v,
+            w: [0.0; 3],
+            r,
+            mat,
+        });
+    }
+    Ok(out)
+}

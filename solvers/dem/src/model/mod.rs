@@ -1,0 +1,119 @@
+//! Contact models, one small module each, chosen by name (`model: linear | hertz`).
+//!
+//! Every model is a `Copy` kernel struct implementing [`ContactLaw`]: pure functions of the
+//! contact's overlap and relative velocity, monomorphised into the force loop (one `match` per
+//! step on [`Model`], no virtual call per contact).
+//!
+//! Conventions shared by all models (thesis ch. 4.3.1):
+//! - `n = n_ij` is the unit vector from the centre of `j` to the centre of `i`; for a wall contact
+//!   `j` is the wall and `n` its normal pointing into the particles;
+//! - the overlap is `δ = r_i + r_j - |x_i - x_j| > 0` while in contact;
+//! - `v_n = (v_i - v_j + ω-terms) · n` is the normal relative velocity (negative while approaching);
+//! - the normal force on `i` is `F_n n` with `F_n > 0` repulsive; it is not clamped at zero, so
+//!   damping can make it slightly attractive just before separation (as in the thesis' law);
+//! - `Δs` is the accumulated tangential displacement (history), kept in the tangent plane; the
+//!   tangential force on `i` is `F_t = -k_t^eff Δs`, capped at `μ |F_n|` with `Δs` frozen while
+//!   sliding (see [`tangential`]).
+
+pub mod hertz;
+pub mod linear;
+
+use crate::geom::{axpy, dot, norm, scale, sub};
+use serde::{Deserialize, Serialize};
+
+/// Coefficients of one pair of materials (or a material and a wall).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PairCoef {
+    /// Normal stiffness: N/m (linear; N/m² per unit thickness in 2D) or Pa (Hertz).
+    pub kn: f64,
+    /// Tangential stiffness, same unit as `kn`.
+    pub kt: f64,
+    /// Damping: ratio ζ (linear, dimensionless) or γ_n (Hertz, 1/(m·s)).
+    pub damp: f64,
+    /// Coulomb friction coefficient μ_p.
+    pub mu: f64,
+}
+
+/// A contact law: normal force and tangential stiffness of one contact.
+pub trait ContactLaw: Copy + Send + Sync {
+    /// Normal force `F_n` (positive repulsive) and effective tangential stiffness `k_t^eff`
+    /// (so that `F_t^m = -k_t^eff Δs`), for overlap `delta > 0`, normal relative velocity `vn`,
+    /// effective mass `meff` and effective radius `reff = r_i r_j / (r_i + r_j)`.
+    fn normal_and_kt(&self, c: &PairCoef, delta: f64, vn: f64, meff: f64, reff: f64) -> (f64, f64);
+
+    /// Linearised normal and tangential stiffness at overlap `delta` (for the stable step).
+    fn stiffness(&self, c: &PairCoef, delta: f64, reff: f64) -> (f64, f64);
+}
+
+/// The contact model selected by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Model {
+    Linear,
+    Hertz,
+}
+
+impl Model {
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Linear => "linear",
+            Model::Hertz => "hertz",
+        }
+    }
+}
+
+/// Result of the tangential update of one contact.
+pub struct Tangential<const D: usize> {
+    /// Tangential force on `i`.
+    pub ft: [f64; D],
+    /// Whether the Coulomb slider is active.
+    pub sliding: bool,
+}
+
+/// Tangential spring with a Coulomb slider (ch. 4.3.1), shared by all models.
+///
+/// 1. The stored history `Δs` is projected onto the current tangent plane and rescaled to keep its
+///    length (the contact frame rotates with the pair).
+/// 2. Trial: `Δs' = Δs + v_t dt`, `F_t' = -k_t^eff Δs'`.
+/// 3. If `|F_t'| <= μ |F_n|` the contact sticks: `Δs ← Δs'`, `F_t = F_t'`. Otherwise it slides:
+///    `F_t = μ |F_n| F_t' / |F_t'|` and `Δs` keeps its (projected) old value — frozen while sliding.
+#[inline(always)]
+pub fn tangential<const D: usize>(
+    hist: &mut [f64; D],
+    n: &[f64; D],
+    vt: &[f64; D],
+    dt: f64,
+    kt_eff: f64,
+    mu: f64,
+    fn_abs: f64,
+) -> Tangential<D> {
+    let old2 = dot(hist, hist);
+    let mut s = *hist;
+    if old2 > 0.0 {
+        let p = sub(&s, &scale(n, dot(&s, n)));
+        let p2 = dot(&p, &p);
+        s = if p2 > 0.0 {
+            scale(&p, (old2 / p2).sqrt())
+        } else {
+            [0.0; D]
+        };
+    }
+    let trial = axpy(&s, dt, vt);
+    let ft_trial = scale(&trial, -kt_eff);
+    let lim = mu * fn_abs;
+    let f2 = dot(&ft_trial, &ft_trial);
+    if f2 <= lim * lim {
+        *hist = trial;
+        Tangential {
+            ft: ft_trial,
+            sliding: false,
+        }
+    } else {
+        *hist = s;
+        let f = norm(&ft_trial);
+        Tangential {
+            ft: scale(&ft_trial, lim / f),
+            sliding: true,
+        }
+    }
+}

@@ -1,0 +1,1197 @@
+//! The DEM core: particle state (struct of arrays), walls, contacts and the velocity-Verlet step.
+//!
+//! One step of size `dt` (translational and rotational velocity Verlet, kick-drift-kick):
+//!
+//! 1. `v += (dt/2) F/m`, `ω += (dt/2) T/I`; `x += dt v`; walls move with their velocity;
+//! 2. if some particle moved more than half the Verlet skin, wrap periodic coordinates, rebuild the
+//!    half neighbour list ([`crate::cells`]) and carry the tangential history of surviving pairs;
+//! 3. forces: a pass over pairs (each pair's force and `n × F_t` into per-pair arrays), then a pass
+//!    over particles gathering its pairs in a fixed order plus walls, gravity and optional
+//!    background damping — no atomics, bit-identical for any thread count;
+//! 4. `v += (dt/2) F/m`, `ω += (dt/2) T/I`; servo walls update their velocity.
+//!
+//! Velocity-dependent forces (dashpots) use the half-step velocity, as in LAMMPS.
+//!
+//! 2D particles are disks per unit thickness (thesis ch. 3.2.2): mass `ρ π r²` (kg/m), moment of
+//! inertia `m r² / 2`, forces per unit thickness (N/m). 3D spheres: `m = (4/3) ρ π r³`,
+//! `I = (2/5) m r²`.
+
+use crate::cells::{build_half_list, Domain, PairList, Skin};
+use crate::geom::{add, axpy, comp, cross_rf, cross_wr, dot, scale, sub};
+use crate::model::{hertz::Hertz, linear::Linear, tangential, ContactLaw, Model, PairCoef};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Particles per chunk in the particle passes (fixed: reductions are thread-count independent).
+const PCHUNK: usize = 1024;
+/// Pairs per chunk in the pair pass.
+const CCHUNK: usize = 4096;
+
+/// Material of a particle. `damp` is the model's damping parameter (ζ for `linear`, γ_n for
+/// `hertz`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Material {
+    /// kg/m³
+    pub density: f64,
+    pub kn: f64,
+    pub kt: f64,
+    pub damp: f64,
+    pub mu: f64,
+}
+
+/// How a wall moves along its inward normal.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum WallMotion {
+    Fixed,
+    /// Prescribed normal velocity (m/s, positive into the particles).
+    Velocity(f64),
+    /// Servo: the wall velocity along its inward normal relaxes towards `v* = gain (σ A - P)`,
+    /// where `P` is the normal force the particles exert on it and `A` its current area (3D) or
+    /// length (2D): `v ← v + β (v* - v)` each step with `β = SERVO_RELAX`. The relaxation keeps
+    /// the loop stable when `P` contains contact dashpot forces proportional to the wall speed
+    /// (an unfiltered update oscillates step to step once `gain Σ c_n > 1`).
+    Servo {
+        stress: f64,
+        gain: f64,
+    },
+}
+
+/// A flat, axis-aligned wall `x_axis = pos`; particles lie on the side its inward normal points to
+/// (`+e_axis` for a lower wall, `-e_axis` for an upper one).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Wall<const D: usize> {
+    pub axis: usize,
+    pub upper: bool,
+    pub pos: f64,
+    pub motion: WallMotion,
+    /// Current normal velocity (m/s, positive into the particles).
+    pub vn: f64,
+    /// In-plane (tangential) velocity of a sliding wall, m/s; its `axis` component is ignored.
+    pub vt: [f64; D],
+    /// Particle-wall friction coefficient (0: frictionless).
+    pub mu: f64,
+    /// Force the particles exert on the wall at the last force evaluation (N; N/m in 2D).
+    pub force: [f64; D],
+}
+
+impl<const D: usize> Wall<D> {
+    /// Inward normal.
+    pub fn normal(&self) -> [f64; D] {
+        let mut n = [0.0; D];
+        n[self.axis] = if self.upper { -1.0 } else { 1.0 };
+        n
+    }
+}
+
+/// Relaxation factor of the servo-wall velocity per step (see [`WallMotion::Servo`]).
+pub const SERVO_RELAX: f64 = 0.05;
+
+/// What a failed step reports; the actor turns it into `ActorError::Unstable`.
+pub type StepError = String;
+
+/// The solver state. Fields are public for validation and diagnostics; change them only through
+/// the methods while a run is going on.
+#[derive(Clone)]
+pub struct Dem<const D: usize> {
+    pub id: Vec<u64>,
+    pub x: Vec<[f64; D]>,
+    pub v: Vec<[f64; D]>,
+    pub w: Vec<[f64; 3]>,
+    pub f: Vec<[f64; D]>,
+    pub tq: Vec<[f64; 3]>,
+    pub r: Vec<f64>,
+    pub m: Vec<f64>,
+    pub inv_m: Vec<f64>,
+    pub inv_i: Vec<f64>,
+    pub mat: Vec<u16>,
+
+    pub model: Model,
+    pub materials: Vec<Material>,
+    coef: Vec<PairCoef>,
+    pub walls: Vec<Wall<D>>,
+    wall_coef: Vec<PairCoef>,
+    /// Tangential history of particle-wall contacts, index `i * walls + w` (one slot per
+    /// particle when there are no walls).
+    pub wall_hist: Vec<[f64; D]>,
+    /// Force on particle `i` from wall `w` at the last evaluation, index `i * walls + w`.
+    pub wall_f: Vec<[f64; D]>,
+
+    pub domain: Domain<D>,
+    pub gravity: [f64; D],
+    /// Background viscous damping rate (1/s): `F -= c m v`, `T -= c I ω`. A numerical device for
+    /// quasi-static relaxation, 0 by default.
+    pub global_damping: f64,
+    /// Verlet skin (m).
+    pub skin: f64,
+    /// Overlap limit as a fraction of the smaller radius; beyond it a step is unstable.
+    pub max_overlap: f64,
+    /// Step as a fraction of the contact duration of the stiffest pair.
+    pub dt_fraction: f64,
+    /// Hertz: overlap (fraction of radius) at which the stiffness for the stable step is taken,
+    /// unless a larger overlap is present.
+    pub hertz_ref_overlap: f64,
+
+    pub pairs: PairList,
+    /// Tangential history per pair of `pairs`.
+    pub hist: Vec<[f64; D]>,
+    /// Force on `i` of each pair at the last evaluation (zero when not touching).
+    pub fpair: Vec<[f64; D]>,
+    /// `n × F_t` of each pair (torque on a body of the pair is `-r n × F_t`).
+    pub cpair: Vec<[f64; 3]>,
+    inc_start: Vec<u32>,
+    inc: Vec<u32>,
+    skin_state: Skin<D>,
+    /// Largest overlap (m) at the last force evaluation.
+    pub max_delta: f64,
+    pub steps: u64,
+    pub rebuilds: u64,
+}
+
+/// Read-only particle arrays, shared by the passes.
+struct View<'a, const D: usize> {
+    x: &'a [[f64; D]],
+    v: &'a [[f64; D]],
+    w: &'a [[f64; 3]],
+    r: &'a [f64],
+    m: &'a [f64],
+    mat: &'a [u16],
+}
+
+/// One particle of an initial configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParticleInit<const D: usize> {
+    pub x: [f64; D],
+    pub v: [f64; D],
+    pub w: [f64; 3],
+    pub r: f64,
+    pub mat: u16,
+}
+
+/// Everything needed to build a solver (already validated by the config layer).
+#[derive(Clone, Debug)]
+pub struct Setup<const D: usize> {
+    pub model: Model,
+    pub materials: Vec<Material>,
+    pub particles: Vec<ParticleInit<D>>,
+    pub walls: Vec<Wall<D>>,
+    pub domain: Domain<D>,
+    pub gravity: [f64; D],
+    pub global_damping: f64,
+    /// Skin as a fraction of the largest diameter.
+    pub skin_fraction: f64,
+    pub max_overlap: f64,
+    pub dt_fraction: f64,
+    pub hertz_ref_overlap: f64,
+}
+
+impl<const D: usize> Setup<D> {
+    pub fn new(model: Model, materials: Vec<Material>, domain: Domain<D>) -> Setup<D> {
+        Setup {
+            model,
+            materials,
+            particles: Vec::new(),
+            walls: Vec::new(),
+            domain,
+            gravity: [0.0; D],
+            global_damping: 0.0,
+            skin_fraction: 0.1,
+            max_overlap: 0.1,
+            dt_fraction: 0.05,
+            hertz_ref_overlap: 0.01,
+        }
+    }
+}
+
+/// Mixing rule for two materials: arithmetic means of stiffness, damping and friction (identity
+/// for equal materials).
+fn mix(a: &Material, b: &Material) -> PairCoef {
+    PairCoef {
+        kn: 0.5 * (a.kn + b.kn),
+        kt: 0.5 * (a.kt + b.kt),
+        damp: 0.5 * (a.damp + b.damp),
+        mu: 0.5 * (a.mu + b.mu),
+    }
+}
+
+/// Mass and inverse moment of inertia of a disk per unit thickness (D = 2) or a sphere (D = 3).
+pub fn mass_and_inv_inertia<const D: usize>(density: f64, r: f64) -> (f64, f64) {
+    let pi = std::f64::consts::PI;
+    if D == 2 {
+        let m = density * pi * r * r;
+        (m, 1.0 / (0.5 * m * r * r))
+    } else {
+        let m = density * 4.0 / 3.0 * pi * r * r * r;
+        (m, 1.0 / (0.4 * m * r * r))
+    }
+}
+
+impl<const D: usize> Dem<D> {
+    /// Builds the solver and evaluates the initial forces.
+    pub fn new(s: Setup<D>) -> Result<Dem<D>, StepError> {
+        let n = s.particles.len();
+        let nm = s.materials.len();
+        let mut coef = Vec::with_capacity(nm * nm);
+        for a in &s.materials {
+            for b in &s.materials {
+                coef.push(mix(a, b));
+            }
+        }
+        let mut wall_coef = Vec::new();
+        for wl in &s.walls {
+            for a in &s.materials {
+                wall_coef.push(PairCoef {
+                    mu: wl.mu,
+                    ..mix(a, a)
+                });
+            }
+        }
+        let mut d = Dem {
+            id: (0..n as u64).collect(),
+            x: s.particles.iter().map(|p| p.x).collect(),
+            v: s.particles.iter().map(|p| p.v).collect(),
+            w: s.particles
+                .iter()
+                .map(|p| if D == 2 { [0.0, 0.0, p.w[2]] } else { p.w })
+                .collect(),
+            f: vec![[0.0; D]; n],
+            tq: vec![[0.0; 3]; n],
+            r: s.particles.iter().map(|p| p.r).collect(),
+            m: Vec::with_capacity(n),
+            inv_m: Vec::with_capacity(n),
+            inv_i: Vec::with_capacity(n),
+            mat: s.particles.iter().map(|p| p.mat).collect(),
+            model: s.model,
+            materials: s.materials.clone(),
+            coef,
+            // at least one slot per particle so the chunked passes zip evenly without walls
+            wall_hist: vec![[0.0; D]; n * s.walls.len().max(1)],
+            wall_f: vec![[0.0; D]; n * s.walls.len().max(1)],
+            walls: s.walls,
+            wall_coef,
+            domain: s.domain,
+            gravity: s.gravity,
+            global_damping: s.global_damping,
+            skin: 0.0,
+            max_overlap: s.max_overlap,
+            dt_fraction: s.dt_fraction,
+            hertz_ref_overlap: s.hertz_ref_overlap,
+            pairs: PairList::default(),
+            hist: Vec::new(),
+            fpair: Vec::new(),
+            cpair: Vec::new(),
+            inc_start: vec![0; n + 1],
+            inc: Vec::new(),
+            skin_state: Skin::default(),
+            max_delta: 0.0,
+            steps: 0,
+            rebuilds: 0,
+        };
+        for p in &s.particles {
+            let mat = s
+                .materials
+                .get(p.mat as usize)
+                .ok_or_else(|| format!("material index {} out of range", p.mat))?;
+            let (m, ii) = mass_and_inv_inertia::<D>(mat.density, p.r);
+            d.m.push(m);
+            d.inv_m.push(1.0 / m);
+            d.inv_i.push(ii);
+        }
+        let rmax = d.r.iter().cloned().fold(0.0, f64::max);
+        d.skin = s.skin_fraction * 2.0 * rmax;
+        d.rebuild()?;
+        d.compute_forces(0.0)?;
+        Ok(d)
+    }
+
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Rebuilds the neighbour list, keeping the tangential history of pairs present in both lists.
+    pub fn rebuild(&mut self) -> Result<(), StepError> {
+        let dom = self.domain;
+        for x in self.x.iter_mut() {
+            dom.wrap(x);
+        }
+        let rmax = self.r.iter().cloned().fold(0.0, f64::max);
+        let skin = self.skin;
+        let range = 2.0 * rmax + skin;
+        let r = &self.r;
+        let new = if self.x.len() < 2 {
+            PairList::default()
+        } else {
+            build_half_list(&dom, &self.x, range, |i, j, d| {
+                let c = r[i] + r[j] + skin;
+                dot(d, d) < c * c
+            })
+            .map_err(|e| e.to_string())?
+        };
+        // Carry history: both lists are sorted by (i, j).
+        let mut hist = vec![[0.0; D]; new.len()];
+        let (mut a, mut b) = (0usize, 0usize);
+        let old = &self.pairs;
+        while a < old.len() && b < new.len() {
+            let ka = ((old.i[a] as u64) << 32) | old.j[a] as u64;
+            let kb = ((new.i[b] as u64) << 32) | new.j[b] as u64;
+            match ka.cmp(&kb) {
+                std::cmp::Ordering::Less => a += 1,
+                std::cmp::Ordering::Greater => b += 1,
+                std::cmp::Ordering::Equal => {
+                    hist[b] = self.hist[a];
+                    a += 1;
+                    b += 1;
+                }
+            }
+        }
+        self.pairs = new;
+        self.hist = hist;
+        self.fpair = vec![[0.0; D]; self.pairs.len()];
+        self.cpair = vec![[0.0; 3]; self.pairs.len()];
+        self.build_incidence();
+        self.skin_state.record(&self.x);
+        self.rebuilds += 1;
+        Ok(())
+    }
+
+    /// CSR of the pairs each particle belongs to: entry `p << 1 | side` (side 1: the particle is
+    /// `j`), in pair order.
+    fn build_incidence(&mut self) {
+        let n = self.x.len();
+        let mut start = vec![0u32; n + 1];
+        for (&i, &j) in self.pairs.i.iter().zip(&self.pairs.j) {
+            start[i as usize + 1] += 1;
+            start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut inc = vec![0u32; start[n] as usize];
+        for (p, (&i, &j)) in self.pairs.i.iter().zip(&self.pairs.j).enumerate() {
+            inc[fill[i as usize] as usize] = (p as u32) << 1;
+            fill[i as usize] += 1;
+            inc[fill[j as usize] as usize] = ((p as u32) << 1) | 1;
+            fill[j as usize] += 1;
+        }
+        self.inc_start = start;
+        self.inc = inc;
+    }
+
+    /// Evaluates all forces and torques at the current positions and (half-step) velocities.
+    /// `dt` is the step the tangential histories advance by (0 at initialisation).
+    pub fn compute_forces(&mut self, dt: f64) -> Result<(), StepError> {
+        let ratio = match self.model {
+            Model::Linear => self.pair_pass(Linear, dt),
+            Model::Hertz => self.pair_pass(Hertz, dt),
+        };
+        let wall_sum = match self.model {
+            Model::Linear => self.particle_pass(Linear, dt),
+            Model::Hertz => self.particle_pass(Hertz, dt),
+        };
+        let (wratio, wall_forces, bad) = wall_sum;
+        for (wl, fw) in self.walls.iter_mut().zip(wall_forces) {
+            wl.force = fw;
+        }
+        let ratio = ratio.max(wratio);
+        if bad.is_some() || ratio.is_nan() {
+            let i = bad.unwrap_or(0);
+            return Err(format!(
+                "non-finite force or position at particle {} (step {})",
+                i, self.steps
+            ));
+        }
+        if ratio > self.max_overlap {
+            return Err(format!(
+                "overlap of {:.4} radii exceeds the limit of {} (step {}); reduce the step or raise `max_overlap`",
+                ratio, self.max_overlap, self.steps
+            ));
+        }
+        Ok(())
+    }
+
+    /// Pair pass; returns the largest overlap / smaller radius (NaN if any was NaN).
+    fn pair_pass<L: ContactLaw>(&mut self, law: L, dt: f64) -> f64 {
+        let view = View {
+            x: &self.x,
+            v: &self.v,
+            w: &self.w,
+            r: &self.r,
+            m: &self.m,
+            mat: &self.mat,
+        };
+        let dom = self.domain;
+        let coef = &self.coef;
+        let nm = self.materials.len();
+        let pi = &self.pairs.i;
+        let pj = &self.pairs.j;
+        let (ratio, dmax) = self
+            .hist
+            .par_chunks_mut(CCHUNK)
+            .zip(self.fpair.par_chunks_mut(CCHUNK))
+            .zip(self.cpair.par_chunks_mut(CCHUNK))
+            .enumerate()
+            .map(|(ch, ((hs, fs), cs))| {
+                let base = ch * CCHUNK;
+                let mut worst = 0.0f64;
+                let mut dmax = 0.0f64;
+                let mut nan = false;
+                for k in 0..hs.len() {
+                    let i = pi[base + k] as usize;
+                    let j = pj[base + k] as usize;
+                    let (q, d) = pair_kernel(
+                        law, &dom, &view, coef, nm, i, j, dt, &mut hs[k], &mut fs[k], &mut cs[k],
+                    );
+                    nan |= q.is_nan();
+                    worst = worst.max(q);
+                    dmax = dmax.max(d);
+                }
+                (if nan { f64::NAN } else { worst }, dmax)
+            })
+            .reduce(
+                || (0.0, 0.0),
+                |a, b| {
+                    let r = if a.0.is_nan() || b.0.is_nan() {
+                        f64::NAN
+                    } else {
+                        a.0.max(b.0)
+                    };
+                    (r, a.1.max(b.1))
+                },
+            );
+        self.max_delta = dmax;
+        ratio
+    }
+
+    /// Particle pass: gathers pair forces, adds walls, gravity and damping. Returns the largest
+    /// wall overlap ratio, the force on each wall, and the first particle with a non-finite value.
+    #[allow(clippy::type_complexity)]
+    fn particle_pass<L: ContactLaw>(
+        &mut self,
+        law: L,
+        dt: f64,
+    ) -> (f64, Vec<[f64; D]>, Option<usize>) {
+        let nw = self.walls.len();
+        let nm = self.materials.len();
+        let walls = &self.walls;
+        let wall_coef = &self.wall_coef;
+        let (x, v, w, r, m, inv_i, mat) = (
+            &self.x,
+            &self.v,
+            &self.w,
+            &self.r,
+            &self.m,
+            &self.inv_i,
+            &self.mat,
+        );
+        let (fpair, cpair, inc, inc_start) = (&self.fpair, &self.cpair, &self.inc, &self.inc_start);
+        let g = self.gravity;
+        let c = self.global_damping;
+        let wchunk = PCHUNK * nw.max(1);
+        let partials: Vec<(f64, f64, Vec<[f64; D]>, Option<usize>)> = self
+            .f
+            .par_chunks_mut(PCHUNK)
+            .zip(self.tq.par_chunks_mut(PCHUNK))
+            .zip(self.wall_hist.par_chunks_mut(wchunk))
+            .zip(self.wall_f.par_chunks_mut(wchunk))
+            .enumerate()
+            .map(|(ch, (((fs, ts), whs), wfs))| {
+                let base = ch * PCHUNK;
+                let mut wsum = vec![[0.0; D]; nw];
+                let mut worst = 0.0f64;
+                let mut dmax = 0.0f64;
+                let mut bad = None;
+                for k in 0..fs.len() {
+                    let i = base + k;
+                    let mut f = scale(&g, m[i]);
+                    let mut csum = [0.0; 3];
+                    for &e in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
+                        let p = (e >> 1) as usize;
+                        if e & 1 == 0 {
+                            f = add(&f, &fpair[p]);
+                        } else {
+                            f = sub(&f, &fpair[p]);
+                        }
+                        for a in 0..3 {
+                            csum[a] += cpair[p][a];
+                        }
+                    }
+                    let mut t = [-r[i] * csum[0], -r[i] * csum[1], -r[i] * csum[2]];
+                    for (wi, wl) in walls.iter().enumerate() {
+                        let cf = &wall_coef[wi * nm + mat[i] as usize];
+                        let (fw, tw, q) = wall_kernel(
+                            law,
+                            wl,
+                            cf,
+                            &x[i],
+                            &v[i],
+                            &w[i],
+                            r[i],
+                            m[i],
+                            dt,
+                            &mut whs[k * nw + wi],
+                        );
+                        wfs[k * nw + wi] = fw;
+                        f = add(&f, &fw);
+                        for a in 0..3 {
+                            t[a] += tw[a];
+                        }
+                        wsum[wi] = sub(&wsum[wi], &fw);
+                        worst = worst.max(q);
+                        dmax = dmax.max(q * r[i]);
+                    }
+                    if c > 0.0 {
+                        f = axpy(&f, -c * m[i], &v[i]);
+                        let ii = 1.0 / inv_i[i];
+                        for a in 0..3 {
+                            t[a] -= c * ii * w[i][a];
+                        }
+                    }
+                    if bad.is_none()
+                        && (f.iter().any(|a| !a.is_finite())
+                            || t.iter().any(|a| !a.is_finite())
+                            || x[i].iter().any(|a| !a.is_finite()))
+                    {
+                        bad = Some(i);
+                    }
+                    fs[k] = f;
+                    ts[k] = if D == 2 { [0.0, 0.0, t[2]] } else { t };
+                }
+                (worst, dmax, wsum, bad)
+            })
+            .collect();
+        let mut worst = 0.0f64;
+        let mut total = vec![[0.0; D]; nw];
+        let mut bad = None;
+        for (q, dm, ws, b) in partials {
+            worst = if q.is_nan() { f64::NAN } else { worst.max(q) };
+            self.max_delta = self.max_delta.max(dm);
+            for (t, s) in total.iter_mut().zip(&ws) {
+                *t = add(t, s);
+            }
+            if bad.is_none() {
+                bad = b;
+            }
+        }
+        (worst, total, bad)
+    }
+
+    /// Advances one velocity-Verlet step of `dt` seconds.
+    pub fn step(&mut self, dt: f64) -> Result<(), StepError> {
+        let h = 0.5 * dt;
+        self.x
+            .par_chunks_mut(PCHUNK)
+            .zip(self.v.par_chunks_mut(PCHUNK))
+            .zip(self.w.par_chunks_mut(PCHUNK))
+            .enumerate()
+            .for_each(|(ch, ((xs, vs), ws))| {
+                let base = ch * PCHUNK;
+                for k in 0..xs.len() {
+                    let i = base + k;
+                    vs[k] = axpy(&vs[k], h * self.inv_m[i], &self.f[i]);
+                    for a in 0..3 {
+                        ws[k][a] += h * self.inv_i[i] * self.tq[i][a];
+                    }
+                    xs[k] = axpy(&xs[k], dt, &vs[k]);
+                }
+            });
+        for wl in self.walls.iter_mut() {
+            let sgn = if wl.upper { -1.0 } else { 1.0 };
+            wl.pos += sgn * wl.vn * dt;
+        }
+        if self
+            .skin_state
+            .needs_rebuild(&self.domain, &self.x, self.skin)
+        {
+            self.rebuild()?;
+        }
+        self.compute_forces(dt)?;
+        self.x
+            .par_chunks_mut(PCHUNK)
+            .zip(self.v.par_chunks_mut(PCHUNK))
+            .zip(self.w.par_chunks_mut(PCHUNK))
+            .enumerate()
+            .for_each(|(ch, ((_xs, vs), ws))| {
+                let base = ch * PCHUNK;
+                for k in 0..vs.len() {
+                    let i = base + k;
+                    vs[k] = axpy(&vs[k], h * self.inv_m[i], &self.f[i]);
+                    for a in 0..3 {
+                        ws[k][a] += h * self.inv_i[i] * self.tq[i][a];
+                    }
+                }
+            });
+        self.update_servos();
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// Area (3D) or length (2D) of a wall: the product of the domain's extents along the other
+    /// axes, taken between walls where an axis has two.
+    pub fn wall_area(&self, wi: usize) -> f64 {
+        let axis = self.walls[wi].axis;
+        (0..D)
+            .filter(|&k| k != axis)
+            .map(|k| self.extent(k))
+            .product()
+    }
+
+    /// Extent of the domain along axis `k`: between the lower and upper walls on that axis if
+    /// both exist, else the box length.
+    pub fn extent(&self, k: usize) -> f64 {
+        let lo = self.walls.iter().find(|w| w.axis == k && !w.upper);
+        let hi = self.walls.iter().find(|w| w.axis == k && w.upper);
+        match (lo, hi) {
+            (Some(a), Some(b)) => b.pos - a.pos,
+            (Some(a), None) => self.domain.hi[k] - a.pos,
+            (None, Some(b)) => b.pos - self.domain.lo[k],
+            (None, None) => self.domain.length(k),
+        }
+    }
+
+    /// Volume (3D) or area (2D) of the domain.
+    pub fn volume(&self) -> f64 {
+        (0..D).map(|k| self.extent(k)).product()
+    }
+
+    fn update_servos(&mut self) {
+        for wi in 0..self.walls.len() {
+            if let WallMotion::Servo { stress, gain } = self.walls[wi].motion {
+                let area = self.wall_area(wi);
+                let wl = &self.walls[wi];
+                // normal force the particles push the wall with (outward: -n)
+                let p = -dot(&wl.force, &wl.normal());
+                let target = gain * (stress * area - p);
+                let v = self.walls[wi].vn;
+                self.walls[wi].vn = v + SERVO_RELAX * (target - v);
+            }
+        }
+    }
+
+    /// Stable step: `dt_fraction` times the contact duration `π / ω` of the stiffest pair, where
+    /// `ω` is the larger of the normal frequency `sqrt(k_n'/m_eff)` and the tangential one
+    /// `sqrt(k_t' (1 + m r²/I) / m_eff)` (rotation makes the tangential spring effectively
+    /// stiffer). For Hertz, `k'` is the linearised stiffness at the larger of `hertz_ref_overlap`
+    /// radii and the largest overlap present. Pairs are bounded by the smallest masses and
+    /// largest radii of each material; walls count as infinitely massive.
+    pub fn stable_step(&self) -> f64 {
+        let nm = self.materials.len();
+        let mut mmin = vec![f64::INFINITY; nm];
+        let mut rmax = vec![0.0f64; nm];
+        for i in 0..self.len() {
+            let a = self.mat[i] as usize;
+            mmin[a] = mmin[a].min(self.m[i]);
+            rmax[a] = rmax[a].max(self.r[i]);
+        }
+        let rot = if D == 2 { 3.0 } else { 3.5 };
+        let law_stiff = |c: &PairCoef, delta: f64, reff: f64| match self.model {
+            Model::Linear => Linear.stiffness(c, delta, reff),
+            Model::Hertz => Hertz.stiffness(c, delta, reff),
+        };
+        let mut omega = 0.0f64;
+        for a in 0..nm {
+            if !mmin[a].is_finite() {
+                continue;
+            }
+            let delta = (self.hertz_ref_overlap * rmax[a]).max(self.max_delta);
+            let mut consider = |c: &PairCoef, meff: f64, reff: f64| {
+                let (kn, kt) = law_stiff(c, delta, reff);
+                omega = omega.max((kn / meff).sqrt()).max((kt * rot / meff).sqrt());
+            };
+            for b in 0..nm {
+                if !mmin[b].is_finite() {
+                    continue;
+                }
+                let meff = mmin[a] * mmin[b] / (mmin[a] + mmin[b]);
+                let reff = rmax[a] * rmax[b] / (rmax[a] + rmax[b]);
+                consider(&self.coef[a * nm + b], meff, reff);
+            }
+            for wi in 0..self.walls.len() {
+                consider(&self.wall_coef[wi * nm + a], mmin[a], rmax[a]);
+            }
+        }
+        if omega > 0.0 {
+            self.dt_fraction * std::f64::consts::PI / omega
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Translational plus rotational kinetic energy (J; J/m in 2D), deterministic.
+    pub fn kinetic_energy(&self) -> f64 {
+        grainflow_runtime::par::sum(self.len(), |i| {
+            let w2 = if D == 2 {
+                self.w[i][2] * self.w[i][2]
+            } else {
+                self.w[i][0] * self.w[i][0]
+                    + self.w[i][1] * self.w[i][1]
+                    + self.w[i][2] * self.w[i][2]
+            };
+            0.5 * self.m[i] * dot(&self.v[i], &self.v[i]) + 0.5 * w2 / self.inv_i[i]
+        })
+    }
+
+    /// Number of touching particle pairs and particle-wall contacts.
+    pub fn contact_counts(&self) -> (usize, usize) {
+        let pp = self.pairs_in_contact().count();
+        let pw = self
+            .wall_f
+            .iter()
+            .filter(|f| f.iter().any(|a| *a != 0.0))
+            .count();
+        (pp, pw)
+    }
+
+    /// Indices of pairs whose particles overlap now.
+    pub fn pairs_in_contact(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.pairs.len()).filter(move |&p| {
+            let (i, j) = (self.pairs.i[p] as usize, self.pairs.j[p] as usize);
+            let d = self.separation(i, j);
+            let rs = self.r[i] + self.r[j];
+            dot(&d, &d) < rs * rs
+        })
+    }
+
+    /// `x_i - x_j`, minimum image.
+    pub fn separation(&self, i: usize, j: usize) -> [f64; D] {
+        let mut d = sub(&self.x[i], &self.x[j]);
+        self.domain.min_image(&mut d);
+        d
+    }
+
+    /// Contact part of the stress tensor by eq. (4.7), `σ_ab = (1/V) Σ_c l_a f_b`, with `l` the
+    /// branch vector from `j` to `i` and `f` the force on `i` (compression positive); a wall
+    /// contact's branch runs from the contact point to the particle centre. Row-major 3x3.
+    pub fn stress(&self) -> [f64; 9] {
+        let mut s = [0.0; 9];
+        for p in 0..self.pairs.len() {
+            let f = &self.fpair[p];
+            if f.iter().all(|a| *a == 0.0) {
+                continue;
+            }
+            let l = self.separation(self.pairs.i[p] as usize, self.pairs.j[p] as usize);
+            for a in 0..D {
+                for b in 0..D {
+                    s[a * 3 + b] += l[a] * f[b];
+                }
+            }
+        }
+        let nw = self.walls.len();
+        for i in 0..self.len() {
+            for (wi, wl) in self.walls.iter().enumerate() {
+                let f = &self.wall_f[i * nw + wi];
+                if f.iter().all(|a| *a == 0.0) {
+                    continue;
+                }
+                let h = self.wall_gap(wl, &self.x[i]);
+                let l = scale(&wl.normal(), h);
+                for a in 0..D {
+                    for b in 0..D {
+                        s[a * 3 + b] += l[a] * f[b];
+                    }
+                }
+            }
+        }
+        let v = self.volume();
+        for c in s.iter_mut() {
+            *c /= v;
+        }
+        s
+    }
+
+    /// Distance from a point to a wall along its inward normal.
+    pub fn wall_gap(&self, wl: &Wall<D>, x: &[f64; D]) -> f64 {
+        if wl.upper {
+            wl.pos - x[wl.axis]
+        } else {
+            x[wl.axis] - wl.pos
+        }
+    }
+
+    /// Solid fraction: particle volume (area in 2D) over the domain volume.
+    pub fn solid_fraction(&self) -> f64 {
+        let pi = std::f64::consts::PI;
+        let vp: f64 = self
+            .r
+            .iter()
+            .map(|r| {
+                if D == 2 {
+                    pi * r * r
+                } else {
+                    4.0 / 3.0 * pi * r * r * r
+                }
+            })
+            .sum();
+        vp / self.volume()
+    }
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pair_kernel<L: ContactLaw, const D: usize>(
+    law: L,
+    dom: &Domain<D>,
+    p: &View<'_, D>,
+    coef: &[PairCoef],
+    nm: usize,
+    i: usize,
+    j: usize,
+    dt: f64,
+    hist: &mut [f64; D],
+    fout: &mut [f64; D],
+    cout: &mut [f64; 3],
+) -> (f64, f64) {
+    let mut d = sub(&p.x[i], &p.x[j]);
+    dom.min_image(&mut d);
+    let dist2 = dot(&d, &d);
+    let (ri, rj) = (p.r[i], p.r[j]);
+    let rs = ri + rj;
+    if dist2 >= rs * rs {
+        *hist = [0.0; D];
+        *fout = [0.0; D];
+        *cout = [0.0; 3];
+        return (0.0, 0.0);
+    }
+    let dist = dist2.sqrt();
+    let n = scale(&d, 1.0 / dist);
+    let delta = rs - dist;
+    let mut wsum = [0.0; 3];
+    for a in 0..3 {
+        wsum[a] = ri * p.w[i][a] + rj * p.w[j][a];
+    }
+    let vrel = sub(&sub(&p.v[i], &p.v[j]), &cross_wr(&wsum, &n));
+    let vn = dot(&vrel, &n);
+    let vt = axpy(&vrel, -vn, &n);
+    let (mi, mj) = (p.m[i], p.m[j]);
+    let meff = mi * mj / (mi + mj);
+    let reff = ri * rj / rs;
+    let c = &coef[p.mat[i] as usize * nm + p.mat[j] as usize];
+    let (fnm, kt) = law.normal_and_kt(c, delta, vn, meff, reff);
+    let t = tangential(hist, &n, &vt, dt, kt, c.mu, fnm.abs());
+    *fout = axpy(&t.ft, fnm, &n);
+    *cout = cross_rf(&n, &t.ft);
+    (delta / ri.min(rj), delta)
+}
+
+/// Particle-wall contact: the wall acts as a body of infinite mass and radius (`m_eff = m_i`,
+/// `R_eff = r_i`). Returns the force and torque on the particle and the overlap ratio.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn wall_kernel<L: ContactLaw, const D: usize>(
+    law: L,
+    wl: &Wall<D>,
+    c: &PairCoef,
+    x: &[f64; D],
+    v: &[f64; D],
+    w: &[f64; 3],
+    r: f64,
+    m: f64,
+    dt: f64,
+    hist: &mut [f64; D],
+) -> ([f64; D], [f64; 3], f64) {
+    let h = if wl.upper {
+        wl.pos - x[wl.axis]
+    } else {
+        x[wl.axis] - wl.pos
+    };
+    let delta = r - h;
+    if delta.is_nan() || delta <= 0.0 {
+        *hist = [0.0; D];
+        return ([0.0; D], [0.0; 3], if h.is_nan() { f64::NAN } else { 0.0 });
+    }
+    let n = wl.normal();
+    let mut vwall = wl.vt;
+    vwall[wl.axis] = 0.0;
+    let vwall = axpy(&vwall, wl.vn, &n);
+    let vrel = sub(
+        &sub(v, &vwall),
+        &cross_wr(&[r * w[0], r * w[1], r * w[2]], &n),
+    );
+    let vn = dot(&vrel, &n);
+    let vt = axpy(&vrel, -vn, &n);
+    let (fnm, kt) = law.normal_and_kt(c, delta, vn, m, r);
+    let t = if c.mu > 0.0 {
+        tangential(hist, &n, &vt, dt, kt, c.mu, fnm.abs()).ft
+    } else {
+        [0.0; D]
+    };
+    let f = axpy(&t, fnm, &n);
+    let cn = cross_rf(&n, &t);
+    (f, [-r * cn[0], -r * cn[1], -r * cn[2]], delta / r)
+}
+
+/// Snapshot of the mutable state (constant data — radii, masses, materials — is rebuilt from the
+/// configuration). Vectors are flattened so the layout is independent of `D`.
+#[derive(Serialize, Deserialize)]
+pub struct DemState {
+    pub x: Vec<f64>,
+    pub v: Vec<f64>,
+    pub w: Vec<f64>,
+    pub f: Vec<f64>,
+    pub tq: Vec<f64>,
+    pub pi: Vec<u32>,
+    pub pj: Vec<u32>,
+    pub hist: Vec<f64>,
+    pub fpair: Vec<f64>,
+    pub cpair: Vec<f64>,
+    pub wall_hist: Vec<f64>,
+    pub wall_f: Vec<f64>,
+    pub walls: Vec<(f64, f64, Vec<f64>)>,
+    pub x_ref: Vec<f64>,
+    pub max_delta: f64,
+    pub steps: u64,
+    pub rebuilds: u64,
+}
+
+fn flat<const K: usize>(v: &[[f64; K]]) -> Vec<f64> {
+    v.iter().flatten().copied().collect()
+}
+
+fn unflat<const K: usize>(v: &[f64], n: usize, what: &str) -> Result<Vec<[f64; K]>, String> {
+    if v.len() != n * K {
+        return Err(format!(
+            "snapshot `{what}` has {} numbers, expected {}",
+            v.len(),
+            n * K
+        ));
+    }
+    Ok(v.chunks_exact(K)
+        .map(|c| {
+            let mut a = [0.0; K];
+            a.copy_from_slice(c);
+            a
+        })
+        .collect())
+}
+
+impl<const D: usize> Dem<D> {
+    pub fn state(&self) -> DemState {
+        DemState {
+            x: flat(&self.x),
+            v: flat(&self.v),
+            w: flat(&self.w),
+            f: flat(&self.f),
+            tq: flat(&self.tq),
+            pi: self.pairs.i.clone(),
+            pj: self.pairs.j.clone(),
+            hist: flat(&self.hist),
+            fpair: flat(&self.fpair),
+            cpair: flat(&self.cpair),
+            wall_hist: flat(&self.wall_hist),
+            wall_f: flat(&self.wall_f),
+            walls: self
+                .walls
+                .iter()
+                .map(|w| (w.pos, w.vn, w.force.to_vec()))
+                .collect(),
+            x_ref: flat(&self.skin_state.x_ref),
+            max_delta: self.max_delta,
+            steps: self.steps,
+            rebuilds: self.rebuilds,
+        }
+    }
+
+    pub fn set_state(&mut self, s: DemState) -> Result<(), String> {
+        let n = self.len();
+        let np = s.pi.len();
+        let nw = self.walls.len();
+        if s.pj.len() != np || s.walls.len() != nw {
+            return Err("snapshot does not match this configuration".into());
+        }
+        if s.pi.iter().chain(&s.pj).any(|&k| k as usize >= n) {
+            return Err("snapshot pair index out of range".into());
+        }
+        self.x = unflat(&s.x, n, "x")?;
+        self.v = unflat(&s.v, n, "v")?;
+        self.w = unflat(&s.w, n, "w")?;
+        self.f = unflat(&s.f, n, "f")?;
+        self.tq = unflat(&s.tq, n, "tq")?;
+        self.hist = unflat(&s.hist, np, "hist")?;
+        self.fpair = unflat(&s.fpair, np, "fpair")?;
+        self.cpair = unflat(&s.cpair, np, "cpair")?;
+        self.wall_hist = unflat(&s.wall_hist, n * nw.max(1), "wall_hist")?;
+        self.wall_f = unflat(&s.wall_f, n * nw.max(1), "wall_f")?;
+        self.skin_state.x_ref = unflat(&s.x_ref, n, "x_ref")?;
+        self.pairs = PairList { i: s.pi, j: s.pj };
+        for (wl, (pos, vn, force)) in self.walls.iter_mut().zip(s.walls) {
+            wl.pos = pos;
+            wl.vn = vn;
+            wl.force = crate::geom::from_slice(&force).ok_or("snapshot wall force size")?;
+        }
+        self.max_delta = s.max_delta;
+        self.steps = s.steps;
+        self.rebuilds = s.rebuilds;
+        self.build_incidence();
+        Ok(())
+    }
+
+    /// Net contact force and torque residual of particle `i` (all forces but gravity and
+    /// background damping), for equilibrium checks.
+    pub fn contact_resultant(&self, i: usize) -> ([f64; D], [f64; 3]) {
+        let mut f = [0.0; D];
+        let mut csum = [0.0; 3];
+        for &e in &self.inc[self.inc_start[i] as usize..self.inc_start[i + 1] as usize] {
+            let p = (e >> 1) as usize;
+            f = if e & 1 == 0 {
+                add(&f, &self.fpair[p])
+            } else {
+                sub(&f, &self.fpair[p])
+            };
+            for a in 0..3 {
+                csum[a] += self.cpair[p][a];
+            }
+        }
+        let mut t = scale(&csum, -self.r[i]);
+        let nw = self.walls.len();
+        for (wi, wl) in self.walls.iter().enumerate() {
+            let fw = self.wall_f[i * nw + wi];
+            f = add(&f, &fw);
+            let n = wl.normal();
+            let ft = axpy(&fw, -dot(&fw, &n), &n);
+            let cn = cross_rf(&n, &ft);
+            for a in 0..3 {
+                t[a] -= self.r[i] * cn[a];
+            }
+        }
+        (f, t)
+    }
+
+    /// Magnitudes of all non-zero contact forces (pairs and walls).
+    pub fn contact_force_magnitudes(&self) -> Vec<f64> {
+        self.fpair
+            .iter()
+            .chain(self.wall_f.iter())
+            .map(|f| dot(f, f).sqrt())
+            .filter(|m| *m > 0.0)
+            .collect()
+    }
+
+    /// z component helper for 2D angular quantities.
+    pub fn spin_z(&self, i: usize) -> f64 {
+        self.w[i][2]
+    }
+
+    /// Component `k` of particle `i`'s position (zero beyond the dimension).
+    pub fn coord(&self, i: usize, k: usize) -> f64 {
+        comp(&self.x[i], k)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::random_packing;
+
+    /// A frictional Hertz pile settling on a frictional wall, sticking contacts included.
+    fn pile(periodic: bool) -> Dem<3> {
+        let lo = [0.0; 3];
+        let hi = [0.012, 0.03, 0.012];
+        let per = [periodic, false, periodic];
+        let mat = Material {
+            density: 2500.0,
+            kn: 1e8,
+            kt: 0.5e8,
+            damp: 1e7,
+            mu: 0.5,
+        };
+        let mut s = Setup::new(
+            Model::Hertz,
+            vec![mat],
+            Domain {
+                lo,
+                hi,
+                periodic: per,
+            },
+        );
+        s.particles = random_packing(300, 0.8e-3, 1.2e-3, lo, hi, per, 11, 0, 0.1).unwrap();
+        let wall = |axis: usize, upper: bool, pos: f64| Wall {
+            axis,
+            upper,
+            pos,
+            motion: WallMotion::Fixed,
+            vn: 0.0,
+            vt: [0.0; 3],
+            mu: 0.5,
+            force: [0.0; 3],
+        };
+        s.walls = vec![wall(1, false, 0.0)];
+        if !periodic {
+            // a box instead of periodic sides
+            for axis in [0, 2] {
+                s.walls.push(wall(axis, false, 0.0));
+                s.walls.push(wall(axis, true, hi[axis]));
+            }
+        }
+        // strong gravity: a dense, mostly sticking pile within a few thousand steps
+        s.gravity = [0.0, -100.0, 0.0];
+        Dem::new(s).unwrap()
+    }
+
+    fn run(d: &mut Dem<3>, steps: usize, rebuild_every_step: bool) {
+        let dt = d.stable_step();
+        for _ in 0..steps {
+            if rebuild_every_step {
+                d.rebuild().unwrap();
+            }
+            d.step(dt).unwrap();
+        }
+    }
+
+    fn bits(d: &Dem<3>) -> Vec<u64> {
+        d.x.iter()
+            .chain(d.v.iter())
+            .flatten()
+            .chain(d.w.iter().flatten())
+            .map(|a| a.to_bits())
+            .collect()
+    }
+
+    #[test]
+    fn bit_identical_for_one_and_two_threads() {
+        let go = |t: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let mut d = pile(true);
+                    run(&mut d, 20000, false);
+                    assert!(d.contact_counts().0 > 300);
+                    (bits(&d), d.kinetic_energy().to_bits())
+                })
+        };
+        assert_eq!(go(1), go(2));
+    }
+
+    #[test]
+    fn tangential_history_survives_neighbour_list_rebuilds() {
+        // Rebuilding every step changes the list (different skin margins), never the physics:
+        // non-touching pairs contribute exact zeros, and touching pairs carry their history.
+        let mut a = pile(false);
+        let mut b = pile(false);
+        run(&mut a, 20000, false);
+        run(&mut b, 20000, true);
+        assert!(a.rebuilds < b.rebuilds);
+        let sticking = a
+            .hist
+            .iter()
+            .filter(|h| h.iter().any(|c| *c != 0.0))
+            .count();
+        assert!(sticking > 50, "only {sticking} contacts with history");
+        assert_eq!(bits(&a), bits(&b));
+    }
+
+    #[test]
+    fn disk_and_sphere_mass_and_inertia() {
+        let pi = std::f64::consts::PI;
+        let (m2, ii2) = mass_and_inv_inertia::<2>(1000.0, 0.5);
+        assert!((m2 - 1000.0 * pi * 0.25).abs() < 1e-12);
+        assert!((1.0 / ii2 - 0.5 * m2 * 0.25).abs() < 1e-12);
+        let (m3, ii3) = mass_and_inv_inertia::<3>(1000.0, 0.5);
+        assert!((m3 - 1000.0 * 4.0 / 3.0 * pi * 0.125).abs() < 1e-12);
+        assert!((1.0 / ii3 - 0.4 * m3 * 0.25).abs() < 1e-12);
+    }
+}

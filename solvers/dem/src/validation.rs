@@ -1,0 +1,668 @@
+//! `grainflow validate dem`: known-answer cases run directly on the solver, each returning
+//! [`CheckLine`]s against an analytic result, an independent integration or a conservation law.
+//!
+//! 1. `hertz_head_on`: undamped Hertz collision — duration against Hertz theory
+//!    ([`crate::model::hertz::contact_duration`]) within 1 %, kinetic energy before/after within
+//!    1e-6 relative.
+//! 2. `linear_restitution`: `e = exp(-π ζ / sqrt(1 - ζ²))` within 0.5 %; `hertz_restitution`: the
+//!    damped Hertz restitution against an RK4 integration of the two-body contact ODE
+//!    ([`hertz_restitution_rk4`], written separately from the solver) within 1 % for impact speeds
+//!    0.1-10 m/s (Fig. 4.3b).
+//! 3. `oblique`: sliding impact of two spheres (and disks); rebound tangential and angular
+//!    velocities against the rigid-body gross-sliding Coulomb limit within 1 %.
+//! 4. `pile`: a settled pile under gravity (3D and 2D): bottom-wall force = total weight within
+//!    0.5 %.
+//! 5. `oedometer_2d`: ch. 2.4 — 58 disks, servo top wall at 30 kPa, frictionless walls: top and
+//!    bottom reactions = σ × width within 0.5 %, force and moment residuals < 1e-6 of the mean
+//!    contact force.
+//!
+//! Collisions are resolved with a fixed number of steps per contact duration (stated in each
+//! case); the piles and the oedometer use the solver's own stable step.
+
+use crate::cells::Domain;
+use crate::config::random_packing;
+use crate::model::{hertz, linear, Model};
+use crate::solver::{Dem, Material, ParticleInit, Setup, Wall, WallMotion};
+use grainflow_runtime::{CheckLine, ErrorKind};
+use std::time::Instant;
+
+/// All DEM validation check lines. `quick` shrinks the slowest cases (fewer impact speeds and
+/// particles); tolerances are the same.
+pub fn validation(quick: bool) -> Vec<CheckLine> {
+    let mut out = Vec::new();
+    out.extend(hertz_head_on());
+    out.extend(linear_restitution());
+    out.extend(hertz_restitution(quick));
+    out.extend(oblique::<3>());
+    out.extend(oblique::<2>());
+    out.extend(pile::<3>(quick));
+    out.extend(pile::<2>(quick));
+    out.extend(oedometer_2d());
+    out
+}
+
+const R: f64 = 1e-3;
+const RHO: f64 = 2500.0;
+
+/// Two equal particles on the x axis, gap `gap`, approaching with relative normal speed `vn`
+/// and relative tangential (y) speed `vt`; symmetric velocities.
+/// `y_offset` is the initial `y_1 - y_2`.
+fn pair_setup<const D: usize>(
+    model: Model,
+    mat: Material,
+    vn: f64,
+    vt: f64,
+    gap: f64,
+    y_offset: f64,
+) -> Setup<D> {
+    let dom = Domain {
+        lo: [-1.0; D],
+        hi: [1.0; D],
+        periodic: [false; D],
+    };
+    let mut s = Setup::new(model, vec![mat], dom);
+    let mut x1 = [0.0; D];
+    let mut x2 = [0.0; D];
+    // centre distance 2R + gap at the start
+    let dx = ((2.0 * R + gap).powi(2) - y_offset * y_offset).sqrt();
+    x1[0] = -0.5 * dx;
+    x2[0] = 0.5 * dx;
+    x1[1] = 0.5 * y_offset;
+    x2[1] = -0.5 * y_offset;
+    let mut v1 = [0.0; D];
+    let mut v2 = [0.0; D];
+    v1[0] = 0.5 * vn;
+    v2[0] = -0.5 * vn;
+    v1[1] = 0.5 * vt;
+    v2[1] = -0.5 * vt;
+    s.particles = vec![
+        ParticleInit {
+            x: x1,
+            v: v1,
+            w: [0.0; 3],
+            r: R,
+            mat: 0,
+        },
+        ParticleInit {
+            x: x2,
+            v: v2,
+            w: [0.0; 3],
+            r: R,
+            mat: 0,
+        },
+    ];
+    s
+}
+
+fn overlap<const D: usize>(d: &Dem<D>) -> f64 {
+    let s = d.separation(0, 1);
+    d.r[0] + d.r[1] - crate::geom::dot(&s, &s).sqrt()
+}
+
+/// Result of a resolved two-body collision.
+struct Collision<const D: usize> {
+    duration: f64,
+    before: Dem<D>,
+    after: Dem<D>,
+}
+
+/// Steps `dt` until the pair has touched and separated (or `max_steps`); contact start and end
+/// are located by linear interpolation of the overlap between steps.
+fn collide<const D: usize>(s: Setup<D>, dt: f64, max_steps: usize) -> Result<Collision<D>, String> {
+    let mut d = Dem::new(s)?;
+    let before = d.clone();
+    let mut t = 0.0;
+    let mut prev = overlap(&d);
+    let mut t_in = None;
+    let mut t_out = None;
+    for _ in 0..max_steps {
+        d.step(dt)?;
+        t += dt;
+        let o = overlap(&d);
+        if t_in.is_none() && prev <= 0.0 && o > 0.0 {
+            t_in = Some(t - dt + dt * (-prev) / (o - prev));
+        }
+        if t_in.is_some() && prev > 0.0 && o <= 0.0 {
+            t_out = Some(t - dt + dt * prev / (prev - o));
+            break;
+        }
+        prev = o;
+    }
+    match (t_in, t_out) {
+        (Some(a), Some(b)) => {
+            // a few more steps so the pair is clearly apart
+            for _ in 0..3 {
+                d.step(dt)?;
+            }
+            Ok(Collision {
+                duration: b - a,
+                before,
+                after: d,
+            })
+        }
+        _ => Err("the particles did not complete a collision".into()),
+    }
+}
+
+fn fail(
+    name: &str,
+    reference: f64,
+    tol: f64,
+    kind: ErrorKind,
+    t0: Instant,
+    why: &str,
+) -> CheckLine {
+    tracing::error!("{name}: {why}");
+    #[cfg(test)]
+    eprintln!("{name}: {why}");
+    CheckLine::new(
+        name,
+        f64::NAN,
+        reference,
+        tol,
+        kind,
+        t0.elapsed().as_secs_f64(),
+    )
+}
+
+/// Case 1: undamped head-on Hertz collision, 2000 steps per contact duration.
+pub fn hertz_head_on() -> Vec<CheckLine> {
+    let t0 = Instant::now();
+    let mat = Material {
+        density: RHO,
+        kn: 1e9,
+        kt: 0.5e9,
+        damp: 0.0,
+        mu: 0.3,
+    };
+    let v0 = 1.0;
+    let (m, _) = crate::solver::mass_and_inv_inertia::<3>(RHO, R);
+    let tc = hertz::contact_duration(mat.kn, 0.5 * m, 0.5 * R, v0);
+    let gap = 0.05 * R;
+    let dt = tc / 2000.0;
+    let steps = (gap / v0 / dt) as usize + 4000;
+    let s = pair_setup::<3>(Model::Hertz, mat, v0, 0.0, gap, 0.0);
+    match collide(s, dt, steps) {
+        Ok(c) => {
+            let e0 = c.before.kinetic_energy();
+            let e1 = c.after.kinetic_energy();
+            let w = t0.elapsed().as_secs_f64();
+            vec![
+                CheckLine::new(
+                    "dem.hertz_head_on.duration",
+                    c.duration,
+                    tc,
+                    0.01,
+                    ErrorKind::Relative,
+                    w,
+                ),
+                CheckLine::new(
+                    "dem.hertz_head_on.energy",
+                    e1,
+                    e0,
+                    1e-6,
+                    ErrorKind::Relative,
+                    w,
+                ),
+            ]
+        }
+        Err(why) => vec![
+            fail(
+                "dem.hertz_head_on.duration",
+                tc,
+                0.01,
+                ErrorKind::Relative,
+                t0,
+                &why,
+            ),
+            fail(
+                "dem.hertz_head_on.energy",
+                1.0,
+                1e-6,
+                ErrorKind::Relative,
+                t0,
+                &why,
+            ),
+        ],
+    }
+}
+
+/// Relative normal rebound velocity over the approach velocity.
+fn restitution_of<const D: usize>(c: &Collision<D>) -> f64 {
+    let before = c.before.v[1][0] - c.before.v[0][0];
+    let after = c.after.v[1][0] - c.after.v[0][0];
+    -after / before
+}
+
+/// Case 2a: linear spring-dashpot restitution for ζ = 0.05, 0.2, 0.5, 1000 steps per contact.
+pub fn linear_restitution() -> Vec<CheckLine> {
+    let mut out = Vec::new();
+    for zeta in [0.05, 0.2, 0.5] {
+        let t0 = Instant::now();
+        let mat = Material {
+            density: RHO,
+            kn: 1e4,
+            kt: 1e4,
+            damp: zeta,
+            mu: 0.0,
+        };
+        let (m, _) = crate::solver::mass_and_inv_inertia::<3>(RHO, R);
+        let tc = std::f64::consts::PI / (mat.kn / (0.5 * m) * (1.0 - zeta * zeta)).sqrt();
+        let dt = tc / 1000.0;
+        let gap = 0.02 * R;
+        let v0 = 0.1;
+        let s = pair_setup::<3>(Model::Linear, mat, v0, 0.0, gap, 0.0);
+        let name = format!("dem.linear_restitution.zeta_{zeta}");
+        let e_ref = linear::restitution(zeta);
+        match collide(s, dt, (gap / v0 / dt) as usize + 3000) {
+            Ok(c) => out.push(CheckLine::new(
+                &name,
+                restitution_of(&c),
+                e_ref,
+                0.005,
+                ErrorKind::Relative,
+                t0.elapsed().as_secs_f64(),
+            )),
+            Err(why) => out.push(fail(&name, e_ref, 0.005, ErrorKind::Relative, t0, &why)),
+        }
+    }
+    out
+}
+
+/// Independent reference: RK4 integration of the two-body Hertz contact ODE
+/// `m_eff δ'' = -sqrt(R_eff δ) (k_n δ + m_eff γ_n δ')` from `δ = 0, δ' = v0` until `δ` returns to
+/// zero, with `steps` steps per undamped contact duration; returns `e = -δ'_end / v0`. The last
+/// step is cut by bisection on its length so the exit lands on `δ = 0`.
+pub fn hertz_restitution_rk4(
+    kn: f64,
+    gamma_n: f64,
+    meff: f64,
+    reff: f64,
+    v0: f64,
+    steps: usize,
+) -> f64 {
+    let acc = |d: f64, u: f64| {
+        if d <= 0.0 {
+            0.0
+        } else {
+            -(reff * d).sqrt() * (kn * d + meff * gamma_n * u) / meff
+        }
+    };
+    let rk4 = |d: f64, u: f64, h: f64| {
+        let (k1d, k1u) = (u, acc(d, u));
+        let (k2d, k2u) = (u + 0.5 * h * k1u, acc(d + 0.5 * h * k1d, u + 0.5 * h * k1u));
+        let (k3d, k3u) = (u + 0.5 * h * k2u, acc(d + 0.5 * h * k2d, u + 0.5 * h * k2u));
+        let (k4d, k4u) = (u + h * k3u, acc(d + h * k3d, u + h * k3u));
+        (
+            d + h / 6.0 * (k1d + 2.0 * k2d + 2.0 * k3d + k4d),
+            u + h / 6.0 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u),
+        )
+    };
+    let h = hertz::contact_duration(kn, meff, reff, v0) / steps as f64;
+    let (mut d, mut u) = (0.0, v0);
+    for _ in 0..10 * steps {
+        let (d1, u1) = rk4(d, u, h);
+        if d1 <= 0.0 && u1 < 0.0 {
+            // bisect the step length for the exit time
+            let (mut a, mut b) = (0.0, h);
+            for _ in 0..60 {
+                let c = 0.5 * (a + b);
+                if rk4(d, u, c).0 > 0.0 {
+                    a = c;
+                } else {
+                    b = c;
+                }
+            }
+            return -rk4(d, u, b).1 / v0;
+        }
+        d = d1;
+        u = u1;
+    }
+    f64::NAN
+}
+
+/// γ_n of the Hertz restitution cases (1/(m·s)): e ≈ 0.81 at 0.1 m/s falling to ≈ 0.59 at
+/// 10 m/s (1 mm grains of 2500 kg/m³, k_n = 1 GPa).
+pub const HERTZ_GAMMA_N: f64 = 5.0e8;
+/// k_n of the Hertz restitution cases (Pa).
+pub const HERTZ_KN: f64 = 1e9;
+
+/// Case 2b: damped Hertz restitution vs RK4 over impact speeds 0.1-10 m/s, 1000 DEM steps per
+/// contact duration.
+pub fn hertz_restitution(quick: bool) -> Vec<CheckLine> {
+    let speeds: &[f64] = if quick {
+        &[0.1, 1.0, 10.0]
+    } else {
+        &[0.1, 0.3, 1.0, 3.0, 10.0]
+    };
+    let mut out = Vec::new();
+    for &v0 in speeds {
+        let t0 = Instant::now();
+        let mat = Material {
+            density: RHO,
+            kn: HERTZ_KN,
+            kt: 0.5 * HERTZ_KN,
+            damp: HERTZ_GAMMA_N,
+            mu: 0.0,
+        };
+        let (m, _) = crate::solver::mass_and_inv_inertia::<3>(RHO, R);
+        let tc = hertz::contact_duration(mat.kn, 0.5 * m, 0.5 * R, v0);
+        let e_ref = hertz_restitution_rk4(mat.kn, mat.damp, 0.5 * m, 0.5 * R, v0, 100_000);
+        let dt = tc / 1000.0;
+        let gap = 0.01 * R;
+        let s = pair_setup::<3>(Model::Hertz, mat, v0, 0.0, gap, 0.0);
+        let name = format!("dem.hertz_restitution.v_{v0}");
+        match collide(s, dt, (gap / v0 / dt) as usize + 5000) {
+            Ok(c) => out.push(CheckLine::new(
+                &name,
+                restitution_of(&c),
+                e_ref,
+                0.01,
+                ErrorKind::Relative,
+                t0.elapsed().as_secs_f64(),
+            )),
+            Err(why) => out.push(fail(&name, e_ref, 0.01, ErrorKind::Relative, t0, &why)),
+        }
+    }
+    out
+}
+
+/// Case 3: oblique sliding impact (Hertz, μ = 0.3, relative normal 1 m/s, tangential 5 m/s, so
+/// the contact slides throughout). Rigid-body Coulomb limit with the measured restitution `e`:
+/// normal impulse `J = m_eff (1 + e) v_n`, each body's tangential speed changes by `μ J / m` and
+/// its spin by `μ J r / I` (`I = 2/5 m r²` spheres, `1/2 m r²` disks). The rigid-body limit
+/// assumes a fixed normal, so the grains are stiff (k_n = 10 GPa, contact ~10 µs) and offset in `y`
+/// so that their line of centres is along `x` at mid-contact; the normal turns by ±0.6° during
+/// the contact. 4000 steps per contact duration.
+pub fn oblique<const D: usize>() -> Vec<CheckLine> {
+    let t0 = Instant::now();
+    let mu = 0.3;
+    let kn = 1e10;
+    let mat = Material {
+        density: RHO,
+        kn,
+        kt: 0.5 * kn,
+        damp: HERTZ_GAMMA_N,
+        mu,
+    };
+    let (vn, vt) = (1.0, 5.0);
+    let (m, inv_i) = crate::solver::mass_and_inv_inertia::<D>(RHO, R);
+    // disks per unit thickness are heavier: scale k_n with the mass for the same contact time
+    let mat = Material {
+        kn: kn * m / crate::solver::mass_and_inv_inertia::<3>(RHO, R).0,
+        kt: 0.5 * kn * m / crate::solver::mass_and_inv_inertia::<3>(RHO, R).0,
+        ..mat
+    };
+    let tc = hertz::contact_duration(mat.kn, 0.5 * m, 0.5 * R, vn);
+    let dt = tc / 4000.0;
+    let gap = 1e-3 * R;
+    // y_1 - y_2 grows at vt: zero at mid-contact
+    let y0 = -vt * (gap / vn + 0.5 * tc);
+    let s = pair_setup::<D>(Model::Hertz, mat, vn, vt, gap, y0);
+    let tag = if D == 2 { "disks" } else { "spheres" };
+    let n1 = format!("dem.oblique_{tag}.tangential_velocity");
+    let n2 = format!("dem.oblique_{tag}.angular_velocity");
+    match collide(s, dt, (gap / vn / dt) as usize + 12000) {
+        Ok(c) => {
+            let e = restitution_of(&c);
+            let j = 0.5 * m * (1.0 + e) * vn;
+            let vt_ref = 0.5 * vt - mu * j / m;
+            // friction on particle 1 points -y at its +x contact point: spin about -z
+            let w_ref = -mu * j * R * inv_i;
+            let w = t0.elapsed().as_secs_f64();
+            vec![
+                CheckLine::new(&n1, c.after.v[0][1], vt_ref, 0.01, ErrorKind::Relative, w),
+                CheckLine::new(&n2, c.after.w[0][2], w_ref, 0.01, ErrorKind::Relative, w),
+            ]
+        }
+        Err(why) => vec![
+            fail(&n1, 0.0, 0.01, ErrorKind::Relative, t0, &why),
+            fail(&n2, 0.0, 0.01, ErrorKind::Relative, t0, &why),
+        ],
+    }
+}
+
+fn wall<const D: usize>(axis: usize, upper: bool, pos: f64, motion: WallMotion) -> Wall<D> {
+    Wall {
+        axis,
+        upper,
+        pos,
+        motion,
+        vn: 0.0,
+        vt: [0.0; D],
+        mu: 0.0,
+        force: [0.0; D],
+    }
+}
+
+/// Case 4: a pile settled under gravity on a bottom wall, periodic sideways (linear model,
+/// ζ = 0.3, μ = 0.5, background damping while settling). Bottom-wall force vs total weight.
+pub fn pile<const D: usize>(quick: bool) -> Vec<CheckLine> {
+    let t0 = Instant::now();
+    let name = format!("dem.pile_{D}d.bottom_force_over_weight");
+    let run = || -> Result<(f64, f64), String> {
+        let n = match (D, quick) {
+            (3, false) => 400,
+            (3, true) => 200,
+            (_, false) => 300,
+            (_, true) => 150,
+        };
+        let width = 12.0 * R;
+        let height = if D == 3 { 60.0 * R } else { 120.0 * R };
+        let mut lo = [0.0; D];
+        let mut hi = [width; D];
+        let mut periodic = [true; D];
+        lo[1] = 0.0;
+        hi[1] = height;
+        periodic[1] = false;
+        let mat = Material {
+            density: RHO,
+            kn: if D == 3 { 1e3 } else { 1e6 },
+            kt: if D == 3 { 1e3 } else { 1e6 },
+            damp: 0.3,
+            mu: 0.5,
+        };
+        let dom = Domain { lo, hi, periodic };
+        let mut s = Setup::new(Model::Linear, vec![mat], dom);
+        s.particles = random_packing(n, 0.8 * R, 1.2 * R, lo, hi, periodic, 7, 0, 0.0)?;
+        let mut w = wall::<D>(1, false, 0.0, WallMotion::Fixed);
+        w.mu = 0.5;
+        s.walls = vec![w];
+        let mut g = [0.0; D];
+        g[1] = -9.81;
+        s.gravity = g;
+        s.global_damping = 40.0;
+        let mut d = Dem::new(s)?;
+        let weight: f64 = d.m.iter().sum::<f64>() * 9.81;
+        let dt = d.stable_step();
+        // fall at terminal speed g/c ≈ 0.25 m/s, then relax
+        let settle = 0.6;
+        let steps = (settle / dt) as usize;
+        for _ in 0..steps {
+            d.step(dt)?;
+        }
+        // then without background damping, so it exerts no force on the pile
+        d.global_damping = 0.0;
+        for _ in 0..steps / 6 {
+            d.step(dt)?;
+        }
+        Ok((d.walls[0].force[1].abs(), weight))
+    };
+    match run() {
+        Ok((f, wgt)) => vec![CheckLine::new(
+            &name,
+            f / wgt,
+            1.0,
+            0.005,
+            ErrorKind::Relative,
+            t0.elapsed().as_secs_f64(),
+        )],
+        Err(why) => vec![fail(&name, 1.0, 0.005, ErrorKind::Relative, t0, &why)],
+    }
+}
+
+/// Case 5: the 2D oedometer of ch. 2.4: 58 disks, radii uniform in [2.5, 4] mm, μ = 0.5 between
+/// particles, frictionless walls, no gravity, `k_n = k_t = 67.5 kN/mm` (per unit thickness),
+/// 30 kPa on a servo top wall, run to equilibrium. Contact damping ζ = 0.3 and background
+/// damping are added to reach equilibrium (the thesis does not state its damping).
+pub fn oedometer_2d() -> Vec<CheckLine> {
+    let t0 = Instant::now();
+    let names: [&str; 4] = [
+        "dem.oedometer_2d.top_reaction_over_stress_width",
+        "dem.oedometer_2d.bottom_reaction_over_stress_width",
+        "dem.oedometer_2d.max_force_residual_over_mean_force",
+        "dem.oedometer_2d.max_moment_residual_over_mean_force_radius",
+    ];
+    let run = || -> Result<[f64; 4], String> {
+        let (res, _) = oedometer_state()?;
+        Ok(res)
+    };
+    let w = |t0: Instant| t0.elapsed().as_secs_f64();
+    match run() {
+        Ok(r) => vec![
+            CheckLine::new(names[0], r[0], 1.0, 0.005, ErrorKind::Relative, w(t0)),
+            CheckLine::new(names[1], r[1], 1.0, 0.005, ErrorKind::Relative, w(t0)),
+            CheckLine::new(names[2], r[2], 1e-6, 0.0, ErrorKind::AtMost, w(t0)),
+            CheckLine::new(names[3], r[3], 1e-6, 0.0, ErrorKind::AtMost, w(t0)),
+        ],
+        Err(why) => vec![
+            fail(names[0], 1.0, 0.005, ErrorKind::Relative, t0, &why),
+            fail(names[1], 1.0, 0.005, ErrorKind::Relative, t0, &why),
+            fail(names[2], 1e-6, 0.0, ErrorKind::AtMost, t0, &why),
+            fail(names[3], 1e-6, 0.0, ErrorKind::AtMost, t0, &why),
+        ],
+    }
+}
+
+/// Runs the oedometer to equilibrium; returns `[top/σw, bottom/σw, max |ΣF|/⟨|f|⟩,
+/// max |ΣM|/(⟨|f|⟩ ⟨r⟩)]` and the final solver (for the GEM issue's fixtures).
+pub fn oedometer_state() -> Result<([f64; 4], Dem<2>), String> {
+    let width = 0.04;
+    let height = 0.16;
+    let stress = 30e3;
+    let lo = [0.0, 0.0];
+    let hi = [width, height];
+    let mat = Material {
+        density: 2650.0,
+        kn: 67.5e6,
+        kt: 67.5e6,
+        damp: 0.3,
+        mu: 0.5,
+    };
+    let dom = Domain {
+        lo,
+        hi,
+        periodic: [false, false],
+    };
+    let mut s = Setup::new(Model::Linear, vec![mat], dom);
+    s.particles = random_packing(58, 2.5e-3, 4e-3, lo, hi, [false, false], 2015, 0, 0.0)?;
+    s.walls = vec![
+        wall(0, false, 0.0, WallMotion::Fixed),
+        wall(0, true, width, WallMotion::Fixed),
+        wall(1, false, 0.0, WallMotion::Fixed),
+        wall(1, true, height, WallMotion::Servo { stress, gain: 0.0 }),
+    ];
+    let gain = crate::config::default_gain::<2>(Model::Linear, &s.materials, &s.particles);
+    s.walls[3].motion = WallMotion::Servo { stress, gain };
+    s.global_damping = 200.0;
+    let mut d = Dem::new(s)?;
+    let dt = d.stable_step();
+    let target = stress * width;
+    let eval = |d: &Dem<2>| {
+        let fm = d.contact_force_magnitudes();
+        let mean = fm.iter().sum::<f64>() / fm.len().max(1) as f64;
+        let rmean = d.r.iter().sum::<f64>() / d.len() as f64;
+        let mut fres = 0.0f64;
+        let mut mres = 0.0f64;
+        for i in 0..d.len() {
+            let (f, t) = d.contact_resultant(i);
+            fres = fres.max(crate::geom::norm(&f));
+            mres = mres.max(t[2].abs());
+        }
+        [
+            d.walls[3].force[1].abs() / target,
+            d.walls[2].force[1].abs() / target,
+            fres / mean,
+            mres / (mean * rmean),
+        ]
+    };
+    let max_steps = (2.0 / dt) as usize;
+    let mut k = 0;
+    loop {
+        for _ in 0..1000 {
+            d.step(dt)?;
+        }
+        k += 1000;
+        let r = eval(&d);
+        if (r[2] < 1e-7 && r[3] < 1e-7 && (r[0] - 1.0).abs() < 1e-4) || k >= max_steps {
+            return Ok((r, d));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn assert_pass(lines: &[CheckLine]) {
+        for l in lines {
+            println!("{l}");
+        }
+        for l in lines {
+            assert!(l.pass, "{l}");
+        }
+        assert!(!lines.is_empty());
+    }
+
+    #[test]
+    fn v1_hertz_head_on() {
+        assert_pass(&hertz_head_on());
+    }
+
+    #[test]
+    fn v2_linear_restitution() {
+        assert_pass(&linear_restitution());
+    }
+
+    #[test]
+    fn v2_hertz_restitution() {
+        assert_pass(&hertz_restitution(true));
+    }
+
+    #[test]
+    fn v3_oblique_spheres() {
+        assert_pass(&oblique::<3>());
+    }
+
+    #[test]
+    fn v3_oblique_disks() {
+        assert_pass(&oblique::<2>());
+    }
+
+    #[test]
+    fn v4_pile_3d() {
+        assert_pass(&pile::<3>(true));
+    }
+
+    #[test]
+    fn v4_pile_2d() {
+        assert_pass(&pile::<2>(true));
+    }
+
+    #[test]
+    fn v5_oedometer_2d() {
+        assert_pass(&oedometer_2d());
+    }
+
+    #[test]
+    fn rk4_reference_converges() {
+        // the reference itself: halving the step changes e by far less than the 1 % tolerance
+        let (m, _) = crate::solver::mass_and_inv_inertia::<3>(RHO, R);
+        let a = hertz_restitution_rk4(HERTZ_KN, HERTZ_GAMMA_N, 0.5 * m, 0.5 * R, 1.0, 50_000);
+        let b = hertz_restitution_rk4(HERTZ_KN, HERTZ_GAMMA_N, 0.5 * m, 0.5 * R, 1.0, 100_000);
+        assert!((a - b).abs() < 1e-6 * b, "{a} {b}");
+        // undamped: e = 1
+        let e = hertz_restitution_rk4(HERTZ_KN, 0.0, 0.5 * m, 0.5 * R, 1.0, 100_000);
+        assert!((e - 1.0).abs() < 1e-8, "{e}");
+    }
+}
