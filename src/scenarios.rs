@@ -13,6 +13,10 @@ pub const SCENES: &[(&str, &str)] = &[
         "single_oscillator",
         include_str!("../scenarios/single_oscillator.yaml"),
     ),
+    (
+        "dem_settle_3d",
+        include_str!("../scenarios/dem_settle_3d.yaml"),
+    ),
 ];
 
 /// The scene `grainflow run` runs when given none.

@@ -366,3 +366,57 @@ fn persistent_instability_stops_with_a_diagnostic() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The same DEM scene on one and on two threads writes bit-identical physics datasets.
+#[cfg(feature = "dem")]
+#[test]
+fn dem_output_is_independent_of_the_thread_count() {
+    let d = scratch("threads");
+    let run = |threads: &str, out: &Path| {
+        let o = bin()
+            .args([
+                "run",
+                "dem_settle_3d",
+                "--quiet",
+                "--log",
+                "warn",
+                "--threads",
+                threads,
+                "--set",
+                "schedule.end_time=0.02",
+                "--out",
+            ])
+            .arg(out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let (a, b) = (d.join("t1.h5"), d.join("t2.h5"));
+    run("1", &a);
+    run("2", &b);
+    let n = grainflow::suites::compare_runs(&a, &b).unwrap();
+    assert!(n >= 10, "datasets compared: {n}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A negative density in a DEM scene: one located message naming the field.
+#[cfg(feature = "dem")]
+#[test]
+fn negative_density() {
+    let o = bin()
+        .args([
+            "check",
+            "dem_settle_3d",
+            "--set",
+            "actors[0].params.material.density=-2500",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("density") && err.contains("--set actors[0].params.material.density=-2500"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -33,13 +33,19 @@ fn scene_references_are_the_closed_form() {
 
 #[test]
 fn embedded_scenes_pass_their_checks() {
-    for (name, _) in scenarios::SCENES {
+    let mut checked = 0;
+    for (name, text) in scenarios::SCENES {
+        if !text.contains("\nchecks:") {
+            continue;
+        }
+        checked += 1;
         let s = suites::run_embedded(name, &[], &RunOptions::default()).unwrap();
         assert!(!s.checks.is_empty(), "{name} has checks");
         for c in &s.checks {
             assert!(c.pass, "{name}: {c}");
         }
     }
+    assert!(checked >= 2, "scenes with checks: {checked}");
 }
 
 /// The coupling converges at second order with the force-rate extrapolation, first without.

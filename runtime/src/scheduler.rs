@@ -313,6 +313,8 @@ pub struct Simulation {
     actors: Vec<ActorSlot>,
     couplers: Vec<CouplerSlot>,
     out_fields: Vec<OutField>,
+    /// Wall time spent publishing and coupling inside window attempts (s).
+    exchange_wall: f64,
     /// Latest published value of every wanted field, `component.port` -> field.
     published: BTreeMap<String, SharedField>,
 }
@@ -665,6 +667,7 @@ impl Simulation {
             couplers,
             out_fields,
             published: BTreeMap::new(),
+            exchange_wall: 0.0,
         })
     }
 }
@@ -971,7 +974,10 @@ impl Simulation {
         if let Some((actor, reason)) = first_unstable {
             return Ok(Attempt::Unstable { actor, reason });
         }
-        match self.exchange(end, full)? {
+        let t_ex = Instant::now();
+        let r = self.exchange(end, full)?;
+        self.exchange_wall += t_ex.elapsed().as_secs_f64();
+        match r {
             Some((actor, reason)) => Ok(Attempt::Unstable { actor, reason }),
             None => Ok(Attempt::Ok),
         }
@@ -1292,7 +1298,6 @@ impl Simulation {
             };
             let mut retries = 0u32;
             loop {
-                let t_ex = Instant::now();
                 let t_end = clock.t + w;
                 let full = is_multiple(t_end, interval)
                     || t_end == end
@@ -1302,7 +1307,6 @@ impl Simulation {
                         .iter()
                         .any(|c| c.at.map(Time::from_secs) == Some(t_end));
                 let r = self.attempt(clock.t, t_end, &span, full)?;
-                exch_wall += t_ex.elapsed().as_secs_f64();
                 match r {
                     Attempt::Ok => break,
                     Attempt::Unstable { actor, reason } => {
@@ -1399,7 +1403,7 @@ impl Simulation {
             rejected: clock.rejected,
             frames: file.as_ref().map(|f| f.frames() as u64).unwrap_or(0),
             actors: stats,
-            exchange_wall_s: exch_wall,
+            exchange_wall_s: exch_wall + self.exchange_wall,
             output_wall_s: out_wall,
             wall_s,
             checks,

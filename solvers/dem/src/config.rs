@@ -241,6 +241,10 @@ pub fn located(ctx: &BuildCtx<'_>, path: &[Seg<'_>], msg: impl Into<String>) -> 
             }
         }
     }
+    // A value set by `--set` is located at the override, not at the file's key.
+    if found && node.loc.source != loc.source {
+        loc = node.loc.clone();
+    }
     ConfigError {
         loc: Some(loc),
         path: text,
