@@ -39,7 +39,9 @@ pub fn validate(suite: &str, quick: bool) -> Result<Vec<CheckLine>, String> {
 pub fn bench(suite: &str, quick: bool) -> Result<Vec<BenchLine>, String> {
     match suite {
         "runtime" => Ok(runtime_bench(quick)),
-        other => Err(format!("no benchmark suite `{other}`; suites: runtime")),
+        #[cfg(feature = "dem")]
+        "dem" => Ok(grainflow_dem::bench(rayon_threads(), quick)),
+        other => Err(format!("no benchmark suite `{other}`; suites: {}", suite_names().join(", "))),
     }
 }
 
