@@ -17,6 +17,10 @@ pub const SCENES: &[(&str, &str)] = &[
         "dem_settle_3d",
         include_str!("../scenarios/dem_settle_3d.yaml"),
     ),
+    (
+        "dem_oedometer_2d",
+        include_str!("../scenarios/dem_oedometer_2d.yaml"),
+    ),
 ];
 
 /// The scene `grainflow run` runs when given none.

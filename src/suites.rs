@@ -41,7 +41,10 @@ pub fn bench(suite: &str, quick: bool) -> Result<Vec<BenchLine>, String> {
         "runtime" => Ok(runtime_bench(quick)),
         #[cfg(feature = "dem")]
         "dem" => Ok(grainflow_dem::bench(rayon_threads(), quick)),
-        other => Err(format!("no benchmark suite `{other}`; suites: {}", suite_names().join(", "))),
+        other => Err(format!(
+            "no benchmark suite `{other}`; suites: {}",
+            suite_names().join(", ")
+        )),
     }
 }
 

@@ -19,7 +19,7 @@
 use crate::actor::{Actor, ActorError, AdvanceReport, Coupler, Inputs, Ports, Window};
 use crate::config::node::{ConfigError, Loc, Node};
 use crate::config::scene::{ComponentSpec, Scene, WindowPolicy};
-use crate::field::{Field, FieldKind, SharedField};
+use crate::field::{Field, FieldData, FieldKind, SharedField};
 use crate::output::{Checkpoint, OutField, OutputError, RunFile};
 use crate::registry::{BuildCtx, Registry};
 use crate::report::CheckLine;
@@ -578,20 +578,22 @@ impl Simulation {
                 })
                 .cloned()
                 .unwrap_or_else(|| scene.root.clone());
-            match find_port(&c.field) {
-                Some((_, pp)) if pp.kind == FieldKind::Scalar => {}
-                Some((_, pp)) => {
+            let (key, comp) = split_component(&c.field);
+            match (find_port(key), comp) {
+                (Some((_, pp)), None) if pp.kind == FieldKind::Scalar => {}
+                (Some((_, pp)), Some(_)) if pp.kind == FieldKind::Vector => {}
+                (Some((_, pp)), _) => {
                     return Err(ConfigError::at(
                         &at,
                         &format!("checks[{i}].field"),
                         format!(
-                            "`{}` is a {}, a check needs a scalar",
+                            "`{}` is a {}; a check reads a scalar port, or one component `port[k]` of a vector port",
                             c.field,
                             pp.kind.name()
                         ),
                     ))
                 }
-                None => {
+                (None, _) => {
                     return Err(ConfigError::at(
                         &at,
                         &format!("checks[{i}].field"),
@@ -614,7 +616,12 @@ impl Simulation {
             .map(|b| b.source.clone())
             .collect();
         needed.extend(out_fields.iter().map(|f| f.key()));
-        needed.extend(scene.checks.iter().map(|c| c.field.clone()));
+        needed.extend(
+            scene
+                .checks
+                .iter()
+                .map(|c| split_component(&c.field).0.to_string()),
+        );
         let mut actors = Vec::new();
         let n_actors = built_actors.len();
         let mut bind_iter = all_bindings.into_iter();
@@ -680,6 +687,19 @@ fn ctx_for<'a>(c: &'a ComponentSpec, scene: &Scene, base_dir: &Path) -> BuildCtx
         seed: scene.seed,
         base_dir: base_dir.to_path_buf(),
     }
+}
+
+/// `actor.port[k]` -> (`actor.port`, Some(k)); `actor.port` -> (`actor.port`, None).
+fn split_component(field: &str) -> (&str, Option<usize>) {
+    if let Some(open) = field.rfind('[') {
+        if let Some(k) = field[open + 1..]
+            .strip_suffix(']')
+            .and_then(|x| x.parse().ok())
+        {
+            return (&field[..open], Some(k));
+        }
+    }
+    (field, None)
 }
 
 fn check_types(
@@ -1175,7 +1195,13 @@ impl Simulation {
                         None => t == end,
                     };
                     if due {
-                        if let Some(v) = sim.published.get(&c.field).and_then(|f| f.as_scalar()) {
+                        let (key, comp) = split_component(&c.field);
+                        let value = sim.published.get(key).and_then(|f| match (&f.data, comp) {
+                            (FieldData::Scalar(x), None) => Some(*x),
+                            (FieldData::Vector(v), Some(k)) => v.get(k).copied(),
+                            _ => None,
+                        });
+                        if let Some(v) = value {
                             captured.retain(|(n, _)| *n != c.name);
                             captured.push((c.name.clone(), v));
                         }

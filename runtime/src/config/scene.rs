@@ -24,7 +24,7 @@
 //! couplers: [ ... same form ... ]
 //! checks:
 //!   - name: final_position
-//!     field: stiff.position          # a scalar port
+//!     field: stiff.position          # a scalar port, or `port[k]`: component k of a vector port
 //!     at: 1.0                        # s; default: the end of the run
 //!     reference: 0.123
 //!     tol: 1.0e-3
