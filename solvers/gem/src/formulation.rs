@@ -1,0 +1,680 @@
+//! The GEM inverse problems as clarabel conic programs, built directly in CSC form.
+//!
+//! clarabel solves `min ½ xᵀPx + qᵀx  s.t.  A x + s = b, s ∈ K`. The variables are
+//! `x = [f, r_s, (r_m), (t…)]`: the force components `f`, the stress residual `r_s = K_s f − b_s`
+//! (always lifted: it keeps `P` diagonal, so `K_sᵀK_s` is never formed), the momentum residual
+//! `r_m = K_m f − b_m` when momentum is an objective (eq. 3.18), and epigraph variables `t` for the
+//! plain-norm forms. Rows: zero cone for the residual definitions and equalities, non-negative cone
+//! for the linear rows of `B`, second-order cones for 3D friction (eq. 3.19e) and the norm epigraphs.
+//!
+//! Internally the problem is made dimensionless (forces by a force scale `F₀`, stress rows by
+//! `F₀ L₀` with `L₀` the mean branch length) so the solver's absolute tolerances mean the same
+//! thing whatever the units; `λ` is converted so that it keeps the meaning written on
+//! [`Formulation`] in the user's units.
+
+use crate::assembly::{BranchOrigin, CscBuild, Friction, Operators};
+use crate::input::{InputError, Measurement, Validated};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Squared norms (a QP) or plain norms as printed (second-order-cone epigraphs, as CVX would).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NormForm {
+    #[default]
+    Squared,
+    Plain,
+}
+
+/// Which inverse problem to solve.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Formulation {
+    /// Eq. 2.13: `min ‖K_s f − b_s‖₂` s.t. `K_m f = b_m` (eq. 2.5, or eq. 3.7 with measured
+    /// accelerations), `B f ≥ 0`. The plain and squared norms have the same minimiser, so this is
+    /// always solved as the QP `min ‖K_s f − b_s‖²`.
+    Static,
+    /// Eq. 2.14 (Tikhonov) with the constraints of eq. 2.13.
+    ///
+    /// * [`NormForm::Squared`] (default): `min ‖K_s f − b_s‖₂² + λ² ‖f‖₂²`, the usual Tikhonov form.
+    /// * [`NormForm::Plain`]: eq. 2.14a as printed, `min ‖K_s f − b_s‖₂ + λ² ‖f‖₂`. This literal
+    ///   form is a sum of two norms, so once `λ²` exceeds a threshold (`‖K_sᵀ b_s‖₂ / ‖b_s‖₂`
+    ///   without constraints: then `0` is in the subdifferential at `f = 0`) its minimiser is
+    ///   exactly `f = 0`, not a shrunk solution. It is kept only as an option.
+    Tikhonov { lambda: f64, form: NormForm },
+    /// Eq. 3.18 (2D) / eq. 3.19 (3D): momentum balance moves into the objective,
+    /// `min ‖K_s f − b_s‖₂ + λ ‖K_m f − b_m‖₂` s.t. `B f ≥ 0` ([`NormForm::Plain`], as printed), or
+    /// `min ‖K_s f − b_s‖₂² + λ² ‖K_m f − b_m‖₂²` ([`NormForm::Squared`], default). Both trace the
+    /// same Pareto front of (stress residual, momentum residual) as `λ` varies. The momentum norm
+    /// mixes force (N) and moment (N·m) rows exactly as eq. 3.18 does.
+    Dynamic { lambda: f64, form: NormForm },
+}
+
+/// Solver tolerances and limits; validated before use (clarabel's own checks run too).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverSettings {
+    pub tol_gap_abs: f64,
+    pub tol_gap_rel: f64,
+    pub tol_feas: f64,
+    pub tol_ktratio: f64,
+    pub max_iter: u32,
+    pub time_limit_s: f64,
+    pub verbose: bool,
+    pub equilibrate: bool,
+}
+
+impl Default for SolverSettings {
+    /// Tight defaults: clarabel's own (1e-8) stop at noiseless errors of 1e-6..3e-6 on these
+    /// problems (issue 5); these reach eq. 2.15 errors well below 1e-6 on the test problems.
+    fn default() -> Self {
+        SolverSettings {
+            tol_gap_abs: 1e-12,
+            tol_gap_rel: 1e-12,
+            tol_feas: 1e-12,
+            tol_ktratio: 1e-9,
+            max_iter: 300,
+            time_limit_s: f64::INFINITY,
+            verbose: false,
+            equilibrate: true,
+        }
+    }
+}
+
+/// Everything that is not the measurement.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Options {
+    pub formulation: Formulation,
+    pub friction: Friction,
+    #[serde(default)]
+    pub origin: BranchOrigin,
+    #[serde(default)]
+    pub settings: SolverSettings,
+}
+
+impl Options {
+    pub fn new(formulation: Formulation, friction: Friction) -> Options {
+        Options {
+            formulation,
+            friction,
+            origin: BranchOrigin::default(),
+            settings: SolverSettings::default(),
+        }
+    }
+}
+
+/// Why a problem is ill-posed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IllPosedReason {
+    /// Fewer non-empty equation rows than unknowns: the forces cannot be unique (ch. 2.2.4).
+    /// Only a counting test; the full uniqueness condition `N(K_s) ∩ N(K_m) = {0}` of ch. 2.3.1 is
+    /// not checked.
+    TooFewIndependentRows { rows: usize, unknowns: usize },
+    /// Infeasible with Coulomb friction, feasible with the normal-only constraint: `μ` is too small
+    /// for the measured loads.
+    MuTooSmall,
+    /// A contact point at (or numerically at) a particle's centre: its force has no moment and no
+    /// stress signature.
+    SingularGeometry { contact: usize },
+}
+
+/// Outcome of an inference. Infeasible and ill-posed problems are statuses, not errors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    Solved,
+    /// clarabel's `AlmostSolved`: reduced accuracy.
+    Inaccurate,
+    /// No force satisfies the constraints, and relaxing friction does not help.
+    Infeasible,
+    IllPosed {
+        reason: IllPosedReason,
+    },
+    /// Iteration/time limit, numerical error or lack of progress; the solver's status name.
+    NotConverged {
+        solver_status: String,
+    },
+}
+
+impl Status {
+    pub fn is_solved(&self) -> bool {
+        matches!(self, Status::Solved | Status::Inaccurate)
+    }
+}
+
+/// Errors that are the caller's fault (bad measurement or settings).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GemError {
+    #[error(transparent)]
+    Input(#[from] InputError),
+    #[error("invalid setting: {0}")]
+    Settings(String),
+    #[error("solver setup failed: {0}")]
+    Setup(String),
+}
+
+/// The result of one solve.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Inference {
+    pub status: Status,
+    pub formulation: Formulation,
+    /// Local components per contact (`[f_n, f_t(, f_s)]`, see [`crate::assembly`]); the
+    /// solver's last iterate when not solved.
+    pub forces: Vec<f64>,
+    /// `‖K_s f − b_s‖₂`.
+    pub stress_residual: f64,
+    /// `‖K_m f − b_m‖₂`.
+    pub momentum_residual: f64,
+    /// Most negative constraint margin (0 when `B f ≥ 0` and the cones hold).
+    pub constraint_violation: f64,
+    pub iterations: u32,
+    /// Validation and assembly of `K_s, K_m, B` and of the conic problem (s).
+    pub assembly_s: f64,
+    /// clarabel setup (equilibration, KKT symbolic factorisation) (s).
+    pub setup_s: f64,
+    /// clarabel solve (s).
+    pub solve_s: f64,
+}
+
+impl SolverSettings {
+    /// Rejects non-positive or non-finite tolerances and a zero iteration limit.
+    pub fn validate(&self) -> Result<(), GemError> {
+        for (name, v) in [
+            ("tol_gap_abs", self.tol_gap_abs),
+            ("tol_gap_rel", self.tol_gap_rel),
+            ("tol_feas", self.tol_feas),
+            ("tol_ktratio", self.tol_ktratio),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(GemError::Settings(format!(
+                    "{name} = {v} must be positive and finite"
+                )));
+            }
+        }
+        if self.max_iter == 0 {
+            return Err(GemError::Settings("max_iter must be at least 1".into()));
+        }
+        if self.time_limit_s.is_nan() || self.time_limit_s <= 0.0 {
+            return Err(GemError::Settings("time_limit_s must be positive".into()));
+        }
+        Ok(())
+    }
+
+    fn clarabel(&self) -> Result<DefaultSettings<f64>, GemError> {
+        DefaultSettingsBuilder::default()
+            .tol_gap_abs(self.tol_gap_abs)
+            .tol_gap_rel(self.tol_gap_rel)
+            .tol_feas(self.tol_feas)
+            .tol_infeas_abs(self.tol_feas.max(1e-10))
+            .tol_infeas_rel(self.tol_feas.max(1e-10))
+            .tol_ktratio(self.tol_ktratio)
+            .max_iter(self.max_iter)
+            .time_limit(self.time_limit_s)
+            .verbose(self.verbose)
+            .equilibrate_enable(self.equilibrate)
+            .presolve_enable(false)
+            .build()
+            .map_err(|e| GemError::Settings(e.to_string()))
+    }
+}
+
+fn check_lambda(l: f64) -> Result<(), GemError> {
+    if l.is_finite() && l >= 0.0 {
+        Ok(())
+    } else {
+        Err(GemError::Settings(format!(
+            "lambda = {l} must be finite and non-negative"
+        )))
+    }
+}
+
+/// Positions of the variable blocks and the scales of the dimensionless problem.
+#[derive(Clone, Debug)]
+struct Layout {
+    nf: usize,
+    nm: usize,
+    /// First column of `r_m` (dynamic only).
+    rm0: usize,
+    /// Column of the second epigraph variable (plain forms only).
+    t2: usize,
+    n: usize,
+    force_scale: f64,
+    length_scale: f64,
+}
+
+/// A conic program ready for clarabel.
+struct Conic {
+    p: CscMatrix<f64>,
+    q: Vec<f64>,
+    a: CscMatrix<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+    lay: Layout,
+}
+
+fn scales(v: &Validated, ops: &Operators) -> (f64, f64) {
+    let mut sum = 0.0;
+    let mut cnt = 0usize;
+    for (c, ct) in v.m.contacts.iter().enumerate() {
+        for p in [v.ia[c], v.ib[c]].into_iter().flatten() {
+            let x = crate::input::sub(&ct.point, &v.m.particles[p].centre);
+            sum += crate::input::dot(&x, &x).sqrt();
+            cnt += 1;
+        }
+    }
+    let l0 = if cnt > 0 && sum > 0.0 {
+        sum / cnt as f64
+    } else {
+        1.0
+    };
+    let bsmax = ops.bs.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let bmmax = ops.bm.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let f0 = if bsmax > 0.0 {
+        bsmax / l0
+    } else if bmmax > 0.0 {
+        bmmax
+    } else {
+        1.0
+    };
+    (f0, l0)
+}
+
+/// The value of the `λ`-dependent objective entries in the dimensionless problem: the diagonal of
+/// `P` on `f` (Tikhonov) or `r_m` (dynamic) for squared forms, the `q` entry of the second
+/// epigraph variable for plain forms (see the module documentation for the conversion).
+fn lambda_weight(form: Formulation, lay: &Layout) -> f64 {
+    let l0 = lay.length_scale;
+    match form {
+        Formulation::Static => 0.0,
+        Formulation::Tikhonov { lambda, form } => match form {
+            NormForm::Squared => (lambda / l0).powi(2),
+            NormForm::Plain => lambda * lambda / l0,
+        },
+        Formulation::Dynamic { lambda, form } => match form {
+            NormForm::Squared => (lambda / l0).powi(2),
+            NormForm::Plain => lambda / l0,
+        },
+    }
+}
+
+fn plain(form: Formulation) -> bool {
+    matches!(
+        form,
+        Formulation::Tikhonov {
+            form: NormForm::Plain,
+            ..
+        } | Formulation::Dynamic {
+            form: NormForm::Plain,
+            ..
+        }
+    )
+}
+
+fn build_conic(v: &Validated, ops: &Operators, form: Formulation) -> Conic {
+    let (f0, l0) = scales(v, ops);
+    let alpha_s = 1.0 / (f0 * l0);
+    let alpha_m = 1.0 / f0;
+    let nf = ops.ks.n;
+    let ns = ops.ks.m;
+    let nm = ops.km.m;
+    let dynamic = matches!(form, Formulation::Dynamic { .. });
+    let is_plain = plain(form);
+    let tik = matches!(form, Formulation::Tikhonov { .. });
+    let rm0 = nf + ns;
+    let mut n = nf + ns + if dynamic { nm } else { 0 };
+    let (ts, t2) = if is_plain {
+        n += 2;
+        (n - 2, n - 1)
+    } else {
+        (usize::MAX, usize::MAX)
+    };
+    let lay = Layout {
+        nf,
+        nm,
+        rm0,
+        t2,
+        n,
+        force_scale: f0,
+        length_scale: l0,
+    };
+    // Row blocks.
+    let nb = ops.b_lin.m;
+    let nsoc = ops.b_soc.as_ref().map_or(0, |s| s.m);
+    let z0 = ns + nm;
+    let c0 = z0 + nb;
+    let e0 = c0 + nsoc; // stress epigraph (1 + ns rows)
+    let e1 = e0 + 1 + ns; // second epigraph: 1 + nm (dynamic) or 1 + nf (Tikhonov)
+    let mrows = if is_plain {
+        e1 + 1 + if dynamic { nm } else { nf }
+    } else {
+        c0 + nsoc
+    };
+    let mut a = CscBuild::new(
+        mrows,
+        n,
+        2 * (ops.ks.nzval.len() + ops.km.nzval.len()) + 4 * n,
+    );
+    // f columns.
+    for j in 0..nf {
+        for p in ops.ks.colptr[j]..ops.ks.colptr[j + 1] {
+            a.push(ops.ks.rowval[p], ops.ks.nzval[p] * f0 * alpha_s);
+        }
+        for p in ops.km.colptr[j]..ops.km.colptr[j + 1] {
+            a.push(ns + ops.km.rowval[p], ops.km.nzval[p] * f0 * alpha_m);
+        }
+        for p in ops.b_lin.colptr[j]..ops.b_lin.colptr[j + 1] {
+            a.push(z0 + ops.b_lin.rowval[p], -ops.b_lin.nzval[p]);
+        }
+        if let Some(s) = &ops.b_soc {
+            for p in s.colptr[j]..s.colptr[j + 1] {
+                a.push(c0 + s.rowval[p], -s.nzval[p]);
+            }
+        }
+        if is_plain && tik {
+            a.push(e1 + 1 + j, -1.0);
+        }
+        a.end_col();
+    }
+    // r_s columns.
+    for i in 0..ns {
+        a.push(i, -1.0);
+        if is_plain {
+            a.push(e0 + 1 + i, -1.0);
+        }
+        a.end_col();
+    }
+    if dynamic {
+        for i in 0..nm {
+            a.push(ns + i, -1.0);
+            if is_plain {
+                a.push(e1 + 1 + i, -1.0);
+            }
+            a.end_col();
+        }
+    }
+    if is_plain {
+        a.push(e0, -1.0);
+        a.end_col();
+        a.push(e1, -1.0);
+        a.end_col();
+    }
+    let a = a.finish();
+    let mut b = vec![0.0; mrows];
+    for i in 0..ns {
+        b[i] = ops.bs[i] * alpha_s;
+    }
+    for i in 0..nm {
+        b[ns + i] = ops.bm[i] * alpha_m;
+    }
+    let mut cones = vec![SupportedConeT::ZeroConeT(ns + nm)];
+    if nb > 0 {
+        cones.push(SupportedConeT::NonnegativeConeT(nb));
+    }
+    for _ in 0..nsoc / 3 {
+        cones.push(SupportedConeT::SecondOrderConeT(3));
+    }
+    if is_plain {
+        cones.push(SupportedConeT::SecondOrderConeT(1 + ns));
+        cones.push(SupportedConeT::SecondOrderConeT(
+            1 + if dynamic { nm } else { nf },
+        ));
+    }
+    // Objective: P diagonal (squared forms), q on epigraph variables (plain forms).
+    let w = lambda_weight(form, &lay);
+    let mut pb = CscBuild::new(n, n, n);
+    let mut q = vec![0.0; n];
+    for j in 0..n {
+        if !is_plain {
+            if j < nf {
+                if tik {
+                    pb.push(j, w);
+                }
+            } else if j < nf + ns {
+                pb.push(j, 1.0);
+            } else if dynamic && j < rm0 + nm {
+                pb.push(j, w);
+            }
+        }
+        pb.end_col();
+    }
+    if is_plain {
+        q[ts] = 1.0;
+        q[t2] = w;
+    }
+    Conic {
+        p: pb.finish(),
+        q,
+        a,
+        b,
+        cones,
+        lay,
+    }
+}
+
+/// Counting and geometry checks done before solving (see [`IllPosedReason`]).
+fn precheck(v: &Validated, ops: &Operators, form: Formulation) -> Option<IllPosedReason> {
+    let m = v.m;
+    for (c, ct) in m.contacts.iter().enumerate() {
+        for p in [v.ia[c], v.ib[c]].into_iter().flatten() {
+            let pm = &m.particles[p];
+            let size = pm.volume.powf(1.0 / m.dim.d() as f64);
+            let x = crate::input::sub(&ct.point, &pm.centre);
+            if crate::input::dot(&x, &x).sqrt() <= 1e-9 * size {
+                return Some(IllPosedReason::SingularGeometry { contact: c });
+            }
+        }
+    }
+    if matches!(form, Formulation::Tikhonov { .. }) {
+        return None; // regularised: unique for λ > 0
+    }
+    let mut nonempty = vec![false; ops.ks.m + ops.km.m];
+    for (mat, off) in [(&ops.ks, 0), (&ops.km, ops.ks.m)] {
+        for (r, v) in mat.rowval.iter().zip(&mat.nzval) {
+            if v.abs() > 0.0 {
+                nonempty[off + r] = true;
+            }
+        }
+    }
+    let rows = nonempty.iter().filter(|x| **x).count();
+    if rows < ops.ks.n {
+        return Some(IllPosedReason::TooFewIndependentRows {
+            rows,
+            unknowns: ops.ks.n,
+        });
+    }
+    None
+}
+
+fn map_status(s: SolverStatus) -> Status {
+    match s {
+        SolverStatus::Solved => Status::Solved,
+        SolverStatus::AlmostSolved => Status::Inaccurate,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Status::Infeasible,
+        other => Status::NotConverged {
+            solver_status: format!("{other:?}"),
+        },
+    }
+}
+
+/// A built problem with its clarabel solver, reusable across `λ` values (only `P`'s diagonal or
+/// `q` changes, so clarabel keeps its equilibration and KKT symbolic factorisation).
+pub struct Session<'a> {
+    v: Validated<'a>,
+    ops: Operators,
+    opts: Options,
+    lay: Layout,
+    solver: DefaultSolver<f64>,
+    p_template: CscMatrix<f64>,
+    q_template: Vec<f64>,
+    assembly_s: f64,
+    setup_s: f64,
+    precheck: Option<IllPosedReason>,
+}
+
+impl<'a> Session<'a> {
+    /// Validates, assembles and sets up the solver. Errors only for bad input or settings.
+    pub fn new(m: &'a Measurement, opts: &Options) -> Result<Session<'a>, GemError> {
+        opts.settings.validate()?;
+        match opts.formulation {
+            Formulation::Static => {}
+            Formulation::Tikhonov { lambda, .. } | Formulation::Dynamic { lambda, .. } => {
+                check_lambda(lambda)?
+            }
+        }
+        if let Friction::Coulomb { particle, wall } = opts.friction {
+            for (name, mu) in [("particle friction", particle), ("wall friction", wall)] {
+                if !(mu.is_finite() && mu >= 0.0) {
+                    return Err(GemError::Settings(format!(
+                        "{name} μ = {mu} must be finite and non-negative"
+                    )));
+                }
+            }
+        }
+        let t0 = Instant::now();
+        let v = m.validate()?;
+        let mu = opts.friction.per_contact(&v);
+        let ops = Operators::assemble(&v, opts.origin, mu.as_deref());
+        let precheck = precheck(&v, &ops, opts.formulation);
+        let conic = build_conic(&v, &ops, opts.formulation);
+        let assembly_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let solver = DefaultSolver::new(
+            &conic.p,
+            &conic.q,
+            &conic.a,
+            &conic.b,
+            &conic.cones,
+            opts.settings.clarabel()?,
+        )
+        .map_err(|e| GemError::Setup(e.to_string()))?;
+        let setup_s = t1.elapsed().as_secs_f64();
+        Ok(Session {
+            v,
+            ops,
+            opts: opts.clone(),
+            lay: conic.lay,
+            solver,
+            p_template: conic.p,
+            q_template: conic.q,
+            assembly_s,
+            setup_s,
+            precheck,
+        })
+    }
+
+    /// The assembled operators (for residuals and diagnostics).
+    pub fn operators(&self) -> &Operators {
+        &self.ops
+    }
+
+    /// The validated measurement.
+    pub fn validated(&self) -> &Validated<'a> {
+        &self.v
+    }
+
+    /// Changes `λ` of a Tikhonov or dynamic formulation without rebuilding (same norm form).
+    pub fn set_lambda(&mut self, lambda: f64) -> Result<(), GemError> {
+        check_lambda(lambda)?;
+        let form = match self.opts.formulation {
+            Formulation::Static => {
+                return Err(GemError::Settings(
+                    "the static formulation has no λ".to_string(),
+                ))
+            }
+            Formulation::Tikhonov { form, .. } => Formulation::Tikhonov { lambda, form },
+            Formulation::Dynamic { form, .. } => Formulation::Dynamic { lambda, form },
+        };
+        self.opts.formulation = form;
+        let w = lambda_weight(form, &self.lay);
+        let lay = &self.lay;
+        let t1 = Instant::now();
+        if plain(form) {
+            self.q_template[lay.t2] = w;
+            self.solver
+                .update_q(&self.q_template)
+                .map_err(|e| GemError::Setup(format!("{e:?}")))?;
+        } else {
+            let tik = matches!(form, Formulation::Tikhonov { .. });
+            let mut vals = self.p_template.nzval.clone();
+            for j in 0..lay.n {
+                let affected =
+                    (tik && j < lay.nf) || (!tik && j >= lay.rm0 && j < lay.rm0 + lay.nm);
+                if affected {
+                    for p in self.p_template.colptr[j]..self.p_template.colptr[j + 1] {
+                        vals[p] = w;
+                    }
+                }
+            }
+            self.p_template.nzval = vals;
+            self.solver
+                .update_P(&self.p_template.nzval)
+                .map_err(|e| GemError::Setup(format!("{e:?}")))?;
+        }
+        self.setup_s = t1.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Solves; never panics. A primal-infeasible Coulomb problem is re-solved normal-only to tell
+    /// [`IllPosedReason::MuTooSmall`] from plain infeasibility.
+    pub fn solve(&mut self) -> Inference {
+        if let Some(reason) = self.precheck.clone() {
+            return self.result(Status::IllPosed { reason }, vec![0.0; self.lay.nf], 0, 0.0);
+        }
+        let t = Instant::now();
+        self.solver.solve();
+        let solve_s = t.elapsed().as_secs_f64();
+        let sol = &self.solver.solution;
+        let mut status = map_status(sol.status);
+        let f: Vec<f64> = sol.x[..self.lay.nf]
+            .iter()
+            .map(|x| x * self.lay.force_scale)
+            .collect();
+        let iterations = sol.iterations;
+        if status == Status::Infeasible && matches!(self.opts.friction, Friction::Coulomb { .. }) {
+            let mut relaxed = self.opts.clone();
+            relaxed.friction = Friction::NormalOnly;
+            if let Ok(mut s) = Session::new(self.v.m, &relaxed) {
+                if s.solve().status.is_solved() {
+                    status = Status::IllPosed {
+                        reason: IllPosedReason::MuTooSmall,
+                    };
+                }
+            }
+        }
+        self.result(status, f, iterations, solve_s)
+    }
+
+    fn result(&self, status: Status, f: Vec<f64>, iterations: u32, solve_s: f64) -> Inference {
+        let (sr, mr) = self.ops.residuals(&f);
+        Inference {
+            status,
+            formulation: self.opts.formulation,
+            constraint_violation: self.ops.constraint_violation(&f),
+            forces: f,
+            stress_residual: sr,
+            momentum_residual: mr,
+            iterations,
+            assembly_s: self.assembly_s,
+            setup_s: self.setup_s,
+            solve_s,
+        }
+    }
+}
+
+/// One inference: validate, assemble, solve. `Err` only for bad input or settings; infeasible and
+/// ill-posed problems come back as [`Status`].
+pub fn infer(m: &Measurement, opts: &Options) -> Result<Inference, GemError> {
+    Ok(Session::new(m, opts)?.solve())
+}
+
+/// Relative error of eq. 2.15: `‖f_calc − f_true‖₂ / ‖f_true‖₂`.
+pub fn relative_error(calc: &[f64], truth: &[f64]) -> f64 {
+    let num: f64 = calc.iter().zip(truth).map(|(a, b)| (a - b) * (a - b)).sum();
+    let den: f64 = truth.iter().map(|b| b * b).sum();
+    (num / den).sqrt()
+}

@@ -1,0 +1,41 @@
+//! # grainflow-gem
+//!
+//! The granular element method (GEM): inference of inter-particle contact forces from measured
+//! fabric (contact points, normals, tangents), average particle stresses and centre-of-mass
+//! kinematics, after Hurley (2016), ch. 2 (static GEM, eqs. 2.1–2.17) and ch. 3 (dynamic GEM,
+//! eqs. 3.1–3.19).
+//!
+//! Pipeline (one instant):
+//! 1. [`Measurement::validate`] — typed input, checked (missing particles, non-unit normals,
+//!    NaNs, …) into [`InputError`]s, never a panic;
+//! 2. [`Operators::assemble`] — sparse `K_s`, `K_m`, `B` built column by column in CSC form
+//!    (eqs. 2.5, 2.8, 2.12, 3.7–3.9, 3.14–3.17, 3.19);
+//! 3. [`Session`] / [`infer`] — the inverse problem of [`Formulation`] (eqs. 2.13, 2.14, 3.18,
+//!    3.19) as a clarabel conic program, with the outcome as a [`Status`];
+//! 4. [`select_lambda_boundary`] (eq. 2.17) and [`pareto_front`] (eq. 3.18) for `λ`.
+//!
+//! [`scenes`] builds known-answer packings and [`noise`] the eq. 2.16 noise model.
+
+// Index loops over small fixed-size components (x_i u_j, rows of a 3x3 tensor) read closer to the
+// equations than iterator chains.
+#![allow(clippy::needless_range_loop)]
+
+pub mod assembly;
+pub mod formulation;
+pub mod input;
+pub mod noise;
+pub mod scenes;
+pub mod sweep;
+
+pub use assembly::{spmv, BranchOrigin, Friction, Operators};
+pub use formulation::{
+    infer, relative_error, Formulation, GemError, IllPosedReason, Inference, NormForm, Options,
+    Session, SolverSettings, Status,
+};
+pub use input::{
+    BoundaryForce, ContactMeasurement, Dim, InputError, Measurement, ParticleMeasurement, Validated,
+};
+pub use sweep::{
+    boundary_mismatch, knee_index, log_space, pareto_front, select_lambda_boundary, LambdaPoint,
+    LambdaSelection, ParetoFront, ParetoPoint,
+};

@@ -1,0 +1,264 @@
+//! Known-answer problems (ch. 2.4.1 style): "measured" stresses generated from the true forces by
+//! eq. 2.7, inference checked with the relative error of eq. 2.15.
+
+use grainflow_gem::scenes::{self, LatticeLoads};
+use grainflow_gem::*;
+use grainflow_runtime::Body;
+
+/// Noiseless inference must recover the forces to eq. 2.15 error ≤ 1e-6 (issue 5, validation 1).
+const NOISELESS_TOL: f64 = 1e-6;
+
+fn solve(case: &scenes::Case, form: Formulation) -> Inference {
+    let opts = Options::new(form, case.friction);
+    let inf = infer(&case.measurement, &opts).expect("valid input");
+    assert_eq!(inf.status, Status::Solved, "{:?}", inf.status);
+    inf
+}
+
+fn err(case: &scenes::Case, inf: &Inference) -> f64 {
+    let e = relative_error(&inf.forces, &case.truth);
+    println!(
+        "  eq2.15 error {e:.3e}  iters {}  solve {:.4}s",
+        inf.iterations, inf.solve_s
+    );
+    e
+}
+
+const COULOMB: Friction = Friction::Coulomb {
+    particle: 0.5,
+    wall: 0.5,
+};
+
+fn uniform_2d(nx: usize, ny: usize, px: f64, py: f64, shear: f64) -> scenes::Case {
+    let line = move |d: usize, _: [usize; 3]| if d == 0 { px } else { py };
+    let mut s = [[0.0; 3]; 3];
+    s[0][1] = shear;
+    s[1][0] = shear;
+    let loads = LatticeLoads {
+        line: &line,
+        shear: s,
+    };
+    scenes::lattice(
+        Dim::Two,
+        [nx, ny, 1],
+        2e-3,
+        1000.0,
+        &loads,
+        &[(1, [false, true, false])],
+        COULOMB,
+    )
+}
+
+#[test]
+fn disk_between_walls_static() {
+    let case = scenes::disk_between_walls(3e-3, 250.0);
+    let inf = solve(&case, Formulation::Static);
+    assert!(err(&case, &inf) <= NOISELESS_TOL);
+    // The top wall carries the load: force on wall 1 is +250 N in y (within 1e-6 relative).
+    let m = &case.measurement;
+    let s = Session::new(m, &Options::new(Formulation::Static, case.friction)).unwrap();
+    let fw = s.validated().wall_force(&inf.forces, 1);
+    assert!((fw[1] - 250.0).abs() <= 250.0 * 1e-6, "{fw:?}");
+}
+
+#[test]
+fn regular_square_lattice_is_not_unique_but_fits() {
+    // σ_xx ≠ σ_yy plus shear. A regular square lattice has self-stress patterns in
+    // N(K_s) ∩ N(K_m) (ch. 2.3.1), so eq. 2.13 has many minimisers: the solver's one must fit the
+    // data (relative stress residual ≤ 1e-6, equilibrium ≤ 1e-6 of the force scale) and be
+    // admissible, even though it need not equal the truth.
+    let case = uniform_2d(6, 5, 120.0, 200.0, 30.0);
+    let inf = solve(&case, Formulation::Static);
+    let s = Session::new(
+        &case.measurement,
+        &Options::new(Formulation::Static, case.friction),
+    )
+    .unwrap();
+    let bs = &s.operators().bs;
+    let bnorm = bs.iter().map(|x| x * x).sum::<f64>().sqrt();
+    println!(
+        "  stress residual {:.3e} (‖b_s‖ {bnorm:.3e}), momentum {:.3e}, eq2.15 vs truth {:.3e}",
+        inf.stress_residual,
+        inf.momentum_residual,
+        relative_error(&inf.forces, &case.truth)
+    );
+    assert!(inf.stress_residual <= 1e-6 * bnorm);
+    assert!(inf.momentum_residual <= 1e-6 * 200.0);
+    assert!(inf.constraint_violation >= -1e-8 * 200.0);
+}
+
+#[test]
+fn disordered_2d_static_coulomb_and_normal_only() {
+    let case = scenes::disordered_static(Dim::Two, [8, 6, 1], 2e-3, 0.3, 100.0, 1, &[])
+        .expect("admissible truth");
+    let inf = solve(&case, Formulation::Static);
+    assert!(err(&case, &inf) <= NOISELESS_TOL);
+    assert!(inf.constraint_violation >= -1e-8 * 200.0);
+    // Normal-only variant (ch. 2.3.1): same answer on noiseless data.
+    let opts = Options::new(Formulation::Static, Friction::NormalOnly);
+    let inf = infer(&case.measurement, &opts).unwrap();
+    assert_eq!(inf.status, Status::Solved);
+    assert!(err(&case, &inf) <= NOISELESS_TOL);
+}
+
+#[test]
+fn disordered_3d_static_friction_cones() {
+    let case = scenes::disordered_static(Dim::Three, [4, 4, 3], 1e-3, 0.3, 100.0, 2, &[])
+        .expect("admissible truth");
+    let inf = solve(&case, Formulation::Static);
+    assert!(err(&case, &inf) <= NOISELESS_TOL);
+    assert!(inf.constraint_violation >= -1e-8 * 200.0);
+}
+
+#[test]
+fn global_origin_matches_centre_origin() {
+    // Eqs. 3.8–3.9 / 3.15–3.16 literally (global origin) on dynamic data: same forces.
+    let case = scenes::random_lattice(Dim::Two, [4, 3, 1], 2e-3, 1000.0, 100.0, 0.5, 11);
+    let mut opts = Options::new(Formulation::Static, case.friction);
+    opts.origin = BranchOrigin::Global;
+    let inf = infer(&case.measurement, &opts).unwrap();
+    assert_eq!(inf.status, Status::Solved);
+    assert!(err(&case, &inf) <= NOISELESS_TOL);
+}
+
+#[test]
+fn block_on_incline_feasible_and_mu_too_small() {
+    // tan θ = 0.3: the truth needs μ ≥ 0.3/0.7 = 0.43; any split needs μ ≥ 0.3.
+    let theta = 0.3f64.atan();
+    let case = scenes::block_on_incline(5e-3, 0.2, theta, 9.81);
+    let ok = Friction::Coulomb {
+        particle: 0.5,
+        wall: 0.5,
+    };
+    let inf = infer(&case.measurement, &Options::new(Formulation::Static, ok)).unwrap();
+    assert_eq!(inf.status, Status::Solved);
+    assert!(err(&case, &inf) <= NOISELESS_TOL);
+    let small = Friction::Coulomb {
+        particle: 0.2,
+        wall: 0.2,
+    };
+    let inf = infer(&case.measurement, &Options::new(Formulation::Static, small)).unwrap();
+    assert_eq!(
+        inf.status,
+        Status::IllPosed {
+            reason: IllPosedReason::MuTooSmall
+        }
+    );
+}
+
+#[test]
+fn too_few_rows_and_singular_geometry() {
+    // One disk with four wall contacts: 8 unknowns, 6 rows.
+    let mut case = scenes::disk_between_walls(3e-3, 100.0);
+    let m = &mut case.measurement;
+    let extra = |a: u32, p: [f64; 3], n: [f64; 3]| ContactMeasurement {
+        a: Body::Wall(a),
+        b: Body::Particle(0),
+        point: p,
+        normal: n,
+        tangent: [-n[1], n[0], 0.0],
+    };
+    m.contacts
+        .push(extra(2, [-3e-3, 0.0, 0.0], [1.0, 0.0, 0.0]));
+    m.contacts
+        .push(extra(3, [3e-3, 0.0, 0.0], [-1.0, 0.0, 0.0]));
+    let inf = infer(m, &Options::new(Formulation::Static, COULOMB)).unwrap();
+    assert_eq!(
+        inf.status,
+        Status::IllPosed {
+            reason: IllPosedReason::TooFewIndependentRows {
+                rows: 6,
+                unknowns: 8
+            }
+        }
+    );
+    // A contact point at the particle centre.
+    let mut case = scenes::disk_between_walls(3e-3, 100.0);
+    case.measurement.contacts[0].point = [0.0, 0.0, 0.0];
+    let inf = infer(
+        &case.measurement,
+        &Options::new(Formulation::Static, COULOMB),
+    )
+    .unwrap();
+    assert_eq!(
+        inf.status,
+        Status::IllPosed {
+            reason: IllPosedReason::SingularGeometry { contact: 0 }
+        }
+    );
+}
+
+#[test]
+fn input_errors_are_reported() {
+    let base = scenes::disk_between_walls(3e-3, 100.0).measurement;
+    let opts = Options::new(Formulation::Static, COULOMB);
+    let mut m = base.clone();
+    m.contacts[1].a = Body::Particle(42);
+    assert_eq!(
+        infer(&m, &opts).unwrap_err(),
+        GemError::Input(InputError::MissingParticle { contact: 1, id: 42 })
+    );
+    let mut m = base.clone();
+    m.contacts[0].normal = [0.0, 1.1, 0.0];
+    assert!(matches!(
+        infer(&m, &opts).unwrap_err(),
+        GemError::Input(InputError::NonUnitNormal { contact: 0, .. })
+    ));
+    let mut m = base.clone();
+    m.particles[0].stress[4] = f64::NAN;
+    assert!(matches!(
+        infer(&m, &opts).unwrap_err(),
+        GemError::Input(InputError::NonFinite { .. })
+    ));
+    let mut m = base.clone();
+    m.contacts[0].tangent = [0.0, 1.0, 0.0];
+    assert!(matches!(
+        infer(&m, &opts).unwrap_err(),
+        GemError::Input(InputError::TangentNotOrthogonal { contact: 0, .. })
+    ));
+    let mut m = base.clone();
+    m.contacts[0].b = Body::Wall(5);
+    assert_eq!(
+        infer(&m, &opts).unwrap_err(),
+        GemError::Input(InputError::WallWallContact { contact: 0 })
+    );
+    let mut bad = opts.clone();
+    bad.settings.tol_feas = -1.0;
+    assert!(matches!(
+        infer(&base, &bad).unwrap_err(),
+        GemError::Settings(_)
+    ));
+    let bad = Options::new(
+        Formulation::Tikhonov {
+            lambda: f64::NAN,
+            form: NormForm::Squared,
+        },
+        COULOMB,
+    );
+    assert!(matches!(
+        infer(&base, &bad).unwrap_err(),
+        GemError::Settings(_)
+    ));
+}
+
+#[test]
+fn dynamic_random_forces_2d_and_3d() {
+    // Exact accelerations, noiseless: eq. 2.13 with the eq. 3.9 right-hand side as equality, and
+    // eq. 3.18 at the knee of a 12-point sweep, both squared and plain norms.
+    for (dim, n) in [(Dim::Two, [5, 4, 1]), (Dim::Three, [4, 4, 3])] {
+        let case = scenes::random_lattice(dim, n, 2e-3, 1000.0, 100.0, 0.5, 3);
+        println!("{dim:?} static+b_m");
+        let inf = solve(&case, Formulation::Static);
+        assert!(err(&case, &inf) <= NOISELESS_TOL);
+        for form in [NormForm::Squared, NormForm::Plain] {
+            let opts = Options::new(Formulation::Dynamic { lambda: 1.0, form }, case.friction);
+            let front = pareto_front(&case.measurement, &opts, 1e-2, 1e2, 12).unwrap();
+            let knee = front.knee_inference.expect("a solved point");
+            println!(
+                "{dim:?} dynamic {form:?} knee λ={}",
+                front.points[front.knee.unwrap()].lambda
+            );
+            assert!(err(&case, &knee) <= NOISELESS_TOL);
+        }
+    }
+}
