@@ -32,10 +32,12 @@
 //!
 //! # Constraints `B` (eqs. 2.9–2.12, 3.17, 3.19)
 //!
-//! 2D, per contact, rows `[f_n ≥ 0, μ f_n − f_t ≥ 0, μ f_n + f_t ≥ 0]`: eq. 3.17's form
+//! 2D, per contact, rows `[μ f_n − f_t ≥ 0, μ f_n + f_t ≥ 0]`: eq. 3.17's form
 //! `(μ e ± t) · f ≥ 0`, which is eq. 2.12 multiplied by `μ > 0` and stays valid for `μ = 0`
-//! (frictionless: `f_t = 0`). Normal-only (ch. 2.3.1, Coulomb abandoned): `[f_n ≥ 0]`.
-//! 3D: `f_n ≥ 0` (eq. 3.19b) as a linear row and the cone `(μ f_n, f_t, f_s) ∈ SOC` (eq. 3.19e).
+//! (frictionless: `f_t = 0`); the row `f_n ≥ 0` (eq. 2.9) is implied for `μ > 0` and added only
+//! for `μ = 0`. Normal-only (ch. 2.3.1, Coulomb abandoned): `[f_n ≥ 0]`.
+//! 3D: the cone `(μ f_n, f_t, f_s) ∈ SOC` (eq. 3.19e), which implies `f_n ≥ 0` (eq. 3.19b) for
+//! `μ > 0`; a linear row `f_n ≥ 0` is added for `μ = 0`.
 
 use crate::input::{cross, sub, Dim, Validated};
 use clarabel::algebra::CscMatrix;
@@ -108,6 +110,11 @@ impl CscBuild {
     #[inline]
     pub(crate) fn push(&mut self, row: usize, val: f64) {
         self.col.push((row, val));
+    }
+
+    /// Entries closed so far.
+    pub(crate) fn nnz(&self) -> usize {
+        self.rowval.len()
     }
 
     pub(crate) fn end_col(&mut self) {
@@ -324,6 +331,10 @@ impl Operators {
 }
 
 /// `B` of eqs. 2.12 / 3.17 (2D) and the linear part plus cone rows of eq. 3.19 (3D).
+///
+/// With `μ > 0` the cohesionless row `f_n ≥ 0` (eqs. 2.9, 3.19b) is implied — by the sum of the
+/// two Coulomb rows in 2D, by the cone in 3D — and is omitted (fewer rows, same feasible set);
+/// with `μ = 0` it is kept, since the Coulomb rows then only force `f_t = 0`.
 fn assemble_b(dim: Dim, nc: usize, mu: Option<&[f64]>) -> (CscMatrix<f64>, Option<CscMatrix<f64>>) {
     let d = dim.d();
     match (dim, mu) {
@@ -339,23 +350,39 @@ fn assemble_b(dim: Dim, nc: usize, mu: Option<&[f64]>) -> (CscMatrix<f64>, Optio
             (b.finish(), None)
         }
         (Dim::Two, Some(mu)) => {
-            let mut b = CscBuild::new(3 * nc, 2 * nc, 5 * nc);
-            for (c, &mu) in mu.iter().enumerate() {
-                b.push(3 * c, 1.0);
-                b.push(3 * c + 1, mu);
-                b.push(3 * c + 2, mu);
-                b.end_col();
-                b.push(3 * c + 1, -1.0);
-                b.push(3 * c + 2, 1.0);
-                b.end_col();
+            let rows: usize = mu.iter().map(|&m| if m > 0.0 { 2 } else { 3 }).sum();
+            let mut b = CscBuild::new(rows, 2 * nc, 5 * nc);
+            let mut r = 0;
+            for &mu in mu {
+                if mu > 0.0 {
+                    b.push(r, mu);
+                    b.push(r + 1, mu);
+                    b.end_col();
+                    b.push(r, -1.0);
+                    b.push(r + 1, 1.0);
+                    b.end_col();
+                    r += 2;
+                } else {
+                    b.push(r, 1.0);
+                    b.end_col();
+                    b.push(r + 1, -1.0);
+                    b.push(r + 2, 1.0);
+                    b.end_col();
+                    r += 3;
+                }
             }
             (b.finish(), None)
         }
         (Dim::Three, Some(mu)) => {
-            let mut b = CscBuild::new(nc, 3 * nc, nc);
+            let rows = mu.iter().filter(|&&m| m <= 0.0).count();
+            let mut b = CscBuild::new(rows, 3 * nc, rows);
             let mut s = CscBuild::new(3 * nc, 3 * nc, 3 * nc);
+            let mut r = 0;
             for (c, &mu) in mu.iter().enumerate() {
-                b.push(c, 1.0);
+                if mu <= 0.0 {
+                    b.push(r, 1.0);
+                    r += 1;
+                }
                 b.end_col();
                 b.end_col();
                 b.end_col();
@@ -369,4 +396,60 @@ fn assemble_b(dim: Dim, nc: usize, mu: Option<&[f64]>) -> (CscMatrix<f64>, Optio
             (b.finish(), Some(s.finish()))
         }
     }
+}
+
+/// Upper triangle of `AᵀA` (including the full diagonal, structurally, even where it is zero),
+/// sparse: each column `j` accumulates `A[r, j] · A[r, i]` over the rows `r` of column `j` and
+/// the columns `i ≤ j` of those rows (a row-wise copy of `A` gives the latter).
+pub fn ata_upper(a: &CscMatrix<f64>) -> CscMatrix<f64> {
+    let (m, n) = (a.m, a.n);
+    // CSR copy of A.
+    let mut rowptr = vec![0usize; m + 1];
+    for &r in &a.rowval {
+        rowptr[r + 1] += 1;
+    }
+    for r in 0..m {
+        rowptr[r + 1] += rowptr[r];
+    }
+    let mut next = rowptr.clone();
+    let mut colidx = vec![0usize; a.rowval.len()];
+    let mut vals = vec![0.0; a.rowval.len()];
+    for j in 0..n {
+        for p in a.colptr[j]..a.colptr[j + 1] {
+            let r = a.rowval[p];
+            colidx[next[r]] = j;
+            vals[next[r]] = a.nzval[p];
+            next[r] += 1;
+        }
+    }
+    let mut acc = vec![0.0; n];
+    let mut mark = vec![usize::MAX; n];
+    let mut pattern: Vec<usize> = Vec::with_capacity(64);
+    let mut out = CscBuild::new(n, n, 16 * n);
+    for j in 0..n {
+        pattern.clear();
+        mark[j] = j;
+        acc[j] = 0.0;
+        pattern.push(j);
+        for p in a.colptr[j]..a.colptr[j + 1] {
+            let (r, v) = (a.rowval[p], a.nzval[p]);
+            for q in rowptr[r]..rowptr[r + 1] {
+                let i = colidx[q];
+                if i > j {
+                    break; // CSR columns are increasing
+                }
+                if mark[i] != j {
+                    mark[i] = j;
+                    acc[i] = 0.0;
+                    pattern.push(i);
+                }
+                acc[i] += v * vals[q];
+            }
+        }
+        for &i in &pattern {
+            out.push(i, acc[i]);
+        }
+        out.end_col();
+    }
+    out.finish()
 }

@@ -66,21 +66,29 @@ pub struct SolverSettings {
     pub time_limit_s: f64,
     pub verbose: bool,
     pub equilibrate: bool,
+    /// Keep the stress residual `r_s = K_s f − b_s` as variables (lifted) even for the static and
+    /// squared-Tikhonov forms, instead of expanding `‖K_s f − b_s‖²` into `fᵀK_sᵀK_s f` (default:
+    /// expanded). Same solution; a different KKT system, for benchmarking.
+    pub lift_stress_residual: bool,
 }
 
 impl Default for SolverSettings {
-    /// Tight defaults: clarabel's own (1e-8) stop at noiseless errors of 1e-6..3e-6 on these
-    /// problems (issue 5); these reach eq. 2.15 errors well below 1e-6 on the test problems.
+    /// Tight defaults. With cvxpy, clarabel's own 1e-8 stop at noiseless errors of 1e-6..3e-6 on
+    /// these problems (issue 5). Here the problem is made dimensionless first; measured on the
+    /// 2D bench packings (1,024 and 10,000 particles, noiseless), 1e-8 gives eq. 2.15 errors of
+    /// 2.4e-7 in 7 iterations, 1e-10 gives 2.4e-9 in 8, 1e-12 gives 2.4e-11 in 9. The default
+    /// 1e-10 keeps a factor 400 below the 1e-6 requirement for one extra iteration.
     fn default() -> Self {
         SolverSettings {
-            tol_gap_abs: 1e-12,
-            tol_gap_rel: 1e-12,
-            tol_feas: 1e-12,
-            tol_ktratio: 1e-9,
+            tol_gap_abs: 1e-10,
+            tol_gap_rel: 1e-10,
+            tol_feas: 1e-10,
+            tol_ktratio: 1e-6,
             max_iter: 300,
             time_limit_s: f64::INFINITY,
             verbose: false,
             equilibrate: true,
+            lift_stress_residual: false,
         }
     }
 }
@@ -237,12 +245,12 @@ fn check_lambda(l: f64) -> Result<(), GemError> {
 #[derive(Clone, Debug)]
 struct Layout {
     nf: usize,
-    nm: usize,
-    /// First column of `r_m` (dynamic only).
-    rm0: usize,
     /// Column of the second epigraph variable (plain forms only).
     t2: usize,
-    n: usize,
+    /// `P` values without the `λ` term, and the positions in `P.nzval` that get the `λ` weight
+    /// added (squared forms).
+    p_base: Vec<f64>,
+    lambda_pos: Vec<usize>,
     force_scale: f64,
     length_scale: f64,
 }
@@ -284,8 +292,8 @@ fn scales(v: &Validated, ops: &Operators) -> (f64, f64) {
     (f0, l0)
 }
 
-/// The value of the `λ`-dependent objective entries in the dimensionless problem: the diagonal of
-/// `P` on `f` (Tikhonov) or `r_m` (dynamic) for squared forms, the `q` entry of the second
+/// The value of the `λ`-dependent objective entries in the dimensionless problem: the weight on
+/// `‖f̂‖²` (Tikhonov) or `‖r̂_m‖²` (dynamic) for squared forms, the `q` entry of the second
 /// epigraph variable for plain forms (see the module documentation for the conversion).
 fn lambda_weight(form: Formulation, lay: &Layout) -> f64 {
     let l0 = lay.length_scale;
@@ -315,7 +323,11 @@ fn plain(form: Formulation) -> bool {
     )
 }
 
-fn build_conic(v: &Validated, ops: &Operators, form: Formulation) -> Conic {
+/// Builds the conic program. For the static and squared-Tikhonov forms the stress objective is
+/// expanded, `½‖K̂ f̂ − b̂‖² = ½ f̂ᵀ(K̂ᵀK̂) f̂ − (K̂ᵀb̂)ᵀ f̂ + const` (ch. 2.3.3), with the sparse
+/// upper triangle of `K̂ᵀK̂`: this gives a smaller KKT system than lifting `r_s` (about 1.5× faster
+/// solves on 2D packings). The dynamic and plain forms lift the residuals.
+fn build_conic(v: &Validated, ops: &Operators, form: Formulation, lift: bool) -> Conic {
     let (f0, l0) = scales(v, ops);
     let alpha_s = 1.0 / (f0 * l0);
     let alpha_m = 1.0 / f0;
@@ -325,27 +337,22 @@ fn build_conic(v: &Validated, ops: &Operators, form: Formulation) -> Conic {
     let dynamic = matches!(form, Formulation::Dynamic { .. });
     let is_plain = plain(form);
     let tik = matches!(form, Formulation::Tikhonov { .. });
-    let rm0 = nf + ns;
-    let mut n = nf + ns + if dynamic { nm } else { 0 };
-    let (ts, t2) = if is_plain {
+    let lift_s = lift || dynamic || is_plain;
+    let ns_var = if lift_s { ns } else { 0 };
+    let nm_var = if dynamic { nm } else { 0 };
+    let rm0 = nf + ns_var;
+    let mut n = nf + ns_var + nm_var;
+    let t2 = if is_plain {
         n += 2;
-        (n - 2, n - 1)
+        n - 1
     } else {
-        (usize::MAX, usize::MAX)
+        usize::MAX
     };
-    let lay = Layout {
-        nf,
-        nm,
-        rm0,
-        t2,
-        n,
-        force_scale: f0,
-        length_scale: l0,
-    };
-    // Row blocks.
+    let ts = n.wrapping_sub(2);
+    // Row blocks: [E_s (lifted only) | K_m | B linear | B cones | epigraphs].
     let nb = ops.b_lin.m;
     let nsoc = ops.b_soc.as_ref().map_or(0, |s| s.m);
-    let z0 = ns + nm;
+    let z0 = ns_var + nm;
     let c0 = z0 + nb;
     let e0 = c0 + nsoc; // stress epigraph (1 + ns rows)
     let e1 = e0 + 1 + ns; // second epigraph: 1 + nm (dynamic) or 1 + nf (Tikhonov)
@@ -354,6 +361,7 @@ fn build_conic(v: &Validated, ops: &Operators, form: Formulation) -> Conic {
     } else {
         c0 + nsoc
     };
+    let ks_scale = f0 * alpha_s;
     let mut a = CscBuild::new(
         mrows,
         n,
@@ -361,11 +369,13 @@ fn build_conic(v: &Validated, ops: &Operators, form: Formulation) -> Conic {
     );
     // f columns.
     for j in 0..nf {
-        for p in ops.ks.colptr[j]..ops.ks.colptr[j + 1] {
-            a.push(ops.ks.rowval[p], ops.ks.nzval[p] * f0 * alpha_s);
+        if lift_s {
+            for p in ops.ks.colptr[j]..ops.ks.colptr[j + 1] {
+                a.push(ops.ks.rowval[p], ops.ks.nzval[p] * ks_scale);
+            }
         }
         for p in ops.km.colptr[j]..ops.km.colptr[j + 1] {
-            a.push(ns + ops.km.rowval[p], ops.km.nzval[p] * f0 * alpha_m);
+            a.push(ns_var + ops.km.rowval[p], ops.km.nzval[p] * f0 * alpha_m);
         }
         for p in ops.b_lin.colptr[j]..ops.b_lin.colptr[j + 1] {
             a.push(z0 + ops.b_lin.rowval[p], -ops.b_lin.nzval[p]);
@@ -381,21 +391,19 @@ fn build_conic(v: &Validated, ops: &Operators, form: Formulation) -> Conic {
         a.end_col();
     }
     // r_s columns.
-    for i in 0..ns {
+    for i in 0..ns_var {
         a.push(i, -1.0);
         if is_plain {
             a.push(e0 + 1 + i, -1.0);
         }
         a.end_col();
     }
-    if dynamic {
-        for i in 0..nm {
-            a.push(ns + i, -1.0);
-            if is_plain {
-                a.push(e1 + 1 + i, -1.0);
-            }
-            a.end_col();
+    for i in 0..nm_var {
+        a.push(ns_var + i, -1.0);
+        if is_plain {
+            a.push(e1 + 1 + i, -1.0);
         }
+        a.end_col();
     }
     if is_plain {
         a.push(e0, -1.0);
@@ -405,13 +413,13 @@ fn build_conic(v: &Validated, ops: &Operators, form: Formulation) -> Conic {
     }
     let a = a.finish();
     let mut b = vec![0.0; mrows];
-    for i in 0..ns {
+    for i in 0..ns_var {
         b[i] = ops.bs[i] * alpha_s;
     }
     for i in 0..nm {
-        b[ns + i] = ops.bm[i] * alpha_m;
+        b[ns_var + i] = ops.bm[i] * alpha_m;
     }
-    let mut cones = vec![SupportedConeT::ZeroConeT(ns + nm)];
+    let mut cones = vec![SupportedConeT::ZeroConeT(ns_var + nm)];
     if nb > 0 {
         cones.push(SupportedConeT::NonnegativeConeT(nb));
     }
@@ -424,30 +432,64 @@ fn build_conic(v: &Validated, ops: &Operators, form: Formulation) -> Conic {
             1 + if dynamic { nm } else { nf },
         ));
     }
-    // Objective: P diagonal (squared forms), q on epigraph variables (plain forms).
-    let w = lambda_weight(form, &lay);
-    let mut pb = CscBuild::new(n, n, n);
+    // Objective.
     let mut q = vec![0.0; n];
-    for j in 0..n {
-        if !is_plain {
-            if j < nf {
-                if tik {
-                    pb.push(j, w);
-                }
-            } else if j < nf + ns {
-                pb.push(j, 1.0);
-            } else if dynamic && j < rm0 + nm {
-                pb.push(j, w);
+    let mut lambda_pos = Vec::new();
+    let p = if !lift_s {
+        // Expanded stress objective on f (static, squared Tikhonov).
+        let mut ks_hat = ops.ks.clone();
+        for x in ks_hat.nzval.iter_mut() {
+            *x *= ks_scale;
+        }
+        let p = crate::assembly::ata_upper(&ks_hat);
+        for j in 0..nf {
+            let mut acc = 0.0;
+            for k in ks_hat.colptr[j]..ks_hat.colptr[j + 1] {
+                acc += ks_hat.nzval[k] * ops.bs[ks_hat.rowval[k]] * alpha_s;
+            }
+            q[j] = -acc;
+            if tik {
+                // The diagonal entry is the last of column j (upper triangle, sorted rows).
+                lambda_pos.push(p.colptr[j + 1] - 1);
             }
         }
-        pb.end_col();
-    }
+        p
+    } else {
+        let mut pb = CscBuild::new(n, n, n);
+        for j in 0..n {
+            if !is_plain {
+                if j >= nf && j < nf + ns_var {
+                    pb.push(j, 1.0);
+                } else if dynamic && j >= rm0 && j < rm0 + nm_var {
+                    lambda_pos.push(pb.nnz());
+                    pb.push(j, 0.0);
+                }
+            }
+            pb.end_col();
+        }
+        pb.finish()
+    };
+    let mut lay = Layout {
+        nf,
+        t2,
+        p_base: p.nzval.clone(),
+        lambda_pos,
+        force_scale: f0,
+        length_scale: l0,
+    };
+    let w = lambda_weight(form, &lay);
+    let mut p = p;
     if is_plain {
         q[ts] = 1.0;
         q[t2] = w;
+    } else {
+        for &k in &lay.lambda_pos {
+            p.nzval[k] += w;
+        }
     }
+    lay.p_base.shrink_to_fit();
     Conic {
-        p: pb.finish(),
+        p,
         q,
         a,
         b,
@@ -509,7 +551,6 @@ pub struct Session<'a> {
     opts: Options,
     lay: Layout,
     solver: DefaultSolver<f64>,
-    p_template: CscMatrix<f64>,
     q_template: Vec<f64>,
     assembly_s: f64,
     setup_s: f64,
@@ -540,7 +581,12 @@ impl<'a> Session<'a> {
         let mu = opts.friction.per_contact(&v);
         let ops = Operators::assemble(&v, opts.origin, mu.as_deref());
         let precheck = precheck(&v, &ops, opts.formulation);
-        let conic = build_conic(&v, &ops, opts.formulation);
+        let conic = build_conic(
+            &v,
+            &ops,
+            opts.formulation,
+            opts.settings.lift_stress_residual,
+        );
         let assembly_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let solver = DefaultSolver::new(
@@ -559,7 +605,6 @@ impl<'a> Session<'a> {
             opts: opts.clone(),
             lay: conic.lay,
             solver,
-            p_template: conic.p,
             q_template: conic.q,
             assembly_s,
             setup_s,
@@ -599,20 +644,12 @@ impl<'a> Session<'a> {
                 .update_q(&self.q_template)
                 .map_err(|e| GemError::Setup(format!("{e:?}")))?;
         } else {
-            let tik = matches!(form, Formulation::Tikhonov { .. });
-            let mut vals = self.p_template.nzval.clone();
-            for j in 0..lay.n {
-                let affected =
-                    (tik && j < lay.nf) || (!tik && j >= lay.rm0 && j < lay.rm0 + lay.nm);
-                if affected {
-                    for p in self.p_template.colptr[j]..self.p_template.colptr[j + 1] {
-                        vals[p] = w;
-                    }
-                }
+            let mut vals = lay.p_base.clone();
+            for &k in &lay.lambda_pos {
+                vals[k] += w;
             }
-            self.p_template.nzval = vals;
             self.solver
-                .update_P(&self.p_template.nzval)
+                .update_P(&vals)
                 .map_err(|e| GemError::Setup(format!("{e:?}")))?;
         }
         self.setup_s = t1.elapsed().as_secs_f64();

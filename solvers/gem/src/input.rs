@@ -136,6 +136,8 @@ pub enum InputError {
     NonPositiveVolume { id: u64, value: f64 },
     #[error("particle {id}: mass {value} must be non-negative")]
     NegativeMass { id: u64, value: f64 },
+    #[error("contact {contact}: wall index {wall} is reserved for local inference (≥ 2^31)")]
+    ReservedWall { contact: usize, wall: u32 },
     #[error("boundary force on wall {wall}: no contact touches that wall")]
     UnknownWall { wall: u32 },
 }
@@ -324,6 +326,84 @@ impl Measurement {
             ib,
             dirs,
         })
+    }
+}
+
+/// Walls numbered from here on stand for particles outside a local region ([`Measurement::local`]).
+pub const LOCAL_WALL_BASE: u32 = 1 << 31;
+
+impl Measurement {
+    /// Local inference (ch. 2.4.3): the particles `ids` with every contact touching them. A contact
+    /// with a particle outside the region keeps its unknown force, but the outside particle has no
+    /// equations, exactly like a wall: it becomes `Body::Wall(LOCAL_WALL_BASE + k)` (`k` numbers
+    /// the outside particles in order of appearance). Returns the local measurement and, for each
+    /// of its contacts, the index of the contact in `self`. Boundary forces on walls that no longer
+    /// appear are dropped.
+    pub fn local(&self, ids: &[u64]) -> Result<(Measurement, Vec<usize>), InputError> {
+        let inside: std::collections::HashSet<u64> = ids.iter().copied().collect();
+        for &id in ids {
+            if !self.particles.iter().any(|p| p.id == id) {
+                return Err(InputError::MissingParticle {
+                    contact: usize::MAX,
+                    id,
+                });
+            }
+        }
+        let mut outside: HashMap<u64, u32> = HashMap::new();
+        let mut contacts = Vec::new();
+        let mut map = Vec::new();
+        for (c, ct) in self.contacts.iter().enumerate() {
+            let is_in = |b: Body| matches!(b, Body::Particle(id) if inside.contains(&id));
+            if !is_in(ct.a) && !is_in(ct.b) {
+                continue;
+            }
+            let mut ct = ct.clone();
+            for body in [&mut ct.a, &mut ct.b] {
+                match *body {
+                    Body::Particle(id) if !inside.contains(&id) => {
+                        let k = outside.len() as u32;
+                        let w = *outside.entry(id).or_insert(k);
+                        *body = Body::Wall(LOCAL_WALL_BASE + w);
+                    }
+                    Body::Wall(w) if w >= LOCAL_WALL_BASE => {
+                        return Err(InputError::ReservedWall {
+                            contact: c,
+                            wall: w,
+                        })
+                    }
+                    _ => {}
+                }
+            }
+            contacts.push(ct);
+            map.push(c);
+        }
+        let particles = self
+            .particles
+            .iter()
+            .filter(|p| inside.contains(&p.id))
+            .cloned()
+            .collect();
+        let touched = |w: u32| {
+            contacts
+                .iter()
+                .any(|c| c.a == Body::Wall(w) || c.b == Body::Wall(w))
+        };
+        let boundary_forces = self
+            .boundary_forces
+            .iter()
+            .filter(|b| touched(b.wall))
+            .cloned()
+            .collect();
+        Ok((
+            Measurement {
+                dim: self.dim,
+                particles,
+                contacts,
+                boundary_forces,
+                gravity: self.gravity,
+            },
+            map,
+        ))
     }
 }
 

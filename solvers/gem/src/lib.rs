@@ -21,13 +21,16 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod assembly;
+pub mod bench;
 pub mod formulation;
 pub mod input;
 pub mod noise;
 pub mod scenes;
 pub mod sweep;
+pub mod validation;
 
 pub use assembly::{spmv, BranchOrigin, Friction, Operators};
+pub use bench::bench;
 pub use formulation::{
     infer, relative_error, Formulation, GemError, IllPosedReason, Inference, NormForm, Options,
     Session, SolverSettings, Status,
@@ -39,3 +42,4 @@ pub use sweep::{
     boundary_mismatch, knee_index, log_space, pareto_front, select_lambda_boundary, LambdaPoint,
     LambdaSelection, ParetoFront, ParetoPoint,
 };
+pub use validation::validation;

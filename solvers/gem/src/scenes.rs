@@ -535,3 +535,19 @@ pub fn block_on_incline(h: f64, mass: f64, theta: f64, g: f64) -> Case {
     }
     case
 }
+
+/// The local sub-problem (ch. 2.4.3) of a case on the particles `ids`, with its part of the truth
+/// ([`Measurement::local`]). `None` if an id is missing.
+pub fn local(case: &Case, ids: &[u64]) -> Option<Case> {
+    let (m, map) = case.measurement.local(ids).ok()?;
+    let d = m.dim.d();
+    let truth = map
+        .iter()
+        .flat_map(|&c| case.truth[d * c..d * c + d].iter().copied())
+        .collect();
+    Some(Case {
+        measurement: m,
+        truth,
+        friction: case.friction,
+    })
+}

@@ -262,3 +262,24 @@ fn dynamic_random_forces_2d_and_3d() {
         }
     }
 }
+
+#[test]
+fn local_inference_on_six_particles() {
+    // Ch. 2.4.3: the six particles' own fabric and stresses only; contacts to outside particles
+    // act like walls. Noiseless: eq. 2.15 error ≤ 1e-6 on the local contacts.
+    let case = scenes::disordered_static(Dim::Two, [8, 6, 1], 2e-3, 0.3, 100.0, 1, &[])
+        .expect("admissible truth");
+    let local = scenes::local(&case, &[20, 21, 22, 28, 29, 30]).expect("ids exist");
+    assert_eq!(local.measurement.particles.len(), 6);
+    println!("local: {} contacts", local.measurement.contacts.len());
+    let inf = solve(&local, Formulation::Static);
+    assert!(err(&local, &inf) <= NOISELESS_TOL);
+}
+
+#[test]
+fn validation_lines_pass() {
+    for l in validation(true) {
+        println!("{l}");
+        assert!(l.pass, "{l}");
+    }
+}

@@ -1,0 +1,118 @@
+//! Timings of assembly and solve on generated 2D packings (`grainflow bench gem`).
+//!
+//! Reference (issue 5, this machine kind): eq. 2.13 on 1,000 disks (1,517 contacts) with cvxpy +
+//! Clarabel in Python takes 0.15 s (0.02 s building, 0.13 s solving), 10,000 disks (14,749
+//! contacts) 3.1 s. The packings here are the disordered square-connectivity packings of
+//! [`crate::scenes::random_lattice`] (about 2 contacts per particle, more than the reference's
+//! 1.5, so these problems are larger), solved with eq. 2.13 with the measured-acceleration
+//! right-hand side (the same problem structure as the static one), at the default tight
+//! tolerances.
+
+use crate::formulation::{relative_error, Formulation, NormForm, Options, Session};
+use crate::input::Dim;
+use crate::scenes;
+use grainflow_runtime::BenchLine;
+use std::time::Instant;
+
+fn grid_for(n: usize) -> [usize; 3] {
+    // Closest to square with nx * ny >= n.
+    let nx = (n as f64).sqrt().round().max(1.0) as usize;
+    let ny = n.div_ceil(nx);
+    [nx, ny, 1]
+}
+
+fn line(name: &str, n: usize, wall_s: f64, extra: Vec<(String, String)>) -> BenchLine {
+    BenchLine {
+        name: name.to_string(),
+        n: n as u64,
+        steps: 1,
+        threads: 1,
+        wall_s,
+        extra,
+    }
+}
+
+/// For each particle count: assembly, clarabel setup, solve and total of one eq. 2.13 solve, and
+/// the total of a 20-value Tikhonov `λ` sweep reusing one solver (only `P` changes). Each
+/// figure carries `contacts`, `iterations` and the eq. 2.15 error against the generating forces.
+pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
+    let mut out = Vec::new();
+    for &np in particles {
+        let n = grid_for(np);
+        let case = scenes::random_lattice(Dim::Two, n, 2e-3, 1000.0, 100.0, 0.5, 1);
+        let m = &case.measurement;
+        let nparticles = m.particles.len();
+        let nc = m.contacts.len();
+        let t0 = Instant::now();
+        let opts = Options::new(Formulation::Static, case.friction);
+        let mut s = match Session::new(m, &opts) {
+            Ok(s) => s,
+            Err(e) => {
+                tracing::error!("bench setup failed: {e}");
+                continue;
+            }
+        };
+        let inf = s.solve();
+        let total = t0.elapsed().as_secs_f64();
+        let err = relative_error(&inf.forces, &case.truth);
+        let extra = |st: &str| {
+            vec![
+                ("contacts".to_string(), nc.to_string()),
+                ("iterations".to_string(), inf.iterations.to_string()),
+                ("error".to_string(), format!("{err:.2e}")),
+                ("status".to_string(), st.to_string()),
+            ]
+        };
+        let st = format!("{:?}", inf.status).replace(' ', "");
+        out.push(line(
+            "gem_static_2d_assembly",
+            nparticles,
+            inf.assembly_s,
+            extra(&st),
+        ));
+        out.push(line(
+            "gem_static_2d_setup",
+            nparticles,
+            inf.setup_s,
+            extra(&st),
+        ));
+        out.push(line(
+            "gem_static_2d_solve",
+            nparticles,
+            inf.solve_s,
+            extra(&st),
+        ));
+        out.push(line("gem_static_2d_total", nparticles, total, extra(&st)));
+        // 20-value Tikhonov sweep with one solver.
+        let t1 = Instant::now();
+        let topts = Options::new(
+            Formulation::Tikhonov {
+                lambda: 1e-5,
+                form: NormForm::Squared,
+            },
+            case.friction,
+        );
+        let mut iters = 0u32;
+        let mut ok = 0usize;
+        if let Ok(mut s) = Session::new(m, &topts) {
+            for lam in crate::sweep::log_space(1e-5, 1e-2, 20) {
+                if s.set_lambda(lam).is_ok() {
+                    let r = s.solve();
+                    iters += r.iterations;
+                    ok += usize::from(r.status.is_solved());
+                }
+            }
+        }
+        out.push(line(
+            "gem_tikhonov_sweep20_2d_total",
+            nparticles,
+            t1.elapsed().as_secs_f64(),
+            vec![
+                ("contacts".to_string(), nc.to_string()),
+                ("iterations".to_string(), iters.to_string()),
+                ("solved".to_string(), format!("{ok}/20")),
+            ],
+        ));
+    }
+    out
+}

@@ -1,0 +1,235 @@
+//! `grainflow validate gem`: the known-answer checks of the test suite as report lines.
+
+use crate::assembly::Friction;
+use crate::formulation::{
+    infer, relative_error, Formulation, IllPosedReason, NormForm, Options, Status,
+};
+use crate::input::{ContactMeasurement, Dim};
+use crate::noise::apply_stress_noise;
+use crate::scenes::{self, Case};
+use crate::sweep::{pareto_front, select_lambda_boundary};
+use grainflow_runtime::{Body, CheckLine, ErrorKind};
+use std::time::Instant;
+
+/// Noiseless eq. 2.15 errors must be at most this (issue 5, validation 1).
+pub const NOISELESS_TOL: f64 = 1e-6;
+
+fn at_most(name: &str, measured: f64, reference: f64, t: Instant) -> CheckLine {
+    CheckLine::new(
+        name,
+        measured,
+        reference,
+        0.0,
+        ErrorKind::AtMost,
+        t.elapsed().as_secs_f64(),
+    )
+}
+
+fn at_least(name: &str, measured: f64, reference: f64, t: Instant) -> CheckLine {
+    CheckLine::new(
+        name,
+        measured,
+        reference,
+        0.0,
+        ErrorKind::AtLeast,
+        t.elapsed().as_secs_f64(),
+    )
+}
+
+/// 1 when the status is the expected one, else 0, against reference 1.
+fn status_is(name: &str, got: &Status, want: &Status, t: Instant) -> CheckLine {
+    let m = if got == want { 1.0 } else { 0.0 };
+    CheckLine::new(
+        name,
+        m,
+        1.0,
+        0.0,
+        ErrorKind::Absolute,
+        t.elapsed().as_secs_f64(),
+    )
+}
+
+/// eq. 2.15 error of one formulation on a case; NaN (a failing line) on bad input or no solution.
+fn error_of(case: &Case, form: Formulation, friction: Friction) -> f64 {
+    match infer(&case.measurement, &Options::new(form, friction)) {
+        Ok(inf) if inf.status.is_solved() => relative_error(&inf.forces, &case.truth),
+        _ => f64::NAN,
+    }
+}
+
+fn noiseless(
+    name: &str,
+    case: Option<Case>,
+    form: Formulation,
+    friction: Option<Friction>,
+) -> CheckLine {
+    let t = Instant::now();
+    let e = case.map_or(f64::NAN, |c| {
+        error_of(&c, form, friction.unwrap_or(c.friction))
+    });
+    at_most(name, e, NOISELESS_TOL, t)
+}
+
+/// The check lines; `quick` uses 3 noise seeds instead of 10 and skips the plain-norm sweeps.
+pub fn validation(quick: bool) -> Vec<CheckLine> {
+    let mut out = Vec::new();
+    let st = Formulation::Static;
+    out.push(noiseless(
+        "gem_static_disk_between_walls",
+        Some(scenes::disk_between_walls(3e-3, 250.0)),
+        st,
+        None,
+    ));
+    let d2 = scenes::disordered_static(Dim::Two, [8, 6, 1], 2e-3, 0.3, 100.0, 1, &[]);
+    out.push(noiseless("gem_static_2d_coulomb", d2.clone(), st, None));
+    out.push(noiseless(
+        "gem_static_2d_normal_only",
+        d2.clone(),
+        st,
+        Some(Friction::NormalOnly),
+    ));
+    out.push(noiseless(
+        "gem_static_3d_cones",
+        scenes::disordered_static(Dim::Three, [4, 4, 3], 1e-3, 0.3, 100.0, 2, &[]),
+        st,
+        None,
+    ));
+    out.push(noiseless(
+        "gem_local_six_particles",
+        d2.as_ref()
+            .and_then(|c| scenes::local(c, &[20, 21, 22, 28, 29, 30])),
+        st,
+        None,
+    ));
+    // Block on an incline (tan θ = 0.3).
+    let theta = 0.3f64.atan();
+    let inc = scenes::block_on_incline(5e-3, 0.2, theta, 9.81);
+    let mu = |m: f64| Friction::Coulomb {
+        particle: m,
+        wall: m,
+    };
+    out.push(noiseless(
+        "gem_static_incline_mu_0.5",
+        Some(inc.clone()),
+        st,
+        Some(mu(0.5)),
+    ));
+    let t = Instant::now();
+    let got = infer(&inc.measurement, &Options::new(st, mu(0.2))).map_or(
+        Status::NotConverged {
+            solver_status: "input error".into(),
+        },
+        |i| i.status,
+    );
+    out.push(status_is(
+        "gem_status_mu_too_small",
+        &got,
+        &Status::IllPosed {
+            reason: IllPosedReason::MuTooSmall,
+        },
+        t,
+    ));
+    // One disk, four wall contacts: 8 unknowns, 6 rows.
+    let t = Instant::now();
+    let mut disk = scenes::disk_between_walls(3e-3, 100.0).measurement;
+    for (w, p, n) in [
+        (2u32, [-3e-3, 0.0, 0.0], [1.0, 0.0, 0.0]),
+        (3, [3e-3, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+    ] {
+        disk.contacts.push(ContactMeasurement {
+            a: Body::Wall(w),
+            b: Body::Particle(0),
+            point: p,
+            normal: n,
+            tangent: [-n[1], n[0], 0.0],
+        });
+    }
+    let got = infer(&disk, &Options::new(st, mu(0.5))).map_or(
+        Status::NotConverged {
+            solver_status: "input error".into(),
+        },
+        |i| i.status,
+    );
+    out.push(status_is(
+        "gem_status_too_few_rows",
+        &got,
+        &Status::IllPosed {
+            reason: IllPosedReason::TooFewIndependentRows {
+                rows: 6,
+                unknowns: 8,
+            },
+        },
+        t,
+    ));
+    // Dynamic (eq. 3.18) on random forces with exact accelerations: knee of a 12-point sweep.
+    let forms: &[NormForm] = if quick {
+        &[NormForm::Squared]
+    } else {
+        &[NormForm::Squared, NormForm::Plain]
+    };
+    for (dim, n, tag) in [(Dim::Two, [5, 4, 1], "2d"), (Dim::Three, [4, 4, 3], "3d")] {
+        let case = scenes::random_lattice(dim, n, 2e-3, 1000.0, 100.0, 0.5, 3);
+        for &form in forms {
+            let t = Instant::now();
+            let opts = Options::new(Formulation::Dynamic { lambda: 1.0, form }, case.friction);
+            let e = pareto_front(&case.measurement, &opts, 1e-2, 1e2, 12)
+                .ok()
+                .and_then(|f| f.knee_inference)
+                .map_or(f64::NAN, |k| relative_error(&k.forces, &case.truth));
+            let name = format!(
+                "gem_dynamic_{tag}_{}_knee",
+                if form == NormForm::Squared {
+                    "squared"
+                } else {
+                    "plain"
+                }
+            );
+            out.push(at_most(&name, e, NOISELESS_TOL, t));
+        }
+    }
+    // Eq. 2.16 noise: eq. 2.13 against eq. 2.14 with λ from eq. 2.17.
+    let t = Instant::now();
+    let seeds = if quick { 3 } else { 10 };
+    let (mut es, mut et, mut margin) = (0.0, 0.0, 0.0f64);
+    let top = [(3u32, [false, true, false])];
+    for seed in 0..seeds {
+        let Some(case) =
+            scenes::disordered_static(Dim::Two, [10, 8, 1], 2e-3, 0.3, 100.0, 100 + seed, &top)
+        else {
+            es = f64::NAN;
+            continue;
+        };
+        let mut noisy = case.measurement.clone();
+        apply_stress_noise(&mut noisy, 0.15, 0.1, seed);
+        let s = infer(&noisy, &Options::new(st, case.friction));
+        let tk = Options::new(
+            Formulation::Tikhonov {
+                lambda: 1e-4,
+                form: NormForm::Squared,
+            },
+            case.friction,
+        );
+        let sel = select_lambda_boundary(&noisy, &tk, 1e-5, 1e-2, 16, 12);
+        match (s, sel) {
+            (Ok(s), Ok(sel)) if s.status.is_solved() && sel.inference.status.is_solved() => {
+                es += relative_error(&s.forces, &case.truth);
+                et += relative_error(&sel.inference.forces, &case.truth);
+                for inf in [&s, &sel.inference] {
+                    let fmax = inf.forces.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+                    margin = margin.min(inf.constraint_violation / fmax);
+                }
+            }
+            _ => es = f64::NAN,
+        }
+    }
+    let (es, et) = (es / seeds as f64, et / seeds as f64);
+    out.push(at_least("gem_noise_static_mean_error", es, 0.15, t));
+    out.push(at_most("gem_noise_tikhonov_over_static", et / es, 0.5, t));
+    out.push(at_least(
+        "gem_noise_min_constraint_margin",
+        margin,
+        -1e-8,
+        t,
+    ));
+    out
+}
