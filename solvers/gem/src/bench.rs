@@ -32,9 +32,12 @@ fn line(name: &str, n: usize, wall_s: f64, extra: Vec<(String, String)>) -> Benc
     }
 }
 
-/// For each particle count: assembly, clarabel setup, solve and total of one eq. 2.13 solve, and
-/// the total of a 20-value Tikhonov `λ` sweep reusing one solver (only `P` changes). Each
-/// figure carries `contacts`, `iterations` and the eq. 2.15 error against the generating forces.
+/// For each particle count: assembly, setup (the equality-KKT factorisation, plus clarabel's setup
+/// when the interior-point method is needed), solve and total of one eq. 2.13 solve, and the total
+/// of a 20-value Tikhonov `λ` sweep over `[1e-5, 1e-2]` m reusing one session (only `P` changes;
+/// `equality_kkt` counts the values solved by the direct path, the rest by interior point). Each
+/// single-solve figure carries `contacts`, `iterations` and the eq. 2.15 error against the
+/// generating forces.
 pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
     let mut out = Vec::new();
     for &np in particles {
@@ -94,12 +97,14 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
         );
         let mut iters = 0u32;
         let mut ok = 0usize;
+        let mut direct = 0usize;
         if let Ok(mut s) = Session::new(m, &topts) {
             for lam in crate::sweep::log_space(1e-5, 1e-2, 20) {
                 if s.set_lambda(lam).is_ok() {
                     let r = s.solve();
                     iters += r.iterations;
                     ok += usize::from(r.status.is_solved());
+                    direct += usize::from(r.method == crate::formulation::Method::EqualityKkt);
                 }
             }
         }
@@ -111,6 +116,7 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
                 ("contacts".to_string(), nc.to_string()),
                 ("iterations".to_string(), iters.to_string()),
                 ("solved".to_string(), format!("{ok}/20")),
+                ("equality_kkt".to_string(), format!("{direct}/20")),
             ],
         ));
     }

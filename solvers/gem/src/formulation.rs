@@ -70,6 +70,10 @@ pub struct SolverSettings {
     /// squared-Tikhonov forms, instead of expanding `‖K_s f − b_s‖²` into `fᵀK_sᵀK_s f` (default:
     /// expanded). Same solution; a different KKT system, for benchmarking.
     pub lift_stress_residual: bool,
+    /// For the static and squared-Tikhonov forms, first solve the equality-constrained KKT system
+    /// once ([`crate::direct`]) and keep it when it satisfies `B f ≥ 0` (then it is the exact
+    /// optimum); otherwise, or if it fails, run the interior-point method. Default on.
+    pub direct_first: bool,
 }
 
 impl Default for SolverSettings {
@@ -89,6 +93,7 @@ impl Default for SolverSettings {
             verbose: false,
             equilibrate: true,
             lift_stress_residual: false,
+            direct_first: true,
         }
     }
 }
@@ -166,6 +171,18 @@ pub enum GemError {
     Setup(String),
 }
 
+/// How a solution was obtained.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// One equality-constrained KKT solve whose result satisfied all inequalities.
+    EqualityKkt,
+    /// clarabel's interior-point method.
+    InteriorPoint,
+    /// Not solved (ill-posed before solving).
+    None,
+}
+
 /// The result of one solve.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Inference {
@@ -180,6 +197,8 @@ pub struct Inference {
     pub momentum_residual: f64,
     /// Most negative constraint margin (0 when `B f ≥ 0` and the cones hold).
     pub constraint_violation: f64,
+    pub method: Method,
+    /// Interior-point iterations (0 for [`Method::EqualityKkt`]).
     pub iterations: u32,
     /// Validation and assembly of `K_s, K_m, B` and of the conic problem (s).
     pub assembly_s: f64,
@@ -543,18 +562,21 @@ fn map_status(s: SolverStatus) -> Status {
     }
 }
 
-/// A built problem with its clarabel solver, reusable across `λ` values (only `P`'s diagonal or
-/// `q` changes, so clarabel keeps its equilibration and KKT symbolic factorisation).
+/// A built problem, reusable across `λ` values (only `P`'s diagonal or `q` changes, so clarabel
+/// keeps its equilibration and KKT symbolic factorisation, and the direct path its ordering).
+/// The clarabel solver is created on the first solve that needs it.
 pub struct Session<'a> {
     v: Validated<'a>,
     ops: Operators,
     opts: Options,
     lay: Layout,
-    solver: DefaultSolver<f64>,
-    q_template: Vec<f64>,
+    conic: Conic,
+    clarabel_settings: DefaultSettings<f64>,
+    solver: Option<DefaultSolver<f64>>,
     assembly_s: f64,
     setup_s: f64,
     precheck: Option<IllPosedReason>,
+    direct: Option<crate::direct::DirectKkt>,
 }
 
 impl<'a> Session<'a> {
@@ -588,27 +610,49 @@ impl<'a> Session<'a> {
             opts.settings.lift_stress_residual,
         );
         let assembly_s = t0.elapsed().as_secs_f64();
+        let clarabel_settings = opts.settings.clarabel()?;
         let t1 = Instant::now();
-        let solver = DefaultSolver::new(
-            &conic.p,
-            &conic.q,
-            &conic.a,
-            &conic.b,
-            &conic.cones,
-            opts.settings.clarabel()?,
-        )
-        .map_err(|e| GemError::Setup(e.to_string()))?;
+        let lifted = opts.settings.lift_stress_residual;
+        let eligible = opts.settings.direct_first
+            && !lifted
+            && matches!(
+                opts.formulation,
+                Formulation::Static
+                    | Formulation::Tikhonov {
+                        form: NormForm::Squared,
+                        ..
+                    }
+            );
+        let direct = if eligible {
+            // Non-lifted layout: A's f columns hold K̂_m in rows [0, nm).
+            let nm = ops.km.m;
+            let nf = ops.km.n;
+            let mut km = CscBuild::new(nm, nf, ops.km.nzval.len());
+            for j in 0..nf {
+                for p in conic.a.colptr[j]..conic.a.colptr[j + 1] {
+                    if conic.a.rowval[p] < nm {
+                        km.push(conic.a.rowval[p], conic.a.nzval[p]);
+                    }
+                }
+                km.end_col();
+            }
+            crate::direct::DirectKkt::new(&conic.p, &km.finish(), &conic.q, &conic.b[..nm])
+        } else {
+            None
+        };
         let setup_s = t1.elapsed().as_secs_f64();
         Ok(Session {
             v,
             ops,
             opts: opts.clone(),
-            lay: conic.lay,
-            solver,
-            q_template: conic.q,
+            lay: conic.lay.clone(),
+            conic,
+            clarabel_settings,
+            solver: None,
             assembly_s,
             setup_s,
             precheck,
+            direct,
         })
     }
 
@@ -639,18 +683,28 @@ impl<'a> Session<'a> {
         let lay = &self.lay;
         let t1 = Instant::now();
         if plain(form) {
-            self.q_template[lay.t2] = w;
-            self.solver
-                .update_q(&self.q_template)
-                .map_err(|e| GemError::Setup(format!("{e:?}")))?;
+            self.conic.q[lay.t2] = w;
+            if let Some(solver) = &mut self.solver {
+                if solver.update_q(&self.conic.q).is_err() {
+                    self.solver = None; // rebuilt from the updated data on the next solve
+                }
+            }
         } else {
             let mut vals = lay.p_base.clone();
             for &k in &lay.lambda_pos {
                 vals[k] += w;
             }
-            self.solver
-                .update_P(&vals)
-                .map_err(|e| GemError::Setup(format!("{e:?}")))?;
+            self.conic.p.nzval.copy_from_slice(&vals);
+            if let Some(solver) = &mut self.solver {
+                if solver.update_P(&vals).is_err() {
+                    self.solver = None;
+                }
+            }
+            if let Some(d) = &mut self.direct {
+                if !d.update_h(&vals) {
+                    self.direct = None;
+                }
+            }
         }
         self.setup_s = t1.elapsed().as_secs_f64();
         Ok(())
@@ -660,12 +714,46 @@ impl<'a> Session<'a> {
     /// [`IllPosedReason::MuTooSmall`] from plain infeasibility.
     pub fn solve(&mut self) -> Inference {
         if let Some(reason) = self.precheck.clone() {
-            return self.result(Status::IllPosed { reason }, vec![0.0; self.lay.nf], 0, 0.0);
+            return self.result(
+                Status::IllPosed { reason },
+                vec![0.0; self.lay.nf],
+                Method::None,
+                0,
+                0.0,
+            );
         }
         let t = Instant::now();
-        self.solver.solve();
+        if let Some(d) = &mut self.direct {
+            if let Some(fh) = d.solve() {
+                let f: Vec<f64> = fh.iter().map(|x| x * self.lay.force_scale).collect();
+                let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+                if self.ops.constraint_violation(&f) >= -self.opts.settings.tol_feas * fmax {
+                    let solve_s = t.elapsed().as_secs_f64();
+                    return self.result(Status::Solved, f, Method::EqualityKkt, 0, solve_s);
+                }
+            }
+        }
+        let solver = match self.solver.take() {
+            Some(s) => self.solver.insert(s),
+            None => {
+                let c = &self.conic;
+                let settings = self.clarabel_settings.clone();
+                match DefaultSolver::new(&c.p, &c.q, &c.a, &c.b, &c.cones, settings) {
+                    Ok(s) => self.solver.insert(s),
+                    Err(e) => {
+                        let status = Status::NotConverged {
+                            solver_status: format!("setup failed: {e}"),
+                        };
+                        let f = vec![0.0; self.lay.nf];
+                        let solve_s = t.elapsed().as_secs_f64();
+                        return self.result(status, f, Method::None, 0, solve_s);
+                    }
+                }
+            }
+        };
+        solver.solve();
         let solve_s = t.elapsed().as_secs_f64();
-        let sol = &self.solver.solution;
+        let sol = &solver.solution;
         let mut status = map_status(sol.status);
         let f: Vec<f64> = sol.x[..self.lay.nf]
             .iter()
@@ -683,10 +771,17 @@ impl<'a> Session<'a> {
                 }
             }
         }
-        self.result(status, f, iterations, solve_s)
+        self.result(status, f, Method::InteriorPoint, iterations, solve_s)
     }
 
-    fn result(&self, status: Status, f: Vec<f64>, iterations: u32, solve_s: f64) -> Inference {
+    fn result(
+        &self,
+        status: Status,
+        f: Vec<f64>,
+        method: Method,
+        iterations: u32,
+        solve_s: f64,
+    ) -> Inference {
         let (sr, mr) = self.ops.residuals(&f);
         Inference {
             status,
@@ -695,6 +790,7 @@ impl<'a> Session<'a> {
             forces: f,
             stress_residual: sr,
             momentum_residual: mr,
+            method,
             iterations,
             assembly_s: self.assembly_s,
             setup_s: self.setup_s,

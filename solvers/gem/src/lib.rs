@@ -22,6 +22,7 @@
 
 pub mod assembly;
 pub mod bench;
+pub mod direct;
 pub mod formulation;
 pub mod input;
 pub mod noise;
@@ -32,8 +33,8 @@ pub mod validation;
 pub use assembly::{spmv, BranchOrigin, Friction, Operators};
 pub use bench::bench;
 pub use formulation::{
-    infer, relative_error, Formulation, GemError, IllPosedReason, Inference, NormForm, Options,
-    Session, SolverSettings, Status,
+    infer, relative_error, Formulation, GemError, IllPosedReason, Inference, Method, NormForm,
+    Options, Session, SolverSettings, Status,
 };
 pub use input::{
     BoundaryForce, ContactMeasurement, Dim, InputError, Measurement, ParticleMeasurement, Validated,
