@@ -108,6 +108,8 @@ pub struct Measurement {
 /// Inconsistent input, found before any matrix is built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InputError {
+    #[error("inconsistent fields: {what}")]
+    BadField { what: String },
     #[error("the measurement has no contacts")]
     NoContacts,
     #[error("particle id {id} appears twice (entries {first} and {second})")]

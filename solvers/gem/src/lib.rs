@@ -20,6 +20,7 @@
 // equations than iterator chains.
 #![allow(clippy::needless_range_loop)]
 
+pub mod actor;
 pub mod assembly;
 pub mod bench;
 pub mod direct;
@@ -30,6 +31,7 @@ pub mod scenes;
 pub mod sweep;
 pub mod validation;
 
+pub use actor::{entry as actor_entry, measurement_from_fields, GemActor, GemParams};
 pub use assembly::{spmv, BranchOrigin, Friction, Operators};
 pub use bench::bench;
 pub use formulation::{

@@ -1,0 +1,523 @@
+//! The `gem` actor: at every coupling window it reads a measurement from its input ports (as
+//! produced by a `measure` coupler or a file reader) and publishes the inferred contact forces.
+//!
+//! # Ports
+//!
+//! Consumed (all as of the window start):
+//! * `contacts` (contact set): bodies, points, normals (a→b), tangents; its `forces` are ignored;
+//! * `particles` (particles): ids and centres of mass;
+//! * `volume` (scalar on particles, m³; m² per unit thickness in 2D, ch. 3.2.2);
+//! * `stress` (tensor on particles, Pa, row-major, compression negative);
+//! * `mass` (scalar on particles, kg; kg per unit thickness in 2D), optional (zero if absent);
+//! * `acceleration` (vector on particles, m/s²), optional (zero if absent: static GEM);
+//! * `boundary_forces` (vector, N), optional: `3 k` numbers, the total force on each wall listed
+//!   in the `known_walls` parameter (in that order), from the particles; used by eq. 2.17.
+//!
+//! Produced:
+//! * `forces` (contact set, N or N per unit thickness): the input contacts with the inferred force
+//!   on `b` from `a`;
+//! * `stress_residual` (scalar, N·m), `momentum_residual` (scalar, N): eqs. 2.13a / 3.18 norms;
+//! * `status` (scalar, 1): 0 solved, 1 inaccurate, 2 infeasible, 3 ill-posed, 4 not converged,
+//!   -1 nothing solved yet;
+//! * `lambda` (scalar): the `λ` used (selected by eq. 2.17 or the Pareto knee when swept).
+
+use crate::assembly::{BranchOrigin, Friction};
+use crate::formulation::{
+    infer, Formulation, Inference, NormForm, Options, SolverSettings, Status,
+};
+use crate::input::{
+    BoundaryForce, ContactMeasurement, Dim, InputError, Measurement, ParticleMeasurement,
+};
+use crate::sweep::{pareto_front, select_lambda_boundary};
+use grainflow_runtime::actor::{decode_state, encode_state};
+use grainflow_runtime::{
+    Actor, ActorEntry, ActorError, AdvanceReport, BuildCtx, ConfigError, ContactSet, Field,
+    FieldData, FieldKind, Inputs, ParamDoc, ParticleSet, PortSpec, Ports, Time, Window,
+};
+use serde::{Deserialize, Serialize};
+
+/// Which inverse problem the actor solves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FormulationKind {
+    /// Eq. 2.13.
+    #[default]
+    Static,
+    /// Eq. 2.14 (λ fixed, or chosen by eq. 2.17 when `lambda_points > 0`).
+    Tikhonov,
+    /// Eq. 3.18 / 3.19 (λ fixed, or the Pareto knee when `lambda_points > 0`).
+    Dynamic,
+}
+
+/// The actor's `params:`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GemParams {
+    pub formulation: FormulationKind,
+    pub norm: NormForm,
+    /// Fixed λ (used when `lambda_points` is 0).
+    pub lambda: f64,
+    /// Sweep interval and number of log-spaced values (0: no sweep).
+    pub lambda_min: f64,
+    pub lambda_max: f64,
+    pub lambda_points: usize,
+    /// Golden-section refinement steps after the eq. 2.17 scan.
+    pub refine_steps: usize,
+    pub mu_particle: f64,
+    pub mu_wall: f64,
+    /// Abandon Coulomb friction: only `f_n ≥ 0` (ch. 2.3.1).
+    pub normal_only: bool,
+    pub origin: BranchOrigin,
+    pub solver: SolverSettings,
+    /// Walls whose total force arrives on `boundary_forces` (all three components known).
+    pub known_walls: Vec<u32>,
+}
+
+impl Default for GemParams {
+    fn default() -> Self {
+        GemParams {
+            formulation: FormulationKind::Static,
+            norm: NormForm::Squared,
+            lambda: 1e-3,
+            lambda_min: 1e-5,
+            lambda_max: 1e-2,
+            lambda_points: 0,
+            refine_steps: 12,
+            mu_particle: 0.5,
+            mu_wall: 0.5,
+            normal_only: false,
+            origin: BranchOrigin::ParticleCentre,
+            solver: SolverSettings::default(),
+            known_walls: Vec::new(),
+        }
+    }
+}
+
+/// Parameter documentation for `grainflow list`.
+pub const PARAMS: &[ParamDoc] = &[
+    ParamDoc { name: "formulation", unit: "", default: "static", doc: "static (eq. 2.13), tikhonov (eq. 2.14) or dynamic (eq. 3.18)" },
+    ParamDoc { name: "norm", unit: "", default: "squared", doc: "squared norms (QP) or plain norms as printed (SOC epigraphs)" },
+    ParamDoc { name: "lambda", unit: "", default: "1e-3", doc: "fixed λ when lambda_points = 0 (m for tikhonov, m for dynamic: N·m per N)" },
+    ParamDoc { name: "lambda_min", unit: "", default: "1e-5", doc: "λ sweep lower end" },
+    ParamDoc { name: "lambda_max", unit: "", default: "1e-2", doc: "λ sweep upper end" },
+    ParamDoc { name: "lambda_points", unit: "1", default: "0", doc: "log-spaced λ values (tikhonov: eq. 2.17 scan; dynamic: Pareto front)" },
+    ParamDoc { name: "refine_steps", unit: "1", default: "12", doc: "golden-section steps after the eq. 2.17 scan" },
+    ParamDoc { name: "mu_particle", unit: "1", default: "0.5", doc: "particle-particle friction coefficient" },
+    ParamDoc { name: "mu_wall", unit: "1", default: "0.5", doc: "particle-wall friction coefficient" },
+    ParamDoc { name: "normal_only", unit: "", default: "false", doc: "only f_n >= 0 (Coulomb abandoned, ch. 2.3.1)" },
+    ParamDoc { name: "origin", unit: "", default: "particle_centre", doc: "branch vectors from each centre, or global (eqs. 3.8-3.16 literally)" },
+    ParamDoc { name: "solver", unit: "", default: "tight", doc: "tol_gap_abs, tol_gap_rel, tol_feas, tol_ktratio, max_iter, time_limit_s, verbose, equilibrate, lift_stress_residual, direct_first" },
+    ParamDoc { name: "known_walls", unit: "", default: "[]", doc: "walls whose force arrives on boundary_forces (eq. 2.17)" },
+];
+
+impl GemParams {
+    fn options(&self) -> Options {
+        let friction = if self.normal_only {
+            Friction::NormalOnly
+        } else {
+            Friction::Coulomb {
+                particle: self.mu_particle,
+                wall: self.mu_wall,
+            }
+        };
+        let formulation = match self.formulation {
+            FormulationKind::Static => Formulation::Static,
+            FormulationKind::Tikhonov => Formulation::Tikhonov {
+                lambda: self.lambda,
+                form: self.norm,
+            },
+            FormulationKind::Dynamic => Formulation::Dynamic {
+                lambda: self.lambda,
+                form: self.norm,
+            },
+        };
+        Options {
+            formulation,
+            friction,
+            origin: self.origin,
+            settings: self.solver.clone(),
+        }
+    }
+}
+
+fn status_code(s: &Status) -> f64 {
+    match s {
+        Status::Solved => 0.0,
+        Status::Inaccurate => 1.0,
+        Status::Infeasible => 2.0,
+        Status::IllPosed { .. } => 3.0,
+        Status::NotConverged { .. } => 4.0,
+    }
+}
+
+/// Builds a [`Measurement`] from runtime fields. `mass` and `acceleration` default to zero.
+/// Per-particle arrays must have one entry per particle of `particles`.
+pub fn measurement_from_fields(
+    contacts: &ContactSet,
+    particles: &ParticleSet,
+    volume: &[f64],
+    stress: &[[f64; 9]],
+    mass: Option<&[f64]>,
+    acceleration: Option<&[[f64; 3]]>,
+) -> Result<Measurement, InputError> {
+    let dim = match contacts.dim {
+        2 => Dim::Two,
+        3 => Dim::Three,
+        d => {
+            return Err(InputError::BadField {
+                what: format!("contact set has dim {d} (must be 2 or 3)"),
+            })
+        }
+    };
+    let np = particles.ids.len();
+    let check = |what: &str, n: usize| {
+        if n == np {
+            Ok(())
+        } else {
+            Err(InputError::BadField {
+                what: format!("{what} has {n} entries for {np} particles"),
+            })
+        }
+    };
+    check("particle positions", particles.positions.len())?;
+    check("volume", volume.len())?;
+    check("stress", stress.len())?;
+    if let Some(m) = mass {
+        check("mass", m.len())?;
+    }
+    if let Some(a) = acceleration {
+        check("acceleration", a.len())?;
+    }
+    let nc = contacts.a.len();
+    for (what, n) in [
+        ("contact b", contacts.b.len()),
+        ("contact points", contacts.points.len()),
+        ("contact normals", contacts.normals.len()),
+        ("contact tangents", contacts.tangents.len()),
+    ] {
+        if n != nc {
+            return Err(InputError::BadField {
+                what: format!("{what} has {n} entries for {nc} contacts"),
+            });
+        }
+    }
+    let particles = (0..np)
+        .map(|i| ParticleMeasurement {
+            id: particles.ids[i],
+            centre: particles.positions[i],
+            volume: volume[i],
+            stress: stress[i],
+            mass: mass.map_or(0.0, |m| m[i]),
+            acceleration: acceleration.map_or([0.0; 3], |a| a[i]),
+            angular_momentum_rate: [0.0; 3],
+        })
+        .collect();
+    let contacts = (0..nc)
+        .map(|c| ContactMeasurement {
+            a: contacts.a[c],
+            b: contacts.b[c],
+            point: contacts.points[c],
+            normal: contacts.normals[c],
+            tangent: contacts.tangents[c],
+        })
+        .collect();
+    Ok(Measurement {
+        dim,
+        particles,
+        contacts,
+        boundary_forces: Vec::new(),
+        gravity: [0.0; 3],
+    })
+}
+
+/// The `gem` actor (see the module documentation).
+pub struct GemActor {
+    params: GemParams,
+    /// Last result: global forces, residuals, status code, λ.
+    state: GemState,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+struct GemState {
+    contacts: Option<ContactSet>,
+    stress_residual: f64,
+    momentum_residual: f64,
+    status: f64,
+    lambda: f64,
+}
+
+fn ports() -> Ports {
+    let c = |n: &str, k: FieldKind, u: &str, d: &str| PortSpec::new(n, k, u, d);
+    Ports {
+        consumes: vec![
+            c(
+                "contacts",
+                FieldKind::Contacts,
+                "m",
+                "measured contact fabric",
+            ),
+            c(
+                "particles",
+                FieldKind::Particles,
+                "m",
+                "particle ids and centres of mass",
+            ),
+            c(
+                "volume",
+                FieldKind::ScalarOnParticles,
+                "m^3",
+                "particle volume (2D: face area)",
+            ),
+            c(
+                "stress",
+                FieldKind::TensorOnParticles,
+                "Pa",
+                "average particle stress",
+            ),
+            c(
+                "mass",
+                FieldKind::ScalarOnParticles,
+                "kg",
+                "particle mass (2D: per unit thickness)",
+            )
+            .optional(),
+            c(
+                "acceleration",
+                FieldKind::VectorOnParticles,
+                "m/s^2",
+                "centre-of-mass acceleration",
+            )
+            .optional(),
+            c(
+                "boundary_forces",
+                FieldKind::Vector,
+                "N",
+                "forces on the known_walls, 3 per wall",
+            )
+            .optional(),
+        ],
+        produces: vec![
+            c(
+                "forces",
+                FieldKind::Contacts,
+                "N",
+                "inferred contact forces (on b from a)",
+            ),
+            c(
+                "stress_residual",
+                FieldKind::Scalar,
+                "N m",
+                "||K_s f - b_s||",
+            ),
+            c(
+                "momentum_residual",
+                FieldKind::Scalar,
+                "N",
+                "||K_m f - b_m||",
+            ),
+            c(
+                "status",
+                FieldKind::Scalar,
+                "1",
+                "0 solved, 1 inaccurate, 2 infeasible, 3 ill-posed, 4 not converged",
+            ),
+            c("lambda", FieldKind::Scalar, "1", "λ used"),
+        ],
+    }
+}
+
+fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Actor>, ConfigError> {
+    let params: GemParams = ctx.parse()?;
+    ctx.non_negative("mu_particle", params.mu_particle, "1")?;
+    ctx.non_negative("mu_wall", params.mu_wall, "1")?;
+    ctx.non_negative("lambda", params.lambda, "")?;
+    if params.lambda_points > 0 {
+        ctx.positive("lambda_min", params.lambda_min, "")?;
+        let ordered = params.lambda_max.is_finite() && params.lambda_max > params.lambda_min;
+        if !ordered || params.lambda_points < 2 {
+            return Err(ctx.error(
+                "lambda_points",
+                "a sweep needs lambda_max > lambda_min and at least 2 points",
+            ));
+        }
+    }
+    params
+        .solver
+        .validate()
+        .map_err(|e| ctx.error("solver", e.to_string()))?;
+    Ok(Box::new(GemActor::new(params)))
+}
+
+/// Registry entry for `kind: gem`.
+pub fn entry() -> ActorEntry {
+    ActorEntry {
+        kind: "gem",
+        doc: "GEM contact-force inference from measured fabric, stress and kinematics (ch. 2, 3)",
+        params: PARAMS,
+        ports,
+        build,
+    }
+}
+
+fn input_error(e: impl std::fmt::Display) -> ActorError {
+    ActorError::Fatal(format!("gem: {e}"))
+}
+
+impl GemActor {
+    pub fn new(params: GemParams) -> GemActor {
+        GemActor {
+            params,
+            state: GemState {
+                status: -1.0,
+                lambda: f64::NAN,
+                ..GemState::default()
+            },
+        }
+    }
+
+    fn measurement(
+        &self,
+        inputs: &Inputs,
+    ) -> Result<Option<(Measurement, ContactSet)>, ActorError> {
+        let get = |p: &str| inputs.get(p).map(|f| &f.data);
+        let (Some(FieldData::Contacts(c)), Some(FieldData::Particles(p))) =
+            (get("contacts"), get("particles"))
+        else {
+            return Ok(None);
+        };
+        let Some(FieldData::ScalarOnParticles(vol)) = get("volume") else {
+            return Err(input_error("input `volume` is missing"));
+        };
+        let Some(FieldData::TensorOnParticles(st)) = get("stress") else {
+            return Err(input_error("input `stress` is missing"));
+        };
+        let mass = match get("mass") {
+            Some(FieldData::ScalarOnParticles(m)) => Some(m.as_slice()),
+            _ => None,
+        };
+        let acc = match get("acceleration") {
+            Some(FieldData::VectorOnParticles(a)) => Some(a.as_slice()),
+            _ => None,
+        };
+        let mut m = measurement_from_fields(c, p, vol, st, mass, acc).map_err(input_error)?;
+        if let Some(FieldData::Vector(v)) = get("boundary_forces") {
+            if v.len() != 3 * self.params.known_walls.len() {
+                return Err(input_error(format!(
+                    "boundary_forces has {} numbers for {} known walls",
+                    v.len(),
+                    self.params.known_walls.len()
+                )));
+            }
+            m.boundary_forces = self
+                .params
+                .known_walls
+                .iter()
+                .enumerate()
+                .map(|(k, &wall)| BoundaryForce {
+                    wall,
+                    force: [v[3 * k], v[3 * k + 1], v[3 * k + 2]],
+                    known: [true; 3],
+                })
+                .collect();
+        }
+        Ok(Some((m, c.clone())))
+    }
+
+    fn infer(&self, m: &Measurement) -> Result<(Inference, f64), ActorError> {
+        let opts = self.params.options();
+        let p = &self.params;
+        if p.lambda_points > 0 {
+            match p.formulation {
+                FormulationKind::Tikhonov => {
+                    let sel = select_lambda_boundary(
+                        m,
+                        &opts,
+                        p.lambda_min,
+                        p.lambda_max,
+                        p.lambda_points,
+                        p.refine_steps,
+                    )
+                    .map_err(input_error)?;
+                    return Ok((sel.inference, sel.lambda));
+                }
+                FormulationKind::Dynamic => {
+                    let front = pareto_front(m, &opts, p.lambda_min, p.lambda_max, p.lambda_points)
+                        .map_err(input_error)?;
+                    let lam = front.knee.map_or(f64::NAN, |k| front.points[k].lambda);
+                    return match front.knee_inference {
+                        Some(i) => Ok((i, lam)),
+                        None => Err(ActorError::Fatal("gem: no λ of the sweep solved".into())),
+                    };
+                }
+                FormulationKind::Static => {}
+            }
+        }
+        let lam = if p.formulation == FormulationKind::Static {
+            f64::NAN
+        } else {
+            p.lambda
+        };
+        Ok((infer(m, &opts).map_err(input_error)?, lam))
+    }
+}
+
+impl Actor for GemActor {
+    fn ports(&self) -> Ports {
+        ports()
+    }
+
+    fn stable_step(&self) -> f64 {
+        f64::INFINITY
+    }
+
+    /// Infers the forces of the measurement at the window start; a window with no measurement
+    /// yet (no `contacts`/`particles` published) is a no-op. Infeasible and ill-posed frames are
+    /// reported on `status`, not as errors; bad input stops the run with its message.
+    fn advance(&mut self, window: &Window<'_>) -> Result<AdvanceReport, ActorError> {
+        let Some((m, mut contacts)) = self.measurement(window.inputs)? else {
+            return Ok(AdvanceReport { substeps: 0 });
+        };
+        let (inf, lambda) = self.infer(&m)?;
+        let v = m.validate().map_err(input_error)?;
+        contacts.forces = (0..m.contacts.len())
+            .map(|c| v.global_force(&inf.forces, c))
+            .collect();
+        tracing::debug!(status = ?inf.status, iterations = inf.iterations, "gem frame");
+        self.state = GemState {
+            contacts: Some(contacts),
+            stress_residual: inf.stress_residual,
+            momentum_residual: inf.momentum_residual,
+            status: status_code(&inf.status),
+            lambda,
+        };
+        Ok(AdvanceReport { substeps: 1 })
+    }
+
+    fn publish(&mut self, port: &str, _now: Time) -> Result<Field, ActorError> {
+        let s = &self.state;
+        Ok(match port {
+            "forces" => Field::new(
+                "N",
+                FieldData::Contacts(s.contacts.clone().unwrap_or_default()),
+            ),
+            "stress_residual" => Field::scalar("N m", s.stress_residual),
+            "momentum_residual" => Field::scalar("N", s.momentum_residual),
+            "status" => Field::scalar("1", s.status),
+            "lambda" => Field::scalar("1", s.lambda),
+            other => {
+                return Err(ActorError::Fatal(format!(
+                    "gem: no produced port `{other}`"
+                )))
+            }
+        })
+    }
+
+    fn snapshot(&self) -> Result<Vec<u8>, ActorError> {
+        encode_state(&self.state)
+    }
+
+    fn restore(&mut self, snapshot: &[u8]) -> Result<(), ActorError> {
+        self.state = decode_state(snapshot)?;
+        Ok(())
+    }
+}
