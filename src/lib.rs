@@ -19,6 +19,8 @@ pub fn registry() -> Registry {
     grainflow_oscillator::register(&mut r);
     #[cfg(feature = "dem")]
     grainflow_dem::register(&mut r);
+    #[cfg(feature = "gem")]
+    r.register_actor(grainflow_gem::actor_entry());
     grainflow_couplers::register(&mut r);
     r
 }

@@ -19,6 +19,9 @@ pub fn suite_names() -> Vec<&'static str> {
     if cfg!(feature = "dem") {
         v.push("dem");
     }
+    if cfg!(feature = "gem") {
+        v.push("gem");
+    }
     v
 }
 
@@ -28,6 +31,8 @@ pub fn validate(suite: &str, quick: bool) -> Result<Vec<CheckLine>, String> {
         "runtime" => runtime_suite(quick),
         #[cfg(feature = "dem")]
         "dem" => Ok(grainflow_dem::validation(quick)),
+        #[cfg(feature = "gem")]
+        "gem" => Ok(grainflow_gem::validation(quick)),
         other => Err(format!(
             "no validation suite `{other}`; suites: {}",
             suite_names().join(", ")
@@ -41,6 +46,12 @@ pub fn bench(suite: &str, quick: bool) -> Result<Vec<BenchLine>, String> {
         "runtime" => Ok(runtime_bench(quick)),
         #[cfg(feature = "dem")]
         "dem" => Ok(grainflow_dem::bench(rayon_threads(), quick)),
+        #[cfg(feature = "gem")]
+        "gem" => Ok(grainflow_gem::bench(if quick {
+            &[1_000]
+        } else {
+            &[58, 1_000, 10_000, 50_000]
+        })),
         other => Err(format!(
             "no benchmark suite `{other}`; suites: {}",
             suite_names().join(", ")
