@@ -21,6 +21,10 @@ pub const SCENES: &[(&str, &str)] = &[
         "dem_oedometer_2d",
         include_str!("../scenarios/dem_oedometer_2d.yaml"),
     ),
+    (
+        "gem_oedometer_2d",
+        include_str!("../scenarios/gem_oedometer_2d.yaml"),
+    ),
 ];
 
 /// The scene `grainflow run` runs when given none.

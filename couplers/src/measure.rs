@@ -141,7 +141,7 @@ fn ports() -> Ports {
                 "error",
                 FieldKind::Scalar,
                 "1",
-                "eq. 2.15 relative error of the last inference (NaN before one)",
+                "eq. 2.15 relative error of the last inference (1, the error of knowing nothing, until one arrives)",
             ),
         ],
     }
@@ -328,7 +328,7 @@ impl Coupler for Measure {
             ),
             (
                 "error".into(),
-                Field::scalar("1", self.s.error.unwrap_or(f64::NAN)),
+                Field::scalar("1", self.s.error.unwrap_or(1.0)),
             ),
         ])
     }

@@ -37,7 +37,7 @@ use tracing::{debug, info, info_span, warn};
 pub enum RunError {
     #[error(transparent)]
     Config(#[from] ConfigError),
-    #[error("actor `{actor}` is unstable at t = {time:.9e} s after {retries} retries (last window {window:.3e} s): {reason}. Fix: lower the actor's step factor or `schedule.max_window`, or check its parameters")]
+    #[error("{actor} is unstable at t = {time:.9e} s after {retries} retries (last window {window:.3e} s): {reason}. Fix: lower its step factor or `schedule.max_window`, or check its parameters")]
     Unstable {
         actor: String,
         time: f64,
@@ -45,7 +45,7 @@ pub enum RunError {
         retries: u32,
         window: f64,
     },
-    #[error("`{actor}` failed at t = {time:.9e} s: {msg}")]
+    #[error("{actor} failed at t = {time:.9e} s: {msg}")]
     Actor {
         actor: String,
         time: f64,
@@ -1116,6 +1116,38 @@ impl Simulation {
 
     /// Runs the scene to its end (or to an interrupt / `stop_at`), writing output as it goes.
     pub fn run(mut self, opts: &RunOptions) -> Result<RunSummary, RunError> {
+        let couplers: Vec<String> = self.couplers.iter().map(|c| c.name.clone()).collect();
+        let who = |n: String| {
+            if couplers.contains(&n) {
+                format!("coupler `{n}`")
+            } else {
+                format!("actor `{n}`")
+            }
+        };
+        self.run_inner(opts).map_err(|e| match e {
+            RunError::Unstable {
+                actor,
+                time,
+                reason,
+                retries,
+                window,
+            } => RunError::Unstable {
+                actor: who(actor),
+                time,
+                reason,
+                retries,
+                window,
+            },
+            RunError::Actor { actor, time, msg } => RunError::Actor {
+                actor: who(actor),
+                time,
+                msg,
+            },
+            other => other,
+        })
+    }
+
+    fn run_inner(&mut self, opts: &RunOptions) -> Result<RunSummary, RunError> {
         let wall0 = Instant::now();
         let sched = self.scene.schedule.clone();
         let end = Time::from_secs(sched.end_time);
@@ -1273,7 +1305,7 @@ impl Simulation {
                 )?),
                 None => None,
             };
-            capture_checks(&self, Time::ZERO, end, &mut captured);
+            capture_checks(self, Time::ZERO, end, &mut captured);
             let t_o = Instant::now();
             self.write_frame(&mut file, Time::ZERO, 0)?;
             out_wall += t_o.elapsed().as_secs_f64();
@@ -1362,7 +1394,7 @@ impl Simulation {
             exch_wall += t_ex.elapsed().as_secs_f64();
             clock.t = clock.t + w;
             clock.windows += 1;
-            capture_checks(&self, clock.t, end, &mut captured);
+            capture_checks(self, clock.t, end, &mut captured);
             let t_o = Instant::now();
             if is_multiple(clock.t, interval) || clock.t == end {
                 self.write_frame(&mut file, clock.t, clock.windows)?;

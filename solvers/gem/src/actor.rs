@@ -23,7 +23,7 @@
 
 use crate::assembly::{BranchOrigin, Friction};
 use crate::formulation::{
-    infer, Formulation, Inference, NormForm, Options, SolverSettings, Status,
+    infer, Formulation, IllPosedReason, Inference, NormForm, Options, SolverSettings, Status,
 };
 use crate::input::{
     BoundaryForce, ContactMeasurement, Dim, InputError, Measurement, ParticleMeasurement,
@@ -477,6 +477,20 @@ impl Actor for GemActor {
         let Some((m, mut contacts)) = self.measurement(window.inputs)? else {
             return Ok(AdvanceReport { substeps: 0 });
         };
+        if m.contacts.is_empty() {
+            // A loose packing before it touches: nothing to infer; ill-posed, not an error.
+            self.state = GemState {
+                contacts: Some(contacts),
+                status: status_code(&Status::IllPosed {
+                    reason: IllPosedReason::TooFewIndependentRows {
+                        rows: 0,
+                        unknowns: 0,
+                    },
+                }),
+                ..self.state.clone()
+            };
+            return Ok(AdvanceReport { substeps: 1 });
+        }
         let (inf, lambda) = self.infer(&m)?;
         let v = m.validate().map_err(input_error)?;
         contacts.forces = (0..m.contacts.len())
