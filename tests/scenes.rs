@@ -475,13 +475,14 @@ fn particle_output_and_xdmf_are_consistent() {
 }
 
 /// DEM oedometer -> measure -> GEM (eq. 2.13), noiseless: the thesis recovers the DEM forces with
-/// error ≈ 0. Measured here: 8.0e-5 (robust to solver tolerances and branch origin), because the DEM
-/// applies contact torques with the full radius as lever arm while it reports the contact point at
-/// the overlap midpoint (r - δ/2), so the reported geometry is inconsistent with the DEM's own
-/// moment balance at the δ/r ~ 6e-4 level. Fix: DEM levers r - δ/2 (which also conserve angular
-/// momentum exactly); then this test runs by default.
+/// error ≈ 0. Measured here: 8.0e-5, the same at 1, 2 and 3 s and for tighter solver tolerances,
+/// interior-point only, or global branch origins, so the measurement itself is inconsistent. The
+/// likely cause (not yet proven): the DEM applies contact torques with the full radius as lever arm
+/// while it reports the contact point at the overlap midpoint (r - δ/2), an inconsistency of order
+/// δ/r ~ 6e-4 in the moment equations. Candidate fix: DEM levers r - δ/2 (which also conserve
+/// angular momentum exactly); then this test runs by default.
 #[test]
-#[ignore = "DEM torque lever (r) vs reported contact point (r - δ/2); measured eq. 2.15 error 8.0e-5 > 1e-6"]
+#[ignore = "measured eq. 2.15 error 8.0e-5 > 1e-6; likely DEM torque lever (r) vs reported contact point (r - δ/2)"]
 fn gem_oedometer_2d_recovers_dem_forces() {
     let s = suites::run_embedded("gem_oedometer_2d", &[], &RunOptions::default()).unwrap();
     for c in &s.checks {
