@@ -1,4 +1,5 @@
-//! Prints the GEM bench lines: `cargo run --release -p grainflow-gem --example gem_bench [N...]`.
+//! Prints the GEM bench lines: `cargo run --release -p grainflow-gem --example gem_bench [N...]`
+//! (2D; set `GEM_BENCH_3D=1` for 3D packings).
 fn main() {
     let sizes: Vec<usize> = std::env::args()
         .skip(1)
@@ -9,7 +10,13 @@ fn main() {
     } else {
         sizes
     };
-    for l in grainflow_gem::bench(&sizes) {
+    let three_d = std::env::var("GEM_BENCH_3D").is_ok();
+    let lines = if three_d {
+        grainflow_gem::bench_3d(&sizes)
+    } else {
+        grainflow_gem::bench(&sizes)
+    };
+    for l in lines {
         println!("{l}");
     }
 }

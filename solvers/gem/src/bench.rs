@@ -41,8 +41,37 @@ fn line(name: &str, n: usize, wall_s: f64, extra: Vec<(String, String)>) -> Benc
 pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
     let mut out = Vec::new();
     for &np in particles {
-        let n = grid_for(np);
-        let case = scenes::random_lattice(Dim::Two, n, 2e-3, 1000.0, 100.0, 0.5, 1);
+        out.extend(bench_one(Dim::Two, np, true));
+    }
+    out
+}
+
+/// The single-solve figures (no sweep) for 3D simple-cubic-connectivity packings of about `n`
+/// spheres each.
+pub fn bench_3d(particles: &[usize]) -> Vec<BenchLine> {
+    let mut out = Vec::new();
+    for &np in particles {
+        out.extend(bench_one(Dim::Three, np, false));
+    }
+    out
+}
+
+fn grid_3d(n: usize) -> [usize; 3] {
+    let k = (n as f64).cbrt().round().max(1.0) as usize;
+    let j = (n as f64 / k as f64).sqrt().round().max(1.0) as usize;
+    [n.div_ceil(j * k), j, k]
+}
+
+fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
+    let mut out = Vec::new();
+    let tag = if dim == Dim::Two { "2d" } else { "3d" };
+    {
+        let n = if dim == Dim::Two {
+            grid_for(np)
+        } else {
+            grid_3d(np)
+        };
+        let case = scenes::random_lattice(dim, n, 2e-3, 1000.0, 100.0, 0.5, 1);
         let m = &case.measurement;
         let nparticles = m.particles.len();
         let nc = m.contacts.len();
@@ -52,7 +81,7 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
             Ok(s) => s,
             Err(e) => {
                 tracing::error!("bench setup failed: {e}");
-                continue;
+                return out;
             }
         };
         let inf = s.solve();
@@ -67,25 +96,38 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
             ]
         };
         let st = format!("{:?}", inf.status).replace(' ', "");
+        let name = |what: &str| format!("gem_static_{tag}_{what}");
         out.push(line(
-            "gem_static_2d_assembly",
+            &name("assembly"),
             nparticles,
             inf.assembly_s,
             extra(&st),
         ));
-        out.push(line(
-            "gem_static_2d_setup",
-            nparticles,
-            inf.setup_s,
-            extra(&st),
-        ));
-        out.push(line(
-            "gem_static_2d_solve",
-            nparticles,
-            inf.solve_s,
-            extra(&st),
-        ));
-        out.push(line("gem_static_2d_total", nparticles, total, extra(&st)));
+        out.push(line(&name("setup"), nparticles, inf.setup_s, extra(&st)));
+        out.push(line(&name("solve"), nparticles, inf.solve_s, extra(&st)));
+        out.push(line(&name("total"), nparticles, total, extra(&st)));
+        // The same problem forced through the interior-point method (no equality-KKT path).
+        let t2 = Instant::now();
+        let mut ipm = opts.clone();
+        ipm.settings.direct_first = false;
+        if let Ok(r) = crate::formulation::infer(m, &ipm) {
+            let e = relative_error(&r.forces, &case.truth);
+            out.push(line(
+                &name("ipm_total"),
+                nparticles,
+                t2.elapsed().as_secs_f64(),
+                vec![
+                    ("contacts".to_string(), nc.to_string()),
+                    ("iterations".to_string(), r.iterations.to_string()),
+                    ("error".to_string(), format!("{e:.2e}")),
+                    ("setup_s".to_string(), format!("{:.4}", r.setup_s)),
+                    ("solve_s".to_string(), format!("{:.4}", r.solve_s)),
+                ],
+            ));
+        }
+        if !sweep {
+            return out;
+        }
         // 20-value Tikhonov sweep with one solver.
         let t1 = Instant::now();
         let topts = Options::new(
@@ -109,7 +151,7 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
             }
         }
         out.push(line(
-            "gem_tikhonov_sweep20_2d_total",
+            &format!("gem_tikhonov_sweep20_{tag}_total"),
             nparticles,
             t1.elapsed().as_secs_f64(),
             vec![

@@ -202,9 +202,11 @@ pub struct Inference {
     pub iterations: u32,
     /// Validation and assembly of `K_s, K_m, B` and of the conic problem (s).
     pub assembly_s: f64,
-    /// clarabel setup (equilibration, KKT symbolic factorisation) (s).
+    /// Setup (s): the equality-KKT factorisation and, when the interior-point method ran,
+    /// clarabel's setup (equilibration, KKT symbolic factorisation).
     pub setup_s: f64,
-    /// clarabel solve (s).
+    /// Solve (s): the direct solve attempt and, when it ran, clarabel's solve (the clarabel
+    /// setup time is not included here but in `setup_s`).
     pub solve_s: f64,
 }
 
@@ -733,12 +735,17 @@ impl<'a> Session<'a> {
                 }
             }
         }
+        let mut lazy_setup = 0.0;
         let solver = match self.solver.take() {
             Some(s) => self.solver.insert(s),
             None => {
                 let c = &self.conic;
                 let settings = self.clarabel_settings.clone();
-                match DefaultSolver::new(&c.p, &c.q, &c.a, &c.b, &c.cones, settings) {
+                let ts = Instant::now();
+                let built = DefaultSolver::new(&c.p, &c.q, &c.a, &c.b, &c.cones, settings);
+                lazy_setup = ts.elapsed().as_secs_f64();
+                self.setup_s += lazy_setup;
+                match built {
                     Ok(s) => self.solver.insert(s),
                     Err(e) => {
                         let status = Status::NotConverged {
@@ -752,7 +759,7 @@ impl<'a> Session<'a> {
             }
         };
         solver.solve();
-        let solve_s = t.elapsed().as_secs_f64();
+        let solve_s = t.elapsed().as_secs_f64() - lazy_setup;
         let sol = &solver.solution;
         let mut status = map_status(sol.status);
         let f: Vec<f64> = sol.x[..self.lay.nf]

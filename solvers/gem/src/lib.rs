@@ -33,7 +33,7 @@ pub mod validation;
 
 pub use actor::{entry as actor_entry, measurement_from_fields, GemActor, GemParams};
 pub use assembly::{spmv, BranchOrigin, Friction, Operators};
-pub use bench::bench;
+pub use bench::{bench, bench_3d};
 pub use formulation::{
     infer, relative_error, Formulation, GemError, IllPosedReason, Inference, Method, NormForm,
     Options, Session, SolverSettings, Status,
