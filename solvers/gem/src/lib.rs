@@ -21,6 +21,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod actor;
+pub mod analysis;
 pub mod assembly;
 pub mod bench;
 pub mod direct;

@@ -283,3 +283,49 @@ fn validation_lines_pass() {
         assert!(l.pass, "{l}");
     }
 }
+
+/// Eq. 2.1 on a regular lattice with uniform loads (H = 120 N, V = 200 N, shear G = 30 N,
+/// r = 2 mm, 6 × 5 particles) without wall contacts, as the thesis computes it:
+/// `⟨σ_11⟩ = −H (n_x − 1)/(2 r n_x)`, `⟨σ_22⟩ = −V (n_y − 1)/(2 r n_y)`,
+/// `⟨σ_12⟩ = −G [(n_x − 1) n_y + n_x (n_y − 1)] r / Ω` (relative 1e-12); with wall contacts
+/// `Ω ⟨σ⟩ = Σ_p Ω_p σ̄_p` exactly (relative 1e-12) on the disordered packing.
+#[test]
+fn macro_stress_eq_2_1() {
+    use grainflow_gem::analysis::macro_stress;
+    let (nx, ny, r, h, v, g) = (6usize, 5usize, 2e-3, 120.0, 200.0, 30.0);
+    let case = uniform_2d(nx, ny, h, v, g);
+    let m = &case.measurement;
+    let val = m.validate().unwrap();
+    let omega = 4.0 * r * r * (nx * ny) as f64;
+    let s = macro_stress(&val, &case.truth, omega, false);
+    let (fx, fy) = (nx as f64, ny as f64);
+    let want = [
+        -h * (fx - 1.0) / (2.0 * r * fx),
+        -v * (fy - 1.0) / (2.0 * r * fy),
+        -g * ((fx - 1.0) * fy + fx * (fy - 1.0)) * r / omega,
+    ];
+    // The lattice's shear force on b is +G along the other axis (see scenes::lattice); the
+    // tangential part of f ⊗ d gives −r G per contact.
+    for (got, want) in [s[0], s[4], s[1]].into_iter().zip(want) {
+        println!("  ⟨σ⟩ {got:.6e} vs {want:.6e}");
+        assert!((got - want).abs() <= 1e-12 * want.abs());
+    }
+    let case = scenes::disordered_static(Dim::Two, [8, 6, 1], 2e-3, 0.3, 100.0, 1, &[]).unwrap();
+    let m = &case.measurement;
+    let val = m.validate().unwrap();
+    let s = macro_stress(&val, &case.truth, 1.0, true);
+    let mut sum = [0.0; 9];
+    for p in &m.particles {
+        for (acc, x) in sum.iter_mut().zip(p.stress) {
+            *acc += p.volume * x;
+        }
+    }
+    for k in [0, 1, 3, 4] {
+        assert!(
+            (s[k] - sum[k]).abs() <= 1e-12 * sum[0].abs().max(sum[4].abs()),
+            "{k}: {} {}",
+            s[k],
+            sum[k]
+        );
+    }
+}
