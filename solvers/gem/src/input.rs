@@ -363,9 +363,14 @@ impl Measurement {
             for body in [&mut ct.a, &mut ct.b] {
                 match *body {
                     Body::Particle(id) if !inside.contains(&id) => {
-                        let k = outside.len() as u32;
+                        let k = u32::try_from(outside.len()).unwrap_or(u32::MAX);
                         let w = *outside.entry(id).or_insert(k);
-                        *body = Body::Wall(LOCAL_WALL_BASE + w);
+                        let Some(wall) = LOCAL_WALL_BASE.checked_add(w) else {
+                            return Err(InputError::BadField {
+                                what: "more than 2^31 outside particles in a local region".into(),
+                            });
+                        };
+                        *body = Body::Wall(wall);
                     }
                     Body::Wall(w) if w >= LOCAL_WALL_BASE => {
                         return Err(InputError::ReservedWall {

@@ -24,6 +24,7 @@ pub mod actor;
 pub mod analysis;
 pub mod assembly;
 pub mod bench;
+pub mod csv;
 pub mod direct;
 pub mod formulation;
 pub mod input;

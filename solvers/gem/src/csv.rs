@@ -1,0 +1,246 @@
+//! A documented CSV schema for measurements a user brings from an experiment (or exports from a
+//! DEM frame), read with line-located errors. Numbers are written with Rust's shortest
+//! round-trip formatting, so export → import is exact.
+//!
+//! # Schema (SI units; header line required, columns in this order; `#` lines are comments)
+//!
+//! `particles.csv`: `id,x,y,z,volume,mass,ax,ay,az,s11,s12,s13,s21,s22,s23,s31,s32,s33`
+//! — id (non-negative integer), centre of mass (m), volume (m³; 2D: face area, m² per unit
+//! thickness), mass (kg; 2D: per unit thickness), centre-of-mass acceleration (m/s²), average
+//! stress σ̄ row-major (Pa, compression negative).
+//!
+//! `contacts.csv`: `a,b,px,py,pz,nx,ny,nz,tx,ty,tz` — bodies as integer codes (a particle id
+//! `≥ 0`, wall `w` as `−(w + 1)`, the runtime's `Body::code`), contact point (m), unit normal
+//! from `a` to `b`, unit tangent.
+//!
+//! `boundary.csv` (optional): `wall,fx,fy,fz,known_x,known_y,known_z` — total force on the wall
+//! from the particles (N), and 0/1 flags for the known components (eq. 2.17).
+
+use crate::input::{BoundaryForce, ContactMeasurement, Dim, Measurement, ParticleMeasurement};
+use grainflow_runtime::Body;
+use std::fmt::Write as _;
+use std::path::Path;
+
+pub const PARTICLES_HEADER: &str =
+    "id,x,y,z,volume,mass,ax,ay,az,s11,s12,s13,s21,s22,s23,s31,s32,s33";
+pub const CONTACTS_HEADER: &str = "a,b,px,py,pz,nx,ny,nz,tx,ty,tz";
+pub const BOUNDARY_HEADER: &str = "wall,fx,fy,fz,known_x,known_y,known_z";
+
+/// A CSV problem, located.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{path}:{line}: {msg}")]
+pub struct CsvError {
+    pub path: String,
+    pub line: usize,
+    pub msg: String,
+}
+
+fn body_of(code: i64) -> Result<Body, String> {
+    if code >= 0 {
+        Ok(Body::Particle(code as u64))
+    } else {
+        u32::try_from(-(code + 1))
+            .map(Body::Wall)
+            .map_err(|_| format!("wall code {code} out of range"))
+    }
+}
+
+/// Rows of a CSV file after its header: `(line number, fields)`.
+fn rows(path: &Path, header: &str, ncols: usize) -> Result<Vec<(usize, Vec<String>)>, CsvError> {
+    let p = path.display().to_string();
+    let err = |line: usize, msg: String| CsvError {
+        path: p.clone(),
+        line,
+        msg,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(0, format!("cannot read: {e}")))?;
+    let mut out = Vec::new();
+    let mut seen_header = false;
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        if !seen_header {
+            let got: String = line.split(',').map(str::trim).collect::<Vec<_>>().join(",");
+            if got != header {
+                return Err(err(
+                    i + 1,
+                    format!("header must be `{header}`, found `{line}`"),
+                ));
+            }
+            seen_header = true;
+            continue;
+        }
+        let fields: Vec<String> = line.split(',').map(|s| s.trim().to_string()).collect();
+        if fields.len() != ncols {
+            return Err(err(
+                i + 1,
+                format!("{} columns, expected {ncols} ({header})", fields.len()),
+            ));
+        }
+        out.push((i + 1, fields));
+    }
+    if !seen_header {
+        return Err(err(
+            0,
+            format!("empty file: expected the header `{header}`"),
+        ));
+    }
+    Ok(out)
+}
+
+fn num(path: &Path, line: usize, col: &str, s: &str) -> Result<f64, CsvError> {
+    s.parse::<f64>().map_err(|_| CsvError {
+        path: path.display().to_string(),
+        line,
+        msg: format!("column `{col}`: `{s}` is not a number"),
+    })
+}
+
+fn int(path: &Path, line: usize, col: &str, s: &str) -> Result<i64, CsvError> {
+    s.parse::<i64>().map_err(|_| CsvError {
+        path: path.display().to_string(),
+        line,
+        msg: format!("column `{col}`: `{s}` is not an integer"),
+    })
+}
+
+/// Reads a measurement from the schema's files. Consistency (missing particles, non-unit
+/// normals, NaNs) is checked later by [`Measurement::validate`].
+pub fn read_csv(
+    dim: Dim,
+    particles: &Path,
+    contacts: &Path,
+    boundary: Option<&Path>,
+) -> Result<Measurement, CsvError> {
+    let pcols: Vec<&str> = PARTICLES_HEADER.split(',').collect();
+    let mut ps = Vec::new();
+    for (line, f) in rows(particles, PARTICLES_HEADER, pcols.len())? {
+        let id = int(particles, line, "id", &f[0])?;
+        let id = u64::try_from(id).map_err(|_| CsvError {
+            path: particles.display().to_string(),
+            line,
+            msg: format!("id {id} must be non-negative"),
+        })?;
+        let mut v = [0.0; 17];
+        for k in 0..17 {
+            v[k] = num(particles, line, pcols[k + 1], &f[k + 1])?;
+        }
+        let mut stress = [0.0; 9];
+        stress.copy_from_slice(&v[8..17]);
+        ps.push(ParticleMeasurement {
+            id,
+            centre: [v[0], v[1], v[2]],
+            volume: v[3],
+            mass: v[4],
+            acceleration: [v[5], v[6], v[7]],
+            stress,
+            angular_momentum_rate: [0.0; 3],
+        });
+    }
+    let ccols: Vec<&str> = CONTACTS_HEADER.split(',').collect();
+    let mut cs = Vec::new();
+    for (line, f) in rows(contacts, CONTACTS_HEADER, ccols.len())? {
+        let located = |msg: String| CsvError {
+            path: contacts.display().to_string(),
+            line,
+            msg,
+        };
+        let a = body_of(int(contacts, line, "a", &f[0])?).map_err(located)?;
+        let b = body_of(int(contacts, line, "b", &f[1])?).map_err(located)?;
+        let mut v = [0.0; 9];
+        for k in 0..9 {
+            v[k] = num(contacts, line, ccols[k + 2], &f[k + 2])?;
+        }
+        cs.push(ContactMeasurement {
+            a,
+            b,
+            point: [v[0], v[1], v[2]],
+            normal: [v[3], v[4], v[5]],
+            tangent: [v[6], v[7], v[8]],
+        });
+    }
+    let mut bfs = Vec::new();
+    if let Some(bp) = boundary {
+        let bcols: Vec<&str> = BOUNDARY_HEADER.split(',').collect();
+        for (line, f) in rows(bp, BOUNDARY_HEADER, bcols.len())? {
+            let w = int(bp, line, "wall", &f[0])?;
+            let wall = u32::try_from(w).map_err(|_| CsvError {
+                path: bp.display().to_string(),
+                line,
+                msg: format!("wall {w} must be a non-negative index"),
+            })?;
+            let mut v = [0.0; 6];
+            for k in 0..6 {
+                v[k] = num(bp, line, bcols[k + 1], &f[k + 1])?;
+            }
+            bfs.push(BoundaryForce {
+                wall,
+                force: [v[0], v[1], v[2]],
+                known: [v[3] != 0.0, v[4] != 0.0, v[5] != 0.0],
+            });
+        }
+    }
+    Ok(Measurement {
+        dim,
+        particles: ps,
+        contacts: cs,
+        boundary_forces: bfs,
+        gravity: [0.0; 3],
+    })
+}
+
+/// Writes a measurement in the schema (boundary file only when it has boundary forces).
+/// Angular-momentum rates and gravity are not part of the schema and are not written.
+pub fn write_csv(
+    m: &Measurement,
+    particles: &Path,
+    contacts: &Path,
+    boundary: Option<&Path>,
+) -> std::io::Result<()> {
+    let mut s = String::new();
+    let _ = writeln!(s, "{PARTICLES_HEADER}");
+    for p in &m.particles {
+        let _ = write!(
+            s,
+            "{},{},{},{},{},{}",
+            p.id, p.centre[0], p.centre[1], p.centre[2], p.volume, p.mass
+        );
+        for x in p.acceleration.iter().chain(p.stress.iter()) {
+            let _ = write!(s, ",{x}");
+        }
+        s.push('\n');
+    }
+    std::fs::write(particles, s)?;
+    let mut s = String::new();
+    let _ = writeln!(s, "{CONTACTS_HEADER}");
+    for c in &m.contacts {
+        let _ = write!(s, "{},{}", c.a.code(), c.b.code());
+        for x in c.point.iter().chain(&c.normal).chain(&c.tangent) {
+            let _ = write!(s, ",{x}");
+        }
+        s.push('\n');
+    }
+    std::fs::write(contacts, s)?;
+    if let Some(bp) = boundary {
+        let mut s = String::new();
+        let _ = writeln!(s, "{BOUNDARY_HEADER}");
+        for b in &m.boundary_forces {
+            let k = |x: bool| u8::from(x);
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{},{}",
+                b.wall,
+                b.force[0],
+                b.force[1],
+                b.force[2],
+                k(b.known[0]),
+                k(b.known[1]),
+                k(b.known[2])
+            );
+        }
+        std::fs::write(bp, s)?;
+    }
+    Ok(())
+}
