@@ -65,7 +65,7 @@ fn inputs_of(case: &scenes::Case) -> Inputs {
 fn actor_infers_a_frame() {
     let case = scenes::disordered_static(Dim::Two, [6, 5, 1], 2e-3, 0.3, 100.0, 4, &[]).unwrap();
     let yaml = format!(
-        "formulation: static\nmu_particle: {mu}\nmu_wall: {mu}\n",
+        "formulation: static\nmu_particle: {mu}\nmu_wall: {mu}\nsolver:\n  tol_feas: 1.0e-9\n  max_iter: 100\n",
         mu = match case.friction {
             Friction::Coulomb { particle, .. } => particle,
             Friction::NormalOnly => 0.0,
