@@ -13,7 +13,11 @@
 //! result is accepted only if the KKT residual is at round-off level and the forces satisfy
 //! `B f ≥ 0` and the cones to the interior-point feasibility tolerance; then it *is* the optimum of
 //! the constrained problem (a minimiser of a relaxation that is feasible for the original).
-//! Otherwise the interior-point method runs as usual.
+//! Otherwise, for linear constraints (2D, or normal-only), a primal active-set iteration adds
+//! the violated rows of `B` as equalities and drops rows with negative multipliers, re-solving
+//! the enlarged KKT system, for a few rounds ([`DirectKkt::with_rows`]); its result is accepted
+//! only when the KKT conditions hold (primal feasibility to the interior-point tolerance and
+//! non-negative multipliers). Failing that, the interior-point method runs as usual.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
@@ -23,6 +27,11 @@ const DELTA: f64 = 1e-10;
 
 pub(crate) struct DirectKkt {
     fact: QDLDLFactorisation<f64>,
+    /// The problem data, kept to build active-set variants ([`DirectKkt::with_rows`]).
+    h: CscMatrix<f64>,
+    km: CscMatrix<f64>,
+    q: Vec<f64>,
+    bm: Vec<f64>,
     /// Unregularised upper triangle, for residuals.
     kkt: CscMatrix<f64>,
     /// Positions of the diagonal of `H` in `kkt.nzval`.
@@ -51,6 +60,13 @@ fn norm(v: &[f64]) -> f64 {
 }
 
 impl DirectKkt {
+    /// Solves with iterative refinement; returns `f̂` if the relative KKT residual reaches `1e-13`.
+    pub(crate) fn solve(&mut self) -> Option<Vec<f64>> {
+        let mut x = self.solve_full()?;
+        x.truncate(self.nf);
+        Some(x)
+    }
+
     /// `h`: upper triangle of `H` (`nf × nf`, full diagonal stored); `km`: `K̂_m` (`nm × nf`).
     pub(crate) fn new(
         h: &CscMatrix<f64>,
@@ -120,6 +136,10 @@ impl DirectKkt {
         rhs.extend_from_slice(bm);
         Some(DirectKkt {
             fact,
+            h: h.clone(),
+            km: km.clone(),
+            q: q.to_vec(),
+            bm: bm.to_vec(),
             kkt,
             hdiag,
             nnz_h,
@@ -134,6 +154,7 @@ impl DirectKkt {
             return false;
         }
         self.kkt.nzval[..self.nnz_h].copy_from_slice(hvals);
+        self.h.nzval.copy_from_slice(hvals);
         let mut vals = hvals.to_vec();
         for &p in &self.hdiag {
             vals[p] += DELTA;
@@ -143,8 +164,40 @@ impl DirectKkt {
         self.fact.refactor().is_ok()
     }
 
-    /// Solves with iterative refinement; returns `f̂` if the relative KKT residual reaches `1e-13`.
-    pub(crate) fn solve(&mut self) -> Option<Vec<f64>> {
+    /// The same problem with the rows `rows` of `g` (`G f ≥ 0`) added as equalities `G_W f = 0`
+    /// (an active set). Its solution's trailing entries are `−z_W`, minus the multipliers of the
+    /// active rows (optimality needs `z_W ≥ 0`).
+    pub(crate) fn with_rows(&self, g: &CscMatrix<f64>, rows: &[usize]) -> Option<DirectKkt> {
+        let nm = self.km.m;
+        let mut pos = vec![usize::MAX; g.m];
+        for (k, &r) in rows.iter().enumerate() {
+            pos[r] = nm + k;
+        }
+        let nf = self.km.n;
+        let mut b = crate::assembly::CscBuild::new(
+            nm + rows.len(),
+            nf,
+            self.km.nzval.len() + 2 * rows.len(),
+        );
+        for j in 0..nf {
+            for p in self.km.colptr[j]..self.km.colptr[j + 1] {
+                b.push(self.km.rowval[p], self.km.nzval[p]);
+            }
+            for p in g.colptr[j]..g.colptr[j + 1] {
+                if pos[g.rowval[p]] != usize::MAX {
+                    b.push(pos[g.rowval[p]], g.nzval[p]);
+                }
+            }
+            b.end_col();
+        }
+        let mut rhs = self.bm.clone();
+        rhs.extend(std::iter::repeat_n(0.0, rows.len()));
+        DirectKkt::new(&self.h, &b.finish(), &self.q, &rhs)
+    }
+
+    /// Solves with iterative refinement; returns `[f̂, y]` if the relative KKT residual reaches
+    /// `1e-13`.
+    pub(crate) fn solve_full(&mut self) -> Option<Vec<f64>> {
         let n = self.rhs.len();
         let bnorm = norm(&self.rhs);
         let mut x = self.rhs.clone();
@@ -158,7 +211,6 @@ impl DirectKkt {
                 return None;
             }
             if rn <= 1e-13 * bnorm.max(f64::MIN_POSITIVE) {
-                x.truncate(self.nf);
                 return Some(x);
             }
             self.fact.solve(&mut r);

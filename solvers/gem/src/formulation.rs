@@ -177,6 +177,8 @@ pub enum GemError {
 pub enum Method {
     /// One equality-constrained KKT solve whose result satisfied all inequalities.
     EqualityKkt,
+    /// A few equality-KKT solves with active rows of `B` as equalities, KKT conditions verified.
+    ActiveSet,
     /// clarabel's interior-point method.
     InteriorPoint,
     /// Not solved (ill-posed before solving).
@@ -579,6 +581,8 @@ pub struct Session<'a> {
     setup_s: f64,
     precheck: Option<IllPosedReason>,
     direct: Option<crate::direct::DirectKkt>,
+    /// Active rows of `B` at the last active-set solution (a warm start for the next `λ`).
+    last_active: Vec<usize>,
 }
 
 impl<'a> Session<'a> {
@@ -655,6 +659,7 @@ impl<'a> Session<'a> {
             setup_s,
             precheck,
             direct,
+            last_active: Vec::new(),
         })
     }
 
@@ -731,7 +736,15 @@ impl<'a> Session<'a> {
                 let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
                 if self.ops.constraint_violation(&f) >= -self.opts.settings.tol_feas * fmax {
                     let solve_s = t.elapsed().as_secs_f64();
+                    self.last_active.clear();
                     return self.result(Status::Solved, f, Method::EqualityKkt, 0, solve_s);
+                }
+                if self.ops.b_soc.is_none() {
+                    if let Some(fh) = self.active_set(fh) {
+                        let f: Vec<f64> = fh.iter().map(|x| x * self.lay.force_scale).collect();
+                        let solve_s = t.elapsed().as_secs_f64();
+                        return self.result(Status::Solved, f, Method::ActiveSet, 0, solve_s);
+                    }
                 }
             }
         }
@@ -779,6 +792,60 @@ impl<'a> Session<'a> {
             }
         }
         self.result(status, f, Method::InteriorPoint, iterations, solve_s)
+    }
+
+    /// Primal active-set rounds on the linear rows of `B` (see [`crate::direct`]), started from
+    /// the previous solve's active set. Returns the dimensionless forces when the KKT conditions
+    /// are verified, `None` otherwise (the caller then runs the interior-point method).
+    fn active_set(&mut self, f0: Vec<f64>) -> Option<Vec<f64>> {
+        const ROUNDS: usize = 20;
+        let g = &self.ops.b_lin;
+        let tol = self.opts.settings.tol_feas;
+        let d = self.direct.as_ref()?;
+        let nf = self.lay.nf;
+        let nm = self.ops.km.m;
+        let mut active: Vec<usize> = std::mem::take(&mut self.last_active);
+        let mut f = f0;
+        let mut z: Vec<f64> = Vec::new();
+        if !active.is_empty() {
+            let x = d.with_rows(g, &active)?.solve_full()?;
+            z = x[nf + nm..].iter().map(|v| -v).collect();
+            f = x[..nf].to_vec();
+        }
+        for _ in 0..ROUNDS {
+            let gf = crate::assembly::spmv(g, &f);
+            let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            let is_active = {
+                let mut m = vec![false; g.m];
+                for &r in &active {
+                    m[r] = true;
+                }
+                m
+            };
+            let violated: Vec<usize> = (0..g.m)
+                .filter(|&r| !is_active[r] && gf[r] < -tol * fmax)
+                .collect();
+            let zmax = z.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+            let negative: Vec<bool> = z.iter().map(|v| *v < -1e-9 * zmax).collect();
+            if violated.is_empty() && !negative.contains(&true) {
+                self.last_active = active;
+                return Some(f);
+            }
+            // Drop every row with a negative multiplier, add every violated row.
+            let mut next: Vec<usize> = active
+                .iter()
+                .zip(&negative)
+                .filter(|(_, neg)| !**neg)
+                .map(|(r, _)| *r)
+                .collect();
+            next.extend(violated);
+            next.sort_unstable();
+            active = next;
+            let x = d.with_rows(g, &active)?.solve_full()?;
+            z = x[nf + nm..].iter().map(|v| -v).collect();
+            f = x[..nf].to_vec();
+        }
+        None
     }
 
     fn result(

@@ -161,3 +161,51 @@ fn pareto_front_is_monotone_with_interior_knee() {
     );
     assert!(k > 0 && k + 1 < front.points.len());
 }
+
+/// The active-set path (constraints active at the optimum) agrees with the interior-point
+/// method: Tikhonov (unique optimum) on a packing with strong shrinkage and eq. 2.13 on noisy
+/// stresses; relative difference of the forces ≤ 1e-6.
+#[test]
+fn active_set_matches_interior_point() {
+    let case = scenes::random_lattice(Dim::Two, [12, 10, 1], 2e-3, 1000.0, 100.0, 0.5, 1);
+    let (_, noisy) = noisy_case(3);
+    let noisy_friction = noisy_case(3).0.friction;
+    let problems = [
+        (
+            &case.measurement,
+            case.friction,
+            Formulation::Tikhonov {
+                lambda: 2e-3,
+                form: NormForm::Squared,
+            },
+        ),
+        (
+            &case.measurement,
+            case.friction,
+            Formulation::Tikhonov {
+                lambda: 3e-3,
+                form: NormForm::Squared,
+            },
+        ),
+        (&noisy, noisy_friction, Formulation::Static),
+    ];
+    let mut saw_active = false;
+    for (m, friction, form) in problems {
+        let fast = infer(m, &Options::new(form, friction)).unwrap();
+        let mut o = Options::new(form, friction);
+        o.settings.direct_first = false;
+        let ipm = infer(m, &o).unwrap();
+        assert!(fast.status.is_solved() && ipm.status.is_solved());
+        let d = relative_error(&fast.forces, &ipm.forces);
+        println!(
+            "{form:?}: {:?} vs interior point: relative difference {d:.3e}",
+            fast.method
+        );
+        saw_active |= fast.method == Method::ActiveSet;
+        assert!(d <= 1e-6);
+    }
+    assert!(
+        saw_active,
+        "at least one problem exercises the active-set path"
+    );
+}
