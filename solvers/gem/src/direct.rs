@@ -60,6 +60,23 @@ fn norm(v: &[f64]) -> f64 {
 }
 
 impl DirectKkt {
+    /// Number of equality rows (`K̂_m` plus any active rows).
+    pub(crate) fn n_eq(&self) -> usize {
+        self.km.m
+    }
+
+    /// Replaces the linear term `q` (same length as at construction).
+    pub(crate) fn update_q(&mut self, q: &[f64]) -> bool {
+        if q.len() != self.nf {
+            return false;
+        }
+        self.q.copy_from_slice(q);
+        for (r, x) in self.rhs.iter_mut().zip(q) {
+            *r = -x;
+        }
+        true
+    }
+
     /// Solves with iterative refinement; returns `f̂` if the relative KKT residual reaches `1e-13`.
     pub(crate) fn solve(&mut self) -> Option<Vec<f64>> {
         let mut x = self.solve_full()?;

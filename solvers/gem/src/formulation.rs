@@ -583,6 +583,74 @@ pub struct Session<'a> {
     direct: Option<crate::direct::DirectKkt>,
     /// Active rows of `B` at the last active-set solution (a warm start for the next `λ`).
     last_active: Vec<usize>,
+    /// Dynamic squared form on the direct path: the two parts of `H` and `q`.
+    dyn_parts: Option<DynParts>,
+}
+
+/// `H(w) = H_s + w H_m`, `q(w) = q_s + w q_m` of the dynamic squared objective
+/// `½‖K̂_s f − b̂_s‖² + ½ w ‖K̂_m f − b̂_m‖²` (eq. 3.18), on one sparsity pattern.
+struct DynParts {
+    h: CscMatrix<f64>,
+    hs: Vec<f64>,
+    hm: Vec<f64>,
+    qs: Vec<f64>,
+    qm: Vec<f64>,
+}
+
+impl DynParts {
+    /// From the lifted dynamic conic: rows `[0, ns)` of `A`'s f columns are `K̂_s`, rows
+    /// `[ns, ns + nm)` are `K̂_m`; `b` starts with `[b̂_s; b̂_m]`.
+    fn new(conic: &Conic, ns: usize, nm: usize, nf: usize) -> DynParts {
+        let a = &conic.a;
+        let stacked = |keep_s: bool, keep_m: bool| {
+            let mut s = CscBuild::new(ns + nm, nf, a.nzval.len());
+            for j in 0..nf {
+                for p in a.colptr[j]..a.colptr[j + 1] {
+                    let r = a.rowval[p];
+                    if r < ns + nm {
+                        let keep = if r < ns { keep_s } else { keep_m };
+                        s.push(r, if keep { a.nzval[p] } else { 0.0 });
+                    }
+                }
+                s.end_col();
+            }
+            s.finish()
+        };
+        let s_only = stacked(true, false);
+        let m_only = stacked(false, true);
+        let hs = crate::assembly::ata_upper(&s_only);
+        let hm = crate::assembly::ata_upper(&m_only);
+        let q_of = |mat: &CscMatrix<f64>| -> Vec<f64> {
+            (0..nf)
+                .map(|j| {
+                    -(mat.colptr[j]..mat.colptr[j + 1])
+                        .map(|p| mat.nzval[p] * conic.b[mat.rowval[p]])
+                        .sum::<f64>()
+                })
+                .collect()
+        };
+        DynParts {
+            qs: q_of(&s_only),
+            qm: q_of(&m_only),
+            hs: hs.nzval.clone(),
+            hm: hm.nzval,
+            h: hs,
+        }
+    }
+
+    fn at(&self, w: f64) -> (CscMatrix<f64>, Vec<f64>) {
+        let mut h = self.h.clone();
+        for (k, v) in h.nzval.iter_mut().enumerate() {
+            *v = self.hs[k] + w * self.hm[k];
+        }
+        let q = self
+            .qs
+            .iter()
+            .zip(&self.qm)
+            .map(|(a, b)| a + w * b)
+            .collect();
+        (h, q)
+    }
 }
 
 impl<'a> Session<'a> {
@@ -629,6 +697,15 @@ impl<'a> Session<'a> {
                         ..
                     }
             );
+        let dynamic_eligible = opts.settings.direct_first
+            && matches!(
+                opts.formulation,
+                Formulation::Dynamic {
+                    form: NormForm::Squared,
+                    ..
+                }
+            );
+        let mut dyn_parts = None;
         let direct = if eligible {
             // Non-lifted layout: A's f columns hold K̂_m in rows [0, nm).
             let nm = ops.km.m;
@@ -643,6 +720,14 @@ impl<'a> Session<'a> {
                 km.end_col();
             }
             crate::direct::DirectKkt::new(&conic.p, &km.finish(), &conic.q, &conic.b[..nm])
+        } else if dynamic_eligible {
+            let parts = DynParts::new(&conic, ops.ks.m, ops.km.m, ops.ks.n);
+            let w = lambda_weight(opts.formulation, &conic.lay);
+            let (h, q) = parts.at(w);
+            let empty = CscMatrix::new(0, ops.ks.n, vec![0; ops.ks.n + 1], vec![], vec![]);
+            let d = crate::direct::DirectKkt::new(&h, &empty, &q, &[]);
+            dyn_parts = Some(parts);
+            d
         } else {
             None
         };
@@ -659,6 +744,7 @@ impl<'a> Session<'a> {
             setup_s,
             precheck,
             direct,
+            dyn_parts,
             last_active: Vec::new(),
         })
     }
@@ -708,7 +794,14 @@ impl<'a> Session<'a> {
                 }
             }
             if let Some(d) = &mut self.direct {
-                if !d.update_h(&vals) {
+                let ok = match &self.dyn_parts {
+                    Some(parts) => {
+                        let (h, q) = parts.at(w);
+                        d.update_h(&h.nzval) && d.update_q(&q)
+                    }
+                    None => d.update_h(&vals),
+                };
+                if !ok {
                     self.direct = None;
                 }
             }
@@ -803,7 +896,7 @@ impl<'a> Session<'a> {
         let tol = self.opts.settings.tol_feas;
         let d = self.direct.as_ref()?;
         let nf = self.lay.nf;
-        let nm = self.ops.km.m;
+        let nm = d.n_eq();
         let mut active: Vec<usize> = std::mem::take(&mut self.last_active);
         let mut f = f0;
         let mut z: Vec<f64> = Vec::new();

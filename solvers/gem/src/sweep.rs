@@ -204,10 +204,11 @@ pub struct ParetoFront {
 /// The knee criterion: with each residual normalised to `[0, 1]` by its minimum and maximum over
 /// the solved points, the knee is the point nearest the utopia point `(0, 0)` (Euclidean). This is
 /// the "steep knee" of ch. 3.2.3, the point where neither objective makes an unfavourably large
-/// sacrifice. A residual whose range is below `1e-12` of its maximum (a degenerate front, e.g.
-/// noiseless data where both residuals vanish) contributes 0 after normalisation, and ties go to
-/// the smaller sum of raw residuals.
-pub fn knee_index(points: &[ParetoPoint]) -> Option<usize> {
+/// sacrifice. A residual that is at the noiseless-accuracy level at every point (at most `1e-6`
+/// of its data norm `data_norms = (‖b_s‖, ‖b_m‖)`) does not discriminate and contributes 0; if neither does
+/// (a degenerate front: noiseless, consistent data fit exactly at every λ) the knee is the middle
+/// point of the sweep, which keeps λ away from the ill-conditioned ends.
+pub fn knee_index(points: &[ParetoPoint], data_norms: (f64, f64)) -> Option<usize> {
     let ok: Vec<usize> = (0..points.len())
         .filter(|&i| points[i].status.is_solved())
         .collect();
@@ -224,22 +225,20 @@ pub fn knee_index(points: &[ParetoPoint]) -> Option<usize> {
     };
     let (slo, shi) = range(&|p| p.stress_residual);
     let (mlo, mhi) = range(&|p| p.momentum_residual);
-    let norm = |x: f64, lo: f64, hi: f64| {
-        if hi - lo <= 1e-12 * hi.max(f64::MIN_POSITIVE) {
-            0.0
-        } else {
-            (x - lo) / (hi - lo)
-        }
-    };
+    let s_flat = shi <= 1e-6 * data_norms.0 || shi - slo <= 1e-12 * shi;
+    let m_flat = mhi <= 1e-6 * data_norms.1 || mhi - mlo <= 1e-12 * mhi;
+    if s_flat && m_flat {
+        return Some(ok[ok.len() / 2]);
+    }
+    let norm = |x: f64, lo: f64, hi: f64, flat: bool| if flat { 0.0 } else { (x - lo) / (hi - lo) };
     ok.into_iter().min_by(|&a, &b| {
         let key = |i: usize| {
             let p = &points[i];
-            let s = norm(p.stress_residual, slo, shi);
-            let m = norm(p.momentum_residual, mlo, mhi);
-            (s * s + m * m, p.stress_residual + p.momentum_residual)
+            let s = norm(p.stress_residual, slo, shi, s_flat);
+            let m = norm(p.momentum_residual, mlo, mhi, m_flat);
+            s * s + m * m
         };
-        let (ka, kb) = (key(a), key(b));
-        ka.0.total_cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+        key(a).total_cmp(&key(b))
     })
 }
 
@@ -277,7 +276,9 @@ pub fn pareto_front(
         });
         infs.push(inf);
     }
-    let knee = knee_index(&points);
+    let l2 = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let norms = (l2(&s.operators().bs), l2(&s.operators().bm));
+    let knee = knee_index(&points, norms);
     let knee_inference = knee.map(|k| infs.swap_remove(k));
     Ok(ParetoFront {
         points,

@@ -162,15 +162,23 @@ fn pareto_front_is_monotone_with_interior_knee() {
     assert!(k > 0 && k + 1 < front.points.len());
 }
 
-/// The active-set path (constraints active at the optimum) agrees with the interior-point
-/// method: Tikhonov (unique optimum) on a packing with strong shrinkage and eq. 2.13 on noisy
-/// stresses; relative difference of the forces ≤ 1e-6.
+/// The direct and active-set paths agree with the interior-point method: eq. 3.18 (squared) on
+/// noisy stresses at two λ, Tikhonov (unique optimum) with strong shrinkage, and eq. 2.13 on
+/// noisy stresses; relative difference of the forces ≤ 1e-6.
 #[test]
 fn active_set_matches_interior_point() {
     let case = scenes::random_lattice(Dim::Two, [12, 10, 1], 2e-3, 1000.0, 100.0, 0.5, 1);
     let (_, noisy) = noisy_case(3);
     let noisy_friction = noisy_case(3).0.friction;
+    let mut noisy_dyn = case.measurement.clone();
+    apply_stress_noise(&mut noisy_dyn, 0.0, 0.1, 2);
+    let dynamic = |lambda: f64| Formulation::Dynamic {
+        lambda,
+        form: NormForm::Squared,
+    };
     let problems = [
+        (&noisy_dyn, case.friction, dynamic(1e-3)),
+        (&noisy_dyn, case.friction, dynamic(1.0)),
         (
             &case.measurement,
             case.friction,
