@@ -33,9 +33,11 @@ fn line(name: &str, n: usize, wall_s: f64, extra: Vec<(String, String)>) -> Benc
 }
 
 /// For each particle count: assembly, setup (the equality-KKT factorisation, plus clarabel's setup
-/// when the interior-point method is needed), solve and total of one eq. 2.13 solve, and the total
-/// of a 20-value Tikhonov `λ` sweep over `[1e-5, 1e-2]` m reusing one session (only `P` changes;
-/// `equality_kkt` counts the values solved by the direct path, the rest by interior point). Each
+/// when the interior-point method is needed), solve and total of one eq. 2.13 solve; the same
+/// problem forced through clarabel's interior-point method (`ipm_total`); the total of a 20-value
+/// eq. 3.18 Pareto sweep over `[1e-2, 1e2]` (with the knee's eq. 2.15 error); and the total of a
+/// 20-value Tikhonov `λ` sweep over `[1e-5, 1e-2]` m reusing one session (`equality_kkt` and
+/// `active_set` count the values solved by those paths, the rest by interior point). Each
 /// single-solve figure carries `contacts`, `iterations` and the eq. 2.15 error against the
 /// generating forces.
 pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
@@ -140,6 +142,7 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         let mut iters = 0u32;
         let mut ok = 0usize;
         let mut direct = 0usize;
+        let mut active = 0usize;
         if let Ok(mut s) = Session::new(m, &topts) {
             for lam in crate::sweep::log_space(1e-5, 1e-2, 20) {
                 if s.set_lambda(lam).is_ok() {
@@ -147,8 +150,33 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
                     iters += r.iterations;
                     ok += usize::from(r.status.is_solved());
                     direct += usize::from(r.method == crate::formulation::Method::EqualityKkt);
+                    active += usize::from(r.method == crate::formulation::Method::ActiveSet);
                 }
             }
+        }
+        // 20-value eq. 3.18 Pareto sweep (squared form) with one session.
+        let t3 = Instant::now();
+        let dopts = Options::new(
+            Formulation::Dynamic {
+                lambda: 1.0,
+                form: NormForm::Squared,
+            },
+            case.friction,
+        );
+        if let Ok(front) = crate::sweep::pareto_front(m, &dopts, 1e-2, 1e2, 20) {
+            let e = front
+                .knee_inference
+                .as_ref()
+                .map_or(f64::NAN, |k| relative_error(&k.forces, &case.truth));
+            out.push(line(
+                &format!("gem_pareto_sweep20_{tag}_total"),
+                nparticles,
+                t3.elapsed().as_secs_f64(),
+                vec![
+                    ("contacts".to_string(), nc.to_string()),
+                    ("knee_error".to_string(), format!("{e:.2e}")),
+                ],
+            ));
         }
         out.push(line(
             &format!("gem_tikhonov_sweep20_{tag}_total"),
@@ -159,6 +187,7 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
                 ("iterations".to_string(), iters.to_string()),
                 ("solved".to_string(), format!("{ok}/20")),
                 ("equality_kkt".to_string(), format!("{direct}/20")),
+                ("active_set".to_string(), format!("{active}/20")),
             ],
         ));
     }
