@@ -15,7 +15,7 @@
 //! the constrained problem (a minimiser of a relaxation that is feasible for the original).
 //! Otherwise, for linear constraints (2D, or normal-only), a primal active-set iteration adds
 //! the violated rows of `B` as equalities and drops rows with negative multipliers, re-solving
-//! the enlarged KKT system, for a few rounds ([`DirectKkt::with_rows`]); its result is accepted
+//! the enlarged KKT system, for a few rounds; its result is accepted
 //! only when the KKT conditions hold (primal feasibility to the interior-point tolerance and
 //! non-negative multipliers). Failing that, the interior-point method runs as usual.
 

@@ -11,10 +11,16 @@
 //! 2. [`Operators::assemble`] — sparse `K_s`, `K_m`, `B` built column by column in CSC form
 //!    (eqs. 2.5, 2.8, 2.12, 3.7–3.9, 3.14–3.17, 3.19);
 //! 3. [`Session`] / [`infer`] — the inverse problem of [`Formulation`] (eqs. 2.13, 2.14, 3.18,
-//!    3.19) as a clarabel conic program, with the outcome as a [`Status`];
-//! 4. [`select_lambda_boundary`] (eq. 2.17) and [`pareto_front`] (eq. 3.18) for `λ`.
+//!    3.19) as a clarabel conic program, with the outcome as a [`Status`]. For the squared forms
+//!    the equality-constrained KKT system is tried first ([`direct`]: one sparse LDLᵀ, then a few
+//!    KKT-verified active-set rounds); clarabel's interior-point method runs when that does not
+//!    certify the optimum ([`Method`] says which path answered);
+//! 4. [`select_lambda_boundary`] (eq. 2.17) and [`pareto_front`] (eq. 3.18) for `λ`;
+//! 5. [`analysis`] — macro stress (eq. 2.1) and force statistics (ch. 6.2.1).
 //!
-//! [`scenes`] builds known-answer packings and [`noise`] the eq. 2.16 noise model.
+//! Around it: [`actor`] (the `gem` actor and its registry entry), [`csv`] (the file schema),
+//! [`scenes`] (known-answer packings), [`noise`] (the eq. 2.16 noise model), [`validation`](mod@validation)
+//! (`grainflow validate gem` check lines) and [`bench`](mod@bench) (`grainflow bench gem` lines).
 
 // Index loops over small fixed-size components (x_i u_j, rows of a 3x3 tensor) read closer to the
 // equations than iterator chains.
