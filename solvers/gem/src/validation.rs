@@ -80,6 +80,32 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         st,
         None,
     ));
+    // Regular square lattice, biaxial stress, frictionless: analytic forces (see the test).
+    {
+        let r = 2e-3;
+        let line = |d: usize, _: [usize; 3]| {
+            if d == 0 {
+                30e3 * 2.0 * r
+            } else {
+                50e3 * 2.0 * r
+            }
+        };
+        let loads = scenes::LatticeLoads {
+            line: &line,
+            shear: [[0.0; 3]; 3],
+        };
+        let mu0 = Friction::Coulomb {
+            particle: 0.0,
+            wall: 0.0,
+        };
+        let lat = scenes::lattice(Dim::Two, [6, 5, 1], r, 1000.0, &loads, &[], mu0);
+        out.push(noiseless(
+            "gem_static_2d_lattice_frictionless",
+            Some(lat),
+            st,
+            None,
+        ));
+    }
     let d2 = scenes::disordered_static(Dim::Two, [8, 6, 1], 2e-3, 0.3, 100.0, 1, &[]);
     out.push(noiseless("gem_static_2d_coulomb", d2.clone(), st, None));
     out.push(noiseless(

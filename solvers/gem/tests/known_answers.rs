@@ -329,3 +329,43 @@ fn macro_stress_eq_2_1() {
         );
     }
 }
+
+/// Regular lattices under uniaxial / biaxial / triaxial stress with frictionless contacts
+/// (μ = 0): the contact forces are analytic (every line of contacts carries `P = −σ_dd (2r)^{d−1}`,
+/// no tangential force), and the frictionless constraints remove the self-stress patterns that
+/// make the frictional regular lattice non-unique, so noiseless eq. 2.13 recovers them
+/// (eq. 2.15 error ≤ 1e-6).
+#[test]
+fn frictionless_regular_lattices_recover_analytic_forces() {
+    let frictionless = Friction::Coulomb {
+        particle: 0.0,
+        wall: 0.0,
+    };
+    let r = 2e-3;
+    for (name, dim, n, sig) in [
+        ("2d uniaxial", Dim::Two, [6, 5, 1], [0.0f64, -50e3, 0.0]),
+        ("2d biaxial", Dim::Two, [6, 5, 1], [-30e3, -50e3, 0.0]),
+        ("3d triaxial", Dim::Three, [4, 4, 3], [-20e3, -30e3, -50e3]),
+    ] {
+        let area = if dim == Dim::Two {
+            2.0 * r
+        } else {
+            4.0 * r * r
+        };
+        // Uniaxial: a vanishing lateral load keeps every contact in the network (f_n ≥ 0).
+        let line = move |d: usize, _: [usize; 3]| (-sig[d] * area).max(1e-9);
+        let loads = LatticeLoads {
+            line: &line,
+            shear: [[0.0; 3]; 3],
+        };
+        let case = scenes::lattice(dim, n, r, 1000.0, &loads, &[], frictionless);
+        let inf = infer(
+            &case.measurement,
+            &Options::new(Formulation::Static, frictionless),
+        )
+        .unwrap();
+        println!("{name}: {:?} {:?}", inf.status, inf.method);
+        assert_eq!(inf.status, Status::Solved);
+        assert!(err(&case, &inf) <= NOISELESS_TOL);
+    }
+}
