@@ -676,6 +676,12 @@ impl<'a> Session<'a> {
         let v = m.validate()?;
         let mu = opts.friction.per_contact(&v);
         let ops = Operators::assemble(&v, opts.origin, mu.as_deref());
+        let finite = |x: &[f64]| x.iter().all(|v| v.is_finite());
+        if !(finite(&ops.ks.nzval) && finite(&ops.km.nzval) && finite(&ops.bs) && finite(&ops.bm)) {
+            return Err(GemError::Input(InputError::NonFinite {
+                what: "an assembled coefficient (input values overflow f64)".into(),
+            }));
+        }
         let precheck = precheck(&v, &ops, opts.formulation);
         let conic = build_conic(
             &v,

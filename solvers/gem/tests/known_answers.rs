@@ -222,6 +222,13 @@ fn input_errors_are_reported() {
         infer(&m, &opts).unwrap_err(),
         GemError::Input(InputError::WallWallContact { contact: 0 })
     );
+    let mut m = base.clone();
+    m.particles[0].stress[0] = 1e300;
+    m.particles[0].volume = 1e300;
+    assert!(matches!(
+        infer(&m, &opts).unwrap_err(),
+        GemError::Input(InputError::NonFinite { .. })
+    ));
     let mut bad = opts.clone();
     bad.settings.tol_feas = -1.0;
     assert!(matches!(
