@@ -376,3 +376,44 @@ fn frictionless_regular_lattices_recover_analytic_forces() {
         assert!(err(&case, &inf) <= NOISELESS_TOL);
     }
 }
+
+/// No panics on user input: 300 random corruptions of a valid measurement (NaN/∞/huge values,
+/// zero or flipped normals, unknown bodies, removed particles, degenerate geometry) each end in
+/// an `Err` or a status; the count of each outcome is printed, and at least one of each kind
+/// must occur so the corruptions reach both validation and the solver.
+#[test]
+fn random_corruptions_never_panic() {
+    use grainflow_gem::noise::Rng;
+    let base = scenes::disordered_static(Dim::Two, [5, 4, 1], 2e-3, 0.3, 100.0, 7, &[])
+        .unwrap()
+        .measurement;
+    let mut rng = Rng::new(99);
+    let (mut errs, mut statuses) = (0, 0);
+    for _ in 0..300 {
+        let mut m = base.clone();
+        let nc = m.contacts.len();
+        let np = m.particles.len();
+        let c = (rng.next_u64() as usize) % nc;
+        let p = (rng.next_u64() as usize) % np;
+        let bad = [f64::NAN, f64::INFINITY, 1e300, 0.0, -1.0][(rng.next_u64() % 5) as usize];
+        match rng.next_u64() % 9 {
+            0 => m.contacts[c].normal = [0.0, 0.0, 0.0],
+            1 => m.contacts[c].normal = m.contacts[c].normal.map(|x| -x),
+            2 => m.contacts[c].a = Body::Particle(1_000_000),
+            3 => m.contacts[c].point = m.particles[p].centre,
+            4 => m.particles[p].stress[(rng.next_u64() % 9) as usize] = bad,
+            5 => m.particles[p].volume = bad,
+            6 => m.particles[p].centre[0] = bad,
+            7 => {
+                m.particles.remove(p);
+            }
+            _ => m.contacts[c].tangent = [bad, 0.0, 0.0],
+        }
+        match infer(&m, &Options::new(Formulation::Static, COULOMB)) {
+            Err(_) => errs += 1,
+            Ok(_) => statuses += 1,
+        }
+    }
+    println!("errors {errs}, statuses {statuses}");
+    assert!(errs > 0 && statuses > 0);
+}
