@@ -1,11 +1,18 @@
 //! The GEM inverse problems as clarabel conic programs, built directly in CSC form.
 //!
 //! clarabel solves `min ½ xᵀPx + qᵀx  s.t.  A x + s = b, s ∈ K`. The variables are
-//! `x = [f, r_s, (r_m), (t…)]`: the force components `f`, the stress residual `r_s = K_s f − b_s`
-//! (always lifted: it keeps `P` diagonal, so `K_sᵀK_s` is never formed), the momentum residual
-//! `r_m = K_m f − b_m` when momentum is an objective (eq. 3.18), and epigraph variables `t` for the
-//! plain-norm forms. Rows: zero cone for the residual definitions and equalities, non-negative cone
-//! for the linear rows of `B`, second-order cones for 3D friction (eq. 3.19e) and the norm epigraphs.
+//! `x = [f, (r_s), (r_m), (t…)]`: the force components `f`; for the static and squared-Tikhonov
+//! forms the stress objective is expanded, `P = K̂_sᵀK̂_s` (sparse upper triangle, ch. 2.3.3's
+//! quadratic form), unless [`SolverSettings::lift_stress_residual`] asks for the residual
+//! `r_s = K_s f − b_s` as variables (then `P` is diagonal); the dynamic and plain-norm forms always
+//! lift `r_s`, and `r_m = K_m f − b_m` when momentum is an objective (eq. 3.18); epigraph
+//! variables `t` carry the plain norms. Rows: zero cone for the residual definitions and
+//! equalities, non-negative cone for the linear rows of `B`, second-order cones for 3D friction
+//! (eq. 3.19e) and the norm epigraphs.
+//!
+//! Before the interior-point method, the squared forms try the equality-constrained KKT system
+//! and a few active-set rounds ([`crate::direct`]); [`Inference::method`] says which path
+//! answered. Both give the same optimum (checked in the tests).
 //!
 //! Internally the problem is made dimensionless (forces by a force scale `F₀`, stress rows by
 //! `F₀ L₀` with `L₀` the mean branch length) so the solver's absolute tolerances mean the same
@@ -897,7 +904,7 @@ impl<'a> Session<'a> {
     /// the previous solve's active set. Returns the dimensionless forces when the KKT conditions
     /// are verified, `None` otherwise (the caller then runs the interior-point method).
     fn active_set(&mut self, f0: Vec<f64>) -> Option<Vec<f64>> {
-        const ROUNDS: usize = 20;
+        const ROUNDS: usize = 5;
         let g = &self.ops.b_lin;
         let tol = self.opts.settings.tol_feas;
         let d = self.direct.as_ref()?;
@@ -911,6 +918,8 @@ impl<'a> Session<'a> {
             z = x[nf + nm..].iter().map(|v| -v).collect();
             f = x[..nf].to_vec();
         }
+        let mut best_wrong = usize::MAX;
+        let mut stalled = 0;
         for _ in 0..ROUNDS {
             let gf = crate::assembly::spmv(g, &f);
             let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
@@ -929,6 +938,18 @@ impl<'a> Session<'a> {
             if violated.is_empty() && !negative.contains(&true) {
                 self.last_active = active;
                 return Some(f);
+            }
+            // Give up (to the interior-point method) when the number of KKT violations has not
+            // decreased for 3 rounds: each round costs a factorisation.
+            let wrong = violated.len() + negative.iter().filter(|n| **n).count();
+            if wrong < best_wrong {
+                best_wrong = wrong;
+                stalled = 0;
+            } else {
+                stalled += 1;
+                if stalled >= 3 {
+                    return None;
+                }
             }
             // Drop every row with a negative multiplier, add every violated row.
             let mut next: Vec<usize> = active
