@@ -33,16 +33,47 @@ fn line(name: &str, n: usize, wall_s: f64, extra: Vec<(String, String)>) -> Benc
 }
 
 /// For each particle count: assembly, setup (the equality-KKT factorisation, plus clarabel's setup
-/// when the interior-point method is needed), solve and total of one eq. 2.13 solve, and the total
-/// of a 20-value Tikhonov `λ` sweep over `[1e-5, 1e-2]` m reusing one session (only `P` changes;
-/// `equality_kkt` counts the values solved by the direct path, the rest by interior point). Each
+/// when the interior-point method is needed), solve and total of one eq. 2.13 solve; the same
+/// problem forced through clarabel's interior-point method (`ipm_total`); the total of a 20-value
+/// eq. 3.18 Pareto sweep over `[1e-2, 1e2]` (with the knee's eq. 2.15 error); and the total of a
+/// 20-value Tikhonov `λ` sweep over `[1e-5, 1e-2]` m reusing one session (`equality_kkt` and
+/// `active_set` count the values solved by those paths, the rest by interior point). Each
 /// single-solve figure carries `contacts`, `iterations` and the eq. 2.15 error against the
 /// generating forces.
 pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
     let mut out = Vec::new();
     for &np in particles {
-        let n = grid_for(np);
-        let case = scenes::random_lattice(Dim::Two, n, 2e-3, 1000.0, 100.0, 0.5, 1);
+        out.extend(bench_one(Dim::Two, np, true));
+    }
+    out
+}
+
+/// The single-solve figures (no sweep) for 3D simple-cubic-connectivity packings of about `n`
+/// spheres each.
+pub fn bench_3d(particles: &[usize]) -> Vec<BenchLine> {
+    let mut out = Vec::new();
+    for &np in particles {
+        out.extend(bench_one(Dim::Three, np, false));
+    }
+    out
+}
+
+fn grid_3d(n: usize) -> [usize; 3] {
+    let k = (n as f64).cbrt().round().max(1.0) as usize;
+    let j = (n as f64 / k as f64).sqrt().round().max(1.0) as usize;
+    [n.div_ceil(j * k), j, k]
+}
+
+fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
+    let mut out = Vec::new();
+    let tag = if dim == Dim::Two { "2d" } else { "3d" };
+    {
+        let n = if dim == Dim::Two {
+            grid_for(np)
+        } else {
+            grid_3d(np)
+        };
+        let case = scenes::random_lattice(dim, n, 2e-3, 1000.0, 100.0, 0.5, 1);
         let m = &case.measurement;
         let nparticles = m.particles.len();
         let nc = m.contacts.len();
@@ -52,7 +83,7 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
             Ok(s) => s,
             Err(e) => {
                 tracing::error!("bench setup failed: {e}");
-                continue;
+                return out;
             }
         };
         let inf = s.solve();
@@ -67,25 +98,38 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
             ]
         };
         let st = format!("{:?}", inf.status).replace(' ', "");
+        let name = |what: &str| format!("gem_static_{tag}_{what}");
         out.push(line(
-            "gem_static_2d_assembly",
+            &name("assembly"),
             nparticles,
             inf.assembly_s,
             extra(&st),
         ));
-        out.push(line(
-            "gem_static_2d_setup",
-            nparticles,
-            inf.setup_s,
-            extra(&st),
-        ));
-        out.push(line(
-            "gem_static_2d_solve",
-            nparticles,
-            inf.solve_s,
-            extra(&st),
-        ));
-        out.push(line("gem_static_2d_total", nparticles, total, extra(&st)));
+        out.push(line(&name("setup"), nparticles, inf.setup_s, extra(&st)));
+        out.push(line(&name("solve"), nparticles, inf.solve_s, extra(&st)));
+        out.push(line(&name("total"), nparticles, total, extra(&st)));
+        // The same problem forced through the interior-point method (no equality-KKT path).
+        let t2 = Instant::now();
+        let mut ipm = opts.clone();
+        ipm.settings.direct_first = false;
+        if let Ok(r) = crate::formulation::infer(m, &ipm) {
+            let e = relative_error(&r.forces, &case.truth);
+            out.push(line(
+                &name("ipm_total"),
+                nparticles,
+                t2.elapsed().as_secs_f64(),
+                vec![
+                    ("contacts".to_string(), nc.to_string()),
+                    ("iterations".to_string(), r.iterations.to_string()),
+                    ("error".to_string(), format!("{e:.2e}")),
+                    ("setup_s".to_string(), format!("{:.4}", r.setup_s)),
+                    ("solve_s".to_string(), format!("{:.4}", r.solve_s)),
+                ],
+            ));
+        }
+        if !sweep {
+            return out;
+        }
         // 20-value Tikhonov sweep with one solver.
         let t1 = Instant::now();
         let topts = Options::new(
@@ -98,6 +142,7 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
         let mut iters = 0u32;
         let mut ok = 0usize;
         let mut direct = 0usize;
+        let mut active = 0usize;
         if let Ok(mut s) = Session::new(m, &topts) {
             for lam in crate::sweep::log_space(1e-5, 1e-2, 20) {
                 if s.set_lambda(lam).is_ok() {
@@ -105,11 +150,36 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
                     iters += r.iterations;
                     ok += usize::from(r.status.is_solved());
                     direct += usize::from(r.method == crate::formulation::Method::EqualityKkt);
+                    active += usize::from(r.method == crate::formulation::Method::ActiveSet);
                 }
             }
         }
+        // 20-value eq. 3.18 Pareto sweep (squared form) with one session.
+        let t3 = Instant::now();
+        let dopts = Options::new(
+            Formulation::Dynamic {
+                lambda: 1.0,
+                form: NormForm::Squared,
+            },
+            case.friction,
+        );
+        if let Ok(front) = crate::sweep::pareto_front(m, &dopts, 1e-2, 1e2, 20) {
+            let e = front
+                .knee_inference
+                .as_ref()
+                .map_or(f64::NAN, |k| relative_error(&k.forces, &case.truth));
+            out.push(line(
+                &format!("gem_pareto_sweep20_{tag}_total"),
+                nparticles,
+                t3.elapsed().as_secs_f64(),
+                vec![
+                    ("contacts".to_string(), nc.to_string()),
+                    ("knee_error".to_string(), format!("{e:.2e}")),
+                ],
+            ));
+        }
         out.push(line(
-            "gem_tikhonov_sweep20_2d_total",
+            &format!("gem_tikhonov_sweep20_{tag}_total"),
             nparticles,
             t1.elapsed().as_secs_f64(),
             vec![
@@ -117,6 +187,7 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
                 ("iterations".to_string(), iters.to_string()),
                 ("solved".to_string(), format!("{ok}/20")),
                 ("equality_kkt".to_string(), format!("{direct}/20")),
+                ("active_set".to_string(), format!("{active}/20")),
             ],
         ));
     }

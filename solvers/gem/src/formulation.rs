@@ -1,11 +1,18 @@
 //! The GEM inverse problems as clarabel conic programs, built directly in CSC form.
 //!
 //! clarabel solves `min ½ xᵀPx + qᵀx  s.t.  A x + s = b, s ∈ K`. The variables are
-//! `x = [f, r_s, (r_m), (t…)]`: the force components `f`, the stress residual `r_s = K_s f − b_s`
-//! (always lifted: it keeps `P` diagonal, so `K_sᵀK_s` is never formed), the momentum residual
-//! `r_m = K_m f − b_m` when momentum is an objective (eq. 3.18), and epigraph variables `t` for the
-//! plain-norm forms. Rows: zero cone for the residual definitions and equalities, non-negative cone
-//! for the linear rows of `B`, second-order cones for 3D friction (eq. 3.19e) and the norm epigraphs.
+//! `x = [f, (r_s), (r_m), (t…)]`: the force components `f`; for the static and squared-Tikhonov
+//! forms the stress objective is expanded, `P = K̂_sᵀK̂_s` (sparse upper triangle, ch. 2.3.3's
+//! quadratic form), unless [`SolverSettings::lift_stress_residual`] asks for the residual
+//! `r_s = K_s f − b_s` as variables (then `P` is diagonal); the dynamic and plain-norm forms always
+//! lift `r_s`, and `r_m = K_m f − b_m` when momentum is an objective (eq. 3.18); epigraph
+//! variables `t` carry the plain norms. Rows: zero cone for the residual definitions and
+//! equalities, non-negative cone for the linear rows of `B`, second-order cones for 3D friction
+//! (eq. 3.19e) and the norm epigraphs.
+//!
+//! Before the interior-point method, the squared forms try the equality-constrained KKT system
+//! and a few active-set rounds ([`crate::direct`]); [`Inference::method`] says which path
+//! answered. Both give the same optimum (checked in the tests).
 //!
 //! Internally the problem is made dimensionless (forces by a force scale `F₀`, stress rows by
 //! `F₀ L₀` with `L₀` the mean branch length) so the solver's absolute tolerances mean the same
@@ -177,6 +184,8 @@ pub enum GemError {
 pub enum Method {
     /// One equality-constrained KKT solve whose result satisfied all inequalities.
     EqualityKkt,
+    /// A few equality-KKT solves with active rows of `B` as equalities, KKT conditions verified.
+    ActiveSet,
     /// clarabel's interior-point method.
     InteriorPoint,
     /// Not solved (ill-posed before solving).
@@ -202,9 +211,11 @@ pub struct Inference {
     pub iterations: u32,
     /// Validation and assembly of `K_s, K_m, B` and of the conic problem (s).
     pub assembly_s: f64,
-    /// clarabel setup (equilibration, KKT symbolic factorisation) (s).
+    /// Setup (s): the equality-KKT factorisation and, when the interior-point method ran,
+    /// clarabel's setup (equilibration, KKT symbolic factorisation).
     pub setup_s: f64,
-    /// clarabel solve (s).
+    /// Solve (s): the direct solve attempt and, when it ran, clarabel's solve (the clarabel
+    /// setup time is not included here but in `setup_s`).
     pub solve_s: f64,
 }
 
@@ -577,6 +588,76 @@ pub struct Session<'a> {
     setup_s: f64,
     precheck: Option<IllPosedReason>,
     direct: Option<crate::direct::DirectKkt>,
+    /// Active rows of `B` at the last active-set solution (a warm start for the next `λ`).
+    last_active: Vec<usize>,
+    /// Dynamic squared form on the direct path: the two parts of `H` and `q`.
+    dyn_parts: Option<DynParts>,
+}
+
+/// `H(w) = H_s + w H_m`, `q(w) = q_s + w q_m` of the dynamic squared objective
+/// `½‖K̂_s f − b̂_s‖² + ½ w ‖K̂_m f − b̂_m‖²` (eq. 3.18), on one sparsity pattern.
+struct DynParts {
+    h: CscMatrix<f64>,
+    hs: Vec<f64>,
+    hm: Vec<f64>,
+    qs: Vec<f64>,
+    qm: Vec<f64>,
+}
+
+impl DynParts {
+    /// From the lifted dynamic conic: rows `[0, ns)` of `A`'s f columns are `K̂_s`, rows
+    /// `[ns, ns + nm)` are `K̂_m`; `b` starts with `[b̂_s; b̂_m]`.
+    fn new(conic: &Conic, ns: usize, nm: usize, nf: usize) -> DynParts {
+        let a = &conic.a;
+        let stacked = |keep_s: bool, keep_m: bool| {
+            let mut s = CscBuild::new(ns + nm, nf, a.nzval.len());
+            for j in 0..nf {
+                for p in a.colptr[j]..a.colptr[j + 1] {
+                    let r = a.rowval[p];
+                    if r < ns + nm {
+                        let keep = if r < ns { keep_s } else { keep_m };
+                        s.push(r, if keep { a.nzval[p] } else { 0.0 });
+                    }
+                }
+                s.end_col();
+            }
+            s.finish()
+        };
+        let s_only = stacked(true, false);
+        let m_only = stacked(false, true);
+        let hs = crate::assembly::ata_upper(&s_only);
+        let hm = crate::assembly::ata_upper(&m_only);
+        let q_of = |mat: &CscMatrix<f64>| -> Vec<f64> {
+            (0..nf)
+                .map(|j| {
+                    -(mat.colptr[j]..mat.colptr[j + 1])
+                        .map(|p| mat.nzval[p] * conic.b[mat.rowval[p]])
+                        .sum::<f64>()
+                })
+                .collect()
+        };
+        DynParts {
+            qs: q_of(&s_only),
+            qm: q_of(&m_only),
+            hs: hs.nzval.clone(),
+            hm: hm.nzval,
+            h: hs,
+        }
+    }
+
+    fn at(&self, w: f64) -> (CscMatrix<f64>, Vec<f64>) {
+        let mut h = self.h.clone();
+        for (k, v) in h.nzval.iter_mut().enumerate() {
+            *v = self.hs[k] + w * self.hm[k];
+        }
+        let q = self
+            .qs
+            .iter()
+            .zip(&self.qm)
+            .map(|(a, b)| a + w * b)
+            .collect();
+        (h, q)
+    }
 }
 
 impl<'a> Session<'a> {
@@ -602,6 +683,12 @@ impl<'a> Session<'a> {
         let v = m.validate()?;
         let mu = opts.friction.per_contact(&v);
         let ops = Operators::assemble(&v, opts.origin, mu.as_deref());
+        let finite = |x: &[f64]| x.iter().all(|v| v.is_finite());
+        if !(finite(&ops.ks.nzval) && finite(&ops.km.nzval) && finite(&ops.bs) && finite(&ops.bm)) {
+            return Err(GemError::Input(InputError::NonFinite {
+                what: "an assembled coefficient (input values overflow f64)".into(),
+            }));
+        }
         let precheck = precheck(&v, &ops, opts.formulation);
         let conic = build_conic(
             &v,
@@ -623,6 +710,15 @@ impl<'a> Session<'a> {
                         ..
                     }
             );
+        let dynamic_eligible = opts.settings.direct_first
+            && matches!(
+                opts.formulation,
+                Formulation::Dynamic {
+                    form: NormForm::Squared,
+                    ..
+                }
+            );
+        let mut dyn_parts = None;
         let direct = if eligible {
             // Non-lifted layout: A's f columns hold K̂_m in rows [0, nm).
             let nm = ops.km.m;
@@ -637,6 +733,14 @@ impl<'a> Session<'a> {
                 km.end_col();
             }
             crate::direct::DirectKkt::new(&conic.p, &km.finish(), &conic.q, &conic.b[..nm])
+        } else if dynamic_eligible {
+            let parts = DynParts::new(&conic, ops.ks.m, ops.km.m, ops.ks.n);
+            let w = lambda_weight(opts.formulation, &conic.lay);
+            let (h, q) = parts.at(w);
+            let empty = CscMatrix::new(0, ops.ks.n, vec![0; ops.ks.n + 1], vec![], vec![]);
+            let d = crate::direct::DirectKkt::new(&h, &empty, &q, &[]);
+            dyn_parts = Some(parts);
+            d
         } else {
             None
         };
@@ -653,6 +757,8 @@ impl<'a> Session<'a> {
             setup_s,
             precheck,
             direct,
+            dyn_parts,
+            last_active: Vec::new(),
         })
     }
 
@@ -701,7 +807,14 @@ impl<'a> Session<'a> {
                 }
             }
             if let Some(d) = &mut self.direct {
-                if !d.update_h(&vals) {
+                let ok = match &self.dyn_parts {
+                    Some(parts) => {
+                        let (h, q) = parts.at(w);
+                        d.update_h(&h.nzval) && d.update_q(&q)
+                    }
+                    None => d.update_h(&vals),
+                };
+                if !ok {
                     self.direct = None;
                 }
             }
@@ -729,16 +842,29 @@ impl<'a> Session<'a> {
                 let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
                 if self.ops.constraint_violation(&f) >= -self.opts.settings.tol_feas * fmax {
                     let solve_s = t.elapsed().as_secs_f64();
+                    self.last_active.clear();
                     return self.result(Status::Solved, f, Method::EqualityKkt, 0, solve_s);
+                }
+                if self.ops.b_soc.is_none() {
+                    if let Some(fh) = self.active_set(fh) {
+                        let f: Vec<f64> = fh.iter().map(|x| x * self.lay.force_scale).collect();
+                        let solve_s = t.elapsed().as_secs_f64();
+                        return self.result(Status::Solved, f, Method::ActiveSet, 0, solve_s);
+                    }
                 }
             }
         }
+        let mut lazy_setup = 0.0;
         let solver = match self.solver.take() {
             Some(s) => self.solver.insert(s),
             None => {
                 let c = &self.conic;
                 let settings = self.clarabel_settings.clone();
-                match DefaultSolver::new(&c.p, &c.q, &c.a, &c.b, &c.cones, settings) {
+                let ts = Instant::now();
+                let built = DefaultSolver::new(&c.p, &c.q, &c.a, &c.b, &c.cones, settings);
+                lazy_setup = ts.elapsed().as_secs_f64();
+                self.setup_s += lazy_setup;
+                match built {
                     Ok(s) => self.solver.insert(s),
                     Err(e) => {
                         let status = Status::NotConverged {
@@ -752,7 +878,7 @@ impl<'a> Session<'a> {
             }
         };
         solver.solve();
-        let solve_s = t.elapsed().as_secs_f64();
+        let solve_s = t.elapsed().as_secs_f64() - lazy_setup;
         let sol = &solver.solution;
         let mut status = map_status(sol.status);
         let f: Vec<f64> = sol.x[..self.lay.nf]
@@ -772,6 +898,74 @@ impl<'a> Session<'a> {
             }
         }
         self.result(status, f, Method::InteriorPoint, iterations, solve_s)
+    }
+
+    /// Primal active-set rounds on the linear rows of `B` (see [`crate::direct`]), started from
+    /// the previous solve's active set. Returns the dimensionless forces when the KKT conditions
+    /// are verified, `None` otherwise (the caller then runs the interior-point method).
+    fn active_set(&mut self, f0: Vec<f64>) -> Option<Vec<f64>> {
+        const ROUNDS: usize = 5;
+        let g = &self.ops.b_lin;
+        let tol = self.opts.settings.tol_feas;
+        let d = self.direct.as_ref()?;
+        let nf = self.lay.nf;
+        let nm = d.n_eq();
+        let mut active: Vec<usize> = std::mem::take(&mut self.last_active);
+        let mut f = f0;
+        let mut z: Vec<f64> = Vec::new();
+        if !active.is_empty() {
+            let x = d.with_rows(g, &active)?.solve_full()?;
+            z = x[nf + nm..].iter().map(|v| -v).collect();
+            f = x[..nf].to_vec();
+        }
+        let mut best_wrong = usize::MAX;
+        let mut stalled = 0;
+        for _ in 0..ROUNDS {
+            let gf = crate::assembly::spmv(g, &f);
+            let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            let is_active = {
+                let mut m = vec![false; g.m];
+                for &r in &active {
+                    m[r] = true;
+                }
+                m
+            };
+            let violated: Vec<usize> = (0..g.m)
+                .filter(|&r| !is_active[r] && gf[r] < -tol * fmax)
+                .collect();
+            let zmax = z.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+            let negative: Vec<bool> = z.iter().map(|v| *v < -1e-9 * zmax).collect();
+            if violated.is_empty() && !negative.contains(&true) {
+                self.last_active = active;
+                return Some(f);
+            }
+            // Give up (to the interior-point method) when the number of KKT violations has not
+            // decreased for 3 rounds: each round costs a factorisation.
+            let wrong = violated.len() + negative.iter().filter(|n| **n).count();
+            if wrong < best_wrong {
+                best_wrong = wrong;
+                stalled = 0;
+            } else {
+                stalled += 1;
+                if stalled >= 3 {
+                    return None;
+                }
+            }
+            // Drop every row with a negative multiplier, add every violated row.
+            let mut next: Vec<usize> = active
+                .iter()
+                .zip(&negative)
+                .filter(|(_, neg)| !**neg)
+                .map(|(r, _)| *r)
+                .collect();
+            next.extend(violated);
+            next.sort_unstable();
+            active = next;
+            let x = d.with_rows(g, &active)?.solve_full()?;
+            z = x[nf + nm..].iter().map(|v| -v).collect();
+            f = x[..nf].to_vec();
+        }
+        None
     }
 
     fn result(

@@ -222,6 +222,13 @@ fn input_errors_are_reported() {
         infer(&m, &opts).unwrap_err(),
         GemError::Input(InputError::WallWallContact { contact: 0 })
     );
+    let mut m = base.clone();
+    m.particles[0].stress[0] = 1e300;
+    m.particles[0].volume = 1e300;
+    assert!(matches!(
+        infer(&m, &opts).unwrap_err(),
+        GemError::Input(InputError::NonFinite { .. })
+    ));
     let mut bad = opts.clone();
     bad.settings.tol_feas = -1.0;
     assert!(matches!(
@@ -282,4 +289,131 @@ fn validation_lines_pass() {
         println!("{l}");
         assert!(l.pass, "{l}");
     }
+}
+
+/// Eq. 2.1 on a regular lattice with uniform loads (H = 120 N, V = 200 N, shear G = 30 N,
+/// r = 2 mm, 6 × 5 particles) without wall contacts, as the thesis computes it:
+/// `⟨σ_11⟩ = −H (n_x − 1)/(2 r n_x)`, `⟨σ_22⟩ = −V (n_y − 1)/(2 r n_y)`,
+/// `⟨σ_12⟩ = −G [(n_x − 1) n_y + n_x (n_y − 1)] r / Ω` (relative 1e-12); with wall contacts
+/// `Ω ⟨σ⟩ = Σ_p Ω_p σ̄_p` exactly (relative 1e-12) on the disordered packing.
+#[test]
+fn macro_stress_eq_2_1() {
+    use grainflow_gem::analysis::macro_stress;
+    let (nx, ny, r, h, v, g) = (6usize, 5usize, 2e-3, 120.0, 200.0, 30.0);
+    let case = uniform_2d(nx, ny, h, v, g);
+    let m = &case.measurement;
+    let val = m.validate().unwrap();
+    let omega = 4.0 * r * r * (nx * ny) as f64;
+    let s = macro_stress(&val, &case.truth, omega, false);
+    let (fx, fy) = (nx as f64, ny as f64);
+    let want = [
+        -h * (fx - 1.0) / (2.0 * r * fx),
+        -v * (fy - 1.0) / (2.0 * r * fy),
+        -g * ((fx - 1.0) * fy + fx * (fy - 1.0)) * r / omega,
+    ];
+    // The lattice's shear force on b is +G along the other axis (see scenes::lattice); the
+    // tangential part of f ⊗ d gives −r G per contact.
+    for (got, want) in [s[0], s[4], s[1]].into_iter().zip(want) {
+        println!("  ⟨σ⟩ {got:.6e} vs {want:.6e}");
+        assert!((got - want).abs() <= 1e-12 * want.abs());
+    }
+    let case = scenes::disordered_static(Dim::Two, [8, 6, 1], 2e-3, 0.3, 100.0, 1, &[]).unwrap();
+    let m = &case.measurement;
+    let val = m.validate().unwrap();
+    let s = macro_stress(&val, &case.truth, 1.0, true);
+    let mut sum = [0.0; 9];
+    for p in &m.particles {
+        for (acc, x) in sum.iter_mut().zip(p.stress) {
+            *acc += p.volume * x;
+        }
+    }
+    for k in [0, 1, 3, 4] {
+        assert!(
+            (s[k] - sum[k]).abs() <= 1e-12 * sum[0].abs().max(sum[4].abs()),
+            "{k}: {} {}",
+            s[k],
+            sum[k]
+        );
+    }
+}
+
+/// Regular lattices under uniaxial / biaxial / triaxial stress with frictionless contacts
+/// (μ = 0): the contact forces are analytic (every line of contacts carries `P = −σ_dd (2r)^{d−1}`,
+/// no tangential force), and the frictionless constraints remove the self-stress patterns that
+/// make the frictional regular lattice non-unique, so noiseless eq. 2.13 recovers them
+/// (eq. 2.15 error ≤ 1e-6).
+#[test]
+fn frictionless_regular_lattices_recover_analytic_forces() {
+    let frictionless = Friction::Coulomb {
+        particle: 0.0,
+        wall: 0.0,
+    };
+    let r = 2e-3;
+    for (name, dim, n, sig) in [
+        ("2d uniaxial", Dim::Two, [6, 5, 1], [0.0f64, -50e3, 0.0]),
+        ("2d biaxial", Dim::Two, [6, 5, 1], [-30e3, -50e3, 0.0]),
+        ("3d triaxial", Dim::Three, [4, 4, 3], [-20e3, -30e3, -50e3]),
+    ] {
+        let area = if dim == Dim::Two {
+            2.0 * r
+        } else {
+            4.0 * r * r
+        };
+        // Uniaxial: a vanishing lateral load keeps every contact in the network (f_n ≥ 0).
+        let line = move |d: usize, _: [usize; 3]| (-sig[d] * area).max(1e-9);
+        let loads = LatticeLoads {
+            line: &line,
+            shear: [[0.0; 3]; 3],
+        };
+        let case = scenes::lattice(dim, n, r, 1000.0, &loads, &[], frictionless);
+        let inf = infer(
+            &case.measurement,
+            &Options::new(Formulation::Static, frictionless),
+        )
+        .unwrap();
+        println!("{name}: {:?} {:?}", inf.status, inf.method);
+        assert_eq!(inf.status, Status::Solved);
+        assert!(err(&case, &inf) <= NOISELESS_TOL);
+    }
+}
+
+/// No panics on user input: 300 random corruptions of a valid measurement (NaN/∞/huge values,
+/// zero or flipped normals, unknown bodies, removed particles, degenerate geometry) each end in
+/// an `Err` or a status; the count of each outcome is printed, and at least one of each kind
+/// must occur so the corruptions reach both validation and the solver.
+#[test]
+fn random_corruptions_never_panic() {
+    use grainflow_gem::noise::Rng;
+    let base = scenes::disordered_static(Dim::Two, [5, 4, 1], 2e-3, 0.3, 100.0, 7, &[])
+        .unwrap()
+        .measurement;
+    let mut rng = Rng::new(99);
+    let (mut errs, mut statuses) = (0, 0);
+    for _ in 0..300 {
+        let mut m = base.clone();
+        let nc = m.contacts.len();
+        let np = m.particles.len();
+        let c = (rng.next_u64() as usize) % nc;
+        let p = (rng.next_u64() as usize) % np;
+        let bad = [f64::NAN, f64::INFINITY, 1e300, 0.0, -1.0][(rng.next_u64() % 5) as usize];
+        match rng.next_u64() % 9 {
+            0 => m.contacts[c].normal = [0.0, 0.0, 0.0],
+            1 => m.contacts[c].normal = m.contacts[c].normal.map(|x| -x),
+            2 => m.contacts[c].a = Body::Particle(1_000_000),
+            3 => m.contacts[c].point = m.particles[p].centre,
+            4 => m.particles[p].stress[(rng.next_u64() % 9) as usize] = bad,
+            5 => m.particles[p].volume = bad,
+            6 => m.particles[p].centre[0] = bad,
+            7 => {
+                m.particles.remove(p);
+            }
+            _ => m.contacts[c].tangent = [bad, 0.0, 0.0],
+        }
+        match infer(&m, &Options::new(Formulation::Static, COULOMB)) {
+            Err(_) => errs += 1,
+            Ok(_) => statuses += 1,
+        }
+    }
+    println!("errors {errs}, statuses {statuses}");
+    assert!(errs > 0 && statuses > 0);
 }
