@@ -47,11 +47,18 @@ pub fn bench(suite: &str, quick: bool) -> Result<Vec<BenchLine>, String> {
         #[cfg(feature = "dem")]
         "dem" => Ok(grainflow_dem::bench(rayon_threads(), quick)),
         #[cfg(feature = "gem")]
-        "gem" => Ok(grainflow_gem::bench(if quick {
-            &[1_000]
-        } else {
-            &[58, 1_000, 10_000, 50_000]
-        })),
+        "gem" => {
+            // 3D at 10,000 spheres does not finish in 5 minutes yet (issue note); 2D at 50,000 is
+            // left to an explicit run.
+            let (d2, d3): (&[usize], &[usize]) = if quick {
+                (&[1_000], &[77])
+            } else {
+                (&[58, 1_000, 10_000], &[77, 1_000])
+            };
+            let mut v = grainflow_gem::bench(d2);
+            v.extend(grainflow_gem::bench_3d(d3));
+            Ok(v)
+        }
         other => Err(format!(
             "no benchmark suite `{other}`; suites: {}",
             suite_names().join(", ")
