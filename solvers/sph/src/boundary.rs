@@ -1,0 +1,184 @@
+//! Fixed boundary particles (ch. 5.3.5): layers of SPH particles on the lattice of the interior,
+//! outside the faces of a box, and the artificial velocity of eqs. (5.23)-(5.24) that an interior
+//! particle assigns to a boundary neighbour in its velocity gradient.
+//!
+//! Geometry is a set of planar walls (faces of an axis-aligned box). Each boundary particle belongs
+//! to the wall it lies deepest behind; its depth `d_b` is its distance behind that wall's plane,
+//! and an interior particle's `d_a` is its distance in front of the same plane (Fig. 5.1b).
+
+use serde::{Deserialize, Serialize};
+
+/// β_max of eq. (5.24) (ch. 5.3.5, "consistent with past work").
+pub const BETA_MAX_DEFAULT: f64 = 1.5;
+
+/// One face of an axis-aligned box.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Wall {
+    /// Axis of the normal (0 = x, 1 = y, 2 = z).
+    pub axis: usize,
+    /// `true` for the upper face (`x_axis = hi`, interior below it).
+    pub upper: bool,
+    /// Plane coordinate (m).
+    pub plane: f64,
+    /// Imposed wall velocity `v_w` (m/s).
+    pub velocity: [f64; 3],
+}
+
+impl Wall {
+    /// Distance of `x` in front of the plane (positive on the interior side).
+    #[inline]
+    pub fn inward_distance(&self, x: &[f64; 3]) -> f64 {
+        if self.upper {
+            self.plane - x[self.axis]
+        } else {
+            x[self.axis] - self.plane
+        }
+    }
+
+    /// Face name (`x_lo`, `z_hi`, ...).
+    pub fn face_name(&self) -> String {
+        format!(
+            "{}_{}",
+            ["x", "y", "z"][self.axis],
+            if self.upper { "hi" } else { "lo" }
+        )
+    }
+}
+
+/// Parses a face name `x_lo`, `x_hi`, `y_lo`, `y_hi`, `z_lo`, `z_hi` into `(axis, upper)`.
+pub fn parse_face(s: &str) -> Option<(usize, bool)> {
+    let (a, side) = s.split_once('_')?;
+    let axis = match a {
+        "x" => 0,
+        "y" => 1,
+        "z" => 2,
+        _ => return None,
+    };
+    let upper = match side {
+        "lo" => false,
+        "hi" => true,
+        _ => return None,
+    };
+    Some((axis, upper))
+}
+
+/// Eq. (5.24): `β = min(β_max, 1 + d_b/d_a)`. An interior particle on or behind the plane
+/// (`d_a ≤ 0`) gets `β_max` (the limit of `d_a → 0⁺`).
+#[inline]
+pub fn artificial_beta(d_a: f64, d_b: f64, beta_max: f64) -> f64 {
+    if d_a > 0.0 {
+        (1.0 + d_b / d_a).min(beta_max)
+    } else {
+        beta_max
+    }
+}
+
+/// Eq. (5.23): `v_b = (1 − β) v_a + β v_w`.
+#[inline]
+pub fn artificial_velocity(v_a: [f64; 3], v_w: [f64; 3], beta: f64) -> [f64; 3] {
+    [
+        (1.0 - beta) * v_a[0] + beta * v_w[0],
+        (1.0 - beta) * v_a[1] + beta * v_w[1],
+        (1.0 - beta) * v_a[2] + beta * v_w[2],
+    ]
+}
+
+/// Boundary particles: positions, owning wall and depth behind it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BoundaryLattice {
+    pub positions: Vec<[f64; 3]>,
+    pub wall: Vec<u16>,
+    pub depth: Vec<f64>,
+}
+
+/// `layers` lattice layers of spacing `dx` behind each wall of the box `[lo, hi]`, with lattice
+/// sites at `lo + (i + ½) dx` (the box must be a whole number `n[k]` of spacings along each axis).
+/// Along walled axes the layers extend past the box so that edges and corners are filled.
+pub fn lattice(
+    lo: [f64; 3],
+    n: [usize; 3],
+    dx: f64,
+    layers: usize,
+    walls: &[Wall],
+) -> BoundaryLattice {
+    let mut range = [(0i64, 0i64); 3];
+    for k in 0..3 {
+        let below = walls.iter().any(|w| w.axis == k && !w.upper);
+        let above = walls.iter().any(|w| w.axis == k && w.upper);
+        range[k] = (
+            if below { -(layers as i64) } else { 0 },
+            n[k] as i64 + if above { layers as i64 } else { 0 },
+        );
+    }
+    let mut out = BoundaryLattice::default();
+    for k in range[2].0..range[2].1 {
+        for j in range[1].0..range[1].1 {
+            for i in range[0].0..range[0].1 {
+                let idx = [i, j, k];
+                let inside = (0..3).all(|a| idx[a] >= 0 && idx[a] < n[a] as i64);
+                if inside {
+                    continue;
+                }
+                let x = [
+                    lo[0] + (i as f64 + 0.5) * dx,
+                    lo[1] + (j as f64 + 0.5) * dx,
+                    lo[2] + (k as f64 + 0.5) * dx,
+                ];
+                let mut best: Option<(usize, f64)> = None;
+                for (wi, w) in walls.iter().enumerate() {
+                    let depth = -w.inward_distance(&x);
+                    if depth > 0.0 && best.is_none_or(|(_, d)| depth > d) {
+                        best = Some((wi, depth));
+                    }
+                }
+                if let Some((wi, d)) = best {
+                    out.positions.push(x);
+                    out.wall.push(wi as u16);
+                    out.depth.push(d);
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn beta_limits() {
+        // Mirror position (d_b = d_a): β = 2 capped at 1.5; far interior particle: β → 1.
+        assert_eq!(artificial_beta(0.005, 0.005, 1.5), 1.5);
+        assert!((artificial_beta(0.1, 0.005, 1.5) - 1.05).abs() < 1e-15);
+        assert_eq!(artificial_beta(-0.001, 0.005, 1.5), 1.5);
+        // β = 1 gives the wall velocity exactly; β = 2 would mirror v_a about v_w.
+        let v = artificial_velocity([1.0, -2.0, 0.5], [0.1, 0.0, 0.0], 1.0);
+        assert_eq!(v, [0.1, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn box_bottom_layers_and_corners() {
+        let walls = [
+            Wall {
+                axis: 2,
+                upper: false,
+                plane: 0.0,
+                velocity: [0.0; 3],
+            },
+            Wall {
+                axis: 0,
+                upper: false,
+                plane: 0.0,
+                velocity: [0.0; 3],
+            },
+        ];
+        let b = lattice([0.0; 3], [4, 3, 5], 0.1, 2, &walls);
+        // Bottom: (4 + 2) × 3 × 2 sites; left wall above the bottom: 2 × 3 × 5.
+        assert_eq!(b.positions.len(), 6 * 3 * 2 + 2 * 3 * 5);
+        for (x, (&w, &d)) in b.positions.iter().zip(b.wall.iter().zip(&b.depth)) {
+            assert!(d > 0.0 && d < 0.2 + 1e-12);
+            assert!((-walls[w as usize].inward_distance(x) - d).abs() < 1e-15);
+        }
+    }
+}

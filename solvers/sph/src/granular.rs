@@ -1,0 +1,1044 @@
+//! The `sph_granular` actor: a dilative viscoplastic granular continuum (Hurley 2015 ch. 5)
+//! integrated with the velocity-Verlet procedure of Algorithm 1.
+//!
+//! Particles `0..n_interior` are interior (they move); `n_interior..n` are fixed boundary
+//! particles (ch. 5.3.5) whose density, pressure and stress are computed like the interior's.
+//!
+//! One step (Algorithm 1):
+//! 2. `x^{n+1} = x^n + Δt v^{n+1/2}`, `v^{n+1/2} = v^n + ½ Δt a^n` (eqs. 5.25, 5.27);
+//! 3. (a) ρ by eqs. (5.17)-(5.18); (b) p by eq. (5.5) (boundary particles with their reduced ρ0);
+//!    (c) L by eq. (5.21) from `v^{n+1/2}`, boundary neighbours at the artificial velocity of
+//!    eqs. (5.23)-(5.24), `D = L + Lᵀ`; (d) μ by eqs. (5.7)-(5.8); (e) σ by eq. (5.3);
+//!    (f) `a^{n+1}` by eq. (5.20); (g) `v^{n+1} = v^{n+1/2} + ½ Δt a^{n+1}` (eq. 5.26).
+//!
+//! Eq. (5.20) as printed, `a = ρ_a Σ_b (σ_a/ρ_a² + σ_b/ρ_b²) ∇W + b`, lacks the neighbour mass
+//! and carries a spurious `ρ_a` (it is eq. 5.16's `∇p` form, not an acceleration); we use the
+//! standard symmetric form `a_a = Σ_b m_b (σ_a/ρ_a² + σ_b/ρ_b²) · ∇_a W_ab + b`, which conserves
+//! momentum pairwise. For an interior–boundary pair both stresses use `μ_b + β` in place of
+//! eq. (5.7)'s rate part when `basal_friction` is set.
+
+use crate::boundary::{artificial_beta, artificial_velocity, lattice, Wall};
+use crate::density;
+use crate::eos::{JammingEos, GAMMA_GRANULAR};
+use crate::hurley2015_friction::{shear_coefficient, viscous_step, FrictionLaw};
+use crate::kernel::{CubicSpline, H_OVER_DX};
+use crate::kinematics::{add_gradient_term, strain_rate, sym_dot, Sym};
+use crate::neighbors::{CellList, DomainBox, NeighborList};
+use crate::pairs::PairKernel;
+use crate::params::{validate, ParamError, SphGranularParams};
+use grainflow_runtime::{
+    actor::{decode_state, encode_state},
+    ActorError, AdvanceReport, Field, FieldData, FieldKind, ParticleSet, PortSpec, Ports, SubSteps,
+    Time, Window,
+};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// A sub-step longer than this multiple of the stable step recomputed after it is a CFL breach
+/// (reported as `Unstable`). The factors of eq. (5.28) (0.25, 0.125) sit a factor 2-4 inside the
+/// actual stability limits of velocity Verlet, so 2 catches a real breach without rejecting the
+/// slow drift of the stable step within a window.
+pub const CFL_BREACH_FACTOR: f64 = 2.0;
+
+/// Verlet-list skin as a fraction of Δx: lists are rebuilt when a particle has moved half of it.
+pub const SKIN_OVER_DX: f64 = 0.25;
+
+const NO_WALL: u16 = u16::MAX;
+
+/// Per-particle fields of the last force evaluation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Kin {
+    /// D = L + Lᵀ (1/s)
+    pub d: Sym,
+    /// ‖D‖ (1/s), unregularised
+    pub dnorm: f64,
+    /// μ of eq. (5.7) (boundary particles: the basal value)
+    pub mu: f64,
+    /// β of eq. (5.8)
+    pub beta: f64,
+}
+
+/// Per-particle stress factors for the momentum sum: `σ/ρ² = −(p/ρ²) I + sd`.
+#[derive(Clone, Copy, Debug, Default)]
+struct Coef {
+    pr: f64,
+    sd: Sym,
+    /// `sd` with the basal friction (interior particles facing boundary neighbours).
+    sdb: Sym,
+}
+
+/// The dynamic state: everything a snapshot holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct State {
+    t: Time,
+    steps: u64,
+    x: Vec<[f64; 3]>,
+    v: Vec<[f64; 3]>,
+    a: Vec<[f64; 3]>,
+    rho: Vec<f64>,
+    p: Vec<f64>,
+    kin: Vec<Kin>,
+    dt_stable: f64,
+}
+
+/// The SPH granular actor.
+pub struct SphGranular {
+    prm: SphGranularParams,
+    n_int: usize,
+    dx: f64,
+    h: f64,
+    kernel: CubicSpline,
+    w0: f64,
+    eos: JammingEos,
+    friction: FrictionLaw,
+    m: Vec<f64>,
+    rho0: Vec<f64>,
+    wall_of: Vec<u16>,
+    depth: Vec<f64>,
+    walls: Vec<Wall>,
+    bx: DomainBox,
+    cells: CellList,
+    list: NeighborList,
+    list_valid: bool,
+    x_build: Vec<[f64; 3]>,
+    skin: f64,
+    pk: PairKernel,
+    rho_t: Vec<f64>,
+    vh: Vec<[f64; 3]>,
+    coef: Vec<Coef>,
+    rebuilds: u64,
+    s: State,
+}
+
+impl SphGranular {
+    /// Builds the particle lattice, the boundary layers and the initial accelerations.
+    pub fn new(prm: SphGranularParams) -> Result<SphGranular, ParamError> {
+        let lay = validate(&prm)?;
+        let dx = prm.dx;
+        let h = H_OVER_DX * dx;
+        let kernel = CubicSpline::new(h);
+        let mass = prm.rho0 / kernel.lattice_sum(dx);
+        let walls: Vec<Wall> = lay
+            .walls
+            .iter()
+            .map(|&(axis, upper)| Wall {
+                axis,
+                upper,
+                plane: if upper {
+                    prm.box_hi[axis]
+                } else {
+                    prm.box_lo[axis]
+                },
+                velocity: [0.0; 3],
+            })
+            .collect();
+        // Interior block, z-major then y then x (ids in this order).
+        let mut x = Vec::new();
+        let c = lay.block_cells;
+        for k in 0..c[2] {
+            for j in 0..c[1] {
+                for i in 0..c[0] {
+                    x.push([
+                        lay.block_lo[0] + (i as f64 + 0.5) * dx,
+                        lay.block_lo[1] + (j as f64 + 0.5) * dx,
+                        lay.block_lo[2] + (k as f64 + 0.5) * dx,
+                    ]);
+                }
+            }
+        }
+        let n_int = x.len();
+        let bl = lattice(prm.box_lo, lay.box_cells, dx, prm.boundary_layers, &walls);
+        x.extend_from_slice(&bl.positions);
+        let n = x.len();
+        let mut wall_of = vec![NO_WALL; n_int];
+        wall_of.extend_from_slice(&bl.wall);
+        let mut depth = vec![0.0; n_int];
+        depth.extend_from_slice(&bl.depth);
+        let mut rho0 = vec![prm.rho0; n_int];
+        rho0.resize(n, prm.rho0 * prm.boundary_rho0_factor);
+        // Search domain: the box plus the boundary layers; periodic axes exactly the period.
+        let mut lo = prm.box_lo;
+        let mut hi = prm.box_hi;
+        for w in &walls {
+            let ext = (prm.boundary_layers as f64 + 0.5) * dx;
+            if w.upper {
+                hi[w.axis] += ext;
+            } else {
+                lo[w.axis] -= ext;
+            }
+        }
+        let bx = DomainBox {
+            lo,
+            hi,
+            periodic: prm.periodic,
+        };
+        let skin = SKIN_OVER_DX * dx;
+        let cells = CellList::new(bx, kernel.support() + skin).map_err(|e| ParamError {
+            field: "dx",
+            msg: format!("neighbour search: {e}"),
+        })?;
+        let mu_h = prm.mu_h.unwrap_or(prm.mu_l);
+        let friction = FrictionLaw {
+            mu_l: prm.mu_l,
+            mu_h,
+            d_star: prm.d_star,
+            dilation: prm.dilation,
+            strain_rate_floor: prm.strain_rate_floor,
+        };
+        let s = State {
+            t: Time::ZERO,
+            steps: 0,
+            x: x.clone(),
+            v: vec![[0.0; 3]; n],
+            a: vec![[0.0; 3]; n],
+            rho: vec![prm.rho0; n],
+            p: vec![0.0; n],
+            kin: vec![Kin::default(); n],
+            dt_stable: 0.0,
+        };
+        let mut me = SphGranular {
+            n_int,
+            dx,
+            h,
+            kernel,
+            w0: kernel.w(0.0),
+            eos: JammingEos {
+                kappa: prm.kappa,
+                gamma: GAMMA_GRANULAR,
+            },
+            friction,
+            m: vec![mass; n],
+            rho0,
+            wall_of,
+            depth,
+            walls,
+            bx,
+            cells,
+            list: NeighborList::default(),
+            list_valid: false,
+            x_build: Vec::new(),
+            skin,
+            pk: PairKernel::default(),
+            rho_t: vec![0.0; n],
+            vh: vec![[0.0; 3]; n],
+            coef: vec![Coef::default(); n],
+            rebuilds: 0,
+            prm,
+            s,
+        };
+        me.vh.copy_from_slice(&me.s.v);
+        me.refresh_neighbors();
+        me.evaluate();
+        me.s.dt_stable = me.compute_stable_dt();
+        if !me.s.dt_stable.is_finite() {
+            return Err(ParamError {
+                field: "dx",
+                msg: "the initial state has no finite stable step (check kappa, rho0, gravity)"
+                    .into(),
+            });
+        }
+        Ok(me)
+    }
+
+    pub fn params(&self) -> &SphGranularParams {
+        &self.prm
+    }
+    pub fn n_interior(&self) -> usize {
+        self.n_int
+    }
+    pub fn n_total(&self) -> usize {
+        self.s.x.len()
+    }
+    pub fn mass(&self) -> f64 {
+        self.m[0]
+    }
+    pub fn time(&self) -> Time {
+        self.s.t
+    }
+    pub fn steps(&self) -> u64 {
+        self.s.steps
+    }
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+    pub fn positions(&self) -> &[[f64; 3]] {
+        &self.s.x
+    }
+    pub fn velocities(&self) -> &[[f64; 3]] {
+        &self.s.v
+    }
+    pub fn pressures(&self) -> &[f64] {
+        &self.s.p
+    }
+    pub fn densities(&self) -> &[f64] {
+        &self.s.rho
+    }
+    pub fn kinematics(&self) -> &[Kin] {
+        &self.s.kin
+    }
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+    pub fn is_boundary(&self, i: usize) -> bool {
+        i >= self.n_int
+    }
+    /// Mean number of neighbours within the support 2h, per particle.
+    pub fn mean_neighbors(&self) -> f64 {
+        let inside = self.pk.w.iter().filter(|&&w| w != 0.0).count();
+        inside as f64 / self.n_total().max(1) as f64
+    }
+
+    /// Kinetic energy of the interior particles (J), deterministic reduction.
+    pub fn kinetic_energy(&self) -> f64 {
+        let (v, m) = (&self.s.v, &self.m);
+        grainflow_runtime::par::sum(self.n_int, |i| {
+            0.5 * m[i] * (v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2])
+        })
+    }
+
+    /// The stable step of the current state (eq. 5.28 with its viscous condition corrected).
+    pub fn stable_dt(&self) -> f64 {
+        self.s.dt_stable
+    }
+
+    fn refresh_neighbors(&mut self) {
+        let _s = tracing::trace_span!("sph_neighbors").entered();
+        self.cells.bin(&self.s.x);
+        self.list = NeighborList::build(&self.cells, &self.s.x, self.kernel.support() + self.skin);
+        self.x_build.clear();
+        self.x_build.extend_from_slice(&self.s.x);
+        self.list_valid = true;
+        self.rebuilds += 1;
+    }
+
+    /// Rebuilds the list when some particle has moved more than half the skin since the last
+    /// build (then no pair inside the support can be missing).
+    fn maybe_refresh(&mut self) {
+        if self.list_valid {
+            let bx = self.bx;
+            let (x, xb) = (&self.s.x[..self.n_int], &self.x_build[..self.n_int]);
+            let max2 = x
+                .par_iter()
+                .zip(xb.par_iter())
+                .with_min_len(4096)
+                .map(|(a, b)| {
+                    let d = bx.separation(a, b);
+                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+                })
+                .reduce(
+                    || 0.0,
+                    |a: f64, b: f64| {
+                        if a.is_nan() || b.is_nan() {
+                            f64::NAN
+                        } else {
+                            a.max(b)
+                        }
+                    },
+                );
+            let lim = 0.5 * self.skin;
+            if max2.is_nan() || max2 < lim * lim {
+                return;
+            }
+        }
+        self.refresh_neighbors();
+    }
+
+    /// Steps 3(a)-(f) of Algorithm 1 at the current positions with the velocity field `vh`,
+    /// then the stable step.
+    fn evaluate(&mut self) {
+        let _s = tracing::trace_span!("sph_evaluate").entered();
+        self.pk
+            .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
+        // (a) density, eqs. (5.17)-(5.18)
+        density::summation(&self.list, &self.pk, &self.m, self.w0, &mut self.rho_t);
+        density::shepard(
+            &self.list,
+            &self.pk,
+            &self.m,
+            &self.rho_t,
+            self.w0,
+            &mut self.s.rho,
+        );
+        // (b) pressure, eq. (5.5)
+        let eos = self.eos;
+        self.s
+            .p
+            .par_iter_mut()
+            .zip(self.s.rho.par_iter().zip(self.rho0.par_iter()))
+            .with_min_len(4096)
+            .for_each(|(p, (&r, &r0))| *p = eos.pressure(r, r0));
+        // (c)-(e) velocity gradient, strain rate, friction, stress factors
+        {
+            let n_int = self.n_int;
+            let (list, pk) = (&self.list, &self.pk);
+            let (x, vh, m, rho, p) = (&self.s.x, &self.vh, &self.m, &self.s.rho, &self.s.p);
+            let (walls, wall_of, depth) = (&self.walls, &self.wall_of, &self.depth);
+            let beta_max = self.prm.beta_max;
+            let friction = self.friction;
+            let cohesion = self.prm.cohesion;
+            let basal = self.prm.basal_friction;
+            self.s
+                .kin
+                .par_iter_mut()
+                .zip(self.coef.par_iter_mut())
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(a, (kin, coef))| {
+                    let va = vh[a];
+                    let interior = a < n_int;
+                    let mut l = [[0.0; 3]; 3];
+                    for e in list.range(a) {
+                        if pk.w[e] == 0.0 {
+                            continue;
+                        }
+                        let b = list.indices[e] as usize;
+                        let vol = m[b] / rho[b];
+                        let vb = if interior && b >= n_int {
+                            let w = &walls[wall_of[b] as usize];
+                            let beta =
+                                artificial_beta(w.inward_distance(&x[a]), depth[b], beta_max);
+                            artificial_velocity(va, w.velocity, beta)
+                        } else {
+                            vh[b]
+                        };
+                        add_gradient_term(
+                            &mut l,
+                            vol,
+                            [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]],
+                            pk.grad[e],
+                        );
+                    }
+                    let d = strain_rate(&l);
+                    let fs = friction.state(&d);
+                    let mu_bulk = fs.mu_rate + fs.beta;
+                    let mu_basal = basal.map_or(mu_bulk, |mb| mb + fs.beta);
+                    let inv_r2 = 1.0 / (rho[a] * rho[a]);
+                    let s_bulk = shear_coefficient(mu_bulk, p[a], cohesion, fs.dnorm_reg) * inv_r2;
+                    let s_basal =
+                        shear_coefficient(mu_basal, p[a], cohesion, fs.dnorm_reg) * inv_r2;
+                    let sdb = d.map(|v| v * s_basal);
+                    *coef = Coef {
+                        pr: p[a] * inv_r2,
+                        sd: if interior { d.map(|v| v * s_bulk) } else { sdb },
+                        sdb,
+                    };
+                    *kin = Kin {
+                        d,
+                        dnorm: fs.dnorm,
+                        mu: if interior { mu_bulk } else { mu_basal },
+                        beta: fs.beta,
+                    };
+                });
+        }
+        // (f) acceleration, eq. (5.20) in its standard symmetric form
+        {
+            let n_int = self.n_int;
+            let (list, pk, m, coef) = (&self.list, &self.pk, &self.m, &self.coef);
+            let g = self.prm.gravity;
+            self.s.a[..n_int]
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(a, acc)| {
+                    let ca = &coef[a];
+                    let mut f = [0.0; 3];
+                    for e in list.range(a) {
+                        if pk.w[e] == 0.0 {
+                            continue;
+                        }
+                        let b = list.indices[e] as usize;
+                        let cb = &coef[b];
+                        let sa = if b >= n_int { &ca.sdb } else { &ca.sd };
+                        let s: Sym = [
+                            sa[0] + cb.sd[0],
+                            sa[1] + cb.sd[1],
+                            sa[2] + cb.sd[2],
+                            sa[3] + cb.sd[3],
+                            sa[4] + cb.sd[4],
+                            sa[5] + cb.sd[5],
+                        ];
+                        let gw = pk.grad[e];
+                        let t = sym_dot(&s, gw);
+                        let pp = ca.pr + cb.pr;
+                        let mb = m[b];
+                        f[0] += mb * (t[0] - pp * gw[0]);
+                        f[1] += mb * (t[1] - pp * gw[1]);
+                        f[2] += mb * (t[2] - pp * gw[2]);
+                    }
+                    *acc = [f[0] + g[0], f[1] + g[1], f[2] + g[2]];
+                });
+        }
+    }
+
+    /// Eq. (5.28), per particle, minimum over particles; NaN if any state value is not finite.
+    ///
+    /// - sound: `cfl · h/(c_a + |v_a|)`, `c_a` the jammed sound speed (eq. 5.6); `|v_a|` added to
+    ///   the thesis's `h/c_a` so that fast ballistic particles are also bounded;
+    /// - force: `cfl · (h/|a_a|)^½` (the printed `h/|f_a|` is not a time; this is the standard
+    ///   form of the references it cites);
+    /// - viscous: `(cfl/2) · ρ_a h² ‖D‖_reg/(μ_a p_a + c)` (`0.125 · cfl/0.25`` (see [`crate::hurley2015_friction`]);
+    ///   with the default cfl = 0.25 the three factors are the thesis's 0.25, 0.25, 0.125.
+    fn compute_stable_dt(&self) -> f64 {
+        let cfl = self.prm.cfl;
+        let h = self.h;
+        let n_int = self.n_int;
+        let (x, v, a, rho, p, kin, rho0) = (
+            &self.s.x,
+            &self.s.v,
+            &self.s.a,
+            &self.s.rho,
+            &self.s.p,
+            &self.s.kin,
+            &self.rho0,
+        );
+        let (eos, friction, cohesion) = (self.eos, self.friction, self.prm.cohesion);
+        (0..self.n_total())
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|i| {
+                let finite = x[i].iter().chain(&v[i]).chain(&a[i]).all(|c| c.is_finite())
+                    && rho[i].is_finite()
+                    && p[i].is_finite()
+                    && kin[i].dnorm.is_finite();
+                if !finite {
+                    return f64::NAN;
+                }
+                let vm = (v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2]).sqrt();
+                let c = eos.jammed_sound_speed(rho[i], rho0[i]);
+                let mut dt = cfl * h / (c + vm);
+                if i < n_int {
+                    let am = (a[i][0] * a[i][0] + a[i][1] * a[i][1] + a[i][2] * a[i][2]).sqrt();
+                    if am > 0.0 {
+                        dt = dt.min(cfl * (h / am).sqrt());
+                    }
+                }
+                let dreg = kin[i].dnorm.max(friction.strain_rate_floor);
+                let mu = kin[i].mu.max(friction.rate_part(dreg) + kin[i].beta);
+                dt.min(cfl / 0.25 * viscous_step(rho[i], h, dreg, mu, p[i], cohesion))
+            })
+            .reduce(
+                || f64::INFINITY,
+                |a, b| {
+                    if a.is_nan() || b.is_nan() {
+                        f64::NAN
+                    } else {
+                        a.min(b)
+                    }
+                },
+            )
+    }
+
+    /// One velocity-Verlet step of Algorithm 1.
+    pub fn step(&mut self, dt: f64) -> Result<(), ActorError> {
+        let n_int = self.n_int;
+        let bx = self.bx;
+        // 2. x^{n+1}, v^{n+1/2}
+        self.s.x[..n_int]
+            .par_iter_mut()
+            .zip(self.vh[..n_int].par_iter_mut())
+            .zip(
+                self.s.v[..n_int]
+                    .par_iter()
+                    .zip(self.s.a[..n_int].par_iter()),
+            )
+            .with_min_len(4096)
+            .for_each(|((x, vh), (v, a))| {
+                for k in 0..3 {
+                    vh[k] = v[k] + 0.5 * dt * a[k];
+                    x[k] += dt * vh[k];
+                }
+                bx.wrap(x);
+            });
+        self.maybe_refresh();
+        // 3. (a)-(f)
+        self.evaluate();
+        // 3. (g) v^{n+1}
+        self.s.v[..n_int]
+            .par_iter_mut()
+            .zip(
+                self.vh[..n_int]
+                    .par_iter()
+                    .zip(self.s.a[..n_int].par_iter()),
+            )
+            .with_min_len(4096)
+            .for_each(|(v, (vh, a))| {
+                for k in 0..3 {
+                    v[k] = vh[k] + 0.5 * dt * a[k];
+                }
+            });
+        self.s.steps += 1;
+        let dt_new = self.compute_stable_dt();
+        self.s.dt_stable = dt_new;
+        if dt_new.is_nan() {
+            return Err(ActorError::Unstable(format!(
+                "non-finite particle state after step {} (Δt = {dt:.3e} s)",
+                self.s.steps
+            )));
+        }
+        if dt > CFL_BREACH_FACTOR * dt_new {
+            return Err(ActorError::Unstable(format!(
+                "CFL breach: step {dt:.3e} s exceeds {CFL_BREACH_FACTOR} × the stable step {dt_new:.3e} s"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Advances from the current time to `t_end` (what `Actor::advance` does for a window).
+    ///
+    /// Sub-steps adapt: each is the stable step of the current state in whole ticks, the last two
+    /// share the remainder equally so none is tiny, and the last lands exactly on `t_end`. The
+    /// viscous condition follows ‖D‖, which can fall by orders of magnitude within a window as a
+    /// flow comes to rest, so a step fixed at the window start (as [`SubSteps`] gives) would
+    /// breach it. The sequence is a function of the state alone: a restored window replays bit
+    /// for bit.
+    pub fn run_to(&mut self, t_end: Time) -> Result<u64, ActorError> {
+        // The same validation as `SubSteps` (positive, finite step; bounded count).
+        SubSteps::new(self.s.t, t_end, self.s.dt_stable).map_err(ActorError::Unstable)?;
+        let mut n = 0u64;
+        while self.s.t < t_end {
+            let dt = self.s.dt_stable;
+            if !(dt.is_finite() && dt > 0.0) {
+                return Err(ActorError::Unstable(format!("stable step is {dt} s")));
+            }
+            let step = Time::from_secs(dt).ticks().max(1);
+            let left = (t_end - self.s.t).ticks();
+            let ticks = if left <= step {
+                left
+            } else if left < 2 * step {
+                (left + 1) / 2
+            } else {
+                step
+            };
+            self.step(Time(ticks).secs())?;
+            self.s.t = self.s.t + Time(ticks);
+            n += 1;
+            if n > 1_000_000_000 {
+                return Err(ActorError::Unstable(
+                    "more than 1e9 sub-steps in one window".into(),
+                ));
+            }
+        }
+        Ok(n)
+    }
+
+    /// The SPH interpolant (eq. 5.15, Shepard-normalised) of the interior pressure at each
+    /// interior particle, over interior neighbours: `Σ_b V_b p_b W_ab / Σ_b V_b W_ab`. On a lattice
+    /// the collocated pressure has an odd-even mode that the symmetric gradient of eq. (5.20) does
+    /// not see; the kernel average removes it and is the pressure field the SPH solution
+    /// represents.
+    pub fn smoothed_pressure(&self) -> Vec<f64> {
+        let (list, pk, m, rho, p) = (&self.list, &self.pk, &self.m, &self.s.rho, &self.s.p);
+        let n_int = self.n_int;
+        let w0 = self.w0;
+        (0..n_int)
+            .into_par_iter()
+            .with_min_len(1024)
+            .map(|a| {
+                let va = m[a] / rho[a] * w0;
+                let (mut num, mut den) = (va * p[a], va);
+                for e in list.range(a) {
+                    let b = list.indices[e] as usize;
+                    if b < n_int && pk.w[e] != 0.0 {
+                        let vw = m[b] / rho[b] * pk.w[e];
+                        num += vw * p[b];
+                        den += vw;
+                    }
+                }
+                num / den
+            })
+            .collect()
+    }
+
+    fn interior_scalar(&self, f: impl Fn(usize) -> f64 + Sync + Send) -> Vec<f64> {
+        (0..self.n_int)
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(f)
+            .collect()
+    }
+
+    pub(crate) fn ports_spec() -> Ports {
+        let sc = |n: &str, u: &str, d: &str| PortSpec::new(n, FieldKind::ScalarOnParticles, u, d);
+        Ports {
+            produces: vec![
+                PortSpec::new(
+                    "particles",
+                    FieldKind::Particles,
+                    "m",
+                    "interior particles: ids, positions, radii Δx/2, velocities",
+                ),
+                PortSpec::new(
+                    "boundary_particles",
+                    FieldKind::Particles,
+                    "m",
+                    "fixed boundary particles",
+                ),
+                sc(
+                    "density",
+                    "kg/m^3",
+                    "ρ, Shepard-filtered summation density (eq. 5.18)",
+                ),
+                sc("pressure", "Pa", "p of eq. 5.5"),
+                sc(
+                    "strain_rate_norm",
+                    "1/s",
+                    "‖D‖ = (½ D:D)^½, D = L + Lᵀ (eq. 5.2)",
+                ),
+                sc("friction", "1", "μ of eq. 5.7"),
+                sc("dilation", "1", "β of eq. 5.8, clamped to [0, 0.5]"),
+                PortSpec::new(
+                    "velocity",
+                    FieldKind::VectorOnParticles,
+                    "m/s",
+                    "interior particle velocities",
+                ),
+                PortSpec::new(
+                    "kinetic_energy",
+                    FieldKind::Scalar,
+                    "J",
+                    "½ Σ m |v|² over interior particles",
+                ),
+            ],
+            consumes: vec![],
+        }
+    }
+
+    fn particle_set(&self, range: std::ops::Range<usize>, velocities: bool) -> ParticleSet {
+        ParticleSet {
+            dim: 3,
+            ids: range.clone().map(|i| i as u64).collect(),
+            positions: self.s.x[range.clone()].to_vec(),
+            radii: vec![0.5 * self.dx; range.len()],
+            velocities: if velocities {
+                self.s.v[range].to_vec()
+            } else {
+                Vec::new()
+            },
+        }
+    }
+}
+
+impl grainflow_runtime::Actor for SphGranular {
+    fn ports(&self) -> Ports {
+        Self::ports_spec()
+    }
+
+    fn stable_step(&self) -> f64 {
+        self.s.dt_stable
+    }
+
+    fn advance(&mut self, w: &Window<'_>) -> Result<AdvanceReport, ActorError> {
+        let _s = tracing::debug_span!("sph_granular_advance").entered();
+        let substeps = self.run_to(w.end)?;
+        Ok(AdvanceReport { substeps })
+    }
+
+    fn publish(&mut self, port: &str, _now: Time) -> Result<Field, ActorError> {
+        let n = self.n_int;
+        Ok(match port {
+            "particles" => Field::new("m", FieldData::Particles(self.particle_set(0..n, true))),
+            "boundary_particles" => Field::new(
+                "m",
+                FieldData::Particles(self.particle_set(n..self.n_total(), false)),
+            ),
+            "density" => Field::new(
+                "kg/m^3",
+                FieldData::ScalarOnParticles(self.s.rho[..n].to_vec()),
+            ),
+            "pressure" => Field::new("Pa", FieldData::ScalarOnParticles(self.s.p[..n].to_vec())),
+            "strain_rate_norm" => Field::new(
+                "1/s",
+                FieldData::ScalarOnParticles(self.interior_scalar(|i| self.s.kin[i].dnorm)),
+            ),
+            "friction" => Field::new(
+                "1",
+                FieldData::ScalarOnParticles(self.interior_scalar(|i| self.s.kin[i].mu)),
+            ),
+            "dilation" => Field::new(
+                "1",
+                FieldData::ScalarOnParticles(self.interior_scalar(|i| self.s.kin[i].beta)),
+            ),
+            "velocity" => Field::new("m/s", FieldData::VectorOnParticles(self.s.v[..n].to_vec())),
+            "kinetic_energy" => Field::scalar("J", self.kinetic_energy()),
+            other => {
+                return Err(ActorError::Fatal(format!(
+                    "sph_granular has no port `{other}`"
+                )))
+            }
+        })
+    }
+
+    fn snapshot(&self) -> Result<Vec<u8>, ActorError> {
+        encode_state(&self.s)
+    }
+
+    fn restore(&mut self, b: &[u8]) -> Result<(), ActorError> {
+        let s: State = decode_state(b)?;
+        let n = self.n_total();
+        if [
+            s.x.len(),
+            s.v.len(),
+            s.a.len(),
+            s.rho.len(),
+            s.p.len(),
+            s.kin.len(),
+        ]
+        .iter()
+        .any(|&l| l != n)
+        {
+            return Err(ActorError::Fatal(format!(
+                "snapshot holds {} particles, this actor {n}",
+                s.x.len()
+            )));
+        }
+        self.s = s;
+        // The list is rebuilt from the restored positions; rows are sorted, so sums are
+        // independent of when the list was built.
+        self.list_valid = false;
+        self.refresh_neighbors();
+        self.pk
+            .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use grainflow_runtime::{Actor, Inputs};
+
+    /// A small periodic-in-x,y layer: 8 × 8 × 4 particles on 3 boundary layers.
+    fn small() -> SphGranularParams {
+        let mut p = SphGranularParams::new(0.01, [0.08, 0.08, 0.08], [0.08, 0.08, 0.04]);
+        p.periodic = [true, true, false];
+        p.strain_rate_floor = 5.0;
+        p
+    }
+
+    fn advance(a: &mut SphGranular, t0: f64, t1: f64) -> Result<AdvanceReport, ActorError> {
+        let inputs = Inputs::default();
+        a.advance(&Window {
+            start: Time::from_secs(t0),
+            end: Time::from_secs(t1),
+            inputs: &inputs,
+        })
+    }
+
+    #[test]
+    fn lattice_density_is_rho0_and_pressure_zero_in_the_bulk() {
+        // Fully periodic lattice (no walls, no gravity): every particle has ρ = ρ0 to round-off
+        // (the mass is calibrated on the infinite lattice sum), so p = 0 and a = 0.
+        let mut p = SphGranularParams::new(0.01, [0.08, 0.08, 0.08], [0.08, 0.08, 0.08]);
+        p.periodic = [true; 3];
+        p.gravity = [0.0; 3];
+        let a = SphGranular::new(p).unwrap();
+        assert_eq!(a.n_total(), 512);
+        for i in 0..a.n_total() {
+            assert!(
+                (a.densities()[i] / 1550.0 - 1.0).abs() < 1e-12,
+                "{}",
+                a.densities()[i]
+            );
+            assert!(a.pressures()[i] < 1e-6);
+        }
+        let amax = a.s.a.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(amax < 1e-9, "{amax}");
+    }
+
+    #[test]
+    fn shepard_filter_reduces_free_surface_deficiency() {
+        // A free-standing block (no walls, no gravity): the raw sum (5.17) at a face particle
+        // lacks the kernel mass outside; the filtered density (5.18) must be much closer to ρ0.
+        let mut p = SphGranularParams::new(0.01, [0.1, 0.1, 0.1], [0.1, 0.1, 0.1]);
+        p.walls = Some(vec![]);
+        p.gravity = [0.0; 3];
+        let a = SphGranular::new(p).unwrap();
+        // Centre of the top face: ids z-major; layer 9, (5, 5).
+        let top = 9 * 100 + 5 * 10 + 5;
+        let raw = a.rho_t[top] / 1550.0;
+        let filtered = a.densities()[top] / 1550.0;
+        let centre = a.densities()[5 * 100 + 5 * 10 + 5] / 1550.0;
+        assert!((centre - 1.0).abs() < 1e-12, "centre {centre}");
+        // Measured at the centre of a flat face: raw 0.791 ρ0, filtered 0.837 ρ0. Eq. (5.18)
+        // divides by Σ (m/ρ̃_b) W with the deficient ρ̃_b of the surface neighbours themselves, so it
+        // recovers only part of the deficiency (22 % here); the test asserts it moves toward ρ0.
+        assert!(raw < 1.0 && filtered > raw, "raw {raw} filtered {filtered}");
+    }
+
+    #[test]
+    fn velocity_gradient_of_a_linear_field() {
+        // Interior particle of a periodic-free block with v = G x (set as vh): eq. (5.21) on the
+        // lattice reproduces G to the lattice quadrature error of the kernel's first moment.
+        let mut p = SphGranularParams::new(0.01, [0.1, 0.1, 0.1], [0.1, 0.1, 0.1]);
+        p.walls = Some(vec![]);
+        p.gravity = [0.0; 3];
+        let mut a = SphGranular::new(p).unwrap();
+        let g = [[0.3, -1.2, 0.5], [0.7, 0.1, -0.4], [2.0, 0.0, -0.9]];
+        for i in 0..a.n_total() {
+            let x = a.s.x[i];
+            a.vh[i] = [0, 1, 2].map(|r| g[r][0] * x[0] + g[r][1] * x[1] + g[r][2] * x[2]);
+        }
+        a.evaluate();
+        let c = 5 * 100 + 5 * 10 + 5;
+        let d = a.s.kin[c].d;
+        // Independent first moment M_kj = Σ_b V_b (x_b − x_c)_k ∂_j W_cb over the lattice
+        // neighbours; eq. (5.21) must give L = G M exactly (round-off).
+        let mut mm = [[0.0; 3]; 3];
+        let xc = a.s.x[c];
+        for b in 0..a.n_total() {
+            let dxb = [0, 1, 2].map(|k| xc[k] - a.s.x[b][k]);
+            let gw = a.kernel.grad(dxb);
+            let vol = a.m[b] / a.s.rho[b];
+            for k in 0..3 {
+                for j in 0..3 {
+                    mm[k][j] -= vol * dxb[k] * gw[j];
+                }
+            }
+        }
+        let mut l = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                l[i][j] = (0..3).map(|k| g[i][k] * mm[k][j]).sum();
+            }
+        }
+        let expect = strain_rate(&l);
+        for k in 0..6 {
+            assert!(
+                (d[k] - expect[k]).abs() < 1e-12 * 5.0,
+                "component {k}: {} vs {}",
+                d[k],
+                expect[k]
+            );
+        }
+        // M is I up to the lattice quadrature of the cubic spline at h = 1.2 Δx (measured
+        // M_xx = 0.981): within 2.5 %, off-diagonal zero by symmetry.
+        for k in 0..3 {
+            assert!((mm[k][k] - 1.0).abs() < 0.025, "M_{k}{k} = {}", mm[k][k]);
+            for j in 0..3 {
+                if j != k {
+                    assert!(mm[k][j].abs() < 1e-10, "M_{k}{j} = {}", mm[k][j]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn snapshot_restore_is_bit_identical() {
+        let mut a = SphGranular::new(small()).unwrap();
+        advance(&mut a, 0.0, 0.01).unwrap();
+        let snap = a.snapshot().unwrap();
+        advance(&mut a, 0.01, 0.03).unwrap();
+        let first = (a.s.x.clone(), a.s.v.clone(), a.s.p.clone());
+        // Perturb, then restore and re-run.
+        advance(&mut a, 0.03, 0.035).unwrap();
+        a.restore(&snap).unwrap();
+        advance(&mut a, 0.01, 0.03).unwrap();
+        let bits = |v: &[[f64; 3]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&first.0), bits(&a.s.x));
+        assert_eq!(bits(&first.1), bits(&a.s.v));
+        assert_eq!(
+            first.2.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            a.s.p.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
+        assert!(a.kinetic_energy() > 0.0, "the run must move");
+    }
+
+    #[test]
+    fn results_do_not_depend_on_thread_count() {
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let mut a = SphGranular::new(small()).unwrap();
+                    advance(&mut a, 0.0, 0.01).unwrap();
+                    (a.s.x.clone(), a.kinetic_energy())
+                })
+        };
+        let (x1, k1) = run(1);
+        let (x2, k2) = run(2);
+        assert_eq!(k1.to_bits(), k2.to_bits());
+        assert!(x1
+            .iter()
+            .flatten()
+            .zip(x2.iter().flatten())
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+
+    #[test]
+    fn nan_and_cfl_breach_are_instabilities() {
+        let mut a = SphGranular::new(small()).unwrap();
+        a.s.v[3][0] = f64::NAN;
+        assert!(matches!(a.step(1e-5), Err(ActorError::Unstable(_))));
+        let mut b = SphGranular::new(small()).unwrap();
+        let dt = b.stable_dt();
+        assert!(matches!(b.step(10.0 * dt), Err(ActorError::Unstable(m)) if m.contains("CFL")));
+        // A step at the stable step is accepted.
+        let mut c = SphGranular::new(small()).unwrap();
+        let dt = c.stable_dt();
+        c.step(dt).unwrap();
+    }
+
+    #[test]
+    fn free_fall_matches_gravity() {
+        // Without walls the block falls freely: the centre of mass accelerates at g (internal
+        // forces cancel pairwise in eq. 5.20), to round-off.
+        let mut p = SphGranularParams::new(0.01, [0.08, 0.08, 0.08], [0.08, 0.08, 0.04]);
+        p.periodic = [true, true, false];
+        p.walls = Some(vec![]);
+        let mut a = SphGranular::new(p).unwrap();
+        let t = 0.02;
+        a.run_to(Time::from_secs(t)).unwrap();
+        let n = a.n_interior();
+        let vz = a.velocities()[..n].iter().map(|v| v[2]).sum::<f64>() / n as f64;
+        assert!((vz - (-9.81 * t)).abs() < 1e-9 * 9.81 * t, "{vz}");
+    }
+
+    #[test]
+    fn bad_params_are_located_errors() {
+        let mut p = small();
+        p.dx = -1.0;
+        assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("dx"));
+        let mut p = small();
+        p.box_hi = [0.085, 0.08, 0.08];
+        assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("box_hi"));
+        let mut p = small();
+        p.walls = Some(vec!["x_lo".into()]);
+        assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("walls"));
+        let mut p = small();
+        p.walls = Some(vec!["top".into()]);
+        assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("walls"));
+        let mut p = small();
+        p.block_hi = [0.09, 0.08, 0.04];
+        assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("block_hi"));
+        let mut p = small();
+        p.kappa = f64::NAN;
+        assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("kappa"));
+        let mut p = small();
+        p.box_hi = [0.06, 0.08, 0.08];
+        p.block_hi = [0.06, 0.08, 0.04];
+        assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("periodic"));
+        let mut p = small();
+        p.dx = 1e-5;
+        assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("dx"));
+    }
+
+    #[test]
+    fn publish_gives_every_port_with_interior_lengths() {
+        let mut a = SphGranular::new(small()).unwrap();
+        let n = a.n_interior();
+        for port in SphGranular::ports_spec().produces {
+            let f = a.publish(&port.name, Time::ZERO).unwrap();
+            assert_eq!(f.kind(), port.kind, "{}", port.name);
+            assert_eq!(f.unit, port.unit, "{}", port.name);
+            match &f.data {
+                FieldData::ScalarOnParticles(v) => assert_eq!(v.len(), n),
+                FieldData::VectorOnParticles(v) => assert_eq!(v.len(), n),
+                FieldData::Particles(s) if port.name == "particles" => assert_eq!(s.ids.len(), n),
+                _ => {}
+            }
+        }
+        assert!(a.publish("nope", Time::ZERO).is_err());
+    }
+}

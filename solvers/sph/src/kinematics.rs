@@ -1,0 +1,81 @@
+//! Velocity gradient, eq. (5.21), and the strain-rate tensor of eq. (5.2) with the thesis's
+//! factor-of-two convention `D = L + Lᵀ`, `‖D‖ = (½ D:D)^½`. For simple shear `v_x = γ̇ z`,
+//! `‖D‖ = γ̇`.
+
+/// A symmetric 3×3 tensor stored as `[xx, yy, zz, xy, xz, yz]`.
+pub type Sym = [f64; 6];
+
+/// A full 3×3 tensor, row-major: `l[i][j] = ∂v_i/∂x_j`.
+pub type Mat = [[f64; 3]; 3];
+
+/// Adds one pair term of eq. (5.21), `V_b (v_b − v_a) ⊗ ∇_a W_ab`, to `l`.
+#[inline]
+pub fn add_gradient_term(l: &mut Mat, vol_b: f64, dv: [f64; 3], grad: [f64; 3]) {
+    for i in 0..3 {
+        let s = vol_b * dv[i];
+        for j in 0..3 {
+            l[i][j] += s * grad[j];
+        }
+    }
+}
+
+/// Eq. (5.2): `D = L + Lᵀ`.
+#[inline]
+pub fn strain_rate(l: &Mat) -> Sym {
+    [
+        2.0 * l[0][0],
+        2.0 * l[1][1],
+        2.0 * l[2][2],
+        l[0][1] + l[1][0],
+        l[0][2] + l[2][0],
+        l[1][2] + l[2][1],
+    ]
+}
+
+/// `‖D‖ = (½ D:D)^½`.
+#[inline]
+pub fn norm(d: &Sym) -> f64 {
+    let dd =
+        d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 2.0 * (d[3] * d[3] + d[4] * d[4] + d[5] * d[5]);
+    (0.5 * dd).sqrt()
+}
+
+#[inline]
+pub fn trace(d: &Sym) -> f64 {
+    d[0] + d[1] + d[2]
+}
+
+/// `S · v`.
+#[inline]
+pub fn sym_dot(s: &Sym, v: [f64; 3]) -> [f64; 3] {
+    [
+        s[0] * v[0] + s[3] * v[1] + s[4] * v[2],
+        s[3] * v[0] + s[1] * v[1] + s[5] * v[2],
+        s[4] * v[0] + s[5] * v[1] + s[2] * v[2],
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn simple_shear_norm_equals_shear_rate() {
+        let g = 3.5;
+        let mut l = [[0.0; 3]; 3];
+        l[0][2] = g; // v_x = γ̇ z
+        let d = strain_rate(&l);
+        assert_eq!(d, [0.0, 0.0, 0.0, 0.0, g, 0.0]);
+        assert!((norm(&d) - g).abs() < 1e-15);
+    }
+
+    #[test]
+    fn isotropic_expansion() {
+        // v = ε x: L = ε I, D = 2ε I, ‖D‖ = (½ · 12 ε²)^½ = √6 ε, tr D = 6ε.
+        let e = 0.2;
+        let l = [[e, 0.0, 0.0], [0.0, e, 0.0], [0.0, 0.0, e]];
+        let d = strain_rate(&l);
+        assert!((norm(&d) - 6f64.sqrt() * e).abs() < 1e-15);
+        assert!((trace(&d) - 6.0 * e).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,374 @@
+//! Parameters of the `sph_granular` actor (SI units), their documentation and validation.
+
+use crate::boundary::{parse_face, BETA_MAX_DEFAULT};
+use crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR;
+use grainflow_runtime::ParamDoc;
+use serde::{Deserialize, Serialize};
+
+/// A block of particles on a cubic lattice of spacing `dx` inside a box with boundary layers.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SphGranularParams {
+    /// Lattice spacing Δx of the loosest packing (m); h = 1.2 Δx.
+    pub dx: f64,
+    /// Lower corner of the container (m).
+    #[serde(default)]
+    pub box_lo: [f64; 3],
+    /// Upper corner of the container (m); a whole number of Δx from `box_lo` on every axis.
+    pub box_hi: [f64; 3],
+    /// Lower corner of the particle block (m), default `box_lo`.
+    #[serde(default)]
+    pub block_lo: Option<[f64; 3]>,
+    /// Upper corner of the particle block (m).
+    pub block_hi: [f64; 3],
+    /// Periodic axes `[x, y, z]` (period = box length).
+    #[serde(default)]
+    pub periodic: [bool; 3],
+    /// Faces with boundary layers (`x_lo`, ..., `z_hi`); default every non-periodic face except
+    /// the top one (the face gravity points away from).
+    #[serde(default)]
+    pub walls: Option<Vec<String>>,
+    /// Boundary particle layers behind each wall.
+    #[serde(default = "d_layers")]
+    pub boundary_layers: usize,
+    /// ρ0, loosest packing ("jamming") density (kg/m³).
+    #[serde(default = "d_rho0")]
+    pub rho0: f64,
+    /// κ of eq. (5.5) (Pa); bulk modulus at ρ0 is 1.5 κ (eq. 5.6).
+    #[serde(default = "d_kappa")]
+    pub kappa: f64,
+    /// μ_l of eq. (5.7).
+    #[serde(default = "d_mu")]
+    pub mu_l: f64,
+    /// μ_h of eq. (5.7), default μ_l (rate independent).
+    #[serde(default)]
+    pub mu_h: Option<f64>,
+    /// D* of eq. (5.7) (1/s).
+    #[serde(default = "d_dstar")]
+    pub d_star: f64,
+    /// Include β of eq. (5.8), clamped to [0, 0.5].
+    #[serde(default = "d_true")]
+    pub dilation: bool,
+    /// Cohesion c of eq. (5.3) (Pa).
+    #[serde(default)]
+    pub cohesion: f64,
+    /// Basal friction μ_b for interior–boundary pairs; default: the bulk rate law (Table 5.2).
+    #[serde(default)]
+    pub basal_friction: Option<f64>,
+    /// Boundary ρ0 as a fraction of ρ0 (ch. 5.3.5: about 3 % below).
+    #[serde(default = "d_bfac")]
+    pub boundary_rho0_factor: f64,
+    /// β_max of eq. (5.24).
+    #[serde(default = "d_betamax")]
+    pub beta_max: f64,
+    /// Gravity (m/s²).
+    #[serde(default = "d_gravity")]
+    pub gravity: [f64; 3],
+    /// Step safety factor: Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, (cfl/2) ρh²‖D‖_reg/(μp+c)).
+    #[serde(default = "d_cfl")]
+    pub cfl: f64,
+    /// D_min of the ‖D‖ regularisation (1/s).
+    #[serde(default = "d_floor")]
+    pub strain_rate_floor: f64,
+}
+
+fn d_layers() -> usize {
+    3
+}
+fn d_rho0() -> f64 {
+    1550.0
+}
+fn d_kappa() -> f64 {
+    1e5
+}
+fn d_mu() -> f64 {
+    0.577
+}
+fn d_dstar() -> f64 {
+    20.0
+}
+fn d_true() -> bool {
+    true
+}
+fn d_bfac() -> f64 {
+    0.97
+}
+fn d_betamax() -> f64 {
+    BETA_MAX_DEFAULT
+}
+fn d_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+fn d_cfl() -> f64 {
+    0.25
+}
+fn d_floor() -> f64 {
+    DEFAULT_STRAIN_RATE_FLOOR
+}
+
+impl SphGranularParams {
+    /// Minimal parameters: a box, a block, Δx; everything else default.
+    pub fn new(dx: f64, box_hi: [f64; 3], block_hi: [f64; 3]) -> SphGranularParams {
+        SphGranularParams {
+            dx,
+            box_lo: [0.0; 3],
+            box_hi,
+            block_lo: None,
+            block_hi,
+            periodic: [false; 3],
+            walls: None,
+            boundary_layers: d_layers(),
+            rho0: d_rho0(),
+            kappa: d_kappa(),
+            mu_l: d_mu(),
+            mu_h: None,
+            d_star: d_dstar(),
+            dilation: true,
+            cohesion: 0.0,
+            basal_friction: None,
+            boundary_rho0_factor: d_bfac(),
+            beta_max: d_betamax(),
+            gravity: d_gravity(),
+            cfl: d_cfl(),
+            strain_rate_floor: d_floor(),
+        }
+    }
+}
+
+pub const PARAMS: &[ParamDoc] = &[
+    ParamDoc { name: "dx", unit: "m", default: "required", doc: "lattice spacing Δx of the loosest packing; h = 1.2 Δx" },
+    ParamDoc { name: "box_lo", unit: "m", default: "[0, 0, 0]", doc: "lower corner of the container" },
+    ParamDoc { name: "box_hi", unit: "m", default: "required", doc: "upper corner of the container (a whole number of Δx from box_lo on each axis)" },
+    ParamDoc { name: "block_lo", unit: "m", default: "box_lo", doc: "lower corner of the particle block" },
+    ParamDoc { name: "block_hi", unit: "m", default: "required", doc: "upper corner of the particle block (inside the box, a whole number of Δx)" },
+    ParamDoc { name: "periodic", unit: "", default: "[false, false, false]", doc: "periodic axes [x, y, z] (period = box length, at least 8 Δx)" },
+    ParamDoc { name: "walls", unit: "", default: "non-periodic faces except the top", doc: "faces with boundary layers: x_lo, x_hi, y_lo, y_hi, z_lo, z_hi" },
+    ParamDoc { name: "boundary_layers", unit: "1", default: "3", doc: "layers of fixed boundary particles behind each wall (≥ 2 for a full kernel support)" },
+    ParamDoc { name: "rho0", unit: "kg/m^3", default: "1550", doc: "ρ0, loosest packing density (eq. 5.5)" },
+    ParamDoc { name: "kappa", unit: "Pa", default: "1e5", doc: "κ of eq. 5.5; bulk modulus 1.5 κ (ρ/ρ0)^1.5 (eq. 5.6)" },
+    ParamDoc { name: "mu_l", unit: "1", default: "0.577", doc: "μ_l, low-rate friction (eq. 5.7)" },
+    ParamDoc { name: "mu_h", unit: "1", default: "mu_l", doc: "μ_h, high-rate friction (eq. 5.7)" },
+    ParamDoc { name: "d_star", unit: "1/s", default: "20", doc: "D*, strain-rate scale of eq. 5.7 (irrelevant when μ_h = μ_l)" },
+    ParamDoc { name: "dilation", unit: "", default: "true", doc: "include β = ½ tr D/‖D‖ clamped to [0, 0.5] (eq. 5.8)" },
+    ParamDoc { name: "cohesion", unit: "Pa", default: "0", doc: "cohesion c of eq. 5.3" },
+    ParamDoc { name: "basal_friction", unit: "1", default: "bulk law", doc: "μ_b in place of the rate part of eq. 5.7 for interior–boundary pairs" },
+    ParamDoc { name: "boundary_rho0_factor", unit: "1", default: "0.97", doc: "boundary particles' ρ0 over ρ0 (ch. 5.3.5, prevents penetration)" },
+    ParamDoc { name: "beta_max", unit: "1", default: "1.5", doc: "β_max of the artificial boundary velocity (eq. 5.24)" },
+    ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, -9.81]", doc: "body force b of eq. 5.20" },
+    ParamDoc { name: "cfl", unit: "1", default: "0.25", doc: "step factor: Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, (cfl/2) ρh²‖D‖_reg/(μp+c)) (eq. 5.28, corrected)" },
+    ParamDoc { name: "strain_rate_floor", unit: "1/s", default: "1", doc: "D_min: ‖D‖ → max(‖D‖, D_min) in eqs. 5.3, 5.7, 5.8 and the viscous step" },
+];
+
+/// A parameter error: the field and the message (mapped to a located `ConfigError` by the build
+/// function).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{field}: {msg}")]
+pub struct ParamError {
+    pub field: &'static str,
+    pub msg: String,
+}
+
+fn err(field: &'static str, msg: impl Into<String>) -> ParamError {
+    ParamError {
+        field,
+        msg: msg.into(),
+    }
+}
+
+fn positive(field: &'static str, v: f64, unit: &str) -> Result<(), ParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(err(
+            field,
+            format!("must be a positive number of {unit}; got {v}"),
+        ))
+    }
+}
+
+fn in_range(field: &'static str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<(), ParamError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(err(
+            field,
+            format!("must lie in [{lo}, {hi}] {unit}; got {v}"),
+        ))
+    }
+}
+
+/// Whole number of spacings in `len`, if it is one (to 1e-6 of a spacing).
+pub(crate) fn whole_cells(len: f64, dx: f64) -> Option<usize> {
+    let n = (len / dx).round();
+    if (1.0..1e7).contains(&n) && (len / dx - n).abs() < 1e-6 {
+        Some(n as usize)
+    } else {
+        None
+    }
+}
+
+/// Largest number of particles (interior plus boundary) one actor accepts.
+pub const MAX_PARTICLES: usize = 20_000_000;
+
+/// The validated geometry derived from the parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Layout {
+    pub box_cells: [usize; 3],
+    pub block_lo: [f64; 3],
+    pub block_cells: [usize; 3],
+    /// `(axis, upper)` of each wall.
+    pub walls: Vec<(usize, bool)>,
+}
+
+/// Checks every parameter; returns the geometry.
+pub fn validate(p: &SphGranularParams) -> Result<Layout, ParamError> {
+    positive("dx", p.dx, "m")?;
+    for k in 0..3 {
+        if !(p.box_lo[k].is_finite() && p.box_hi[k].is_finite()) {
+            return Err(err("box_hi", "box corners must be finite"));
+        }
+    }
+    let mut box_cells = [0usize; 3];
+    for k in 0..3 {
+        box_cells[k] = whole_cells(p.box_hi[k] - p.box_lo[k], p.dx).ok_or_else(|| {
+            err(
+                "box_hi",
+                format!(
+                    "box length on axis {k} is {} m: must be a positive whole number of dx = {} m",
+                    p.box_hi[k] - p.box_lo[k],
+                    p.dx
+                ),
+            )
+        })?;
+        if p.periodic[k] && box_cells[k] < 8 {
+            return Err(err(
+                "periodic",
+                format!("periodic axis {k} must span at least 8 dx (the kernel support plus skin fits 3 cells); got {}", box_cells[k]),
+            ));
+        }
+    }
+    let block_lo = p.block_lo.unwrap_or(p.box_lo);
+    let mut block_cells = [0usize; 3];
+    let tol = 1e-9 * p.dx;
+    for k in 0..3 {
+        if !(block_lo[k].is_finite() && p.block_hi[k].is_finite()) {
+            return Err(err("block_hi", "block corners must be finite"));
+        }
+        block_cells[k] = whole_cells(p.block_hi[k] - block_lo[k], p.dx).ok_or_else(|| {
+            err(
+                "block_hi",
+                format!(
+                    "block length on axis {k} is {} m: must be a positive whole number of dx = {} m",
+                    p.block_hi[k] - block_lo[k],
+                    p.dx
+                ),
+            )
+        })?;
+        if block_lo[k] < p.box_lo[k] - tol || p.block_hi[k] > p.box_hi[k] + tol {
+            return Err(err(
+                "block_hi",
+                format!("the block must lie inside the box on axis {k}"),
+            ));
+        }
+    }
+    let walls: Vec<(usize, bool)> = match &p.walls {
+        Some(list) => {
+            let mut w = Vec::new();
+            for s in list {
+                let f = parse_face(s).ok_or_else(|| {
+                    err(
+                        "walls",
+                        format!(
+                            "unknown face `{s}`; expected x_lo, x_hi, y_lo, y_hi, z_lo or z_hi"
+                        ),
+                    )
+                })?;
+                if p.periodic[f.0] {
+                    return Err(err("walls", format!("face `{s}` is on a periodic axis")));
+                }
+                if !w.contains(&f) {
+                    w.push(f);
+                }
+            }
+            w
+        }
+        None => {
+            // The "top" face: the side gravity points away from, on its dominant axis.
+            let g = p.gravity;
+            let ax = (0..3)
+                .max_by(|&a, &b| g[a].abs().total_cmp(&g[b].abs()))
+                .unwrap_or(2);
+            let top = if g[ax] != 0.0 {
+                Some((ax, g[ax] < 0.0))
+            } else {
+                None
+            };
+            let mut w = Vec::new();
+            for k in 0..3 {
+                for upper in [false, true] {
+                    if !p.periodic[k] && top != Some((k, upper)) {
+                        w.push((k, upper));
+                    }
+                }
+            }
+            w
+        }
+    };
+    if !walls.is_empty() && !(1..=10).contains(&p.boundary_layers) {
+        return Err(err(
+            "boundary_layers",
+            format!("must lie in [1, 10]; got {}", p.boundary_layers),
+        ));
+    }
+    positive("rho0", p.rho0, "kg/m^3")?;
+    positive("kappa", p.kappa, "Pa")?;
+    in_range("mu_l", p.mu_l, 0.0, 10.0, "(friction coefficient)")?;
+    if let Some(mu_h) = p.mu_h {
+        in_range("mu_h", mu_h, 0.0, 10.0, "(friction coefficient)")?;
+    }
+    positive("d_star", p.d_star, "1/s")?;
+    if !(p.cohesion.is_finite() && p.cohesion >= 0.0) {
+        return Err(err(
+            "cohesion",
+            format!(
+                "must be zero or a positive number of Pa; got {}",
+                p.cohesion
+            ),
+        ));
+    }
+    if let Some(mb) = p.basal_friction {
+        in_range("basal_friction", mb, 0.0, 10.0, "(friction coefficient)")?;
+    }
+    in_range(
+        "boundary_rho0_factor",
+        p.boundary_rho0_factor,
+        0.5,
+        1.0,
+        "(fraction of rho0)",
+    )?;
+    in_range("beta_max", p.beta_max, 1.0, 10.0, "(eq. 5.24)")?;
+    if !p.gravity.iter().all(|g| g.is_finite()) {
+        return Err(err("gravity", "must be finite"));
+    }
+    in_range("cfl", p.cfl, 1e-6, 1.0, "(step factor)")?;
+    positive("strain_rate_floor", p.strain_rate_floor, "1/s")?;
+    let n_int: u128 = block_cells.iter().map(|&c| c as u128).product();
+    let mut enlarged: u128 = 1;
+    for k in 0..3 {
+        let extra = walls.iter().filter(|w| w.0 == k).count() * p.boundary_layers;
+        enlarged *= (box_cells[k] + extra) as u128;
+    }
+    let n_b = enlarged - box_cells.iter().map(|&c| c as u128).product::<u128>();
+    if n_int + n_b > MAX_PARTICLES as u128 {
+        return Err(err(
+            "dx",
+            format!("{} interior and {} boundary particles exceed the limit of {MAX_PARTICLES}; enlarge dx", n_int, n_b),
+        ));
+    }
+    Ok(Layout {
+        box_cells,
+        block_lo,
+        block_cells,
+        walls,
+    })
+}

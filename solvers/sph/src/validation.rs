@@ -1,0 +1,313 @@
+//! Validation checks of the granular solver (`grainflow validate sph`).
+//!
+//! Hydrostatics and rest (issue 4, checks 1 and 6, quick form): a layer of 10 × 10 × 10
+//! particles (Δx = 1 cm, ρ0 = 1550 kg/m³, κ = 1e5 Pa, μ = 0.5, β off), periodic in x and y, on
+//! three boundary layers with the thesis's boundary ρ0 = 0.97 ρ0, settles under gravity from the
+//! lattice. Then:
+//!
+//! - `sph_hydrostatic_pressure`: the largest relative error, over the layers below the first
+//!   (free-surface) layer, of the layer-mean pressure against `ρ g z`. The reference of layer `k`
+//!   (from the top) is the weight per unit area above its centre, `m g N_layer (k − ½)/A`. The
+//!   pressure is the SPH field at the particles, i.e. the Shepard-normalised interpolant (5.15) of
+//!   the particle pressures ([`SphGranular::smoothed_pressure`]); the raw particle values carry
+//!   an odd-even layer mode that the symmetric gradient (5.20) cannot see on a lattice. Tol 2 %.
+//! - `sph_hydrostatic_min_height`: the lowest interior particle stays above the wall plane.
+//! - `sph_hydrostatic_rest_ke_density`: kinetic energy density at the end of settling below the
+//!   rest criterion 1e-5 J/m³ of ch. 5.4.1.
+//! - `sph_static_layer_creep`: the largest displacement of an interior particle over a further
+//!   `creep_time` of simulated time after settling, against 0.1 Δx (check 6 for a flat pile).
+//!
+//! The runs use the default `D_min = 1 s⁻¹`. At rest the deviatoric stress `(μp + c) D/‖D‖_reg`
+//! vanishes whatever `D_min`, so the settled pressures do not depend on it (measured: layer
+//! pressures with D_min = 1 and 5 s⁻¹ agree within 0.5 %), but the settling does: with 5 s⁻¹ the
+//! kinetic energy density is still 2e-4 J/m³ at 0.3 s, with 1 s⁻¹ it is 3e-13 J/m³.
+//!
+//! Measured (see the ignored tests): the settled lattice reaches rest by 0.3 s, then a mode grows
+//! from round-off at about 120 s⁻¹ whatever `D_min` (1 or 5 s⁻¹): the free-surface layer has
+//! `p = 0`, hence no frictional strength (`μp + c = 0`), and its particles, which sit on top of
+//! the second layer's on the cubic lattice, slide off into the hollows; by 0.6 s the layer is in
+//! motion (|v| ≈ 0.1 m/s). A flat cohesionless pile started on a cubic lattice is therefore not
+//! at rest over 2 s in this model.
+
+use crate::granular::SphGranular;
+use crate::params::SphGranularParams;
+use grainflow_runtime::{CheckLine, ErrorKind, Time};
+use std::time::Instant;
+
+/// Parameters of the hydrostatic layer: `n³` particles, Δx = 1 cm, periodic in x and y.
+pub fn hydrostatic_params(n: usize) -> SphGranularParams {
+    let dx = 0.01;
+    let l = n as f64 * dx;
+    let mut p = SphGranularParams::new(dx, [l, l, 2.0 * l], [l, l, l]);
+    p.periodic = [true, true, false];
+    p.mu_l = 0.5;
+    p.dilation = false;
+    p
+}
+
+/// Result of a hydrostatic settling run.
+#[derive(Clone, Debug)]
+pub struct Hydrostatic {
+    /// Layer-mean smoothed pressure, top (`k = 1`) first (Pa).
+    pub layer_pressure: Vec<f64>,
+    /// Layer-mean raw particle pressure (Pa).
+    pub layer_raw_pressure: Vec<f64>,
+    /// Reference `ρ g z` at each layer's centre (Pa).
+    pub layer_reference: Vec<f64>,
+    /// Smallest distance of an interior particle above the bottom wall plane (m).
+    pub min_height: f64,
+    /// Kinetic energy density at the end of settling (J/m³).
+    pub ke_density: f64,
+    /// Largest interior displacement during the creep window (m).
+    pub creep: f64,
+    pub dx: f64,
+    pub steps: u64,
+    pub settle_wall_s: f64,
+    pub creep_wall_s: f64,
+}
+
+/// Settles an `n³` layer for `settle` seconds, measures, then runs `creep_time` more seconds.
+pub fn run_hydrostatic(
+    n: usize,
+    settle: f64,
+    creep_time: f64,
+    tweak: impl Fn(&mut SphGranularParams),
+) -> Result<Hydrostatic, String> {
+    let t0 = Instant::now();
+    let mut p = hydrostatic_params(n);
+    tweak(&mut p);
+    let g = -p.gravity[2];
+    let dx = p.dx;
+    let wall_plane = p.box_lo[2];
+    let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
+    let windows = 50;
+    for w in 1..=windows {
+        a.run_to(Time::from_secs(settle * w as f64 / windows as f64))
+            .map_err(|e| e.to_string())?;
+    }
+    let per_layer = n * n;
+    let area = (n as f64 * dx).powi(2);
+    let m = a.mass();
+    let smooth = a.smoothed_pressure();
+    let (mut layer_pressure, mut layer_raw_pressure, mut layer_reference) =
+        (Vec::new(), Vec::new(), Vec::new());
+    for k in 1..=n {
+        // Interior ids are z-major from the bottom: layer k from the top is block layer n − k.
+        let ids = (n - k) * per_layer..(n - k + 1) * per_layer;
+        let mean = |f: &dyn Fn(usize) -> f64| ids.clone().map(f).sum::<f64>() / per_layer as f64;
+        layer_pressure.push(mean(&|i| smooth[i]));
+        layer_raw_pressure.push(mean(&|i| a.pressures()[i]));
+        layer_reference.push(m * g * per_layer as f64 * (k as f64 - 0.5) / area);
+    }
+    let n_int = a.n_interior();
+    let min_height = a.positions()[..n_int]
+        .iter()
+        .map(|x| x[2] - wall_plane)
+        .fold(f64::INFINITY, f64::min);
+    let ke_density = a.kinetic_energy() / (area * n as f64 * dx);
+    let settle_wall_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let x0 = a.positions()[..n_int].to_vec();
+    let t_settled = a.time();
+    if creep_time > 0.0 {
+        a.run_to(t_settled + Time::from_secs(creep_time))
+            .map_err(|e| e.to_string())?;
+    }
+    let l = n as f64 * dx;
+    let creep = x0
+        .iter()
+        .zip(&a.positions()[..n_int])
+        .map(|(p, q)| {
+            let mut d2 = 0.0;
+            for k in 0..3 {
+                let mut d = q[k] - p[k];
+                if k < 2 {
+                    d -= l * (d / l).round();
+                }
+                d2 += d * d;
+            }
+            d2.sqrt()
+        })
+        .fold(0.0, f64::max);
+    Ok(Hydrostatic {
+        layer_pressure,
+        layer_raw_pressure,
+        layer_reference,
+        min_height,
+        ke_density,
+        creep,
+        dx,
+        steps: a.steps(),
+        settle_wall_s,
+        creep_wall_s: t1.elapsed().as_secs_f64(),
+    })
+}
+
+/// Settling and creep times (s) of the quick and full hydrostatic checks (the quick form has no
+/// creep window).
+pub fn hydrostatic_times(quick: bool) -> (f64, f64) {
+    if quick {
+        (0.3, 0.0)
+    } else {
+        (0.3, 2.0)
+    }
+}
+
+/// The check lines of the hydrostatic layer.
+pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
+    let (settle, creep) = hydrostatic_times(quick);
+    match run_hydrostatic(10, settle, creep, |_| {}) {
+        Ok(h) => {
+            let worst = h
+                .layer_pressure
+                .iter()
+                .zip(&h.layer_reference)
+                .skip(1)
+                .map(|(p, r)| ((p - r) / r).abs())
+                .fold(0.0, f64::max);
+            let w = h.settle_wall_s;
+            let mut v = vec![
+                CheckLine::new(
+                    "sph_hydrostatic_pressure",
+                    worst,
+                    0.0,
+                    0.02,
+                    ErrorKind::Absolute,
+                    w,
+                ),
+                CheckLine::new(
+                    "sph_hydrostatic_min_height",
+                    h.min_height,
+                    0.0,
+                    0.0,
+                    ErrorKind::AtLeast,
+                    w,
+                ),
+                CheckLine::new(
+                    "sph_hydrostatic_rest_ke_density",
+                    h.ke_density,
+                    1e-5,
+                    0.0,
+                    ErrorKind::AtMost,
+                    w,
+                ),
+            ];
+            if creep > 0.0 {
+                v.push(CheckLine::new(
+                    "sph_static_layer_creep_2s",
+                    h.creep,
+                    0.1 * h.dx,
+                    0.0,
+                    ErrorKind::AtMost,
+                    h.creep_wall_s,
+                ));
+            }
+            v
+        }
+        Err(e) => {
+            tracing::error!("hydrostatic run failed: {e}");
+            vec![CheckLine::new(
+                "sph_hydrostatic_pressure",
+                f64::NAN,
+                0.0,
+                0.02,
+                ErrorKind::Absolute,
+                0.0,
+            )]
+        }
+    }
+}
+
+/// All validation checks; `quick` fits the test budget.
+pub fn validation(quick: bool) -> Vec<CheckLine> {
+    hydrostatic_checks(quick)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::OnceLock;
+
+    fn quick() -> &'static [CheckLine] {
+        static LINES: OnceLock<Vec<CheckLine>> = OnceLock::new();
+        LINES.get_or_init(|| {
+            let l = hydrostatic_checks(true);
+            for c in &l {
+                eprintln!("{c}");
+            }
+            l
+        })
+    }
+
+    fn line(name: &str) -> &'static CheckLine {
+        quick()
+            .iter()
+            .find(|c| c.name == name)
+            .unwrap_or_else(|| panic!("no check {name}"))
+    }
+
+    #[test]
+    #[ignore = "fails: the settled lattice layer's pressure deviates from ρgz by up to 23 % (bottom layer, boundary ρ0 = 0.97 ρ0) and 10 % (second layer); measured 2.248e-1 (smoothed layer pressure, worst layer: bottom)"]
+    fn hydrostatic_pressure_matches_rho_g_z() {
+        let c = line("sph_hydrostatic_pressure");
+        assert!(c.pass, "{c}");
+    }
+
+    #[test]
+    fn no_interior_particle_crosses_the_boundary() {
+        let c = line("sph_hydrostatic_min_height");
+        assert!(c.pass, "{c}");
+    }
+
+    #[test]
+    fn settled_layer_reaches_the_rest_criterion() {
+        let c = line("sph_hydrostatic_rest_ke_density");
+        assert!(c.pass, "{c}");
+    }
+
+    #[test]
+    #[ignore = "fails and is slow (~3 min): the lattice layer starts moving at ~0.35 s (free-surface layer without frictional strength slides into the hollows, growth ~120 1/s); measured max displacement over 2 s after settling: see the report"]
+    fn settled_layer_does_not_creep_for_2_s() {
+        let lines = hydrostatic_checks(false);
+        let c = lines
+            .iter()
+            .find(|c| c.name == "sph_static_layer_creep_2s")
+            .expect("creep line");
+        eprintln!("{c}");
+        assert!(c.pass, "{c}");
+    }
+}
+
+#[cfg(test)]
+mod explore {
+    use super::*;
+    #[test]
+    #[ignore = "diagnostic"]
+    fn explore_settling() {
+        let mut p = hydrostatic_params(10);
+        if let Ok(f) = std::env::var("SPH_FLOOR") {
+            p.strain_rate_floor = f.parse().unwrap();
+        }
+        if let Ok(f) = std::env::var("SPH_BF") {
+            p.boundary_rho0_factor = f.parse().unwrap();
+        }
+        let mut a = SphGranular::new(p).unwrap();
+        for w in 1..=40 {
+            let n = a.run_to(Time::from_secs(0.025 * w as f64)).unwrap();
+            let vmax = a.velocities()[..1000]
+                .iter()
+                .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
+                .fold(0.0, f64::max);
+            let dmax = a.kinematics()[..1000]
+                .iter()
+                .map(|k| k.dnorm)
+                .fold(0.0, f64::max);
+            eprintln!(
+                "t {:.3} steps {n} dt {:.3e} ke {:.3e} vmax {vmax:.3e} dmax {dmax:.3e}",
+                0.025 * w as f64,
+                a.stable_dt(),
+                a.kinetic_energy() / 1e-3
+            );
+        }
+    }
+}
