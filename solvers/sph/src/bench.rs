@@ -15,6 +15,19 @@ pub fn settling_block(n: usize) -> SphGranularParams {
     p
 }
 
+/// CPU time of this process (all threads), from `/proc/self/task/*/schedstat` (Linux; `None`
+/// elsewhere). On a shared machine the rate per CPU second is the figure that does not depend
+/// on the other load.
+pub fn process_cpu_seconds() -> Option<f64> {
+    let mut ns = 0u128;
+    for t in std::fs::read_dir("/proc/self/task").ok()? {
+        let path = t.ok()?.path().join("schedstat");
+        let s = std::fs::read_to_string(path).ok()?;
+        ns += s.split_whitespace().next()?.parse::<u128>().ok()?;
+    }
+    Some(ns as f64 * 1e-9)
+}
+
 /// `bench sph_settling_block`: about 20,000 interior particles (27³ = 19,683; 1,000 when
 /// `quick`), particle-steps/s over all (interior + boundary) particles, mean neighbours within 2h,
 /// on the current rayon pool.
@@ -34,6 +47,7 @@ pub fn bench(quick: bool) -> Vec<BenchLine> {
         return out;
     }
     let r0 = a.rebuilds();
+    let c0 = process_cpu_seconds();
     let t0 = Instant::now();
     for _ in 0..steps {
         if a.step(dt).is_err() {
@@ -41,8 +55,7 @@ pub fn bench(quick: bool) -> Vec<BenchLine> {
         }
     }
     let wall = t0.elapsed().as_secs_f64();
-    let bytes_per_particle = 0; // not measured yet
-    let _ = bytes_per_particle;
+    let cpu = c0.and_then(|c0| process_cpu_seconds().map(|c1| c1 - c0));
     out.push(BenchLine {
         name: "sph_settling_block".into(),
         n: a.n_total() as u64,
@@ -56,7 +69,57 @@ pub fn bench(quick: bool) -> Vec<BenchLine> {
                 format!("{:.1}", a.mean_neighbors()),
             ),
             ("list_rebuilds".into(), (a.rebuilds() - r0).to_string()),
+            (
+                "cpu_s".into(),
+                cpu.map_or("n/a".into(), |c| format!("{c:.3}")),
+            ),
+            (
+                "rate_per_cpu_s".into(),
+                cpu.map_or("n/a".into(), |c| {
+                    format!("{:.4e}", (a.n_total() * steps) as f64 / c)
+                }),
+            ),
+            (
+                "interior_rate_per_cpu_s".into(),
+                cpu.map_or("n/a".into(), |c| {
+                    format!("{:.4e}", (a.n_interior() * steps) as f64 / c)
+                }),
+            ),
         ],
     });
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quick_bench_reports_a_positive_rate() {
+        let lines = bench(true);
+        assert_eq!(lines.len(), 1);
+        let b = &lines[0];
+        eprintln!("{b}");
+        assert!(b.rate().is_finite() && b.rate() > 0.0, "{b}");
+        // Mean neighbours within 2h = 2.4 Δx on a cubic lattice: 56 in the bulk (the 7-shell
+        // count of lattice points with 0 < r < 2.4), fewer at the surfaces.
+        let nb: f64 = b
+            .extra
+            .iter()
+            .find(|(k, _)| k == "mean_neighbours")
+            .and_then(|(_, v)| v.parse().ok())
+            .unwrap_or(f64::NAN);
+        assert!(nb > 20.0 && nb <= 56.0, "{nb}");
+    }
+}
+
+#[cfg(test)]
+mod full {
+    #[test]
+    #[ignore = "benchmark (~20,000 particles); run with --ignored --nocapture"]
+    fn full_bench() {
+        for b in super::bench(false) {
+            eprintln!("{b}");
+        }
+    }
 }

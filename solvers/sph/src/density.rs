@@ -32,18 +32,25 @@ pub fn shepard(
     w0: f64,
     out: &mut [f64],
 ) {
+    // V_b = m_b/ρ̃_b once per particle, not once per pair.
+    let vol: Vec<f64> = m
+        .par_iter()
+        .zip(rho_tilde.par_iter())
+        .with_min_len(4096)
+        .map(|(m, r)| m / r)
+        .collect();
     out.par_iter_mut()
         .enumerate()
         .with_min_len(512)
         .for_each(|(a, o)| {
             let mut num = m[a] * w0;
-            let mut den = m[a] / rho_tilde[a] * w0;
+            let mut den = vol[a] * w0;
             for e in list.range(a) {
                 let w = pk.w[e];
                 if w != 0.0 {
                     let b = list.indices[e] as usize;
                     num += m[b] * w;
-                    den += m[b] / rho_tilde[b] * w;
+                    den += vol[b] * w;
                 }
             }
             *o = num / den;

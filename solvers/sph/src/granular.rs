@@ -58,13 +58,12 @@ pub struct Kin {
     pub beta: f64,
 }
 
-/// Per-particle stress factors for the momentum sum: `σ/ρ² = −(p/ρ²) I + sd`.
+/// Per-particle stress factors for the momentum sum: `σ/ρ² = −(p/ρ²) I + sd`. Kept small: it is
+/// what the momentum sum loads per neighbour.
 #[derive(Clone, Copy, Debug, Default)]
 struct Coef {
     pr: f64,
     sd: Sym,
-    /// `sd` with the basal friction (interior particles facing boundary neighbours).
-    sdb: Sym,
 }
 
 /// The dynamic state: everything a snapshot holds.
@@ -106,6 +105,10 @@ pub struct SphGranular {
     rho_t: Vec<f64>,
     vh: Vec<[f64; 3]>,
     coef: Vec<Coef>,
+    /// `sd` with the basal friction (interior particles facing boundary neighbours).
+    sdb: Vec<Sym>,
+    /// `m/ρ` per particle.
+    vol: Vec<f64>,
     rebuilds: u64,
     s: State,
 }
@@ -222,6 +225,8 @@ impl SphGranular {
             rho_t: vec![0.0; n],
             vh: vec![[0.0; 3]; n],
             coef: vec![Coef::default(); n],
+            sdb: vec![[0.0; 6]; n],
+            vol: vec![0.0; n],
             rebuilds: 0,
             prm,
             s,
@@ -367,11 +372,16 @@ impl SphGranular {
             .zip(self.s.rho.par_iter().zip(self.rho0.par_iter()))
             .with_min_len(4096)
             .for_each(|(p, (&r, &r0))| *p = eos.pressure(r, r0));
+        self.vol
+            .par_iter_mut()
+            .zip(self.m.par_iter().zip(self.s.rho.par_iter()))
+            .with_min_len(4096)
+            .for_each(|(v, (m, r))| *v = m / r);
         // (c)-(e) velocity gradient, strain rate, friction, stress factors
         {
             let n_int = self.n_int;
             let (list, pk) = (&self.list, &self.pk);
-            let (x, vh, m, rho, p) = (&self.s.x, &self.vh, &self.m, &self.s.rho, &self.s.p);
+            let (x, vh, vol, rho, p) = (&self.s.x, &self.vh, &self.vol, &self.s.rho, &self.s.p);
             let (walls, wall_of, depth) = (&self.walls, &self.wall_of, &self.depth);
             let beta_max = self.prm.beta_max;
             let friction = self.friction;
@@ -380,10 +390,10 @@ impl SphGranular {
             self.s
                 .kin
                 .par_iter_mut()
-                .zip(self.coef.par_iter_mut())
+                .zip(self.coef.par_iter_mut().zip(self.sdb.par_iter_mut()))
                 .enumerate()
                 .with_min_len(256)
-                .for_each(|(a, (kin, coef))| {
+                .for_each(|(a, (kin, (coef, sdb_a)))| {
                     let va = vh[a];
                     let interior = a < n_int;
                     let mut l = [[0.0; 3]; 3];
@@ -392,7 +402,7 @@ impl SphGranular {
                             continue;
                         }
                         let b = list.indices[e] as usize;
-                        let vol = m[b] / rho[b];
+                        let vol = vol[b];
                         let vb = if interior && b >= n_int {
                             let w = &walls[wall_of[b] as usize];
                             let beta =
@@ -420,8 +430,8 @@ impl SphGranular {
                     *coef = Coef {
                         pr: p[a] * inv_r2,
                         sd: if interior { d.map(|v| v * s_bulk) } else { sdb },
-                        sdb,
                     };
+                    *sdb_a = sdb;
                     *kin = Kin {
                         d,
                         dnorm: fs.dnorm,
@@ -433,7 +443,7 @@ impl SphGranular {
         // (f) acceleration, eq. (5.20) in its standard symmetric form
         {
             let n_int = self.n_int;
-            let (list, pk, m, coef) = (&self.list, &self.pk, &self.m, &self.coef);
+            let (list, pk, m, coef, sdb) = (&self.list, &self.pk, &self.m, &self.coef, &self.sdb);
             let g = self.prm.gravity;
             self.s.a[..n_int]
                 .par_iter_mut()
@@ -448,7 +458,7 @@ impl SphGranular {
                         }
                         let b = list.indices[e] as usize;
                         let cb = &coef[b];
-                        let sa = if b >= n_int { &ca.sdb } else { &ca.sd };
+                        let sa = if b >= n_int { &sdb[a] } else { &ca.sd };
                         let s: Sym = [
                             sa[0] + cb.sd[0],
                             sa[1] + cb.sd[1],
