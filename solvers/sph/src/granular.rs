@@ -78,6 +78,22 @@ struct State {
     p: Vec<f64>,
     kin: Vec<Kin>,
     dt_stable: f64,
+    /// Interior particles are `0..n_int`, boundary particles `n_int..`.
+    n_int: usize,
+    /// Particle ids (interior from 0 in lattice order, boundary after them), kept on removal.
+    ids: Vec<u64>,
+    /// Owning wall of each boundary particle (`NO_WALL` for interior particles).
+    wall_of: Vec<u16>,
+    /// Depth `d_b` behind its wall of each boundary particle (m).
+    depth: Vec<f64>,
+    /// Walls (planes move with the normal component of their velocity).
+    walls: Vec<Wall>,
+    /// Which walls have been removed (`remove_walls`).
+    wall_removed: Vec<bool>,
+    /// Current gravity (changes at the `tilt` time).
+    gravity: [f64; 3],
+    /// Interior particles removed because they left the domain (orifice).
+    removed: u64,
 }
 
 /// The SPH granular actor.
@@ -92,9 +108,6 @@ pub struct SphGranular {
     friction: FrictionLaw,
     m: Vec<f64>,
     rho0: Vec<f64>,
-    wall_of: Vec<u16>,
-    depth: Vec<f64>,
-    walls: Vec<Wall>,
     bx: DomainBox,
     cells: CellList,
     list: NeighborList,
@@ -110,7 +123,31 @@ pub struct SphGranular {
     /// `m/ρ` per particle.
     vol: Vec<f64>,
     rebuilds: u64,
+    /// `(wall, velocity, start)` of moving walls.
+    motions: Vec<(usize, [f64; 3], f64)>,
+    /// `(wall, time)` of vanishing walls.
+    removals: Vec<(usize, f64)>,
+    /// The wall with the orifice.
+    orifice: Option<usize>,
     s: State,
+}
+
+/// ρ0 of each particle: interior `rho0`, boundary `rho0 · factor` (ch. 5.3.5).
+fn reference_densities(wall_of: &[u16], rho0: f64, factor: f64) -> Vec<f64> {
+    wall_of
+        .iter()
+        .map(|&w| if w == NO_WALL { rho0 } else { rho0 * factor })
+        .collect()
+}
+
+/// Keeps the entries of `v` whose flag is set.
+fn retain_by<T>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut i = 0;
+    v.retain(|_| {
+        let k = keep.get(i).copied().unwrap_or(true);
+        i += 1;
+        k
+    });
 }
 
 impl SphGranular {
@@ -150,15 +187,28 @@ impl SphGranular {
             }
         }
         let n_int = x.len();
-        let bl = lattice(prm.box_lo, lay.box_cells, dx, prm.boundary_layers, &walls);
+        let mut bl = lattice(prm.box_lo, lay.box_cells, dx, prm.boundary_layers, &walls);
+        if let Some((ow, lo, hi)) = lay.orifice {
+            // Leave out the opening's sites of the orifice wall.
+            let axis = walls[ow].axis;
+            let keep: Vec<bool> = (0..bl.positions.len())
+                .map(|i| {
+                    let x = bl.positions[i];
+                    !(bl.wall[i] as usize == ow
+                        && (0..3).all(|k| k == axis || (x[k] >= lo[k] && x[k] <= hi[k])))
+                })
+                .collect();
+            retain_by(&mut bl.positions, &keep);
+            retain_by(&mut bl.wall, &keep);
+            retain_by(&mut bl.depth, &keep);
+        }
         x.extend_from_slice(&bl.positions);
         let n = x.len();
         let mut wall_of = vec![NO_WALL; n_int];
         wall_of.extend_from_slice(&bl.wall);
         let mut depth = vec![0.0; n_int];
         depth.extend_from_slice(&bl.depth);
-        let mut rho0 = vec![prm.rho0; n_int];
-        rho0.resize(n, prm.rho0 * prm.boundary_rho0_factor);
+        let rho0 = reference_densities(&wall_of, prm.rho0, prm.boundary_rho0_factor);
         // Search domain: the box plus the boundary layers; periodic axes exactly the period.
         let mut lo = prm.box_lo;
         let mut hi = prm.box_hi;
@@ -198,6 +248,14 @@ impl SphGranular {
             p: vec![0.0; n],
             kin: vec![Kin::default(); n],
             dt_stable: 0.0,
+            n_int,
+            ids: (0..n as u64).collect(),
+            wall_of,
+            depth,
+            wall_removed: vec![false; walls.len()],
+            walls,
+            gravity: prm.gravity,
+            removed: 0,
         };
         let mut me = SphGranular {
             n_int,
@@ -212,9 +270,6 @@ impl SphGranular {
             friction,
             m: vec![mass; n],
             rho0,
-            wall_of,
-            depth,
-            walls,
             bx,
             cells,
             list: NeighborList::default(),
@@ -228,6 +283,9 @@ impl SphGranular {
             sdb: vec![[0.0; 6]; n],
             vol: vec![0.0; n],
             rebuilds: 0,
+            motions: lay.motions.clone(),
+            removals: lay.removals.clone(),
+            orifice: lay.orifice.map(|o| o.0),
             prm,
             s,
         };
@@ -282,7 +340,7 @@ impl SphGranular {
         &self.s.kin
     }
     pub fn walls(&self) -> &[Wall] {
-        &self.walls
+        &self.s.walls
     }
     pub fn is_boundary(&self, i: usize) -> bool {
         i >= self.n_int
@@ -321,7 +379,8 @@ impl SphGranular {
     fn maybe_refresh(&mut self) {
         if self.list_valid {
             let bx = self.bx;
-            let (x, xb) = (&self.s.x[..self.n_int], &self.x_build[..self.n_int]);
+            // All particles: boundary particles of moving walls move too.
+            let (x, xb) = (&self.s.x[..], &self.x_build[..]);
             let max2 = x
                 .par_iter()
                 .zip(xb.par_iter())
@@ -382,7 +441,7 @@ impl SphGranular {
             let n_int = self.n_int;
             let (list, pk) = (&self.list, &self.pk);
             let (x, vh, vol, rho, p) = (&self.s.x, &self.vh, &self.vol, &self.s.rho, &self.s.p);
-            let (walls, wall_of, depth) = (&self.walls, &self.wall_of, &self.depth);
+            let (walls, wall_of, depth) = (&self.s.walls, &self.s.wall_of, &self.s.depth);
             let beta_max = self.prm.beta_max;
             let friction = self.friction;
             let cohesion = self.prm.cohesion;
@@ -444,7 +503,7 @@ impl SphGranular {
         {
             let n_int = self.n_int;
             let (list, pk, m, coef, sdb) = (&self.list, &self.pk, &self.m, &self.coef, &self.sdb);
-            let g = self.prm.gravity;
+            let g = self.s.gravity;
             self.s.a[..n_int]
                 .par_iter_mut()
                 .enumerate()
@@ -540,6 +599,7 @@ impl SphGranular {
 
     /// One velocity-Verlet step of Algorithm 1.
     pub fn step(&mut self, dt: f64) -> Result<(), ActorError> {
+        self.apply_events(self.s.t.secs());
         let n_int = self.n_int;
         let bx = self.bx;
         // 2. x^{n+1}, v^{n+1/2}
@@ -559,6 +619,9 @@ impl SphGranular {
                 }
                 bx.wrap(x);
             });
+        self.move_walls(dt);
+        self.remove_escaped();
+        let n_int = self.n_int;
         self.maybe_refresh();
         // 3. (a)-(f)
         self.evaluate();
@@ -591,6 +654,142 @@ impl SphGranular {
             )));
         }
         Ok(())
+    }
+
+    /// Time-triggered changes at the start of a step at time `t`: wall velocities, vanishing
+    /// walls, tilt.
+    fn apply_events(&mut self, t: f64) {
+        for &(w, v, start) in &self.motions {
+            self.s.walls[w].velocity = if t >= start { v } else { [0.0; 3] };
+        }
+        if let Some(tilt) = &self.prm.tilt {
+            if t >= tilt.time && self.s.gravity != tilt.gravity {
+                // a^n was evaluated with the old gravity; the step starting now must use the
+                // new one in its half kick, so that v(t) integrates the step function exactly.
+                let g0 = self.s.gravity;
+                let g1 = tilt.gravity;
+                for a in &mut self.s.a[..self.n_int] {
+                    for k in 0..3 {
+                        a[k] += g1[k] - g0[k];
+                    }
+                }
+                self.s.gravity = g1;
+            }
+        }
+        let due: Vec<usize> = self
+            .removals
+            .iter()
+            .filter(|&&(w, time)| t >= time && !self.s.wall_removed[w])
+            .map(|&(w, _)| w)
+            .collect();
+        if !due.is_empty() {
+            for &w in &due {
+                self.s.wall_removed[w] = true;
+            }
+            let keep: Vec<bool> = self
+                .s
+                .wall_of
+                .iter()
+                .map(|&w| w == NO_WALL || !due.contains(&(w as usize)))
+                .collect();
+            self.compact(&keep);
+        }
+    }
+
+    /// Moves the boundary particles of moving walls by `v_w Δt` (and the wall plane by its normal
+    /// component); their velocity is `v_w`.
+    fn move_walls(&mut self, dt: f64) {
+        if self.motions.is_empty() {
+            return;
+        }
+        let n_int = self.n_int;
+        for w in self.s.walls.iter_mut() {
+            w.plane += dt * w.velocity[w.axis];
+        }
+        let walls = &self.s.walls;
+        for i in n_int..self.s.x.len() {
+            let vw = walls[self.s.wall_of[i] as usize].velocity;
+            if vw != [0.0; 3] || self.s.v[i] != [0.0; 3] {
+                for k in 0..3 {
+                    self.s.x[i][k] += dt * vw[k];
+                }
+                self.s.v[i] = vw;
+                self.vh[i] = vw;
+            }
+        }
+    }
+
+    /// Removes interior particles that left through the orifice: more than
+    /// `boundary_layers + 1` spacings behind its wall's plane.
+    fn remove_escaped(&mut self) {
+        let Some(ow) = self.orifice else { return };
+        let w = self.s.walls[ow];
+        let lim = -((self.prm.boundary_layers as f64 + 1.0) * self.dx);
+        let n_int = self.n_int;
+        let keep: Vec<bool> = (0..self.s.x.len())
+            .map(|i| i >= n_int || w.inward_distance(&self.s.x[i]) > lim)
+            .collect();
+        let gone = keep.iter().filter(|k| !**k).count();
+        if gone > 0 {
+            self.s.removed += gone as u64;
+            self.compact(&keep);
+        }
+    }
+
+    /// Deletes particles (interior or boundary) whose flag is false, keeping the order of the
+    /// rest; the neighbour list is rebuilt.
+    fn compact(&mut self, keep: &[bool]) {
+        let n_int_new = keep[..self.n_int].iter().filter(|k| **k).count();
+        let s = &mut self.s;
+        retain_by(&mut s.x, keep);
+        retain_by(&mut s.v, keep);
+        retain_by(&mut s.a, keep);
+        retain_by(&mut s.rho, keep);
+        retain_by(&mut s.p, keep);
+        retain_by(&mut s.kin, keep);
+        retain_by(&mut s.ids, keep);
+        retain_by(&mut s.wall_of, keep);
+        retain_by(&mut s.depth, keep);
+        retain_by(&mut self.vh, keep);
+        s.n_int = n_int_new;
+        self.n_int = n_int_new;
+        self.sync_sizes();
+        self.refresh_neighbors();
+    }
+
+    /// Per-particle caches sized and filled from the state (after removal or restore).
+    fn sync_sizes(&mut self) {
+        let n = self.s.x.len();
+        let mass = self
+            .m
+            .first()
+            .copied()
+            .unwrap_or(self.prm.rho0 / self.kernel.lattice_sum(self.dx));
+        self.m = vec![mass; n];
+        self.rho0 = reference_densities(
+            &self.s.wall_of,
+            self.prm.rho0,
+            self.prm.boundary_rho0_factor,
+        );
+        self.rho_t.resize(n, 0.0);
+        self.vh.resize(n, [0.0; 3]);
+        self.coef.resize(n, Coef::default());
+        self.sdb.resize(n, [0.0; 6]);
+        self.vol.resize(n, 0.0);
+    }
+
+    /// Kinetic energy per loosest-packing volume of the interior, `KE / (N m/ρ0)` (J/m³), the
+    /// quantity of the rest criterion (ch. 5.4.1).
+    pub fn ke_density(&self) -> f64 {
+        if self.n_int == 0 {
+            return 0.0;
+        }
+        self.kinetic_energy() / (self.n_int as f64 * self.mass() / self.prm.rho0)
+    }
+
+    /// Interior particles removed through the orifice so far.
+    pub fn removed(&self) -> u64 {
+        self.s.removed
     }
 
     /// Advances from the current time to `t_end` (what `Actor::advance` does for a window).
@@ -708,6 +907,24 @@ impl SphGranular {
                     "J",
                     "½ Σ m |v|² over interior particles",
                 ),
+                PortSpec::new(
+                    "ke_density",
+                    FieldKind::Scalar,
+                    "J/m^3",
+                    "kinetic energy per loosest-packing volume of the interior",
+                ),
+                PortSpec::new(
+                    "at_rest",
+                    FieldKind::Scalar,
+                    "1",
+                    "1 when ke_density is below rest_ke_density, else 0",
+                ),
+                PortSpec::new(
+                    "removed",
+                    FieldKind::Scalar,
+                    "1",
+                    "interior particles that left through the orifice",
+                ),
             ],
             consumes: vec![],
         }
@@ -716,7 +933,7 @@ impl SphGranular {
     fn particle_set(&self, range: std::ops::Range<usize>, velocities: bool) -> ParticleSet {
         ParticleSet {
             dim: 3,
-            ids: range.clone().map(|i| i as u64).collect(),
+            ids: self.s.ids[range.clone()].to_vec(),
             positions: self.s.x[range.clone()].to_vec(),
             radii: vec![0.5 * self.dx; range.len()],
             velocities: if velocities {
@@ -770,6 +987,16 @@ impl grainflow_runtime::Actor for SphGranular {
             ),
             "velocity" => Field::new("m/s", FieldData::VectorOnParticles(self.s.v[..n].to_vec())),
             "kinetic_energy" => Field::scalar("J", self.kinetic_energy()),
+            "ke_density" => Field::scalar("J/m^3", self.ke_density()),
+            "at_rest" => Field::scalar(
+                "1",
+                if self.ke_density() < self.prm.rest_ke_density {
+                    1.0
+                } else {
+                    0.0
+                },
+            ),
+            "removed" => Field::scalar("1", self.s.removed as f64),
             other => {
                 return Err(ActorError::Fatal(format!(
                     "sph_granular has no port `{other}`"
@@ -784,24 +1011,28 @@ impl grainflow_runtime::Actor for SphGranular {
 
     fn restore(&mut self, b: &[u8]) -> Result<(), ActorError> {
         let s: State = decode_state(b)?;
-        let n = self.n_total();
-        if [
-            s.x.len(),
-            s.v.len(),
-            s.a.len(),
-            s.rho.len(),
-            s.p.len(),
-            s.kin.len(),
-        ]
-        .iter()
-        .any(|&l| l != n)
+        let n = s.x.len();
+        let lens = [s.v.len(), s.a.len(), s.rho.len(), s.p.len(), s.kin.len()];
+        let lens2 = [s.ids.len(), s.wall_of.len(), s.depth.len()];
+        if lens.iter().chain(&lens2).any(|&l| l != n)
+            || s.n_int > n
+            || s.walls.len() != self.s.walls.len()
+            || s.wall_of[s.n_int..]
+                .iter()
+                .any(|&w| w as usize >= s.walls.len())
         {
-            return Err(ActorError::Fatal(format!(
-                "snapshot holds {} particles, this actor {n}",
-                s.x.len()
-            )));
+            return Err(ActorError::Fatal(
+                "snapshot is inconsistent with this actor".into(),
+            ));
         }
+        // Boundary half-step velocities are the wall velocities.
+        self.vh.resize(n, [0.0; 3]);
+        for i in s.n_int..n {
+            self.vh[i] = s.v[i];
+        }
+        self.n_int = s.n_int;
         self.s = s;
+        self.sync_sizes();
         // The list is rebuilt from the restored positions; rows are sorted, so sums are
         // independent of when the list was built.
         self.list_valid = false;
@@ -1032,6 +1263,100 @@ mod tests {
         let mut p = small();
         p.dx = 1e-5;
         assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("dx"));
+    }
+
+    #[test]
+    fn tilt_changes_gravity_at_its_time() {
+        // Free fall (no walls): the mean velocity is g1 t1 + g2 (t − t1) exactly (momentum
+        // conservation of eq. 5.20); the tilt lands on a step boundary at t1.
+        let mut p = SphGranularParams::new(0.01, [0.08, 0.08, 0.08], [0.08, 0.08, 0.04]);
+        p.periodic = [true, true, false];
+        p.walls = Some(vec![]);
+        p.tilt = Some(crate::params::Tilt {
+            time: 0.01,
+            gravity: [3.0, 0.0, -9.0],
+        });
+        let mut a = SphGranular::new(p).unwrap();
+        a.run_to(Time::from_secs(0.01)).unwrap();
+        a.run_to(Time::from_secs(0.02)).unwrap();
+        let n = a.n_interior();
+        let mean = |k: usize| a.velocities()[..n].iter().map(|v| v[k]).sum::<f64>() / n as f64;
+        assert!((mean(0) - 3.0 * 0.01).abs() < 1e-9, "{}", mean(0));
+        assert!(
+            (mean(2) - (-9.81 * 0.01 - 9.0 * 0.01)).abs() < 1e-9,
+            "{}",
+            mean(2)
+        );
+    }
+
+    #[test]
+    fn moving_wall_particles_follow_the_prescribed_velocity() {
+        let mut p = small();
+        p.wall_motion = vec![crate::params::WallMotion {
+            face: "z_lo".into(),
+            velocity: [0.5, 0.0, 0.0],
+            start: 0.0,
+        }];
+        let mut a = SphGranular::new(p).unwrap();
+        let n = a.n_interior();
+        let x0 = a.positions()[n..].to_vec();
+        let t = 0.01;
+        a.run_to(Time::from_secs(t)).unwrap();
+        // x = x0 + v t, with periodic wrapping in x (period 0.08 m); to 1e-12 m.
+        for (p0, p1) in x0.iter().zip(&a.positions()[n..]) {
+            let mut d = p1[0] - p0[0] - 0.5 * t;
+            d -= 0.08 * (d / 0.08).round();
+            assert!(d.abs() < 1e-12 && p1[2] == p0[2], "{p0:?} -> {p1:?}");
+        }
+        // The sliding floor drags the layer along +x.
+        let vx = a.velocities()[..n].iter().map(|v| v[0]).sum::<f64>() / n as f64;
+        assert!(vx > 0.0, "{vx}");
+    }
+
+    #[test]
+    fn vanishing_wall_and_orifice_remove_particles_and_conserve_count() {
+        // A column in a box with a side wall removed at t = 0 and an orifice in the floor.
+        let mut p = SphGranularParams::new(0.01, [0.12, 0.08, 0.12], [0.06, 0.08, 0.06]);
+        p.periodic = [false, true, false];
+        p.remove_walls = vec![crate::params::WallRemoval {
+            face: "x_hi".into(),
+            time: 0.0,
+        }];
+        p.orifice = Some(crate::params::Orifice {
+            face: "z_lo".into(),
+            lo: [0.0, 0.0, 0.0],
+            hi: [0.03, 0.08, 0.0],
+        });
+        p.strain_rate_floor = 5.0;
+        let mut a = SphGranular::new(p).unwrap();
+        let n0 = a.n_interior();
+        let nb0 = a.n_total() - n0;
+        let xhi = a
+            .walls()
+            .iter()
+            .position(|w| w.axis == 0 && w.upper)
+            .unwrap() as u16;
+        // Its sites: 3 layers × 8 (y) × 12 (z) in front of the floor plus its share of the corner.
+        let owned = a.s.wall_of.iter().filter(|&&w| w == xhi).count();
+        assert!(owned >= 3 * 8 * 12, "{owned}");
+        a.run_to(Time::from_secs(1e-4)).unwrap();
+        let nb1 = a.n_total() - a.n_interior();
+        assert_eq!(nb0 - nb1, owned);
+        assert!(!a.s.wall_of.contains(&xhi));
+        let snap = a.snapshot().unwrap();
+        a.run_to(Time::from_secs(0.12)).unwrap();
+        assert!(a.removed() > 0, "nothing left through the orifice");
+        assert_eq!(a.n_interior() as u64 + a.removed(), n0 as u64);
+        let (x1, r1) = (a.positions().to_vec(), a.removed());
+        // Bit-identical replay across the removals.
+        a.restore(&snap).unwrap();
+        a.run_to(Time::from_secs(0.12)).unwrap();
+        assert_eq!(r1, a.removed());
+        assert!(x1
+            .iter()
+            .flatten()
+            .zip(a.positions().iter().flatten())
+            .all(|(p, q)| p.to_bits() == q.to_bits()));
     }
 
     #[test]

@@ -54,3 +54,61 @@ pub fn register(reg: &mut Registry) {
         build,
     });
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use grainflow_runtime::Node;
+
+    fn build_yaml(text: &str) -> Result<Box<dyn grainflow_runtime::Actor>, ConfigError> {
+        let node = Node::parse(text, "scene.yaml")?;
+        let mut reg = Registry::new();
+        register(&mut reg);
+        let entry = reg.actor("sph_granular").expect("registered");
+        let ctx = BuildCtx {
+            name: "granular",
+            params: &node,
+            path: "actors[0].params".into(),
+            seed: 0,
+            base_dir: std::path::PathBuf::from("."),
+        };
+        (entry.build)(&ctx)
+    }
+
+    #[test]
+    fn builds_from_yaml_and_reports_located_errors() {
+        let ok = build_yaml(
+            "dx: 0.01\nbox_hi: [0.08, 0.08, 0.08]\nblock_hi: [0.08, 0.08, 0.04]\nperiodic: [true, true, false]\n",
+        );
+        let a = ok.expect("valid params build");
+        assert!(a.stable_step() > 0.0 && a.stable_step().is_finite());
+        assert_eq!(
+            a.ports().produces.len(),
+            SphGranular::ports_spec().produces.len()
+        );
+        // A bad value: located at its key (line 2), path and message name the field.
+        let e = build_yaml("dx: 0.01\nbox_hi: [0.085, 0.08, 0.08]\nblock_hi: [0.08, 0.08, 0.04]\n")
+            .err()
+            .expect("error");
+        assert_eq!(e.path, "actors[0].params.box_hi");
+        assert_eq!(e.loc.as_ref().map(|l| l.line), Some(2), "{e}");
+        // An unknown key is rejected (deny_unknown_fields), with a location.
+        let e = build_yaml(
+            "dx: 0.01\nbox_hi: [0.08, 0.08, 0.08]\nblock_hi: [0.08, 0.08, 0.04]\nmu: 0.3\n",
+        )
+        .err()
+        .expect("error");
+        assert!(e.to_string().contains("mu"), "{e}");
+        assert!(e.loc.is_some(), "{e}");
+        // Every documented parameter exists in the struct (an all-defaults round trip names them).
+        for p in PARAMS {
+            let yaml = format!(
+                "dx: 0.01\nbox_hi: [0.08, 0.08, 0.08]\nblock_hi: [0.08, 0.08, 0.04]\n{}: null\n",
+                p.name
+            );
+            if let Err(e) = build_yaml(&yaml) {
+                assert!(!e.to_string().contains("unknown field"), "{}: {e}", p.name);
+            }
+        }
+    }
+}

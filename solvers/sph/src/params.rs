@@ -5,6 +5,50 @@ use crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR;
 use grainflow_runtime::ParamDoc;
 use serde::{Deserialize, Serialize};
 
+/// A wall that moves with a prescribed velocity from `start` on (e.g. a gate lifted at 2 m/s).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WallMotion {
+    /// Face name of the wall (one of `walls`).
+    pub face: String,
+    /// Velocity (m/s).
+    pub velocity: [f64; 3],
+    /// Time the motion starts (s).
+    #[serde(default)]
+    pub start: f64,
+}
+
+/// A wall whose boundary particles are deleted at `time` (e.g. the containing wall at t = 0).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WallRemoval {
+    pub face: String,
+    /// Time of removal (s).
+    #[serde(default)]
+    pub time: f64,
+}
+
+/// An opening in one wall: its boundary sites inside `[lo, hi]` (the coordinates along the
+/// wall's normal are ignored) are left out, and interior particles that get more than
+/// `boundary_layers + 1` spacings behind the wall's plane leave the domain (they are removed).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Orifice {
+    pub face: String,
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+}
+
+/// Gravity replaced by `gravity` at `time` (an instantaneous tilt, ch. 5.4.2).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Tilt {
+    /// Time of the tilt (s).
+    pub time: f64,
+    /// Gravity after it (m/s²).
+    pub gravity: [f64; 3],
+}
+
 /// A block of particles on a cubic lattice of spacing `dx` inside a box with boundary layers.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -70,6 +114,25 @@ pub struct SphGranularParams {
     /// D_min of the ‖D‖ regularisation (1/s).
     #[serde(default = "d_floor")]
     pub strain_rate_floor: f64,
+    /// Moving walls.
+    #[serde(default)]
+    pub wall_motion: Vec<WallMotion>,
+    /// Walls deleted at a time.
+    #[serde(default)]
+    pub remove_walls: Vec<WallRemoval>,
+    /// An opening through which particles leave.
+    #[serde(default)]
+    pub orifice: Option<Orifice>,
+    /// A change of gravity at a time.
+    #[serde(default)]
+    pub tilt: Option<Tilt>,
+    /// Rest criterion: kinetic energy per loosest-packing volume below this (J/m³).
+    #[serde(default = "d_rest")]
+    pub rest_ke_density: f64,
+}
+
+fn d_rest() -> f64 {
+    1e-5
 }
 
 fn d_layers() -> usize {
@@ -131,6 +194,11 @@ impl SphGranularParams {
             gravity: d_gravity(),
             cfl: d_cfl(),
             strain_rate_floor: d_floor(),
+            wall_motion: Vec::new(),
+            remove_walls: Vec::new(),
+            orifice: None,
+            tilt: None,
+            rest_ke_density: d_rest(),
         }
     }
 }
@@ -156,6 +224,11 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "beta_max", unit: "1", default: "1.5", doc: "β_max of the artificial boundary velocity (eq. 5.24)" },
     ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, -9.81]", doc: "body force b of eq. 5.20" },
     ParamDoc { name: "cfl", unit: "1", default: "0.25", doc: "step factor: Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, (cfl/2) ρh²‖D‖_reg/(μp+c)) (eq. 5.28, corrected)" },
+    ParamDoc { name: "wall_motion", unit: "", default: "[]", doc: "list of {face, velocity [m/s], start [s]}: walls moving with a prescribed velocity (a gate lifted at 2 m/s)" },
+    ParamDoc { name: "remove_walls", unit: "", default: "[]", doc: "list of {face, time [s]}: walls whose particles vanish at a time (0: at the start)" },
+    ParamDoc { name: "orifice", unit: "", default: "none", doc: "{face, lo [m], hi [m]}: opening in a wall; particles that pass (boundary_layers + 1) Δx behind it are removed" },
+    ParamDoc { name: "tilt", unit: "", default: "none", doc: "{time [s], gravity [m/s^2]}: gravity replaced at a time (tilt)" },
+    ParamDoc { name: "rest_ke_density", unit: "J/m^3", default: "1e-5", doc: "rest criterion on kinetic energy per volume (port at_rest)" },
     ParamDoc { name: "strain_rate_floor", unit: "1/s", default: "1", doc: "D_min: ‖D‖ → max(‖D‖, D_min) in eqs. 5.3, 5.7, 5.8 and the viscous step" },
 ];
 
@@ -218,6 +291,12 @@ pub struct Layout {
     pub block_cells: [usize; 3],
     /// `(axis, upper)` of each wall.
     pub walls: Vec<(usize, bool)>,
+    /// `(wall, velocity, start)`.
+    pub motions: Vec<(usize, [f64; 3], f64)>,
+    /// `(wall, time)`.
+    pub removals: Vec<(usize, f64)>,
+    /// `(wall, lo, hi)`.
+    pub orifice: Option<(usize, [f64; 3], [f64; 3])>,
 }
 
 /// Checks every parameter; returns the geometry.
@@ -365,10 +444,55 @@ pub fn validate(p: &SphGranularParams) -> Result<Layout, ParamError> {
             format!("{} interior and {} boundary particles exceed the limit of {MAX_PARTICLES}; enlarge dx", n_int, n_b),
         ));
     }
+    let wall_index = |field: &'static str, face: &str| -> Result<usize, ParamError> {
+        let f = parse_face(face).ok_or_else(|| err(field, format!("unknown face `{face}`")))?;
+        walls
+            .iter()
+            .position(|&w| w == f)
+            .ok_or_else(|| err(field, format!("face `{face}` has no wall (see `walls`)")))
+    };
+    let mut motions = Vec::new();
+    for m in &p.wall_motion {
+        let w = wall_index("wall_motion", &m.face)?;
+        if !(m.velocity.iter().all(|v| v.is_finite()) && m.start.is_finite() && m.start >= 0.0) {
+            return Err(err(
+                "wall_motion",
+                "velocity and start must be finite, start ≥ 0",
+            ));
+        }
+        motions.push((w, m.velocity, m.start));
+    }
+    let mut removals = Vec::new();
+    for r in &p.remove_walls {
+        let w = wall_index("remove_walls", &r.face)?;
+        if !(r.time.is_finite() && r.time >= 0.0) {
+            return Err(err("remove_walls", "time must be finite and ≥ 0"));
+        }
+        removals.push((w, r.time));
+    }
+    let orifice = match &p.orifice {
+        Some(o) => {
+            let w = wall_index("orifice", &o.face)?;
+            if !(0..3).all(|k| o.lo[k].is_finite() && o.hi[k].is_finite() && o.lo[k] <= o.hi[k]) {
+                return Err(err("orifice", "lo and hi must be finite with lo ≤ hi"));
+            }
+            Some((w, o.lo, o.hi))
+        }
+        None => None,
+    };
+    if let Some(t) = &p.tilt {
+        if !(t.time.is_finite() && t.time >= 0.0 && t.gravity.iter().all(|g| g.is_finite())) {
+            return Err(err("tilt", "time must be finite and ≥ 0, gravity finite"));
+        }
+    }
+    positive("rest_ke_density", p.rest_ke_density, "J/m^3")?;
     Ok(Layout {
         box_cells,
         block_lo,
         block_cells,
         walls,
+        motions,
+        removals,
+        orifice,
     })
 }

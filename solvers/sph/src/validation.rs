@@ -266,7 +266,7 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails and is slow (~3 min): the lattice layer starts moving at ~0.35 s (free-surface layer without frictional strength slides into the hollows, growth ~120 1/s); measured max displacement over 2 s after settling: see the report"]
+    #[ignore = "fails and is slow (~3 min): the lattice layer starts moving at ~0.35 s (free-surface layer without frictional strength slides into the hollows, growth ~120 1/s); measured max displacement over 2 s after settling 1.451e-2 m = 1.45 Δx (reference 0.1 Δx)"]
     fn settled_layer_does_not_creep_for_2_s() {
         let lines = hydrostatic_checks(false);
         let c = lines
