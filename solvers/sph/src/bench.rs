@@ -70,6 +70,10 @@ pub fn bench(quick: bool) -> Vec<BenchLine> {
             ),
             ("list_rebuilds".into(), (a.rebuilds() - r0).to_string()),
             (
+                "bytes_per_particle".into(),
+                format!("{:.0}", a.memory_bytes() as f64 / a.n_total() as f64),
+            ),
+            (
                 "cpu_s".into(),
                 cpu.map_or("n/a".into(), |c| format!("{c:.3}")),
             ),

@@ -186,6 +186,22 @@ impl SphGranular {
                 }
             }
         }
+        if prm.jitter > 0.0 {
+            // SplitMix64: deterministic, platform independent.
+            let mut state = prm.seed;
+            let mut next = || {
+                state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+                let mut z = state;
+                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+                ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+            };
+            for p in x.iter_mut() {
+                for c in p.iter_mut() {
+                    *c += (next() - 0.5) * prm.jitter * dx;
+                }
+            }
+        }
         let n_int = x.len();
         let mut bl = lattice(prm.box_lo, lay.box_cells, dx, prm.boundary_layers, &walls);
         if let Some((ow, lo, hi)) = lay.orifice {
@@ -787,6 +803,59 @@ impl SphGranular {
         self.kinetic_energy() / (self.n_int as f64 * self.mass() / self.prm.rho0)
     }
 
+    /// Largest `sign · x[axis]` of an interior particle, times `sign` (NaN when none is left).
+    pub fn max_coordinate(&self, axis: usize, sign: f64) -> f64 {
+        self.s.x[..self.n_int]
+            .iter()
+            .map(|x| sign * x[axis])
+            .fold(f64::NAN, f64::max)
+            * sign
+    }
+
+    /// The vertical axis and its upward sign, from the initial gravity (z up when it is zero).
+    pub fn vertical(&self) -> (usize, f64) {
+        let g = self.prm.gravity;
+        let axis = (0..3)
+            .max_by(|&a, &b| g[a].abs().total_cmp(&g[b].abs()))
+            .unwrap_or(2);
+        if g[axis] == 0.0 {
+            (2, 1.0)
+        } else {
+            (axis, -g[axis].signum())
+        }
+    }
+
+    /// Heap bytes held by the actor's per-particle and per-pair arrays.
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let s = &self.s;
+        let v3 = size_of::<[f64; 3]>();
+        (s.x.capacity()
+            + s.v.capacity()
+            + s.a.capacity()
+            + self.vh.capacity()
+            + self.x_build.capacity())
+            * v3
+            + (s.rho.capacity()
+                + s.p.capacity()
+                + s.depth.capacity()
+                + self.m.capacity()
+                + self.rho0.capacity()
+                + self.rho_t.capacity()
+                + self.vol.capacity())
+                * 8
+            + s.kin.capacity() * size_of::<Kin>()
+            + self.coef.capacity() * size_of::<Coef>()
+            + self.sdb.capacity() * size_of::<Sym>()
+            + s.ids.capacity() * 8
+            + s.wall_of.capacity() * 2
+            + self.list.indices.capacity() * 4
+            + self.list.owner.capacity() * 4
+            + self.list.offsets.capacity() * size_of::<usize>()
+            + self.pk.w.capacity() * 8
+            + self.pk.grad.capacity() * v3
+    }
+
     /// Interior particles removed through the orifice so far.
     pub fn removed(&self) -> u64 {
         self.s.removed
@@ -925,6 +994,18 @@ impl SphGranular {
                     "1",
                     "interior particles that left through the orifice",
                 ),
+                PortSpec::new(
+                    "max_x",
+                    FieldKind::Scalar,
+                    "m",
+                    "largest x of an interior particle (runout L)",
+                ),
+                PortSpec::new(
+                    "max_height",
+                    FieldKind::Scalar,
+                    "m",
+                    "highest interior particle against the initial gravity (final height H)",
+                ),
             ],
             consumes: vec![],
         }
@@ -997,6 +1078,11 @@ impl grainflow_runtime::Actor for SphGranular {
                 },
             ),
             "removed" => Field::scalar("1", self.s.removed as f64),
+            "max_x" => Field::scalar("m", self.max_coordinate(0, 1.0)),
+            "max_height" => {
+                let (axis, sign) = self.vertical();
+                Field::scalar("m", self.max_coordinate(axis, sign))
+            }
             other => {
                 return Err(ActorError::Fatal(format!(
                     "sph_granular has no port `{other}`"
@@ -1375,5 +1461,15 @@ mod tests {
             }
         }
         assert!(a.publish("nope", Time::ZERO).is_err());
+        // Lattice of 8 × 8 × 4 at Δx = 1 cm from the origin: top centre z = 0.035, max x = 0.075.
+        let sc =
+            |a: &mut SphGranular, p: &str| a.publish(p, Time::ZERO).unwrap().as_scalar().unwrap();
+        assert!((sc(&mut a, "max_height") - 0.035).abs() < 1e-12);
+        assert!((sc(&mut a, "max_x") - 0.075).abs() < 1e-12);
+        assert_eq!(sc(&mut a, "at_rest"), 1.0);
+        advance(&mut a, 0.0, 0.005).unwrap();
+        // Settling from the lattice under gravity: far from the rest criterion.
+        assert_eq!(sc(&mut a, "at_rest"), 0.0);
+        assert!(sc(&mut a, "ke_density") > 1e-3);
     }
 }

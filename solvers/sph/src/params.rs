@@ -129,6 +129,13 @@ pub struct SphGranularParams {
     /// Rest criterion: kinetic energy per loosest-packing volume below this (J/m³).
     #[serde(default = "d_rest")]
     pub rest_ke_density: f64,
+    /// Random displacement of the initial interior lattice, as a fraction of Δx per axis
+    /// (uniform in ±jitter/2; deterministic from `seed`).
+    #[serde(default)]
+    pub jitter: f64,
+    /// Seed of the jitter.
+    #[serde(default)]
+    pub seed: u64,
 }
 
 fn d_rest() -> f64 {
@@ -199,6 +206,8 @@ impl SphGranularParams {
             orifice: None,
             tilt: None,
             rest_ke_density: d_rest(),
+            jitter: 0.0,
+            seed: 0,
         }
     }
 }
@@ -229,6 +238,8 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "orifice", unit: "", default: "none", doc: "{face, lo [m], hi [m]}: opening in a wall; particles that pass (boundary_layers + 1) Δx behind it are removed" },
     ParamDoc { name: "tilt", unit: "", default: "none", doc: "{time [s], gravity [m/s^2]}: gravity replaced at a time (tilt)" },
     ParamDoc { name: "rest_ke_density", unit: "J/m^3", default: "1e-5", doc: "rest criterion on kinetic energy per volume (port at_rest)" },
+    ParamDoc { name: "jitter", unit: "1", default: "0", doc: "initial interior lattice displaced uniformly in ±jitter/2 Δx per axis" },
+    ParamDoc { name: "seed", unit: "1", default: "0", doc: "seed of the jitter" },
     ParamDoc { name: "strain_rate_floor", unit: "1/s", default: "1", doc: "D_min: ‖D‖ → max(‖D‖, D_min) in eqs. 5.3, 5.7, 5.8 and the viscous step" },
 ];
 
@@ -486,6 +497,7 @@ pub fn validate(p: &SphGranularParams) -> Result<Layout, ParamError> {
         }
     }
     positive("rest_ke_density", p.rest_ke_density, "J/m^3")?;
+    in_range("jitter", p.jitter, 0.0, 0.5, "(fraction of dx)")?;
     Ok(Layout {
         box_cells,
         block_lo,

@@ -288,11 +288,36 @@ mod explore {
         if let Ok(f) = std::env::var("SPH_FLOOR") {
             p.strain_rate_floor = f.parse().unwrap();
         }
+        if let Ok(f) = std::env::var("SPH_JITTER") {
+            p.jitter = f.parse().unwrap();
+        }
+        if let Ok(f) = std::env::var("SPH_MU") {
+            p.mu_l = f.parse().unwrap();
+        }
         if let Ok(f) = std::env::var("SPH_BF") {
             p.boundary_rho0_factor = f.parse().unwrap();
         }
         let mut a = SphGranular::new(p).unwrap();
+        let tend: f64 = std::env::var("SPH_T")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(1.0);
         for w in 1..=40 {
+            if 0.025 * w as f64 > tend + 1e-9 {
+                let h = a.smoothed_pressure();
+                for k in 1..=10 {
+                    let ids = (10 - k) * 100..(11 - k) * 100;
+                    let raw = ids.clone().map(|i| a.pressures()[i]).sum::<f64>() / 100.0;
+                    let sm = ids.clone().map(|i| h[i]).sum::<f64>() / 100.0;
+                    let r = a.mass() * 9.81 * 100.0 * (k as f64 - 0.5) / 0.01;
+                    eprintln!(
+                        "layer {k} raw {raw:.1} ({:+.3}) smooth {sm:.1} ({:+.3})",
+                        raw / r - 1.0,
+                        sm / r - 1.0
+                    );
+                }
+                break;
+            }
             let n = a.run_to(Time::from_secs(0.025 * w as f64)).unwrap();
             let vmax = a.velocities()[..1000]
                 .iter()
