@@ -24,12 +24,16 @@ pub fn summation(list: &NeighborList, pk: &PairKernel, m: &[f64], w0: f64, out: 
 
 /// Eq. (5.18): `ρ_a = Σ_b m_b W_ab / Σ_b (m_b/ρ̃_b) W_ab`, the Shepard-filtered density that
 /// restores the partition of unity (5.19) near free surfaces and boundaries.
+///
+/// Rows with `need[a] == false` are not computed: they get `ρ̃_a` (callers pass a mask of the
+/// particles whose filtered density is used; `None` computes all).
 pub fn shepard(
     list: &NeighborList,
     pk: &PairKernel,
     m: &[f64],
     rho_tilde: &[f64],
     w0: f64,
+    need: Option<&[bool]>,
     out: &mut [f64],
 ) {
     // V_b = m_b/ρ̃_b once per particle, not once per pair.
@@ -43,6 +47,10 @@ pub fn shepard(
         .enumerate()
         .with_min_len(512)
         .for_each(|(a, o)| {
+            if need.is_some_and(|n| !n[a]) {
+                *o = rho_tilde[a];
+                return;
+            }
             let mut num = m[a] * w0;
             let mut den = vol[a] * w0;
             for e in list.range(a) {

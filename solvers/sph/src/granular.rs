@@ -123,6 +123,10 @@ pub struct SphGranular {
     /// `m/ρ` per particle.
     vol: Vec<f64>,
     rebuilds: u64,
+    /// Particles whose stress is used (interior and boundary neighbours of interior particles).
+    needs_stress: Vec<bool>,
+    /// Particles whose filtered density is used.
+    needs_density: Vec<bool>,
     /// `(wall, velocity, start)` of moving walls.
     motions: Vec<(usize, [f64; 3], f64)>,
     /// `(wall, time)` of vanishing walls.
@@ -299,6 +303,8 @@ impl SphGranular {
             sdb: vec![[0.0; 6]; n],
             vol: vec![0.0; n],
             rebuilds: 0,
+            needs_stress: Vec::new(),
+            needs_density: Vec::new(),
             motions: lay.motions.clone(),
             removals: lay.removals.clone(),
             orifice: lay.orifice.map(|o| o.0),
@@ -431,12 +437,14 @@ impl SphGranular {
             .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
         // (a) density, eqs. (5.17)-(5.18)
         density::summation(&self.list, &self.pk, &self.m, self.w0, &mut self.rho_t);
+        self.mark_active();
         density::shepard(
             &self.list,
             &self.pk,
             &self.m,
             &self.rho_t,
             self.w0,
+            Some(&self.needs_density),
             &mut self.s.rho,
         );
         // (b) pressure, eq. (5.5)
@@ -462,6 +470,8 @@ impl SphGranular {
             let friction = self.friction;
             let cohesion = self.prm.cohesion;
             let basal = self.prm.basal_friction;
+            let needs_stress = &self.needs_stress;
+            let bx = self.bx;
             self.s
                 .kin
                 .par_iter_mut()
@@ -469,8 +479,18 @@ impl SphGranular {
                 .enumerate()
                 .with_min_len(256)
                 .for_each(|(a, (kin, (coef, sdb_a)))| {
-                    let va = vh[a];
                     let interior = a < n_int;
+                    if !interior && !needs_stress[a] {
+                        // Not a neighbour of any interior particle: its stress is never used.
+                        *kin = Kin::default();
+                        *coef = Coef {
+                            pr: 0.0,
+                            sd: [0.0; 6],
+                        };
+                        *sdb_a = [0.0; 6];
+                        return;
+                    }
+                    let va = vh[a];
                     let mut l = [[0.0; 3]; 3];
                     for e in list.range(a) {
                         if pk.w[e] == 0.0 {
@@ -490,7 +510,7 @@ impl SphGranular {
                             &mut l,
                             vol,
                             [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]],
-                            pk.grad[e],
+                            pk.grad(e, &x[a], &x[b], &bx),
                         );
                     }
                     let d = strain_rate(&l);
@@ -519,6 +539,7 @@ impl SphGranular {
         {
             let n_int = self.n_int;
             let (list, pk, m, coef, sdb) = (&self.list, &self.pk, &self.m, &self.coef, &self.sdb);
+            let (x, bx) = (&self.s.x, self.bx);
             let g = self.s.gravity;
             self.s.a[..n_int]
                 .par_iter_mut()
@@ -542,7 +563,7 @@ impl SphGranular {
                             sa[4] + cb.sd[4],
                             sa[5] + cb.sd[5],
                         ];
-                        let gw = pk.grad[e];
+                        let gw = pk.grad(e, &x[a], &x[b], &bx);
                         let t = sym_dot(&s, gw);
                         let pp = ca.pr + cb.pr;
                         let mb = m[b];
@@ -553,6 +574,39 @@ impl SphGranular {
                     *acc = [f[0] + g[0], f[1] + g[1], f[2] + g[2]];
                 });
         }
+    }
+
+    /// Marks the boundary particles whose stress enters an interior particle's momentum sum
+    /// (a neighbour within 2h of an interior particle) and those whose filtered density enters
+    /// theirs or an interior particle's velocity gradient (neighbours of those, too). The others,
+    /// deep in a wall or on walls far from the material, need only ρ̃; skipping them is exact.
+    fn mark_active(&mut self) {
+        let n = self.n_total();
+        let n_int = self.n_int;
+        let (list, pk) = (&self.list, &self.pk);
+        self.needs_stress.resize(n, false);
+        self.needs_stress
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(a, f)| {
+                *f = a < n_int
+                    || list
+                        .range(a)
+                        .any(|e| pk.w[e] != 0.0 && (list.indices[e] as usize) < n_int);
+            });
+        let stress = &self.needs_stress;
+        self.needs_density.resize(n, false);
+        self.needs_density
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(a, f)| {
+                *f = stress[a]
+                    || list
+                        .range(a)
+                        .any(|e| pk.w[e] != 0.0 && stress[list.indices[e] as usize]);
+            });
     }
 
     /// Eq. (5.28), per particle, minimum over particles; NaN if any state value is not finite.
@@ -853,7 +907,7 @@ impl SphGranular {
             + self.list.owner.capacity() * 4
             + self.list.offsets.capacity() * size_of::<usize>()
             + self.pk.w.capacity() * 8
-            + self.pk.grad.capacity() * v3
+            + self.pk.f.capacity() * 8
     }
 
     /// Interior particles removed through the orifice so far.

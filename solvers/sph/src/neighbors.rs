@@ -37,13 +37,21 @@ impl DomainBox {
         self.hi[k] - self.lo[k]
     }
 
-    /// Minimum-image separation on periodic axes.
+    /// Minimum-image separation on periodic axes. Exact for `|d| < 1.5 L` (any two wrapped
+    /// positions); larger separations are reduced with a rounding division.
     #[inline]
     pub fn min_image(&self, mut d: [f64; 3]) -> [f64; 3] {
         for (k, dk) in d.iter_mut().enumerate() {
             if self.periodic[k] {
                 let l = self.hi[k] - self.lo[k];
-                *dk -= l * (*dk / l).round();
+                if *dk > 0.5 * l {
+                    *dk -= l;
+                } else if *dk < -0.5 * l {
+                    *dk += l;
+                }
+                if dk.abs() > 0.5 * l {
+                    *dk -= l * (*dk / l).round();
+                }
             }
         }
         d

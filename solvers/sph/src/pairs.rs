@@ -1,17 +1,19 @@
-//! Per-pair kernel values for one step: `W_ab` and `∇_a W_ab` for every entry of a
-//! [`NeighborList`], computed once and reused by the density, velocity-gradient and momentum
-//! sums. Entries beyond the support `2h` (the list's skin) hold exact zeros and are skipped by
+//! Per-pair kernel values for one step: `W_ab` and `F_ab` (with `∇_a W_ab = (x_a − x_b) F_ab`,
+//! see [`crate::kernel`]) for every entry of a [`NeighborList`], computed once and reused by the
+//! density, velocity-gradient and momentum sums. The separation is recomputed from the
+//! positions where a gradient is needed ([`PairKernel::grad`]): 16 bytes per pair streamed
+//! instead of 32, which is what these memory-bound sums pay for. Entries beyond the support `2h` (the list's skin) hold exact zeros and are skipped by
 //! the sums, so they never change a result.
 
 use crate::kernel::CubicSpline;
 use crate::neighbors::{DomainBox, NeighborList};
 use rayon::prelude::*;
 
-/// `W` and `∇W` aligned with `list.indices`.
+/// `W` and `F` aligned with `list.indices`.
 #[derive(Clone, Debug, Default)]
 pub struct PairKernel {
     pub w: Vec<f64>,
-    pub grad: Vec<[f64; 3]>,
+    pub f: Vec<f64>,
 }
 
 impl PairKernel {
@@ -25,11 +27,11 @@ impl PairKernel {
     ) {
         let m = list.pairs();
         self.w.resize(m, 0.0);
-        self.grad.resize(m, [0.0; 3]);
+        self.f.resize(m, 0.0);
         let support2 = k.support() * k.support();
         self.w
             .par_iter_mut()
-            .zip(self.grad.par_iter_mut())
+            .zip(self.f.par_iter_mut())
             .enumerate()
             .with_min_len(4096)
             .for_each(|(e, (w, g))| {
@@ -40,11 +42,19 @@ impl PairKernel {
                 if r2 < support2 {
                     let (wv, f) = k.w_f(r2);
                     *w = wv;
-                    *g = [d[0] * f, d[1] * f, d[2] * f];
+                    *g = f;
                 } else {
                     *w = 0.0;
-                    *g = [0.0; 3];
+                    *g = 0.0;
                 }
             });
+    }
+
+    /// `∇_a W_ab` of entry `e` (pair `a`, `b`), from the positions.
+    #[inline]
+    pub fn grad(&self, e: usize, xa: &[f64; 3], xb: &[f64; 3], bx: &DomainBox) -> [f64; 3] {
+        let d = bx.separation(xa, xb);
+        let f = self.f[e];
+        [d[0] * f, d[1] * f, d[2] * f]
     }
 }

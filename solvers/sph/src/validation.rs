@@ -288,6 +288,9 @@ mod explore {
         if let Ok(f) = std::env::var("SPH_FLOOR") {
             p.strain_rate_floor = f.parse().unwrap();
         }
+        if let Ok(f) = std::env::var("SPH_CFL") {
+            p.cfl = f.parse().unwrap();
+        }
         if let Ok(f) = std::env::var("SPH_JITTER") {
             p.jitter = f.parse().unwrap();
         }
