@@ -21,6 +21,8 @@ pub fn registry() -> Registry {
     grainflow_dem::register(&mut r);
     #[cfg(feature = "gem")]
     r.register_actor(grainflow_gem::actor_entry());
+    #[cfg(feature = "sph")]
+    grainflow_sph::register(&mut r);
     grainflow_couplers::register(&mut r);
     r
 }

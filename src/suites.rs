@@ -22,6 +22,9 @@ pub fn suite_names() -> Vec<&'static str> {
     if cfg!(feature = "gem") {
         v.push("gem");
     }
+    if cfg!(feature = "sph") {
+        v.push("sph");
+    }
     v
 }
 
@@ -33,6 +36,8 @@ pub fn validate(suite: &str, quick: bool) -> Result<Vec<CheckLine>, String> {
         "dem" => Ok(grainflow_dem::validation(quick)),
         #[cfg(feature = "gem")]
         "gem" => Ok(grainflow_gem::validation(quick)),
+        #[cfg(feature = "sph")]
+        "sph" => Ok(grainflow_sph::validation(quick)),
         other => Err(format!(
             "no validation suite `{other}`; suites: {}",
             suite_names().join(", ")
@@ -59,6 +64,8 @@ pub fn bench(suite: &str, quick: bool) -> Result<Vec<BenchLine>, String> {
             v.extend(grainflow_gem::bench_3d(d3));
             Ok(v)
         }
+        #[cfg(feature = "sph")]
+        "sph" => Ok(grainflow_sph::bench(quick)),
         other => Err(format!(
             "no benchmark suite `{other}`; suites: {}",
             suite_names().join(", ")
