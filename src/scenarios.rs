@@ -25,6 +25,10 @@ pub const SCENES: &[(&str, &str)] = &[
         "gem_oedometer_2d",
         include_str!("../scenarios/gem_oedometer_2d.yaml"),
     ),
+    (
+        "gem_local_2d",
+        include_str!("../scenarios/gem_local_2d.yaml"),
+    ),
 ];
 
 /// The scene `grainflow run` runs when given none.

@@ -150,8 +150,10 @@ fn ports() -> Ports {
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 struct State {
     rng_draws: u64,
-    /// True forces of the last measurement handed out, per contact.
+    /// True forces of the last measurement handed out, per contact, and each contact's bodies
+    /// (`Body::code` of a and b), so a local inference (a subset of the contacts) can be scored.
     truth: Vec<[f64; 3]>,
+    truth_bodies: Vec<(i64, i64)>,
     error: Option<f64>,
 }
 
@@ -257,6 +259,28 @@ pub fn relative_error(f: &[[f64; 3]], truth: &[[f64; 3]]) -> f64 {
     (num / den).sqrt()
 }
 
+impl Measure {
+    /// The true forces of the contacts of an inference, matched by their bodies; `None` when the
+    /// inference is empty or names a contact the last measurement did not have.
+    fn matching_truth(&self, inf: &ContactSet) -> Option<Vec<[f64; 3]>> {
+        if inf.forces.is_empty() || self.s.truth.is_empty() {
+            return None;
+        }
+        let index: HashMap<(i64, i64), usize> = self
+            .s
+            .truth_bodies
+            .iter()
+            .enumerate()
+            .map(|(k, ab)| (*ab, k))
+            .collect();
+        inf.a
+            .iter()
+            .zip(&inf.b)
+            .map(|(a, b)| index.get(&(a.code(), b.code())).map(|&k| self.s.truth[k]))
+            .collect()
+    }
+}
+
 impl Coupler for Measure {
     fn ports(&self) -> Ports {
         ports()
@@ -277,8 +301,8 @@ impl Coupler for Measure {
         };
         // Score the inference of the previous measurement, if one arrived.
         if let Some(FieldData::Contacts(inf)) = inputs.get("inferred").map(|f| &f.data) {
-            if !self.s.truth.is_empty() && inf.forces.len() == self.s.truth.len() {
-                self.s.error = Some(relative_error(&inf.forces, &self.s.truth));
+            if let Some(truth) = self.matching_truth(inf) {
+                self.s.error = Some(relative_error(&inf.forces, &truth));
             }
         }
         let mut d = derive(p, c, self.p.density, self.p.gravity).map_err(ActorError::Fatal)?;
@@ -293,6 +317,11 @@ impl Coupler for Measure {
             self.s.rng_draws += 1;
         }
         self.s.truth = c.forces.clone();
+        self.s.truth_bodies =
+            c.a.iter()
+                .zip(&c.b)
+                .map(|(a, b)| (a.code(), b.code()))
+                .collect();
         let unit_force = if p.dim == 2 { "N/m" } else { "N" };
         let mut geometry = c.clone();
         geometry.forces = vec![[0.0; 3]; c.forces.len()];

@@ -71,6 +71,51 @@ pub struct GemParams {
     pub solver: SolverSettings,
     /// Walls whose total force arrives on `boundary_forces` (all three components known).
     pub known_walls: Vec<u32>,
+    /// Sampling interval (s): reported as the actor's stable step, so under the default
+    /// `slowest` window policy the scene infers once per interval and a coupled DEM sub-cycles
+    /// in between. Infinite (the default): one inference per coupling window.
+    pub interval: f64,
+    /// Local inference (ch. 2.4.3) on a subset of particles instead of the whole assembly.
+    pub local: Option<LocalSelect>,
+}
+
+/// Which particles a local inference keeps: explicit `ids`, or the `count` particles whose
+/// centres lie nearest to `near` (ties by id). Contacts with particles outside the subset are
+/// treated like walls (their forces are unknowns of the local problem).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LocalSelect {
+    #[serde(default)]
+    pub ids: Vec<u64>,
+    #[serde(default)]
+    pub near: Option<[f64; 3]>,
+    #[serde(default)]
+    pub count: usize,
+}
+
+impl LocalSelect {
+    /// The selected ids among `particles`.
+    pub fn select(&self, particles: &ParticleSet) -> Vec<u64> {
+        if !self.ids.is_empty() {
+            return self.ids.clone();
+        }
+        let Some(c) = self.near else {
+            return Vec::new();
+        };
+        let mut d: Vec<(f64, u64)> = particles
+            .ids
+            .iter()
+            .zip(&particles.positions)
+            .map(|(id, x)| {
+                (
+                    (x[0] - c[0]).powi(2) + (x[1] - c[1]).powi(2) + (x[2] - c[2]).powi(2),
+                    *id,
+                )
+            })
+            .collect();
+        d.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        d.into_iter().take(self.count).map(|x| x.1).collect()
+    }
 }
 
 impl Default for GemParams {
@@ -89,6 +134,8 @@ impl Default for GemParams {
             origin: BranchOrigin::ParticleCentre,
             solver: SolverSettings::default(),
             known_walls: Vec::new(),
+            interval: f64::INFINITY,
+            local: None,
         }
     }
 }
@@ -108,6 +155,8 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "origin", unit: "", default: "particle_centre", doc: "branch vectors from each centre, or global (eqs. 3.8-3.16 literally)" },
     ParamDoc { name: "solver", unit: "", default: "tight", doc: "tol_gap_abs, tol_gap_rel, tol_feas, tol_ktratio, max_iter, time_limit_s, verbose, equilibrate, lift_stress_residual, direct_first" },
     ParamDoc { name: "known_walls", unit: "", default: "[]", doc: "walls whose force arrives on boundary_forces (eq. 2.17)" },
+    ParamDoc { name: "interval", unit: "s", default: "inf", doc: "sampling interval, reported as the stable step (one inference per interval)" },
+    ParamDoc { name: "local", unit: "", default: "none", doc: "{ids: [...]} or {near: [x, y, z], count: n}: local inference on a subset (ch. 2.4.3)" },
 ];
 
 impl GemParams {
@@ -345,6 +394,23 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Actor>, ConfigError> {
         .solver
         .validate()
         .map_err(|e| ctx.error("solver", e.to_string()))?;
+    if params.interval.is_nan() || params.interval <= 0.0 {
+        return Err(ctx.error(
+            "interval",
+            format!(
+                "must be a positive number of seconds (or omitted); got {}",
+                params.interval
+            ),
+        ));
+    }
+    if let Some(l) = &params.local {
+        if l.ids.is_empty() && (l.near.is_none() || l.count == 0) {
+            return Err(ctx.error(
+                "local",
+                "give `ids: [...]`, or `near: [x, y, z]` with `count: n > 0`",
+            ));
+        }
+    }
     Ok(Box::new(GemActor::new(params)))
 }
 
@@ -356,6 +422,13 @@ pub fn entry() -> ActorEntry {
         params: PARAMS,
         ports,
         build,
+    }
+}
+
+fn particles_of(inputs: &Inputs) -> ParticleSet {
+    match inputs.get("particles").map(|f| &f.data) {
+        Some(FieldData::Particles(p)) => p.clone(),
+        _ => ParticleSet::default(),
     }
 }
 
@@ -467,7 +540,7 @@ impl Actor for GemActor {
     }
 
     fn stable_step(&self) -> f64 {
-        f64::INFINITY
+        self.params.interval
     }
 
     /// Infers the forces of the measurement at the window start; a window with no measurement
@@ -477,10 +550,21 @@ impl Actor for GemActor {
         let Some((m, mut contacts)) = self.measurement(window.inputs)? else {
             return Ok(AdvanceReport { substeps: 0 });
         };
+        let (m, contacts_of) = match &self.params.local {
+            Some(sel) => {
+                let ids = sel.select(&particles_of(window.inputs));
+                let (lm, map) = m.local(&ids).map_err(input_error)?;
+                (lm, Some(map))
+            }
+            None => (m, None),
+        };
         if m.contacts.is_empty() {
             // A loose packing before it touches: nothing to infer; ill-posed, not an error.
             self.state = GemState {
-                contacts: Some(contacts),
+                contacts: Some(ContactSet {
+                    dim: contacts.dim,
+                    ..ContactSet::default()
+                }),
                 status: status_code(&Status::IllPosed {
                     reason: IllPosedReason::TooFewIndependentRows {
                         rows: 0,
@@ -493,9 +577,25 @@ impl Actor for GemActor {
         }
         let (inf, lambda) = self.infer(&m)?;
         let v = m.validate().map_err(input_error)?;
-        contacts.forces = (0..m.contacts.len())
+        let forces: Vec<[f64; 3]> = (0..m.contacts.len())
             .map(|c| v.global_force(&inf.forces, c))
             .collect();
+        match contacts_of {
+            // Publish the local contacts with their original bodies (outside particles included).
+            Some(map) => {
+                let pick = |v: &Vec<[f64; 3]>| map.iter().map(|&k| v[k]).collect::<Vec<_>>();
+                contacts = ContactSet {
+                    dim: contacts.dim,
+                    a: map.iter().map(|&k| contacts.a[k]).collect(),
+                    b: map.iter().map(|&k| contacts.b[k]).collect(),
+                    points: pick(&contacts.points),
+                    normals: pick(&contacts.normals),
+                    tangents: pick(&contacts.tangents),
+                    forces,
+                };
+            }
+            None => contacts.forces = forces,
+        }
         tracing::debug!(status = ?inf.status, iterations = inf.iterations, "gem frame");
         self.state = GemState {
             contacts: Some(contacts),
