@@ -565,3 +565,50 @@ mod tests {
         assert!(g.forces.iter().all(|f| *f == [0.0; 3]));
     }
 }
+
+#[cfg(test)]
+mod subset_tests {
+    use super::*;
+
+    /// An inference over a subset of the contacts (a local inference) is scored against the
+    /// truth of exactly those contacts, matched by their bodies.
+    #[test]
+    fn subset_inference_is_matched_by_bodies() {
+        let truth = vec![[1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 3.0]];
+        let m = Measure {
+            p: MeasureParams {
+                density: 1.0,
+                gravity: [0.0; 3],
+                noise: None,
+            },
+            seed: 0,
+            s: State {
+                rng_draws: 0,
+                truth: truth.clone(),
+                truth_bodies: vec![(0, 1), (1, 2), (-1, 2)],
+                error: None,
+            },
+        };
+        let inf = ContactSet {
+            dim: 3,
+            a: vec![Body::Wall(0), Body::Particle(0)],
+            b: vec![Body::Particle(2), Body::Particle(1)],
+            points: vec![[0.0; 3]; 2],
+            normals: vec![[1.0, 0.0, 0.0]; 2],
+            tangents: vec![[0.0, 1.0, 0.0]; 2],
+            forces: vec![[0.0, 0.0, 3.3], [1.0, 0.0, 0.0]],
+        };
+        let t = m.matching_truth(&inf).unwrap();
+        assert_eq!(t, vec![truth[2], truth[0]]);
+        // ‖(0.3)‖ / ‖(3, 1)‖
+        let e = relative_error(&inf.forces, &t);
+        assert!((e - 0.3 / 10f64.sqrt()).abs() < 1e-15);
+        let stranger = ContactSet {
+            a: vec![Body::Particle(5)],
+            b: vec![Body::Particle(6)],
+            forces: vec![[1.0; 3]],
+            ..inf
+        };
+        assert!(m.matching_truth(&stranger).is_none());
+    }
+}
