@@ -1,8 +1,260 @@
-//! `grainflow bench dem`.
+//! `grainflow bench dem`: dense, sheared 3D Hertz packings with tangential history.
+//!
+//! Preparation (not timed): seeded random loose packing of bidisperse spheres (radii
+//! `(1 ± 0.2) d̃ / 2`, half each) in a fully periodic cube, affine compression with frictionless
+//! contacts and background damping until the coordination number reaches about six, relaxation;
+//! the 32,000-sphere packing is the 4,000 one replicated 2 × 2 × 2. Timed: `μ_p = 0.3`, Hertz
+//! with history (`k_t = k_n / 2`), Verlet skin 0.1 d, driven by a Kolmogorov body force
+//! `a_x = A sin(2π y / L)` that keeps the packing in steady shear (the forcing is a velocity
+//! update between steps, O(N)).
+//!
+//! Each line reports particle-steps per second, the contacts per particle, the pairs per
+//! particle in the half list, steps per neighbour-list rebuild and heap bytes per particle.
 
+use crate::cells::Domain;
+use crate::config::random_packing;
+use crate::model::Model;
+use crate::solver::{Dem, Material, ParticleInit, Setup};
 use grainflow_runtime::BenchLine;
+use std::time::Instant;
 
-/// Benchmarks (not yet implemented: returns no lines).
-pub fn bench(_threads: usize, _quick: bool) -> Vec<BenchLine> {
-    Vec::new()
+/// Process CPU time (user + system, s) from `/proc/self/stat`, `None` where unavailable. Lets a
+/// reader correct wall-clock rates on a shared, loaded machine.
+fn process_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // fields after the parenthesised command name; utime and stime are fields 14 and 15
+    let rest = s.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ut: f64 = f.get(11)?.parse().ok()?;
+    let st: f64 = f.get(12)?.parse().ok()?;
+    // USER_HZ is 100 on Linux
+    Some((ut + st) / 100.0)
+}
+
+const DIAM: f64 = 1e-3;
+const AMP: f64 = 200.0;
+
+fn material(mu: f64) -> Material {
+    Material {
+        density: 2500.0,
+        kn: 1e8,
+        kt: 0.5e8,
+        damp: 1e8,
+        mu,
+    }
+}
+
+/// A dense frictionless packing of `n` spheres (periodic cube), coordination ≈ `z_target`.
+pub fn dense_packing(n: usize, seed: u64, z_target: f64) -> Result<Dem<3>, String> {
+    let r_big = 0.6 * DIAM;
+    let vol = n as f64 * 4.0 / 3.0 * std::f64::consts::PI * r_big.powi(3) / 0.28;
+    let l = vol.cbrt();
+    let lo = [0.0; 3];
+    let hi = [l; 3];
+    let per = [true; 3];
+    let mut parts = random_packing(n, r_big, r_big, lo, hi, per, seed, 0, 0.0)?;
+    for (k, p) in parts.iter_mut().enumerate() {
+        if k % 2 == 1 {
+            p.r = 0.4 * DIAM;
+        }
+    }
+    let mut s = Setup::new(
+        Model::Hertz,
+        vec![material(0.0)],
+        Domain {
+            lo,
+            hi,
+            periodic: per,
+        },
+    );
+    s.particles = parts;
+    s.global_damping = 0.0;
+    let mut d = Dem::new(s)?;
+    let dt = d.stable_step();
+    // affine compression: strain per step, slowing down as contacts build up
+    let mut z = 0.0;
+    let mut it = 0;
+    while z < z_target {
+        let eps = if z < 1.0 { 1e-4 } else { 1e-5 };
+        for _ in 0..100 {
+            compress(&mut d, 1.0 - eps);
+            d.global_damping = 100.0;
+            d.step(dt)?;
+        }
+        z = 2.0 * d.contact_counts().0 as f64 / n as f64;
+        it += 1;
+        if it > 5000 {
+            return Err(format!("compression stalled at Z = {z}"));
+        }
+    }
+    for _ in 0..500 {
+        d.step(dt)?;
+    }
+    d.global_damping = 0.0;
+    Ok(d)
+}
+
+fn compress(d: &mut Dem<3>, s: f64) {
+    let lo = d.domain.lo;
+    for x in d.x.iter_mut() {
+        for k in 0..3 {
+            x[k] = lo[k] + (x[k] - lo[k]) * s;
+        }
+    }
+    for k in 0..3 {
+        d.domain.hi[k] = lo[k] + (d.domain.hi[k] - lo[k]) * s;
+    }
+}
+
+/// Replicates a periodic packing `m × m × m` times.
+fn replicate(d: &Dem<3>, m: usize) -> Result<Dem<3>, String> {
+    let l = [d.domain.length(0), d.domain.length(1), d.domain.length(2)];
+    let mut parts = Vec::with_capacity(d.len() * m * m * m);
+    for a in 0..m {
+        for b in 0..m {
+            for c in 0..m {
+                for i in 0..d.len() {
+                    let mut x = d.x[i];
+                    d.domain.wrap(&mut x);
+                    parts.push(ParticleInit {
+                        x: [
+                            x[0] + a as f64 * l[0],
+                            x[1] + b as f64 * l[1],
+                            x[2] + c as f64 * l[2],
+                        ],
+                        v: d.v[i],
+                        w: d.w[i],
+                        r: d.r[i],
+                        mat: d.mat[i],
+                    });
+                }
+            }
+        }
+    }
+    let lo = d.domain.lo;
+    let hi = [
+        lo[0] + m as f64 * l[0],
+        lo[1] + m as f64 * l[1],
+        lo[2] + m as f64 * l[2],
+    ];
+    let mut s = Setup::new(
+        Model::Hertz,
+        d.materials.clone(),
+        Domain {
+            lo,
+            hi,
+            periodic: [true; 3],
+        },
+    );
+    s.particles = parts;
+    Dem::new(s)
+}
+
+/// Kolmogorov forcing: `v_x += A sin(2π y / L) dt`.
+fn force_shear(d: &mut Dem<3>, amp: f64, dt: f64) {
+    let ly = d.domain.length(1);
+    let y0 = d.domain.lo[1];
+    let k = 2.0 * std::f64::consts::PI / ly;
+    for (x, v) in d.x.iter().zip(d.v.iter_mut()) {
+        v[0] += amp * (k * (x[1] - y0)).sin() * dt;
+    }
+}
+
+fn timed(name: &str, mut d: Dem<3>, steps: u64, threads: usize) -> Result<BenchLine, String> {
+    d.materials = vec![material(0.3)];
+    d.refresh_coefficients();
+    let dt = d.stable_step();
+    // forcing amplitude (m/s²): strong enough for a neighbour-list rebuild every few tens of
+    // steps, weak enough to keep about six contacts per particle
+    let amp = AMP;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| e.to_string())?;
+    // warm-up: reach the sheared state
+    pool.install(|| -> Result<(), String> {
+        for _ in 0..steps / 4 {
+            force_shear(&mut d, amp, dt);
+            d.step(dt)?;
+        }
+        Ok(())
+    })?;
+    let r0 = d.rebuilds;
+    let c0 = process_cpu_s();
+    let t0 = Instant::now();
+    pool.install(|| -> Result<(), String> {
+        for _ in 0..steps {
+            force_shear(&mut d, amp, dt);
+            d.step(dt)?;
+        }
+        Ok(())
+    })?;
+    let wall = t0.elapsed().as_secs_f64();
+    let cpu = match (c0, process_cpu_s()) {
+        (Some(a), Some(b)) => format!("{:.2}", b - a),
+        _ => "n/a".into(),
+    };
+    let n = d.len();
+    let z = 2.0 * d.contact_counts().0 as f64 / n as f64;
+    let rebuilds = (d.rebuilds - r0).max(1);
+    Ok(BenchLine {
+        name: name.to_string(),
+        n: n as u64,
+        steps,
+        threads,
+        wall_s: wall,
+        extra: vec![
+            ("contacts_per_particle".into(), format!("{z:.2}")),
+            (
+                "pairs_per_particle".into(),
+                format!("{:.2}", d.pairs.len() as f64 / n as f64),
+            ),
+            (
+                "steps_per_rebuild".into(),
+                format!("{:.1}", steps as f64 / rebuilds as f64),
+            ),
+            ("cpu_s".into(), cpu),
+            (
+                "bytes_per_particle".into(),
+                format!("{:.0}", d.bytes_per_particle()),
+            ),
+        ],
+    })
+}
+
+/// Benchmarks on `threads` threads: 4,000 and 32,000 spheres. `quick` takes fewer steps.
+/// A case that fails to prepare or goes unstable is skipped with an error in the trace.
+pub fn bench(threads: usize, quick: bool) -> Vec<BenchLine> {
+    let threads = threads.max(1);
+    let steps = if quick { 400 } else { 2000 };
+    let mut out = Vec::new();
+    let base = match dense_packing(4000, 42, 6.0) {
+        Ok(d) => d,
+        Err(e) => {
+            tracing::error!("dem bench: preparing the packing failed: {e}");
+            return out;
+        }
+    };
+    match timed("dem_hertz_shear_4k", base.clone(), steps, threads) {
+        Ok(l) => out.push(l),
+        Err(e) => tracing::error!("dem bench 4k: {e}"),
+    }
+    match replicate(&base, 2).and_then(|d| timed("dem_hertz_shear_32k", d, steps / 2, threads)) {
+        Ok(l) => out.push(l),
+        Err(e) => tracing::error!("dem bench 32k: {e}"),
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    #[ignore = "benchmark: run with --ignored --nocapture"]
+    fn bench_lines() {
+        for t in [1, 2] {
+            for l in super::bench(t, true) {
+                println!("{l}");
+            }
+        }
+    }
 }

@@ -31,9 +31,26 @@ impl<const D: usize> Domain<D> {
         self.hi[k] - self.lo[k]
     }
 
-    /// Minimum image of a separation vector along the periodic axes.
+    /// Minimum image of a separation vector along the periodic axes, for separations of points
+    /// that lie within half a box length of the box (as wrapped points plus drift since the
+    /// last wrap do): one conditional shift per axis, no rounding call.
     #[inline(always)]
     pub fn min_image(&self, d: &mut [f64; D]) {
+        for k in 0..D {
+            if self.periodic[k] {
+                let l = self.hi[k] - self.lo[k];
+                let h = 0.5 * l;
+                if d[k] > h {
+                    d[k] -= l;
+                } else if d[k] < -h {
+                    d[k] += l;
+                }
+            }
+        }
+    }
+
+    /// Minimum image for any separation (rounds; slower).
+    pub fn min_image_any(&self, d: &mut [f64; D]) {
         for k in 0..D {
             if self.periodic[k] {
                 let l = self.hi[k] - self.lo[k];
@@ -275,7 +292,7 @@ pub fn build_half_list<const D: usize>(
                         for k in 0..D {
                             d[k] = x[j][k] - x[i][k];
                         }
-                        domain.min_image(&mut d);
+                        domain.min_image_any(&mut d);
                         if accept(i, j, &d) {
                             row.push(j as u32);
                         }
@@ -359,7 +376,7 @@ mod tests {
                 for k in 0..D {
                     d[k] = x[j][k] - x[i][k];
                 }
-                dom.min_image(&mut d);
+                dom.min_image_any(&mut d);
                 if d.iter().map(|a| a * a).sum::<f64>() < r * r {
                     v.push((i as u32, j as u32));
                 }

@@ -303,6 +303,41 @@ impl<const D: usize> Dem<D> {
         Ok(d)
     }
 
+    /// Recomputes the pair coefficient tables after `materials` or a wall's `mu` changed.
+    pub fn refresh_coefficients(&mut self) {
+        self.coef.clear();
+        for a in &self.materials {
+            for b in &self.materials {
+                self.coef.push(mix(a, b));
+            }
+        }
+        self.wall_coef.clear();
+        for wl in &self.walls {
+            for a in &self.materials {
+                self.wall_coef.push(PairCoef {
+                    mu: wl.mu,
+                    ..mix(a, a)
+                });
+            }
+        }
+    }
+
+    /// Approximate heap bytes held per particle (particle arrays, pair arrays, incidence).
+    pub fn bytes_per_particle(&self) -> f64 {
+        use std::mem::size_of;
+        let n = self.len().max(1) as f64;
+        let per_particle = 4 * size_of::<[f64; D]>() // x, v, f, x_ref
+            + 2 * size_of::<[f64; 3]>() // w, tq
+            + 4 * size_of::<f64>() // r, m, inv_m, inv_i
+            + size_of::<u16>() + size_of::<u64>() + size_of::<u32>() // mat, id, inc_start
+            + 2 * self.walls.len().max(1) * size_of::<[f64; D]>(); // wall_hist, wall_f
+        let per_pair = 2 * size_of::<u32>() // i, j
+            + 2 * size_of::<[f64; D]>() // hist, fpair
+            + size_of::<[f64; 3]>() // cpair
+            + 2 * size_of::<u32>(); // incidence entries
+        (per_particle as f64 * n + per_pair as f64 * self.pairs.len() as f64) / n
+    }
+
     pub fn len(&self) -> usize {
         self.x.len()
     }
