@@ -66,7 +66,15 @@ impl<const D: usize> Domain<D> {
             if self.periodic[k] {
                 let l = self.hi[k] - self.lo[k];
                 let mut y = x[k] - self.lo[k];
-                y -= l * (y / l).floor();
+                // one shift covers points within a box length of the box (the common case)
+                if y < 0.0 {
+                    y += l;
+                } else if y >= l {
+                    y -= l;
+                }
+                if !(0.0..l).contains(&y) {
+                    y -= l * (y / l).floor();
+                }
                 // `floor` can leave y == l by rounding; fold it back.
                 if y >= l {
                     y -= l;
@@ -130,8 +138,9 @@ impl<const D: usize> Grid<D> {
     fn coords(&self, x: &[f64; D]) -> [usize; D] {
         let mut c = [0usize; D];
         for k in 0..D {
-            let t = ((x[k] - self.origin[k]) * self.inv_w[k]).floor();
-            let t = if t < 0.0 { 0.0 } else { t };
+            // truncation is floor for t >= 0; negative (and NaN) t map to cell 0
+            let t = (x[k] - self.origin[k]) * self.inv_w[k];
+            let t = if t > 0.0 { t } else { 0.0 };
             c[k] = (t as usize).min(self.n[k] - 1);
         }
         c
@@ -184,6 +193,16 @@ pub fn build_half_list<const D: usize>(
             return Err(CellError::NonFinite { index: i });
         }
     }
+    // wrapped copies: separations of wrapped points need only one shift per periodic axis
+    let x: Vec<[f64; D]> = x
+        .iter()
+        .map(|p| {
+            let mut q = *p;
+            domain.wrap(&mut q);
+            q
+        })
+        .collect();
+    let x = &x[..];
     let mut origin = [0.0; D];
     let mut inv_w = [0.0; D];
     let mut ncell = [1usize; D];
@@ -223,9 +242,7 @@ pub fn build_half_list<const D: usize>(
     };
     // Counting sort into cells (stable: increasing index within a cell).
     for (i, p) in x.iter().enumerate() {
-        let mut q = *p;
-        domain.wrap(&mut q);
-        let c = grid.linear(&grid.coords(&q)) as u32;
+        let c = grid.linear(&grid.coords(p)) as u32;
         grid.cell_of[i] = c;
         grid.start[c as usize + 1] += 1;
     }
@@ -260,9 +277,7 @@ pub fn build_half_list<const D: usize>(
             let mut cells: Vec<usize> = Vec::with_capacity(nst);
             let mut row: Vec<u32> = Vec::new();
             for i in ch * BUILD_CHUNK..((ch + 1) * BUILD_CHUNK).min(n) {
-                let mut xi = x[i];
-                domain.wrap(&mut xi);
-                let ci = grid.coords(&xi);
+                let ci = grid.coords(&x[i]);
                 cells.clear();
                 'st: for o in &offsets {
                     let mut cc = [0usize; D];
@@ -292,7 +307,7 @@ pub fn build_half_list<const D: usize>(
                         for k in 0..D {
                             d[k] = x[j][k] - x[i][k];
                         }
-                        domain.min_image_any(&mut d);
+                        domain.min_image(&mut d);
                         if accept(i, j, &d) {
                             row.push(j as u32);
                         }

@@ -153,7 +153,7 @@ struct View<'a, const D: usize> {
     v: &'a [[f64; D]],
     w: &'a [[f64; 3]],
     r: &'a [f64],
-    m: &'a [f64],
+    inv_m: &'a [f64],
     mat: &'a [u16],
 }
 
@@ -419,13 +419,18 @@ impl<const D: usize> Dem<D> {
     /// Evaluates all forces and torques at the current positions and (half-step) velocities.
     /// `dt` is the step the tangential histories advance by (0 at initialisation).
     pub fn compute_forces(&mut self, dt: f64) -> Result<(), StepError> {
+        self.forces_and_kick(dt, 0.0)
+    }
+
+    /// [`Dem::compute_forces`] followed by the closing half kick `v += h F/m`, `ω += h T/I`.
+    fn forces_and_kick(&mut self, dt: f64, h: f64) -> Result<(), StepError> {
         let ratio = match self.model {
             Model::Linear => self.pair_pass(Linear, dt),
             Model::Hertz => self.pair_pass(Hertz, dt),
         };
         let wall_sum = match self.model {
-            Model::Linear => self.particle_pass(Linear, dt),
-            Model::Hertz => self.particle_pass(Hertz, dt),
+            Model::Linear => self.particle_pass(Linear, dt, h),
+            Model::Hertz => self.particle_pass(Hertz, dt, h),
         };
         let (wratio, wall_forces, bad) = wall_sum;
         for (wl, fw) in self.walls.iter_mut().zip(wall_forces) {
@@ -455,7 +460,7 @@ impl<const D: usize> Dem<D> {
             v: &self.v,
             w: &self.w,
             r: &self.r,
-            m: &self.m,
+            inv_m: &self.inv_m,
             mat: &self.mat,
         };
         let dom = self.domain;
@@ -508,17 +513,17 @@ impl<const D: usize> Dem<D> {
         &mut self,
         law: L,
         dt: f64,
+        h: f64,
     ) -> (f64, Vec<[f64; D]>, Option<usize>) {
         let nw = self.walls.len();
         let nm = self.materials.len();
         let walls = &self.walls;
         let wall_coef = &self.wall_coef;
-        let (x, v, w, r, m, inv_i, mat) = (
+        let (x, r, m, inv_m, inv_i, mat) = (
             &self.x,
-            &self.v,
-            &self.w,
             &self.r,
             &self.m,
+            &self.inv_m,
             &self.inv_i,
             &self.mat,
         );
@@ -532,8 +537,10 @@ impl<const D: usize> Dem<D> {
             .zip(self.tq.par_chunks_mut(PCHUNK))
             .zip(self.wall_hist.par_chunks_mut(wchunk))
             .zip(self.wall_f.par_chunks_mut(wchunk))
+            .zip(self.v.par_chunks_mut(PCHUNK))
+            .zip(self.w.par_chunks_mut(PCHUNK))
             .enumerate()
-            .map(|(ch, (((fs, ts), whs), wfs))| {
+            .map(|(ch, (((((fs, ts), whs), wfs), vs), ws))| {
                 let base = ch * PCHUNK;
                 let mut wsum = vec![[0.0; D]; nw];
                 let mut worst = 0.0f64;
@@ -562,8 +569,8 @@ impl<const D: usize> Dem<D> {
                             wl,
                             cf,
                             &x[i],
-                            &v[i],
-                            &w[i],
+                            &vs[k],
+                            &ws[k],
                             r[i],
                             m[i],
                             dt,
@@ -579,10 +586,10 @@ impl<const D: usize> Dem<D> {
                         dmax = dmax.max(q * r[i]);
                     }
                     if c > 0.0 {
-                        f = axpy(&f, -c * m[i], &v[i]);
+                        f = axpy(&f, -c * m[i], &vs[k]);
                         let ii = 1.0 / inv_i[i];
                         for a in 0..3 {
-                            t[a] -= c * ii * w[i][a];
+                            t[a] -= c * ii * ws[k][a];
                         }
                     }
                     if bad.is_none()
@@ -592,8 +599,18 @@ impl<const D: usize> Dem<D> {
                     {
                         bad = Some(i);
                     }
+                    if D == 2 {
+                        t = [0.0, 0.0, t[2]];
+                    }
                     fs[k] = f;
-                    ts[k] = if D == 2 { [0.0, 0.0, t[2]] } else { t };
+                    ts[k] = t;
+                    // closing half kick of velocity Verlet, fused into this pass
+                    if h != 0.0 {
+                        vs[k] = axpy(&vs[k], h * inv_m[i], &f);
+                        for a in 0..3 {
+                            ws[k][a] += h * inv_i[i] * t[a];
+                        }
+                    }
                 }
                 (worst, dmax, wsum, bad)
             })
@@ -617,48 +634,56 @@ impl<const D: usize> Dem<D> {
     /// Advances one velocity-Verlet step of `dt` seconds.
     pub fn step(&mut self, dt: f64) -> Result<(), StepError> {
         let h = 0.5 * dt;
-        self.x
+        let dom = self.domain;
+        let (inv_m, inv_i, f, tq) = (&self.inv_m, &self.inv_i, &self.f, &self.tq);
+        let x_ref = &self.skin_state.x_ref;
+        let track = x_ref.len() == self.x.len();
+        // opening half kick and drift, with the largest squared displacement since the last
+        // neighbour-list build (NaN-propagating)
+        let moved2 = self
+            .x
             .par_chunks_mut(PCHUNK)
             .zip(self.v.par_chunks_mut(PCHUNK))
             .zip(self.w.par_chunks_mut(PCHUNK))
             .enumerate()
-            .for_each(|(ch, ((xs, vs), ws))| {
+            .map(|(ch, ((xs, vs), ws))| {
                 let base = ch * PCHUNK;
+                let mut worst = 0.0f64;
                 for k in 0..xs.len() {
                     let i = base + k;
-                    vs[k] = axpy(&vs[k], h * self.inv_m[i], &self.f[i]);
+                    vs[k] = axpy(&vs[k], h * inv_m[i], &f[i]);
                     for a in 0..3 {
-                        ws[k][a] += h * self.inv_i[i] * self.tq[i][a];
+                        ws[k][a] += h * inv_i[i] * tq[i][a];
                     }
                     xs[k] = axpy(&xs[k], dt, &vs[k]);
+                    if track {
+                        let mut d = sub(&xs[k], &x_ref[i]);
+                        dom.min_image(&mut d);
+                        let d2 = dot(&d, &d);
+                        worst = if d2.is_nan() { f64::NAN } else { worst.max(d2) };
+                    }
                 }
-            });
+                worst
+            })
+            .reduce(
+                || 0.0,
+                |a, b| {
+                    if a.is_nan() || b.is_nan() {
+                        f64::NAN
+                    } else {
+                        a.max(b)
+                    }
+                },
+            );
         for wl in self.walls.iter_mut() {
             let sgn = if wl.upper { -1.0 } else { 1.0 };
             wl.pos += sgn * wl.vn * dt;
         }
-        if self
-            .skin_state
-            .needs_rebuild(&self.domain, &self.x, self.skin)
-        {
+        let half_skin = 0.5 * self.skin;
+        if !track || moved2.is_nan() || moved2 > half_skin * half_skin {
             self.rebuild()?;
         }
-        self.compute_forces(dt)?;
-        self.x
-            .par_chunks_mut(PCHUNK)
-            .zip(self.v.par_chunks_mut(PCHUNK))
-            .zip(self.w.par_chunks_mut(PCHUNK))
-            .enumerate()
-            .for_each(|(ch, ((_xs, vs), ws))| {
-                let base = ch * PCHUNK;
-                for k in 0..vs.len() {
-                    let i = base + k;
-                    vs[k] = axpy(&vs[k], h * self.inv_m[i], &self.f[i]);
-                    for a in 0..3 {
-                        ws[k][a] += h * self.inv_i[i] * self.tq[i][a];
-                    }
-                }
-            });
+        self.forces_and_kick(dt, h)?;
         self.update_servos();
         self.steps += 1;
         Ok(())
@@ -900,8 +925,7 @@ fn pair_kernel<L: ContactLaw, const D: usize>(
     let vrel = sub(&sub(&p.v[i], &p.v[j]), &cross_wr(&wsum, &n));
     let vn = dot(&vrel, &n);
     let vt = axpy(&vrel, -vn, &n);
-    let (mi, mj) = (p.m[i], p.m[j]);
-    let meff = mi * mj / (mi + mj);
+    let meff = 1.0 / (p.inv_m[i] + p.inv_m[j]);
     let reff = ri * rj / rs;
     let c = &coef[p.mat[i] as usize * nm + p.mat[j] as usize];
     let (fnm, kt) = law.normal_and_kt(c, delta, vn, meff, reff);
