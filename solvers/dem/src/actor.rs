@@ -230,6 +230,7 @@ pub static PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "skin", unit: "diameters", default: "0.1", doc: "Verlet skin as a fraction of the largest diameter" },
     ParamDoc { name: "max_overlap", unit: "radii", default: "0.1", doc: "overlap beyond this fraction of the smaller radius is an instability" },
     ParamDoc { name: "dt_fraction", unit: "1", default: "0.05", doc: "step = fraction x contact duration of the stiffest pair" },
+    ParamDoc { name: "sort_particles", unit: "", default: "true", doc: "reorder particles cell by cell at neighbour-list rebuilds for memory locality (outputs carry ids)" },
     ParamDoc { name: "hertz_ref_overlap", unit: "radii", default: "0.01", doc: "hertz: overlap at which the stable-step stiffness is linearised (or the largest present)" },
 ];
 

@@ -1,12 +1,14 @@
-//! `grainflow bench dem`: dense, sheared 3D Hertz packings with tangential history.
+//! `grainflow bench dem`: dense 3D Hertz packings with tangential history, slowly sheared.
 //!
 //! Preparation (not timed): seeded random loose packing of bidisperse spheres (radii
 //! `(1 ± 0.2) d̃ / 2`, half each) in a fully periodic cube, affine compression with frictionless
 //! contacts and background damping until the coordination number reaches about six, relaxation;
 //! the 32,000-sphere packing is the 4,000 one replicated 2 × 2 × 2. Timed: `μ_p = 0.3`, Hertz
 //! with history (`k_t = k_n / 2`), Verlet skin 0.1 d, driven by a Kolmogorov body force
-//! `a_x = A sin(2π y / L)` that keeps the packing in steady shear (the forcing is a velocity
-//! update between steps, O(N)).
+//! `a_x = A sin(2π y / L)` (a velocity update between steps, O(N)). The jammed frictional
+//! packing only creeps under it, so the list is rebuilt rarely (`steps_per_rebuild`); the
+//! `_rebuild20` lines force a rebuild (with particle sort) every 20 steps to bound the cost of a
+//! faster shear flow, such as the LAMMPS reference's simple shear.
 //!
 //! Each line reports particle-steps per second, the contacts per particle, the pairs per
 //! particle in the half list, steps per neighbour-list rebuild and heap bytes per particle.
@@ -69,6 +71,7 @@ pub fn dense_packing(n: usize, seed: u64, z_target: f64) -> Result<Dem<3>, Strin
     );
     s.particles = parts;
     s.global_damping = 0.0;
+    s.sort_particles = true;
     let mut d = Dem::new(s)?;
     let dt = d.stable_step();
     // affine compression: strain per step, slowing down as contacts build up
@@ -147,6 +150,7 @@ fn replicate(d: &Dem<3>, m: usize) -> Result<Dem<3>, String> {
         },
     );
     s.particles = parts;
+    s.sort_particles = true;
     Dem::new(s)
 }
 
@@ -160,7 +164,15 @@ fn force_shear(d: &mut Dem<3>, amp: f64, dt: f64) {
     }
 }
 
-fn timed(name: &str, mut d: Dem<3>, steps: u64, threads: usize) -> Result<BenchLine, String> {
+/// Times `steps` steps; `rebuild_every` forces a neighbour-list rebuild (with particle sort)
+/// at that interval, bounding the cost of faster shear flows whose skin is crossed sooner.
+fn timed(
+    name: &str,
+    mut d: Dem<3>,
+    steps: u64,
+    threads: usize,
+    rebuild_every: Option<u64>,
+) -> Result<BenchLine, String> {
     d.materials = vec![material(0.3)];
     d.refresh_coefficients();
     let dt = d.stable_step();
@@ -183,7 +195,10 @@ fn timed(name: &str, mut d: Dem<3>, steps: u64, threads: usize) -> Result<BenchL
     let c0 = process_cpu_s();
     let t0 = Instant::now();
     pool.install(|| -> Result<(), String> {
-        for _ in 0..steps {
+        for k in 0..steps {
+            if rebuild_every.is_some_and(|e| k % e == 0) {
+                d.rebuild()?;
+            }
             force_shear(&mut d, amp, dt);
             d.step(dt)?;
         }
@@ -235,13 +250,30 @@ pub fn bench(threads: usize, quick: bool) -> Vec<BenchLine> {
             return out;
         }
     };
-    match timed("dem_hertz_shear_4k", base.clone(), steps, threads) {
-        Ok(l) => out.push(l),
-        Err(e) => tracing::error!("dem bench 4k: {e}"),
-    }
-    match replicate(&base, 2).and_then(|d| timed("dem_hertz_shear_32k", d, steps / 2, threads)) {
-        Ok(l) => out.push(l),
-        Err(e) => tracing::error!("dem bench 32k: {e}"),
+    let big = match replicate(&base, 2) {
+        Ok(d) => Some(d),
+        Err(e) => {
+            tracing::error!("dem bench 32k: {e}");
+            None
+        }
+    };
+    let cases = [
+        ("dem_hertz_dense_4k", Some(&base), steps, None),
+        ("dem_hertz_dense_4k_rebuild20", Some(&base), steps, Some(20)),
+        ("dem_hertz_dense_32k", big.as_ref(), steps / 2, None),
+        (
+            "dem_hertz_dense_32k_rebuild20",
+            big.as_ref(),
+            steps / 2,
+            Some(20),
+        ),
+    ];
+    for (name, d, k, every) in cases {
+        let Some(d) = d else { continue };
+        match timed(name, d.clone(), k, threads, every) {
+            Ok(l) => out.push(l),
+            Err(e) => tracing::error!("dem bench {name}: {e}"),
+        }
     }
     out
 }

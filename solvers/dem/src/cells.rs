@@ -120,6 +120,11 @@ impl std::fmt::Display for CellError {
 /// Largest number of cells per axis (bounds memory for sparse, spread-out point sets).
 const MAX_CELLS_PER_AXIS: usize = 1 << 10;
 
+/// Cells are `range / STENCIL` wide and the stencil spans `STENCIL` cells each way (125 half-size
+/// cells hold 42 % less volume than 27 full-size ones; the finer cells also give a better
+/// particle order for [`cell_order`]).
+const STENCIL: usize = 2;
+
 /// Points per chunk of `i` in the parallel build (fixed, so the output is thread independent).
 const BUILD_CHUNK: usize = 2048;
 
@@ -188,86 +193,34 @@ pub fn build_half_list<const D: usize>(
     if n == 0 {
         return Ok(PairList::default());
     }
-    for (i, p) in x.iter().enumerate() {
-        if p.iter().any(|c| !c.is_finite()) {
-            return Err(CellError::NonFinite { index: i });
-        }
-    }
     // wrapped copies: separations of wrapped points need only one shift per periodic axis
-    let x: Vec<[f64; D]> = x
-        .iter()
-        .map(|p| {
-            let mut q = *p;
-            domain.wrap(&mut q);
-            q
-        })
-        .collect();
+    let x = wrapped(domain, x)?;
     let x = &x[..];
-    let mut origin = [0.0; D];
-    let mut inv_w = [0.0; D];
-    let mut ncell = [1usize; D];
-    for k in 0..D {
-        let (lo, len) = if domain.periodic[k] {
-            let l = domain.length(k);
-            if l < 2.0 * range {
-                return Err(CellError::BoxTooSmall {
-                    axis: k,
-                    length: l,
-                    range,
-                });
-            }
-            (domain.lo[k], l)
-        } else {
-            let mut lo = f64::INFINITY;
-            let mut hi = f64::NEG_INFINITY;
-            for p in x {
-                lo = lo.min(p[k]);
-                hi = hi.max(p[k]);
-            }
-            (lo, (hi - lo).max(range))
-        };
-        let m = ((len / range).floor() as usize).clamp(1, MAX_CELLS_PER_AXIS);
-        origin[k] = lo;
-        ncell[k] = m;
-        inv_w[k] = m as f64 / len;
-    }
-    let total: usize = ncell.iter().product();
-    let mut grid = Grid {
-        origin,
-        inv_w,
-        n: ncell,
-        start: vec![0; total + 1],
-        order: vec![0; n],
-        cell_of: vec![0; n],
-    };
-    // Counting sort into cells (stable: increasing index within a cell).
-    for (i, p) in x.iter().enumerate() {
-        let c = grid.linear(&grid.coords(p)) as u32;
-        grid.cell_of[i] = c;
-        grid.start[c as usize + 1] += 1;
-    }
-    for c in 0..total {
-        grid.start[c + 1] += grid.start[c];
-    }
-    let mut fill = grid.start.clone();
-    for i in 0..n {
-        let c = grid.cell_of[i] as usize;
-        grid.order[fill[c] as usize] = i as u32;
-        fill[c] += 1;
-    }
+    let grid = make_grid(domain, x, range, range / STENCIL as f64)?;
 
-    // Neighbour-cell stencil offsets (3^D), deduplicated per cell at use.
+    // Stencil: offsets in [-STENCIL, STENCIL]^D whose cells can hold a point within `range` (the gap between
+    // the cells is below `range`). Duplicates arise only on periodic axes with fewer than `2 STENCIL + 1`
+    // cells; they are removed per cell then.
     let mut offsets: Vec<[i64; D]> = Vec::new();
-    let nst = 3usize.pow(D as u32);
+    let side = 2 * STENCIL + 1;
+    let nst = side.pow(D as u32);
     for s in 0..nst {
         let mut o = [0i64; D];
         let mut t = s;
         for ok in o.iter_mut() {
-            *ok = (t % 3) as i64 - 1;
-            t /= 3;
+            *ok = (t % side) as i64 - STENCIL as i64;
+            t /= side;
         }
-        offsets.push(o);
+        let mut gap2 = 0.0;
+        for k in 0..D {
+            let g = (o[k].abs() - 1).max(0) as f64 / grid.inv_w[k];
+            gap2 += g * g;
+        }
+        if gap2 < range * range {
+            offsets.push(o);
+        }
     }
+    let dedupe = (0..D).any(|k| domain.periodic[k] && grid.n[k] < side);
 
     let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BUILD_CHUNK))
         .into_par_iter()
@@ -276,33 +229,48 @@ pub fn build_half_list<const D: usize>(
             let mut oj = Vec::new();
             let mut cells: Vec<usize> = Vec::with_capacity(nst);
             let mut row: Vec<u32> = Vec::new();
+            let mut last_cell = usize::MAX;
             for i in ch * BUILD_CHUNK..((ch + 1) * BUILD_CHUNK).min(n) {
                 let ci = grid.coords(&x[i]);
-                cells.clear();
-                'st: for o in &offsets {
+                let li = grid.linear(&ci);
+                // consecutive points in one cell (the common case for cell-sorted points)
+                // share the neighbour-cell list
+                if li != last_cell {
+                    last_cell = li;
+                    cells.clear();
+                }
+                'st: for o in offsets
+                    .iter()
+                    .take(if cells.is_empty() { offsets.len() } else { 0 })
+                {
                     let mut cc = [0usize; D];
                     for k in 0..D {
                         let m = grid.n[k] as i64;
                         let mut v = ci[k] as i64 + o[k];
                         if domain.periodic[k] {
-                            v = v.rem_euclid(m);
+                            while v < 0 {
+                                v += m;
+                            }
+                            while v >= m {
+                                v -= m;
+                            }
                         } else if v < 0 || v >= m {
                             continue 'st;
                         }
                         cc[k] = v as usize;
                     }
                     let l = grid.linear(&cc);
-                    if !cells.contains(&l) {
+                    if !dedupe || !cells.contains(&l) {
                         cells.push(l);
                     }
                 }
                 row.clear();
                 for &c in &cells {
-                    for &j in &grid.order[grid.start[c] as usize..grid.start[c + 1] as usize] {
+                    let members = &grid.order[grid.start[c] as usize..grid.start[c + 1] as usize];
+                    // members increase: skip the ones not above i at once
+                    let first = members.partition_point(|&j| j as usize <= i);
+                    for &j in &members[first..] {
                         let j = j as usize;
-                        if j <= i {
-                            continue;
-                        }
                         let mut d = [0.0; D];
                         for k in 0..D {
                             d[k] = x[j][k] - x[i][k];
@@ -332,6 +300,104 @@ pub fn build_half_list<const D: usize>(
         out.j.extend_from_slice(&cj);
     }
     Ok(out)
+}
+
+/// Bins wrapped, finite points into cells no smaller than `cell` (CSR, stable within a cell);
+/// periodic axes must be at least `2 range` long.
+fn make_grid<const D: usize>(
+    domain: &Domain<D>,
+    x: &[[f64; D]],
+    range: f64,
+    cell: f64,
+) -> Result<Grid<D>, CellError> {
+    let n = x.len();
+    let mut origin = [0.0; D];
+    let mut inv_w = [0.0; D];
+    let mut ncell = [1usize; D];
+    for k in 0..D {
+        let (lo, len) = if domain.periodic[k] {
+            let l = domain.length(k);
+            if l < 2.0 * range {
+                return Err(CellError::BoxTooSmall {
+                    axis: k,
+                    length: l,
+                    range,
+                });
+            }
+            (domain.lo[k], l)
+        } else {
+            let mut lo = f64::INFINITY;
+            let mut hi = f64::NEG_INFINITY;
+            for p in x {
+                lo = lo.min(p[k]);
+                hi = hi.max(p[k]);
+            }
+            (lo, (hi - lo).max(cell))
+        };
+        let m = ((len / cell).floor() as usize).clamp(1, MAX_CELLS_PER_AXIS);
+        origin[k] = lo;
+        ncell[k] = m;
+        inv_w[k] = m as f64 / len;
+    }
+    let total: usize = ncell.iter().product();
+    let mut grid = Grid {
+        origin,
+        inv_w,
+        n: ncell,
+        start: vec![0; total + 1],
+        order: vec![0; n],
+        cell_of: vec![0; n],
+    };
+    // Counting sort into cells (stable: increasing index within a cell).
+    for (i, p) in x.iter().enumerate() {
+        let c = grid.linear(&grid.coords(p)) as u32;
+        grid.cell_of[i] = c;
+        grid.start[c as usize + 1] += 1;
+    }
+    for c in 0..total {
+        grid.start[c + 1] += grid.start[c];
+    }
+    let mut fill = grid.start.clone();
+    for i in 0..n {
+        let c = grid.cell_of[i] as usize;
+        grid.order[fill[c] as usize] = i as u32;
+        fill[c] += 1;
+    }
+
+    Ok(grid)
+}
+
+/// Wraps and validates points (see [`build_half_list`]).
+fn wrapped<const D: usize>(domain: &Domain<D>, x: &[[f64; D]]) -> Result<Vec<[f64; D]>, CellError> {
+    for (i, p) in x.iter().enumerate() {
+        if p.iter().any(|c| !c.is_finite()) {
+            return Err(CellError::NonFinite { index: i });
+        }
+    }
+    Ok(x.iter()
+        .map(|p| {
+            let mut q = *p;
+            domain.wrap(&mut q);
+            q
+        })
+        .collect())
+}
+
+/// A cache-friendly order of the points: cell by cell (the cells [`build_half_list`] uses for
+/// this `range`, last axis slowest), increasing index within a cell. `order[new] = old`.
+pub fn cell_order<const D: usize>(
+    domain: &Domain<D>,
+    x: &[[f64; D]],
+    range: f64,
+) -> Result<Vec<u32>, CellError> {
+    if !(range.is_finite() && range > 0.0) {
+        return Err(CellError::BadRange(range));
+    }
+    if x.is_empty() {
+        return Ok(Vec::new());
+    }
+    let x = wrapped(domain, x)?;
+    Ok(make_grid(domain, &x, range, range / STENCIL as f64)?.order)
 }
 
 /// Verlet-skin bookkeeping: the positions at the last build.

@@ -48,6 +48,13 @@ pub struct DemParams {
     /// Hertz: overlap (fraction of radius) at which the stable-step stiffness is taken.
     #[serde(default = "default_ref_overlap")]
     pub hertz_ref_overlap: f64,
+    /// Reorder particles cell by cell at neighbour-list rebuilds (speed; ids are kept).
+    #[serde(default = "default_true")]
+    pub sort_particles: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 fn default_dim() -> u8 {
@@ -643,6 +650,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
     s.max_overlap = p.max_overlap;
     s.dt_fraction = p.dt_fraction;
     s.hertz_ref_overlap = p.hertz_ref_overlap;
+    s.sort_particles = p.sort_particles;
     Ok(s)
 }
 

@@ -16,7 +16,7 @@
 //! inertia `m r² / 2`, forces per unit thickness (N/m). 3D spheres: `m = (4/3) ρ π r³`,
 //! `I = (2/5) m r²`.
 
-use crate::cells::{build_half_list, Domain, PairList, Skin};
+use crate::cells::{build_half_list, cell_order, Domain, PairList, Skin};
 use crate::geom::{add, axpy, comp, cross_rf, cross_wr, dot, scale, sub};
 use crate::model::{hertz::Hertz, linear::Linear, tangential, ContactLaw, Model, PairCoef};
 use rayon::prelude::*;
@@ -130,6 +130,9 @@ pub struct Dem<const D: usize> {
     /// Hertz: overlap (fraction of radius) at which the stiffness for the stable step is taken,
     /// unless a larger overlap is present.
     pub hertz_ref_overlap: f64,
+    /// Reorder particles cell by cell at every neighbour-list rebuild (memory locality). Array
+    /// indices then change over a run; `id` keeps each particle's identity.
+    pub sort_particles: bool,
 
     pub pairs: PairList,
     /// Tangential history per pair of `pairs`.
@@ -182,6 +185,8 @@ pub struct Setup<const D: usize> {
     pub max_overlap: f64,
     pub dt_fraction: f64,
     pub hertz_ref_overlap: f64,
+    /// See [`Dem::sort_particles`].
+    pub sort_particles: bool,
 }
 
 impl<const D: usize> Setup<D> {
@@ -198,6 +203,7 @@ impl<const D: usize> Setup<D> {
             max_overlap: 0.1,
             dt_fraction: 0.05,
             hertz_ref_overlap: 0.01,
+            sort_particles: false,
         }
     }
 }
@@ -275,6 +281,7 @@ impl<const D: usize> Dem<D> {
             max_overlap: s.max_overlap,
             dt_fraction: s.dt_fraction,
             hertz_ref_overlap: s.hertz_ref_overlap,
+            sort_particles: s.sort_particles,
             pairs: PairList::default(),
             hist: Vec::new(),
             fpair: Vec::new(),
@@ -355,6 +362,10 @@ impl<const D: usize> Dem<D> {
         let rmax = self.r.iter().cloned().fold(0.0, f64::max);
         let skin = self.skin;
         let range = 2.0 * rmax + skin;
+        if self.sort_particles && self.x.len() > 1 {
+            let order = cell_order(&dom, &self.x, range).map_err(|e| e.to_string())?;
+            self.permute(&order);
+        }
         let r = &self.r;
         let new = if self.x.len() < 2 {
             PairList::default()
@@ -390,6 +401,66 @@ impl<const D: usize> Dem<D> {
         self.skin_state.record(&self.x);
         self.rebuilds += 1;
         Ok(())
+    }
+
+    /// Reorders particles: new index `k` holds old particle `order[k]`. Pair histories are
+    /// renumbered (a pair whose order flips negates its `Δs`, which is `i`'s displacement
+    /// relative to `j`) and re-sorted, so the next rebuild carries them as usual.
+    fn permute(&mut self, order: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let old = std::mem::take(v);
+            *v = order.iter().map(|&o| old[o as usize]).collect();
+        }
+        let n = self.x.len();
+        if order.len() != n {
+            return;
+        }
+        apply(&mut self.id, order);
+        apply(&mut self.x, order);
+        apply(&mut self.v, order);
+        apply(&mut self.w, order);
+        apply(&mut self.f, order);
+        apply(&mut self.tq, order);
+        apply(&mut self.r, order);
+        apply(&mut self.m, order);
+        apply(&mut self.inv_m, order);
+        apply(&mut self.inv_i, order);
+        apply(&mut self.mat, order);
+        let slots = self.walls.len().max(1);
+        for v in [&mut self.wall_hist, &mut self.wall_f] {
+            let old = std::mem::take(v);
+            *v = order
+                .iter()
+                .flat_map(|&o| {
+                    old[o as usize * slots..(o as usize + 1) * slots]
+                        .iter()
+                        .copied()
+                })
+                .collect();
+        }
+        let mut inv = vec![0u32; n];
+        for (k, &o) in order.iter().enumerate() {
+            inv[o as usize] = k as u32;
+        }
+        let mut pairs: Vec<(u64, [f64; D])> = self
+            .pairs
+            .i
+            .iter()
+            .zip(&self.pairs.j)
+            .zip(&self.hist)
+            .map(|((&i, &j), h)| {
+                let (a, b) = (inv[i as usize], inv[j as usize]);
+                if a < b {
+                    (((a as u64) << 32) | b as u64, *h)
+                } else {
+                    (((b as u64) << 32) | a as u64, scale(h, -1.0))
+                }
+            })
+            .collect();
+        pairs.sort_unstable_by_key(|p| p.0);
+        self.pairs.i = pairs.iter().map(|p| (p.0 >> 32) as u32).collect();
+        self.pairs.j = pairs.iter().map(|p| p.0 as u32).collect();
+        self.hist = pairs.into_iter().map(|p| p.1).collect();
     }
 
     /// CSR of the pairs each particle belongs to: entry `p << 1 | side` (side 1: the particle is
@@ -982,10 +1053,17 @@ fn wall_kernel<L: ContactLaw, const D: usize>(
     (f, [-r * cn[0], -r * cn[1], -r * cn[2]], delta / r)
 }
 
-/// Snapshot of the mutable state (constant data — radii, masses, materials — is rebuilt from the
-/// configuration). Vectors are flattened so the layout is independent of `D`.
+/// Snapshot of the mutable state (materials and walls' configuration come from the
+/// configuration). Per-particle constants are included because particle sorting reorders them.
+/// Vectors are flattened so the layout is independent of `D`.
 #[derive(Serialize, Deserialize)]
 pub struct DemState {
+    pub id: Vec<u64>,
+    pub r: Vec<f64>,
+    pub m: Vec<f64>,
+    pub inv_m: Vec<f64>,
+    pub inv_i: Vec<f64>,
+    pub mat: Vec<u16>,
     pub x: Vec<f64>,
     pub v: Vec<f64>,
     pub w: Vec<f64>,
@@ -1029,6 +1107,12 @@ fn unflat<const K: usize>(v: &[f64], n: usize, what: &str) -> Result<Vec<[f64; K
 impl<const D: usize> Dem<D> {
     pub fn state(&self) -> DemState {
         DemState {
+            id: self.id.clone(),
+            r: self.r.clone(),
+            m: self.m.clone(),
+            inv_m: self.inv_m.clone(),
+            inv_i: self.inv_i.clone(),
+            mat: self.mat.clone(),
             x: flat(&self.x),
             v: flat(&self.v),
             w: flat(&self.w),
@@ -1063,6 +1147,27 @@ impl<const D: usize> Dem<D> {
         if s.pi.iter().chain(&s.pj).any(|&k| k as usize >= n) {
             return Err("snapshot pair index out of range".into());
         }
+        for (what, len) in [
+            ("id", s.id.len()),
+            ("r", s.r.len()),
+            ("m", s.m.len()),
+            ("inv_m", s.inv_m.len()),
+            ("inv_i", s.inv_i.len()),
+            ("mat", s.mat.len()),
+        ] {
+            if len != n {
+                return Err(format!("snapshot `{what}` has {len} entries, expected {n}"));
+            }
+        }
+        if s.mat.iter().any(|&k| k as usize >= self.materials.len()) {
+            return Err("snapshot material index out of range".into());
+        }
+        self.id = s.id;
+        self.r = s.r;
+        self.m = s.m;
+        self.inv_m = s.inv_m;
+        self.inv_i = s.inv_i;
+        self.mat = s.mat;
         self.x = unflat(&s.x, n, "x")?;
         self.v = unflat(&s.v, n, "v")?;
         self.w = unflat(&s.w, n, "w")?;
@@ -1116,6 +1221,22 @@ impl<const D: usize> Dem<D> {
             }
         }
         (f, t)
+    }
+
+    /// Sum of the tangential force magnitudes over particle pairs at the last evaluation.
+    pub fn tangential_force_sum(&self) -> f64 {
+        (0..self.pairs.len())
+            .map(|p| {
+                let f = &self.fpair[p];
+                if f.iter().all(|a| *a == 0.0) {
+                    return 0.0;
+                }
+                let d = self.separation(self.pairs.i[p] as usize, self.pairs.j[p] as usize);
+                let n = scale(&d, 1.0 / dot(&d, &d).sqrt());
+                let ft = axpy(f, -dot(f, &n), &n);
+                dot(&ft, &ft).sqrt()
+            })
+            .sum()
     }
 
     /// Magnitudes of all non-zero contact forces (pairs and walls).
@@ -1241,6 +1362,42 @@ mod tests {
             .count();
         assert!(sticking > 50, "only {sticking} contacts with history");
         assert_eq!(bits(&a), bits(&b));
+    }
+
+    #[test]
+    fn sorting_particles_keeps_the_physics() {
+        let mut a = pile(false);
+        run(&mut a, 20000, false);
+        let mut b = a.clone();
+        b.sort_particles = true;
+        b.rebuild().unwrap();
+        assert!(
+            b.id.iter().zip(0u64..).any(|(&i, k)| i != k),
+            "order unchanged"
+        );
+        // histories moved with their pairs (and flipped sign where the pair order flipped)
+        // (re-evaluated with dt = 0 on both: a sliding contact's stored Δs is frozen, so the
+        // forces of the last step are not a function of the stored state alone)
+        let mut a0 = a.clone();
+        a0.compute_forces(0.0).unwrap();
+        let mut b0 = b.clone();
+        b0.compute_forces(0.0).unwrap();
+        let (fa, fb) = (a0.tangential_force_sum(), b0.tangential_force_sum());
+        assert!(fa > 0.0);
+        assert!((fa - fb).abs() <= 1e-12 * fa, "{fa} {fb}");
+        run(&mut a, 200, false);
+        run(&mut b, 200, false);
+        // same trajectories up to summation-order rounding
+        let mut by_id = vec![[0.0; 3]; b.len()];
+        for (k, &i) in b.id.iter().enumerate() {
+            by_id[i as usize] = b.x[k];
+        }
+        let worst =
+            a.x.iter()
+                .zip(&by_id)
+                .map(|(p, q)| crate::geom::norm(&sub(p, q)))
+                .fold(0.0, f64::max);
+        assert!(worst < 1e-12, "positions differ by {worst} m");
     }
 
     #[test]
