@@ -131,8 +131,8 @@ impl<const D: usize> DemActor<D> {
                     continue;
                 }
                 let n = wl.normal();
-                let delta = d.r[i] - d.wall_gap(wl, &d.x[i]);
-                let point = crate::geom::axpy(&d.x[i], -(d.r[i] - 0.5 * delta), &n);
+                // on the wall plane
+                let point = crate::geom::axpy(&d.x[i], -d.wall_gap(wl, &d.x[i]), &n);
                 c.a.push(Body::Wall(wi as u32));
                 c.b.push(Body::Particle(d.id[i]));
                 c.points.push(pad3(&point));
@@ -194,6 +194,14 @@ impl<const D: usize> Actor for DemActor<D> {
             "stress" => FieldData::Vector(d.stress().to_vec()),
             "solid_fraction" => FieldData::Scalar(d.solid_fraction()),
             "contacts" => FieldData::Contacts(self.contact_set()),
+            "particle_stress" => FieldData::TensorOnParticles(d.particle_stress()),
+            "mass" => FieldData::ScalarOnParticles(d.m.clone()),
+            "acceleration" => FieldData::VectorOnParticles(
+                d.f.iter()
+                    .zip(&d.inv_m)
+                    .map(|(f, im)| pad3(&scale(f, *im)))
+                    .collect(),
+            ),
             _ => return Err(ActorError::Fatal(format!("dem has no port `{port}`"))),
         };
         Ok(Field::new(&unit, data))

@@ -895,7 +895,8 @@ impl<const D: usize> Dem<D> {
 
     /// Contact part of the stress tensor by eq. (4.7), `σ_ab = (1/V) Σ_c l_a f_b`, with `l` the
     /// branch vector from `j` to `i` and `f` the force on `i` (compression positive); a wall
-    /// contact's branch runs from the contact point to the particle centre. Row-major 3x3.
+    /// contact's branch runs from the contact point on the wall plane to the particle centre.
+    /// Row-major 3x3.
     pub fn stress(&self) -> [f64; 9] {
         let mut s = [0.0; 9];
         for p in 0..self.pairs.len() {
@@ -931,6 +932,61 @@ impl<const D: usize> Dem<D> {
             *c /= v;
         }
         s
+    }
+
+    /// Average stress of each particle by eq. (2.7), `σ̄^p = (1/Ω_p) Σ_α sym(f^α ⊗ x^α)`, with
+    /// `f^α` the force on the particle at contact `α` and `x^α` the contact point relative to the
+    /// centroid (mid-overlap between particles, on the wall plane for walls); `Ω_p` the particle's volume (3D) or area (2D). Cauchy sign
+    /// convention (tension positive), row-major 3x3. For every pair the two contributions sum to
+    /// `-sym(l ⊗ f)`, so `Σ_p Ω_p σ̄^p = -V sym(σ)` with `σ` of [`Dem::stress`] (eq. 4.7).
+    pub fn particle_stress(&self) -> Vec<[f64; 9]> {
+        let n = self.len();
+        let mut acc = vec![[0.0; 9]; n];
+        let mut add_sym = |i: usize, f: &[f64; D], lever: &[f64; D]| {
+            for a in 0..D {
+                for b in 0..D {
+                    acc[i][a * 3 + b] += 0.5 * (f[a] * lever[b] + f[b] * lever[a]);
+                }
+            }
+        };
+        for p in 0..self.pairs.len() {
+            let f = self.fpair[p];
+            if f.iter().all(|a| *a == 0.0) {
+                continue;
+            }
+            let (i, j) = (self.pairs.i[p] as usize, self.pairs.j[p] as usize);
+            let d = self.separation(i, j);
+            let dist = dot(&d, &d).sqrt();
+            let nrm = scale(&d, 1.0 / dist);
+            let delta = self.r[i] + self.r[j] - dist;
+            add_sym(i, &f, &scale(&nrm, -(self.r[i] - 0.5 * delta)));
+            add_sym(j, &scale(&f, -1.0), &scale(&nrm, self.r[j] - 0.5 * delta));
+        }
+        let nw = self.walls.len();
+        for i in 0..n {
+            for (wi, wl) in self.walls.iter().enumerate() {
+                let f = self.wall_f[i * nw + wi];
+                if f.iter().all(|a| *a == 0.0) {
+                    continue;
+                }
+                // wall contacts act at the wall plane (as in eq. 4.7's branch vector)
+                let h = self.wall_gap(wl, &self.x[i]);
+                add_sym(i, &f, &scale(&wl.normal(), -h));
+            }
+        }
+        let pi = std::f64::consts::PI;
+        for (i, s) in acc.iter_mut().enumerate() {
+            let r = self.r[i];
+            let omega = if D == 2 {
+                pi * r * r
+            } else {
+                4.0 / 3.0 * pi * r * r * r
+            };
+            for c in s.iter_mut() {
+                *c /= omega;
+            }
+        }
+        acc
     }
 
     /// Distance from a point to a wall along its inward normal.
@@ -1398,6 +1454,37 @@ mod tests {
                 .map(|(p, q)| crate::geom::norm(&sub(p, q)))
                 .fold(0.0, f64::max);
         assert!(worst < 1e-12, "positions differ by {worst} m");
+    }
+
+    #[test]
+    fn particle_stresses_sum_to_the_sample_stress() {
+        // Σ_p Ω_p σ̄^p (eq. 2.7) = -V sym(σ) (eq. 4.7), pair by pair and wall by wall
+        let mut d = pile(false);
+        run(&mut d, 20000, false);
+        let ps = d.particle_stress();
+        let pi = std::f64::consts::PI;
+        let mut sum = [0.0; 9];
+        for (i, s) in ps.iter().enumerate() {
+            let om = 4.0 / 3.0 * pi * d.r[i].powi(3);
+            for c in 0..9 {
+                sum[c] += om * s[c];
+            }
+        }
+        let sig = d.stress();
+        let v = d.volume();
+        let scale_ = sig.iter().map(|a| a.abs()).fold(0.0, f64::max) * v;
+        assert!(scale_ > 0.0);
+        for a in 0..3 {
+            for b in 0..3 {
+                let sym = 0.5 * (sig[a * 3 + b] + sig[b * 3 + a]) * v;
+                assert!(
+                    (sum[a * 3 + b] + sym).abs() <= 1e-9 * scale_,
+                    "{a}{b}: {} vs {}",
+                    sum[a * 3 + b],
+                    -sym
+                );
+            }
+        }
     }
 
     #[test]

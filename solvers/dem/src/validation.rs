@@ -14,7 +14,8 @@
 //!    0.5 %.
 //! 5. `oedometer_2d`: ch. 2.4 — 58 disks, servo top wall at 30 kPa, frictionless walls: top and
 //!    bottom reactions = σ × width within 0.5 %, force and moment residuals < 1e-6 of the mean
-//!    contact force.
+//!    contact force; the sample stress by eq. (4.7) and the area-weighted mean particle stress by
+//!    eq. (2.7) equal the applied 30 kPa within 0.5 %.
 //!
 //! Collisions are resolved with a fixed number of steps per contact duration (stated in each
 //! case); the piles and the oedometer use the solver's own stable step.
@@ -507,15 +508,32 @@ pub fn pile<const D: usize>(quick: bool) -> Vec<CheckLine> {
 /// damping are added to reach equilibrium (the thesis does not state its damping).
 pub fn oedometer_2d() -> Vec<CheckLine> {
     let t0 = Instant::now();
-    let names: [&str; 4] = [
+    let names: [&str; 6] = [
         "dem.oedometer_2d.top_reaction_over_stress_width",
         "dem.oedometer_2d.bottom_reaction_over_stress_width",
         "dem.oedometer_2d.max_force_residual_over_mean_force",
         "dem.oedometer_2d.max_moment_residual_over_mean_force_radius",
+        "dem.oedometer_2d.stress_yy_eq4.7_over_applied",
+        "dem.oedometer_2d.mean_particle_stress_yy_eq2.7_over_applied",
     ];
-    let run = || -> Result<[f64; 4], String> {
-        let (res, _) = oedometer_state()?;
-        Ok(res)
+    let run = || -> Result<[f64; 6], String> {
+        let (res, d) = oedometer_state()?;
+        // stress averages over the wall-bounded sample against the applied 30 kPa
+        let sigma = d.stress();
+        let v = d.volume();
+        let ps = d.particle_stress();
+        let mut sum_yy = 0.0;
+        for (i, s) in ps.iter().enumerate() {
+            sum_yy += std::f64::consts::PI * d.r[i] * d.r[i] * s[4];
+        }
+        Ok([
+            res[0],
+            res[1],
+            res[2],
+            res[3],
+            sigma[4] / OEDOMETER_STRESS,
+            -sum_yy / v / OEDOMETER_STRESS,
+        ])
     };
     let w = |t0: Instant| t0.elapsed().as_secs_f64();
     match run() {
@@ -524,22 +542,29 @@ pub fn oedometer_2d() -> Vec<CheckLine> {
             CheckLine::new(names[1], r[1], 1.0, 0.005, ErrorKind::Relative, w(t0)),
             CheckLine::new(names[2], r[2], 1e-6, 0.0, ErrorKind::AtMost, w(t0)),
             CheckLine::new(names[3], r[3], 1e-6, 0.0, ErrorKind::AtMost, w(t0)),
+            CheckLine::new(names[4], r[4], 1.0, 0.005, ErrorKind::Relative, w(t0)),
+            CheckLine::new(names[5], r[5], 1.0, 0.005, ErrorKind::Relative, w(t0)),
         ],
         Err(why) => vec![
             fail(names[0], 1.0, 0.005, ErrorKind::Relative, t0, &why),
             fail(names[1], 1.0, 0.005, ErrorKind::Relative, t0, &why),
             fail(names[2], 1e-6, 0.0, ErrorKind::AtMost, t0, &why),
             fail(names[3], 1e-6, 0.0, ErrorKind::AtMost, t0, &why),
+            fail(names[4], 1.0, 0.005, ErrorKind::Relative, t0, &why),
+            fail(names[5], 1.0, 0.005, ErrorKind::Relative, t0, &why),
         ],
     }
 }
+
+/// Applied stress of the ch. 2.4 oedometer (Pa).
+pub const OEDOMETER_STRESS: f64 = 30e3;
 
 /// Runs the oedometer to equilibrium; returns `[top/σw, bottom/σw, max |ΣF|/⟨|f|⟩,
 /// max |ΣM|/(⟨|f|⟩ ⟨r⟩)]` and the final solver (for the GEM issue's fixtures).
 pub fn oedometer_state() -> Result<([f64; 4], Dem<2>), String> {
     let width = 0.04;
     let height = 0.16;
-    let stress = 30e3;
+    let stress = OEDOMETER_STRESS;
     let lo = [0.0, 0.0];
     let hi = [width, height];
     let mat = Material {
@@ -652,6 +677,12 @@ mod tests {
     #[test]
     fn v5_oedometer_2d() {
         assert_pass(&oedometer_2d());
+    }
+
+    #[test]
+    #[ignore = "the full (non-quick) suite, ~1 min: run with --ignored --nocapture"]
+    fn full_validation() {
+        assert_pass(&validation(false));
     }
 
     #[test]
