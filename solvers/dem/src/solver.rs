@@ -16,7 +16,7 @@
 //! inertia `m r² / 2`, forces per unit thickness (N/m). 3D spheres: `m = (4/3) ρ π r³`,
 //! `I = (2/5) m r²`.
 
-use crate::cells::{build_half_list, Domain, PairList, Skin};
+use crate::cells::{build_half_list, cell_order, Domain, PairList, Skin};
 use crate::geom::{add, axpy, comp, cross_rf, cross_wr, dot, scale, sub};
 use crate::model::{hertz::Hertz, linear::Linear, tangential, ContactLaw, Model, PairCoef};
 use rayon::prelude::*;
@@ -130,6 +130,9 @@ pub struct Dem<const D: usize> {
     /// Hertz: overlap (fraction of radius) at which the stiffness for the stable step is taken,
     /// unless a larger overlap is present.
     pub hertz_ref_overlap: f64,
+    /// Reorder particles cell by cell at every neighbour-list rebuild (memory locality). Array
+    /// indices then change over a run; `id` keeps each particle's identity.
+    pub sort_particles: bool,
 
     pub pairs: PairList,
     /// Tangential history per pair of `pairs`.
@@ -153,7 +156,7 @@ struct View<'a, const D: usize> {
     v: &'a [[f64; D]],
     w: &'a [[f64; 3]],
     r: &'a [f64],
-    m: &'a [f64],
+    inv_m: &'a [f64],
     mat: &'a [u16],
 }
 
@@ -182,6 +185,8 @@ pub struct Setup<const D: usize> {
     pub max_overlap: f64,
     pub dt_fraction: f64,
     pub hertz_ref_overlap: f64,
+    /// See [`Dem::sort_particles`].
+    pub sort_particles: bool,
 }
 
 impl<const D: usize> Setup<D> {
@@ -198,6 +203,7 @@ impl<const D: usize> Setup<D> {
             max_overlap: 0.1,
             dt_fraction: 0.05,
             hertz_ref_overlap: 0.01,
+            sort_particles: false,
         }
     }
 }
@@ -275,6 +281,7 @@ impl<const D: usize> Dem<D> {
             max_overlap: s.max_overlap,
             dt_fraction: s.dt_fraction,
             hertz_ref_overlap: s.hertz_ref_overlap,
+            sort_particles: s.sort_particles,
             pairs: PairList::default(),
             hist: Vec::new(),
             fpair: Vec::new(),
@@ -303,6 +310,41 @@ impl<const D: usize> Dem<D> {
         Ok(d)
     }
 
+    /// Recomputes the pair coefficient tables after `materials` or a wall's `mu` changed.
+    pub fn refresh_coefficients(&mut self) {
+        self.coef.clear();
+        for a in &self.materials {
+            for b in &self.materials {
+                self.coef.push(mix(a, b));
+            }
+        }
+        self.wall_coef.clear();
+        for wl in &self.walls {
+            for a in &self.materials {
+                self.wall_coef.push(PairCoef {
+                    mu: wl.mu,
+                    ..mix(a, a)
+                });
+            }
+        }
+    }
+
+    /// Approximate heap bytes held per particle (particle arrays, pair arrays, incidence).
+    pub fn bytes_per_particle(&self) -> f64 {
+        use std::mem::size_of;
+        let n = self.len().max(1) as f64;
+        let per_particle = 4 * size_of::<[f64; D]>() // x, v, f, x_ref
+            + 2 * size_of::<[f64; 3]>() // w, tq
+            + 4 * size_of::<f64>() // r, m, inv_m, inv_i
+            + size_of::<u16>() + size_of::<u64>() + size_of::<u32>() // mat, id, inc_start
+            + 2 * self.walls.len().max(1) * size_of::<[f64; D]>(); // wall_hist, wall_f
+        let per_pair = 2 * size_of::<u32>() // i, j
+            + 2 * size_of::<[f64; D]>() // hist, fpair
+            + size_of::<[f64; 3]>() // cpair
+            + 2 * size_of::<u32>(); // incidence entries
+        (per_particle as f64 * n + per_pair as f64 * self.pairs.len() as f64) / n
+    }
+
     pub fn len(&self) -> usize {
         self.x.len()
     }
@@ -320,6 +362,10 @@ impl<const D: usize> Dem<D> {
         let rmax = self.r.iter().cloned().fold(0.0, f64::max);
         let skin = self.skin;
         let range = 2.0 * rmax + skin;
+        if self.sort_particles && self.x.len() > 1 {
+            let order = cell_order(&dom, &self.x, range).map_err(|e| e.to_string())?;
+            self.permute(&order);
+        }
         let r = &self.r;
         let new = if self.x.len() < 2 {
             PairList::default()
@@ -357,6 +403,66 @@ impl<const D: usize> Dem<D> {
         Ok(())
     }
 
+    /// Reorders particles: new index `k` holds old particle `order[k]`. Pair histories are
+    /// renumbered (a pair whose order flips negates its `Δs`, which is `i`'s displacement
+    /// relative to `j`) and re-sorted, so the next rebuild carries them as usual.
+    fn permute(&mut self, order: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let old = std::mem::take(v);
+            *v = order.iter().map(|&o| old[o as usize]).collect();
+        }
+        let n = self.x.len();
+        if order.len() != n {
+            return;
+        }
+        apply(&mut self.id, order);
+        apply(&mut self.x, order);
+        apply(&mut self.v, order);
+        apply(&mut self.w, order);
+        apply(&mut self.f, order);
+        apply(&mut self.tq, order);
+        apply(&mut self.r, order);
+        apply(&mut self.m, order);
+        apply(&mut self.inv_m, order);
+        apply(&mut self.inv_i, order);
+        apply(&mut self.mat, order);
+        let slots = self.walls.len().max(1);
+        for v in [&mut self.wall_hist, &mut self.wall_f] {
+            let old = std::mem::take(v);
+            *v = order
+                .iter()
+                .flat_map(|&o| {
+                    old[o as usize * slots..(o as usize + 1) * slots]
+                        .iter()
+                        .copied()
+                })
+                .collect();
+        }
+        let mut inv = vec![0u32; n];
+        for (k, &o) in order.iter().enumerate() {
+            inv[o as usize] = k as u32;
+        }
+        let mut pairs: Vec<(u64, [f64; D])> = self
+            .pairs
+            .i
+            .iter()
+            .zip(&self.pairs.j)
+            .zip(&self.hist)
+            .map(|((&i, &j), h)| {
+                let (a, b) = (inv[i as usize], inv[j as usize]);
+                if a < b {
+                    (((a as u64) << 32) | b as u64, *h)
+                } else {
+                    (((b as u64) << 32) | a as u64, scale(h, -1.0))
+                }
+            })
+            .collect();
+        pairs.sort_unstable_by_key(|p| p.0);
+        self.pairs.i = pairs.iter().map(|p| (p.0 >> 32) as u32).collect();
+        self.pairs.j = pairs.iter().map(|p| p.0 as u32).collect();
+        self.hist = pairs.into_iter().map(|p| p.1).collect();
+    }
+
     /// CSR of the pairs each particle belongs to: entry `p << 1 | side` (side 1: the particle is
     /// `j`), in pair order.
     fn build_incidence(&mut self) {
@@ -384,13 +490,18 @@ impl<const D: usize> Dem<D> {
     /// Evaluates all forces and torques at the current positions and (half-step) velocities.
     /// `dt` is the step the tangential histories advance by (0 at initialisation).
     pub fn compute_forces(&mut self, dt: f64) -> Result<(), StepError> {
+        self.forces_and_kick(dt, 0.0)
+    }
+
+    /// [`Dem::compute_forces`] followed by the closing half kick `v += h F/m`, `ω += h T/I`.
+    fn forces_and_kick(&mut self, dt: f64, h: f64) -> Result<(), StepError> {
         let ratio = match self.model {
             Model::Linear => self.pair_pass(Linear, dt),
             Model::Hertz => self.pair_pass(Hertz, dt),
         };
         let wall_sum = match self.model {
-            Model::Linear => self.particle_pass(Linear, dt),
-            Model::Hertz => self.particle_pass(Hertz, dt),
+            Model::Linear => self.particle_pass(Linear, dt, h),
+            Model::Hertz => self.particle_pass(Hertz, dt, h),
         };
         let (wratio, wall_forces, bad) = wall_sum;
         for (wl, fw) in self.walls.iter_mut().zip(wall_forces) {
@@ -420,7 +531,7 @@ impl<const D: usize> Dem<D> {
             v: &self.v,
             w: &self.w,
             r: &self.r,
-            m: &self.m,
+            inv_m: &self.inv_m,
             mat: &self.mat,
         };
         let dom = self.domain;
@@ -473,17 +584,17 @@ impl<const D: usize> Dem<D> {
         &mut self,
         law: L,
         dt: f64,
+        h: f64,
     ) -> (f64, Vec<[f64; D]>, Option<usize>) {
         let nw = self.walls.len();
         let nm = self.materials.len();
         let walls = &self.walls;
         let wall_coef = &self.wall_coef;
-        let (x, v, w, r, m, inv_i, mat) = (
+        let (x, r, m, inv_m, inv_i, mat) = (
             &self.x,
-            &self.v,
-            &self.w,
             &self.r,
             &self.m,
+            &self.inv_m,
             &self.inv_i,
             &self.mat,
         );
@@ -497,8 +608,10 @@ impl<const D: usize> Dem<D> {
             .zip(self.tq.par_chunks_mut(PCHUNK))
             .zip(self.wall_hist.par_chunks_mut(wchunk))
             .zip(self.wall_f.par_chunks_mut(wchunk))
+            .zip(self.v.par_chunks_mut(PCHUNK))
+            .zip(self.w.par_chunks_mut(PCHUNK))
             .enumerate()
-            .map(|(ch, (((fs, ts), whs), wfs))| {
+            .map(|(ch, (((((fs, ts), whs), wfs), vs), ws))| {
                 let base = ch * PCHUNK;
                 let mut wsum = vec![[0.0; D]; nw];
                 let mut worst = 0.0f64;
@@ -527,8 +640,8 @@ impl<const D: usize> Dem<D> {
                             wl,
                             cf,
                             &x[i],
-                            &v[i],
-                            &w[i],
+                            &vs[k],
+                            &ws[k],
                             r[i],
                             m[i],
                             dt,
@@ -544,10 +657,10 @@ impl<const D: usize> Dem<D> {
                         dmax = dmax.max(q * r[i]);
                     }
                     if c > 0.0 {
-                        f = axpy(&f, -c * m[i], &v[i]);
+                        f = axpy(&f, -c * m[i], &vs[k]);
                         let ii = 1.0 / inv_i[i];
                         for a in 0..3 {
-                            t[a] -= c * ii * w[i][a];
+                            t[a] -= c * ii * ws[k][a];
                         }
                     }
                     if bad.is_none()
@@ -557,8 +670,18 @@ impl<const D: usize> Dem<D> {
                     {
                         bad = Some(i);
                     }
+                    if D == 2 {
+                        t = [0.0, 0.0, t[2]];
+                    }
                     fs[k] = f;
-                    ts[k] = if D == 2 { [0.0, 0.0, t[2]] } else { t };
+                    ts[k] = t;
+                    // closing half kick of velocity Verlet, fused into this pass
+                    if h != 0.0 {
+                        vs[k] = axpy(&vs[k], h * inv_m[i], &f);
+                        for a in 0..3 {
+                            ws[k][a] += h * inv_i[i] * t[a];
+                        }
+                    }
                 }
                 (worst, dmax, wsum, bad)
             })
@@ -582,48 +705,56 @@ impl<const D: usize> Dem<D> {
     /// Advances one velocity-Verlet step of `dt` seconds.
     pub fn step(&mut self, dt: f64) -> Result<(), StepError> {
         let h = 0.5 * dt;
-        self.x
+        let dom = self.domain;
+        let (inv_m, inv_i, f, tq) = (&self.inv_m, &self.inv_i, &self.f, &self.tq);
+        let x_ref = &self.skin_state.x_ref;
+        let track = x_ref.len() == self.x.len();
+        // opening half kick and drift, with the largest squared displacement since the last
+        // neighbour-list build (NaN-propagating)
+        let moved2 = self
+            .x
             .par_chunks_mut(PCHUNK)
             .zip(self.v.par_chunks_mut(PCHUNK))
             .zip(self.w.par_chunks_mut(PCHUNK))
             .enumerate()
-            .for_each(|(ch, ((xs, vs), ws))| {
+            .map(|(ch, ((xs, vs), ws))| {
                 let base = ch * PCHUNK;
+                let mut worst = 0.0f64;
                 for k in 0..xs.len() {
                     let i = base + k;
-                    vs[k] = axpy(&vs[k], h * self.inv_m[i], &self.f[i]);
+                    vs[k] = axpy(&vs[k], h * inv_m[i], &f[i]);
                     for a in 0..3 {
-                        ws[k][a] += h * self.inv_i[i] * self.tq[i][a];
+                        ws[k][a] += h * inv_i[i] * tq[i][a];
                     }
                     xs[k] = axpy(&xs[k], dt, &vs[k]);
+                    if track {
+                        let mut d = sub(&xs[k], &x_ref[i]);
+                        dom.min_image(&mut d);
+                        let d2 = dot(&d, &d);
+                        worst = if d2.is_nan() { f64::NAN } else { worst.max(d2) };
+                    }
                 }
-            });
+                worst
+            })
+            .reduce(
+                || 0.0,
+                |a, b| {
+                    if a.is_nan() || b.is_nan() {
+                        f64::NAN
+                    } else {
+                        a.max(b)
+                    }
+                },
+            );
         for wl in self.walls.iter_mut() {
             let sgn = if wl.upper { -1.0 } else { 1.0 };
             wl.pos += sgn * wl.vn * dt;
         }
-        if self
-            .skin_state
-            .needs_rebuild(&self.domain, &self.x, self.skin)
-        {
+        let half_skin = 0.5 * self.skin;
+        if !track || moved2.is_nan() || moved2 > half_skin * half_skin {
             self.rebuild()?;
         }
-        self.compute_forces(dt)?;
-        self.x
-            .par_chunks_mut(PCHUNK)
-            .zip(self.v.par_chunks_mut(PCHUNK))
-            .zip(self.w.par_chunks_mut(PCHUNK))
-            .enumerate()
-            .for_each(|(ch, ((_xs, vs), ws))| {
-                let base = ch * PCHUNK;
-                for k in 0..vs.len() {
-                    let i = base + k;
-                    vs[k] = axpy(&vs[k], h * self.inv_m[i], &self.f[i]);
-                    for a in 0..3 {
-                        ws[k][a] += h * self.inv_i[i] * self.tq[i][a];
-                    }
-                }
-            });
+        self.forces_and_kick(dt, h)?;
         self.update_servos();
         self.steps += 1;
         Ok(())
@@ -764,7 +895,8 @@ impl<const D: usize> Dem<D> {
 
     /// Contact part of the stress tensor by eq. (4.7), `σ_ab = (1/V) Σ_c l_a f_b`, with `l` the
     /// branch vector from `j` to `i` and `f` the force on `i` (compression positive); a wall
-    /// contact's branch runs from the contact point to the particle centre. Row-major 3x3.
+    /// contact's branch runs from the contact point on the wall plane to the particle centre.
+    /// Row-major 3x3.
     pub fn stress(&self) -> [f64; 9] {
         let mut s = [0.0; 9];
         for p in 0..self.pairs.len() {
@@ -800,6 +932,61 @@ impl<const D: usize> Dem<D> {
             *c /= v;
         }
         s
+    }
+
+    /// Average stress of each particle by eq. (2.7), `σ̄^p = (1/Ω_p) Σ_α sym(f^α ⊗ x^α)`, with
+    /// `f^α` the force on the particle at contact `α` and `x^α` the contact point relative to the
+    /// centroid (mid-overlap between particles, on the wall plane for walls); `Ω_p` the particle's volume (3D) or area (2D). Cauchy sign
+    /// convention (tension positive), row-major 3x3. For every pair the two contributions sum to
+    /// `-sym(l ⊗ f)`, so `Σ_p Ω_p σ̄^p = -V sym(σ)` with `σ` of [`Dem::stress`] (eq. 4.7).
+    pub fn particle_stress(&self) -> Vec<[f64; 9]> {
+        let n = self.len();
+        let mut acc = vec![[0.0; 9]; n];
+        let mut add_sym = |i: usize, f: &[f64; D], lever: &[f64; D]| {
+            for a in 0..D {
+                for b in 0..D {
+                    acc[i][a * 3 + b] += 0.5 * (f[a] * lever[b] + f[b] * lever[a]);
+                }
+            }
+        };
+        for p in 0..self.pairs.len() {
+            let f = self.fpair[p];
+            if f.iter().all(|a| *a == 0.0) {
+                continue;
+            }
+            let (i, j) = (self.pairs.i[p] as usize, self.pairs.j[p] as usize);
+            let d = self.separation(i, j);
+            let dist = dot(&d, &d).sqrt();
+            let nrm = scale(&d, 1.0 / dist);
+            let delta = self.r[i] + self.r[j] - dist;
+            add_sym(i, &f, &scale(&nrm, -(self.r[i] - 0.5 * delta)));
+            add_sym(j, &scale(&f, -1.0), &scale(&nrm, self.r[j] - 0.5 * delta));
+        }
+        let nw = self.walls.len();
+        for i in 0..n {
+            for (wi, wl) in self.walls.iter().enumerate() {
+                let f = self.wall_f[i * nw + wi];
+                if f.iter().all(|a| *a == 0.0) {
+                    continue;
+                }
+                // wall contacts act at the wall plane (as in eq. 4.7's branch vector)
+                let h = self.wall_gap(wl, &self.x[i]);
+                add_sym(i, &f, &scale(&wl.normal(), -h));
+            }
+        }
+        let pi = std::f64::consts::PI;
+        for (i, s) in acc.iter_mut().enumerate() {
+            let r = self.r[i];
+            let omega = if D == 2 {
+                pi * r * r
+            } else {
+                4.0 / 3.0 * pi * r * r * r
+            };
+            for c in s.iter_mut() {
+                *c /= omega;
+            }
+        }
+        acc
     }
 
     /// Distance from a point to a wall along its inward normal.
@@ -865,8 +1052,7 @@ fn pair_kernel<L: ContactLaw, const D: usize>(
     let vrel = sub(&sub(&p.v[i], &p.v[j]), &cross_wr(&wsum, &n));
     let vn = dot(&vrel, &n);
     let vt = axpy(&vrel, -vn, &n);
-    let (mi, mj) = (p.m[i], p.m[j]);
-    let meff = mi * mj / (mi + mj);
+    let meff = 1.0 / (p.inv_m[i] + p.inv_m[j]);
     let reff = ri * rj / rs;
     let c = &coef[p.mat[i] as usize * nm + p.mat[j] as usize];
     let (fnm, kt) = law.normal_and_kt(c, delta, vn, meff, reff);
@@ -923,10 +1109,17 @@ fn wall_kernel<L: ContactLaw, const D: usize>(
     (f, [-r * cn[0], -r * cn[1], -r * cn[2]], delta / r)
 }
 
-/// Snapshot of the mutable state (constant data — radii, masses, materials — is rebuilt from the
-/// configuration). Vectors are flattened so the layout is independent of `D`.
+/// Snapshot of the mutable state (materials and walls' configuration come from the
+/// configuration). Per-particle constants are included because particle sorting reorders them.
+/// Vectors are flattened so the layout is independent of `D`.
 #[derive(Serialize, Deserialize)]
 pub struct DemState {
+    pub id: Vec<u64>,
+    pub r: Vec<f64>,
+    pub m: Vec<f64>,
+    pub inv_m: Vec<f64>,
+    pub inv_i: Vec<f64>,
+    pub mat: Vec<u16>,
     pub x: Vec<f64>,
     pub v: Vec<f64>,
     pub w: Vec<f64>,
@@ -970,6 +1163,12 @@ fn unflat<const K: usize>(v: &[f64], n: usize, what: &str) -> Result<Vec<[f64; K
 impl<const D: usize> Dem<D> {
     pub fn state(&self) -> DemState {
         DemState {
+            id: self.id.clone(),
+            r: self.r.clone(),
+            m: self.m.clone(),
+            inv_m: self.inv_m.clone(),
+            inv_i: self.inv_i.clone(),
+            mat: self.mat.clone(),
             x: flat(&self.x),
             v: flat(&self.v),
             w: flat(&self.w),
@@ -1004,6 +1203,27 @@ impl<const D: usize> Dem<D> {
         if s.pi.iter().chain(&s.pj).any(|&k| k as usize >= n) {
             return Err("snapshot pair index out of range".into());
         }
+        for (what, len) in [
+            ("id", s.id.len()),
+            ("r", s.r.len()),
+            ("m", s.m.len()),
+            ("inv_m", s.inv_m.len()),
+            ("inv_i", s.inv_i.len()),
+            ("mat", s.mat.len()),
+        ] {
+            if len != n {
+                return Err(format!("snapshot `{what}` has {len} entries, expected {n}"));
+            }
+        }
+        if s.mat.iter().any(|&k| k as usize >= self.materials.len()) {
+            return Err("snapshot material index out of range".into());
+        }
+        self.id = s.id;
+        self.r = s.r;
+        self.m = s.m;
+        self.inv_m = s.inv_m;
+        self.inv_i = s.inv_i;
+        self.mat = s.mat;
         self.x = unflat(&s.x, n, "x")?;
         self.v = unflat(&s.v, n, "v")?;
         self.w = unflat(&s.w, n, "w")?;
@@ -1057,6 +1277,22 @@ impl<const D: usize> Dem<D> {
             }
         }
         (f, t)
+    }
+
+    /// Sum of the tangential force magnitudes over particle pairs at the last evaluation.
+    pub fn tangential_force_sum(&self) -> f64 {
+        (0..self.pairs.len())
+            .map(|p| {
+                let f = &self.fpair[p];
+                if f.iter().all(|a| *a == 0.0) {
+                    return 0.0;
+                }
+                let d = self.separation(self.pairs.i[p] as usize, self.pairs.j[p] as usize);
+                let n = scale(&d, 1.0 / dot(&d, &d).sqrt());
+                let ft = axpy(f, -dot(f, &n), &n);
+                dot(&ft, &ft).sqrt()
+            })
+            .sum()
     }
 
     /// Magnitudes of all non-zero contact forces (pairs and walls).
@@ -1182,6 +1418,73 @@ mod tests {
             .count();
         assert!(sticking > 50, "only {sticking} contacts with history");
         assert_eq!(bits(&a), bits(&b));
+    }
+
+    #[test]
+    fn sorting_particles_keeps_the_physics() {
+        let mut a = pile(false);
+        run(&mut a, 20000, false);
+        let mut b = a.clone();
+        b.sort_particles = true;
+        b.rebuild().unwrap();
+        assert!(
+            b.id.iter().zip(0u64..).any(|(&i, k)| i != k),
+            "order unchanged"
+        );
+        // histories moved with their pairs (and flipped sign where the pair order flipped)
+        // (re-evaluated with dt = 0 on both: a sliding contact's stored Δs is frozen, so the
+        // forces of the last step are not a function of the stored state alone)
+        let mut a0 = a.clone();
+        a0.compute_forces(0.0).unwrap();
+        let mut b0 = b.clone();
+        b0.compute_forces(0.0).unwrap();
+        let (fa, fb) = (a0.tangential_force_sum(), b0.tangential_force_sum());
+        assert!(fa > 0.0);
+        assert!((fa - fb).abs() <= 1e-12 * fa, "{fa} {fb}");
+        run(&mut a, 200, false);
+        run(&mut b, 200, false);
+        // same trajectories up to summation-order rounding
+        let mut by_id = vec![[0.0; 3]; b.len()];
+        for (k, &i) in b.id.iter().enumerate() {
+            by_id[i as usize] = b.x[k];
+        }
+        let worst =
+            a.x.iter()
+                .zip(&by_id)
+                .map(|(p, q)| crate::geom::norm(&sub(p, q)))
+                .fold(0.0, f64::max);
+        assert!(worst < 1e-12, "positions differ by {worst} m");
+    }
+
+    #[test]
+    fn particle_stresses_sum_to_the_sample_stress() {
+        // Σ_p Ω_p σ̄^p (eq. 2.7) = -V sym(σ) (eq. 4.7), pair by pair and wall by wall
+        let mut d = pile(false);
+        run(&mut d, 20000, false);
+        let ps = d.particle_stress();
+        let pi = std::f64::consts::PI;
+        let mut sum = [0.0; 9];
+        for (i, s) in ps.iter().enumerate() {
+            let om = 4.0 / 3.0 * pi * d.r[i].powi(3);
+            for c in 0..9 {
+                sum[c] += om * s[c];
+            }
+        }
+        let sig = d.stress();
+        let v = d.volume();
+        let scale_ = sig.iter().map(|a| a.abs()).fold(0.0, f64::max) * v;
+        assert!(scale_ > 0.0);
+        for a in 0..3 {
+            for b in 0..3 {
+                let sym = 0.5 * (sig[a * 3 + b] + sig[b * 3 + a]) * v;
+                assert!(
+                    (sum[a * 3 + b] + sym).abs() <= 1e-9 * scale_,
+                    "{a}{b}: {} vs {}",
+                    sum[a * 3 + b],
+                    -sym
+                );
+            }
+        }
     }
 
     #[test]
