@@ -10,8 +10,9 @@
 //! - the centre-of-mass acceleration, exact: `(Σ_α f^α + m g) / m` from the same forces;
 //!
 //! and passes the contact geometry (points, normals, tangents) with the forces **removed**, so the
-//! inference cannot see them. With `noise` set, every stress component is perturbed as eq. 2.16,
-//! `b ← b + (bias + N(0, sigma)) b` (thesis: bias 0.15, sigma 0.1), from the scene seed.
+//! inference cannot see them. With `noise` set, every independent stress component is perturbed
+//! as eq. 2.16, `b ← b + (bias + N(0, sigma)) b` (thesis: bias 0.15, sigma 0.1), keeping the
+//! tensors symmetric (`grainflow_runtime::rng::eq_2_16_noise`), from the scene seed.
 //!
 //! The inference of a window is scored when it arrives: GEM publishes, at the end of the window,
 //! the forces it inferred from the measurement handed out at the window's start, so the coupler
@@ -309,11 +310,13 @@ impl Coupler for Measure {
         if let Some(noise) = self.p.noise {
             // A fresh stream per measurement, so a rollback or resume redraws the same numbers.
             let mut rng = Rng::new(self.seed, 0x6D65_6173 ^ self.s.rng_draws);
-            for s in &mut d.stress {
-                for x in s.iter_mut() {
-                    *x += (noise.bias + noise.sigma * rng.normal()) * *x;
-                }
-            }
+            grainflow_runtime::rng::eq_2_16_noise(
+                &mut d.stress,
+                p.dim,
+                noise.bias,
+                noise.sigma,
+                &mut rng,
+            );
             self.s.rng_draws += 1;
         }
         self.s.truth = c.forces.clone();

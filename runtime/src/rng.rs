@@ -61,6 +61,27 @@ impl Rng {
     }
 }
 
+/// Measurement noise of thesis eq. 2.16, `b ← b (1 + bias + N(0, sigma))`, on symmetric tensors
+/// (row-major 3x3): each independent component `σ_ij`, `i ≤ j`, of each tensor draws its own
+/// deviate and `σ_ji` gets the same factor, so the tensors stay symmetric. `dim` 2 perturbs the
+/// in-plane components only. Tensors and components are visited in order, so a seed fixes the noise.
+pub fn eq_2_16_noise(tensors: &mut [[f64; 9]], dim: u8, bias: f64, sigma: f64, rng: &mut Rng) {
+    let pairs: &[(usize, usize)] = if dim == 2 {
+        &[(0, 0), (1, 1), (0, 1)]
+    } else {
+        &[(0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1)]
+    };
+    for t in tensors {
+        for &(i, j) in pairs {
+            let factor = 1.0 + bias + sigma * rng.normal();
+            t[3 * i + j] *= factor;
+            if i != j {
+                t[3 * j + i] *= factor;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

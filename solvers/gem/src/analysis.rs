@@ -90,7 +90,7 @@ mod tests {
     /// samples) and the strong fraction is 1/2 within 0.02.
     #[test]
     fn exponential_tail_rate() {
-        let mut r = Rng::new(3);
+        let mut r = Rng::new(3, 0);
         let beta = 2.0;
         // A distribution whose mean we control: half uniform on (0, 1), half 1 + Exp(β).
         let n = 80_000;

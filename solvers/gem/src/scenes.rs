@@ -309,7 +309,7 @@ pub fn disordered_static(
     known_walls: &[(u32, [bool; 3])],
 ) -> Option<Case> {
     let mut b = disordered_geometry(dim, n, r, 1000.0, jitter, seed);
-    let mut rng = Rng::new(seed ^ 0xABCD);
+    let mut rng = Rng::new(seed ^ 0xABCD, 0);
     let d = dim.d();
     let nc = b.contacts.len();
     let mut f0 = vec![0.0; d * nc];
@@ -394,7 +394,7 @@ fn disordered_geometry(
         Dim::Two => [n[0], n[1], 1],
         Dim::Three => n,
     };
-    let mut rng = Rng::new(seed);
+    let mut rng = Rng::new(seed, 0);
     let mut b = Builder::new(dim);
     let idx = |c: [usize; 3]| (c[2] * n[1] + c[1]) * n[0] + c[0];
     let mut radii = vec![];
@@ -475,7 +475,7 @@ pub fn random_lattice(
         wall: mu,
     };
     let mut b = disordered_geometry(dim, n, r, rho, 0.3, seed);
-    let mut rng = Rng::new(seed ^ 0x5EED);
+    let mut rng = Rng::new(seed ^ 0x5EED, 0);
     for c in 0..b.contacts.len() {
         let ct = &b.contacts[c];
         let fnrm = scale * rng.range(0.5, 1.5);

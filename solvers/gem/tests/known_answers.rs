@@ -387,7 +387,7 @@ fn random_corruptions_never_panic() {
     let base = scenes::disordered_static(Dim::Two, [5, 4, 1], 2e-3, 0.3, 100.0, 7, &[])
         .unwrap()
         .measurement;
-    let mut rng = Rng::new(99);
+    let mut rng = Rng::new(99, 0);
     let (mut errs, mut statuses) = (0, 0);
     for _ in 0..300 {
         let mut m = base.clone();
