@@ -437,10 +437,11 @@ fn wall<const D: usize>(axis: usize, upper: bool, pos: f64, motion: WallMotion) 
 }
 
 /// Case 4: a pile settled under gravity on a bottom wall, periodic sideways (linear model,
-/// ζ = 0.3, μ = 0.5, background damping while settling). Bottom-wall force vs total weight.
+/// ζ = 0.3, μ = 0.5, background damping 40/s, which exerts no force at rest). Bottom-wall force
+/// vs total weight, time-averaged over the end of the run.
 pub fn pile<const D: usize>(quick: bool) -> Vec<CheckLine> {
     let t0 = Instant::now();
-    let name = format!("dem.pile_{D}d.bottom_force_over_weight");
+    let name = format!("dem.pile_{D}d.mean_bottom_force_over_weight");
     let run = || -> Result<(f64, f64), String> {
         let n = match (D, quick) {
             (3, false) => 400,
@@ -449,7 +450,12 @@ pub fn pile<const D: usize>(quick: bool) -> Vec<CheckLine> {
             (_, true) => 150,
         };
         let width = 12.0 * R;
-        let height = if D == 3 { 60.0 * R } else { 120.0 * R };
+        // a loose start: solid fraction 0.1-0.2 in 3D, about 0.45 in 2D
+        let height = if D == 3 {
+            60.0 * R
+        } else {
+            0.59 * n as f64 * R
+        };
         let mut lo = [0.0; D];
         let mut hi = [width; D];
         let mut periodic = [true; D];
@@ -476,18 +482,24 @@ pub fn pile<const D: usize>(quick: bool) -> Vec<CheckLine> {
         let mut d = Dem::new(s)?;
         let weight: f64 = d.m.iter().sum::<f64>() * 9.81;
         let dt = d.stable_step();
-        // fall at terminal speed g/c ≈ 0.25 m/s, then relax
-        let settle = 0.6;
+        // fall at the terminal speed g/c ≈ 0.25 m/s (with margin), then relax
+        let settle = 0.4 + 1.5 * height / (9.81 / 40.0);
         let steps = (settle / dt) as usize;
         for _ in 0..steps {
             d.step(dt)?;
         }
-        // then without background damping, so it exerts no force on the pile
-        d.global_damping = 0.0;
-        for _ in 0..steps / 6 {
+        // Then the wall force averaged over a further quarter of the settling time: the settled
+        // pile keeps small elastic (mostly tangential, undamped by the contact law) oscillations
+        // that make the instantaneous force swing by ~1 %; the time average equals the weight up
+        // to the change of the pile's momentum over the window. The background damping stays on;
+        // it exerts no mean force at rest.
+        let avg = steps / 4;
+        let mut fsum = 0.0;
+        for _ in 0..avg {
             d.step(dt)?;
+            fsum += d.walls[0].force[1].abs();
         }
-        Ok((d.walls[0].force[1].abs(), weight))
+        Ok((fsum / avg as f64, weight))
     };
     match run() {
         Ok((f, wgt)) => vec![CheckLine::new(
