@@ -281,10 +281,11 @@ pub fn bench(threads: usize, quick: bool) -> Vec<BenchLine> {
 #[cfg(test)]
 mod tests {
     #[test]
-    #[ignore = "benchmark: run with --ignored --nocapture"]
+    #[ignore = "benchmark: run with --ignored --nocapture (DEM_BENCH_FULL=1 for the full sizes)"]
     fn bench_lines() {
+        let quick = std::env::var("DEM_BENCH_FULL").is_err();
         for t in [1, 2] {
-            for l in super::bench(t, true) {
+            for l in super::bench(t, quick) {
                 println!("{l}");
             }
         }

@@ -832,6 +832,9 @@ fn random<const D: usize>(
     .map_err(|m| located(ctx, &at("count"), m))
 }
 
+/// Largest particle count [`random_packing`] accepts.
+pub const MAX_GENERATED: usize = 50_000_000;
+
 /// Seeded random loose packing: random sequential addition of non-overlapping particles with
 /// radii uniform in `[rmin, rmax]` inside `[lo, hi]` (centres at least a radius from non-periodic
 /// faces), O(N) with a hash grid. Errors if `max(1000, 50 N)` attempts do not place all.
@@ -847,6 +850,11 @@ pub fn random_packing<const D: usize>(
     mat: u16,
     speed: f64,
 ) -> Result<Vec<ParticleInit<D>>, String> {
+    if count > MAX_GENERATED {
+        return Err(format!(
+            "{count} particles requested; the generator places at most {MAX_GENERATED}"
+        ));
+    }
     let mut rng = SplitMix64::new(seed);
     let cell = 2.0 * rmax;
     let mut nc = [1usize; D];
