@@ -193,6 +193,10 @@ impl<const D: usize> Actor for DemActor<D> {
             "coordination" => FieldData::Scalar(self.coordination()),
             "stress" => FieldData::Vector(d.stress().to_vec()),
             "solid_fraction" => FieldData::Scalar(d.solid_fraction()),
+            "effective_friction" => {
+                let s = d.stress();
+                FieldData::Scalar(if s[4] != 0.0 { s[3] / s[4] } else { 0.0 })
+            }
             "contacts" => FieldData::Contacts(self.contact_set()),
             "particle_stress" => FieldData::TensorOnParticles(d.particle_stress()),
             "mass" => FieldData::ScalarOnParticles(d.m.clone()),
