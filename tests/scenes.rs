@@ -32,7 +32,7 @@ fn scene_references_are_the_closed_form() {
 }
 
 /// Embedded scenes whose checks currently fail, each with an ignored test that states why.
-const KNOWN_DISAGREEMENTS: &[&str] = &["gem_oedometer_2d", "gem_local_2d"];
+const KNOWN_DISAGREEMENTS: &[&str] = &["gem_oedometer_2d"];
 
 #[test]
 fn embedded_scenes_pass_their_checks() {
@@ -475,29 +475,17 @@ fn particle_output_and_xdmf_are_consistent() {
 }
 
 /// DEM oedometer -> measure -> GEM (eq. 2.13), noiseless: the thesis recovers the DEM forces with
-/// error ≈ 0. Measured here: 8.0e-5, the same at 1, 2 and 3 s and for tighter solver tolerances,
-/// interior-point only, or global branch origins, so the measurement itself is inconsistent. The
-/// likely cause (not yet proven): the DEM applies contact torques with the full radius as lever arm
-/// while it reports the contact point at the overlap midpoint (r - δ/2), an inconsistency of order
-/// δ/r ~ 6e-4 in the moment equations. Candidate fix: DEM levers r - δ/2 (which also conserve
-/// angular momentum exactly); then this test runs by default.
+/// error ≈ 0. The DEM used to apply contact torques with the full radius as lever arm while it
+/// reported the contact point at the overlap midpoint (measured moment residual about the reported
+/// points 4.6e-4, error 8.0e-5); with levers to the reported points that residual is 8.8e-8 and the
+/// local problem (`gem_local_2d`) recovers the forces to 2.7e-12. The global problem still misses:
+/// 5.3e-5 with frictionless walls (`mu_wall: 0`), 7.2e-6 with `mu_wall: 0.5`, the same at 1 and 2 s
+/// and for tighter tolerances — something in how the frictionless wall contacts enter the problem,
+/// not yet found.
 #[test]
-#[ignore = "measured eq. 2.15 error 8.0e-5 > 1e-6; likely DEM torque lever (r) vs reported contact point (r - δ/2)"]
+#[ignore = "measured eq. 2.15 error 5.3e-5 > 1e-6 (frictionless wall contacts; cause not yet found)"]
 fn gem_oedometer_2d_recovers_dem_forces() {
     let s = suites::run_embedded("gem_oedometer_2d", &[], &RunOptions::default()).unwrap();
-    for c in &s.checks {
-        assert!(c.pass, "{c}");
-    }
-}
-
-/// Local inference on the six central particles of the DEM oedometer (ch. 2.4.3), noiseless.
-/// Measured: 5.5e-6 against the 1e-6 the issue asks for — the same measurement inconsistency as
-/// the global case (`gem_oedometer_2d_recovers_dem_forces`), smaller because fewer moment
-/// equations enter.
-#[test]
-#[ignore = "measured eq. 2.15 error 5.5e-6 > 1e-6; same DEM contact-geometry inconsistency as gem_oedometer_2d"]
-fn gem_local_2d_recovers_dem_forces() {
-    let s = suites::run_embedded("gem_local_2d", &[], &RunOptions::default()).unwrap();
     for c in &s.checks {
         assert!(c.pass, "{c}");
     }

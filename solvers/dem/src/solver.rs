@@ -139,8 +139,15 @@ pub struct Dem<const D: usize> {
     pub hist: Vec<[f64; D]>,
     /// Force on `i` of each pair at the last evaluation (zero when not touching).
     pub fpair: Vec<[f64; D]>,
-    /// `n × F_t` of each pair (torque on a body of the pair is `-r n × F_t`).
+    /// `n × F_t` of each pair: the torque on a body of the pair is `-(r - δ/2) n × F_t`.
     pub cpair: Vec<[f64; 3]>,
+    /// Half overlap `δ/2` of each pair at the last evaluation (0 when not touching). The contact
+    /// point is the overlap midpoint, `r - δ/2` from each centre; that is the lever arm of the
+    /// tangential force and of the rotational contact velocity, so the torques balance about the
+    /// reported contact point (what eq. 2.5's moment rows assume) and a pair conserves angular
+    /// momentum exactly. (LAMMPS `gran/hertz/history` uses the full radius; the difference is
+    /// O(δ/r) and made GEM's noiseless inference from DEM records miss by ~1e-4.)
+    pub hpair: Vec<f64>,
     inc_start: Vec<u32>,
     inc: Vec<u32>,
     skin_state: Skin<D>,
@@ -286,6 +293,7 @@ impl<const D: usize> Dem<D> {
             hist: Vec::new(),
             fpair: Vec::new(),
             cpair: Vec::new(),
+            hpair: Vec::new(),
             inc_start: vec![0; n + 1],
             inc: Vec::new(),
             skin_state: Skin::default(),
@@ -340,7 +348,7 @@ impl<const D: usize> Dem<D> {
             + 2 * self.walls.len().max(1) * size_of::<[f64; D]>(); // wall_hist, wall_f
         let per_pair = 2 * size_of::<u32>() // i, j
             + 2 * size_of::<[f64; D]>() // hist, fpair
-            + size_of::<[f64; 3]>() // cpair
+            + size_of::<[f64; 3]>() + size_of::<f64>() // cpair, hpair
             + 2 * size_of::<u32>(); // incidence entries
         (per_particle as f64 * n + per_pair as f64 * self.pairs.len() as f64) / n
     }
@@ -397,6 +405,7 @@ impl<const D: usize> Dem<D> {
         self.hist = hist;
         self.fpair = vec![[0.0; D]; self.pairs.len()];
         self.cpair = vec![[0.0; 3]; self.pairs.len()];
+        self.hpair = vec![0.0; self.pairs.len()];
         self.build_incidence();
         self.skin_state.record(&self.x);
         self.rebuilds += 1;
@@ -544,8 +553,9 @@ impl<const D: usize> Dem<D> {
             .par_chunks_mut(CCHUNK)
             .zip(self.fpair.par_chunks_mut(CCHUNK))
             .zip(self.cpair.par_chunks_mut(CCHUNK))
+            .zip(self.hpair.par_chunks_mut(CCHUNK))
             .enumerate()
-            .map(|(ch, ((hs, fs), cs))| {
+            .map(|(ch, (((hs, fs), cs), ds))| {
                 let base = ch * CCHUNK;
                 let mut worst = 0.0f64;
                 let mut dmax = 0.0f64;
@@ -556,6 +566,7 @@ impl<const D: usize> Dem<D> {
                     let (q, d) = pair_kernel(
                         law, &dom, &view, coef, nm, i, j, dt, &mut hs[k], &mut fs[k], &mut cs[k],
                     );
+                    ds[k] = 0.5 * d;
                     nan |= q.is_nan();
                     worst = worst.max(q);
                     dmax = dmax.max(d);
@@ -598,7 +609,8 @@ impl<const D: usize> Dem<D> {
             &self.inv_i,
             &self.mat,
         );
-        let (fpair, cpair, inc, inc_start) = (&self.fpair, &self.cpair, &self.inc, &self.inc_start);
+        let (fpair, cpair, hpair) = (&self.fpair, &self.cpair, &self.hpair);
+        let (inc, inc_start) = (&self.inc, &self.inc_start);
         let g = self.gravity;
         let c = self.global_damping;
         let wchunk = PCHUNK * nw.max(1);
@@ -620,7 +632,7 @@ impl<const D: usize> Dem<D> {
                 for k in 0..fs.len() {
                     let i = base + k;
                     let mut f = scale(&g, m[i]);
-                    let mut csum = [0.0; 3];
+                    let mut t = [0.0; 3];
                     for &e in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
                         let p = (e >> 1) as usize;
                         if e & 1 == 0 {
@@ -628,11 +640,11 @@ impl<const D: usize> Dem<D> {
                         } else {
                             f = sub(&f, &fpair[p]);
                         }
+                        let lever = r[i] - hpair[p];
                         for a in 0..3 {
-                            csum[a] += cpair[p][a];
+                            t[a] -= lever * cpair[p][a];
                         }
                     }
-                    let mut t = [-r[i] * csum[0], -r[i] * csum[1], -r[i] * csum[2]];
                     for (wi, wl) in walls.iter().enumerate() {
                         let cf = &wall_coef[wi * nm + mat[i] as usize];
                         let (fw, tw, q) = wall_kernel(
@@ -1045,9 +1057,11 @@ fn pair_kernel<L: ContactLaw, const D: usize>(
     let dist = dist2.sqrt();
     let n = scale(&d, 1.0 / dist);
     let delta = rs - dist;
+    // Surface velocities at the contact point, `r - δ/2` from each centre.
+    let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
     let mut wsum = [0.0; 3];
     for a in 0..3 {
-        wsum[a] = ri * p.w[i][a] + rj * p.w[j][a];
+        wsum[a] = li * p.w[i][a] + lj * p.w[j][a];
     }
     let vrel = sub(&sub(&p.v[i], &p.v[j]), &cross_wr(&wsum, &n));
     let vn = dot(&vrel, &n);
@@ -1092,9 +1106,10 @@ fn wall_kernel<L: ContactLaw, const D: usize>(
     let mut vwall = wl.vt;
     vwall[wl.axis] = 0.0;
     let vwall = axpy(&vwall, wl.vn, &n);
+    // The contact point lies on the wall plane, `h = r - δ` from the centre: the lever arm.
     let vrel = sub(
         &sub(v, &vwall),
-        &cross_wr(&[r * w[0], r * w[1], r * w[2]], &n),
+        &cross_wr(&[h * w[0], h * w[1], h * w[2]], &n),
     );
     let vn = dot(&vrel, &n);
     let vt = axpy(&vrel, -vn, &n);
@@ -1106,7 +1121,7 @@ fn wall_kernel<L: ContactLaw, const D: usize>(
     };
     let f = axpy(&t, fnm, &n);
     let cn = cross_rf(&n, &t);
-    (f, [-r * cn[0], -r * cn[1], -r * cn[2]], delta / r)
+    (f, [-h * cn[0], -h * cn[1], -h * cn[2]], delta / r)
 }
 
 /// Snapshot of the mutable state (materials and walls' configuration come from the
@@ -1130,6 +1145,7 @@ pub struct DemState {
     pub hist: Vec<f64>,
     pub fpair: Vec<f64>,
     pub cpair: Vec<f64>,
+    pub hpair: Vec<f64>,
     pub wall_hist: Vec<f64>,
     pub wall_f: Vec<f64>,
     pub walls: Vec<(f64, f64, Vec<f64>)>,
@@ -1179,6 +1195,7 @@ impl<const D: usize> Dem<D> {
             hist: flat(&self.hist),
             fpair: flat(&self.fpair),
             cpair: flat(&self.cpair),
+            hpair: self.hpair.clone(),
             wall_hist: flat(&self.wall_hist),
             wall_f: flat(&self.wall_f),
             walls: self
@@ -1232,6 +1249,13 @@ impl<const D: usize> Dem<D> {
         self.hist = unflat(&s.hist, np, "hist")?;
         self.fpair = unflat(&s.fpair, np, "fpair")?;
         self.cpair = unflat(&s.cpair, np, "cpair")?;
+        if s.hpair.len() != np {
+            return Err(format!(
+                "snapshot: hpair has {} entries for {np} pairs",
+                s.hpair.len()
+            ));
+        }
+        self.hpair = s.hpair;
         self.wall_hist = unflat(&s.wall_hist, n * nw.max(1), "wall_hist")?;
         self.wall_f = unflat(&s.wall_f, n * nw.max(1), "wall_f")?;
         self.skin_state.x_ref = unflat(&s.x_ref, n, "x_ref")?;
@@ -1252,7 +1276,7 @@ impl<const D: usize> Dem<D> {
     /// background damping), for equilibrium checks.
     pub fn contact_resultant(&self, i: usize) -> ([f64; D], [f64; 3]) {
         let mut f = [0.0; D];
-        let mut csum = [0.0; 3];
+        let mut t = [0.0; 3];
         for &e in &self.inc[self.inc_start[i] as usize..self.inc_start[i + 1] as usize] {
             let p = (e >> 1) as usize;
             f = if e & 1 == 0 {
@@ -1260,11 +1284,11 @@ impl<const D: usize> Dem<D> {
             } else {
                 sub(&f, &self.fpair[p])
             };
+            let lever = self.r[i] - self.hpair[p];
             for a in 0..3 {
-                csum[a] += self.cpair[p][a];
+                t[a] -= lever * self.cpair[p][a];
             }
         }
-        let mut t = scale(&csum, -self.r[i]);
         let nw = self.walls.len();
         for (wi, wl) in self.walls.iter().enumerate() {
             let fw = self.wall_f[i * nw + wi];
@@ -1272,8 +1296,10 @@ impl<const D: usize> Dem<D> {
             let n = wl.normal();
             let ft = axpy(&fw, -dot(&fw, &n), &n);
             let cn = cross_rf(&n, &ft);
+            // Lever: the distance to the wall plane, where the contact point lies.
+            let lever = self.wall_gap(wl, &self.x[i]);
             for a in 0..3 {
-                t[a] -= self.r[i] * cn[a];
+                t[a] -= lever * cn[a];
             }
         }
         (f, t)
