@@ -31,15 +31,11 @@ fn scene_references_are_the_closed_form() {
     assert!((scene.checks[0].reference - x).abs() < 1e-15);
 }
 
-/// Embedded scenes whose checks currently fail, each with an ignored test that states why.
-const KNOWN_DISAGREEMENTS: &[&str] = &["gem_oedometer_2d"];
-
 #[test]
 fn embedded_scenes_pass_their_checks() {
     let mut checked = 0;
     for (name, text) in scenarios::SCENES {
-        // Scenes with a known, reported disagreement have their own ignored test below.
-        if !text.contains("\nchecks:") || KNOWN_DISAGREEMENTS.contains(name) {
+        if !text.contains("\nchecks:") {
             continue;
         }
         checked += 1;
@@ -472,21 +468,4 @@ fn particle_output_and_xdmf_are_consistent() {
         "position, radius, velocity, angle per frame"
     );
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// DEM oedometer -> measure -> GEM (eq. 2.13), noiseless: the thesis recovers the DEM forces with
-/// error ≈ 0. The DEM used to apply contact torques with the full radius as lever arm while it
-/// reported the contact point at the overlap midpoint (measured moment residual about the reported
-/// points 4.6e-4, error 8.0e-5); with levers to the reported points that residual is 8.8e-8 and the
-/// local problem (`gem_local_2d`) recovers the forces to 2.7e-12. The global problem still misses:
-/// 5.3e-5 with frictionless walls (`mu_wall: 0`), 7.2e-6 with `mu_wall: 0.5`, the same at 1 and 2 s
-/// and for tighter tolerances — something in how the frictionless wall contacts enter the problem,
-/// not yet found.
-#[test]
-#[ignore = "measured eq. 2.15 error 5.3e-5 > 1e-6 (frictionless wall contacts; cause not yet found)"]
-fn gem_oedometer_2d_recovers_dem_forces() {
-    let s = suites::run_embedded("gem_oedometer_2d", &[], &RunOptions::default()).unwrap();
-    for c in &s.checks {
-        assert!(c.pass, "{c}");
-    }
 }

@@ -90,13 +90,29 @@ fn perpendicular<const D: usize>(n: &[f64; D]) -> [f64; 3] {
     [c[0] / l, c[1] / l, c[2] / l]
 }
 
+/// Unit tangent of a contact, orthogonal to `n` to round-off: along the tangential force where it is
+/// resolvable, otherwise any perpendicular. In 2D it is the perpendicular of `n` signed by the
+/// tangential force (a tangent taken from a tiny tangential force by subtraction would carry
+/// cancellation error: n·t ~ 1e-6 was seen, which GEM rightly rejects).
 fn tangent_of<const D: usize>(n: &[f64; D], f: &[f64; D]) -> [f64; 3] {
     let ft = sub(f, &scale(n, dot(f, n)));
+    let perp = perpendicular(n);
+    if D == 2 {
+        let s = ft[0] * perp[0] + ft[1] * perp[1];
+        return if s < 0.0 {
+            [-perp[0], -perp[1], 0.0]
+        } else {
+            perp
+        };
+    }
     let l = dot(&ft, &ft).sqrt();
-    if l > 0.0 && l > 1e-14 * dot(f, f).sqrt() {
-        pad3(&scale(&ft, 1.0 / l))
+    if l > 1e-8 * dot(f, f).sqrt() {
+        // Second Gram-Schmidt pass against n, then normalise.
+        let t = scale(&ft, 1.0 / l);
+        let t = sub(&t, &scale(n, dot(&t, n)));
+        pad3(&scale(&t, 1.0 / dot(&t, &t).sqrt()))
     } else {
-        perpendicular(n)
+        perp
     }
 }
 

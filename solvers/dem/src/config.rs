@@ -3,9 +3,9 @@
 
 use crate::cells::Domain;
 use crate::model::{linear, Model};
-use crate::rng::SplitMix64;
 use crate::solver::{Material, ParticleInit, Setup, Wall, WallMotion};
 use grainflow_runtime::config::node::{Node, Value};
+use grainflow_runtime::rng::Rng;
 use grainflow_runtime::{BuildCtx, ConfigError};
 use serde::Deserialize;
 
@@ -859,7 +859,7 @@ pub fn random_packing<const D: usize>(
             "{count} particles requested; the generator places at most {MAX_GENERATED}"
         ));
     }
-    let mut rng = SplitMix64::new(seed);
+    let mut rng = Rng::new(seed, 0);
     let cell = 2.0 * rmax;
     let mut nc = [1usize; D];
     for k in 0..D {

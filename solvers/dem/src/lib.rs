@@ -19,7 +19,6 @@ pub mod cells;
 pub mod config;
 pub mod geom;
 pub mod model;
-pub mod rng;
 pub mod solver;
 pub mod validation;
 
