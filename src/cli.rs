@@ -19,7 +19,7 @@ USAGE:
   grainflow sweep SCENE --param PATH --values A,B,C [--check NAME] [--set PATH=VALUE]... [--out PREFIX]
   grainflow bench [SUITE...] [--quick] [--threads N]
 
-SCENE is a YAML file or the name of an embedded scene (default: coupled_oscillators).
+SCENE is a YAML file or the name of an embedded scene (default: gem_oedometer_2d).
 ";
 
 struct Args {

@@ -32,7 +32,7 @@ pub const SCENES: &[(&str, &str)] = &[
 ];
 
 /// The scene `grainflow run` runs when given none.
-pub const DEFAULT_SCENE: &str = "coupled_oscillators";
+pub const DEFAULT_SCENE: &str = "gem_oedometer_2d";
 
 /// Reads a scene from a file path, or an embedded scene by name. Returns the scene and the
 /// directory relative paths in it resolve against.
