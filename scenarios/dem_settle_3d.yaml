@@ -19,6 +19,6 @@ actors:
         random: { count: 400, radius_min: 0.8e-3, radius_max: 1.2e-3, speed: 0.05 }
       domain: { lo: [0, 0, 0], hi: [0.015, 0.03, 0.015], periodic: [true, false, true] }   # m
       walls:
-        - { axis: "y", side: lower, mu: 0.3 }
-        - { axis: "y", side: upper }
+        - { axis: y, side: lower, mu: 0.3 }
+        - { axis: y, side: upper }
       gravity: [0, -9.81, 0]   # m/s^2

@@ -102,7 +102,11 @@ impl Node {
     /// Parses YAML text; `source` names it in messages (a file path).
     pub fn parse(text: &str, source: &str) -> Result<Node, ConfigError> {
         let src: Arc<str> = Arc::from(source);
-        let raw: RawNode = serde_saphyr::from_str(text).map_err(|e| {
+        // YAML 1.2 booleans only: `y`, `n`, `yes`, `on` stay strings (a wall `axis: y` is the
+        // letter, not `true`).
+        let mut options = serde_saphyr::Options::default();
+        options.strict_booleans = true;
+        let raw: RawNode = serde_saphyr::from_str_with_options(text, options).map_err(|e| {
             let loc = e.location().map(|l| Loc {
                 source: src.clone(),
                 line: l.line(),
@@ -821,6 +825,14 @@ mod tests {
         );
         assert!(n.set_path("l[5]=1").is_err());
         assert!(n.set_path("novalue").is_err());
+    }
+
+    #[test]
+    fn yaml_1_1_booleans_stay_strings() {
+        let n = Node::parse("axis: y\nflag: true\nother: yes\n", "s.yaml").unwrap();
+        assert_eq!(n.get("axis").unwrap().value, Value::Str("y".into()));
+        assert_eq!(n.get("flag").unwrap().value, Value::Bool(true));
+        assert_eq!(n.get("other").unwrap().value, Value::Str("yes".into()));
     }
 
     #[test]

@@ -399,8 +399,8 @@ gravity: [0, -9.81, 0]
             ),
             (
                 "{axis: \"y\", side: lower, mu: 0.3}",
-                "{axis: y, side: lower}",
-                "quote the axis",
+                "{axis: true, side: lower}",
+                "is not an axis",
             ),
             (
                 "{axis: \"y\", side: lower, mu: 0.3}",

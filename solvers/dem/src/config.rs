@@ -160,7 +160,7 @@ pub struct DomainParams {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WallParams {
-    /// `"x"`, `"y"`, `"z"` (quoted: YAML reads a bare `y` as a boolean) or 0, 1, 2.
+    /// `x`, `y`, `z` or 0, 1, 2 (scenes are read with YAML 1.2 booleans, so a bare `y` is the letter).
     pub axis: AxisParam,
     /// `lower` (particles above, normal +axis) or `upper`.
     pub side: String,
@@ -548,12 +548,16 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
         };
         let axis = match &w.axis {
             AxisParam::Index(i) if (0..D as i64).contains(i) => *i as usize,
-            AxisParam::Name(n) if axis_index(n).is_some_and(|a| a < D) => axis_index(n).unwrap_or(0),
+            AxisParam::Name(n) if axis_index(n).is_some_and(|a| a < D) => {
+                axis_index(n).unwrap_or(0)
+            }
             AxisParam::Bool(b) => {
                 return Err(located(
                     ctx,
                     &at("axis"),
-                    format!("YAML reads a bare `y`/`n` as the boolean {b}; quote the axis (`axis: \"y\"`) or give its index (`axis: 1`)"),
+                    format!(
+                        "`{b}` is not an axis: write `x`, `y` or `z`, or its index (`axis: 1`)"
+                    ),
                 ))
             }
             other => {
