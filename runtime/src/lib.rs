@@ -21,6 +21,6 @@ pub mod trace;
 pub use actor::{Actor, ActorError, AdvanceReport, Coupler, Inputs, PortSpec, Ports, Window};
 pub use config::node::{ConfigError, Node};
 pub use field::{Body, ContactSet, Field, FieldData, FieldKind, ParticleSet, SharedField};
-pub use registry::{ActorEntry, BuildCtx, CouplerEntry, ParamDoc, Registry};
+pub use registry::{ActorEntry, BuildCtx, CouplerEntry, ParamDoc, Registry, Seg};
 pub use report::{BenchLine, CheckLine, ErrorKind};
 pub use time::{SubSteps, Time};

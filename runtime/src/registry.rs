@@ -17,6 +17,13 @@ pub struct ParamDoc {
     pub doc: &'static str,
 }
 
+/// A segment of a parameter path: a mapping key or a list index.
+#[derive(Clone, Copy, Debug)]
+pub enum Seg<'a> {
+    K(&'a str),
+    I(usize),
+}
+
 /// What a constructor gets: its instance name, its `params:` sub-tree and the scene's seed.
 pub struct BuildCtx<'a> {
     pub name: &'a str,
@@ -42,21 +49,58 @@ impl BuildCtx<'_> {
         self.params.deserialize(&self.path)
     }
 
-    /// An error about one parameter, located at its YAML key (or at `params` if it is defaulted).
-    pub fn error(&self, field: &str, msg: impl Into<String>) -> ConfigError {
+    /// An error about a nested parameter, e.g. `walls[0].axis` as `&[K("walls"), I(0), K("axis")]`,
+    /// located at the deepest node of the path that exists (its key for a mapping entry, the value
+    /// itself when it was set by `--set`), with the full YAML path in the message.
+    pub fn error_at(&self, path: &[Seg<'_>], msg: impl Into<String>) -> ConfigError {
+        use crate::config::node::Value;
+        let mut node: &Node = self.params;
+        let mut loc = node.loc.clone();
+        let mut text = self.path.clone();
+        let mut found = true;
+        for s in path {
+            match s {
+                Seg::K(k) => {
+                    text.push('.');
+                    text.push_str(k);
+                    if found {
+                        if let Some(l) = node.key_loc(k) {
+                            loc = l.clone();
+                        }
+                        match node.get(k) {
+                            Some(n) => node = n,
+                            None => found = false,
+                        }
+                    }
+                }
+                Seg::I(i) => {
+                    text.push_str(&format!("[{i}]"));
+                    if found {
+                        match &node.value {
+                            Value::Seq(v) if *i < v.len() => {
+                                node = &v[*i];
+                                loc = node.loc.clone();
+                            }
+                            _ => found = false,
+                        }
+                    }
+                }
+            }
+        }
         // A value set by `--set` is located at the override, not at the file's key.
-        let key = self.params.key_loc(field).cloned();
-        let value = self.params.get(field).map(|n| n.loc.clone());
-        let loc = match (key, value) {
-            (Some(k), Some(v)) if v.source != k.source => v,
-            (Some(k), _) => k,
-            (None, _) => self.params.loc.clone(),
-        };
+        if found && node.loc.source != loc.source {
+            loc = node.loc.clone();
+        }
         ConfigError {
             loc: Some(loc),
-            path: format!("{}.{field}", self.path),
+            path: text,
             msg: msg.into(),
         }
+    }
+
+    /// An error about one parameter, located at its YAML key (or at `params` if it is defaulted).
+    pub fn error(&self, field: &str, msg: impl Into<String>) -> ConfigError {
+        self.error_at(&[Seg::K(field)], msg)
     }
 
     /// Checks `value > 0` and finite; the message names the field, its unit and the fix.

@@ -4,7 +4,6 @@
 use crate::cells::Domain;
 use crate::model::{linear, Model};
 use crate::solver::{Material, ParticleInit, Setup, Wall, WallMotion};
-use grainflow_runtime::config::node::{Node, Value};
 use grainflow_runtime::rng::Rng;
 use grainflow_runtime::{BuildCtx, ConfigError};
 use serde::Deserialize;
@@ -206,70 +205,13 @@ pub struct ServoParams {
     pub gain: Option<f64>,
 }
 
-/// A segment of a YAML path.
-#[derive(Clone, Copy)]
-pub enum Seg<'a> {
-    K(&'a str),
-    I(usize),
-}
-
-/// An error located at the deepest existing node along `path` below `params`.
-pub fn located(ctx: &BuildCtx<'_>, path: &[Seg<'_>], msg: impl Into<String>) -> ConfigError {
-    let mut node: &Node = ctx.params;
-    let mut loc = node.loc.clone();
-    let mut text = ctx.path.clone();
-    let mut found = true;
-    for s in path {
-        match s {
-            Seg::K(k) => {
-                text.push('.');
-                text.push_str(k);
-                if found {
-                    if let Some(l) = node.key_loc(k) {
-                        loc = l.clone();
-                    }
-                    match node.get(k) {
-                        Some(n) => node = n,
-                        None => found = false,
-                    }
-                }
-            }
-            Seg::I(i) => {
-                text.push_str(&format!("[{i}]"));
-                if found {
-                    match &node.value {
-                        Value::Seq(v) if *i < v.len() => {
-                            node = &v[*i];
-                            loc = node.loc.clone();
-                        }
-                        _ => found = false,
-                    }
-                }
-            }
-        }
-    }
-    // A value set by `--set` is located at the override, not at the file's key.
-    if found && node.loc.source != loc.source {
-        loc = node.loc.clone();
-    }
-    ConfigError {
-        loc: Some(loc),
-        path: text,
-        msg: msg.into(),
-    }
-}
-
-use Seg::{I, K};
+use grainflow_runtime::Seg::{self, I, K};
 
 fn check_pos(ctx: &BuildCtx<'_>, p: &[Seg<'_>], v: f64, unit: &str) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(located(
-            ctx,
-            p,
-            format!("must be a positive number of {unit}; got {v}"),
-        ))
+        Err(ctx.error_at(p, format!("must be a positive number of {unit}; got {v}")))
     }
 }
 
@@ -277,8 +219,7 @@ fn check_nonneg(ctx: &BuildCtx<'_>, p: &[Seg<'_>], v: f64, unit: &str) -> Result
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(located(
-            ctx,
+        Err(ctx.error_at(
             p,
             format!("must be zero or a positive number of {unit}; got {v}"),
         ))
@@ -292,11 +233,10 @@ fn vec_d<const D: usize>(
     unit: &str,
 ) -> Result<[f64; D], ConfigError> {
     if v.iter().any(|a| !a.is_finite()) {
-        return Err(located(ctx, p, format!("must be finite numbers of {unit}")));
+        return Err(ctx.error_at(p, format!("must be finite numbers of {unit}")));
     }
     crate::geom::from_slice::<D>(v).ok_or_else(|| {
-        located(
-            ctx,
+        ctx.error_at(
             p,
             format!(
                 "must have {D} components (one per dimension, `dimension: {D}`); got {}",
@@ -335,24 +275,20 @@ fn material(
     let damp = match model {
         Model::Linear => {
             if m.gamma_n.is_some() {
-                return Err(located(
-                    ctx,
-                    &at("gamma_n"),
+                return Err(ctx.error_at(&at("gamma_n"),
                     "`gamma_n` belongs to the `hertz` model; for `linear` give `damping_ratio` or `restitution`",
                 ));
             }
             match (m.damping_ratio, m.restitution) {
                 (Some(_), Some(_)) => {
-                    return Err(located(
-                        ctx,
+                    return Err(ctx.error_at(
                         &at("restitution"),
                         "give either `damping_ratio` or `restitution`, not both",
                     ))
                 }
                 (Some(z), None) => {
                     if !(z.is_finite() && (0.0..1.0).contains(&z)) {
-                        return Err(located(
-                            ctx,
+                        return Err(ctx.error_at(
                             &at("damping_ratio"),
                             format!("must lie in [0, 1) (underdamped contacts); got {z}"),
                         ));
@@ -361,11 +297,8 @@ fn material(
                 }
                 (None, Some(e)) => {
                     if !(e.is_finite() && e > 0.0 && e <= 1.0) {
-                        return Err(located(
-                            ctx,
-                            &at("restitution"),
-                            format!("must lie in (0, 1]; got {e}"),
-                        ));
+                        return Err(ctx
+                            .error_at(&at("restitution"), format!("must lie in (0, 1]; got {e}")));
                     }
                     linear::damping_ratio_for_restitution(e)
                 }
@@ -380,9 +313,7 @@ fn material(
                     m.restitution.is_some()
                 };
                 if given {
-                    return Err(located(
-                        ctx,
-                        &at(k),
+                    return Err(ctx.error_at(&at(k),
                         format!("`{k}` belongs to the `linear` model; for `hertz` give `gamma_n` (1/(m·s))"),
                     ));
                 }
@@ -415,8 +346,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
     // materials
     let mats: Vec<Material> = match (&p.material, &p.materials) {
         (Some(_), Some(_)) => {
-            return Err(located(
-                ctx,
+            return Err(ctx.error_at(
                 &[K("materials")],
                 "give either `material` (one for all) or `materials` (a list), not both",
             ))
@@ -424,11 +354,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
         (Some(m), None) => vec![material(ctx, p.model, m, &[K("material")])?],
         (None, Some(v)) => {
             if v.is_empty() {
-                return Err(located(
-                    ctx,
-                    &[K("materials")],
-                    "must list at least one material",
-                ));
+                return Err(ctx.error_at(&[K("materials")], "must list at least one material"));
             }
             let mut out = Vec::new();
             for (k, m) in v.iter().enumerate() {
@@ -437,27 +363,21 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
             out
         }
         (None, None) => {
-            return Err(located(
-                ctx,
+            return Err(ctx.error_at(
                 &[K("material")],
                 "missing: give `material: {density, kn, mu, ...}` or a `materials:` list",
             ))
         }
     };
     if mats.len() > u16::MAX as usize {
-        return Err(located(
-            ctx,
-            &[K("materials")],
-            "too many materials (at most 65535)",
-        ));
+        return Err(ctx.error_at(&[K("materials")], "too many materials (at most 65535)"));
     }
     // domain
     let lo = vec_d::<D>(ctx, &[K("domain"), K("lo")], &p.domain.lo, "m")?;
     let hi = vec_d::<D>(ctx, &[K("domain"), K("hi")], &p.domain.hi, "m")?;
     for k in 0..D {
         if hi[k].is_nan() || hi[k] <= lo[k] {
-            return Err(located(
-                ctx,
+            return Err(ctx.error_at(
                 &[K("domain"), K("hi")],
                 format!(
                     "component {k} must exceed `domain.lo` ({} <= {})",
@@ -469,8 +389,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
     let mut periodic = [false; D];
     if let Some(pv) = &p.domain.periodic {
         if pv.len() != D {
-            return Err(located(
-                ctx,
+            return Err(ctx.error_at(
                 &[K("domain"), K("periodic")],
                 format!("must have {D} booleans (one per axis); got {}", pv.len()),
             ));
@@ -482,8 +401,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
     check_nonneg(ctx, &[K("global_damping")], p.global_damping, "1/s")?;
     check_pos(ctx, &[K("skin")], p.skin, "diameters")?;
     if !(p.max_overlap > 0.0 && p.max_overlap < 1.0) {
-        return Err(located(
-            ctx,
+        return Err(ctx.error_at(
             &[K("max_overlap")],
             format!(
                 "must lie in (0, 1) (fraction of the radius); got {}",
@@ -492,8 +410,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
         ));
     }
     if !(p.dt_fraction > 0.0 && p.dt_fraction <= 0.3) {
-        return Err(located(
-            ctx,
+        return Err(ctx.error_at(
             &[K("dt_fraction")],
             format!(
                 "must lie in (0, 0.3] (fraction of the contact duration); got {}",
@@ -514,9 +431,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
     let range = 2.0 * rmax * (1.0 + p.skin);
     for k in 0..D {
         if periodic[k] && domain.length(k) < 2.0 * range {
-            return Err(located(
-                ctx,
-                &[K("domain"), K("periodic")],
+            return Err(ctx.error_at(&[K("domain"), K("periodic")],
                 format!(
                     "periodic axis {k} is {:.4e} m long, shorter than twice the neighbour range {:.4e} m (largest diameter plus skin); enlarge the box",
                     domain.length(k),
@@ -531,11 +446,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
         ParticlesParams::Random(r) => random::<D>(ctx, r, &domain, mats.len())?,
     };
     if particles.is_empty() {
-        return Err(located(
-            ctx,
-            &[K("particles")],
-            "must define at least one particle",
-        ));
+        return Err(ctx.error_at(&[K("particles")], "must define at least one particle"));
     }
     // walls
     let mut walls = Vec::new();
@@ -552,8 +463,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
                 axis_index(n).unwrap_or(0)
             }
             AxisParam::Bool(b) => {
-                return Err(located(
-                    ctx,
+                return Err(ctx.error_at(
                     &at("axis"),
                     format!(
                         "`{b}` is not an axis: write `x`, `y` or `z`, or its index (`axis: 1`)"
@@ -566,16 +476,14 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
                     AxisParam::Name(n) => n.clone(),
                     AxisParam::Bool(b) => b.to_string(),
                 };
-                return Err(located(
-                    ctx,
+                return Err(ctx.error_at(
                     &at("axis"),
                     format!("must be one of the {D} axes ({axes}); got `{got}`"),
                 ));
             }
         };
         if periodic[axis] {
-            return Err(located(
-                ctx,
+            return Err(ctx.error_at(
                 &at("axis"),
                 format!(
                     "axis {axis} is periodic (`domain.periodic`); a wall needs a non-periodic axis"
@@ -586,8 +494,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
             "lower" => false,
             "upper" => true,
             s => {
-                return Err(located(
-                    ctx,
+                return Err(ctx.error_at(
                     &at("side"),
                     format!("must be `lower` or `upper`; got `{s}`"),
                 ))
@@ -597,18 +504,14 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
             .position
             .unwrap_or(if upper { hi[axis] } else { lo[axis] });
         if !pos.is_finite() {
-            return Err(located(
-                ctx,
-                &at("position"),
-                "must be a finite number of m",
-            ));
+            return Err(ctx.error_at(&at("position"), "must be a finite number of m"));
         }
         check_nonneg(ctx, &at("mu"), w.mu, "1")?;
         let motion = match &w.motion {
             None | Some(MotionParams::Fixed) => WallMotion::Fixed,
             Some(MotionParams::Velocity(v)) => {
                 if !v.is_finite() {
-                    return Err(located(ctx, &at("motion"), "velocity must be finite (m/s)"));
+                    return Err(ctx.error_at(&at("motion"), "velocity must be finite (m/s)"));
                 }
                 WallMotion::Velocity(*v)
             }
@@ -703,8 +606,7 @@ fn explicit<const D: usize>(
         v
     };
     if e.radii.len() != n {
-        return Err(located(
-            ctx,
+        return Err(ctx.error_at(
             &at("radii", None),
             format!(
                 "has {} entries but `positions` has {n}; give one radius per particle",
@@ -719,8 +621,7 @@ fn explicit<const D: usize>(
         let v = match &e.velocities {
             Some(vs) => {
                 let row = vs.get(i).ok_or_else(|| {
-                    located(
-                        ctx,
+                    ctx.error_at(
                         &at("velocities", None),
                         format!("has {} entries, expected {n}", vs.len()),
                     )
@@ -732,16 +633,14 @@ fn explicit<const D: usize>(
         let w = match &e.angular_velocities {
             Some(ws) => {
                 let row = ws.get(i).ok_or_else(|| {
-                    located(
-                        ctx,
+                    ctx.error_at(
                         &at("angular_velocities", None),
                         format!("has {} entries, expected {n}", ws.len()),
                     )
                 })?;
                 let want = if D == 2 { 1 } else { 3 };
                 if row.len() != want || row.iter().any(|a| !a.is_finite()) {
-                    return Err(located(
-                        ctx,
+                    return Err(ctx.error_at(
                         &at("angular_velocities", Some(i)),
                         format!("must be {want} finite number(s) of rad/s (2D: the z spin only)"),
                     ));
@@ -757,15 +656,13 @@ fn explicit<const D: usize>(
         let mat = match &e.materials {
             Some(ms) => {
                 let m = *ms.get(i).ok_or_else(|| {
-                    located(
-                        ctx,
+                    ctx.error_at(
                         &at("materials", None),
                         format!("has {} entries, expected {n}", ms.len()),
                     )
                 })?;
                 if m as usize >= nmat {
-                    return Err(located(
-                        ctx,
+                    return Err(ctx.error_at(
                         &at("materials", Some(i)),
                         format!("material index {m} out of range: {nmat} material(s) defined"),
                     ));
@@ -800,16 +697,11 @@ fn random<const D: usize>(
     check_pos(ctx, &at("radius_min"), r.radius_min, "m")?;
     check_pos(ctx, &at("radius_max"), r.radius_max, "m")?;
     if r.radius_max < r.radius_min {
-        return Err(located(
-            ctx,
-            &at("radius_max"),
-            "must be at least `radius_min`",
-        ));
+        return Err(ctx.error_at(&at("radius_max"), "must be at least `radius_min`"));
     }
     check_nonneg(ctx, &at("speed"), r.speed, "m/s")?;
     if r.material as usize >= nmat {
-        return Err(located(
-            ctx,
+        return Err(ctx.error_at(
             &at("material"),
             format!(
                 "material index {} out of range: {nmat} material(s) defined",
@@ -837,7 +729,7 @@ fn random<const D: usize>(
         r.material,
         r.speed,
     )
-    .map_err(|m| located(ctx, &at("count"), m))
+    .map_err(|m| ctx.error_at(&at("count"), m))
 }
 
 /// Largest particle count [`random_packing`] accepts.
