@@ -11,6 +11,7 @@ run: setup
 test: setup
 	cargo fmt --all -- --check
 	cargo clippy --release --workspace --all-targets -- -D warnings
+	cargo clippy --release --no-default-features --features dem -- -D warnings
 	cargo test --release --workspace
 
 validate: setup
