@@ -6,7 +6,8 @@
 //! [`kernel`] (cubic spline, eq. 5.14), [`neighbors`] (cell lists, periodic axes), [`pairs`]
 //! (per-step kernel values per neighbour pair), [`density`] (summation density with the Shepard
 //! filter, eqs. 5.17-5.18), [`eos`] (eqs. 5.5-5.6), [`kinematics`] (velocity gradient eq. 5.21,
-//! strain rate eq. 5.2) and [`boundary`] (boundary particle layers, artificial velocity eqs.
+//! strain rate eq. 5.2), [`diagnostics`] (surface profiles, angle of repose, velocity profiles)
+//! and [`boundary`] (boundary particle layers, artificial velocity eqs.
 //! 5.23-5.24).
 //!
 //! The granular model (Hurley 2015 ch. 5): [`hurley2015_friction`] (eqs. 5.3, 5.7, 5.8 and the
@@ -19,6 +20,7 @@
 pub mod bench;
 pub mod boundary;
 pub mod density;
+pub mod diagnostics;
 pub mod eos;
 pub mod granular;
 pub mod hurley2015_friction;

@@ -1,0 +1,196 @@
+//! Diagnostics of granular runs (issue 4): free-surface profiles and the angle of repose by a
+//! least-squares fit over the middle 75 % between the left wall and the orifice (ch. 5.4.1),
+//! velocity profiles in height bins (ch. 5.4.2), runout and final height (ch. 5.4.3). Pure
+//! functions of particle data, independent of the actor.
+
+/// Least-squares line `y = slope x + intercept`, with the coefficient of determination R².
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineFit {
+    pub slope: f64,
+    pub intercept: f64,
+    pub r2: f64,
+}
+
+/// Fits a line; `None` with fewer than two distinct abscissae.
+pub fn fit_line(x: &[f64], y: &[f64]) -> Option<LineFit> {
+    let n = x.len().min(y.len());
+    if n < 2 {
+        return None;
+    }
+    let mx = x[..n].iter().sum::<f64>() / n as f64;
+    let my = y[..n].iter().sum::<f64>() / n as f64;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (dx, dy) = (x[i] - mx, y[i] - my);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    if sxx <= 0.0 {
+        return None;
+    }
+    let slope = sxy / sxx;
+    let r2 = if syy > 0.0 {
+        sxy * sxy / (sxx * syy)
+    } else {
+        1.0
+    };
+    Some(LineFit {
+        slope,
+        intercept: my - slope * mx,
+        r2,
+    })
+}
+
+/// Free-surface profile `h(x)`: in each of `bins` equal bins of `[x_lo, x_hi)` along `axis`, the
+/// largest coordinate along `up` of a particle plus `half_dx` (the particle's top). Empty bins
+/// are left out. Returns `(bin centre, height)` pairs.
+pub fn surface_profile(
+    positions: &[[f64; 3]],
+    axis: usize,
+    up: usize,
+    x_lo: f64,
+    x_hi: f64,
+    bins: usize,
+    half_dx: f64,
+) -> Vec<(f64, f64)> {
+    if bins == 0 || x_hi.partial_cmp(&x_lo) != Some(std::cmp::Ordering::Greater) {
+        return Vec::new();
+    }
+    let w = (x_hi - x_lo) / bins as f64;
+    let mut top = vec![f64::NEG_INFINITY; bins];
+    for p in positions {
+        let t = (p[axis] - x_lo) / w;
+        if t >= 0.0 && t < bins as f64 {
+            let b = t as usize;
+            top[b] = top[b].max(p[up] + half_dx);
+        }
+    }
+    top.iter()
+        .enumerate()
+        .filter(|(_, h)| h.is_finite())
+        .map(|(b, &h)| (x_lo + (b as f64 + 0.5) * w, h))
+        .collect()
+}
+
+/// Angle of repose (degrees) of a pile between a wall at `x_wall` and an orifice edge at
+/// `x_orifice`: the least-squares slope of the surface profile over the middle 75 % of that
+/// interval (ch. 5.4.1), as `atan |slope|`.
+pub fn repose_angle(
+    positions: &[[f64; 3]],
+    axis: usize,
+    up: usize,
+    x_wall: f64,
+    x_orifice: f64,
+    bin: f64,
+    half_dx: f64,
+) -> Option<(f64, LineFit)> {
+    let (a, b) = if x_wall < x_orifice {
+        (x_wall, x_orifice)
+    } else {
+        (x_orifice, x_wall)
+    };
+    let l = b - a;
+    let (lo, hi) = (a + 0.125 * l, b - 0.125 * l);
+    let bins = ((hi - lo) / bin).round().max(2.0) as usize;
+    let prof = surface_profile(positions, axis, up, lo, hi, bins, half_dx);
+    let xs: Vec<f64> = prof.iter().map(|p| p.0).collect();
+    let hs: Vec<f64> = prof.iter().map(|p| p.1).collect();
+    let fit = fit_line(&xs, &hs)?;
+    Some((fit.slope.abs().atan().to_degrees(), fit))
+}
+
+/// Mean velocity component `comp` in height bins of width `bin` above `base` along `up`:
+/// `(bin centre height, mean, count)` for non-empty bins, lowest first.
+pub fn velocity_profile(
+    positions: &[[f64; 3]],
+    velocities: &[[f64; 3]],
+    up: usize,
+    comp: usize,
+    base: f64,
+    bin: f64,
+) -> Vec<(f64, f64, usize)> {
+    let mut sums: Vec<(f64, usize)> = Vec::new();
+    for (p, v) in positions.iter().zip(velocities) {
+        let t = (p[up] - base) / bin;
+        if (0.0..1e6).contains(&t) {
+            let b = t as usize;
+            if sums.len() <= b {
+                sums.resize(b + 1, (0.0, 0));
+            }
+            sums[b].0 += v[comp];
+            sums[b].1 += 1;
+        }
+    }
+    sums.iter()
+        .enumerate()
+        .filter(|(_, s)| s.1 > 0)
+        .map(|(b, s)| (base + (b as f64 + 0.5) * bin, s.0 / s.1 as f64, s.1))
+        .collect()
+}
+
+/// Runout `L` (largest coordinate along `axis`) and height `H` (largest along `up`) of a set of
+/// particles (ch. 5.4.3); `None` when empty.
+pub fn runout_and_height(positions: &[[f64; 3]], axis: usize, up: usize) -> Option<(f64, f64)> {
+    if positions.is_empty() {
+        return None;
+    }
+    let l = positions
+        .iter()
+        .map(|p| p[axis])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let h = positions
+        .iter()
+        .map(|p| p[up])
+        .fold(f64::NEG_INFINITY, f64::max);
+    Some((l, h))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A lattice pile of spacing `dx` whose columns stop at the surface `h(x) = h0 − x tan θ`.
+    fn pile(theta_deg: f64, dx: f64) -> Vec<[f64; 3]> {
+        let t = theta_deg.to_radians().tan();
+        let mut v = Vec::new();
+        for i in 0..60 {
+            let x = (i as f64 + 0.5) * dx;
+            let h = 0.5 - x * t;
+            let mut k = 0;
+            while (k as f64 + 1.0) * dx <= h {
+                v.push([x, 0.0, (k as f64 + 0.5) * dx]);
+                k += 1;
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn repose_angle_of_a_lattice_pile() {
+        // Surface quantised to Δx = 1 cm: the fitted angle is within 1° of the slope's.
+        for theta in [20.0, 25.0, 30.0, 35.0] {
+            let p = pile(theta, 0.01);
+            let (angle, fit) = repose_angle(&p, 0, 2, 0.0, 0.6, 0.02, 0.005).unwrap();
+            assert!((angle - theta).abs() < 1.0, "θ = {theta}: fitted {angle}");
+            assert!(fit.r2 > 0.99, "{fit:?}");
+        }
+    }
+
+    #[test]
+    fn line_fit_is_exact_on_a_line_and_velocity_bins_average() {
+        let x = [0.0, 1.0, 2.0, 3.0];
+        let y = x.map(|x| 2.5 * x - 1.0);
+        let f = fit_line(&x, &y).unwrap();
+        assert!((f.slope - 2.5).abs() < 1e-14 && (f.intercept + 1.0).abs() < 1e-14);
+        assert!((f.r2 - 1.0).abs() < 1e-14);
+        assert!(fit_line(&[1.0, 1.0], &[0.0, 2.0]).is_none());
+        let pos = [[0.0, 0.0, 0.005], [0.0, 0.0, 0.006], [0.0, 0.0, 0.015]];
+        let vel = [[1.0, 0.0, 0.0], [3.0, 0.0, 0.0], [5.0, 0.0, 0.0]];
+        let prof = velocity_profile(&pos, &vel, 2, 0, 0.0, 0.01);
+        assert_eq!(prof.len(), 2);
+        assert!((prof[0].1 - 2.0).abs() < 1e-15 && prof[0].2 == 2);
+        assert!((prof[1].0 - 0.015).abs() < 1e-15 && (prof[1].1 - 5.0).abs() < 1e-15);
+        assert_eq!(runout_and_height(&pos, 0, 2), Some((0.0, 0.015)));
+    }
+}
