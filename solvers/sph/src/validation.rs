@@ -218,9 +218,69 @@ pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
     }
 }
 
-/// All validation checks; `quick` fits the test budget.
+/// Angle of repose (issue 4, check 2, small): a slab 30 cm wide (x), 8 cm periodic (y), filled
+/// 20 cm high, drains through a 5 cm orifice at the right end of the floor; after `t_end` the
+/// surface between the left wall and the orifice is fitted over the middle 75 % (ch. 5.4.1).
+/// Table 5.1 material (ρ0 = 1550, κ = 1e5, μ_b = μ_l, rate independent) at Δx = 1 cm.
+pub fn repose_params(phi_deg: f64, dilation: bool) -> SphGranularParams {
+    let mut p = SphGranularParams::new(0.01, [0.3, 0.08, 0.3], [0.3, 0.08, 0.2]);
+    p.periodic = [false, true, false];
+    p.mu_l = phi_deg.to_radians().tan();
+    p.basal_friction = Some(p.mu_l);
+    p.dilation = dilation;
+    p.orifice = Some(crate::params::Orifice {
+        face: "z_lo".into(),
+        lo: [0.25, 0.0, 0.0],
+        hi: [0.3, 0.08, 0.0],
+    });
+    p
+}
+
+/// Runs the slab for `t_end` s; the fitted angle (degrees), the kinetic energy density at the
+/// end and the wall time.
+pub fn run_repose(phi_deg: f64, dilation: bool, t_end: f64) -> Result<(f64, f64, f64), String> {
+    let t0 = Instant::now();
+    let mut a = SphGranular::new(repose_params(phi_deg, dilation)).map_err(|e| e.to_string())?;
+    let windows = (t_end / 0.01).ceil() as usize;
+    for w in 1..=windows {
+        a.run_to(Time::from_secs(t_end * w as f64 / windows as f64))
+            .map_err(|e| e.to_string())?;
+    }
+    let n = a.n_interior();
+    let (angle, _) =
+        crate::diagnostics::repose_angle(&a.positions()[..n], 0, 2, 0.0, 0.25, 0.02, 0.005)
+            .ok_or("no surface to fit")?;
+    Ok((angle, a.ke_density(), t0.elapsed().as_secs_f64()))
+}
+
+/// All validation checks; `quick` fits the test budget (hydrostatics only); the full suite adds
+/// the 2 s creep check and the angle of repose at φ = 30° with β (slow: about 10 min here).
 pub fn validation(quick: bool) -> Vec<CheckLine> {
-    hydrostatic_checks(quick)
+    let mut out = hydrostatic_checks(quick);
+    if !quick {
+        match run_repose(30.0, true, 1.5) {
+            Ok((angle, ke, wall)) => {
+                out.push(CheckLine::new(
+                    "sph_repose_angle_phi30_beta",
+                    angle,
+                    30.0,
+                    2.0,
+                    ErrorKind::Absolute,
+                    wall,
+                ));
+                out.push(CheckLine::new(
+                    "sph_repose_rest_ke_density",
+                    ke,
+                    1e-5,
+                    0.0,
+                    ErrorKind::AtMost,
+                    wall,
+                ));
+            }
+            Err(e) => tracing::error!("repose run failed: {e}"),
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -274,6 +334,25 @@ mod tests {
             .find(|c| c.name == "sph_static_layer_creep_2s")
             .expect("creep line");
         eprintln!("{c}");
+        assert!(c.pass, "{c}");
+    }
+}
+
+#[cfg(test)]
+mod repose {
+    #[test]
+    #[ignore = "slow (~10 min on one core): angle of repose, φ = 30°, β on; run with --ignored"]
+    fn repose_angle_matches_friction_angle_with_beta() {
+        let (angle, ke, wall) = super::run_repose(30.0, true, 1.5).expect("run");
+        let c = grainflow_runtime::CheckLine::new(
+            "sph_repose_angle_phi30_beta",
+            angle,
+            30.0,
+            2.0,
+            grainflow_runtime::ErrorKind::Absolute,
+            wall,
+        );
+        eprintln!("{c} ke_density={ke:.3e}");
         assert!(c.pass, "{c}");
     }
 }
