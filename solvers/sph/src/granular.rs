@@ -857,13 +857,18 @@ impl SphGranular {
         self.kinetic_energy() / (self.n_int as f64 * self.mass() / self.prm.rho0)
     }
 
-    /// Largest `sign · x[axis]` of an interior particle, times `sign` (NaN when none is left).
+    /// Largest `sign · x[axis]` of an interior particle, times `sign`; 0 when none is left (a
+    /// published field must stay finite).
     pub fn max_coordinate(&self, axis: usize, sign: f64) -> f64 {
-        self.s.x[..self.n_int]
+        let m = self.s.x[..self.n_int]
             .iter()
             .map(|x| sign * x[axis])
-            .fold(f64::NAN, f64::max)
-            * sign
+            .fold(f64::NAN, f64::max);
+        if m.is_finite() {
+            m * sign
+        } else {
+            0.0
+        }
     }
 
     /// The vertical axis and its upward sign, from the initial gravity (z up when it is zero).
