@@ -254,7 +254,8 @@ pub fn run_repose(phi_deg: f64, dilation: bool, t_end: f64) -> Result<(f64, f64,
 }
 
 /// All validation checks; `quick` fits the test budget (hydrostatics only); the full suite adds
-/// the 2 s creep check and the angle of repose at φ = 30° with β (slow: about 10 min here).
+/// the 2 s creep check and the angle of repose at φ = 30° with β (slow: 34 min here; measured at
+/// 1.5 s, not yet at rest: 25.45°).
 pub fn validation(quick: bool) -> Vec<CheckLine> {
     let mut out = hydrostatic_checks(quick);
     if !quick {
@@ -341,7 +342,7 @@ mod tests {
 #[cfg(test)]
 mod repose {
     #[test]
-    #[ignore = "slow (~10 min on one core): angle of repose, φ = 30°, β on; run with --ignored"]
+    #[ignore = "fails and is slow (34 min on a shared core): at t = 1.5 s the slab is not yet at rest (KE density 13.3 J/m³ > 1e-5); fitted angle 25.45° against φ = 30° ± 2°; needs a run to rest"]
     fn repose_angle_matches_friction_angle_with_beta() {
         let (angle, ke, wall) = super::run_repose(30.0, true, 1.5).expect("run");
         let c = grainflow_runtime::CheckLine::new(
