@@ -469,3 +469,65 @@ fn particle_output_and_xdmf_are_consistent() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `schedule.stop_when` ends a run at the first window where the condition holds. The damped
+/// oscillator (m = 1, k = 4, c = 0.4, x0 = 1) has E0 = 2 J; the closed form gives the first time
+/// E(t) ≤ 0.02 J, and the run must stop at the first window end (windows of 0.05 s) after it,
+/// instead of at 30 s, with its last frame there.
+#[test]
+fn stop_when_ends_the_run_at_the_condition() {
+    let (w, z) = (2.0f64, 0.1f64);
+    let wd = w * (1.0 - z * z).sqrt();
+    let energy = |t: f64| {
+        let e = (-z * w * t).exp();
+        let x = e * ((wd * t).cos() + z * w / wd * (wd * t).sin());
+        let v = -e * (w * w / wd) * (wd * t).sin();
+        0.5 * v * v + 2.0 * x * x
+    };
+    let crossing = (0..3_000_000)
+        .map(|k| k as f64 * 1e-5)
+        .find(|t| energy(*t) <= 0.02)
+        .unwrap();
+    let expected_stop = (crossing / 0.05).ceil() * 0.05;
+    let sets = [
+        "schedule.end_time=30".to_string(),
+        "output.fields=[osc.position, osc.energy]".into(),
+        "schedule.stop_when={field: osc.energy, at_most: 0.02}".into(),
+        "checks=[]".into(),
+    ];
+    let dir = suites::scratch_dir("stop");
+    let out = dir.join("stop.h5");
+    let s = suites::run_embedded("single_oscillator", &sets, &opts_out(&out)).unwrap();
+    assert!(!s.stopped_early, "a converged run is a finished run");
+    // The integrator's energy error (1e-6 relative) may shift the crossing by at most one window.
+    assert!(
+        (s.end_time - expected_stop).abs() <= 0.05 + 1e-9,
+        "stopped at {}, closed form {expected_stop} (crossing {crossing})",
+        s.end_time
+    );
+    let f = hdf5::File::open(&out).unwrap();
+    let t: Vec<f64> = f.dataset("time").unwrap().read_raw().unwrap();
+    let e: Vec<f64> = f.dataset("osc/energy").unwrap().read_raw().unwrap();
+    assert_eq!(
+        *t.last().unwrap(),
+        s.end_time,
+        "the last frame is at the stop"
+    );
+    assert!(
+        *e.last().unwrap() <= 0.02 && e[e.len() - 2] > 0.02,
+        "{:?}",
+        &e[e.len() - 2..]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    // A stop condition on a port that is not scalar is a located error.
+    let e = suites::run_embedded(
+        "dem_settle_3d",
+        &["schedule.stop_when={field: grains.particles, at_most: 1}".into()],
+        &RunOptions::default(),
+    )
+    .unwrap_err();
+    assert!(
+        e.contains("schedule.stop_when.field") && e.contains("not a scalar port"),
+        "{e}"
+    );
+}

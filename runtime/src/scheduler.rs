@@ -603,6 +603,34 @@ impl Simulation {
             }
         }
 
+        if let Some(c) = &scene.schedule.stop_when {
+            let at = scene
+                .root
+                .get("schedule")
+                .and_then(|n| n.get("stop_when"))
+                .unwrap_or(&scene.root);
+            match find_port(&c.field) {
+                Some((_, pp)) if pp.kind == FieldKind::Scalar => {}
+                _ => {
+                    return Err(ConfigError::at(
+                        at,
+                        "schedule.stop_when.field",
+                        format!(
+                            "`{}` is not a scalar port produced by an actor or coupler",
+                            c.field
+                        ),
+                    ))
+                }
+            }
+            if c.at_least.is_none() && c.at_most.is_none() {
+                return Err(ConfigError::at(
+                    at,
+                    "schedule.stop_when",
+                    "give `at_least` and/or `at_most`",
+                ));
+            }
+        }
+
         // Sources some consumer is bound to (their producers are coupled).
         let bound_sources: Vec<String> = all_bindings
             .iter()
@@ -616,6 +644,8 @@ impl Simulation {
             .map(|b| b.source.clone())
             .collect();
         needed.extend(out_fields.iter().map(|f| f.key()));
+        let stop_field: Option<String> = scene.schedule.stop_when.as_ref().map(|c| c.field.clone());
+        needed.extend(stop_field.clone());
         needed.extend(
             scene
                 .checks
@@ -634,7 +664,10 @@ impl Simulation {
                 .collect();
             let exchanged: Vec<String> = wanted
                 .iter()
-                .filter(|p| bound_sources.contains(&format!("{name}.{p}")))
+                .filter(|p| {
+                    let key = format!("{name}.{p}");
+                    bound_sources.contains(&key) || stop_field.as_deref() == Some(key.as_str())
+                })
                 .cloned()
                 .collect();
             let bindings = bind_iter.next().unwrap_or_default();
@@ -1394,10 +1427,28 @@ impl Simulation {
             exch_wall += t_ex.elapsed().as_secs_f64();
             clock.t = clock.t + w;
             clock.windows += 1;
-            capture_checks(self, clock.t, end, &mut captured);
+            // `schedule.stop_when`: the run ends here, as if this were the end time.
+            let converged = self.stop_condition_met();
+            if converged && clock.t < end && !is_multiple(clock.t, interval) {
+                // Output-only ports were not refreshed for this window: publish them now.
+                if let Some((a, r)) = self.republish(clock.t)? {
+                    return Err(RunError::Actor {
+                        actor: a,
+                        time: clock.t.secs(),
+                        msg: r,
+                    });
+                }
+            }
+            let end_now = if converged { clock.t } else { end };
+            capture_checks(self, clock.t, end_now, &mut captured);
             let t_o = Instant::now();
-            if is_multiple(clock.t, interval) || clock.t == end {
+            if is_multiple(clock.t, interval) || clock.t == end_now {
                 self.write_frame(&mut file, clock.t, clock.windows)?;
+            }
+            if converged && clock.t < end {
+                info!(t = clock.t.secs(), "stop condition met: the run ends here");
+                out_wall += t_o.elapsed().as_secs_f64();
+                break;
             }
             let interrupted = opts
                 .interrupt
@@ -1469,6 +1520,17 @@ impl Simulation {
             stopped_early,
             out: file.as_ref().map(|f| f.path().to_path_buf()),
         })
+    }
+
+    /// Whether `schedule.stop_when` holds for the latest published value of its field.
+    fn stop_condition_met(&self) -> bool {
+        let Some(c) = &self.scene.schedule.stop_when else {
+            return false;
+        };
+        let Some(v) = self.published.get(&c.field).and_then(|f| f.as_scalar()) else {
+            return false;
+        };
+        c.at_least.is_none_or(|lo| v >= lo) && c.at_most.is_none_or(|hi| v <= hi)
     }
 
     /// After a resume: publish again (pure functions of state) without running couplers, whose

@@ -13,6 +13,7 @@
 //!   breakpoints: [0.25]              # s, times every run lands on exactly
 //!   checkpoint_interval: 0.5         # s, optional periodic checkpoints
 //!   rollback: true                   # snapshot every window so an instability can be retried
+//!   stop_when: { field: sand.ke_density, at_most: 1.0e-5 }   # optional early end (rest)
 //! output:
 //!   interval: 0.01                   # s, frame interval (default: only the start and end)
 //!   fields: [stiff.position]         # actor.port list; default: every port every actor produces
@@ -69,6 +70,22 @@ pub struct Schedule {
     pub checkpoint_interval: Option<f64>,
     #[serde(default = "default_true")]
     pub rollback: bool,
+    /// End the run early once a scalar port satisfies a condition (a rest criterion).
+    #[serde(default)]
+    pub stop_when: Option<StopWhen>,
+}
+
+/// `schedule.stop_when: { field: sand.ke_density, at_most: 1.0e-5 }`: checked after every window;
+/// when it holds the run ends there as if that were `end_time` (last frame written, end checks
+/// evaluated).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StopWhen {
+    pub field: String,
+    #[serde(default)]
+    pub at_least: Option<f64>,
+    #[serde(default)]
+    pub at_most: Option<f64>,
 }
 
 fn default_min_window() -> f64 {
