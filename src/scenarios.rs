@@ -18,6 +18,10 @@ pub const SCENES: &[(&str, &str)] = &[
         include_str!("../scenarios/dem_settle_3d.yaml"),
     ),
     (
+        "dem_collision",
+        include_str!("../scenarios/dem_collision.yaml"),
+    ),
+    (
         "dem_oedometer_2d",
         include_str!("../scenarios/dem_oedometer_2d.yaml"),
     ),
