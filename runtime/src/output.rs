@@ -414,18 +414,23 @@ impl RunFile {
                     pw.cols[3].rows,
                 ));
                 x.push_str("</Geometry>\n");
-                let mut attrs: Vec<(String, String, usize, usize)> = vec![(
-                    "radius".into(),
-                    format!("{base}/radius"),
-                    0,
-                    pw.cols[4].rows,
-                )];
-                attrs.push((
-                    "velocity".into(),
-                    format!("{base}/velocity"),
-                    3,
-                    pw.cols[5].rows,
-                ));
+                // (name, dataset, components, dataset rows, this frame's first row)
+                let mut attrs: Vec<(String, String, usize, usize, usize)> = vec![
+                    (
+                        "radius".into(),
+                        format!("{base}/radius"),
+                        0,
+                        pw.cols[4].rows,
+                        off,
+                    ),
+                    (
+                        "velocity".into(),
+                        format!("{base}/velocity"),
+                        3,
+                        pw.cols[5].rows,
+                        off,
+                    ),
+                ];
                 for (fi, fw) in self.fields.iter().enumerate() {
                     if fw.spec.component != *comp || fi == pi {
                         continue;
@@ -436,18 +441,19 @@ impl RunFile {
                         FieldKind::TensorOnParticles => 9,
                         _ => continue,
                     };
-                    if self.particle_rows[fi].get(k).map(|r| r.1) == Some(cnt) {
-                        let (o, _) = self.particle_rows[fi][k];
-                        let _ = o;
+                    // A per-particle field of the same actor with one value per particle this frame
+                    // (its own rows: it may have started at another frame).
+                    if let Some(&(o, _)) = self.particle_rows[fi].get(k).filter(|r| r.1 == cnt) {
                         attrs.push((
                             fw.spec.port.clone(),
                             format!("{comp}/{}/value", fw.spec.port),
                             n,
                             fw.cols[2].rows,
+                            o,
                         ));
                     }
                 }
-                for (name, ds, n, total) in attrs {
+                for (name, ds, n, total, first) in attrs {
                     let ty = match n {
                         0 => "Scalar",
                         3 => "Vector",
@@ -456,8 +462,7 @@ impl RunFile {
                     x.push_str(&format!(
                         "<Attribute Name=\"{name}\" AttributeType=\"{ty}\" Center=\"Node\">\n"
                     ));
-                    // Per-particle fields of the same actor share the particle field's row layout.
-                    x.push_str(&hyperslab(&h5name, &ds, off, cnt, n, total));
+                    x.push_str(&hyperslab(&h5name, &ds, first, cnt, n, total));
                     x.push_str("</Attribute>\n");
                 }
                 x.push_str("</Grid>\n");
