@@ -803,6 +803,15 @@ impl Simulation {
     /// runs the couplers, at time `now`.
     fn exchange(&mut self, now: Time, full: bool) -> Result<Option<(String, String)>, RunError> {
         let _s = info_span!("exchange", t = now.secs()).entered();
+        if let Some(unstable) = self.publish(now, full)? {
+            return Ok(Some(unstable));
+        }
+        self.couple(now)
+    }
+
+    /// Every actor publishes the ports consumers need (all wanted ports when `full`); the values
+    /// are checked against the declared kinds and for non-finite numbers.
+    fn publish(&mut self, now: Time, full: bool) -> Result<Option<(String, String)>, RunError> {
         let lists: Vec<Arc<Vec<String>>> = self
             .actors
             .iter()
@@ -863,9 +872,11 @@ impl Simulation {
                 }
             }
         }
-        if unstable.is_some() {
-            return Ok(unstable);
-        }
+        Ok(unstable)
+    }
+
+    /// Runs the couplers in scene order on the latest published fields.
+    fn couple(&mut self, now: Time) -> Result<Option<(String, String)>, RunError> {
         for ci in 0..self.couplers.len() {
             let c = &mut self.couplers[ci];
             for b in &c.bindings {
@@ -1285,7 +1296,7 @@ impl Simulation {
             captured = ck.captured.clone();
             // Rebuild the latest published values (for checks and output) from the restored states.
             let t_ex = Instant::now();
-            if let Some((a, r)) = self.republish(clock.t)? {
+            if let Some((a, r)) = self.publish(clock.t, true)? {
                 return Err(RunError::Actor {
                     actor: a,
                     time: clock.t.secs(),
@@ -1431,7 +1442,7 @@ impl Simulation {
             let converged = self.stop_condition_met();
             if converged && clock.t < end && !is_multiple(clock.t, interval) {
                 // Output-only ports were not refreshed for this window: publish them now.
-                if let Some((a, r)) = self.republish(clock.t)? {
+                if let Some((a, r)) = self.publish(clock.t, true)? {
                     return Err(RunError::Actor {
                         actor: a,
                         time: clock.t.secs(),
@@ -1531,30 +1542,6 @@ impl Simulation {
             return false;
         };
         c.at_least.is_none_or(|lo| v >= lo) && c.at_most.is_none_or(|hi| v <= hi)
-    }
-
-    /// After a resume: publish again (pure functions of state) without running couplers, whose
-    /// outputs the actors already hold as restored inputs.
-    fn republish(&mut self, now: Time) -> Result<Option<(String, String)>, RunError> {
-        for a in &self.actors {
-            a.thread.send(Cmd::Publish {
-                ports: a.wanted.clone(),
-                now,
-            });
-        }
-        for a in &self.actors {
-            match a.thread.recv() {
-                Reply::Published(Ok(fields)) => {
-                    for (port, f) in a.wanted.iter().zip(fields) {
-                        self.published
-                            .insert(format!("{}.{port}", a.name), Arc::new(f));
-                    }
-                }
-                Reply::Published(Err(e)) => return Ok(Some((a.name.clone(), e.to_string()))),
-                _ => return Ok(Some((a.name.clone(), "unexpected reply".into()))),
-            }
-        }
-        Ok(None)
     }
 
     fn write_frame(&self, file: &mut Option<RunFile>, t: Time, step: u64) -> Result<(), RunError> {
