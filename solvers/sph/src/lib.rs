@@ -24,12 +24,14 @@ pub mod diagnostics;
 pub mod eos;
 pub mod granular;
 pub mod hurley2015_friction;
-pub mod kernel;
 pub mod kinematics;
-pub mod neighbors;
 pub mod pairs;
 pub mod params;
 pub mod validation;
+
+/// The shared kernel and neighbour search (crate `grainflow-numerics`), re-exported under the
+/// paths the SPH modules use.
+pub use grainflow_numerics::{kernel, neighbors};
 
 pub use bench::bench;
 pub use granular::SphGranular;
