@@ -16,6 +16,18 @@
 //! standard symmetric form `a_a = Σ_b m_b (σ_a/ρ_a² + σ_b/ρ_b²) · ∇_a W_ab + b`, which conserves
 //! momentum pairwise. For an interior–boundary pair both stresses use `μ_b + β` in place of
 //! eq. (5.7)'s rate part when `basal_friction` is set.
+//!
+//! ## Coupling ports
+//!
+//! - input `force` (optional, `vector_on_particles`, N): an external force `F_a` per interior
+//!   particle, one entry per entry of the `particles` field published at the window start, in
+//!   its order. It is added to eq. (5.20) as `F_a/m_a` next to gravity and held constant over
+//!   the window (zero when the port is unbound or nothing was published); the `a^n` of the
+//!   window's first half kick includes it, so a constant force gives `½ F/m t²` exactly. A
+//!   particle that leaves through the orifice within the window takes its entry with it. A
+//!   wrong length or a non-finite entry is a fatal error naming the port.
+//! - outputs `particles` (ids, positions, radii Δx/2, velocities), `mass` (kg) and `volume`
+//!   (`m/ρ`, m³) per interior particle, in the same order, for drag couplers.
 
 use crate::boundary::{artificial_beta, artificial_velocity, lattice, Wall};
 use crate::density;
@@ -94,6 +106,9 @@ struct State {
     gravity: [f64; 3],
     /// Interior particles removed because they left the domain (orifice).
     removed: u64,
+    /// External force on each interior particle (N) from the `force` input, held constant over
+    /// the current window; empty when the input is absent (zero force).
+    force: Vec<[f64; 3]>,
 }
 
 /// The SPH granular actor.
@@ -276,6 +291,7 @@ impl SphGranular {
             walls,
             gravity: prm.gravity,
             removed: 0,
+            force: Vec::new(),
         };
         let mut me = SphGranular {
             n_int,
@@ -371,6 +387,41 @@ impl SphGranular {
     pub fn mean_neighbors(&self) -> f64 {
         let inside = self.pk.w.iter().filter(|&&w| w != 0.0).count();
         inside as f64 / self.n_total().max(1) as f64
+    }
+
+    /// Sets the external force on the interior particles (N, one entry per interior particle in
+    /// the order of the `particles` port; `None` for zero), applied in eq. (5.20) as `F_a/m_a`
+    /// next to gravity and held until the next call (the `force` input port sets it at every
+    /// window start). The acceleration `a^n` that the next half kick uses is updated by the
+    /// change, so the force acts over exactly the steps after the call (as with `tilt`).
+    pub fn set_external_force(&mut self, force: Option<&[[f64; 3]]>) -> Result<(), ActorError> {
+        let n = self.n_int;
+        if let Some(f) = force {
+            if f.len() != n {
+                return Err(ActorError::Fatal(format!(
+                    "sph_granular input `force`: {} entries, but there are {n} interior particles (one force per entry of the `particles` field, in its order)",
+                    f.len()
+                )));
+            }
+            if let Some(i) = f.iter().position(|v| !v.iter().all(|c| c.is_finite())) {
+                return Err(ActorError::Fatal(format!(
+                    "sph_granular input `force`: entry {i} (particle id {}) is not finite: {:?}",
+                    self.s.ids[i], f[i]
+                )));
+            }
+        }
+        let inv_m = 1.0 / self.mass();
+        let old = std::mem::take(&mut self.s.force);
+        let new = force.map(|f| f.to_vec()).unwrap_or_default();
+        for i in 0..n {
+            let fo = old.get(i).copied().unwrap_or([0.0; 3]);
+            let fnew = new.get(i).copied().unwrap_or([0.0; 3]);
+            for k in 0..3 {
+                self.s.a[i][k] += (fnew[k] - fo[k]) * inv_m;
+            }
+        }
+        self.s.force = new;
+        Ok(())
     }
 
     /// Kinetic energy of the interior particles (J), deterministic reduction.
@@ -541,6 +592,7 @@ impl SphGranular {
             let (list, pk, m, coef, sdb) = (&self.list, &self.pk, &self.m, &self.coef, &self.sdb);
             let (x, bx) = (&self.s.x, self.bx);
             let g = self.s.gravity;
+            let (force, inv_m) = (&self.s.force, 1.0 / self.m.first().copied().unwrap_or(1.0));
             self.s.a[..n_int]
                 .par_iter_mut()
                 .enumerate()
@@ -571,7 +623,12 @@ impl SphGranular {
                         f[1] += mb * (t[1] - pp * gw[1]);
                         f[2] += mb * (t[2] - pp * gw[2]);
                     }
-                    *acc = [f[0] + g[0], f[1] + g[1], f[2] + g[2]];
+                    let fe = force.get(a).copied().unwrap_or([0.0; 3]);
+                    *acc = [
+                        f[0] + g[0] + fe[0] * inv_m,
+                        f[1] + g[1] + fe[1] * inv_m,
+                        f[2] + g[2] + fe[2] * inv_m,
+                    ];
                 });
         }
     }
@@ -821,6 +878,9 @@ impl SphGranular {
         retain_by(&mut s.wall_of, keep);
         retain_by(&mut s.depth, keep);
         retain_by(&mut self.vh, keep);
+        if !s.force.is_empty() {
+            retain_by(&mut s.force, &keep[..s.n_int]);
+        }
         s.n_int = n_int_new;
         self.n_int = n_int_new;
         self.sync_sizes();
@@ -1029,6 +1089,12 @@ impl SphGranular {
                     "m/s",
                     "interior particle velocities",
                 ),
+                sc("mass", "kg", "particle mass m (uniform, ρ0 over the lattice kernel sum)"),
+                sc(
+                    "volume",
+                    "m^3",
+                    "particle volume m/ρ (the SPH quadrature weight)",
+                ),
                 PortSpec::new(
                     "kinetic_energy",
                     FieldKind::Scalar,
@@ -1066,7 +1132,13 @@ impl SphGranular {
                     "highest interior particle against the initial gravity (final height H)",
                 ),
             ],
-            consumes: vec![],
+            consumes: vec![PortSpec::new(
+                "force",
+                FieldKind::VectorOnParticles,
+                "N",
+                "external force per interior particle, in the order of `particles` at the window start, held over the window (absent: zero)",
+            )
+            .optional()],
         }
     }
 
@@ -1096,6 +1168,17 @@ impl grainflow_runtime::Actor for SphGranular {
 
     fn advance(&mut self, w: &Window<'_>) -> Result<AdvanceReport, ActorError> {
         let _s = tracing::debug_span!("sph_granular_advance").entered();
+        let force = match w.inputs.get("force").map(|f| &f.data) {
+            None => None,
+            Some(FieldData::VectorOnParticles(v)) => Some(&v[..]),
+            Some(other) => {
+                return Err(ActorError::Fatal(format!(
+                    "sph_granular input `force` must be vector_on_particles (N), got {}",
+                    other.kind().name()
+                )))
+            }
+        };
+        self.set_external_force(force)?;
         let substeps = self.run_to(w.end)?;
         Ok(AdvanceReport { substeps })
     }
@@ -1124,6 +1207,11 @@ impl grainflow_runtime::Actor for SphGranular {
             "dilation" => Field::new(
                 "1",
                 FieldData::ScalarOnParticles(self.interior_scalar(|i| self.s.kin[i].beta)),
+            ),
+            "mass" => Field::new("kg", FieldData::ScalarOnParticles(self.m[..n].to_vec())),
+            "volume" => Field::new(
+                "m^3",
+                FieldData::ScalarOnParticles(self.interior_scalar(|i| self.m[i] / self.s.rho[i])),
             ),
             "velocity" => Field::new("m/s", FieldData::VectorOnParticles(self.s.v[..n].to_vec())),
             "kinetic_energy" => Field::scalar("J", self.kinetic_energy()),
@@ -1161,6 +1249,7 @@ impl grainflow_runtime::Actor for SphGranular {
         let lens2 = [s.ids.len(), s.wall_of.len(), s.depth.len()];
         if lens.iter().chain(&lens2).any(|&l| l != n)
             || s.n_int > n
+            || !(s.force.is_empty() || s.force.len() == s.n_int)
             || s.walls.len() != self.s.walls.len()
             || s.wall_of[s.n_int..]
                 .iter()
@@ -1379,6 +1468,117 @@ mod tests {
         let n = a.n_interior();
         let vz = a.velocities()[..n].iter().map(|v| v[2]).sum::<f64>() / n as f64;
         assert!((vz - (-9.81 * t)).abs() < 1e-9 * 9.81 * t, "{vz}");
+    }
+
+    /// Advances over `[t0, t1]` with the `force` input bound to `force`.
+    fn advance_forced(
+        a: &mut SphGranular,
+        t0: f64,
+        t1: f64,
+        force: Vec<[f64; 3]>,
+    ) -> Result<AdvanceReport, ActorError> {
+        let mut inputs = Inputs::default();
+        inputs.set(
+            "force",
+            std::sync::Arc::new(Field::new("N", FieldData::VectorOnParticles(force))),
+        );
+        a.advance(&Window {
+            start: Time::from_secs(t0),
+            end: Time::from_secs(t1),
+            inputs: &inputs,
+        })
+    }
+
+    /// A free block (no walls) of 8 × 8 × 4 particles, periodic in x and y.
+    fn free_block() -> SphGranular {
+        let mut p = SphGranularParams::new(0.01, [0.08, 0.08, 0.08], [0.08, 0.08, 0.04]);
+        p.periodic = [true, true, false];
+        p.walls = Some(vec![]);
+        SphGranular::new(p).unwrap()
+    }
+
+    #[test]
+    fn force_input_equal_to_minus_weight_cancels_gravity() {
+        // F = −m g on every particle: the block feels no net body force, and its lattice state
+        // (ρ ≤ ρ0 everywhere, so p = 0, D = 0) has no internal force: it stays where it is, to
+        // round-off, over 10 windows.
+        let mut a = free_block();
+        let n = a.n_interior();
+        let x0 = a.positions()[..n].to_vec();
+        let f = a.publish("mass", Time::ZERO).unwrap();
+        let FieldData::ScalarOnParticles(m) = f.data else {
+            panic!("mass is scalar_on_particles")
+        };
+        assert_eq!(m.len(), n);
+        let force: Vec<[f64; 3]> = m.iter().map(|&m| [0.0, 0.0, 9.81 * m]).collect();
+        for w in 0..10 {
+            advance_forced(
+                &mut a,
+                w as f64 * 0.005,
+                (w + 1) as f64 * 0.005,
+                force.clone(),
+            )
+            .unwrap();
+        }
+        let vmax = a.velocities()[..n]
+            .iter()
+            .flatten()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let dmax = x0
+            .iter()
+            .zip(&a.positions()[..n])
+            .flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs()))
+            .fold(0.0f64, f64::max);
+        assert!(vmax < 1e-12 && dmax < 1e-12, "vmax {vmax} dmax {dmax}");
+    }
+
+    #[test]
+    fn force_input_gives_free_motion_f_over_m_t2_over_2() {
+        // Without walls the centre of mass moves under gravity plus the external force alone
+        // (internal forces cancel pairwise): x̄(t) − x̄(0) = ½ (g + F/m) t², v̄ = (g + F/m) t, to
+        // round-off. The force is switched on at t1 = 0.01 s (a window start) and off again at
+        // t2 = 0.02 s: between them it must act exactly.
+        let mut a = free_block();
+        let n = a.n_interior();
+        let m = a.mass();
+        let mean = |a: &SphGranular, k: usize, pos: bool| {
+            let v = if pos { a.positions() } else { a.velocities() };
+            v[..n].iter().map(|x| x[k]).sum::<f64>() / n as f64
+        };
+        let x0 = mean(&a, 0, true);
+        let fx = 2.0 * m; // F/m = 2 m/s²
+        advance(&mut a, 0.0, 0.01).unwrap();
+        assert_eq!(mean(&a, 0, false), 0.0);
+        // Two windows with the force (a new window start in between re-reads it).
+        advance_forced(&mut a, 0.01, 0.015, vec![[fx, 0.0, 0.0]; n]).unwrap();
+        advance_forced(&mut a, 0.015, 0.02, vec![[fx, 0.0, 0.0]; n]).unwrap();
+        let dt = 0.01;
+        let (vx, xx) = (mean(&a, 0, false), mean(&a, 0, true) - x0);
+        assert!((vx - 2.0 * dt).abs() < 1e-12, "vx {vx}");
+        // x is wrapped on the periodic axis: the displacement 1e-4 m is far below the period.
+        assert!((xx - 0.5 * 2.0 * dt * dt).abs() < 1e-12, "x {xx}");
+        // Absent again: the velocity stays.
+        advance(&mut a, 0.02, 0.03).unwrap();
+        assert!((mean(&a, 0, false) - 2.0 * dt).abs() < 1e-12);
+        assert!((mean(&a, 2, false) + 9.81 * 0.03).abs() < 1e-9 * 9.81 * 0.03);
+    }
+
+    #[test]
+    fn force_input_of_the_wrong_length_is_a_clear_error() {
+        let mut a = free_block();
+        let n = a.n_interior();
+        let e = advance_forced(&mut a, 0.0, 0.001, vec![[0.0; 3]; n - 1]).unwrap_err();
+        assert!(
+            matches!(&e, ActorError::Fatal(m) if m.contains("force") && m.contains(&n.to_string())),
+            "{e}"
+        );
+        let mut bad = vec![[0.0; 3]; n];
+        bad[7][1] = f64::NAN;
+        let e = advance_forced(&mut a, 0.0, 0.001, bad).unwrap_err();
+        assert!(
+            matches!(&e, ActorError::Fatal(m) if m.contains("entry 7")),
+            "{e}"
+        );
     }
 
     #[test]
