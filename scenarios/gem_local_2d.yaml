@@ -3,7 +3,7 @@
 # outside the six are unknowns of the local problem, like walls). Otherwise as
 # scenarios/gem_oedometer_2d.yaml: every 0.1 s the `measure` coupler hands GEM the contact
 # geometry and eq. 2.7 stresses and scores the inference by eq. 2.15 (thesis: local inference
-# recovers the forces exactly when noiseless; measured here 2.7e-12).
+# recovers the forces exactly when noiseless; measured here 1.7e-13).
 name: gem_local_2d
 seed: 2015
 schedule:
@@ -31,9 +31,9 @@ actors:
       global_damping: 200.0   # 1/s, quasi-static relaxation
   - name: gem
     kind: gem
-    # The local problem treats contacts with outside particles as walls, so `mu_wall` is their
-    # friction coefficient: the particles' 0.5 (no real wall touches the six central particles).
-    params: { formulation: static, mu_particle: 0.5, mu_wall: 0.5, local: { near: [0.02, 0.08, 0.0], count: 6 } }
+    # Contacts with outside particles are unknowns of the local problem (the outside particle has
+    # no equations, like a wall) but keep the particle friction `mu_particle`.
+    params: { formulation: static, mu_particle: 0.5, mu_wall: 0.0, local: { near: [0.02, 0.08, 0.0], count: 6 } }
     inputs:
       contacts: measure.contacts
       particles: measure.particles

@@ -81,7 +81,8 @@ pub struct GemParams {
 
 /// Which particles a local inference keeps: explicit `ids`, or the `count` particles whose
 /// centres lie nearest to `near` (ties by id). Contacts with particles outside the subset are
-/// treated like walls (their forces are unknowns of the local problem).
+/// unknowns of the local problem with no equations on the outside end, like walls, but keep the
+/// particle friction coefficient.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LocalSelect {

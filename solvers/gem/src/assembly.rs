@@ -39,7 +39,7 @@
 //! 3D: the cone `(μ f_n, f_t, f_s) ∈ SOC` (eq. 3.19e), which implies `f_n ≥ 0` (eq. 3.19b) for
 //! `μ > 0`; a linear row `f_n ≥ 0` is added for `μ = 0`.
 
-use crate::input::{cross, sub, Dim, Validated};
+use crate::input::{cross, sub, Dim, Validated, LOCAL_WALL_BASE};
 use clarabel::algebra::CscMatrix;
 use grainflow_runtime::Body;
 use serde::{Deserialize, Serialize};
@@ -64,15 +64,19 @@ pub enum Friction {
 }
 
 impl Friction {
-    /// Friction coefficient of each contact, or `None` for normal-only.
+    /// Friction coefficient of each contact, or `None` for normal-only. A "wall" numbered from
+    /// [`LOCAL_WALL_BASE`] on stands for a particle outside a local region
+    /// ([`crate::Measurement::local`]): its contact is a particle–particle contact and takes
+    /// `particle`, not `wall`.
     pub fn per_contact(&self, v: &Validated) -> Option<Vec<f64>> {
+        let real_wall = |b: Body| matches!(b, Body::Wall(w) if w < LOCAL_WALL_BASE);
         match *self {
             Friction::NormalOnly => None,
             Friction::Coulomb { particle, wall } => Some(
                 v.m.contacts
                     .iter()
                     .map(|c| {
-                        if matches!(c.a, Body::Wall(_)) || matches!(c.b, Body::Wall(_)) {
+                        if real_wall(c.a) || real_wall(c.b) {
                             wall
                         } else {
                             particle

@@ -338,7 +338,8 @@ impl Measurement {
     /// Local inference (ch. 2.4.3): the particles `ids` with every contact touching them. A contact
     /// with a particle outside the region keeps its unknown force, but the outside particle has no
     /// equations, exactly like a wall: it becomes `Body::Wall(LOCAL_WALL_BASE + k)` (`k` numbers
-    /// the outside particles in order of appearance). Returns the local measurement and, for each
+    /// the outside particles in order of appearance); [`crate::Friction::per_contact`] still gives
+    /// such a contact the particle friction coefficient. Returns the local measurement and, for each
     /// of its contacts, the index of the contact in `self`. Boundary forces on walls that no longer
     /// appear are dropped.
     pub fn local(&self, ids: &[u64]) -> Result<(Measurement, Vec<usize>), InputError> {

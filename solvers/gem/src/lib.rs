@@ -47,7 +47,8 @@ pub use formulation::{
     Options, Session, SolverSettings, Status,
 };
 pub use input::{
-    BoundaryForce, ContactMeasurement, Dim, InputError, Measurement, ParticleMeasurement, Validated,
+    BoundaryForce, ContactMeasurement, Dim, InputError, Measurement, ParticleMeasurement,
+    Validated, LOCAL_WALL_BASE,
 };
 pub use sweep::{
     boundary_mismatch, knee_index, log_space, pareto_front, select_lambda_boundary, LambdaPoint,

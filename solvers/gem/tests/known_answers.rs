@@ -283,6 +283,35 @@ fn local_inference_on_six_particles() {
     assert!(err(&local, &inf) <= NOISELESS_TOL);
 }
 
+/// Contacts of a local region with particles outside it are particle–particle contacts: they
+/// take `mu_particle`, not `mu_wall`, although the outside particle enters like a wall. With
+/// frictionless real walls (`wall: 0`) and the truth's tangential forces at the region's boundary,
+/// taking `mu_wall` there would force `f_t = 0` and the eq. 2.15 error would be of order 0.1.
+#[test]
+fn local_boundary_contacts_take_particle_friction() {
+    let case = scenes::disordered_static(Dim::Two, [8, 6, 1], 2e-3, 0.3, 100.0, 1, &[])
+        .expect("admissible truth");
+    let mut local = scenes::local(&case, &[20, 21, 22, 28, 29, 30]).expect("ids exist");
+    let Friction::Coulomb { particle, .. } = case.friction else {
+        panic!("the case is frictional")
+    };
+    local.friction = Friction::Coulomb {
+        particle,
+        wall: 0.0,
+    };
+    // The region touches no real wall; its boundary contacts carry tangential force.
+    let m = &local.measurement;
+    assert!(m.contacts.iter().all(|c| ![c.a, c.b]
+        .iter()
+        .any(|b| matches!(b, Body::Wall(w) if *w < LOCAL_WALL_BASE))));
+    let ft_max = (0..m.contacts.len())
+        .map(|c| local.truth[2 * c + 1].abs())
+        .fold(0.0, f64::max);
+    assert!(ft_max > 1.0, "tangential truth {ft_max}");
+    let inf = solve(&local, Formulation::Static);
+    assert!(err(&local, &inf) <= NOISELESS_TOL);
+}
+
 #[test]
 fn validation_lines_pass() {
     for l in validation(true) {
