@@ -7,7 +7,9 @@
 //!   the particle and `x^α` the contact point relative to its centre (compression negative, as
 //!   in eq. 2.1); Ω_p is the particle's area per unit thickness in 2D (ch. 3.2.2) or its volume;
 //! - the mass `ρ Ω_p` (per unit thickness in 2D);
-//! - the centre-of-mass acceleration, exact: `(Σ_α f^α + m g) / m` from the same forces;
+//! - the centre-of-mass acceleration, exact: `(Σ_α f^α + m g) / m` from the same forces, or, as
+//!   in the experiments of ch. 3.3.2, by twice differentiating the centre positions with a
+//!   low-pass filter ([`FdFilter`]; the measurement is then handed out a few frames late);
 //!
 //! and passes the contact geometry (points, normals, tangents) with the forces **removed**, so the
 //! inference cannot see them. With `noise` set, every independent stress component is perturbed
@@ -23,7 +25,7 @@ use grainflow_runtime::actor::{decode_state, encode_state};
 use grainflow_runtime::rng::Rng;
 use grainflow_runtime::{
     ActorError, Body, BuildCtx, ConfigError, ContactSet, Coupler, CouplerEntry, Field, FieldData,
-    FieldKind, Inputs, ParamDoc, ParticleSet, PortSpec, Ports, Registry, Time,
+    FieldKind, Inputs, ParamDoc, ParticleSet, PortSpec, Ports, Registry, Seg, Time,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -55,6 +57,98 @@ pub struct MeasureParams {
     pub gravity: [f64; 3],
     #[serde(default)]
     pub noise: Option<Noise>,
+    /// How the centre-of-mass accelerations are measured.
+    #[serde(default)]
+    pub acceleration: AccelerationSource,
+}
+
+/// Where the measured accelerations come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum AccelerationSource {
+    /// `(Σ_α f^α + m g) / m` from the true contact forces of the frame.
+    #[default]
+    Exact,
+    /// Twice differentiated centre positions with a low-pass filter, as in the experiments of
+    /// ch. 3.3.2 (see [`FdFilter`]).
+    FiniteDifference(FdFilter),
+}
+
+/// The finite-difference accelerations of ch. 3.3.2: a linear-phase FIR low-pass filter with a
+/// Hamming window (Matlab's `fir1(order, cutoff)`, the filter the thesis names) applied to the
+/// centroid series, the central second difference `(x_{k+1} − 2 x_k + x_{k−1}) / Δt²`, and the
+/// same filter applied to the acceleration series. Taps
+/// `h_k = w_k sin(π c (k − M)) / (π (k − M))` (`h_M = c`), `w_k = 0.54 − 0.46 cos(2π k / order)`,
+/// `k = 0..order`, `M = order / 2`, scaled to unit DC gain; `order = 0` is no filter.
+///
+/// Decision: the thesis filters offline (the whole movie is known). Here the filter is applied
+/// centred (zero phase) on the frames already seen, so the coupler hands out each measurement
+/// `order + 1` frames late — its contacts, stresses, truth and the acceleration centred on it all
+/// belong to the same earlier frame — and hands out nothing during the first `order + 1` frames.
+/// Frames must be equally spaced in time (`schedule.window: fixed`). The combined response to
+/// `x = sin(ω t)` is `−(4/Δt²) sin²(ωΔt/2) H(ω)² sin(ω t)` with `H(ω) = Σ h_k cos(ω (k − M) Δt)`.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FdFilter {
+    /// Filter order (even, number of taps − 1; 0: no filter).
+    #[serde(default)]
+    pub order: usize,
+    /// Normalised cutoff frequency, a fraction of the Nyquist frequency `1 / (2 Δt)`, in (0, 1].
+    #[serde(default = "default_cutoff")]
+    pub cutoff: f64,
+}
+
+fn default_cutoff() -> f64 {
+    1.0
+}
+
+impl FdFilter {
+    /// The FIR taps `h` (length `order + 1`, unit sum).
+    pub fn taps(&self) -> Vec<f64> {
+        let n = self.order;
+        if n == 0 {
+            return vec![1.0];
+        }
+        let m = (n / 2) as f64;
+        let pi = std::f64::consts::PI;
+        let mut h: Vec<f64> = (0..=n)
+            .map(|k| {
+                let x = k as f64 - m;
+                let sinc = if x == 0.0 {
+                    self.cutoff
+                } else {
+                    (pi * self.cutoff * x).sin() / (pi * x)
+                };
+                let w = 0.54 - 0.46 * (2.0 * pi * k as f64 / n as f64).cos();
+                sinc * w
+            })
+            .collect();
+        let sum: f64 = h.iter().sum();
+        h.iter_mut().for_each(|x| *x /= sum);
+        h
+    }
+
+    /// Frames between a frame and the hand-out of its measurement: `order + 1`.
+    pub fn delay(&self) -> usize {
+        self.order + 1
+    }
+
+    /// The combined kernel `g = h * [1, −2, 1] * h` (length `2 order + 3`, centred on the delayed
+    /// frame): the acceleration of that frame is `Σ_k g_k x_k / Δt²` over the last `2 order + 3`
+    /// frames, oldest first.
+    pub fn kernel(&self) -> Vec<f64> {
+        let h = self.taps();
+        let conv = |a: &[f64], b: &[f64]| {
+            let mut out = vec![0.0; a.len() + b.len() - 1];
+            for (i, x) in a.iter().enumerate() {
+                for (j, y) in b.iter().enumerate() {
+                    out[i + j] += x * y;
+                }
+            }
+            out
+        };
+        conv(&conv(&h, &[1.0, -2.0, 1.0]), &h)
+    }
 }
 
 pub const PARAMS: &[ParamDoc] = &[
@@ -75,6 +169,12 @@ pub const PARAMS: &[ParamDoc] = &[
         unit: "",
         default: "none",
         doc: "{bias: 0.15, sigma: 0.1}: eq. 2.16 noise on the stresses",
+    },
+    ParamDoc {
+        name: "acceleration",
+        unit: "",
+        default: "exact",
+        doc: "exact, or {finite_difference: {order: 2k, cutoff: (0, 1]}}: FIR-Hamming filtered second differences of positions (ch. 3.3.2), measurement handed out order+1 frames late",
     },
 ];
 
@@ -136,7 +236,7 @@ fn ports() -> Ports {
                 "acceleration",
                 FieldKind::VectorOnParticles,
                 "m/s^2",
-                "exact centre-of-mass accelerations",
+                "centre-of-mass accelerations: exact, or filtered finite differences of positions",
             ),
             PortSpec::new(
                 "error",
@@ -156,6 +256,20 @@ struct State {
     truth: Vec<[f64; 3]>,
     truth_bodies: Vec<(i64, i64)>,
     error: Option<f64>,
+    /// Finite-difference accelerations: the last frames seen (oldest first), at most
+    /// `2 order + 3`.
+    frames: Vec<Frame>,
+}
+
+/// One measured frame, kept until its finite-difference acceleration can be formed.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+struct Frame {
+    time: f64,
+    particles: ParticleSet,
+    contacts: ContactSet,
+    volume: Vec<f64>,
+    mass: Vec<f64>,
+    stress: Vec<[f64; 9]>,
 }
 
 pub struct Measure {
@@ -260,6 +374,52 @@ pub fn relative_error(f: &[[f64; 3]], truth: &[[f64; 3]]) -> f64 {
     (num / den).sqrt()
 }
 
+/// Accelerations of the particles of the centre frame of `frames` (equally spaced, oldest
+/// first, as many as `kernel` has taps) by the kernel of [`FdFilter::kernel`].
+fn fd_accelerations(frames: &[Frame], kernel: &[f64]) -> Result<Vec<[f64; 3]>, String> {
+    let n = frames.len();
+    let dt = (frames[n - 1].time - frames[0].time) / (n - 1) as f64;
+    for w in frames.windows(2) {
+        let step = w[1].time - w[0].time;
+        if dt.is_nan() || dt <= 0.0 || (step - dt).abs() > 1e-9 * dt {
+            return Err(format!(
+                "acceleration: finite_difference needs equally spaced frames; got steps {step} s and {dt} s on average (set `schedule.window: fixed`)"
+            ));
+        }
+    }
+    let centre = &frames[n / 2].particles;
+    let index: Vec<HashMap<u64, usize>> = frames
+        .iter()
+        .map(|f| {
+            f.particles
+                .ids
+                .iter()
+                .enumerate()
+                .map(|(i, id)| (*id, i))
+                .collect()
+        })
+        .collect();
+    centre
+        .ids
+        .iter()
+        .map(|id| {
+            let mut a = [0.0; 3];
+            for ((f, ix), g) in frames.iter().zip(&index).zip(kernel) {
+                let &i = ix.get(id).ok_or_else(|| {
+                    format!(
+                        "acceleration: finite_difference: particle {id} is missing from the frame at t = {} s",
+                        f.time
+                    )
+                })?;
+                for (ak, xk) in a.iter_mut().zip(&f.particles.positions[i]) {
+                    *ak += g * xk;
+                }
+            }
+            Ok(a.map(|x| x / (dt * dt)))
+        })
+        .collect()
+}
+
 impl Measure {
     /// The true forces of the contacts of an inference, matched by their bodies; `None` when the
     /// inference is empty or names a contact the last measurement did not have.
@@ -287,7 +447,7 @@ impl Coupler for Measure {
         ports()
     }
 
-    fn couple(&mut self, inputs: &Inputs, _now: Time) -> Result<Vec<(String, Field)>, ActorError> {
+    fn couple(&mut self, inputs: &Inputs, now: Time) -> Result<Vec<(String, Field)>, ActorError> {
         let get = |port: &str| {
             inputs
                 .get(port)
@@ -319,6 +479,39 @@ impl Coupler for Measure {
             );
             self.s.rng_draws += 1;
         }
+        let frame = Frame {
+            time: now.secs(),
+            particles: p.clone(),
+            contacts: c.clone(),
+            volume: d.volume,
+            mass: d.mass,
+            stress: d.stress,
+        };
+        let error = (
+            "error".to_string(),
+            Field::scalar("1", self.s.error.unwrap_or(1.0)),
+        );
+        let (frame, acceleration) = match self.p.acceleration {
+            AccelerationSource::Exact => (frame, d.acceleration),
+            AccelerationSource::FiniteDifference(filter) => {
+                let frames = &mut self.s.frames;
+                if frames.last().is_some_and(|f| f.time == frame.time) {
+                    frames.pop(); // the same instant again (a retried window): replace it
+                }
+                frames.push(frame);
+                let kernel = filter.kernel();
+                if frames.len() > kernel.len() {
+                    frames.remove(0);
+                }
+                if frames.len() < kernel.len() {
+                    // Not enough history yet: no measurement, only the score.
+                    return Ok(vec![error]);
+                }
+                let acc = fd_accelerations(frames, &kernel).map_err(ActorError::Fatal)?;
+                (frames[filter.delay()].clone(), acc)
+            }
+        };
+        let (p, c) = (&frame.particles, &frame.contacts);
         self.s.truth = c.forces.clone();
         self.s.truth_bodies =
             c.a.iter()
@@ -344,24 +537,21 @@ impl Coupler for Measure {
             ),
             (
                 "volume".into(),
-                Field::new(vol_unit, FieldData::ScalarOnParticles(d.volume)),
+                Field::new(vol_unit, FieldData::ScalarOnParticles(frame.volume)),
             ),
             (
                 "stress".into(),
-                Field::new("Pa", FieldData::TensorOnParticles(d.stress)),
+                Field::new("Pa", FieldData::TensorOnParticles(frame.stress)),
             ),
             (
                 "mass".into(),
-                Field::new(mass_unit, FieldData::ScalarOnParticles(d.mass)),
+                Field::new(mass_unit, FieldData::ScalarOnParticles(frame.mass)),
             ),
             (
                 "acceleration".into(),
-                Field::new("m/s^2", FieldData::VectorOnParticles(d.acceleration)),
+                Field::new("m/s^2", FieldData::VectorOnParticles(acceleration)),
             ),
-            (
-                "error".into(),
-                Field::scalar("1", self.s.error.unwrap_or(1.0)),
-            ),
+            error,
         ])
     }
 
@@ -388,6 +578,34 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Coupler>, ConfigError> {
                 format!(
                     "bias must be finite and sigma ≥ 0; got {} and {}",
                     n.bias, n.sigma
+                ),
+            ));
+        }
+    }
+    if let AccelerationSource::FiniteDifference(f) = p.acceleration {
+        if f.order % 2 != 0 {
+            return Err(ctx.error_at(
+                &[
+                    Seg::K("acceleration"),
+                    Seg::K("finite_difference"),
+                    Seg::K("order"),
+                ],
+                format!(
+                    "the filter order must be even (a linear-phase FIR with a centre tap); got {}",
+                    f.order
+                ),
+            ));
+        }
+        if !(f.cutoff > 0.0 && f.cutoff <= 1.0) {
+            return Err(ctx.error_at(
+                &[
+                    Seg::K("acceleration"),
+                    Seg::K("finite_difference"),
+                    Seg::K("cutoff"),
+                ],
+                format!(
+                    "the cutoff is a fraction of the Nyquist frequency in (0, 1]; got {}",
+                    f.cutoff
                 ),
             ));
         }
@@ -517,6 +735,7 @@ mod tests {
                     bias: 0.15,
                     sigma: 0.1,
                 }),
+                acceleration: AccelerationSource::Exact,
             },
             seed: 3,
             s: State::default(),
@@ -583,6 +802,7 @@ mod subset_tests {
                 density: 1.0,
                 gravity: [0.0; 3],
                 noise: None,
+                acceleration: AccelerationSource::Exact,
             },
             seed: 0,
             s: State {
@@ -590,6 +810,7 @@ mod subset_tests {
                 truth: truth.clone(),
                 truth_bodies: vec![(0, 1), (1, 2), (-1, 2)],
                 error: None,
+                frames: Vec::new(),
             },
         };
         let inf = ContactSet {
@@ -613,5 +834,202 @@ mod subset_tests {
             ..inf
         };
         assert!(m.matching_truth(&stranger).is_none());
+    }
+}
+
+#[cfg(test)]
+mod fd_tests {
+    use super::*;
+
+    fn coupler(order: usize, cutoff: f64) -> Measure {
+        Measure {
+            p: MeasureParams {
+                density: 1000.0,
+                gravity: [0.0; 3],
+                noise: None,
+                acceleration: AccelerationSource::FiniteDifference(FdFilter { order, cutoff }),
+            },
+            seed: 0,
+            s: State::default(),
+        }
+    }
+
+    /// Feeds one particle (no contacts) on the trajectory `x(t)` sampled every `dt`; returns the
+    /// handed-out (time of the measured frame, x acceleration) pairs.
+    fn run(m: &mut Measure, dt: f64, frames: usize, x: &dyn Fn(f64) -> f64) -> Vec<(f64, f64)> {
+        let mut out = Vec::new();
+        let mut times = Vec::new();
+        for k in 0..frames {
+            let t = k as f64 * dt;
+            times.push(t);
+            let p = ParticleSet {
+                dim: 2,
+                ids: vec![4],
+                positions: vec![[x(t), 0.5, 0.0]],
+                radii: vec![0.01],
+                velocities: vec![],
+            };
+            let c = ContactSet {
+                dim: 2,
+                ..ContactSet::default()
+            };
+            let mut inp = Inputs::default();
+            inp.set(
+                "contacts",
+                std::sync::Arc::new(Field::new("N/m", FieldData::Contacts(c))),
+            );
+            inp.set(
+                "particles",
+                std::sync::Arc::new(Field::new("m", FieldData::Particles(p))),
+            );
+            let fields = m.couple(&inp, Time::from_secs(t)).unwrap();
+            if let Some((_, f)) = fields.iter().find(|(n, _)| n == "acceleration") {
+                let FieldData::VectorOnParticles(a) = &f.data else {
+                    panic!("acceleration kind")
+                };
+                let delay = match m.p.acceleration {
+                    AccelerationSource::FiniteDifference(f) => f.delay(),
+                    AccelerationSource::Exact => 0,
+                };
+                out.push((times[k - delay], a[0][0]));
+            } else {
+                assert_eq!(fields.len(), 1, "only the score during the warm-up");
+            }
+        }
+        out
+    }
+
+    /// Filter taps: the closed form `h = w · sinc / Σ` evaluated by hand for order 2, cutoff 0.5
+    /// (Hamming `w = [0.08, 1, 0.08]`, `sinc = [1/π, 0.5, 1/π]`); unit DC gain and symmetry for
+    /// order 16.
+    #[test]
+    fn taps_are_fir1_hamming() {
+        let h = FdFilter {
+            order: 2,
+            cutoff: 0.5,
+        }
+        .taps();
+        let pi = std::f64::consts::PI;
+        let raw = [0.08 / pi, 0.5, 0.08 / pi];
+        let sum: f64 = raw.iter().sum();
+        for (a, b) in h.iter().zip(raw) {
+            assert!((a - b / sum).abs() < 1e-15, "{a} vs {}", b / sum);
+        }
+        let h = FdFilter {
+            order: 16,
+            cutoff: 0.2,
+        }
+        .taps();
+        assert!((h.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+        for k in 0..h.len() {
+            assert!((h[k] - h[h.len() - 1 - k]).abs() < 1e-16);
+        }
+    }
+
+    /// A uniformly accelerated particle, `x = x0 + v t + a t²/2`: the second difference is exact
+    /// for quadratics and a symmetric unit-gain filter only adds a constant to a quadratic, so
+    /// every setting returns `a` to round-off (1e-9 relative), `order + 1` frames late.
+    #[test]
+    fn quadratic_trajectory_is_exact() {
+        let (x0, v, acc) = (0.1, 0.3, -9.81);
+        let dt = 1e-3;
+        for (order, cutoff) in [(0, 1.0), (4, 0.5), (16, 0.1)] {
+            let mut m = coupler(order, cutoff);
+            let got = run(&mut m, dt, 60, &|t| x0 + v * t + 0.5 * acc * t * t);
+            assert_eq!(
+                got.len(),
+                60 - 2 * order - 2,
+                "warm-up of 2·order + 2 frames"
+            );
+            for (_, a) in got {
+                assert!((a - acc).abs() <= 1e-9 * acc.abs(), "order {order}: {a}");
+            }
+        }
+    }
+
+    /// A harmonic trajectory `x = A sin(ω t)`: the handed-out acceleration of the frame at `t`
+    /// is the closed-form response `−A (4/Δt²) sin²(ωΔt/2) H(ω)² sin(ω t)` (1e-9 relative to
+    /// `Aω²`), which tends to the true `−Aω² sin(ω t)` as `ωΔt → 0` below the cutoff: at 50 samples
+    /// per period and cutoff 0.2 the error against the truth is under 2 %, while a component at
+    /// 2.5 samples per period (above the cutoff) is attenuated more than 100 times.
+    #[test]
+    fn harmonic_trajectory_matches_the_transfer_function() {
+        let amp = 2e-3;
+        let dt = 1e-3;
+        let filter = FdFilter {
+            order: 20,
+            cutoff: 0.2,
+        };
+        let h = filter.taps();
+        let mid = filter.order as f64 / 2.0;
+        let gain = |w: f64| {
+            h.iter()
+                .enumerate()
+                .map(|(k, hk)| hk * (w * (k as f64 - mid) * dt).cos())
+                .sum::<f64>()
+        };
+        let response = |w: f64| 4.0 / (dt * dt) * (w * dt / 2.0).sin().powi(2) * gain(w).powi(2);
+        let pi = std::f64::consts::PI;
+        for samples_per_period in [50.0, 2.5] {
+            let w = 2.0 * pi / (samples_per_period * dt);
+            let mut m = coupler(filter.order, filter.cutoff);
+            let got = run(&mut m, dt, 120, &|t| amp * (w * t).sin());
+            assert!(!got.is_empty());
+            let scale = amp * w * w;
+            let mut worst_truth = 0.0f64;
+            for (t, a) in &got {
+                let expect = -amp * response(w) * (w * t).sin();
+                assert!((a - expect).abs() <= 1e-9 * scale, "{a} vs {expect}");
+                worst_truth = worst_truth.max((a + scale * (w * t).sin()).abs() / scale);
+            }
+            println!(
+                "{samples_per_period} samples/period: {} values, error vs truth {worst_truth:.3e}, gain {:.3e}",
+                got.len(),
+                response(w) / (w * w)
+            );
+            if samples_per_period == 50.0 {
+                assert!(worst_truth < 0.02, "error vs truth {worst_truth}");
+            } else {
+                assert!(
+                    response(w) / (w * w) < 1e-2,
+                    "stop-band {}",
+                    response(w) / (w * w)
+                );
+            }
+        }
+    }
+
+    /// Unequal frame spacing is an error naming the setting.
+    #[test]
+    fn unequal_spacing_is_an_error() {
+        let mut m = coupler(0, 1.0);
+        let mut last = Ok(vec![]);
+        for t in [0.0, 1e-3, 3e-3] {
+            let p = ParticleSet {
+                dim: 2,
+                ids: vec![1],
+                positions: vec![[t, 0.0, 0.0]],
+                radii: vec![0.01],
+                velocities: vec![],
+            };
+            let mut inp = Inputs::default();
+            inp.set(
+                "contacts",
+                std::sync::Arc::new(Field::new(
+                    "N/m",
+                    FieldData::Contacts(ContactSet {
+                        dim: 2,
+                        ..ContactSet::default()
+                    }),
+                )),
+            );
+            inp.set(
+                "particles",
+                std::sync::Arc::new(Field::new("m", FieldData::Particles(p))),
+            );
+            last = m.couple(&inp, Time::from_secs(t));
+        }
+        let e = last.expect_err("an error").to_string();
+        assert!(e.contains("window: fixed"), "{e}");
     }
 }
