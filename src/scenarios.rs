@@ -26,6 +26,10 @@ pub const SCENES: &[(&str, &str)] = &[
         include_str!("../scenarios/dem_oedometer_2d.yaml"),
     ),
     (
+        "dem_impact_2d",
+        include_str!("../scenarios/dem_impact_2d.yaml"),
+    ),
+    (
         "gem_oedometer_2d",
         include_str!("../scenarios/gem_oedometer_2d.yaml"),
     ),

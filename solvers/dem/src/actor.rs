@@ -14,60 +14,118 @@ pub struct DemActor<const D: usize> {
     pub dem: Dem<D>,
 }
 
-/// Port names and kinds (units for 3D; in 2D forces are per unit thickness).
-pub fn ports_for(dim: usize) -> Ports {
-    let (n, j) = if dim == 2 { ("N/m", "J/m") } else { ("N", "J") };
-    Ports {
-        produces: vec![
+/// Port names and kinds (units for 3D; in 2D forces are per unit thickness); the `intruder_*`
+/// ports exist when the configuration has an intruder.
+pub fn ports_for(dim: usize, intruder: bool) -> Ports {
+    let (n, j, kg) = if dim == 2 {
+        ("N/m", "J/m", "kg/m")
+    } else {
+        ("N", "J", "kg")
+    };
+    let mut produces = vec![
+        PortSpec::new(
+            "particles",
+            FieldKind::Particles,
+            "m",
+            "positions, radii, ids, velocities",
+        ),
+        PortSpec::new(
+            "kinetic_energy",
+            FieldKind::Scalar,
+            j,
+            "translational + rotational kinetic energy",
+        ),
+        PortSpec::new(
+            "wall_force",
+            FieldKind::Vector,
+            n,
+            "force the particles exert on each wall, [Fx, Fy, Fz] per wall in wall order",
+        ),
+        PortSpec::new(
+            "coordination",
+            FieldKind::Scalar,
+            "1",
+            "coordination number Z = 2 N_c / N (particle-particle contacts)",
+        ),
+        PortSpec::new(
+            "stress",
+            FieldKind::Vector,
+            "Pa",
+            "contact stress tensor by eq. (4.7), row-major 3x3, compression positive",
+        ),
+        PortSpec::new(
+            "solid_fraction",
+            FieldKind::Scalar,
+            "1",
+            "particle volume (2D: area) over domain volume",
+        ),
+        PortSpec::new(
+            "contacts",
+            FieldKind::Contacts,
+            n,
+            "contact records: bodies, point, normal a->b, tangent, force on b",
+        ),
+        PortSpec::new(
+            "effective_friction",
+            FieldKind::Scalar,
+            "1",
+            "sigma_yx / sigma_yy of the eq. (4.7) stress",
+        ),
+        PortSpec::new(
+            "particle_stress",
+            FieldKind::TensorOnParticles,
+            "Pa",
+            "average stress of each particle by eq. (2.7), row-major 3x3, tension positive",
+        ),
+        PortSpec::new(
+            "particle_mass",
+            FieldKind::ScalarOnParticles,
+            kg,
+            "mass of each particle (2D: per unit thickness), in `particles` order",
+        ),
+        PortSpec::new(
+            "particle_acceleration",
+            FieldKind::VectorOnParticles,
+            "m/s^2",
+            "centre-of-mass acceleration F/m of each particle (zero while driven)",
+        ),
+    ];
+    if intruder {
+        produces.extend([
             PortSpec::new(
-                "particles",
-                FieldKind::Particles,
+                "intruder_id",
+                FieldKind::Scalar,
+                "1",
+                "particle id of the intruder in `particles`, `contacts`, `particle_mass`",
+            ),
+            PortSpec::new(
+                "intruder_position",
+                FieldKind::Vector,
                 "m",
-                "positions, radii, ids, velocities",
+                "intruder centre [x, y, z]",
             ),
             PortSpec::new(
-                "kinetic_energy",
-                FieldKind::Scalar,
-                j,
-                "translational + rotational kinetic energy",
+                "intruder_velocity",
+                FieldKind::Vector,
+                "m/s",
+                "intruder velocity [vx, vy, vz]",
             ),
             PortSpec::new(
-                "wall_force",
+                "intruder_force",
                 FieldKind::Vector,
                 n,
-                "force the particles exert on each wall, [Fx, Fy, Fz] per wall in wall order",
+                "total contact force on the intruder [Fx, Fy, Fz] (gravity excluded)",
             ),
-            PortSpec::new(
-                "coordination",
-                FieldKind::Scalar,
-                "1",
-                "coordination number Z = 2 N_c / N (particle-particle contacts)",
-            ),
-            PortSpec::new(
-                "stress",
-                FieldKind::Vector,
-                "Pa",
-                "contact stress tensor by eq. (4.7), row-major 3x3, compression positive",
-            ),
-            PortSpec::new(
-                "solid_fraction",
-                FieldKind::Scalar,
-                "1",
-                "particle volume (2D: area) over domain volume",
-            ),
-            PortSpec::new(
-                "contacts",
-                FieldKind::Contacts,
-                n,
-                "contact records: bodies, point, normal a->b, tangent, force on b",
-            ),
-        ],
+        ]);
+    }
+    Ports {
+        produces,
         consumes: Vec::new(),
     }
 }
 
 fn default_ports() -> Ports {
-    ports_for(3)
+    ports_for(3, true)
 }
 
 /// A unit vector perpendicular to `n` (for the tangent of a contact without tangential force).
@@ -169,7 +227,7 @@ impl<const D: usize> DemActor<D> {
 
 impl<const D: usize> Actor for DemActor<D> {
     fn ports(&self) -> Ports {
-        ports_for(D)
+        ports_for(D, self.dem.intruder.is_some())
     }
 
     fn stable_step(&self) -> f64 {
@@ -179,6 +237,8 @@ impl<const D: usize> Actor for DemActor<D> {
     fn advance(&mut self, window: &Window<'_>) -> Result<AdvanceReport, ActorError> {
         let dt = self.dem.stable_step();
         let sub = SubSteps::new(window.start, window.end, dt).map_err(ActorError::Unstable)?;
+        // the scheduler's clock is exact (ticks); the solver's summed one is re-anchored to it
+        self.dem.time = window.start.secs();
         for (_, h) in sub.iter() {
             self.dem.step(h).map_err(ActorError::Unstable)?;
         }
@@ -188,7 +248,7 @@ impl<const D: usize> Actor for DemActor<D> {
     }
 
     fn publish(&mut self, port: &str, _now: Time) -> Result<Field, ActorError> {
-        let units = ports_for(D);
+        let units = self.ports();
         let unit = units
             .produced(port)
             .map(|p| p.unit.clone())
@@ -215,13 +275,22 @@ impl<const D: usize> Actor for DemActor<D> {
             }
             "contacts" => FieldData::Contacts(self.contact_set()),
             "particle_stress" => FieldData::TensorOnParticles(d.particle_stress()),
-            "mass" => FieldData::ScalarOnParticles(d.m.clone()),
-            "acceleration" => FieldData::VectorOnParticles(
-                d.f.iter()
-                    .zip(&d.inv_m)
-                    .map(|(f, im)| pad3(&scale(f, *im)))
-                    .collect(),
+            "particle_mass" => FieldData::ScalarOnParticles(d.m.clone()),
+            "particle_acceleration" => FieldData::VectorOnParticles(
+                (0..d.len()).map(|i| pad3(&d.acceleration(i))).collect(),
             ),
+            "intruder_id" | "intruder_position" | "intruder_velocity" | "intruder_force" => {
+                let i = d
+                    .intruder
+                    .and_then(|id| d.index_of(id))
+                    .ok_or_else(|| ActorError::Fatal("dem: no intruder".into()))?;
+                match port {
+                    "intruder_id" => FieldData::Scalar(d.id[i] as f64),
+                    "intruder_position" => FieldData::Vector(pad3(&d.x[i]).to_vec()),
+                    "intruder_velocity" => FieldData::Vector(pad3(&d.v[i]).to_vec()),
+                    _ => FieldData::Vector(pad3(&d.contact_force(i)).to_vec()),
+                }
+            }
             _ => return Err(ActorError::Fatal(format!("dem has no port `{port}`"))),
         };
         Ok(Field::new(&unit, data))
@@ -244,15 +313,18 @@ pub static PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "material", unit: "", default: "required", doc: "one material for all particles: {density, kn, kt, damping_ratio | restitution (linear), gamma_n (hertz), mu}" },
     ParamDoc { name: "materials", unit: "", default: "none", doc: "list of materials (instead of `material`), indexed by particles' `materials`" },
     ParamDoc { name: "material.density", unit: "kg/m^3", default: "required", doc: "grain density (2D mass is rho*pi*r^2 per unit thickness)" },
-    ParamDoc { name: "material.kn", unit: "N/m (linear) | Pa (hertz)", default: "required", doc: "normal stiffness; hertz: force per area, F = R* kn delta^{3/2}" },
+    ParamDoc { name: "material.kn", unit: "N/m (linear) | Pa (hertz)", default: "required", doc: "normal stiffness; hertz: force per area, F = R* kn delta^{3/2}; unlike materials mix by the harmonic mean (series springs)" },
+    ParamDoc { name: "material.youngs_modulus", unit: "Pa", default: "none", doc: "with poisson_ratio, instead of kn: kn = (4/3) E* (hertz, 3D) or (pi/4) E* (linear, 2D), E* = E / (2 (1 - nu^2))" },
+    ParamDoc { name: "material.poisson_ratio", unit: "1", default: "none", doc: "Poisson ratio nu in [-1, 0.5], with youngs_modulus" },
     ParamDoc { name: "material.kt", unit: "N/m | Pa", default: "kn (linear), kn/2 (hertz)", doc: "tangential stiffness" },
     ParamDoc { name: "material.damping_ratio", unit: "1", default: "0", doc: "linear: normal damping ratio zeta in [0,1)" },
     ParamDoc { name: "material.restitution", unit: "1", default: "none", doc: "linear: restitution e in (0,1], sets zeta = -ln e / sqrt(pi^2 + ln^2 e)" },
     ParamDoc { name: "material.gamma_n", unit: "1/(m s)", default: "0", doc: "hertz: viscous coefficient gamma_n" },
     ParamDoc { name: "material.mu", unit: "1", default: "0", doc: "particle-particle friction coefficient mu_p" },
-    ParamDoc { name: "particles", unit: "", default: "required", doc: "`explicit: {positions, radii, velocities?, angular_velocities?, materials?}` or `random: {count, radius_min, radius_max, lo?, hi?, seed?, material?, speed?}` (seeded loose packing)" },
+    ParamDoc { name: "particles", unit: "", default: "required", doc: "`explicit: {positions, radii, velocities?, angular_velocities?, materials?}` or `random: {count, radius_min, radius_max, sizes?: uniform | bidisperse, lo?, hi?, seed?, material?, speed?}` (seeded loose packing)" },
     ParamDoc { name: "domain", unit: "m", default: "required", doc: "box {lo, hi, periodic?: [bool per axis]}" },
-    ParamDoc { name: "walls", unit: "", default: "[]", doc: "flat walls [{axis: x|y|z, side: lower|upper, position? (m), mu?, motion?: fixed | {velocity: m/s} | {servo: {stress: Pa, gain?: m/(N s)}}, tangential_velocity? (m/s)}]" },
+    ParamDoc { name: "walls", unit: "", default: "[]", doc: "flat walls [{axis: x|y|z, side: lower|upper, position? (m), mu?, motion?: fixed | {velocity: m/s} | {servo: {stress: Pa, gain?: m/(N s)}}, tangential_velocity? (m/s), material? (index; default the particle's)}]" },
+    ParamDoc { name: "intruder", unit: "", default: "none", doc: "rigid intruder (ch. 3.4), appended as the last particle: {radius (m), position (m), material: {...}, velocity? (m/s at release), release_time? (s, held fixed before), impact_speed? (m/s: placed at release to hit the first grain below at this speed)}" },
     ParamDoc { name: "gravity", unit: "m/s^2", default: "0", doc: "gravity vector, one component per dimension" },
     ParamDoc { name: "global_damping", unit: "1/s", default: "0", doc: "background viscous damping F -= c m v (quasi-static relaxation only)" },
     ParamDoc { name: "skin", unit: "diameters", default: "0.1", doc: "Verlet skin as a fraction of the largest diameter" },

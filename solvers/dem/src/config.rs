@@ -3,7 +3,7 @@
 
 use crate::cells::Domain;
 use crate::model::{linear, Model};
-use crate::solver::{Material, ParticleInit, Setup, Wall, WallMotion};
+use crate::solver::{Drive, Material, ParticleInit, Setup, Wall, WallMotion};
 use grainflow_runtime::rng::Rng;
 use grainflow_runtime::{BuildCtx, ConfigError};
 use serde::Deserialize;
@@ -50,6 +50,32 @@ pub struct DemParams {
     /// Reorder particles cell by cell at neighbour-list rebuilds (speed; ids are kept).
     #[serde(default = "default_true")]
     pub sort_particles: bool,
+    /// A rigid intruder (ch. 3.4): one large particle of its own material.
+    #[serde(default)]
+    pub intruder: Option<IntruderParams>,
+}
+
+/// The intruder of ch. 3.4: a disk (2D) or sphere of its own material, appended after the other
+/// particles (its id is their count), held in place until `release_time`, then free under gravity
+/// and contacts, starting with `velocity`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntruderParams {
+    /// m
+    pub radius: f64,
+    /// m, one component per dimension.
+    pub position: Vec<f64>,
+    /// m/s at release; default at rest.
+    #[serde(default)]
+    pub velocity: Option<Vec<f64>>,
+    /// s; default 0 (free from the start).
+    #[serde(default)]
+    pub release_time: f64,
+    /// m/s: at the release, place the intruder at the height above the first particle on its
+    /// path from which it falls onto it at this speed (see [`crate::solver::Drive::impact_speed`]).
+    #[serde(default)]
+    pub impact_speed: Option<f64>,
+    pub material: MaterialParams,
 }
 
 fn default_true() -> bool {
@@ -80,8 +106,15 @@ fn default_ref_overlap() -> f64 {
 pub struct MaterialParams {
     /// kg/m³
     pub density: f64,
-    /// Normal stiffness: N/m for `linear` (N/m per unit thickness in 2D), Pa for `hertz`.
-    pub kn: f64,
+    /// Normal stiffness: N/m for `linear` (N/m per unit thickness in 2D), Pa for `hertz`; or
+    /// derived from `youngs_modulus` and `poisson_ratio` (see [`stiffness_from_modulus`]).
+    #[serde(default)]
+    pub kn: Option<f64>,
+    /// Pa; with `poisson_ratio`, instead of `kn`.
+    #[serde(default)]
+    pub youngs_modulus: Option<f64>,
+    #[serde(default)]
+    pub poisson_ratio: Option<f64>,
     /// Tangential stiffness; default `kn` (linear) or `kn / 2` (hertz).
     #[serde(default)]
     pub kt: Option<f64>,
@@ -145,6 +178,10 @@ pub struct RandomParticles {
     /// Random velocity components uniform in [-speed, speed] (m/s).
     #[serde(default)]
     pub speed: f64,
+    /// `uniform` (radii uniform in [radius_min, radius_max], the default) or `bidisperse`
+    /// (radius_min or radius_max with equal probability).
+    #[serde(default)]
+    pub sizes: Option<String>,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -171,6 +208,10 @@ pub struct WallParams {
     pub mu: f64,
     #[serde(default)]
     pub motion: Option<MotionParams>,
+    /// Material index of the wall (stiffness mixed with the particle's by the harmonic rule);
+    /// default: the particle's own material.
+    #[serde(default)]
+    pub material: Option<u16>,
     /// In-plane velocity of a sliding wall (m/s), one component per dimension.
     #[serde(default)]
     pub tangential_velocity: Option<Vec<f64>>,
@@ -246,9 +287,32 @@ fn vec_d<const D: usize>(
     })
 }
 
+/// Normal stiffness of a contact between two grains of one material from its Young's modulus
+/// `E` and Poisson ratio `ν`, with the contact modulus `E* = E / (2 (1 - ν²))` (two equal
+/// bodies; unlike materials combine by [`crate::solver::mix`], which reproduces
+/// `1/E* = Σ (1 - ν²)/E`):
+///
+/// - `hertz` (3D): `k_n = (4/3) E*` — the Hertz sphere law `F = (4/3) E* sqrt(R_eff) δ^{3/2}`
+///   written as ch. 4.3.1's `F = R* k_n δ^{3/2}` with `R* = sqrt(R_eff)`;
+/// - `linear` in 2D (per unit thickness): `k_n = (π/4) E*`. Decision: the Hertz line contact of
+///   two cylinders has no constant stiffness (its approach grows like `F' ln(1/F')`); we take its
+///   pressure-width law `F' = π a² E* / (4 R_eff)` with the sphere's relation between contact
+///   half-width and approach, `a² = R_eff δ`, which gives `F' = (π/4) E* δ`.
+///
+/// Other combinations have no standard derivation and are refused by the caller.
+pub fn stiffness_from_modulus(model: Model, dim: usize, e: f64, nu: f64) -> Option<f64> {
+    let estar = e / (2.0 * (1.0 - nu * nu));
+    match (model, dim) {
+        (Model::Hertz, 3) => Some(4.0 / 3.0 * estar),
+        (Model::Linear, 2) => Some(std::f64::consts::FRAC_PI_4 * estar),
+        _ => None,
+    }
+}
+
 fn material(
     ctx: &BuildCtx<'_>,
     model: Model,
+    dim: usize,
     m: &MaterialParams,
     p: &[Seg<'_>],
 ) -> Result<Material, ConfigError> {
@@ -262,14 +326,55 @@ fn material(
         Model::Linear => "N/m",
         Model::Hertz => "Pa (force per area)",
     };
-    check_pos(ctx, &at("kn"), m.kn, kunit)?;
+    let kn = match (m.kn, m.youngs_modulus, m.poisson_ratio) {
+        (Some(k), None, None) => {
+            check_pos(ctx, &at("kn"), k, kunit)?;
+            k
+        }
+        (None, Some(e), Some(nu)) => {
+            check_pos(ctx, &at("youngs_modulus"), e, "Pa")?;
+            if !(nu.is_finite() && (-1.0..=0.5).contains(&nu)) {
+                return Err(ctx.error_at(
+                    &at("poisson_ratio"),
+                    format!("must lie in [-1, 0.5]; got {nu}"),
+                ));
+            }
+            stiffness_from_modulus(model, dim, e, nu).ok_or_else(|| {
+                ctx.error_at(
+                    &at("youngs_modulus"),
+                    format!(
+                        "a stiffness from the modulus is defined for `hertz` in 3D and `linear` in 2D, not `{}` in {dim}D; give `kn`",
+                        model.name()
+                    ),
+                )
+            })?
+        }
+        (Some(_), _, _) => {
+            return Err(ctx.error_at(
+                &at("youngs_modulus"),
+                "give either `kn` or `youngs_modulus` with `poisson_ratio`, not both",
+            ))
+        }
+        (None, Some(_), None) => {
+            return Err(ctx.error_at(
+                &at("poisson_ratio"),
+                "missing: `youngs_modulus` needs `poisson_ratio`",
+            ))
+        }
+        (None, None, _) => {
+            return Err(ctx.error_at(
+                &at("kn"),
+                format!("missing: give `kn` ({kunit}) or `youngs_modulus` and `poisson_ratio`"),
+            ))
+        }
+    };
     let kt = match (m.kt, model) {
         (Some(k), _) => {
             check_nonneg(ctx, &at("kt"), k, kunit)?;
             k
         }
-        (None, Model::Linear) => m.kn,
-        (None, Model::Hertz) => 0.5 * m.kn,
+        (None, Model::Linear) => kn,
+        (None, Model::Hertz) => 0.5 * kn,
     };
     check_nonneg(ctx, &at("mu"), m.mu, "1")?;
     let damp = match model {
@@ -325,7 +430,7 @@ fn material(
     };
     Ok(Material {
         density: m.density,
-        kn: m.kn,
+        kn,
         kt,
         damp,
         mu: m.mu,
@@ -344,21 +449,21 @@ fn axis_index(s: &str) -> Option<usize> {
 /// Validates the params and builds the solver setup for dimension `D`.
 pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<D>, ConfigError> {
     // materials
-    let mats: Vec<Material> = match (&p.material, &p.materials) {
+    let mut mats: Vec<Material> = match (&p.material, &p.materials) {
         (Some(_), Some(_)) => {
             return Err(ctx.error_at(
                 &[K("materials")],
                 "give either `material` (one for all) or `materials` (a list), not both",
             ))
         }
-        (Some(m), None) => vec![material(ctx, p.model, m, &[K("material")])?],
+        (Some(m), None) => vec![material(ctx, p.model, D, m, &[K("material")])?],
         (None, Some(v)) => {
             if v.is_empty() {
                 return Err(ctx.error_at(&[K("materials")], "must list at least one material"));
             }
             let mut out = Vec::new();
             for (k, m) in v.iter().enumerate() {
-                out.push(material(ctx, p.model, m, &[K("materials"), I(k)])?);
+                out.push(material(ctx, p.model, D, m, &[K("materials"), I(k)])?);
             }
             out
         }
@@ -541,6 +646,17 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
         } else {
             0.0
         };
+        if let Some(m) = w.material {
+            if m as usize >= mats.len() {
+                return Err(ctx.error_at(
+                    &at("material"),
+                    format!(
+                        "material index {m} out of range: {} material(s) defined",
+                        mats.len()
+                    ),
+                ));
+            }
+        }
         walls.push(Wall {
             axis,
             upper,
@@ -549,10 +665,90 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
             vn,
             vt,
             mu: w.mu,
+            material: w.material,
+            force: [0.0; D],
+        });
+    }
+    let mut particles = particles;
+    let mut group = Vec::new();
+    let mut drives = Vec::new();
+    let mut intruder = None;
+    if let Some(ip) = &p.intruder {
+        let at = |f: &'static str| vec![K("intruder"), K(f)];
+        check_pos(ctx, &at("radius"), ip.radius, "m")?;
+        let x = vec_d::<D>(ctx, &at("position"), &ip.position, "m")?;
+        let v = match &ip.velocity {
+            Some(v) => vec_d::<D>(ctx, &at("velocity"), v, "m/s")?,
+            None => [0.0; D],
+        };
+        check_nonneg(ctx, &at("release_time"), ip.release_time, "s")?;
+        if let Some(vi) = ip.impact_speed {
+            check_pos(ctx, &at("impact_speed"), vi, "m/s")?;
+            let g = crate::geom::norm(&gravity);
+            if g == 0.0 {
+                return Err(ctx.error_at(
+                    &at("impact_speed"),
+                    "needs `gravity` (free fall sets the drop height)",
+                ));
+            }
+            let u0 = crate::geom::dot(&v, &gravity) / g;
+            if u0 * u0 > vi * vi {
+                return Err(ctx.error_at(
+                    &at("impact_speed"),
+                    format!(
+                        "is below the release speed along gravity ({:.4} m/s); lower `velocity`",
+                        u0.abs()
+                    ),
+                ));
+            }
+        }
+        for k in 0..D {
+            if !periodic[k] && (x[k] - ip.radius < lo[k] || x[k] + ip.radius > hi[k]) {
+                return Err(ctx.error_at(
+                    &at("position"),
+                    format!(
+                        "the intruder (radius {}) must lie inside `domain` along axis {k}",
+                        ip.radius
+                    ),
+                ));
+            }
+        }
+        let dom = Domain { lo, hi, periodic };
+        if let Some(q) = particles.iter().position(|q| {
+            let mut d = crate::geom::sub(&q.x, &x);
+            dom.min_image(&mut d);
+            crate::geom::norm(&d) < q.r + ip.radius
+        }) {
+            return Err(ctx.error_at(
+                &at("position"),
+                format!("the intruder overlaps particle {q}; place it above the bed"),
+            ));
+        }
+        let mat = material(ctx, p.model, D, &ip.material, &at("material"))?;
+        mats.push(mat);
+        intruder = Some(particles.len() as u64);
+        group = vec![0u8; particles.len()];
+        group.push(1);
+        particles.push(ParticleInit {
+            x,
+            v: [0.0; D],
+            w: [0.0; 3],
+            r: ip.radius,
+            mat: (mats.len() - 1) as u16,
+        });
+        drives.push(Drive {
+            velocity: [0.0; D],
+            servo: None,
+            release: Some((ip.release_time, v)),
+            impact_speed: ip.impact_speed,
+            released: false,
             force: [0.0; D],
         });
     }
     let mut s = Setup::new(p.model, mats, domain);
+    s.group = group;
+    s.drives = drives;
+    s.intruder = intruder;
     s.particles = particles;
     s.walls = walls;
     s.gravity = gravity;
@@ -718,7 +914,17 @@ fn random<const D: usize>(
         None => dom.hi,
     };
     let seed = r.seed.unwrap_or(ctx.seed);
-    random_packing(
+    let gen = match r.sizes.as_deref() {
+        None | Some("uniform") => random_packing::<D>,
+        Some("bidisperse") => random_packing_bidisperse::<D>,
+        Some(other) => {
+            return Err(ctx.error_at(
+                &at("sizes"),
+                format!("must be `uniform` or `bidisperse`; got `{other}`"),
+            ))
+        }
+    };
+    gen(
         r.count,
         r.radius_min,
         r.radius_max,
@@ -743,6 +949,40 @@ pub fn random_packing<const D: usize>(
     count: usize,
     rmin: f64,
     rmax: f64,
+    lo: [f64; D],
+    hi: [f64; D],
+    periodic: [bool; D],
+    seed: u64,
+    mat: u16,
+    speed: f64,
+) -> Result<Vec<ParticleInit<D>>, String> {
+    let draw = |rng: &mut Rng| rmin + (rmax - rmin) * rng.uniform();
+    packing_with(count, rmax, draw, lo, hi, periodic, seed, mat, speed)
+}
+
+/// [`random_packing`] with two radii, `rmin` or `rmax` with equal probability (bidisperse beds:
+/// ch. 3.4's 2.54 and 3.175 cm disks, ch. 4.3.1's `(1 ± 0.2) d̃`).
+#[allow(clippy::too_many_arguments)]
+pub fn random_packing_bidisperse<const D: usize>(
+    count: usize,
+    rmin: f64,
+    rmax: f64,
+    lo: [f64; D],
+    hi: [f64; D],
+    periodic: [bool; D],
+    seed: u64,
+    mat: u16,
+    speed: f64,
+) -> Result<Vec<ParticleInit<D>>, String> {
+    let draw = |rng: &mut Rng| if rng.uniform() < 0.5 { rmin } else { rmax };
+    packing_with(count, rmax, draw, lo, hi, periodic, seed, mat, speed)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn packing_with<const D: usize>(
+    count: usize,
+    rmax: f64,
+    mut draw: impl FnMut(&mut Rng) -> f64,
     lo: [f64; D],
     hi: [f64; D],
     periodic: [bool; D],
@@ -791,7 +1031,7 @@ pub fn random_packing<const D: usize>(
                 out.len()
             ));
         }
-        let r = rmin + (rmax - rmin) * rng.uniform();
+        let r = draw(&mut rng);
         let mut x = [0.0; D];
         for k in 0..D {
             let (a, b) = if periodic[k] {

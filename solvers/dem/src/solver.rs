@@ -70,6 +70,10 @@ pub struct Wall<const D: usize> {
     pub vt: [f64; D],
     /// Particle-wall friction coefficient (0: frictionless).
     pub mu: f64,
+    /// Material of the wall: a contact with a particle of material `a` takes the pair
+    /// coefficients of (`material`, `a`) by [`mix`]; `None`: those of (`a`, `a`), a wall of the
+    /// particle's own material.
+    pub material: Option<u16>,
     /// Force the particles exert on the wall at the last force evaluation (N; N/m in 2D).
     pub force: [f64; D],
 }
@@ -85,6 +89,68 @@ impl<const D: usize> Wall<D> {
 
 /// Relaxation factor of the servo-wall velocity per step (see [`WallMotion::Servo`]).
 pub const SERVO_RELAX: f64 = 0.05;
+
+/// One servo update (walls and driven groups): the velocity along the inward normal relaxes
+/// towards `gain (σ A - P)`, `P` the normal force the particles push with.
+pub fn servo_velocity(v: f64, gain: f64, target_force: f64, push: f64) -> f64 {
+    v + SERVO_RELAX * (gain * (target_force - push) - v)
+}
+
+/// A servo on a driven group: its velocity along `axis` is controlled so that the particles push
+/// it with `stress` times the cross-section of the (periodic) box normal to `axis`. `upper`:
+/// the free particles lie below it (inward normal `-e_axis`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveServo {
+    pub axis: usize,
+    pub upper: bool,
+    /// Pa (3D), N/m (2D).
+    pub stress: f64,
+    /// m/(N·s)
+    pub gain: f64,
+}
+
+/// A group of particles with prescribed translational velocity and zero spin ("frozen"
+/// particles): the rough walls of the simple-shear cell (ch. 4.3.1) and an intruder held before
+/// its release (ch. 3.4). Contact forces on them are computed as for any particle (with their own
+/// masses in the dashpots) but not integrated; their sum is [`Drive::force`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Drive<const D: usize> {
+    /// Prescribed velocity while driven (m/s); a servo sets its `axis` component.
+    pub velocity: [f64; D],
+    pub servo: Option<DriveServo>,
+    /// Release: from this time on (s) the particles are free, starting with this velocity.
+    pub release: Option<(f64, [f64; D])>,
+    /// A one-particle group (an intruder) released with this impact speed (m/s): at the release
+    /// it is moved along gravity to the height from which free fall brings it to the first
+    /// particle on its path at that speed, `h = (v² - u0²) / (2 g)` with `u0` its release
+    /// velocity along gravity (ch. 3.4: "accelerates to an impact velocity of approximately
+    /// 2.4 m/s"). A settled bed's surface is not known before the run (it depends on round-off
+    /// through the chaotic settling), so the height is fixed then.
+    pub impact_speed: Option<f64>,
+    pub released: bool,
+    /// Contact force the other particles exert on the group at the last evaluation (gravity and
+    /// background damping excluded).
+    pub force: [f64; D],
+}
+
+impl<const D: usize> Drive<D> {
+    /// A group moving with a constant velocity.
+    pub fn moving(velocity: [f64; D]) -> Drive<D> {
+        Drive {
+            velocity,
+            servo: None,
+            release: None,
+            impact_speed: None,
+            released: false,
+            force: [0.0; D],
+        }
+    }
+
+    /// The prescribed velocity, `None` once released.
+    pub fn active_velocity(&self) -> Option<[f64; D]> {
+        (!self.released).then_some(self.velocity)
+    }
+}
 
 /// What a failed step reports; the actor turns it into `ActorError::Unstable`.
 pub type StepError = String;
@@ -104,6 +170,13 @@ pub struct Dem<const D: usize> {
     pub inv_m: Vec<f64>,
     pub inv_i: Vec<f64>,
     pub mat: Vec<u16>,
+    /// Driven group of each particle: 0 free, `k` driven by `drives[k - 1]`.
+    pub group: Vec<u8>,
+    pub drives: Vec<Drive<D>>,
+    /// Id of the intruder (ch. 3.4), if the configuration has one.
+    pub intruder: Option<u64>,
+    /// Simulated time (s), the sum of the steps taken.
+    pub time: f64,
 
     pub model: Model,
     pub materials: Vec<Material>,
@@ -194,6 +267,11 @@ pub struct Setup<const D: usize> {
     pub hertz_ref_overlap: f64,
     /// See [`Dem::sort_particles`].
     pub sort_particles: bool,
+    /// Driven group per particle (empty: all free); see [`Dem::group`].
+    pub group: Vec<u8>,
+    pub drives: Vec<Drive<D>>,
+    /// Id (index in `particles`) of the intruder.
+    pub intruder: Option<u64>,
 }
 
 impl<const D: usize> Setup<D> {
@@ -211,19 +289,50 @@ impl<const D: usize> Setup<D> {
             dt_fraction: 0.05,
             hertz_ref_overlap: 0.01,
             sort_particles: false,
+            group: Vec::new(),
+            drives: Vec::new(),
+            intruder: None,
         }
     }
 }
 
-/// Mixing rule for two materials: arithmetic means of stiffness, damping and friction (identity
-/// for equal materials).
-fn mix(a: &Material, b: &Material) -> PairCoef {
+/// Mixing rule for two materials (identity for equal materials): stiffnesses by the harmonic
+/// mean, damping and friction by the arithmetic mean.
+///
+/// The harmonic mean is the series rule of contact elasticity: a material's `kn` is the stiffness
+/// of a contact with its own kind, `k_aa = c E_a / (2 (1 - ν_a²))` with `c = 4/3` (Hertz) or `π/4`
+/// (2D linear, [`crate::config`]), and the contact modulus of unlike grains,
+/// `1/E* = (1 - ν_a²)/E_a + (1 - ν_b²)/E_b`, gives `k_ab = c E* = 2 k_aa k_bb / (k_aa + k_bb)`.
+/// A rigid body (steel on rubber) thus meets a soft grain with twice the soft pair's stiffness.
+pub fn mix(a: &Material, b: &Material) -> PairCoef {
+    let h = |x: f64, y: f64| {
+        if x + y > 0.0 {
+            2.0 * x * y / (x + y)
+        } else {
+            0.0
+        }
+    };
     PairCoef {
-        kn: 0.5 * (a.kn + b.kn),
-        kt: 0.5 * (a.kt + b.kt),
+        kn: h(a.kn, b.kn),
+        kt: h(a.kt, b.kt),
         damp: 0.5 * (a.damp + b.damp),
         mu: 0.5 * (a.mu + b.mu),
     }
+}
+
+/// Pair coefficients of a wall with each material (index `wall * materials + a`).
+fn wall_coefficients<const D: usize>(walls: &[Wall<D>], mats: &[Material]) -> Vec<PairCoef> {
+    let mut out = Vec::with_capacity(walls.len() * mats.len());
+    for wl in walls {
+        for a in mats {
+            let other = wl.material.and_then(|k| mats.get(k as usize)).unwrap_or(a);
+            out.push(PairCoef {
+                mu: wl.mu,
+                ..mix(other, a)
+            });
+        }
+    }
+    out
 }
 
 /// Mass and inverse moment of inertia of a disk per unit thickness (D = 2) or a sphere (D = 3).
@@ -249,15 +358,7 @@ impl<const D: usize> Dem<D> {
                 coef.push(mix(a, b));
             }
         }
-        let mut wall_coef = Vec::new();
-        for wl in &s.walls {
-            for a in &s.materials {
-                wall_coef.push(PairCoef {
-                    mu: wl.mu,
-                    ..mix(a, a)
-                });
-            }
-        }
+        let wall_coef = wall_coefficients(&s.walls, &s.materials);
         let mut d = Dem {
             id: (0..n as u64).collect(),
             x: s.particles.iter().map(|p| p.x).collect(),
@@ -273,6 +374,14 @@ impl<const D: usize> Dem<D> {
             inv_m: Vec::with_capacity(n),
             inv_i: Vec::with_capacity(n),
             mat: s.particles.iter().map(|p| p.mat).collect(),
+            group: if s.group.is_empty() {
+                vec![0; n]
+            } else {
+                s.group.clone()
+            },
+            drives: s.drives.clone(),
+            intruder: s.intruder,
+            time: 0.0,
             model: s.model,
             materials: s.materials.clone(),
             coef,
@@ -301,6 +410,12 @@ impl<const D: usize> Dem<D> {
             steps: 0,
             rebuilds: 0,
         };
+        if d.group.len() != n
+            || d.group.iter().any(|&g| g as usize > d.drives.len())
+            || d.drives.len() > u8::MAX as usize
+        {
+            return Err("driven-group index out of range".into());
+        }
         for p in &s.particles {
             let mat = s
                 .materials
@@ -313,6 +428,7 @@ impl<const D: usize> Dem<D> {
         }
         let rmax = d.r.iter().cloned().fold(0.0, f64::max);
         d.skin = s.skin_fraction * 2.0 * rmax;
+        d.apply_releases(0.0);
         d.rebuild()?;
         d.compute_forces(0.0)?;
         Ok(d)
@@ -326,15 +442,7 @@ impl<const D: usize> Dem<D> {
                 self.coef.push(mix(a, b));
             }
         }
-        self.wall_coef.clear();
-        for wl in &self.walls {
-            for a in &self.materials {
-                self.wall_coef.push(PairCoef {
-                    mu: wl.mu,
-                    ..mix(a, a)
-                });
-            }
-        }
+        self.wall_coef = wall_coefficients(&self.walls, &self.materials);
     }
 
     /// Approximate heap bytes held per particle (particle arrays, pair arrays, incidence).
@@ -435,6 +543,7 @@ impl<const D: usize> Dem<D> {
         apply(&mut self.inv_m, order);
         apply(&mut self.inv_i, order);
         apply(&mut self.mat, order);
+        apply(&mut self.group, order);
         let slots = self.walls.len().max(1);
         for v in [&mut self.wall_hist, &mut self.wall_f] {
             let old = std::mem::take(v);
@@ -508,14 +617,16 @@ impl<const D: usize> Dem<D> {
             Model::Linear => self.pair_pass(Linear, dt),
             Model::Hertz => self.pair_pass(Hertz, dt),
         };
+        let driven = self.driven_velocities();
         let wall_sum = match self.model {
-            Model::Linear => self.particle_pass(Linear, dt, h),
-            Model::Hertz => self.particle_pass(Hertz, dt, h),
+            Model::Linear => self.particle_pass(Linear, dt, h, &driven),
+            Model::Hertz => self.particle_pass(Hertz, dt, h, &driven),
         };
         let (wratio, wall_forces, bad) = wall_sum;
         for (wl, fw) in self.walls.iter_mut().zip(wall_forces) {
             wl.force = fw;
         }
+        self.update_drive_forces();
         let ratio = ratio.max(wratio);
         if bad.is_some() || ratio.is_nan() {
             let i = bad.unwrap_or(0);
@@ -596,7 +707,9 @@ impl<const D: usize> Dem<D> {
         law: L,
         dt: f64,
         h: f64,
+        driven: &[Option<[f64; D]>],
     ) -> (f64, Vec<[f64; D]>, Option<usize>) {
+        let group = &self.group;
         let nw = self.walls.len();
         let nm = self.materials.len();
         let walls = &self.walls;
@@ -688,7 +801,7 @@ impl<const D: usize> Dem<D> {
                     fs[k] = f;
                     ts[k] = t;
                     // closing half kick of velocity Verlet, fused into this pass
-                    if h != 0.0 {
+                    if h != 0.0 && driven[group[i] as usize].is_none() {
                         vs[k] = axpy(&vs[k], h * inv_m[i], &f);
                         for a in 0..3 {
                             ws[k][a] += h * inv_i[i] * t[a];
@@ -716,9 +829,12 @@ impl<const D: usize> Dem<D> {
 
     /// Advances one velocity-Verlet step of `dt` seconds.
     pub fn step(&mut self, dt: f64) -> Result<(), StepError> {
+        self.apply_releases(0.5 * dt);
         let h = 0.5 * dt;
         let dom = self.domain;
+        let driven = self.driven_velocities();
         let (inv_m, inv_i, f, tq) = (&self.inv_m, &self.inv_i, &self.f, &self.tq);
+        let (group, driven) = (&self.group, &driven);
         let x_ref = &self.skin_state.x_ref;
         let track = x_ref.len() == self.x.len();
         // opening half kick and drift, with the largest squared displacement since the last
@@ -734,9 +850,14 @@ impl<const D: usize> Dem<D> {
                 let mut worst = 0.0f64;
                 for k in 0..xs.len() {
                     let i = base + k;
-                    vs[k] = axpy(&vs[k], h * inv_m[i], &f[i]);
-                    for a in 0..3 {
-                        ws[k][a] += h * inv_i[i] * tq[i][a];
+                    if let Some(vd) = driven[group[i] as usize] {
+                        vs[k] = vd;
+                        ws[k] = [0.0; 3];
+                    } else {
+                        vs[k] = axpy(&vs[k], h * inv_m[i], &f[i]);
+                        for a in 0..3 {
+                            ws[k][a] += h * inv_i[i] * tq[i][a];
+                        }
                     }
                     xs[k] = axpy(&xs[k], dt, &vs[k]);
                     if track {
@@ -769,7 +890,118 @@ impl<const D: usize> Dem<D> {
         self.forces_and_kick(dt, h)?;
         self.update_servos();
         self.steps += 1;
+        self.time += dt;
         Ok(())
+    }
+
+    /// Prescribed velocity per group index (`[0]`, the free particles, is `None`).
+    fn driven_velocities(&self) -> Vec<Option<[f64; D]>> {
+        std::iter::once(None)
+            .chain(self.drives.iter().map(|d| d.active_velocity()))
+            .collect()
+    }
+
+    /// Releases the groups whose release time has come (within `slack` seconds, half a step, so
+    /// that a release on a step boundary is not missed by round-off in the summed time): their
+    /// particles become free with the release velocity.
+    fn apply_releases(&mut self, slack: f64) {
+        for k in 0..self.drives.len() {
+            let Some((t, v)) = self.drives[k].release else {
+                continue;
+            };
+            if self.drives[k].released || self.time + slack < t {
+                continue;
+            }
+            self.drives[k].released = true;
+            let mut members = Vec::new();
+            for i in 0..self.len() {
+                if self.group[i] as usize == k + 1 {
+                    self.v[i] = v;
+                    self.w[i] = [0.0; 3];
+                    members.push(i);
+                }
+            }
+            if let (Some(speed), [i]) = (self.drives[k].impact_speed, members.as_slice()) {
+                self.place_for_impact(*i, speed);
+            }
+        }
+    }
+
+    /// Moves particle `i` along gravity so that free fall from its velocity brings it to the
+    /// first particle on its path at `speed` (see [`Drive::impact_speed`]). No particle on the
+    /// path, no gravity, or a release already faster than `speed`: unchanged.
+    fn place_for_impact(&mut self, i: usize, speed: f64) {
+        let g = crate::geom::norm(&self.gravity);
+        if g == 0.0 {
+            return;
+        }
+        let gh = scale(&self.gravity, 1.0 / g);
+        let u0 = dot(&self.v[i], &gh);
+        let h = (speed * speed - u0 * u0) / (2.0 * g);
+        if h < 0.0 {
+            return;
+        }
+        let mut first = f64::INFINITY;
+        for j in 0..self.len() {
+            if j == i {
+                continue;
+            }
+            let p = self.separation(j, i);
+            let a = dot(&p, &gh);
+            let b2 = dot(&p, &p) - a * a;
+            let c = self.r[i] + self.r[j];
+            if a > 0.0 && b2 < c * c {
+                first = first.min(a - (c * c - b2).sqrt());
+            }
+        }
+        if first.is_finite() {
+            self.x[i] = axpy(&self.x[i], first - h, &gh);
+        }
+    }
+
+    /// Sums the contact force on each driven group (serial, in index order).
+    fn update_drive_forces(&mut self) {
+        if self.drives.is_empty() {
+            return;
+        }
+        let mut sum = vec![[0.0; D]; self.drives.len()];
+        for i in 0..self.len() {
+            let g = self.group[i] as usize;
+            if g == 0 {
+                continue;
+            }
+            sum[g - 1] = add(&sum[g - 1], &self.contact_force(i));
+        }
+        for (d, f) in self.drives.iter_mut().zip(sum) {
+            d.force = f;
+        }
+    }
+
+    /// Contact force on particle `i` at the last evaluation (gravity and background damping
+    /// removed from the total force).
+    pub fn contact_force(&self, i: usize) -> [f64; D] {
+        let fc = axpy(&self.f[i], -self.m[i], &self.gravity);
+        axpy(&fc, self.global_damping * self.m[i], &self.v[i])
+    }
+
+    /// Centre-of-mass acceleration of particle `i`: `F/m`, zero while it is driven.
+    pub fn acceleration(&self, i: usize) -> [f64; D] {
+        if self.is_driven(i) {
+            [0.0; D]
+        } else {
+            scale(&self.f[i], self.inv_m[i])
+        }
+    }
+
+    /// Whether particle `i` moves with a prescribed velocity now.
+    pub fn is_driven(&self, i: usize) -> bool {
+        let g = self.group[i] as usize;
+        g > 0 && !self.drives[g - 1].released
+    }
+
+    /// Array index of the particle with id `id` (O(N): indices change when particles are sorted).
+    pub fn index_of(&self, id: u64) -> Option<usize> {
+        self.id.iter().position(|&k| k == id)
     }
 
     /// Area (3D) or length (2D) of a wall: the product of the domain's extents along the other
@@ -807,10 +1039,26 @@ impl<const D: usize> Dem<D> {
                 let wl = &self.walls[wi];
                 // normal force the particles push the wall with (outward: -n)
                 let p = -dot(&wl.force, &wl.normal());
-                let target = gain * (stress * area - p);
-                let v = self.walls[wi].vn;
-                self.walls[wi].vn = v + SERVO_RELAX * (target - v);
+                self.walls[wi].vn = servo_velocity(wl.vn, gain, stress * area, p);
             }
+        }
+        for k in 0..self.drives.len() {
+            let Some(sv) = self.drives[k].servo else {
+                continue;
+            };
+            if self.drives[k].released {
+                continue;
+            }
+            let area: f64 = (0..D)
+                .filter(|&a| a != sv.axis)
+                .map(|a| self.domain.length(a))
+                .product();
+            let sgn = if sv.upper { -1.0 } else { 1.0 };
+            let dr = &mut self.drives[k];
+            // the particles push along -n: P = -F·n; velocity along n
+            let p = -sgn * dr.force[sv.axis];
+            let vn = servo_velocity(sgn * dr.velocity[sv.axis], sv.gain, sv.stress * area, p);
+            dr.velocity[sv.axis] = sgn * vn;
         }
     }
 
@@ -819,15 +1067,18 @@ impl<const D: usize> Dem<D> {
     /// `sqrt(k_t' (1 + m r²/I) / m_eff)` (rotation makes the tangential spring effectively
     /// stiffer). For Hertz, `k'` is the linearised stiffness at the larger of `hertz_ref_overlap`
     /// radii and the largest overlap present. Pairs are bounded by the smallest masses and
-    /// largest radii of each material; walls count as infinitely massive.
+    /// largest radii of each material (a material's pair with itself only where it has two
+    /// particles); walls count as infinitely massive.
     pub fn stable_step(&self) -> f64 {
         let nm = self.materials.len();
         let mut mmin = vec![f64::INFINITY; nm];
         let mut rmax = vec![0.0f64; nm];
+        let mut count = vec![0usize; nm];
         for i in 0..self.len() {
             let a = self.mat[i] as usize;
             mmin[a] = mmin[a].min(self.m[i]);
             rmax[a] = rmax[a].max(self.r[i]);
+            count[a] += 1;
         }
         let rot = if D == 2 { 3.0 } else { 3.5 };
         let law_stiff = |c: &PairCoef, delta: f64, reff: f64| match self.model {
@@ -845,7 +1096,8 @@ impl<const D: usize> Dem<D> {
                 omega = omega.max((kn / meff).sqrt()).max((kt * rot / meff).sqrt());
             };
             for b in 0..nm {
-                if !mmin[b].is_finite() {
+                // a material with one particle (an intruder) has no pair with itself
+                if !mmin[b].is_finite() || (a == b && count[a] < 2) {
                     continue;
                 }
                 let meff = mmin[a] * mmin[b] / (mmin[a] + mmin[b]);
@@ -865,7 +1117,19 @@ impl<const D: usize> Dem<D> {
 
     /// Translational plus rotational kinetic energy (J; J/m in 2D), deterministic.
     pub fn kinetic_energy(&self) -> f64 {
+        self.kinetic_energy_where(|_| true)
+    }
+
+    /// Kinetic energy of the particles not driven now (see [`Drive`]).
+    pub fn free_kinetic_energy(&self) -> f64 {
+        self.kinetic_energy_where(|i| !self.is_driven(i))
+    }
+
+    fn kinetic_energy_where(&self, keep: impl Fn(usize) -> bool + Sync) -> f64 {
         grainflow_runtime::par::sum(self.len(), |i| {
+            if !keep(i) {
+                return 0.0;
+            }
             let w2 = if D == 2 {
                 self.w[i][2] * self.w[i][2]
             } else {
@@ -1149,6 +1413,10 @@ pub struct DemState {
     pub wall_hist: Vec<f64>,
     pub wall_f: Vec<f64>,
     pub walls: Vec<(f64, f64, Vec<f64>)>,
+    pub group: Vec<u8>,
+    /// Per drive: velocity, released, force.
+    pub drives: Vec<(Vec<f64>, bool, Vec<f64>)>,
+    pub time: f64,
     pub x_ref: Vec<f64>,
     pub max_delta: f64,
     pub steps: u64,
@@ -1203,6 +1471,13 @@ impl<const D: usize> Dem<D> {
                 .iter()
                 .map(|w| (w.pos, w.vn, w.force.to_vec()))
                 .collect(),
+            group: self.group.clone(),
+            drives: self
+                .drives
+                .iter()
+                .map(|d| (d.velocity.to_vec(), d.released, d.force.to_vec()))
+                .collect(),
+            time: self.time,
             x_ref: flat(&self.skin_state.x_ref),
             max_delta: self.max_delta,
             steps: self.steps,
@@ -1214,7 +1489,7 @@ impl<const D: usize> Dem<D> {
         let n = self.len();
         let np = s.pi.len();
         let nw = self.walls.len();
-        if s.pj.len() != np || s.walls.len() != nw {
+        if s.pj.len() != np || s.walls.len() != nw || s.drives.len() != self.drives.len() {
             return Err("snapshot does not match this configuration".into());
         }
         if s.pi.iter().chain(&s.pj).any(|&k| k as usize >= n) {
@@ -1227,6 +1502,7 @@ impl<const D: usize> Dem<D> {
             ("inv_m", s.inv_m.len()),
             ("inv_i", s.inv_i.len()),
             ("mat", s.mat.len()),
+            ("group", s.group.len()),
         ] {
             if len != n {
                 return Err(format!("snapshot `{what}` has {len} entries, expected {n}"));
@@ -1235,6 +1511,16 @@ impl<const D: usize> Dem<D> {
         if s.mat.iter().any(|&k| k as usize >= self.materials.len()) {
             return Err("snapshot material index out of range".into());
         }
+        if s.group.iter().any(|&g| g as usize > self.drives.len()) {
+            return Err("snapshot driven-group index out of range".into());
+        }
+        for (d, (v, rel, f)) in self.drives.iter_mut().zip(&s.drives) {
+            d.velocity = crate::geom::from_slice(v).ok_or("snapshot drive velocity size")?;
+            d.force = crate::geom::from_slice(f).ok_or("snapshot drive force size")?;
+            d.released = *rel;
+        }
+        self.group = s.group;
+        self.time = s.time;
         self.id = s.id;
         self.r = s.r;
         self.m = s.m;
@@ -1377,6 +1663,7 @@ mod tests {
             vn: 0.0,
             vt: [0.0; 3],
             mu: 0.5,
+            material: None,
             force: [0.0; 3],
         };
         s.walls = vec![wall(1, false, 0.0)];
