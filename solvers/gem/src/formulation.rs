@@ -81,6 +81,11 @@ pub struct SolverSettings {
     /// once ([`crate::direct`]) and keep it when it satisfies `B f ≥ 0` (then it is the exact
     /// optimum); otherwise, or if it fails, run the interior-point method. Default on.
     pub direct_first: bool,
+    /// Before solving the static and dynamic forms, estimate the rank of `[K_s; K_m]` (one
+    /// sparse LDLᵀ of its column-scaled normal matrix; a pivot below `1e-12` of the unit diagonal
+    /// counts as a null direction) and report [`IllPosedReason::TooFewIndependentRows`] when it is
+    /// below the number of unknowns. Default on. (Tikhonov is unique for `λ > 0` and skips it.)
+    pub rank_check: bool,
 }
 
 impl Default for SolverSettings {
@@ -101,6 +106,7 @@ impl Default for SolverSettings {
             equilibrate: true,
             lift_stress_residual: false,
             direct_first: true,
+            rank_check: true,
         }
     }
 }
@@ -131,9 +137,12 @@ impl Options {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum IllPosedReason {
-    /// Fewer non-empty equation rows than unknowns: the forces cannot be unique (ch. 2.2.4).
-    /// Only a counting test; the full uniqueness condition `N(K_s) ∩ N(K_m) = {0}` of ch. 2.3.1 is
-    /// not checked.
+    /// Too few independent equation rows: the forces cannot be unique (ch. 2.2.4, 2.3.1). `rows`
+    /// is the number of non-empty rows of `[K_s; K_m]` when that alone is below `unknowns` (the
+    /// counting test), otherwise the numerical rank of `[K_s; K_m]` (the uniqueness condition
+    /// `N(K_s) ∩ N(K_m) = {0}` of ch. 2.3.1 fails when it is below `unknowns`; see
+    /// [`SolverSettings::rank_check`]). Tangential unknowns of frictionless (`μ = 0`) contacts are
+    /// fixed at zero by `B` and are not counted as unknowns in the rank test.
     TooFewIndependentRows { rows: usize, unknowns: usize },
     /// Infeasible with Coulomb friction, feasible with the normal-only constraint: `μ` is too small
     /// for the measured loads.
@@ -159,6 +168,37 @@ pub enum Status {
     NotConverged {
         solver_status: String,
     },
+}
+
+impl std::fmt::Display for IllPosedReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            IllPosedReason::TooFewIndependentRows { rows, unknowns } => write!(
+                f,
+                "too few independent rows ({rows} independent equation rows for {unknowns} unknown force components)"
+            ),
+            IllPosedReason::MuTooSmall => write!(
+                f,
+                "μ too small to be feasible (feasible without the Coulomb constraint)"
+            ),
+            IllPosedReason::SingularGeometry { contact } => write!(
+                f,
+                "singular geometry (contact {contact} lies at its particle's centre)"
+            ),
+        }
+    }
+}
+
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Status::Solved => write!(f, "solved"),
+            Status::Inaccurate => write!(f, "solved to reduced accuracy"),
+            Status::Infeasible => write!(f, "infeasible"),
+            Status::IllPosed { reason } => write!(f, "ill-posed: {reason}"),
+            Status::NotConverged { solver_status } => write!(f, "not converged ({solver_status})"),
+        }
+    }
 }
 
 impl Status {
@@ -528,8 +568,70 @@ fn build_conic(v: &Validated, ops: &Operators, form: Formulation, lift: bool) ->
     }
 }
 
-/// Counting and geometry checks done before solving (see [`IllPosedReason`]).
-fn precheck(v: &Validated, ops: &Operators, form: Formulation) -> Option<IllPosedReason> {
+/// Pivot threshold of the rank test, relative to the unit diagonal of the scaled normal matrix:
+/// a direction whose residual norm is below `1e-6` of its column norms counts as a null direction.
+const RANK_PIVOT_TOL: f64 = 1e-12;
+
+/// Numerical rank of `[K_s / L₀; K_m]` restricted to the free columns (`free[j]`): the number of
+/// free columns minus the pivots of the LDLᵀ of `ÂᵀÂ` (columns scaled to unit norm) that fall
+/// below [`RANK_PIVOT_TOL`]. For a positive semi-definite matrix a zero pivot in exact arithmetic
+/// comes with a zero Schur-complement column, so each small pivot is one null direction
+/// (QDLDL's dynamic regularisation replaces it by 1 and counts it). `None` if the factorisation
+/// fails (then no verdict).
+fn numerical_rank(ops: &Operators, free: &[bool], l0: f64) -> Option<usize> {
+    let nf = ops.ks.n;
+    let ns = ops.ks.m;
+    let nfree = free.iter().filter(|x| **x).count();
+    let mut col_of = vec![usize::MAX; nf];
+    let mut k = 0;
+    for j in 0..nf {
+        if free[j] {
+            col_of[j] = k;
+            k += 1;
+        }
+    }
+    let mut a = CscBuild::new(
+        ns + ops.km.m,
+        nfree,
+        ops.ks.nzval.len() + ops.km.nzval.len(),
+    );
+    for j in (0..nf).filter(|&j| free[j]) {
+        let entries = (ops.ks.colptr[j]..ops.ks.colptr[j + 1])
+            .map(|p| (ops.ks.rowval[p], ops.ks.nzval[p] / l0))
+            .chain(
+                (ops.km.colptr[j]..ops.km.colptr[j + 1])
+                    .map(|p| (ns + ops.km.rowval[p], ops.km.nzval[p])),
+            );
+        let entries: Vec<(usize, f64)> = entries.collect();
+        let norm = entries.iter().map(|e| e.1 * e.1).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            a.end_col(); // an empty column: a null direction (its pivot is 0)
+            continue;
+        }
+        for (r, v) in entries {
+            a.push(r, v / norm);
+        }
+        a.end_col();
+    }
+    let n = crate::assembly::ata_upper(&a.finish());
+    let settings = clarabel::qdldl::QDLDLSettingsBuilder::default()
+        .Dsigns(vec![1i8; nfree])
+        .regularize_eps(RANK_PIVOT_TOL)
+        .regularize_delta(1.0)
+        .build()
+        .ok()?;
+    let fact = clarabel::qdldl::QDLDLFactorisation::new(&n, Some(settings)).ok()?;
+    Some(nfree - fact.regularize_count())
+}
+
+/// Counting, geometry and rank checks done before solving (see [`IllPosedReason`]).
+fn precheck(
+    v: &Validated,
+    ops: &Operators,
+    form: Formulation,
+    mu: Option<&[f64]>,
+    rank_check: bool,
+) -> Option<IllPosedReason> {
     let m = v.m;
     for (c, ct) in m.contacts.iter().enumerate() {
         for p in [v.ia[c], v.ib[c]].into_iter().flatten() {
@@ -558,6 +660,22 @@ fn precheck(v: &Validated, ops: &Operators, form: Formulation) -> Option<IllPose
             rows,
             unknowns: ops.ks.n,
         });
+    }
+    if rank_check {
+        let d = m.dim.d();
+        let free: Vec<bool> = (0..ops.ks.n)
+            .map(|j| j % d == 0 || mu.is_none_or(|mu| mu[j / d] > 0.0))
+            .collect();
+        let unknowns = free.iter().filter(|x| **x).count();
+        let (_, l0) = scales(v, ops);
+        if let Some(rank) = numerical_rank(ops, &free, l0) {
+            if rank < unknowns {
+                return Some(IllPosedReason::TooFewIndependentRows {
+                    rows: rank,
+                    unknowns,
+                });
+            }
+        }
     }
     None
 }
@@ -689,7 +807,13 @@ impl<'a> Session<'a> {
                 what: "an assembled coefficient (input values overflow f64)".into(),
             }));
         }
-        let precheck = precheck(&v, &ops, opts.formulation);
+        let precheck = precheck(
+            &v,
+            &ops,
+            opts.formulation,
+            mu.as_deref(),
+            opts.settings.rank_check,
+        );
         let conic = build_conic(
             &v,
             &ops,

@@ -187,6 +187,32 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         },
         t,
     ));
+    // A regular square lattice (6 x 5, frictional) has more non-empty rows than unknowns but
+    // self-stress patterns in N(K_s) ∩ N(K_m): the rank test reports too few independent rows.
+    let t = Instant::now();
+    let line = |d: usize, _: [usize; 3]| if d == 0 { 120.0 } else { 200.0 };
+    let mut shear = [[0.0; 3]; 3];
+    shear[0][1] = 30.0;
+    shear[1][0] = 30.0;
+    let loads = scenes::LatticeLoads { line: &line, shear };
+    let lat = scenes::lattice(Dim::Two, [6, 5, 1], 2e-3, 1000.0, &loads, &[], mu(0.5));
+    let rows = lat.measurement.particles.len() * 6;
+    let unknowns = lat.measurement.n_unknowns();
+    let got = infer(&lat.measurement, &Options::new(st, mu(0.5))).map(|i| i.status);
+    let rank_caught = matches!(
+        got,
+        Ok(Status::IllPosed {
+            reason: IllPosedReason::TooFewIndependentRows { rows: r, unknowns: u }
+        }) if r < u && u == unknowns && rows >= unknowns
+    );
+    out.push(CheckLine::new(
+        "gem_status_rank_deficient_regular_lattice",
+        f64::from(u8::from(rank_caught)),
+        1.0,
+        0.0,
+        ErrorKind::Absolute,
+        t.elapsed().as_secs_f64(),
+    ));
     // Dynamic (eq. 3.18) on random forces with exact accelerations: knee of a 12-point sweep.
     let forms: &[NormForm] = if quick {
         &[NormForm::Squared]

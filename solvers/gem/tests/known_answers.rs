@@ -61,20 +61,87 @@ fn disk_between_walls_static() {
     assert!((fw[1] - 250.0).abs() <= 250.0 * 1e-6, "{fw:?}");
 }
 
+/// Rank of a dense matrix by Gaussian elimination with full pivoting (pivots below `tol` of the
+/// largest entry end it): an independent reference for the sparse rank test.
+#[allow(clippy::needless_range_loop)]
+fn dense_rank(mut a: Vec<Vec<f64>>, tol: f64) -> usize {
+    let (m, n) = (a.len(), a[0].len());
+    let amax = a.iter().flatten().fold(0.0f64, |x, y| x.max(y.abs()));
+    let mut rank = 0;
+    for k in 0..m.min(n) {
+        let (mut pi, mut pj, mut best) = (k, k, 0.0);
+        for i in k..m {
+            for j in k..n {
+                if a[i][j].abs() > best {
+                    (pi, pj, best) = (i, j, a[i][j].abs());
+                }
+            }
+        }
+        if best <= tol * amax {
+            break;
+        }
+        a.swap(k, pi);
+        for row in a.iter_mut() {
+            row.swap(k, pj);
+        }
+        for i in k + 1..m {
+            let f = a[i][k] / a[k][k];
+            for j in k..n {
+                a[i][j] -= f * a[k][j];
+            }
+        }
+        rank += 1;
+    }
+    rank
+}
+
+#[allow(clippy::needless_range_loop)]
+fn dense(mat: &clarabel::algebra::CscMatrix<f64>, scale: f64, out: &mut Vec<Vec<f64>>) {
+    let base = out.len();
+    out.extend((0..mat.m).map(|_| vec![0.0; mat.n]));
+    for j in 0..mat.n {
+        for p in mat.colptr[j]..mat.colptr[j + 1] {
+            out[base + mat.rowval[p]][j] = mat.nzval[p] * scale;
+        }
+    }
+}
+
 #[test]
 fn regular_square_lattice_is_not_unique_but_fits() {
     // σ_xx ≠ σ_yy plus shear. A regular square lattice has self-stress patterns in
-    // N(K_s) ∩ N(K_m) (ch. 2.3.1), so eq. 2.13 has many minimisers: the solver's one must fit the
-    // data (relative stress residual ≤ 1e-6, equilibrium ≤ 1e-6 of the force scale) and be
-    // admissible, even though it need not equal the truth.
+    // N(K_s) ∩ N(K_m) (ch. 2.3.1), so eq. 2.13 has many minimisers. The rank test reports it
+    // ill-posed with the rank of [K_s; K_m] (checked against a dense elimination); without the
+    // test, the solver's minimiser must fit the data (relative stress residual ≤ 1e-6,
+    // equilibrium ≤ 1e-6 of the force scale) and be admissible, though it need not be the truth.
     let case = uniform_2d(6, 5, 120.0, 200.0, 30.0);
-    let inf = solve(&case, Formulation::Static);
-    let s = Session::new(
-        &case.measurement,
-        &Options::new(Formulation::Static, case.friction),
-    )
-    .unwrap();
-    let bs = &s.operators().bs;
+    let opts = Options::new(Formulation::Static, case.friction);
+    let inf = infer(&case.measurement, &opts).unwrap();
+    let s = Session::new(&case.measurement, &opts).unwrap();
+    let ops = s.operators();
+    let mut a = Vec::new();
+    dense(&ops.ks, 1.0 / 2e-3, &mut a);
+    dense(&ops.km, 1.0, &mut a);
+    let rank = dense_rank(a, 1e-10);
+    println!(
+        "  dense rank {rank} of {} columns; {:?}",
+        ops.ks.n, inf.status
+    );
+    assert!(rank < ops.ks.n);
+    assert_eq!(
+        inf.status,
+        Status::IllPosed {
+            reason: IllPosedReason::TooFewIndependentRows {
+                rows: rank,
+                unknowns: ops.ks.n
+            }
+        }
+    );
+    assert!(inf.status.to_string().contains("too few independent rows"));
+    let mut no_rank = opts.clone();
+    no_rank.settings.rank_check = false;
+    let inf = infer(&case.measurement, &no_rank).unwrap();
+    assert_eq!(inf.status, Status::Solved);
+    let bs = &ops.bs;
     let bnorm = bs.iter().map(|x| x * x).sum::<f64>().sqrt();
     println!(
         "  stress residual {:.3e} (‖b_s‖ {bnorm:.3e}), momentum {:.3e}, eq2.15 vs truth {:.3e}",
@@ -85,6 +152,23 @@ fn regular_square_lattice_is_not_unique_but_fits() {
     assert!(inf.stress_residual <= 1e-6 * bnorm);
     assert!(inf.momentum_residual <= 1e-6 * 200.0);
     assert!(inf.constraint_violation >= -1e-8 * 200.0);
+}
+
+/// The disordered packings of the other tests have full rank: the sparse test agrees with the
+/// dense elimination (2D 8×6 and 3D 4×4×3).
+#[test]
+fn disordered_packings_have_full_rank() {
+    for (dim, n) in [(Dim::Two, [8, 6, 1]), (Dim::Three, [4, 4, 3])] {
+        let case = scenes::disordered_static(dim, n, 2e-3, 0.3, 100.0, 1, &[]).unwrap();
+        let opts = Options::new(Formulation::Static, case.friction);
+        let s = Session::new(&case.measurement, &opts).unwrap();
+        let ops = s.operators();
+        let mut a = Vec::new();
+        dense(&ops.ks, 1.0 / 2e-3, &mut a);
+        dense(&ops.km, 1.0, &mut a);
+        assert_eq!(dense_rank(a, 1e-10), ops.ks.n, "{dim:?}");
+        assert_eq!(solve(&case, Formulation::Static).status, Status::Solved);
+    }
 }
 
 #[test]
