@@ -60,6 +60,32 @@ pub struct MeasureParams {
     /// How the centre-of-mass accelerations are measured.
     #[serde(default)]
     pub acceleration: AccelerationSource,
+    /// Also write every handed-out measurement to files in GEM's documented schema.
+    #[serde(default)]
+    pub export: Option<Export>,
+}
+
+/// `export: {dir: frames, format: hdf5}`: every measurement handed out is written as
+/// `dir/frame_NNNNNN.h5` ([`grainflow_gem::h5`], with the true forces in `/contacts/force` and
+/// the frame time) or, for `format: csv`, as `dir/frame_NNNNNN/{particles,contacts}.csv`
+/// ([`grainflow_gem::csv`]); `NNNNNN` counts the handed-out frames from 0. `dir` is relative
+/// to the scene file. Boundary forces are not part of a DEM frame's measurement and are not
+/// written.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Export {
+    pub dir: std::path::PathBuf,
+    #[serde(default)]
+    pub format: ExportFormat,
+}
+
+/// File format of [`Export`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExportFormat {
+    #[default]
+    Hdf5,
+    Csv,
 }
 
 /// Where the measured accelerations come from.
@@ -171,6 +197,12 @@ pub const PARAMS: &[ParamDoc] = &[
         doc: "{bias: 0.15, sigma: 0.1}: eq. 2.16 noise on the stresses",
     },
     ParamDoc {
+        name: "export",
+        unit: "",
+        default: "none",
+        doc: "{dir: frames, format: hdf5 | csv}: write every handed-out measurement in GEM's file schema",
+    },
+    ParamDoc {
         name: "acceleration",
         unit: "",
         default: "exact",
@@ -256,6 +288,8 @@ struct State {
     truth: Vec<[f64; 3]>,
     truth_bodies: Vec<(i64, i64)>,
     error: Option<f64>,
+    /// Measurements handed out so far (numbers the exported files).
+    handed_out: u64,
     /// Finite-difference accelerations: the last frames seen (oldest first), at most
     /// `2 order + 3`.
     frames: Vec<Frame>,
@@ -421,6 +455,43 @@ fn fd_accelerations(frames: &[Frame], kernel: &[f64]) -> Result<Vec<[f64; 3]>, S
 }
 
 impl Measure {
+    /// Writes the frame about to be handed out (see [`Export`]).
+    fn export(&self, ex: &Export, frame: &Frame, acc: &[[f64; 3]]) -> Result<(), String> {
+        let mut m = grainflow_gem::measurement_from_fields(
+            &frame.contacts,
+            &frame.particles,
+            &frame.volume,
+            &frame.stress,
+            Some(&frame.mass),
+            Some(acc),
+        )
+        .map_err(|e| e.to_string())?;
+        m.gravity = self.p.gravity;
+        let name = format!("frame_{:06}", self.s.handed_out);
+        match ex.format {
+            ExportFormat::Hdf5 => {
+                let f = grainflow_gem::h5::Frame {
+                    measurement: m,
+                    truth: Some(frame.contacts.forces.clone()),
+                    time: Some(frame.time),
+                };
+                grainflow_gem::h5::write_h5(&f, &ex.dir.join(format!("{name}.h5")))
+                    .map_err(|e| e.to_string())
+            }
+            ExportFormat::Csv => {
+                let d = ex.dir.join(name);
+                std::fs::create_dir_all(&d).map_err(|e| format!("{}: {e}", d.display()))?;
+                grainflow_gem::csv::write_csv(
+                    &m,
+                    &d.join("particles.csv"),
+                    &d.join("contacts.csv"),
+                    None,
+                )
+                .map_err(|e| format!("{}: {e}", d.display()))
+            }
+        }
+    }
+
     /// The true forces of the contacts of an inference, matched by their bodies; `None` when the
     /// inference is empty or names a contact the last measurement did not have.
     fn matching_truth(&self, inf: &ContactSet) -> Option<Vec<[f64; 3]>> {
@@ -512,6 +583,11 @@ impl Coupler for Measure {
             }
         };
         let (p, c) = (&frame.particles, &frame.contacts);
+        if let Some(ex) = &self.p.export {
+            self.export(ex, &frame, &acceleration)
+                .map_err(|e| ActorError::Fatal(format!("measure: export: {e}")))?;
+        }
+        self.s.handed_out += 1;
         self.s.truth = c.forces.clone();
         self.s.truth_bodies =
             c.a.iter()
@@ -609,6 +685,16 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Coupler>, ConfigError> {
                 ),
             ));
         }
+    }
+    let mut p = p;
+    if let Some(ex) = &mut p.export {
+        ex.dir = ctx.base_dir.join(&ex.dir);
+        std::fs::create_dir_all(&ex.dir).map_err(|e| {
+            ctx.error_at(
+                &[Seg::K("export"), Seg::K("dir")],
+                format!("cannot create {}: {e}", ex.dir.display()),
+            )
+        })?;
     }
     Ok(Box::new(Measure {
         p,
@@ -736,6 +822,7 @@ mod tests {
                     sigma: 0.1,
                 }),
                 acceleration: AccelerationSource::Exact,
+                export: None,
             },
             seed: 3,
             s: State::default(),
@@ -803,6 +890,7 @@ mod subset_tests {
                 gravity: [0.0; 3],
                 noise: None,
                 acceleration: AccelerationSource::Exact,
+                export: None,
             },
             seed: 0,
             s: State {
@@ -810,6 +898,7 @@ mod subset_tests {
                 truth: truth.clone(),
                 truth_bodies: vec![(0, 1), (1, 2), (-1, 2)],
                 error: None,
+                handed_out: 0,
                 frames: Vec::new(),
             },
         };
@@ -848,6 +937,7 @@ mod fd_tests {
                 gravity: [0.0; 3],
                 noise: None,
                 acceleration: AccelerationSource::FiniteDifference(FdFilter { order, cutoff }),
+                export: None,
             },
             seed: 0,
             s: State::default(),

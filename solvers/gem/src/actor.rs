@@ -77,6 +77,60 @@ pub struct GemParams {
     pub interval: f64,
     /// Local inference (ch. 2.4.3) on a subset of particles instead of the whole assembly.
     pub local: Option<LocalSelect>,
+    /// Gravity (m/s²): momentum balance reads `Σ f = m (a − g)`, so with a `measure` coupler
+    /// this must be the coupler's `gravity` (its accelerations include it). Ignored for `file`
+    /// input (the file carries its own).
+    pub gravity: [f64; 3],
+    /// Read the measurement from a file in the documented schema ([`crate::h5`],
+    /// [`crate::csv`]) instead of the input ports; the same measurement is inferred every window.
+    pub file: Option<FileInput>,
+}
+
+/// A measurement file: `{hdf5: frame.h5}` or
+/// `{csv: {dim: 2, particles: p.csv, contacts: c.csv, boundary: b.csv}}` (paths relative to the
+/// scene file; `boundary` optional).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum FileInput {
+    Hdf5(std::path::PathBuf),
+    Csv(CsvFiles),
+}
+
+/// The CSV files of [`FileInput::Csv`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CsvFiles {
+    pub dim: u8,
+    pub particles: std::path::PathBuf,
+    pub contacts: std::path::PathBuf,
+    #[serde(default)]
+    pub boundary: Option<std::path::PathBuf>,
+}
+
+impl FileInput {
+    /// Reads and checks the measurement; paths are relative to `base`.
+    pub fn read(&self, base: &std::path::Path) -> Result<Measurement, String> {
+        match self {
+            FileInput::Hdf5(p) => crate::h5::read_h5(&base.join(p))
+                .map(|f| f.measurement)
+                .map_err(|e| e.to_string()),
+            FileInput::Csv(c) => {
+                let dim = match c.dim {
+                    2 => Dim::Two,
+                    3 => Dim::Three,
+                    d => return Err(format!("csv.dim = {d}: must be 2 or 3")),
+                };
+                let b = c.boundary.as_ref().map(|p| base.join(p));
+                crate::csv::read_csv(
+                    dim,
+                    &base.join(&c.particles),
+                    &base.join(&c.contacts),
+                    b.as_deref(),
+                )
+                .map_err(|e| e.to_string())
+            }
+        }
+    }
 }
 
 /// Which particles a local inference keeps: explicit `ids`, or the `count` particles whose
@@ -137,6 +191,8 @@ impl Default for GemParams {
             known_walls: Vec::new(),
             interval: f64::INFINITY,
             local: None,
+            gravity: [0.0; 3],
+            file: None,
         }
     }
 }
@@ -157,6 +213,8 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "solver", unit: "", default: "tight", doc: "tol_gap_abs, tol_gap_rel, tol_feas, tol_ktratio, max_iter, time_limit_s, verbose, equilibrate, lift_stress_residual, direct_first" },
     ParamDoc { name: "known_walls", unit: "", default: "[]", doc: "walls whose force arrives on boundary_forces (eq. 2.17)" },
     ParamDoc { name: "interval", unit: "s", default: "inf", doc: "sampling interval, reported as the stable step (one inference per interval)" },
+    ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, 0]", doc: "gravity g of Σf = m (a − g); the measure coupler's gravity" },
+    ParamDoc { name: "file", unit: "", default: "none", doc: "{hdf5: frame.h5} or {csv: {dim, particles, contacts, boundary}}: the measurement from a file in the documented schema instead of the inputs" },
     ParamDoc { name: "local", unit: "", default: "none", doc: "{ids: [...]} or {near: [x, y, z], count: n}: local inference on a subset (ch. 2.4.3)" },
 ];
 
@@ -283,6 +341,8 @@ pub fn measurement_from_fields(
 /// The `gem` actor (see the module documentation).
 pub struct GemActor {
     params: GemParams,
+    /// The measurement of `params.file`, read at build time.
+    from_file: Option<Measurement>,
     /// Last result: global forces, residuals, status code, λ.
     state: GemState,
 }
@@ -305,25 +365,29 @@ fn ports() -> Ports {
                 FieldKind::Contacts,
                 "m",
                 "measured contact fabric",
-            ),
+            )
+            .optional(),
             c(
                 "particles",
                 FieldKind::Particles,
                 "m",
                 "particle ids and centres of mass",
-            ),
+            )
+            .optional(),
             c(
                 "volume",
                 FieldKind::ScalarOnParticles,
                 "m^3",
                 "particle volume (2D: face area)",
-            ),
+            )
+            .optional(),
             c(
                 "stress",
                 FieldKind::TensorOnParticles,
                 "Pa",
                 "average particle stress",
-            ),
+            )
+            .optional(),
             c(
                 "mass",
                 FieldKind::ScalarOnParticles,
@@ -404,6 +468,9 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Actor>, ConfigError> {
             ),
         ));
     }
+    if params.gravity.iter().any(|g| !g.is_finite()) {
+        return Err(ctx.error("gravity", "must be three finite numbers (m/s^2)"));
+    }
     if let Some(l) = &params.local {
         if l.ids.is_empty() && (l.near.is_none() || l.count == 0) {
             return Err(ctx.error(
@@ -412,7 +479,18 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Actor>, ConfigError> {
             ));
         }
     }
-    Ok(Box::new(GemActor::new(params)))
+    let from_file = match &params.file {
+        Some(f) => Some(f.read(&ctx.base_dir).map_err(|e| {
+            ctx.error(
+                "file",
+                format!("{e} (fix the file, or point `file` at a valid one)"),
+            )
+        })?),
+        None => None,
+    };
+    let mut actor = GemActor::new(params);
+    actor.from_file = from_file;
+    Ok(Box::new(actor))
 }
 
 /// Registry entry for `kind: gem`.
@@ -426,13 +504,6 @@ pub fn entry() -> ActorEntry {
     }
 }
 
-fn particles_of(inputs: &Inputs) -> ParticleSet {
-    match inputs.get("particles").map(|f| &f.data) {
-        Some(FieldData::Particles(p)) => p.clone(),
-        _ => ParticleSet::default(),
-    }
-}
-
 fn input_error(e: impl std::fmt::Display) -> ActorError {
     ActorError::Fatal(format!("gem: {e}"))
 }
@@ -441,6 +512,7 @@ impl GemActor {
     pub fn new(params: GemParams) -> GemActor {
         GemActor {
             params,
+            from_file: None,
             state: GemState {
                 status: -1.0,
                 lambda: f64::NAN,
@@ -453,6 +525,18 @@ impl GemActor {
         &self,
         inputs: &Inputs,
     ) -> Result<Option<(Measurement, ContactSet)>, ActorError> {
+        if let Some(m) = &self.from_file {
+            let c = ContactSet {
+                dim: m.dim.d() as u8,
+                a: m.contacts.iter().map(|c| c.a).collect(),
+                b: m.contacts.iter().map(|c| c.b).collect(),
+                points: m.contacts.iter().map(|c| c.point).collect(),
+                normals: m.contacts.iter().map(|c| c.normal).collect(),
+                tangents: m.contacts.iter().map(|c| c.tangent).collect(),
+                forces: vec![[0.0; 3]; m.contacts.len()],
+            };
+            return Ok(Some((m.clone(), c)));
+        }
         let get = |p: &str| inputs.get(p).map(|f| &f.data);
         let (Some(FieldData::Contacts(c)), Some(FieldData::Particles(p))) =
             (get("contacts"), get("particles"))
@@ -474,6 +558,7 @@ impl GemActor {
             _ => None,
         };
         let mut m = measurement_from_fields(c, p, vol, st, mass, acc).map_err(input_error)?;
+        m.gravity = self.params.gravity;
         if let Some(FieldData::Vector(v)) = get("boundary_forces") {
             if v.len() != 3 * self.params.known_walls.len() {
                 return Err(input_error(format!(
@@ -553,7 +638,13 @@ impl Actor for GemActor {
         };
         let (m, contacts_of) = match &self.params.local {
             Some(sel) => {
-                let ids = sel.select(&particles_of(window.inputs));
+                let ps = ParticleSet {
+                    dim: m.dim.d() as u8,
+                    ids: m.particles.iter().map(|p| p.id).collect(),
+                    positions: m.particles.iter().map(|p| p.centre).collect(),
+                    ..ParticleSet::default()
+                };
+                let ids = sel.select(&ps);
                 let (lm, map) = m.local(&ids).map_err(input_error)?;
                 (lm, Some(map))
             }

@@ -1,5 +1,8 @@
 //! A documented CSV schema for measurements a user brings from an experiment (or exports from a
-//! DEM frame), read with line-located errors. Numbers are written with Rust's shortest
+//! DEM frame with the `measure` coupler's `export` option), read with errors located at the file
+//! and line (parse errors and inconsistencies such as a contact naming a missing particle, a
+//! non-unit normal or a NaN). The HDF5 form of the same schema is [`crate::h5`]; a `gem` actor
+//! reads either with its `file` parameter. Numbers are written with Rust's shortest
 //! round-trip formatting, so export → import is exact.
 //!
 //! # Schema (SI units; header line required, columns in this order; `#` lines are comments)
@@ -16,7 +19,9 @@
 //! `boundary.csv` (optional): `wall,fx,fy,fz,known_x,known_y,known_z` — total force on the wall
 //! from the particles (N), and 0/1 flags for the known components (eq. 2.17).
 
-use crate::input::{BoundaryForce, ContactMeasurement, Dim, Measurement, ParticleMeasurement};
+use crate::input::{
+    BoundaryForce, ContactMeasurement, Dim, Item, Measurement, ParticleMeasurement,
+};
 use grainflow_runtime::Body;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -106,14 +111,42 @@ fn int(path: &Path, line: usize, col: &str, s: &str) -> Result<i64, CsvError> {
     })
 }
 
-/// Reads a measurement from the schema's files. Consistency (missing particles, non-unit
-/// normals, NaNs) is checked later by [`Measurement::validate`].
+/// Reads a measurement from the schema's files and checks it ([`Measurement::validate`]): an
+/// inconsistency (a contact naming a missing particle, a non-unit normal, a NaN, …) is reported
+/// at the file and line of the offending row.
 pub fn read_csv(
     dim: Dim,
     particles: &Path,
     contacts: &Path,
     boundary: Option<&Path>,
 ) -> Result<Measurement, CsvError> {
+    let (m, lines) = parse_csv(dim, particles, contacts, boundary)?;
+    if let Err((e, at)) = m.validate_located() {
+        let (path, line) = match at {
+            Some(Item::Particle(k)) => (particles, lines.0[k]),
+            Some(Item::Contact(c)) => (contacts, lines.1[c]),
+            Some(Item::Boundary(i)) => (boundary.unwrap_or(contacts), lines.2[i]),
+            None => (contacts, 0),
+        };
+        return Err(CsvError {
+            path: path.display().to_string(),
+            line,
+            msg: e.to_string(),
+        });
+    }
+    Ok(m)
+}
+
+/// Line numbers of the particle, contact and boundary rows.
+type Lines = (Vec<usize>, Vec<usize>, Vec<usize>);
+
+fn parse_csv(
+    dim: Dim,
+    particles: &Path,
+    contacts: &Path,
+    boundary: Option<&Path>,
+) -> Result<(Measurement, Lines), CsvError> {
+    let mut lines: Lines = (Vec::new(), Vec::new(), Vec::new());
     let pcols: Vec<&str> = PARTICLES_HEADER.split(',').collect();
     let mut ps = Vec::new();
     for (line, f) in rows(particles, PARTICLES_HEADER, pcols.len())? {
@@ -129,6 +162,7 @@ pub fn read_csv(
         }
         let mut stress = [0.0; 9];
         stress.copy_from_slice(&v[8..17]);
+        lines.0.push(line);
         ps.push(ParticleMeasurement {
             id,
             centre: [v[0], v[1], v[2]],
@@ -153,6 +187,7 @@ pub fn read_csv(
         for k in 0..9 {
             v[k] = num(contacts, line, ccols[k + 2], &f[k + 2])?;
         }
+        lines.1.push(line);
         cs.push(ContactMeasurement {
             a,
             b,
@@ -175,6 +210,7 @@ pub fn read_csv(
             for k in 0..6 {
                 v[k] = num(bp, line, bcols[k + 1], &f[k + 1])?;
             }
+            lines.2.push(line);
             bfs.push(BoundaryForce {
                 wall,
                 force: [v[0], v[1], v[2]],
@@ -182,13 +218,16 @@ pub fn read_csv(
             });
         }
     }
-    Ok(Measurement {
-        dim,
-        particles: ps,
-        contacts: cs,
-        boundary_forces: bfs,
-        gravity: [0.0; 3],
-    })
+    Ok((
+        Measurement {
+            dim,
+            particles: ps,
+            contacts: cs,
+            boundary_forces: bfs,
+            gravity: [0.0; 3],
+        },
+        lines,
+    ))
 }
 
 /// Writes a measurement in the schema (boundary file only when it has boundary forces).

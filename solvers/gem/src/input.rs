@@ -144,6 +144,14 @@ pub enum InputError {
     UnknownWall { wall: u32 },
 }
 
+/// An entry of a measurement, by position: `particles[k]`, `contacts[c]`, `boundary_forces[i]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Item {
+    Particle(usize),
+    Contact(usize),
+    Boundary(usize),
+}
+
 /// A measurement that passed validation, with the particle index of each contact end.
 #[derive(Clone, Debug)]
 pub struct Validated<'a> {
@@ -204,6 +212,17 @@ impl Measurement {
 
     /// Checks the measurement; never panics. See [`InputError`] for what is rejected.
     pub fn validate(&self) -> Result<Validated<'_>, InputError> {
+        self.validate_at(&mut None)
+    }
+
+    /// [`Measurement::validate`], also telling which entry an error is about (for file readers
+    /// that point at a row).
+    pub fn validate_located(&self) -> Result<Validated<'_>, (InputError, Option<Item>)> {
+        let mut at = None;
+        self.validate_at(&mut at).map_err(|e| (e, at))
+    }
+
+    fn validate_at(&self, at: &mut Option<Item>) -> Result<Validated<'_>, InputError> {
         if self.contacts.is_empty() {
             return Err(InputError::NoContacts);
         }
@@ -212,6 +231,7 @@ impl Measurement {
         planar(dim, &self.gravity, || "gravity".into())?;
         let mut index: HashMap<u64, usize> = HashMap::with_capacity(self.particles.len());
         for (k, p) in self.particles.iter().enumerate() {
+            *at = Some(Item::Particle(k));
             if let Some(first) = index.insert(p.id, k) {
                 return Err(InputError::DuplicateParticle {
                     id: p.id,
@@ -260,6 +280,7 @@ impl Measurement {
         let mut dirs = Vec::with_capacity(nc);
         let mut walls_seen = std::collections::HashSet::new();
         for (c, ct) in self.contacts.iter().enumerate() {
+            *at = Some(Item::Contact(c));
             finite3(&ct.point, || format!("contact {c} point"))?;
             finite3(&ct.normal, || format!("contact {c} normal"))?;
             finite3(&ct.tangent, || format!("contact {c} tangent"))?;
@@ -316,12 +337,14 @@ impl Measurement {
             ib.push(pb);
             dirs.push([ct.normal, ct.tangent, cross(&ct.normal, &ct.tangent)]);
         }
-        for bf in &self.boundary_forces {
+        for (i, bf) in self.boundary_forces.iter().enumerate() {
+            *at = Some(Item::Boundary(i));
             finite3(&bf.force, || format!("boundary force on wall {}", bf.wall))?;
             if !walls_seen.contains(&bf.wall) {
                 return Err(InputError::UnknownWall { wall: bf.wall });
             }
         }
+        *at = None;
         Ok(Validated {
             m: self,
             ia,

@@ -33,6 +33,7 @@ pub mod bench;
 pub mod csv;
 pub mod direct;
 pub mod formulation;
+pub mod h5;
 pub mod input;
 pub mod noise;
 pub mod scenes;
@@ -47,7 +48,7 @@ pub use formulation::{
     Options, Session, SolverSettings, Status,
 };
 pub use input::{
-    BoundaryForce, ContactMeasurement, Dim, InputError, Measurement, ParticleMeasurement,
+    BoundaryForce, ContactMeasurement, Dim, InputError, Item, Measurement, ParticleMeasurement,
     Validated, LOCAL_WALL_BASE,
 };
 pub use sweep::{

@@ -213,6 +213,13 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         ErrorKind::Absolute,
         t.elapsed().as_secs_f64(),
     ));
+    // Validation 6 (in-crate part): a frame written to the HDF5 and CSV schemas and read back
+    // infers the same forces (max |Δf| / max |f|; the DEM-frame version is tests/gem_files.rs).
+    for (tag, via) in [("hdf5", 0), ("csv", 1)] {
+        let t = Instant::now();
+        let d = file_round_trip(d2.as_ref(), via).unwrap_or(f64::NAN);
+        out.push(at_most(&format!("gem_file_{tag}_same_forces"), d, 0.0, t));
+    }
     // Dynamic (eq. 3.18) on random forces with exact accelerations: knee of a 12-point sweep.
     let forms: &[NormForm] = if quick {
         &[NormForm::Squared]
@@ -284,4 +291,44 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         t,
     ));
     out
+}
+
+/// Writes `case` to a scratch file (0: HDF5, 1: CSV), reads it back and returns the largest
+/// difference of the eq. 2.13 forces relative to the largest force.
+fn file_round_trip(case: Option<&Case>, via: u8) -> Option<f64> {
+    let case = case?;
+    let mut m = case.measurement.clone();
+    for p in &mut m.particles {
+        p.angular_momentum_rate = [0.0; 3]; // not part of the CSV schema
+    }
+    let dir = std::env::temp_dir().join(format!("gem_validate_{}_{via}", std::process::id()));
+    std::fs::create_dir_all(&dir).ok()?;
+    let back = if via == 0 {
+        let path = dir.join("frame.h5");
+        let f = crate::h5::Frame {
+            measurement: m.clone(),
+            truth: None,
+            time: None,
+        };
+        crate::h5::write_h5(&f, &path).ok()?;
+        crate::h5::read_h5(&path).ok()?.measurement
+    } else {
+        let (p, c) = (dir.join("particles.csv"), dir.join("contacts.csv"));
+        crate::csv::write_csv(&m, &p, &c, None).ok()?;
+        crate::csv::read_csv(m.dim, &p, &c, None).ok()?
+    };
+    let _ = std::fs::remove_dir_all(&dir);
+    let opts = Options::new(Formulation::Static, case.friction);
+    let a = infer(&m, &opts).ok()?;
+    let b = infer(&back, &opts).ok()?;
+    if !a.status.is_solved() {
+        return None;
+    }
+    let fmax = a.forces.iter().fold(0.0f64, |x, y| x.max(y.abs()));
+    let d = a
+        .forces
+        .iter()
+        .zip(&b.forces)
+        .fold(0.0f64, |x, (p, q)| x.max((p - q).abs()));
+    Some(d / fmax)
 }

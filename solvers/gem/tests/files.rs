@@ -4,6 +4,7 @@
 
 use grainflow_gem::csv::{read_csv, write_csv};
 use grainflow_gem::*;
+use grainflow_runtime::Body;
 
 #[test]
 fn csv_round_trip_gives_identical_forces() {
@@ -46,5 +47,119 @@ fn csv_round_trip_gives_identical_forces() {
     let err = read_csv(Dim::Two, &pp, &cp, None).unwrap_err();
     println!("{err}");
     assert_eq!(err.line, 3);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn scratch(tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("gem_{tag}_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The HDF5 form: a frame written and read back is the same measurement (bit for bit), with
+/// its truth and time, and infers the same forces (max |Δf| = 0).
+#[test]
+fn hdf5_round_trip_gives_identical_forces() {
+    let top = [(3u32, [false, true, false])];
+    for dim in [Dim::Two, Dim::Three] {
+        let n = if dim == Dim::Two {
+            [8, 6, 1]
+        } else {
+            [4, 4, 3]
+        };
+        let case = scenes::disordered_static(dim, n, 2e-3, 0.3, 100.0, 1, &top).unwrap();
+        let dir = scratch("h5");
+        let path = dir.join("frame.h5");
+        let truth: Vec<[f64; 3]> = (0..case.measurement.contacts.len())
+            .map(|c| [c as f64, 1.0, -2.0])
+            .collect();
+        let frame = h5::Frame {
+            measurement: case.measurement.clone(),
+            truth: Some(truth),
+            time: Some(0.25),
+        };
+        h5::write_h5(&frame, &path).unwrap();
+        let back = h5::read_h5(&path).unwrap();
+        assert_eq!(back, frame);
+        let opts = Options::new(Formulation::Static, case.friction);
+        let a = infer(&case.measurement, &opts).unwrap();
+        let b = infer(&back.measurement, &opts).unwrap();
+        assert_eq!(a.status, Status::Solved);
+        assert_eq!(a.forces, b.forces);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
+
+/// Inconsistent files are errors that name the file, the entry and the problem: a contact naming
+/// a missing particle, a non-unit normal, a NaN, a wrong shape; in CSV, at the line of the row.
+#[test]
+fn inconsistent_files_are_located_errors() {
+    let case = scenes::disordered_static(Dim::Two, [4, 3, 1], 2e-3, 0.3, 100.0, 1, &[]).unwrap();
+    let dir = scratch("bad");
+    let path = dir.join("bad.h5");
+    let write = |m: &Measurement| {
+        let f = h5::Frame {
+            measurement: m.clone(),
+            truth: None,
+            time: None,
+        };
+        h5::write_h5(&f, &path).unwrap();
+        h5::read_h5(&path).unwrap_err().to_string()
+    };
+    let mut m = case.measurement.clone();
+    m.contacts[5].b = Body::Particle(99);
+    let e = write(&m);
+    println!("{e}");
+    assert!(
+        e.contains("/contacts[5]") && e.contains("particle 99"),
+        "{e}"
+    );
+    let mut m = case.measurement.clone();
+    m.contacts[2].normal = [0.0, 1.2, 0.0];
+    let e = write(&m);
+    println!("{e}");
+    assert!(
+        e.contains("/contacts[2]") && e.contains("normal has length 1.2"),
+        "{e}"
+    );
+    let mut m = case.measurement.clone();
+    m.particles[3].stress[4] = f64::NAN;
+    let e = write(&m);
+    println!("{e}");
+    assert!(
+        e.contains("/particles[3]") && e.contains("not finite"),
+        "{e}"
+    );
+    // A wrong shape: a 2-column centre dataset.
+    {
+        let f = hdf5::File::open_rw(&path).unwrap();
+        f.unlink("particles/centre").unwrap();
+        f.new_dataset::<f64>()
+            .shape((12, 2))
+            .create("particles/centre")
+            .unwrap();
+    }
+    let e = h5::read_h5(&path).unwrap_err().to_string();
+    println!("{e}");
+    assert!(
+        e.contains("particles/centre") && e.contains("expected [12, 3]"),
+        "{e}"
+    );
+    // CSV: the same inconsistencies at their lines (header on line 1, rows from line 2).
+    let (pp, cp) = (dir.join("p.csv"), dir.join("c.csv"));
+    let mut m = case.measurement.clone();
+    m.contacts[2].normal = [0.0, 1.2, 0.0];
+    write_csv(&m, &pp, &cp, None).unwrap();
+    let e = read_csv(Dim::Two, &pp, &cp, None).unwrap_err();
+    println!("{e}");
+    assert_eq!(e.line, 4);
+    assert!(e.path.ends_with("c.csv") && e.msg.contains("normal"), "{e}");
+    let mut m = case.measurement.clone();
+    m.particles[3].volume = f64::NAN;
+    write_csv(&m, &pp, &cp, None).unwrap();
+    let e = read_csv(Dim::Two, &pp, &cp, None).unwrap_err();
+    println!("{e}");
+    assert_eq!(e.line, 5);
+    assert!(e.path.ends_with("p.csv") && e.msg.contains("volume"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
