@@ -19,8 +19,20 @@
 //! * `stress_residual` (scalar, N·m), `momentum_residual` (scalar, N): eqs. 2.13a / 3.18 norms;
 //! * `status` (scalar, 1): 0 solved, 1 inaccurate, 2 infeasible, 3 ill-posed, 4 not converged,
 //!   -1 nothing solved yet;
-//! * `lambda` (scalar): the `λ` used (selected by eq. 2.17 or the Pareto knee when swept).
+//! * `lambda` (scalar): the `λ` used (selected by eq. 2.17 or the Pareto knee when swept; 0 for
+//!   the static formulation);
+//! * `constraint_violation` (scalar, N): the residual of the `B f ≥ 0` block (most negative
+//!   margin, 0 when every constraint holds); `boundary_mismatch` (scalar, N): the eq. 2.17 block;
+//! * `macro_stress` (vector of 9, Pa): eq. 2.1 from the inferred forces (`macro_volume`,
+//!   `macro_include_walls`; see [`crate::analysis::macro_stress`]);
+//! * `force_mean`, `strong_fraction`, `tail_beta` (scalars): the ch. 6.2.1 statistics of `|F|`
+//!   ([`crate::analysis::ForceStats`]).
+//!
+//! The derived outputs are zero for a frame that did not solve (`status` says why). With the
+//! `file` parameter the measurement comes from a file in the documented schema and no input
+//! is needed.
 
+use crate::analysis::{force_stats, macro_stress, magnitudes};
 use crate::assembly::{BranchOrigin, Friction};
 use crate::formulation::{
     infer, Formulation, IllPosedReason, Inference, NormForm, Options, SolverSettings, Status,
@@ -28,7 +40,7 @@ use crate::formulation::{
 use crate::input::{
     BoundaryForce, ContactMeasurement, Dim, InputError, Measurement, ParticleMeasurement,
 };
-use crate::sweep::{pareto_front, select_lambda_boundary};
+use crate::sweep::{boundary_mismatch, pareto_front, select_lambda_boundary};
 use grainflow_runtime::actor::{decode_state, encode_state};
 use grainflow_runtime::{
     Actor, ActorEntry, ActorError, AdvanceReport, BuildCtx, ConfigError, ContactSet, Field,
@@ -77,6 +89,12 @@ pub struct GemParams {
     pub interval: f64,
     /// Local inference (ch. 2.4.3) on a subset of particles instead of the whole assembly.
     pub local: Option<LocalSelect>,
+    /// Volume `Ω` of eq. 2.1 for the `macro_stress` output (m³; 2D: m² per unit thickness).
+    /// Default: the sum of the particle volumes (the stress averaged over the solid).
+    pub macro_volume: Option<f64>,
+    /// Include particle–wall contacts in eq. 2.1 (branch vector from the particle centre to the
+    /// contact point; then `Ω ⟨σ⟩ = Σ_p Ω_p σ̄_p`). Default false, as below eq. 2.2.
+    pub macro_include_walls: bool,
     /// Gravity (m/s²): momentum balance reads `Σ f = m (a − g)`, so with a `measure` coupler
     /// this must be the coupler's `gravity` (its accelerations include it). Ignored for `file`
     /// input (the file carries its own).
@@ -191,6 +209,8 @@ impl Default for GemParams {
             known_walls: Vec::new(),
             interval: f64::INFINITY,
             local: None,
+            macro_volume: None,
+            macro_include_walls: false,
             gravity: [0.0; 3],
             file: None,
         }
@@ -213,6 +233,8 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "solver", unit: "", default: "tight", doc: "tol_gap_abs, tol_gap_rel, tol_feas, tol_ktratio, max_iter, time_limit_s, verbose, equilibrate, lift_stress_residual, direct_first" },
     ParamDoc { name: "known_walls", unit: "", default: "[]", doc: "walls whose force arrives on boundary_forces (eq. 2.17)" },
     ParamDoc { name: "interval", unit: "s", default: "inf", doc: "sampling interval, reported as the stable step (one inference per interval)" },
+    ParamDoc { name: "macro_volume", unit: "m^3", default: "sum of particle volumes", doc: "Ω of eq. 2.1 for macro_stress (2D: m^2 per unit thickness)" },
+    ParamDoc { name: "macro_include_walls", unit: "", default: "false", doc: "include particle-wall contacts in eq. 2.1 (the thesis leaves them out)" },
     ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, 0]", doc: "gravity g of Σf = m (a − g); the measure coupler's gravity" },
     ParamDoc { name: "file", unit: "", default: "none", doc: "{hdf5: frame.h5} or {csv: {dim, particles, contacts, boundary}}: the measurement from a file in the documented schema instead of the inputs" },
     ParamDoc { name: "local", unit: "", default: "none", doc: "{ids: [...]} or {near: [x, y, z], count: n}: local inference on a subset (ch. 2.4.3)" },
@@ -352,6 +374,16 @@ struct GemState {
     contacts: Option<ContactSet>,
     stress_residual: f64,
     momentum_residual: f64,
+    /// Most negative margin of `B f ≥ 0` and the cones (0 when all hold).
+    constraint_violation: f64,
+    /// Eq. 2.17 mismatch against the known boundary forces (0 without any).
+    boundary_mismatch: f64,
+    /// Eq. 2.1 macroscopic stress, row-major.
+    macro_stress: [f64; 9],
+    /// Ch. 6.2.1 statistics of `|F|`: mean, strong fraction, tail rate.
+    force_mean: f64,
+    strong_fraction: f64,
+    tail_beta: f64,
     status: f64,
     lambda: f64,
 }
@@ -435,7 +467,48 @@ fn ports() -> Ports {
                 "1",
                 "0 solved, 1 inaccurate, 2 infeasible, 3 ill-posed, 4 not converged",
             ),
-            c("lambda", FieldKind::Scalar, "1", "λ used"),
+            c(
+                "lambda",
+                FieldKind::Scalar,
+                "1",
+                "λ used (0 for the static formulation)",
+            ),
+            c(
+                "constraint_violation",
+                FieldKind::Scalar,
+                "N",
+                "most negative margin of B f >= 0 and the friction cones (0 when all hold)",
+            ),
+            c(
+                "boundary_mismatch",
+                FieldKind::Scalar,
+                "N",
+                "eq. 2.17 mismatch with the known boundary forces (0 without any)",
+            ),
+            c(
+                "macro_stress",
+                FieldKind::Vector,
+                "Pa",
+                "eq. 2.1 macroscopic stress of the inferred forces, 9 numbers row-major",
+            ),
+            c(
+                "force_mean",
+                FieldKind::Scalar,
+                "N",
+                "mean contact-force magnitude <|F|> (ch. 6.2.1)",
+            ),
+            c(
+                "strong_fraction",
+                FieldKind::Scalar,
+                "1",
+                "fraction of contacts with |F| > <|F|> (strong network, ch. 6.2.1)",
+            ),
+            c(
+                "tail_beta",
+                FieldKind::Scalar,
+                "1",
+                "rate beta of P(|F|/<|F|>) ~ exp(-beta |F|/<|F|>) above the mean (ch. 6.2.1)",
+            ),
         ],
     }
 }
@@ -467,6 +540,9 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Actor>, ConfigError> {
                 params.interval
             ),
         ));
+    }
+    if let Some(v) = params.macro_volume {
+        ctx.positive("macro_volume", v, "m^3")?;
     }
     if params.gravity.iter().any(|g| !g.is_finite()) {
         return Err(ctx.error("gravity", "must be three finite numbers (m/s^2)"));
@@ -515,7 +591,6 @@ impl GemActor {
             from_file: None,
             state: GemState {
                 status: -1.0,
-                lambda: f64::NAN,
                 ..GemState::default()
             },
         }
@@ -602,7 +677,7 @@ impl GemActor {
                 FormulationKind::Dynamic => {
                     let front = pareto_front(m, &opts, p.lambda_min, p.lambda_max, p.lambda_points)
                         .map_err(input_error)?;
-                    let lam = front.knee.map_or(f64::NAN, |k| front.points[k].lambda);
+                    let lam = front.knee.map_or(0.0, |k| front.points[k].lambda);
                     return match front.knee_inference {
                         Some(i) => Ok((i, lam)),
                         None => Err(ActorError::Fatal("gem: no λ of the sweep solved".into())),
@@ -612,7 +687,7 @@ impl GemActor {
             }
         }
         let lam = if p.formulation == FormulationKind::Static {
-            f64::NAN
+            0.0
         } else {
             p.lambda
         };
@@ -689,12 +764,34 @@ impl Actor for GemActor {
             None => contacts.forces = forces,
         }
         tracing::debug!(status = ?inf.status, iterations = inf.iterations, "gem frame");
+        // Derived outputs of a solved frame (zeros otherwise: `status` says why).
+        let solved = inf.status.is_solved();
+        let (macro_stress, stats, mismatch) = if solved {
+            let omega = self
+                .params
+                .macro_volume
+                .unwrap_or_else(|| m.particles.iter().map(|p| p.volume).sum::<f64>());
+            let sig = macro_stress(&v, &inf.forces, omega, self.params.macro_include_walls);
+            let stats = force_stats(&magnitudes(&v, &inf.forces));
+            (sig, Some(stats), boundary_mismatch(&v, &inf.forces))
+        } else {
+            ([0.0; 9], None, 0.0)
+        };
+        let finite_or_zero = |x: f64| if x.is_finite() { x } else { 0.0 };
         self.state = GemState {
             contacts: Some(contacts),
             stress_residual: inf.stress_residual,
             momentum_residual: inf.momentum_residual,
+            constraint_violation: inf.constraint_violation,
+            boundary_mismatch: mismatch,
+            macro_stress,
+            force_mean: stats.as_ref().map_or(0.0, |s| finite_or_zero(s.mean)),
+            strong_fraction: stats
+                .as_ref()
+                .map_or(0.0, |s| finite_or_zero(s.strong_fraction)),
+            tail_beta: stats.as_ref().map_or(0.0, |s| finite_or_zero(s.tail_beta)),
             status: status_code(&inf.status),
-            lambda,
+            lambda: finite_or_zero(lambda),
         };
         Ok(AdvanceReport { substeps: 1 })
     }
@@ -710,6 +807,12 @@ impl Actor for GemActor {
             "momentum_residual" => Field::scalar("N", s.momentum_residual),
             "status" => Field::scalar("1", s.status),
             "lambda" => Field::scalar("1", s.lambda),
+            "constraint_violation" => Field::scalar("N", s.constraint_violation),
+            "boundary_mismatch" => Field::scalar("N", s.boundary_mismatch),
+            "macro_stress" => Field::new("Pa", FieldData::Vector(s.macro_stress.to_vec())),
+            "force_mean" => Field::scalar("N", s.force_mean),
+            "strong_fraction" => Field::scalar("1", s.strong_fraction),
+            "tail_beta" => Field::scalar("1", s.tail_beta),
             other => {
                 return Err(ActorError::Fatal(format!(
                     "gem: no produced port `{other}`"

@@ -3,7 +3,7 @@
 //! across `λ` values ([`Session::set_lambda`]).
 
 use crate::formulation::{Formulation, GemError, Inference, Options, Session, Status};
-use crate::input::Measurement;
+use crate::input::{Measurement, Validated};
 use serde::Serialize;
 
 /// `n` values log-spaced over `[lo, hi]` (both included).
@@ -49,8 +49,7 @@ pub struct LambdaSelection {
 /// Eq. 2.17 generalised: `sqrt(Σ_walls Σ_known components (F_known − F(f))²)`, with `F(f)` the
 /// total force the inferred contact forces put on the wall. For the thesis' single known vertical
 /// top-wall force this is `|1170 + Σ f_2|` (there `f_2` is the force on the particles, hence `+`).
-pub fn boundary_mismatch(s: &Session, f: &[f64]) -> f64 {
-    let v = s.validated();
+pub fn boundary_mismatch(v: &Validated, f: &[f64]) -> f64 {
     let mut sum = 0.0;
     for bf in &v.m.boundary_forces {
         let calc = v.wall_force(f, bf.wall);
@@ -98,7 +97,7 @@ pub fn select_lambda_boundary(
         s.set_lambda(lam)?;
         let inf = s.solve();
         let mismatch = if inf.status.is_solved() {
-            boundary_mismatch(s, &inf.forces)
+            boundary_mismatch(s.validated(), &inf.forces)
         } else {
             f64::NAN
         };
