@@ -25,17 +25,6 @@ fn at_most(name: &str, measured: f64, reference: f64, t: Instant) -> CheckLine {
     )
 }
 
-fn at_least(name: &str, measured: f64, reference: f64, t: Instant) -> CheckLine {
-    CheckLine::new(
-        name,
-        measured,
-        reference,
-        0.0,
-        ErrorKind::AtLeast,
-        t.elapsed().as_secs_f64(),
-    )
-}
-
 /// 1 when the status is the expected one, else 0, against reference 1.
 fn status_is(name: &str, got: &Status, want: &Status, t: Instant) -> CheckLine {
     let m = if got == want { 1.0 } else { 0.0 };
@@ -246,16 +235,87 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
             out.push(at_most(&name, e, NOISELESS_TOL, t));
         }
     }
-    // Eq. 2.16 noise: eq. 2.13 against eq. 2.14 with λ from eq. 2.17.
-    let t = Instant::now();
     let seeds = if quick { 3 } else { 10 };
-    let (mut es, mut et, mut margin) = (0.0, 0.0, 0.0f64);
-    let top = [(3u32, [false, true, false])];
+    out.extend(noise_lines("oedometer", seeds, true, &|_| {
+        oedometer_frame()
+    }));
+    out.extend(noise_lines("lattice", seeds, false, &|seed| {
+        let top = [(3u32, [false, true, false])];
+        scenes::disordered_static(Dim::Two, [10, 8, 1], 2e-3, 0.3, 100.0, 100 + seed, &top)
+    }));
+    out
+}
+
+/// The DEM oedometer frame of ch. 2.4 shipped in `data/` (see its README): the measurement, its
+/// true forces (local components) and the top wall's (wall 3) vertical force as the load cell
+/// measures it (the sum of the true wall-contact forces). Friction as in the scene: μ = 0.5
+/// between particles, 0 at the walls.
+pub fn oedometer_frame() -> Option<Case> {
+    const BYTES: &[u8] = include_bytes!("../data/gem_oedometer_2d_t1.h5");
+    let path = std::env::temp_dir().join(format!("gem_oedometer_2d_t1_{}.h5", std::process::id()));
+    std::fs::write(&path, BYTES).ok()?;
+    let frame = crate::h5::read_h5(&path);
+    let _ = std::fs::remove_file(&path);
+    let frame = frame.ok()?;
+    let truth = frame.truth?;
+    let mut m = frame.measurement;
+    let v = m.validate().ok()?;
+    let d = m.dim.d();
+    let local: Vec<f64> = (0..m.contacts.len())
+        .flat_map(|c| {
+            let dirs = v.dirs[c];
+            let g = truth[c];
+            (0..d).map(move |k| crate::input::dot(&dirs[k], &g))
+        })
+        .collect();
+    let top = v.wall_force(&local, 3);
+    m.boundary_forces = vec![crate::input::BoundaryForce {
+        wall: 3,
+        force: top,
+        known: [false, true, false],
+    }];
+    Some(Case {
+        measurement: m,
+        truth: local,
+        friction: Friction::Coulomb {
+            particle: 0.5,
+            wall: 0.0,
+        },
+    })
+}
+
+/// Mean and sample standard deviation.
+fn mean_sd(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, v.sqrt())
+}
+
+/// Validation 2: the eq. 2.16 noise (15 % bias + N(0, 0.1)) on the stresses of `case_of(seed)`
+/// for `seeds` seeds (the noise draw differs per seed; the DEM oedometer frame of the thesis is
+/// one packing, the disordered 10 × 8 lattices a different packing per seed): eq. 2.13
+/// against eq. 2.14 (squared) with `λ` from eq. 2.17 on the top-wall force (16-point scan over
+/// [1e-5, 1e-2] m, 12 golden-section steps). Lines: with `band` (the thesis packing) the static
+/// mean error lies in the 0.1–0.2 band with its 2-standard-error interval (thesis:
+/// 0.154); its spread (sample standard
+/// deviation, reported against the mean); the Tikhonov mean error at most half the static one
+/// (thesis: 0.053, a factor 2.9) and in the worst seed at most the static error of that seed;
+/// every inferred force satisfies `B f ≥ −1e-8 max|f|`.
+fn noise_lines(
+    tag: &str,
+    seeds: u64,
+    band: bool,
+    case_of: &dyn Fn(u64) -> Option<Case>,
+) -> Vec<CheckLine> {
+    let t = Instant::now();
+    let mut out = Vec::new();
+    let st = Formulation::Static;
+    let (mut es, mut et, mut margin) = (Vec::new(), Vec::new(), 0.0f64);
+    let mut failed = false;
     for seed in 0..seeds {
-        let Some(case) =
-            scenes::disordered_static(Dim::Two, [10, 8, 1], 2e-3, 0.3, 100.0, 100 + seed, &top)
-        else {
-            es = f64::NAN;
+        let Some(case) = case_of(seed) else {
+            failed = true;
             continue;
         };
         let mut noisy = case.measurement.clone();
@@ -271,24 +331,95 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         let sel = select_lambda_boundary(&noisy, &tk, 1e-5, 1e-2, 16, 12);
         match (s, sel) {
             (Ok(s), Ok(sel)) if s.status.is_solved() && sel.inference.status.is_solved() => {
-                es += relative_error(&s.forces, &case.truth);
-                et += relative_error(&sel.inference.forces, &case.truth);
+                es.push(relative_error(&s.forces, &case.truth));
+                et.push(relative_error(&sel.inference.forces, &case.truth));
                 for inf in [&s, &sel.inference] {
                     let fmax = inf.forces.iter().fold(0.0f64, |a, x| a.max(x.abs()));
                     margin = margin.min(inf.constraint_violation / fmax);
                 }
             }
-            _ => es = f64::NAN,
+            _ => failed = true,
         }
     }
-    let (es, et) = (es / seeds as f64, et / seeds as f64);
-    out.push(at_least("gem_noise_static_mean_error", es, 0.15, t));
-    out.push(at_most("gem_noise_tikhonov_over_static", et / es, 0.5, t));
-    out.push(at_least(
-        "gem_noise_min_constraint_margin",
+    let nan_if = |x: f64| if failed || es.is_empty() { f64::NAN } else { x };
+    let (ms, sds) = mean_sd(&es);
+    let (mt, sdt) = mean_sd(&et);
+    let se = sds / (es.len() as f64).sqrt();
+    tracing::info!(
+        "{tag}: eq. 2.16 noise over {} seeds: eq. 2.13 error {ms:.4} ± {sds:.4} (sd), eq. 2.14/2.17 {mt:.4} ± {sdt:.4}",
+        es.len()
+    );
+    let line = |name: &str, m: f64, r: f64, tol: f64, k: ErrorKind| {
+        let name = format!("gem_noise_{tag}_{name}");
+        CheckLine::new(&name, nan_if(m), r, tol, k, t.elapsed().as_secs_f64())
+    };
+    let name = format!("static_mean_error_{}seeds", es.len());
+    if band {
+        out.push(line(&name, ms, 0.15, 0.05, ErrorKind::Absolute));
+        out.push(line(
+            "static_mean_minus_2se",
+            ms - 2.0 * se,
+            0.1,
+            0.0,
+            ErrorKind::AtLeast,
+        ));
+        out.push(line(
+            "static_mean_plus_2se",
+            ms + 2.0 * se,
+            0.2,
+            0.0,
+            ErrorKind::AtMost,
+        ));
+    } else {
+        // Not the thesis packing: reported, bounded only by the error of knowing nothing.
+        out.push(line(&name, ms, 1.0, 0.0, ErrorKind::AtMost));
+    }
+    out.push(line(
+        "static_sd_over_mean",
+        sds / ms,
+        1.0,
+        0.0,
+        ErrorKind::AtMost,
+    ));
+    out.push(line(
+        "tikhonov_mean_error",
+        mt,
+        0.5 * ms,
+        0.0,
+        ErrorKind::AtMost,
+    ));
+    out.push(line(
+        "tikhonov_sd_over_mean",
+        sdt / mt,
+        1.0,
+        0.0,
+        ErrorKind::AtMost,
+    ));
+    out.push(line(
+        "tikhonov_over_static",
+        mt / ms,
+        0.5,
+        0.0,
+        ErrorKind::AtMost,
+    ));
+    let worst = es
+        .iter()
+        .zip(&et)
+        .map(|(s, t)| t / s)
+        .fold(0.0f64, f64::max);
+    out.push(line(
+        "tikhonov_over_static_worst_seed",
+        worst,
+        1.0,
+        0.0,
+        ErrorKind::AtMost,
+    ));
+    out.push(line(
+        "min_constraint_margin",
         margin,
         -1e-8,
-        t,
+        0.0,
+        ErrorKind::AtLeast,
     ));
     out
 }
