@@ -154,6 +154,7 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
                 }
             }
         }
+        let tikhonov_s = t1.elapsed().as_secs_f64();
         // 20-value eq. 3.18 Pareto sweep (squared form) with one session.
         let t3 = Instant::now();
         let dopts = Options::new(
@@ -181,7 +182,7 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         out.push(line(
             &format!("gem_tikhonov_sweep20_{tag}_total"),
             nparticles,
-            t1.elapsed().as_secs_f64(),
+            tikhonov_s,
             vec![
                 ("contacts".to_string(), nc.to_string()),
                 ("iterations".to_string(), iters.to_string()),

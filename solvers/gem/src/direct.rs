@@ -15,7 +15,10 @@
 //! the constrained problem (a minimiser of a relaxation that is feasible for the original).
 //! Otherwise, for linear constraints (2D, or normal-only), a primal active-set iteration adds
 //! the violated rows of `B` as equalities and drops rows with negative multipliers, re-solving
-//! the enlarged KKT system, for a few rounds; its result is accepted
+//! the enlarged KKT system, for a few rounds. All rows of `B` sit in the KKT structure from the
+//! start (an inactive row has zero entries and a −1 diagonal, so its multiplier is 0), so an
+//! active-set change, like a new `λ`, is a numeric refactorisation on the one symbolic
+//! factorisation (AMD ordering, elimination tree) of the session; its result is accepted
 //! only when the KKT conditions hold (primal feasibility to the interior-point tolerance and
 //! non-negative multipliers). Failing that, the interior-point method runs as usual.
 
@@ -27,11 +30,8 @@ const DELTA: f64 = 1e-10;
 
 pub(crate) struct DirectKkt {
     fact: QDLDLFactorisation<f64>,
-    /// The problem data, kept to build active-set variants ([`DirectKkt::with_rows`]).
-    h: CscMatrix<f64>,
-    km: CscMatrix<f64>,
-    q: Vec<f64>,
-    bm: Vec<f64>,
+    /// Number of equality rows (`K̂_m` and any inequality rows).
+    nm: usize,
     /// Unregularised upper triangle, for residuals.
     kkt: CscMatrix<f64>,
     /// Positions of the diagonal of `H` in `kkt.nzval`.
@@ -39,6 +39,23 @@ pub(crate) struct DirectKkt {
     nnz_h: usize,
     rhs: Vec<f64>,
     nf: usize,
+    /// Inequality rows `G f ≥ 0` kept in the KKT structure (after the `K̂_m` rows), each either
+    /// active (its entries, an equality `G_r f = 0`) or inactive (zero entries, diagonal −1, so
+    /// its multiplier is 0): an active-set change is a numeric refactorisation on one symbolic
+    /// factorisation.
+    g: Option<GRows>,
+    /// Values changed since the last factorisation.
+    dirty: bool,
+}
+
+struct GRows {
+    /// Equality rows before the first `G` row.
+    first: usize,
+    /// Per `G` row: positions of its entries in `kkt.nzval` and their values.
+    entries: Vec<Vec<(usize, f64)>>,
+    /// Per `G` row: position of its diagonal in `kkt.nzval`.
+    diag: Vec<usize>,
+    active: Vec<bool>,
 }
 
 fn sym_upper_mv(a: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
@@ -60,9 +77,90 @@ fn norm(v: &[f64]) -> f64 {
 }
 
 impl DirectKkt {
-    /// Number of equality rows (`K̂_m` plus any active rows).
+    /// Number of equality rows before the inequality rows (`K̂_m`).
     pub(crate) fn n_eq(&self) -> usize {
-        self.km.m
+        self.g.as_ref().map_or(self.nm, |g| g.first)
+    }
+
+    /// The KKT system of [`DirectKkt::new`] with the rows of `g` (`G f ≥ 0`) in its structure,
+    /// all inactive ([`DirectKkt::activate`] chooses the active ones).
+    pub(crate) fn with_inequalities(
+        h: &CscMatrix<f64>,
+        km: &CscMatrix<f64>,
+        g: &CscMatrix<f64>,
+        q: &[f64],
+        bm: &[f64],
+    ) -> Option<DirectKkt> {
+        let nf = h.n;
+        let (nm, ng) = (km.m, g.m);
+        let mut e = crate::assembly::CscBuild::new(nm + ng, nf, km.nzval.len() + g.nzval.len());
+        for j in 0..nf {
+            for p in km.colptr[j]..km.colptr[j + 1] {
+                e.push(km.rowval[p], km.nzval[p]);
+            }
+            for p in g.colptr[j]..g.colptr[j + 1] {
+                e.push(nm + g.rowval[p], g.nzval[p]);
+            }
+            e.end_col();
+        }
+        let mut rhs = bm.to_vec();
+        rhs.extend(std::iter::repeat_n(0.0, ng));
+        let mut d = DirectKkt::build(h, &e.finish(), q, &rhs, true)?;
+        let cp = &d.kkt.colptr;
+        let mut entries = Vec::with_capacity(ng);
+        let mut diag = Vec::with_capacity(ng);
+        for k in 0..ng {
+            let (a, b) = (cp[nf + nm + k], cp[nf + nm + k + 1] - 1);
+            entries.push((a..b).map(|p| (p, d.kkt.nzval[p])).collect());
+            diag.push(b);
+        }
+        d.g = Some(GRows {
+            first: nm,
+            entries,
+            diag,
+            active: vec![true; ng],
+        });
+        d.activate(&[]);
+        d.refactor().then_some(d)
+    }
+
+    /// Makes exactly the rows `rows` of `G` active (equalities); the factorisation is redone on
+    /// the next solve.
+    pub(crate) fn activate(&mut self, rows: &[usize]) {
+        let Some(g) = &mut self.g else { return };
+        let mut want = vec![false; g.active.len()];
+        for &r in rows {
+            if let Some(w) = want.get_mut(r) {
+                *w = true;
+            }
+        }
+        let mut idx = Vec::new();
+        let mut vals = Vec::new();
+        for (r, &on) in want.iter().enumerate() {
+            if on == g.active[r] {
+                continue;
+            }
+            g.active[r] = on;
+            for &(p, v) in &g.entries[r] {
+                let v = if on { v } else { 0.0 };
+                self.kkt.nzval[p] = v;
+                idx.push(p);
+                vals.push(v);
+            }
+            let p = g.diag[r];
+            self.kkt.nzval[p] = if on { 0.0 } else { -1.0 };
+            idx.push(p);
+            vals.push(if on { -DELTA } else { -1.0 });
+        }
+        if !idx.is_empty() {
+            self.fact.update_values(&idx, &vals);
+            self.dirty = true;
+        }
+    }
+
+    fn refactor(&mut self) -> bool {
+        self.dirty = false;
+        self.fact.refactor().is_ok()
     }
 
     /// Replaces the linear term `q` (same length as at construction).
@@ -70,7 +168,6 @@ impl DirectKkt {
         if q.len() != self.nf {
             return false;
         }
-        self.q.copy_from_slice(q);
         for (r, x) in self.rhs.iter_mut().zip(q) {
             *r = -x;
         }
@@ -90,6 +187,18 @@ impl DirectKkt {
         km: &CscMatrix<f64>,
         q: &[f64],
         bm: &[f64],
+    ) -> Option<DirectKkt> {
+        DirectKkt::build(h, km, q, bm, false)
+    }
+
+    /// [`DirectKkt::new`]; with `symbolic_only` the numeric factorisation is left to the first
+    /// refactorisation (values are about to change).
+    fn build(
+        h: &CscMatrix<f64>,
+        km: &CscMatrix<f64>,
+        q: &[f64],
+        bm: &[f64],
+        symbolic_only: bool,
     ) -> Option<DirectKkt> {
         let nf = h.n;
         let nm = km.m;
@@ -147,21 +256,24 @@ impl DirectKkt {
         }
         let mut signs = vec![1i8; nf];
         signs.extend(std::iter::repeat_n(-1i8, nm));
-        let settings = QDLDLSettingsBuilder::default().Dsigns(signs).build().ok()?;
+        let settings = QDLDLSettingsBuilder::default()
+            .Dsigns(signs)
+            .logical(symbolic_only)
+            .build()
+            .ok()?;
         let fact = QDLDLFactorisation::new(&reg, Some(settings)).ok()?;
         let mut rhs: Vec<f64> = q.iter().map(|x| -x).collect();
         rhs.extend_from_slice(bm);
         Some(DirectKkt {
             fact,
-            h: h.clone(),
-            km: km.clone(),
-            q: q.to_vec(),
-            bm: bm.to_vec(),
+            nm,
             kkt,
             hdiag,
             nnz_h,
             rhs,
             nf,
+            g: None,
+            dirty: false,
         })
     }
 
@@ -171,50 +283,22 @@ impl DirectKkt {
             return false;
         }
         self.kkt.nzval[..self.nnz_h].copy_from_slice(hvals);
-        self.h.nzval.copy_from_slice(hvals);
         let mut vals = hvals.to_vec();
         for &p in &self.hdiag {
             vals[p] += DELTA;
         }
         let idx: Vec<usize> = (0..self.nnz_h).collect();
         self.fact.update_values(&idx, &vals);
-        self.fact.refactor().is_ok()
-    }
-
-    /// The same problem with the rows `rows` of `g` (`G f ≥ 0`) added as equalities `G_W f = 0`
-    /// (an active set). Its solution's trailing entries are `−z_W`, minus the multipliers of the
-    /// active rows (optimality needs `z_W ≥ 0`).
-    pub(crate) fn with_rows(&self, g: &CscMatrix<f64>, rows: &[usize]) -> Option<DirectKkt> {
-        let nm = self.km.m;
-        let mut pos = vec![usize::MAX; g.m];
-        for (k, &r) in rows.iter().enumerate() {
-            pos[r] = nm + k;
-        }
-        let nf = self.km.n;
-        let mut b = crate::assembly::CscBuild::new(
-            nm + rows.len(),
-            nf,
-            self.km.nzval.len() + 2 * rows.len(),
-        );
-        for j in 0..nf {
-            for p in self.km.colptr[j]..self.km.colptr[j + 1] {
-                b.push(self.km.rowval[p], self.km.nzval[p]);
-            }
-            for p in g.colptr[j]..g.colptr[j + 1] {
-                if pos[g.rowval[p]] != usize::MAX {
-                    b.push(pos[g.rowval[p]], g.nzval[p]);
-                }
-            }
-            b.end_col();
-        }
-        let mut rhs = self.bm.clone();
-        rhs.extend(std::iter::repeat_n(0.0, rows.len()));
-        DirectKkt::new(&self.h, &b.finish(), &self.q, &rhs)
+        self.dirty = true;
+        true
     }
 
     /// Solves with iterative refinement; returns `[f̂, y]` if the relative KKT residual reaches
     /// `1e-13`.
     pub(crate) fn solve_full(&mut self) -> Option<Vec<f64>> {
+        if self.dirty && !self.refactor() {
+            return None;
+        }
         let n = self.rhs.len();
         let bnorm = norm(&self.rhs);
         let mut x = self.rhs.clone();

@@ -856,13 +856,27 @@ impl<'a> Session<'a> {
                 }
                 km.end_col();
             }
-            crate::direct::DirectKkt::new(&conic.p, &km.finish(), &conic.q, &conic.b[..nm])
+            if ops.b_soc.is_none() {
+                crate::direct::DirectKkt::with_inequalities(
+                    &conic.p,
+                    &km.finish(),
+                    &ops.b_lin,
+                    &conic.q,
+                    &conic.b[..nm],
+                )
+            } else {
+                crate::direct::DirectKkt::new(&conic.p, &km.finish(), &conic.q, &conic.b[..nm])
+            }
         } else if dynamic_eligible {
             let parts = DynParts::new(&conic, ops.ks.m, ops.km.m, ops.ks.n);
             let w = lambda_weight(opts.formulation, &conic.lay);
             let (h, q) = parts.at(w);
             let empty = CscMatrix::new(0, ops.ks.n, vec![0; ops.ks.n + 1], vec![], vec![]);
-            let d = crate::direct::DirectKkt::new(&h, &empty, &q, &[]);
+            let d = if ops.b_soc.is_none() {
+                crate::direct::DirectKkt::with_inequalities(&h, &empty, &ops.b_lin, &q, &[])
+            } else {
+                crate::direct::DirectKkt::new(&h, &empty, &q, &[])
+            };
             dyn_parts = Some(parts);
             d
         } else {
@@ -961,6 +975,7 @@ impl<'a> Session<'a> {
         }
         let t = Instant::now();
         if let Some(d) = &mut self.direct {
+            d.activate(&[]);
             if let Some(fh) = d.solve() {
                 let f: Vec<f64> = fh.iter().map(|x| x * self.lay.force_scale).collect();
                 let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
@@ -1028,19 +1043,25 @@ impl<'a> Session<'a> {
     /// the previous solve's active set. Returns the dimensionless forces when the KKT conditions
     /// are verified, `None` otherwise (the caller then runs the interior-point method).
     fn active_set(&mut self, f0: Vec<f64>) -> Option<Vec<f64>> {
-        const ROUNDS: usize = 5;
+        // Each round is one numeric refactorisation on the session's symbolic one.
+        const ROUNDS: usize = 25;
+        const STALL: usize = 6;
         let g = &self.ops.b_lin;
         let tol = self.opts.settings.tol_feas;
-        let d = self.direct.as_ref()?;
+        let d = self.direct.as_mut()?;
         let nf = self.lay.nf;
         let nm = d.n_eq();
         let mut active: Vec<usize> = std::mem::take(&mut self.last_active);
         let mut f = f0;
         let mut z: Vec<f64> = Vec::new();
+        let mut solve_with = |active: &[usize]| -> Option<(Vec<f64>, Vec<f64>)> {
+            d.activate(active);
+            let x = d.solve_full()?;
+            let z = active.iter().map(|&r| -x[nf + nm + r]).collect();
+            Some((x[..nf].to_vec(), z))
+        };
         if !active.is_empty() {
-            let x = d.with_rows(g, &active)?.solve_full()?;
-            z = x[nf + nm..].iter().map(|v| -v).collect();
-            f = x[..nf].to_vec();
+            (f, z) = solve_with(&active)?;
         }
         let mut best_wrong = usize::MAX;
         let mut stalled = 0;
@@ -1064,14 +1085,14 @@ impl<'a> Session<'a> {
                 return Some(f);
             }
             // Give up (to the interior-point method) when the number of KKT violations has not
-            // decreased for 3 rounds: each round costs a factorisation.
+            // decreased for STALL rounds (the add-all/drop-all rule can cycle).
             let wrong = violated.len() + negative.iter().filter(|n| **n).count();
             if wrong < best_wrong {
                 best_wrong = wrong;
                 stalled = 0;
             } else {
                 stalled += 1;
-                if stalled >= 3 {
+                if stalled >= STALL {
                     return None;
                 }
             }
@@ -1085,9 +1106,7 @@ impl<'a> Session<'a> {
             next.extend(violated);
             next.sort_unstable();
             active = next;
-            let x = d.with_rows(g, &active)?.solve_full()?;
-            z = x[nf + nm..].iter().map(|v| -v).collect();
-            f = x[..nf].to_vec();
+            (f, z) = solve_with(&active)?;
         }
         None
     }
