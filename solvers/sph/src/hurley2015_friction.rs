@@ -14,6 +14,12 @@
 //! thesis's `D = L + Lᵀ`, `τ = η D`); above it the law is unchanged. `D_min` is the parameter
 //! `strain_rate_floor` (default 1 s⁻¹, see [`DEFAULT_STRAIN_RATE_FLOOR`]).
 //!
+//! Its effect on a pile that should be static: at rest the deviatoric stress vanishes, so a
+//! shear stress `τ < μp + c` is carried only by creep at `‖D‖ = D_min τ/(μp + c)`; a layer on a
+//! plane inclined below its friction angle creeps at `D_min tanθ/μ` (checked in
+//! [`crate::validation::run_incline_creep`]: −1.4 % at D_min = 1 s⁻¹, −0.7 % at 2 s⁻¹). A flat
+//! pile (τ = 0) is unaffected.
+//!
 //! ## Viscous step condition (a correction of eq. 5.28)
 //!
 //! The third condition of eq. (5.28), `Δt ≤ 0.125 h² ρ/(μp + c)`, has units of s², so it cannot

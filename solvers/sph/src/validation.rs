@@ -22,12 +22,30 @@
 //! pressures with D_min = 1 and 5 s⁻¹ agree within 0.5 %), but the settling does: with 5 s⁻¹ the
 //! kinetic energy density is still 2e-4 J/m³ at 0.3 s, with 1 s⁻¹ it is 3e-13 J/m³.
 //!
-//! Measured (see the ignored tests): the settled lattice reaches rest by 0.3 s, then a mode grows
-//! from round-off at about 120 s⁻¹ whatever `D_min` (1 or 5 s⁻¹): the free-surface layer has
-//! `p = 0`, hence no frictional strength (`μp + c = 0`), and its particles, which sit on top of
-//! the second layer's on the cubic lattice, slide off into the hollows; by 0.6 s the layer is in
-//! motion (|v| ≈ 0.1 m/s). A flat cohesionless pile started on a cubic lattice is therefore not
-//! at rest over 2 s in this model.
+//! Why checks 1 and 6 fail in this model (measured, see the ignored tests and `explore`):
+//!
+//! - Odd-even modes. Eq. (5.21) and eq. (5.20) are central differences on a lattice: an
+//!   alternating (layer-by-layer) velocity, displacement or pressure is in the null space of
+//!   both to first order. The settled layer's equilibrium therefore carries an odd-even gap and
+//!   pressure pattern, driven from the boundary interface: the gaps alternate 10.95/9.57 mm,
+//!   raw layer pressures ±15 % to ±40 % about ρ g z, and even the smoothed pressure keeps ±5-7 %
+//!   (worst layers: 2nd from the top −10 %, bottom −22.5 %). A damped settle (velocities
+//!   decayed at 300 s⁻¹) reaches the same state to four digits: it is the discrete equilibrium,
+//!   not a left-over transient. With `boundary_rho0_factor = 1` the bottom layer's artifact (the
+//!   thesis's "pressure drop in the bottom-most layer", ch. 5.4.1) goes from −22.5 % to +5 % but
+//!   the 2nd layer stays at −10 %; a 30-layer column does not settle at all (the cubic lattice
+//!   buckles at the bottom, layers interleave by 0.4 s).
+//! - The settled cubic lattice is not a stable equilibrium: from round-off, a mode with vertical
+//!   motion in the 2nd layer (under the stress-free free-surface layer, p = 0 because its
+//!   summation density is 4 % below ρ0) grows at 58 s⁻¹ with D_min = 1 s⁻¹ and at the same rate
+//!   with D_min = 5 s⁻¹ (the friction law cannot resist a mode eq. 5.21 does not see); with
+//!   D_min = 0.2 s⁻¹ the layer never settles (‖D‖ noise above D_min gets the full μp in a random
+//!   direction); Monaghan artificial viscosity α = 0.5 only slows the growth to 24 s⁻¹ (tried,
+//!   not kept). A jittered lattice (0.1 Δx) never settles either (|v| ≈ 0.1 m/s at 1 s).
+//! - The regularisation makes a sloped pile creep: see [`run_incline_creep`], which checks the
+//!   creep rate `D_min tanθ/μ` the regularised law predicts. With the rest criterion
+//!   1e-5 J/m³ (|v| ≈ 1e-4 m/s) a 20 cm pile near its angle of repose would need D_min ≲ 1e-3
+//!   s⁻¹, i.e. a viscous step (eq. 5.28 corrected) near 1e-8 s.
 
 use crate::granular::SphGranular;
 use crate::params::SphGranularParams;
@@ -35,10 +53,11 @@ use grainflow_runtime::{CheckLine, ErrorKind, Time};
 use std::time::Instant;
 
 /// Parameters of the hydrostatic layer: `n³` particles, Δx = 1 cm, periodic in x and y.
-pub fn hydrostatic_params(n: usize) -> SphGranularParams {
+pub fn hydrostatic_params(n: usize, nz: usize) -> SphGranularParams {
     let dx = 0.01;
     let l = n as f64 * dx;
-    let mut p = SphGranularParams::new(dx, [l, l, 2.0 * l], [l, l, l]);
+    let hz = nz as f64 * dx;
+    let mut p = SphGranularParams::new(dx, [l, l, 2.0 * hz], [l, l, hz]);
     p.periodic = [true, true, false];
     p.mu_l = 0.5;
     p.dilation = false;
@@ -74,7 +93,7 @@ pub fn run_hydrostatic(
     tweak: impl Fn(&mut SphGranularParams),
 ) -> Result<Hydrostatic, String> {
     let t0 = Instant::now();
-    let mut p = hydrostatic_params(n);
+    let mut p = hydrostatic_params(n, n);
     tweak(&mut p);
     let g = -p.gravity[2];
     let dx = p.dx;
@@ -218,6 +237,110 @@ pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
     }
 }
 
+/// Result of [`run_incline_creep`].
+#[derive(Clone, Copy, Debug)]
+pub struct Creep {
+    /// Mean ‖D‖ over the layers with a full kernel support (1/s): the model's shear rate.
+    pub strain_rate: f64,
+    /// Least-squares slope of the layer-mean `v_x` against height over the same layers (1/s).
+    pub velocity_slope: f64,
+    /// The prediction `D_min tanθ/μ` (1/s).
+    pub predicted: f64,
+    pub wall_s: f64,
+}
+
+/// Sub-yield creep, the effect of the ‖D‖ → 0 regularisation on a pile that should be static
+/// (issue 4): a layer of `8 × 8 × nz` particles (Δx = 1 cm, periodic in x and y, β off, rate
+/// independent μ = tan 30°) on a plane inclined at `theta` below the friction angle, gravity
+/// tilted from t = 0. A rigid-plastic pile would not move. Below `D_min` the regularised law is a
+/// Newtonian fluid of viscosity `η = μp/D_min` (see [`crate::hurley2015_friction`]); with
+/// `τ = ρ g sinθ (H − z)` and `p = ρ g cosθ (H − z)` its steady shear rate is uniform,
+/// `γ̇ = D_min tanθ/μ` (below `D_min` for θ below the friction angle, so self-consistent).
+///
+/// Measured over the layers with a full kernel support (the 3rd from the floor to the 3rd from
+/// the top): the mean ‖D‖, and the slope of the layer-mean velocity. The latter carries the
+/// lattice's odd-even velocity mode in z (the layer velocities zigzag by ±30 % about the linear
+/// profile and the zigzag oscillates in time; eq. 5.21, a central difference, does not see it,
+/// so the friction law does not damp it), hence it is reported, not checked.
+pub fn run_incline_creep(
+    theta_deg: f64,
+    d_min: f64,
+    nz: usize,
+    t_end: f64,
+) -> Result<Creep, String> {
+    let t0 = Instant::now();
+    let dx = 0.01;
+    let (nx, l, hz) = (8usize, 0.08, nz as f64 * dx);
+    let mut p = SphGranularParams::new(dx, [l, l, 2.0 * hz], [l, l, hz]);
+    p.periodic = [true, true, false];
+    p.walls = Some(vec!["z_lo".into()]);
+    p.mu_l = 30f64.to_radians().tan();
+    p.dilation = false;
+    p.strain_rate_floor = d_min;
+    let th = theta_deg.to_radians();
+    p.gravity = [9.81 * th.sin(), 0.0, -9.81 * th.cos()];
+    let predicted = d_min * th.tan() / p.mu_l;
+    let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
+    a.run_to(Time::from_secs(t_end))
+        .map_err(|e| e.to_string())?;
+    let per = nx * nx;
+    let (mut z, mut v, mut d) = (Vec::new(), Vec::new(), 0.0);
+    for k in 2..nz - 2 {
+        let ids = k * per..(k + 1) * per;
+        let mean = |f: &dyn Fn(usize) -> f64| ids.clone().map(f).sum::<f64>() / per as f64;
+        z.push(mean(&|i| a.positions()[i][2]));
+        v.push(mean(&|i| a.velocities()[i][0]));
+        d += mean(&|i| a.kinematics()[i].dnorm);
+    }
+    let fit = crate::diagnostics::fit_line(&z, &v).ok_or("no layers to fit")?;
+    Ok(Creep {
+        strain_rate: d / z.len() as f64,
+        velocity_slope: fit.slope,
+        predicted,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Check lines of the sub-yield creep at θ = 15°, D_min = 1 and 2 s⁻¹ (t = 0.2 s, about six
+/// viscous times `ρ H² D_min/(μ p)`). Measured: 0.4577 against 0.4641 s⁻¹ (−1.4 %) and 0.9220
+/// against 0.9282 s⁻¹ (−0.7 %) at t = 0.3 s.
+pub fn creep_checks() -> Vec<CheckLine> {
+    let mut out = Vec::new();
+    for d_min in [1.0, 2.0] {
+        let name = format!("sph_sub_yield_creep_rate_dmin{d_min}");
+        match run_incline_creep(15.0, d_min, 10, 0.2) {
+            Ok(c) => {
+                tracing::info!(
+                    "{name}: mean |D| {:.4} 1/s, velocity slope {:.4} 1/s, predicted {:.4} 1/s",
+                    c.strain_rate,
+                    c.velocity_slope,
+                    c.predicted
+                );
+                out.push(CheckLine::new(
+                    &name,
+                    c.strain_rate,
+                    c.predicted,
+                    0.05,
+                    ErrorKind::Relative,
+                    c.wall_s,
+                ));
+            }
+            Err(e) => {
+                tracing::error!("{name}: {e}");
+                out.push(CheckLine::new(
+                    &name,
+                    f64::NAN,
+                    0.0,
+                    0.05,
+                    ErrorKind::Relative,
+                    0.0,
+                ));
+            }
+        }
+    }
+    out
+}
+
 /// Angle of repose (issue 4, check 2, small): a slab 30 cm wide (x), 8 cm periodic (y), filled
 /// 20 cm high, drains through a 5 cm orifice at the right end of the floor; after `t_end` the
 /// surface between the left wall and the orifice is fitted over the middle 75 % (ch. 5.4.1).
@@ -258,6 +381,7 @@ pub fn run_repose(phi_deg: f64, dilation: bool, t_end: f64) -> Result<(f64, f64,
 /// 1.5 s, not yet at rest: 25.45°).
 pub fn validation(quick: bool) -> Vec<CheckLine> {
     let mut out = hydrostatic_checks(quick);
+    out.extend(creep_checks());
     if !quick {
         match run_repose(30.0, true, 1.5) {
             Ok((angle, ke, wall)) => {
@@ -308,7 +432,7 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails: the settled lattice layer's pressure deviates from ρgz by up to 23 % (bottom layer, boundary ρ0 = 0.97 ρ0) and 10 % (second layer); measured 2.248e-1 (smoothed layer pressure, worst layer: bottom)"]
+    #[ignore = "fails (odd-even equilibrium mode of the collocated scheme, see the module docs): the settled lattice layer's smoothed pressure deviates from ρgz by up to 22.5 % (bottom layer, boundary ρ0 = 0.97 ρ0) and 10 % (second layer); measured 2.248e-1"]
     fn hydrostatic_pressure_matches_rho_g_z() {
         let c = line("sph_hydrostatic_pressure");
         assert!(c.pass, "{c}");
@@ -327,7 +451,7 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails and is slow (~3 min): the lattice layer starts moving at ~0.35 s (free-surface layer without frictional strength slides into the hollows, growth ~120 1/s); measured max displacement over 2 s after settling 1.451e-2 m = 1.45 Δx (reference 0.1 Δx)"]
+    #[ignore = "fails and is slow (~3 min): the settled cubic lattice is unstable, a mode in the 2nd layer under the stress-free surface layer grows from round-off at 58 1/s whatever D_min (1 or 5 1/s), the layer moves from ~0.45 s; measured max displacement over 2 s after settling 1.451e-2 m = 1.45 Δx (reference 0.1 Δx)"]
     fn settled_layer_does_not_creep_for_2_s() {
         let lines = hydrostatic_checks(false);
         let c = lines
@@ -336,6 +460,21 @@ mod tests {
             .expect("creep line");
         eprintln!("{c}");
         assert!(c.pass, "{c}");
+    }
+}
+
+#[cfg(test)]
+mod creep {
+    #[test]
+    fn sub_yield_creep_matches_the_regularised_rate() {
+        // The regularisation's effect on a pile that should be static: a layer on a 15° plane
+        // (friction angle 30°) creeps at γ̇ = D_min tanθ/μ, proportional to D_min. Tolerance 5 %:
+        // the lattice quadrature of eq. (5.21) (M_xx = 0.981, see the granular tests) and the
+        // layer pressures' deviation from ρ g cosθ (H − z) (odd-even mode, see the module docs).
+        for c in super::creep_checks() {
+            eprintln!("{c}");
+            assert!(c.pass, "{c}");
+        }
     }
 }
 
@@ -363,8 +502,28 @@ mod explore {
     use super::*;
     #[test]
     #[ignore = "diagnostic"]
+    fn explore_creep() {
+        let th: f64 = std::env::var("SPH_TH")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(15.0);
+        let d: f64 = std::env::var("SPH_FLOOR")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(1.0);
+        for t in [0.2, 0.3, 0.4] {
+            let r = run_incline_creep(th, d, 10, t);
+            eprintln!("t {t} {r:?}");
+        }
+    }
+    #[test]
+    #[ignore = "diagnostic"]
     fn explore_settling() {
-        let mut p = hydrostatic_params(10);
+        let nz: usize = std::env::var("SPH_NZ")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(10);
+        let mut p = hydrostatic_params(10, nz);
         if let Ok(f) = std::env::var("SPH_FLOOR") {
             p.strain_rate_floor = f.parse().unwrap();
         }
@@ -385,16 +544,34 @@ mod explore {
             .ok()
             .and_then(|t| t.parse().ok())
             .unwrap_or(1.0);
-        for w in 1..=40 {
+        for w in 1..=400 {
             if 0.025 * w as f64 > tend + 1e-9 {
                 let h = a.smoothed_pressure();
-                for k in 1..=10 {
-                    let ids = (10 - k) * 100..(11 - k) * 100;
+                for k in 1..=nz {
+                    let ids = (nz - k) * 100..(nz + 1 - k) * 100;
                     let raw = ids.clone().map(|i| a.pressures()[i]).sum::<f64>() / 100.0;
                     let sm = ids.clone().map(|i| h[i]).sum::<f64>() / 100.0;
                     let r = a.mass() * 9.81 * 100.0 * (k as f64 - 0.5) / 0.01;
+                    let zm = ids.clone().map(|i| a.positions()[i][2]).sum::<f64>() / 100.0;
+                    let zs = ids
+                        .clone()
+                        .map(|i| (a.positions()[i][2] - zm).powi(2))
+                        .sum::<f64>()
+                        .sqrt();
+                    let pr = ids.clone().map(|i| a.pressures()[i]).fold(0.0, f64::max)
+                        - ids.clone().map(|i| a.pressures()[i]).fold(1e9, f64::min);
+                    let rho = ids.clone().map(|i| a.densities()[i]).sum::<f64>() / 100.0;
+                    let vh = ids
+                        .clone()
+                        .map(|i| a.velocities()[i][0].hypot(a.velocities()[i][1]))
+                        .fold(0.0, f64::max);
+                    let vz = ids
+                        .clone()
+                        .map(|i| a.velocities()[i][2].abs())
+                        .fold(0.0, f64::max);
+                    eprintln!("layer {k} vh {vh:.2e} vz {vz:.2e}");
                     eprintln!(
-                        "layer {k} raw {raw:.1} ({:+.3}) smooth {sm:.1} ({:+.3})",
+                        "layer {k} raw {raw:.1} ({:+.3}) smooth {sm:.1} ({:+.3}) z {zm:.6} zstd {zs:.2e} prange {pr:.2e} rho {rho:.3}",
                         raw / r - 1.0,
                         sm / r - 1.0
                     );
@@ -402,11 +579,11 @@ mod explore {
                 break;
             }
             let n = a.run_to(Time::from_secs(0.025 * w as f64)).unwrap();
-            let vmax = a.velocities()[..1000]
+            let vmax = a.velocities()[..100 * nz]
                 .iter()
                 .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
                 .fold(0.0, f64::max);
-            let dmax = a.kinematics()[..1000]
+            let dmax = a.kinematics()[..100 * nz]
                 .iter()
                 .map(|k| k.dnorm)
                 .fold(0.0, f64::max);
@@ -414,7 +591,7 @@ mod explore {
                 "t {:.3} steps {n} dt {:.3e} ke {:.3e} vmax {vmax:.3e} dmax {dmax:.3e}",
                 0.025 * w as f64,
                 a.stable_dt(),
-                a.kinetic_energy() / 1e-3
+                a.ke_density()
             );
         }
     }
