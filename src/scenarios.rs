@@ -33,6 +33,18 @@ pub const SCENES: &[(&str, &str)] = &[
         "gem_local_2d",
         include_str!("../scenarios/gem_local_2d.yaml"),
     ),
+    (
+        "sph_angle_of_repose",
+        include_str!("../scenarios/sph_angle_of_repose.yaml"),
+    ),
+    (
+        "sph_inclined_plane",
+        include_str!("../scenarios/sph_inclined_plane.yaml"),
+    ),
+    (
+        "sph_column_collapse",
+        include_str!("../scenarios/sph_column_collapse.yaml"),
+    ),
 ];
 
 /// The scene `grainflow run` runs when given none.

@@ -28,69 +28,109 @@ pub fn process_cpu_seconds() -> Option<f64> {
     Some(ns as f64 * 1e-9)
 }
 
-/// `bench sph_settling_block`: about 20,000 interior particles (27³ = 19,683; 1,000 when
-/// `quick`), particle-steps/s over all (interior + boundary) particles, mean neighbours within 2h,
-/// on the current rayon pool.
+/// A granular column collapse (Table 5.3 grit: ρ0 = 1404 kg/m³, μ = 0.74, μ_b = 0.335, β on,
+/// Δx = 1 cm): a column of `nx × ny × nz` particles against the left wall of a box three
+/// column lengths long, periodic across (y), released at t = 0 (no gate: the state at the
+/// gate's removal).
+pub fn column_collapse(nx: usize, ny: usize, nz: usize) -> SphGranularParams {
+    let dx = 0.01;
+    let (l, w, h) = (nx as f64 * dx, ny as f64 * dx, nz as f64 * dx);
+    let mut p = SphGranularParams::new(dx, [3.0 * l, w, 1.5 * h], [l, w, h]);
+    p.periodic = [false, true, false];
+    p.rho0 = 1404.0;
+    p.mu_l = 0.74;
+    p.basal_friction = Some(0.335);
+    p.dilation = true;
+    p
+}
+
+/// One bench line: `steps` steps of `params` on a pool of `threads` threads.
+fn bench_case(
+    name: &str,
+    params: SphGranularParams,
+    steps: usize,
+    threads: usize,
+) -> Option<BenchLine> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .ok()?;
+    pool.install(|| {
+        let mut a = match SphGranular::new(params) {
+            Ok(a) => a,
+            Err(e) => {
+                tracing::error!("bench setup failed: {e}");
+                return None;
+            }
+        };
+        let dt = a.stable_dt();
+        // Warm-up: one step (allocations, first list).
+        a.step(dt).ok()?;
+        let r0 = a.rebuilds();
+        let c0 = process_cpu_seconds();
+        let t0 = Instant::now();
+        for _ in 0..steps {
+            if a.step(dt).is_err() {
+                break;
+            }
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let cpu = c0.and_then(|c0| process_cpu_seconds().map(|c1| c1 - c0));
+        let per_cpu =
+            |n: usize| cpu.map_or("n/a".into(), |c| format!("{:.4e}", (n * steps) as f64 / c));
+        Some(BenchLine {
+            name: name.into(),
+            n: a.n_total() as u64,
+            steps: steps as u64,
+            threads,
+            wall_s: wall,
+            extra: vec![
+                ("interior".into(), a.n_interior().to_string()),
+                (
+                    "mean_neighbours".into(),
+                    format!("{:.1}", a.mean_neighbors()),
+                ),
+                ("list_rebuilds".into(), (a.rebuilds() - r0).to_string()),
+                (
+                    "bytes_per_particle".into(),
+                    format!("{:.0}", a.memory_bytes() as f64 / a.n_total() as f64),
+                ),
+                (
+                    "cpu_s".into(),
+                    cpu.map_or("n/a".into(), |c| format!("{c:.3}")),
+                ),
+                ("rate_per_cpu_s".into(), per_cpu(a.n_total())),
+                ("interior_rate_per_cpu_s".into(), per_cpu(a.n_interior())),
+            ],
+        })
+    })
+}
+
+/// `bench sph`: the granular column collapse at about 20,000 and 100,000 interior particles
+/// (50 × 20 × 20 and 100 × 25 × 40), on 1 and 2 threads; particle-steps/s over all (interior +
+/// boundary) particles, mean neighbours within 2h, memory per particle. `quick`: a 1,000
+/// particle settling block, 20 steps, on the current pool.
 pub fn bench(quick: bool) -> Vec<BenchLine> {
-    let (n, steps) = if quick { (10, 20) } else { (27, 200) };
+    if quick {
+        let threads = grainflow_runtime::par::threads();
+        return bench_case("sph_settling_block", settling_block(10), 20, threads)
+            .into_iter()
+            .collect();
+    }
     let mut out = Vec::new();
-    let mut a = match SphGranular::new(settling_block(n)) {
-        Ok(a) => a,
-        Err(e) => {
-            tracing::error!("bench setup failed: {e}");
-            return out;
-        }
-    };
-    let dt = a.stable_dt();
-    // Warm-up: one step (allocations, first list).
-    if a.step(dt).is_err() {
-        return out;
-    }
-    let r0 = a.rebuilds();
-    let c0 = process_cpu_seconds();
-    let t0 = Instant::now();
-    for _ in 0..steps {
-        if a.step(dt).is_err() {
-            break;
+    for (name, (nx, ny, nz), steps) in [
+        ("sph_column_collapse_20k", (50, 20, 20), 100),
+        ("sph_column_collapse_100k", (100, 25, 40), 30),
+    ] {
+        for threads in [1, 2] {
+            out.extend(bench_case(
+                name,
+                column_collapse(nx, ny, nz),
+                steps,
+                threads,
+            ));
         }
     }
-    let wall = t0.elapsed().as_secs_f64();
-    let cpu = c0.and_then(|c0| process_cpu_seconds().map(|c1| c1 - c0));
-    out.push(BenchLine {
-        name: "sph_settling_block".into(),
-        n: a.n_total() as u64,
-        steps: steps as u64,
-        threads: grainflow_runtime::par::threads(),
-        wall_s: wall,
-        extra: vec![
-            ("interior".into(), a.n_interior().to_string()),
-            (
-                "mean_neighbours".into(),
-                format!("{:.1}", a.mean_neighbors()),
-            ),
-            ("list_rebuilds".into(), (a.rebuilds() - r0).to_string()),
-            (
-                "bytes_per_particle".into(),
-                format!("{:.0}", a.memory_bytes() as f64 / a.n_total() as f64),
-            ),
-            (
-                "cpu_s".into(),
-                cpu.map_or("n/a".into(), |c| format!("{c:.3}")),
-            ),
-            (
-                "rate_per_cpu_s".into(),
-                cpu.map_or("n/a".into(), |c| {
-                    format!("{:.4e}", (a.n_total() * steps) as f64 / c)
-                }),
-            ),
-            (
-                "interior_rate_per_cpu_s".into(),
-                cpu.map_or("n/a".into(), |c| {
-                    format!("{:.4e}", (a.n_interior() * steps) as f64 / c)
-                }),
-            ),
-        ],
-    });
     out
 }
 
@@ -120,7 +160,7 @@ mod tests {
 #[cfg(test)]
 mod full {
     #[test]
-    #[ignore = "benchmark (~20,000 particles); run with --ignored --nocapture"]
+    #[ignore = "benchmark (column collapse at 20,000 and 100,000 particles, 1 and 2 threads; a few minutes); run with --ignored --nocapture"]
     fn full_bench() {
         for b in super::bench(false) {
             eprintln!("{b}");

@@ -424,6 +424,13 @@ impl SphGranular {
         Ok(())
     }
 
+    /// Mean velocity of the interior particles (m/s); zero when none is left.
+    pub fn bulk_velocity(&self) -> [f64; 3] {
+        let n = self.n_int;
+        let v = &self.s.v;
+        [0, 1, 2].map(|k| grainflow_runtime::par::sum(n, |i| v[i][k]) / n.max(1) as f64)
+    }
+
     /// Kinetic energy of the interior particles (J), deterministic reduction.
     pub fn kinetic_energy(&self) -> f64 {
         let (v, m) = (&self.s.v, &self.m);
@@ -688,6 +695,7 @@ impl SphGranular {
             &self.rho0,
         );
         let (eos, friction, cohesion) = (self.eos, self.friction, self.prm.cohesion);
+        let needs_stress = &self.needs_stress;
         (0..self.n_total())
             .into_par_iter()
             .with_min_len(4096)
@@ -707,6 +715,12 @@ impl SphGranular {
                     if am > 0.0 {
                         dt = dt.min(cfl * (h / am).sqrt());
                     }
+                }
+                // The viscous condition concerns the stresses that enter an interior particle's
+                // momentum: boundary particles deeper in a wall (no interior neighbour) carry
+                // none and do not bound the step.
+                if !needs_stress.get(i).copied().unwrap_or(true) {
+                    return dt;
                 }
                 let dreg = kin[i].dnorm.max(friction.strain_rate_floor);
                 let mu = kin[i].mu.max(friction.rate_part(dreg) + kin[i].beta);
@@ -1102,6 +1116,12 @@ impl SphGranular {
                     "½ Σ m |v|² over interior particles",
                 ),
                 PortSpec::new(
+                    "bulk_velocity",
+                    FieldKind::Vector,
+                    "m/s",
+                    "mean velocity of the interior particles [x, y, z] (ch. 5.4.2's bulk velocity)",
+                ),
+                PortSpec::new(
                     "ke_density",
                     FieldKind::Scalar,
                     "J/m^3",
@@ -1215,6 +1235,7 @@ impl grainflow_runtime::Actor for SphGranular {
             ),
             "velocity" => Field::new("m/s", FieldData::VectorOnParticles(self.s.v[..n].to_vec())),
             "kinetic_energy" => Field::scalar("J", self.kinetic_energy()),
+            "bulk_velocity" => Field::new("m/s", FieldData::Vector(self.bulk_velocity().to_vec())),
             "ke_density" => Field::scalar("J/m^3", self.ke_density()),
             "at_rest" => Field::scalar(
                 "1",

@@ -24,6 +24,7 @@ pub mod diagnostics;
 pub mod eos;
 pub mod granular;
 pub mod hurley2015_friction;
+pub mod inclined_plane;
 pub mod kinematics;
 pub mod pairs;
 pub mod params;

@@ -508,3 +508,58 @@ pub fn validate(p: &SphGranularParams) -> Result<Layout, ParamError> {
         orifice,
     })
 }
+
+#[cfg(test)]
+mod scene_files {
+    use super::*;
+    use grainflow_runtime::config::node::{Node, Value};
+
+    /// The `params` of the first actor of a shipped scene.
+    fn scene_params(text: &str, name: &str) -> SphGranularParams {
+        let root = Node::parse(text, name).unwrap();
+        let Some(Value::Seq(actors)) = root.get("actors").map(|n| &n.value) else {
+            panic!("{name}: no actors list")
+        };
+        actors[0]
+            .get("params")
+            .unwrap()
+            .deserialize("actors[0].params")
+            .unwrap()
+    }
+
+    #[test]
+    fn shipped_scenes_build_with_the_table_geometry() {
+        // Interior particle counts: the block's lattice, (block / Δx) per axis.
+        for (name, text, n_expected, theta) in [
+            (
+                "sph_angle_of_repose",
+                include_str!("../../../scenarios/sph_angle_of_repose.yaml"),
+                60 * 8 * 50,
+                None,
+            ),
+            (
+                "sph_inclined_plane",
+                include_str!("../../../scenarios/sph_inclined_plane.yaml"),
+                10 * 8 * 15,
+                Some(21.0f64),
+            ),
+            (
+                "sph_column_collapse",
+                include_str!("../../../scenarios/sph_column_collapse.yaml"),
+                9 * 10 * 18,
+                None,
+            ),
+        ] {
+            let p = scene_params(text, name);
+            let lay = validate(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let n: usize = lay.block_cells.iter().product();
+            assert_eq!(n, n_expected, "{name}");
+            if let (Some(th), Some(t)) = (theta, &p.tilt) {
+                // The tilted gravity is 9.81 m/s² rotated by θ, to the 5 digits written.
+                let th = th.to_radians();
+                assert!((t.gravity[0] - 9.81 * th.sin()).abs() < 1e-4, "{name}");
+                assert!((t.gravity[2] + 9.81 * th.cos()).abs() < 1e-4, "{name}");
+            }
+        }
+    }
+}

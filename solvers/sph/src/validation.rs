@@ -376,13 +376,17 @@ pub fn run_repose(phi_deg: f64, dilation: bool, t_end: f64) -> Result<(f64, f64,
     Ok((angle, a.ke_density(), t0.elapsed().as_secs_f64()))
 }
 
-/// All validation checks; `quick` fits the test budget (hydrostatics only); the full suite adds
-/// the 2 s creep check and the angle of repose at φ = 30° with β (slow: 34 min here; measured at
-/// 1.5 s, not yet at rest: 25.45°).
+/// All validation checks; `quick` fits the test budget (hydrostatics and the sub-yield creep);
+/// the full suite adds the 2 s creep check, the inclined plane (check 3, about 3 h here, see
+/// [`crate::inclined_plane::checks`]) and the angle of repose at φ = 30° with β (slow: 34 min
+/// here; measured at 1.5 s, not yet at rest: 25.45°).
 pub fn validation(quick: bool) -> Vec<CheckLine> {
     let mut out = hydrostatic_checks(quick);
     out.extend(creep_checks());
     if !quick {
+        out.extend(crate::inclined_plane::checks(
+            crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR,
+        ));
         match run_repose(30.0, true, 1.5) {
             Ok((angle, ke, wall)) => {
                 out.push(CheckLine::new(

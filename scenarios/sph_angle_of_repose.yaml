@@ -1,0 +1,35 @@
+# Slump through an orifice, the angle of repose (Hurley 2015 ch. 5.4.1, Fig. 5.2, Table 5.1):
+# a granular slab 60 cm long and 50 cm high drains through a 5 cm orifice at the right end of
+# the floor until it comes to rest (kinetic energy density below 1e-5 J/m^3); the repose angle
+# is the least-squares slope of the surface over the middle 75 % between the left wall and the
+# orifice. Table 5.1: ρ0 = 1550 kg/m^3, μ_l = μ_h = μ_b = tan φ (φ = 30° here; the thesis runs
+# φ = 20° to 40°), c = 0, κ = 1e5 Pa, Δx = 1 cm. The thesis's slab is 6 cm deep, periodic;
+# here 8 cm (a periodic axis spans at least 8 Δx).
+#
+# Slow: 26,000 particles for several seconds of flow. With the regularisation D_min of
+# ‖D‖ (strain_rate_floor, 1 1/s) a slope below φ creeps at D_min τ/(μp) instead of resting (see
+# `grainflow validate sph`, sph_sub_yield_creep_rate), so the run may end at end_time, not at
+# rest. `grainflow validate sph` runs a smaller slab (30 × 20 cm).
+name: sph_angle_of_repose
+schedule:
+  end_time: 10.0         # s
+  stop_when: { field: pile.ke_density, at_most: 1.0e-5 }   # J/m^3, the rest criterion
+output:
+  interval: 0.1          # s
+  fields: [pile.particles, pile.pressure, pile.velocity, pile.ke_density, pile.removed, pile.max_height]
+actors:
+  - name: pile
+    kind: sph_granular
+    params:
+      dx: 0.01                         # m
+      box_hi: [0.6, 0.08, 0.6]         # m
+      block_hi: [0.6, 0.08, 0.5]       # m
+      periodic: [false, true, false]
+      rho0: 1550                       # kg/m^3
+      kappa: 1.0e5                     # Pa
+      mu_l: 0.5774                     # tan 30°
+      basal_friction: 0.5774
+      dilation: true
+      orifice: { face: z_lo, lo: [0.55, 0.0, 0.0], hi: [0.6, 0.08, 0.0] }   # m
+# No `checks:` block: the embedded-scene test runs every scene with checks to its end, and
+# this one takes minutes; its checks are in `grainflow validate sph`.

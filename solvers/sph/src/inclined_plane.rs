@@ -1,0 +1,376 @@
+//! Infinite inclined-plane flow (ch. 5.4.2, Table 5.2; issue 4, check 3).
+//!
+//! A layer 10 cm long (x, periodic), 15 cm deep (z) on five boundary layers, settles under
+//! gravity for `settle` s, then gravity is rotated by θ about y (`tilt`). The thesis's 5 cm
+//! periodic width becomes 8 cm here: a periodic axis must span 8 Δx (kernel support plus skin
+//! in three cells); the flow is uniform across it, so the width only sets the particle count.
+//! Table 5.2: ρ0 = 1550 kg/m³, μ_l = 0.268, μ_h = 0.577, D* = 20 s⁻¹, c = 0, μ_b = μ (the
+//! rate law, `basal_friction` unset), κ = 1e5 Pa, Δx = 1 cm.
+//!
+//! Diagnostics (ch. 5.4.2): the bulk velocity `v̄_x(t)` (mean over interior particles) every
+//! 0.01 s, the bulk acceleration by a backward difference over 0.01 s, fitted from its maximum on
+//! with eq. (5.31), `ā = a + (b − a)/(c/t + 1)` (`b`, the late-time acceleration, ≈ 0 for a
+//! steady state); the velocity profile in 1 cm height bins from the floor; the Bagnold fit of
+//! eq. (5.30), `v_x = v_s + A (h^{3/2} − (h − y)^{3/2})` (the offset `v_s` is the slip; `A`
+//! absorbs eq. 5.30's `√(gd)/d^{3/2}`), with its R²; the slip velocity, the mean `v_x` of the
+//! bottom-most interior layer.
+
+use crate::diagnostics::{fit_line, velocity_profile};
+use crate::granular::SphGranular;
+use crate::params::{SphGranularParams, Tilt};
+use grainflow_runtime::{CheckLine, ErrorKind, Time};
+use std::time::Instant;
+
+/// Table 5.2 parameters at inclination `theta_deg`, layer depth `depth` (m; the thesis's
+/// 0.15), tilt at `settle` s.
+pub fn incline_params(
+    theta_deg: f64,
+    dilation: bool,
+    settle: f64,
+    depth: f64,
+) -> SphGranularParams {
+    let mut p = SphGranularParams::new(0.01, [0.1, 0.08, 2.0 * depth], [0.1, 0.08, depth]);
+    p.periodic = [true, true, false];
+    p.walls = Some(vec!["z_lo".into()]);
+    p.boundary_layers = 5;
+    p.mu_l = 0.268;
+    p.mu_h = Some(0.577);
+    p.d_star = 20.0;
+    p.dilation = dilation;
+    let th = theta_deg.to_radians();
+    p.tilt = Some(Tilt {
+        time: settle,
+        gravity: [9.81 * th.sin(), 0.0, -9.81 * th.cos()],
+    });
+    p
+}
+
+/// Eq. (5.31) fitted to `(t, ā)`: for each `c` on a logarithmic grid the model is linear in
+/// `(a, b)` (`ā = a (1 − s) + b s`, `s = t/(c + t)`); the least-squares best over the grid.
+/// Returns `(a, b, c)`.
+pub fn fit_bulk_acceleration(t: &[f64], acc: &[f64]) -> Option<(f64, f64, f64)> {
+    let mut best: Option<(f64, (f64, f64, f64))> = None;
+    for k in 0..=120 {
+        let c = 1e-3 * 10f64.powf(k as f64 / 30.0); // 1e-3 .. 1e1 s
+        let (mut s11, mut s12, mut s22, mut r1, mut r2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (&ti, &ai) in t.iter().zip(acc) {
+            let s = ti / (c + ti);
+            let (u, w) = (1.0 - s, s);
+            s11 += u * u;
+            s12 += u * w;
+            s22 += w * w;
+            r1 += u * ai;
+            r2 += w * ai;
+        }
+        let det = s11 * s22 - s12 * s12;
+        if det.abs() < 1e-300 {
+            continue;
+        }
+        let a = (r1 * s22 - r2 * s12) / det;
+        let b = (s11 * r2 - s12 * r1) / det;
+        let sse: f64 = t
+            .iter()
+            .zip(acc)
+            .map(|(&ti, &ai)| {
+                let s = ti / (c + ti);
+                (a + (b - a) * s - ai).powi(2)
+            })
+            .sum();
+        if best.is_none_or(|(e, _)| sse < e) {
+            best = Some((sse, (a, b, c)));
+        }
+    }
+    best.map(|(_, p)| p)
+}
+
+/// Result of one inclined-plane run.
+#[derive(Clone, Debug)]
+pub struct Incline {
+    pub theta_deg: f64,
+    pub dilation: bool,
+    /// `(t − t_tilt, v̄_x)` every 0.01 s after the tilt.
+    pub bulk_velocity: Vec<(f64, f64)>,
+    /// Eq. (5.31) parameters `(a, b, c)` fitted from the maximum acceleration on.
+    pub fit: Option<(f64, f64, f64)>,
+    /// `(height above the floor, mean v_x, count)` in 1 cm bins at the end.
+    pub profile: Vec<(f64, f64, usize)>,
+    /// Eq. (5.30): `(v_s, A, R²)` over the bins.
+    pub bagnold: Option<(f64, f64, f64)>,
+    /// Mean `v_x` of the bottom-most interior bin (m/s).
+    pub slip: f64,
+    /// Mean ‖D‖ of the interior particles between 2 Δx above the floor and 2 Δx below the
+    /// surface (1/s), the bulk shear rate.
+    pub bulk_shear_rate: f64,
+    pub wall_s: f64,
+}
+
+/// Runs one inclined plane of depth `depth`: settle 0.2 s, tilt, flow for `t_flow` s.
+pub fn run_incline(
+    theta_deg: f64,
+    dilation: bool,
+    depth: f64,
+    t_flow: f64,
+) -> Result<Incline, String> {
+    let t0 = Instant::now();
+    let settle = 0.2;
+    let mut a = SphGranular::new(incline_params(theta_deg, dilation, settle, depth))
+        .map_err(|e| e.to_string())?;
+    a.run_to(Time::from_secs(settle))
+        .map_err(|e| e.to_string())?;
+    let n_out = (t_flow / 0.01).round() as usize;
+    let mut bulk = vec![(0.0, a.bulk_velocity()[0])];
+    for k in 1..=n_out {
+        a.run_to(Time::from_secs(settle + 0.01 * k as f64))
+            .map_err(|e| format!("θ = {theta_deg}°: {e}"))?;
+        bulk.push((0.01 * k as f64, a.bulk_velocity()[0]));
+    }
+    let acc: Vec<(f64, f64)> = bulk
+        .windows(2)
+        .map(|w| (w[1].0, (w[1].1 - w[0].1) / (w[1].0 - w[0].0)))
+        .collect();
+    let imax = acc
+        .iter()
+        .enumerate()
+        .max_by(|x, y| x.1 .1.total_cmp(&y.1 .1))
+        .map_or(0, |(i, _)| i);
+    let (ts, avals): (Vec<f64>, Vec<f64>) = acc[imax..].iter().copied().unzip();
+    let fit = fit_bulk_acceleration(&ts, &avals);
+    let n = a.n_interior();
+    let profile = velocity_profile(&a.positions()[..n], &a.velocities()[..n], 2, 0, 0.0, 0.01);
+    let h = a.max_coordinate(2, 1.0) + 0.005;
+    let bagnold = bagnold_fit(&profile, h);
+    let slip = profile.first().map_or(f64::NAN, |b| b.1);
+    let (mut sd, mut cnt) = (0.0, 0usize);
+    for i in 0..n {
+        let z = a.positions()[i][2];
+        if z > 0.02 && z < h - 0.02 {
+            sd += a.kinematics()[i].dnorm;
+            cnt += 1;
+        }
+    }
+    let bulk_shear_rate = sd / cnt.max(1) as f64;
+    Ok(Incline {
+        theta_deg,
+        dilation,
+        bulk_velocity: bulk,
+        fit,
+        profile,
+        bagnold,
+        slip,
+        bulk_shear_rate,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The steady bulk shear rate of the rate law (β off): with `τ/p = tanθ` through the depth,
+/// eq. (5.7) gives `‖D‖ = D* (tanθ − μ_l)/(μ_h − tanθ)`; `None` where there is none
+/// (`tanθ ≤ μ_l`: no flow; `tanθ ≥ μ_h`: no steady state).
+pub fn steady_shear_rate(theta_deg: f64, mu_l: f64, mu_h: f64, d_star: f64) -> Option<f64> {
+    let t = theta_deg.to_radians().tan();
+    (t > mu_l && t < mu_h).then(|| d_star * (t - mu_l) / (mu_h - t))
+}
+
+/// Eq. (5.30) with a slip offset, `v = v_s + A (h^{3/2} − (h − y)^{3/2})`, linear least squares in
+/// `(v_s, A)`; `(v_s, A, R²)`.
+pub fn bagnold_fit(profile: &[(f64, f64, usize)], h: f64) -> Option<(f64, f64, f64)> {
+    let (x, y): (Vec<f64>, Vec<f64>) = profile
+        .iter()
+        .map(|&(z, v, _)| (h.powf(1.5) - (h - z).max(0.0).powf(1.5), v))
+        .unzip();
+    fit_line(&x, &y).map(|f| (f.intercept, f.slope, f.r2))
+}
+
+/// Flow time after the tilt of the full check (s): the approach to the steady state has the
+/// time scale `H²/ν_t`, `ν_t = p (dμ/d‖D‖)/ρ` ≈ 4e-3 m²/s at 21° and 15 cm, about 2 s.
+pub const FULL_FLOW_TIME: f64 = 4.0;
+
+/// The check lines of check 3 (full): θ = 15, 18, 21, 24, 27, 33° with and without β, 15 cm
+/// deep, `FULL_FLOW_TIME` of flow each. Run time: about 15 min per run on one loaded core of
+/// this machine (1.2 s of flow took 255 s), 12 runs.
+///
+/// - 15°: `tanθ = μ_l`, incipient flow (the thesis: it stops). The regularised law creeps at
+///   most at `D_min`: the bulk shear rate is checked against that bound.
+/// - 18-27°: steady state: the late acceleration `b` of eq. (5.31) within 1 % of `g sinθ` of
+///   zero; the Bagnold fit (5.30) R² ≥ 0.95; without β the bulk shear rate within 5 % of the
+///   rate law's steady value [`steady_shear_rate`].
+/// - 33°: `tanθ > μ_h`, it keeps accelerating: without β the friction never exceeds μ_h, so
+///   `b ≥ g (sinθ − μ_h cosθ)` = 0.596 m/s² is a bound; the check asks `b` at least a tenth of
+///   it for both (β can add up to 0.5 to μ).
+pub fn checks(d_min: f64) -> Vec<CheckLine> {
+    let mut out = Vec::new();
+    for theta in [15.0f64, 18.0, 21.0, 24.0, 27.0, 33.0] {
+        for dilation in [false, true] {
+            let tag = format!(
+                "sph_incline_{theta:.0}deg_{}",
+                if dilation { "beta" } else { "nobeta" }
+            );
+            let r = match run_incline(theta, dilation, 0.15, FULL_FLOW_TIME) {
+                Ok(r) => r,
+                Err(e) => {
+                    tracing::error!("{tag}: {e}");
+                    out.push(CheckLine::new(
+                        &tag,
+                        f64::NAN,
+                        0.0,
+                        0.0,
+                        ErrorKind::Absolute,
+                        0.0,
+                    ));
+                    continue;
+                }
+            };
+            let w = r.wall_s;
+            let b = r.fit.map_or(f64::NAN, |f| f.1);
+            let gs = 9.81 * theta.to_radians().sin();
+            tracing::info!(
+                "{tag}: bulk velocity {:.4} m/s, fit (a, b, c) = {:?}, Bagnold (v_s, A, R²) = {:?}, slip {:.4} m/s, bulk ‖D‖ {:.3} 1/s, {w:.0} s",
+                r.bulk_velocity.last().map_or(f64::NAN, |v| v.1),
+                r.fit,
+                r.bagnold,
+                r.slip,
+                r.bulk_shear_rate
+            );
+            if theta == 15.0 {
+                out.push(CheckLine::new(
+                    &format!("{tag}_creep_rate"),
+                    r.bulk_shear_rate,
+                    d_min,
+                    0.0,
+                    ErrorKind::AtMost,
+                    w,
+                ));
+            } else if theta == 33.0 {
+                let bound = 9.81 * (theta.to_radians().sin() - 0.577 * theta.to_radians().cos());
+                out.push(CheckLine::new(
+                    &format!("{tag}_late_acceleration"),
+                    b,
+                    0.1 * bound,
+                    0.0,
+                    ErrorKind::AtLeast,
+                    w,
+                ));
+            } else {
+                out.push(CheckLine::new(
+                    &format!("{tag}_late_acceleration"),
+                    b,
+                    0.0,
+                    0.01 * gs,
+                    ErrorKind::Absolute,
+                    w,
+                ));
+                out.push(CheckLine::new(
+                    &format!("{tag}_bagnold_r2"),
+                    r.bagnold.map_or(f64::NAN, |f| f.2),
+                    0.95,
+                    0.0,
+                    ErrorKind::AtLeast,
+                    w,
+                ));
+                if !dilation {
+                    if let Some(d) = steady_shear_rate(theta, 0.268, 0.577, 20.0) {
+                        out.push(CheckLine::new(
+                            &format!("{tag}_steady_shear_rate"),
+                            r.bulk_shear_rate,
+                            d,
+                            0.05,
+                            ErrorKind::Relative,
+                            w,
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bulk_acceleration_fit_recovers_eq_5_31() {
+        let (a, b, c) = (3.0, 0.2, 0.05);
+        let t: Vec<f64> = (1..=100).map(|k| 0.01 * k as f64).collect();
+        let y: Vec<f64> = t.iter().map(|&t| a + (b - a) / (c / t + 1.0)).collect();
+        let (fa, fb, fc) = fit_bulk_acceleration(&t, &y).unwrap();
+        // c lies on the fit's grid (10^(k/30) spacing includes 0.05 to 0.4 %): a, b to 1 %.
+        assert!((fa - a).abs() < 0.03 && (fb - b).abs() < 0.01, "{fa} {fb}");
+        assert!((fc / c - 1.0).abs() < 0.04, "{fc}");
+    }
+
+    #[test]
+    fn bagnold_fit_of_an_exact_profile() {
+        let h: f64 = 0.15;
+        let p: Vec<(f64, f64, usize)> = (0..15)
+            .map(|k| {
+                let y = 0.005 + 0.01 * k as f64;
+                (y, 0.1 + 20.0 * (h.powf(1.5) - (h - y).powf(1.5)), 1)
+            })
+            .collect();
+        let (vs, a, r2) = bagnold_fit(&p, h).unwrap();
+        assert!((vs - 0.1).abs() < 1e-12 && (a - 20.0).abs() < 1e-9 && r2 > 1.0 - 1e-12);
+    }
+}
+
+#[cfg(test)]
+mod slow {
+    use super::*;
+
+    #[test]
+    #[ignore = "slow (~5 min on a loaded core): a 5 cm layer at 21° without β, 2 s of flow; measured b = −0.030 m/s² (|b| ≤ 0.035), Bagnold R² 0.913 over its 5 bins, bulk shear rate 10.3 against the steady 12.0 1/s (still approaching: relaxation time ~0.7 s)"]
+    fn thin_layer_at_21_degrees_reaches_a_steady_state() {
+        let r = run_incline(21.0, false, 0.05, 2.0).unwrap();
+        let b = r.fit.unwrap().1;
+        let gs = 9.81 * 21f64.to_radians().sin();
+        eprintln!("b {b} bagnold {:?} shear {}", r.bagnold, r.bulk_shear_rate);
+        assert!(b.abs() <= 0.01 * gs, "late acceleration {b} m/s²");
+    }
+
+    #[test]
+    #[ignore = "check 3 in full: 12 runs of 4 s flow on a 15 cm layer, about 3 h on this machine"]
+    fn inclined_plane_full() {
+        let lines = checks(crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR);
+        for c in &lines {
+            eprintln!("{c}");
+        }
+        assert!(lines.iter().all(|c| c.pass));
+    }
+}
+
+#[cfg(test)]
+mod explore {
+    #[test]
+    #[ignore = "diagnostic"]
+    fn explore_incline() {
+        let th: f64 = std::env::var("SPH_TH")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(21.0);
+        let beta = std::env::var("SPH_BETA").is_ok();
+        let tf: f64 = std::env::var("SPH_T")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(1.0);
+        let depth: f64 = std::env::var("SPH_H")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(0.15);
+        let r = super::run_incline(th, beta, depth, tf).unwrap();
+        for (t, v) in r.bulk_velocity.iter().step_by(10) {
+            eprintln!("t {t:.2} v {v:.4}");
+        }
+        for p in &r.profile {
+            eprintln!("z {:.3} v {:.4} n {}", p.0, p.1, p.2);
+        }
+        eprintln!(
+            "fit {:?} bagnold {:?} slip {} shear {} (steady {:?}) wall {}",
+            r.fit,
+            r.bagnold,
+            r.slip,
+            r.bulk_shear_rate,
+            super::steady_shear_rate(th, 0.268, 0.577, 20.0),
+            r.wall_s
+        );
+    }
+}
