@@ -271,6 +271,18 @@ fn ports() -> Ports {
                 "centre-of-mass accelerations: exact, or filtered finite differences of positions",
             ),
             PortSpec::new(
+                "angular_momentum_rate",
+                FieldKind::VectorOnParticles,
+                "N m",
+                "Σ x × f about each centre (exact; zero with finite differences): the eq. 3.6 term",
+            ),
+            PortSpec::new(
+                "truth_tension",
+                FieldKind::Scalar,
+                "1",
+                "largest attractive true normal force of the frame handed out, over the largest |f| (0 when every contact is cohesionless, as GEM assumes)",
+            ),
+            PortSpec::new(
                 "error",
                 FieldKind::Scalar,
                 "1",
@@ -318,6 +330,10 @@ pub struct Derived {
     pub mass: Vec<f64>,
     pub stress: Vec<[f64; 9]>,
     pub acceleration: Vec<[f64; 3]>,
+    /// `Σ_α x^α × f^α` about the centre (N·m; z only in 2D): the rate of change of angular
+    /// momentum (`I α` of a rigid grain) that balances the contact moments, the integral term
+    /// of eq. 3.6 the thesis neglects.
+    pub angular_momentum_rate: Vec<[f64; 3]>,
 }
 
 /// Eq. 2.7 stresses, masses and exact accelerations of every particle of `p` from the contacts `c`.
@@ -342,6 +358,7 @@ pub fn derive(
         .collect();
     let mut moment = vec![[0.0f64; 9]; n];
     let mut force = vec![[0.0f64; 3]; n];
+    let mut torque = vec![[0.0f64; 3]; n];
     let mut add = |body: Body, f: [f64; 3], point: [f64; 3]| -> Result<(), String> {
         let Body::Particle(id) = body else {
             return Ok(());
@@ -354,7 +371,13 @@ pub fn derive(
             point[1] - p.positions[i][1],
             point[2] - p.positions[i][2],
         ];
+        let m = [
+            x[1] * f[2] - x[2] * f[1],
+            x[2] * f[0] - x[0] * f[2],
+            x[0] * f[1] - x[1] * f[0],
+        ];
         for a in 0..3 {
+            torque[i][a] += m[a];
             force[i][a] += f[a];
             for b in 0..3 {
                 moment[i][3 * a + b] += 0.5 * (f[a] * x[b] + f[b] * x[a]);
@@ -393,7 +416,27 @@ pub fn derive(
         mass,
         stress,
         acceleration,
+        angular_momentum_rate: torque,
     })
+}
+
+/// `max(0, −min_α f^α · n^α) / max_α |f^α|`: how attractive the most attractive true contact
+/// force is. A damped DEM contact law that is not clamped at zero (ours, and the thesis' ch. 4.3.1
+/// law) is briefly attractive just before separation; GEM's `f_n ≥ 0` (eq. 2.9) then excludes
+/// the truth and the inference cannot recover it exactly, so scores of such frames are not
+/// noiseless-accuracy references.
+pub fn truth_tension(c: &ContactSet) -> f64 {
+    let mut fmax = 0.0f64;
+    let mut tension = 0.0f64;
+    for (f, n) in c.forces.iter().zip(&c.normals) {
+        fmax = fmax.max((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
+        tension = tension.max(-(f[0] * n[0] + f[1] * n[1] + f[2] * n[2]));
+    }
+    if fmax > 0.0 {
+        tension / fmax
+    } else {
+        0.0
+    }
 }
 
 /// Eq. 2.15: `‖f − f_true‖ / ‖f_true‖` over all components.
@@ -456,7 +499,13 @@ fn fd_accelerations(frames: &[Frame], kernel: &[f64]) -> Result<Vec<[f64; 3]>, S
 
 impl Measure {
     /// Writes the frame about to be handed out (see [`Export`]).
-    fn export(&self, ex: &Export, frame: &Frame, acc: &[[f64; 3]]) -> Result<(), String> {
+    fn export(
+        &self,
+        ex: &Export,
+        frame: &Frame,
+        acc: &[[f64; 3]],
+        lrate: &[[f64; 3]],
+    ) -> Result<(), String> {
         let mut m = grainflow_gem::measurement_from_fields(
             &frame.contacts,
             &frame.particles,
@@ -467,6 +516,9 @@ impl Measure {
         )
         .map_err(|e| e.to_string())?;
         m.gravity = self.p.gravity;
+        for (p, l) in m.particles.iter_mut().zip(lrate) {
+            p.angular_momentum_rate = *l;
+        }
         let name = format!("frame_{:06}", self.s.handed_out);
         match ex.format {
             ExportFormat::Hdf5 => {
@@ -562,8 +614,8 @@ impl Coupler for Measure {
             "error".to_string(),
             Field::scalar("1", self.s.error.unwrap_or(1.0)),
         );
-        let (frame, acceleration) = match self.p.acceleration {
-            AccelerationSource::Exact => (frame, d.acceleration),
+        let (frame, acceleration, lrate) = match self.p.acceleration {
+            AccelerationSource::Exact => (frame, d.acceleration, d.angular_momentum_rate),
             AccelerationSource::FiniteDifference(filter) => {
                 let frames = &mut self.s.frames;
                 if frames.last().is_some_and(|f| f.time == frame.time) {
@@ -575,16 +627,22 @@ impl Coupler for Measure {
                     frames.remove(0);
                 }
                 if frames.len() < kernel.len() {
-                    // Not enough history yet: no measurement, only the score.
-                    return Ok(vec![error]);
+                    // Not enough history yet: no measurement, only the scalars.
+                    return Ok(vec![
+                        error,
+                        ("truth_tension".into(), Field::scalar("1", 0.0)),
+                    ]);
                 }
                 let acc = fd_accelerations(frames, &kernel).map_err(ActorError::Fatal)?;
-                (frames[filter.delay()].clone(), acc)
+                // Centre positions carry no orientation: the angular-momentum rate is not
+                // measured and is zero, as the thesis neglects it (ch. 3.3.3).
+                let zeros = vec![[0.0; 3]; acc.len()];
+                (frames[filter.delay()].clone(), acc, zeros)
             }
         };
         let (p, c) = (&frame.particles, &frame.contacts);
         if let Some(ex) = &self.p.export {
-            self.export(ex, &frame, &acceleration)
+            self.export(ex, &frame, &acceleration, &lrate)
                 .map_err(|e| ActorError::Fatal(format!("measure: export: {e}")))?;
         }
         self.s.handed_out += 1;
@@ -626,6 +684,14 @@ impl Coupler for Measure {
             (
                 "acceleration".into(),
                 Field::new("m/s^2", FieldData::VectorOnParticles(acceleration)),
+            ),
+            ("truth_tension".into(), Field::scalar("1", truth_tension(c))),
+            (
+                "angular_momentum_rate".into(),
+                Field::new(
+                    if p.dim == 2 { "N" } else { "N m" },
+                    FieldData::VectorOnParticles(lrate),
+                ),
             ),
             error,
         ])
@@ -983,7 +1049,7 @@ mod fd_tests {
                 };
                 out.push((times[k - delay], a[0][0]));
             } else {
-                assert_eq!(fields.len(), 1, "only the score during the warm-up");
+                assert_eq!(fields.len(), 2, "only the scalars during the warm-up");
             }
         }
         out

@@ -10,6 +10,8 @@
 //! * `stress` (tensor on particles, Pa, row-major, compression negative);
 //! * `mass` (scalar on particles, kg; kg per unit thickness in 2D), optional (zero if absent);
 //! * `acceleration` (vector on particles, m/s²), optional (zero if absent: static GEM);
+//! * `angular_momentum_rate` (vector on particles, N·m; 2D: z only, N·m per unit thickness),
+//!   optional (zero if absent, as the thesis neglects it): the moment-balance right-hand side;
 //! * `boundary_forces` (vector, N), optional: `3 k` numbers, the total force on each wall listed
 //!   in the `known_walls` parameter (in that order), from the particles; used by eq. 2.17.
 //!
@@ -435,6 +437,13 @@ fn ports() -> Ports {
             )
             .optional(),
             c(
+                "angular_momentum_rate",
+                FieldKind::VectorOnParticles,
+                "N m",
+                "rate of change of angular momentum about each centre (eq. 3.6), optional",
+            )
+            .optional(),
+            c(
                 "boundary_forces",
                 FieldKind::Vector,
                 "N",
@@ -634,6 +643,18 @@ impl GemActor {
         };
         let mut m = measurement_from_fields(c, p, vol, st, mass, acc).map_err(input_error)?;
         m.gravity = self.params.gravity;
+        if let Some(FieldData::VectorOnParticles(l)) = get("angular_momentum_rate") {
+            if l.len() != m.particles.len() {
+                return Err(input_error(format!(
+                    "angular_momentum_rate has {} entries for {} particles",
+                    l.len(),
+                    m.particles.len()
+                )));
+            }
+            for (p, l) in m.particles.iter_mut().zip(l) {
+                p.angular_momentum_rate = *l;
+            }
+        }
         if let Some(FieldData::Vector(v)) = get("boundary_forces") {
             if v.len() != 3 * self.params.known_walls.len() {
                 return Err(input_error(format!(
