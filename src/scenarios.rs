@@ -37,6 +37,10 @@ pub const SCENES: &[(&str, &str)] = &[
         "gem_local_2d",
         include_str!("../scenarios/gem_local_2d.yaml"),
     ),
+    (
+        "gem_impact_2d",
+        include_str!("../scenarios/gem_impact_2d.yaml"),
+    ),
 ];
 
 /// The scene `grainflow run` runs when given none.

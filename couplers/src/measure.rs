@@ -63,6 +63,10 @@ pub struct MeasureParams {
     /// Also write every handed-out measurement to files in GEM's documented schema.
     #[serde(default)]
     pub export: Option<Export>,
+    /// Track one particle in the truth (the intruder, ch. 3.4): `truth_tracked_force` and
+    /// `truth_max_force_profile`, the DEM counterparts of the `gem` actor's `track` outputs.
+    #[serde(default)]
+    pub track: Option<grainflow_gem::analysis::Track>,
 }
 
 /// `export: {dir: frames, format: hdf5}`: every measurement handed out is written as
@@ -197,6 +201,12 @@ pub const PARAMS: &[ParamDoc] = &[
         doc: "{bias: 0.15, sigma: 0.1}: eq. 2.16 noise on the stresses",
     },
     ParamDoc {
+        name: "track",
+        unit: "",
+        default: "none",
+        doc: "{particle: id, bins: 20, max_distance: m}: true total force on that particle and running max |F| by distance (as gem's track)",
+    },
+    ParamDoc {
         name: "export",
         unit: "",
         default: "none",
@@ -225,6 +235,13 @@ fn ports() -> Ports {
                 "m",
                 "particle centres, radii, ids",
             ),
+            PortSpec::new(
+                "mass",
+                FieldKind::ScalarOnParticles,
+                "",
+                "particle masses: kg, or kg/m per unit thickness in 2D; instead of density × volume",
+            )
+            .optional(),
             PortSpec::new(
                 "inferred",
                 FieldKind::Contacts,
@@ -277,6 +294,18 @@ fn ports() -> Ports {
                 "Σ x × f about each centre (exact; zero with finite differences): the eq. 3.6 term",
             ),
             PortSpec::new(
+                "truth_tracked_force",
+                FieldKind::Vector,
+                "N",
+                "true total contact force on the `track` particle (empty without track)",
+            ),
+            PortSpec::new(
+                "truth_max_force_profile",
+                FieldKind::Vector,
+                "N",
+                "running max of true |F| per distance bin from the `track` particle",
+            ),
+            PortSpec::new(
                 "truth_tension",
                 FieldKind::Scalar,
                 "1",
@@ -302,6 +331,7 @@ struct State {
     error: Option<f64>,
     /// Measurements handed out so far (numbers the exported files).
     handed_out: u64,
+    track: grainflow_gem::analysis::TrackState,
     /// Finite-difference accelerations: the last frames seen (oldest first), at most
     /// `2 order + 3`.
     frames: Vec<Frame>,
@@ -341,6 +371,7 @@ pub fn derive(
     p: &ParticleSet,
     c: &ContactSet,
     density: f64,
+    masses: Option<&[f64]>,
     gravity: [f64; 3],
 ) -> Result<Derived, String> {
     let n = p.ids.len();
@@ -394,7 +425,24 @@ pub fn derive(
         add(c.b[k], f, c.points[k])?;
         add(c.a[k], [-f[0], -f[1], -f[2]], c.points[k])?;
     }
-    let mass: Vec<f64> = volume.iter().map(|v| density * v).collect();
+    let mass: Vec<f64> = match masses {
+        Some(m) if m.len() == n => {
+            if let Some(k) = m.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+                return Err(format!(
+                    "input `mass`: particle {} has mass {} (must be positive)",
+                    p.ids[k], m[k]
+                ));
+            }
+            m.to_vec()
+        }
+        Some(m) => {
+            return Err(format!(
+                "input `mass` has {} entries for {n} particles",
+                m.len()
+            ))
+        }
+        None => volume.iter().map(|v| density * v).collect(),
+    };
     let stress = moment
         .iter()
         .zip(&volume)
@@ -589,7 +637,12 @@ impl Coupler for Measure {
                 self.s.error = Some(relative_error(&inf.forces, &truth));
             }
         }
-        let mut d = derive(p, c, self.p.density, self.p.gravity).map_err(ActorError::Fatal)?;
+        let masses = match inputs.get("mass").map(|f| &f.data) {
+            Some(FieldData::ScalarOnParticles(m)) => Some(m.as_slice()),
+            _ => None,
+        };
+        let mut d =
+            derive(p, c, self.p.density, masses, self.p.gravity).map_err(ActorError::Fatal)?;
         if let Some(noise) = self.p.noise {
             // A fresh stream per measurement, so a rollback or resume redraws the same numbers.
             let mut rng = Rng::new(self.seed, 0x6D65_6173 ^ self.s.rng_draws);
@@ -628,9 +681,20 @@ impl Coupler for Measure {
                 }
                 if frames.len() < kernel.len() {
                     // Not enough history yet: no measurement, only the scalars.
+                    let bins = self.p.track.as_ref().map_or(0, |t| t.bins);
+                    let tracked = if self.p.track.is_some() { 3 } else { 0 };
+                    let unit = if p.dim == 2 { "N/m" } else { "N" };
                     return Ok(vec![
                         error,
                         ("truth_tension".into(), Field::scalar("1", 0.0)),
+                        (
+                            "truth_tracked_force".into(),
+                            Field::new(unit, FieldData::Vector(vec![0.0; tracked])),
+                        ),
+                        (
+                            "truth_max_force_profile".into(),
+                            Field::new(unit, FieldData::Vector(vec![0.0; bins])),
+                        ),
                     ]);
                 }
                 let acc = fd_accelerations(frames, &kernel).map_err(ActorError::Fatal)?;
@@ -646,6 +710,20 @@ impl Coupler for Measure {
                 .map_err(|e| ActorError::Fatal(format!("measure: export: {e}")))?;
         }
         self.s.handed_out += 1;
+        if let Some(t) = &self.p.track {
+            let bodies: Vec<_> = c.a.iter().copied().zip(c.b.iter().copied()).collect();
+            let centre = p
+                .ids
+                .iter()
+                .position(|id| *id == t.particle)
+                .map(|i| p.positions[i]);
+            t.update(&mut self.s.track, &bodies, &c.points, &c.forces, centre);
+        }
+        let tracked = if self.p.track.is_some() {
+            self.s.track.force.to_vec()
+        } else {
+            Vec::new()
+        };
         self.s.truth = c.forces.clone();
         self.s.truth_bodies =
             c.a.iter()
@@ -686,6 +764,17 @@ impl Coupler for Measure {
                 Field::new("m/s^2", FieldData::VectorOnParticles(acceleration)),
             ),
             ("truth_tension".into(), Field::scalar("1", truth_tension(c))),
+            (
+                "truth_tracked_force".into(),
+                Field::new(unit_force, FieldData::Vector(tracked)),
+            ),
+            (
+                "truth_max_force_profile".into(),
+                Field::new(
+                    unit_force,
+                    FieldData::Vector(self.s.track.max_profile.clone()),
+                ),
+            ),
             (
                 "angular_momentum_rate".into(),
                 Field::new(
@@ -752,6 +841,10 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Coupler>, ConfigError> {
             ));
         }
     }
+    if let Some(t) = &p.track {
+        t.check()
+            .map_err(|(f, m)| ctx.error_at(&[Seg::K("track"), Seg::K(f)], m))?;
+    }
     let mut p = p;
     if let Some(ex) = &mut p.export {
         ex.dir = ctx.base_dir.join(&ex.dir);
@@ -806,7 +899,7 @@ mod tests {
             tangents: vec![[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
             forces: vec![[0.0, f, 0.0], [0.0, -f, 0.0]],
         };
-        let d = derive(&p, &c, 2500.0, [0.0, -9.81, 0.0]).unwrap();
+        let d = derive(&p, &c, 2500.0, None, [0.0, -9.81, 0.0]).unwrap();
         let area = std::f64::consts::PI * r * r;
         let expected = -2.0 * f * r / area;
         assert!(
@@ -840,7 +933,7 @@ mod tests {
             tangents: vec![[-0.8, 0.6, 0.0]],
             forces: vec![f],
         };
-        let d = derive(&p, &c, 1000.0, [0.0; 3]).unwrap();
+        let d = derive(&p, &c, 1000.0, None, [0.0; 3]).unwrap();
         let total: f64 = d
             .stress
             .iter()
@@ -872,7 +965,7 @@ mod tests {
             tangents: vec![[0.0, 1.0, 0.0]],
             forces: vec![[1.0, 0.0, 0.0]],
         };
-        let e = derive(&p, &c, 1.0, [0.0; 3]).err().unwrap();
+        let e = derive(&p, &c, 1.0, None, [0.0; 3]).err().unwrap();
         assert!(e.contains("particle 9"), "{e}");
     }
 
@@ -889,6 +982,7 @@ mod tests {
                 }),
                 acceleration: AccelerationSource::Exact,
                 export: None,
+                track: None,
             },
             seed: 3,
             s: State::default(),
@@ -957,6 +1051,7 @@ mod subset_tests {
                 noise: None,
                 acceleration: AccelerationSource::Exact,
                 export: None,
+                track: None,
             },
             seed: 0,
             s: State {
@@ -965,6 +1060,7 @@ mod subset_tests {
                 truth_bodies: vec![(0, 1), (1, 2), (-1, 2)],
                 error: None,
                 handed_out: 0,
+                track: Default::default(),
                 frames: Vec::new(),
             },
         };
@@ -1004,6 +1100,7 @@ mod fd_tests {
                 noise: None,
                 acceleration: AccelerationSource::FiniteDifference(FdFilter { order, cutoff }),
                 export: None,
+                track: None,
             },
             seed: 0,
             s: State::default(),
@@ -1049,7 +1146,7 @@ mod fd_tests {
                 };
                 out.push((times[k - delay], a[0][0]));
             } else {
-                assert_eq!(fields.len(), 2, "only the scalars during the warm-up");
+                assert_eq!(fields.len(), 4, "only the scalars during the warm-up");
             }
         }
         out

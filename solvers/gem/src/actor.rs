@@ -34,7 +34,7 @@
 //! `file` parameter the measurement comes from a file in the documented schema and no input
 //! is needed.
 
-use crate::analysis::{force_stats, macro_stress, magnitudes};
+use crate::analysis::{force_stats, macro_stress, magnitudes, Track, TrackState};
 use crate::assembly::{BranchOrigin, Friction};
 use crate::formulation::{
     infer, Formulation, IllPosedReason, Inference, NormForm, Options, SolverSettings, Status,
@@ -46,7 +46,7 @@ use crate::sweep::{boundary_mismatch, pareto_front, select_lambda_boundary};
 use grainflow_runtime::actor::{decode_state, encode_state};
 use grainflow_runtime::{
     Actor, ActorEntry, ActorError, AdvanceReport, BuildCtx, ConfigError, ContactSet, Field,
-    FieldData, FieldKind, Inputs, ParamDoc, ParticleSet, PortSpec, Ports, Time, Window,
+    FieldData, FieldKind, Inputs, ParamDoc, ParticleSet, PortSpec, Ports, Seg, Time, Window,
 };
 use serde::{Deserialize, Serialize};
 
@@ -91,6 +91,11 @@ pub struct GemParams {
     pub interval: f64,
     /// Local inference (ch. 2.4.3) on a subset of particles instead of the whole assembly.
     pub local: Option<LocalSelect>,
+    /// No inference before this time (s): windows that start earlier are skipped (status −1
+    /// until the first inference). Default 0.
+    pub start: f64,
+    /// Track one particle (an intruder, ch. 3.4): `tracked_force` and `max_force_profile`.
+    pub track: Option<Track>,
     /// Volume `Ω` of eq. 2.1 for the `macro_stress` output (m³; 2D: m² per unit thickness).
     /// Default: the sum of the particle volumes (the stress averaged over the solid).
     pub macro_volume: Option<f64>,
@@ -211,6 +216,8 @@ impl Default for GemParams {
             known_walls: Vec::new(),
             interval: f64::INFINITY,
             local: None,
+            start: 0.0,
+            track: None,
             macro_volume: None,
             macro_include_walls: false,
             gravity: [0.0; 3],
@@ -235,6 +242,8 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "solver", unit: "", default: "tight", doc: "tol_gap_abs, tol_gap_rel, tol_feas, tol_ktratio, max_iter, time_limit_s, verbose, equilibrate, lift_stress_residual, direct_first" },
     ParamDoc { name: "known_walls", unit: "", default: "[]", doc: "walls whose force arrives on boundary_forces (eq. 2.17)" },
     ParamDoc { name: "interval", unit: "s", default: "inf", doc: "sampling interval, reported as the stable step (one inference per interval)" },
+    ParamDoc { name: "start", unit: "s", default: "0", doc: "no inference in windows starting before this time" },
+    ParamDoc { name: "track", unit: "", default: "none", doc: "{particle: id, bins: 20, max_distance: m}: total inferred force on that particle (tracked_force) and the running max |F| by distance from it (max_force_profile), Figs. 3.9-3.10" },
     ParamDoc { name: "macro_volume", unit: "m^3", default: "sum of particle volumes", doc: "Ω of eq. 2.1 for macro_stress (2D: m^2 per unit thickness)" },
     ParamDoc { name: "macro_include_walls", unit: "", default: "false", doc: "include particle-wall contacts in eq. 2.1 (the thesis leaves them out)" },
     ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, 0]", doc: "gravity g of Σf = m (a − g); the measure coupler's gravity" },
@@ -388,6 +397,7 @@ struct GemState {
     tail_beta: f64,
     status: f64,
     lambda: f64,
+    track: TrackState,
 }
 
 fn ports() -> Ports {
@@ -501,6 +511,18 @@ fn ports() -> Ports {
                 "eq. 2.1 macroscopic stress of the inferred forces, 9 numbers row-major",
             ),
             c(
+                "tracked_force",
+                FieldKind::Vector,
+                "N",
+                "total inferred contact force on the `track` particle (3 numbers; empty without track)",
+            ),
+            c(
+                "max_force_profile",
+                FieldKind::Vector,
+                "N",
+                "running max of inferred |F| per distance bin from the `track` particle",
+            ),
+            c(
                 "force_mean",
                 FieldKind::Scalar,
                 "N",
@@ -549,6 +571,13 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Actor>, ConfigError> {
                 params.interval
             ),
         ));
+    }
+    if let Some(t) = &params.track {
+        t.check()
+            .map_err(|(f, m)| ctx.error_at(&[Seg::K("track"), Seg::K(f)], m))?;
+    }
+    if !params.start.is_finite() {
+        return Err(ctx.error("start", "must be a finite time (s)"));
     }
     if let Some(v) = params.macro_volume {
         ctx.positive("macro_volume", v, "m^3")?;
@@ -729,6 +758,9 @@ impl Actor for GemActor {
     /// yet (no `contacts`/`particles` published) is a no-op. Infeasible and ill-posed frames are
     /// reported on `status`, not as errors; bad input stops the run with its message.
     fn advance(&mut self, window: &Window<'_>) -> Result<AdvanceReport, ActorError> {
+        if window.start.secs() < self.params.start {
+            return Ok(AdvanceReport { substeps: 0 });
+        }
         let Some((m, mut contacts)) = self.measurement(window.inputs)? else {
             return Ok(AdvanceReport { substeps: 0 });
         };
@@ -799,6 +831,24 @@ impl Actor for GemActor {
             ([0.0; 9], None, 0.0)
         };
         let finite_or_zero = |x: f64| if x.is_finite() { x } else { 0.0 };
+        let mut track = self.state.track.clone();
+        if let Some(t) = &self.params.track {
+            let bodies: Vec<_> = contacts
+                .a
+                .iter()
+                .copied()
+                .zip(contacts.b.iter().copied())
+                .collect();
+            let centre = m
+                .particles
+                .iter()
+                .find(|p| p.id == t.particle)
+                .map(|p| p.centre);
+            // A frame that did not solve contributes nothing (its forces are not an answer).
+            let zero = vec![[0.0; 3]; contacts.forces.len()];
+            let f = if solved { &contacts.forces } else { &zero };
+            t.update(&mut track, &bodies, &contacts.points, f, centre);
+        }
         self.state = GemState {
             contacts: Some(contacts),
             stress_residual: inf.stress_residual,
@@ -813,6 +863,7 @@ impl Actor for GemActor {
             tail_beta: stats.as_ref().map_or(0.0, |s| finite_or_zero(s.tail_beta)),
             status: status_code(&inf.status),
             lambda: finite_or_zero(lambda),
+            track,
         };
         Ok(AdvanceReport { substeps: 1 })
     }
@@ -834,6 +885,21 @@ impl Actor for GemActor {
             "force_mean" => Field::scalar("N", s.force_mean),
             "strong_fraction" => Field::scalar("1", s.strong_fraction),
             "tail_beta" => Field::scalar("1", s.tail_beta),
+            "tracked_force" => Field::new(
+                "N",
+                FieldData::Vector(if self.params.track.is_some() {
+                    s.track.force.to_vec()
+                } else {
+                    Vec::new()
+                }),
+            ),
+            "max_force_profile" => {
+                let mut v = s.track.max_profile.clone();
+                if let Some(t) = &self.params.track {
+                    v.resize(t.bins, 0.0);
+                }
+                Field::new("N", FieldData::Vector(v))
+            }
             other => {
                 return Err(ActorError::Fatal(format!(
                     "gem: no produced port `{other}`"

@@ -88,6 +88,36 @@ mod tests {
     /// Half the magnitudes uniform on (0, 1), half `1 + Exp(β = 2)` (mean 1, so the tail starts
     /// at the mean): the MLE recovers β within 4 standard errors (`β/√n`, n = 40,000 tail
     /// samples) and the strong fraction is 1/2 within 0.02.
+    /// Two contacts on the tracked particle 5 (one as `b`, one as `a`) and one elsewhere: the
+    /// total force on 5 is `f₁ − f₂`; each contact's |F| lands in the bin of its distance, and
+    /// the profile keeps the running maximum over frames.
+    #[test]
+    fn track_total_force_and_profile() {
+        use grainflow_runtime::Body;
+        let t = Track {
+            particle: 5,
+            bins: 4,
+            max_distance: 4.0,
+        };
+        let mut st = TrackState::default();
+        let bodies = [
+            (Body::Wall(0), Body::Particle(5)),
+            (Body::Particle(5), Body::Particle(6)),
+            (Body::Particle(6), Body::Particle(7)),
+        ];
+        let points = [[0.5, 0.0, 0.0], [0.0, 1.5, 0.0], [3.5, 0.0, 0.0]];
+        let f1 = [[0.0, 3.0, 0.0], [4.0, 0.0, 0.0], [0.0, 0.0, 12.0]];
+        t.update(&mut st, &bodies, &points, &f1, Some([0.0; 3]));
+        assert_eq!(st.force, [-4.0, 3.0, 0.0]);
+        assert_eq!(st.max_profile, vec![3.0, 4.0, 0.0, 12.0]);
+        let f2 = [[0.0, 1.0, 0.0], [9.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+        t.update(&mut st, &bodies, &points, &f2, Some([0.0; 3]));
+        assert_eq!(st.force, [-9.0, 1.0, 0.0]);
+        assert_eq!(st.max_profile, vec![3.0, 9.0, 0.0, 12.0]);
+        t.update(&mut st, &bodies, &points, &f2, None);
+        assert_eq!(st.force, [0.0; 3]);
+    }
+
     #[test]
     fn exponential_tail_rate() {
         let mut r = Rng::new(3, 0);
@@ -105,5 +135,86 @@ mod tests {
         println!("beta {} strong {}", s.tail_beta, s.strong_fraction);
         assert!((s.tail_beta - beta).abs() < 4.0 * se, "{}", s.tail_beta);
         assert!((s.strong_fraction - 0.5).abs() < 0.02);
+    }
+}
+
+/// Forces around one tracked particle (the intruder of ch. 3.4): its total contact force
+/// (Fig. 3.9) and the running maximum of contact-force magnitudes binned by distance from its
+/// centre (Fig. 3.10).
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Track {
+    /// Id of the tracked particle.
+    pub particle: u64,
+    /// Number of distance bins of the profile.
+    #[serde(default = "default_bins")]
+    pub bins: usize,
+    /// Outer edge of the last bin (m): bin `k` holds distances in
+    /// `[k, k + 1) · max_distance / bins` from the tracked centre to the contact point.
+    pub max_distance: f64,
+}
+
+fn default_bins() -> usize {
+    20
+}
+
+/// The state of a [`Track`]: the last total force and the running maxima.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct TrackState {
+    /// Total contact force on the tracked particle at the last frame (N; 2D: N/m).
+    pub force: [f64; 3],
+    /// Running maximum of `|F|` per distance bin over all frames so far (0 for an empty bin).
+    pub max_profile: Vec<f64>,
+}
+
+impl Track {
+    /// Adds a frame: contact bodies `a`, `b`, points and global forces on `b` from `a`, and the
+    /// tracked particle's centre (`None` if it is not in the frame: the total force is then 0).
+    pub fn update(
+        &self,
+        state: &mut TrackState,
+        bodies: &[(grainflow_runtime::Body, grainflow_runtime::Body)],
+        points: &[[f64; 3]],
+        forces: &[[f64; 3]],
+        centre: Option<[f64; 3]>,
+    ) {
+        use grainflow_runtime::Body;
+        state.max_profile.resize(self.bins, 0.0);
+        state.force = [0.0; 3];
+        let Some(x0) = centre else { return };
+        let me = Body::Particle(self.particle);
+        for ((&(a, b), p), f) in bodies.iter().zip(points).zip(forces) {
+            let sign = if b == me {
+                1.0
+            } else if a == me {
+                -1.0
+            } else {
+                0.0
+            };
+            for k in 0..3 {
+                state.force[k] += sign * f[k];
+            }
+            let r = sub(p, &x0);
+            let dist = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+            let bin = (dist / self.max_distance * self.bins as f64) as usize;
+            if bin < self.bins {
+                let mag = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+                state.max_profile[bin] = state.max_profile[bin].max(mag);
+            }
+        }
+    }
+
+    /// Checks the parameters; `Err` names the field.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        if self.bins == 0 {
+            return Err(("bins", "needs at least one bin".into()));
+        }
+        if !(self.max_distance.is_finite() && self.max_distance > 0.0) {
+            return Err((
+                "max_distance",
+                format!("must be a positive length (m); got {}", self.max_distance),
+            ));
+        }
+        Ok(())
     }
 }
