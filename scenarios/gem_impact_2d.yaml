@@ -53,6 +53,7 @@ actors:
       mu_wall: 0.6
       gravity: [0, -9.81, 0] # m/s^2, as the DEM (accelerations include it)
       start: 1.1             # s: infer from just before the impact
+      interval: 5.0e-4       # s: one inference per frame; the stiff DEM sub-cycles in between
       track: { particle: 400, bins: 25, max_distance: 0.5 }   # the intruder (id = count)
     inputs:
       contacts: measure.contacts

@@ -35,7 +35,14 @@ pub fn validate(suite: &str, quick: bool) -> Result<Vec<CheckLine>, String> {
         #[cfg(feature = "dem")]
         "dem" => Ok(grainflow_dem::validation(quick)),
         #[cfg(feature = "gem")]
-        "gem" => Ok(grainflow_gem::validation(quick)),
+        "gem" => {
+            let mut v = grainflow_gem::validation(quick);
+            #[cfg(feature = "dem")]
+            if !quick {
+                v.extend(gem_impact_validation()?);
+            }
+            Ok(v)
+        }
         #[cfg(feature = "sph")]
         "sph" => Ok(grainflow_sph::validation(quick)),
         other => Err(format!(
@@ -53,12 +60,14 @@ pub fn bench(suite: &str, quick: bool) -> Result<Vec<BenchLine>, String> {
         "dem" => Ok(grainflow_dem::bench(rayon_threads(), quick)),
         #[cfg(feature = "gem")]
         "gem" => {
-            // 3D at 10,000 spheres does not finish in 5 minutes yet (issue note); 2D at 50,000 is
-            // left to an explicit run.
+            // 3D at 10,000 spheres is left to an explicit run (`GEM_BENCH_3D=1 cargo run
+            // --release -p grainflow-gem --example gem_bench 10000`): its sparse LDLᵀ fill makes
+            // it take over 20 minutes on this machine (3D 1,000: 1.4 s direct, 6.4 s interior
+            // point).
             let (d2, d3): (&[usize], &[usize]) = if quick {
                 (&[1_000], &[77])
             } else {
-                (&[58, 1_000, 10_000], &[77, 1_000])
+                (&[58, 1_000, 10_000, 50_000], &[77, 1_000])
             };
             let mut v = grainflow_gem::bench(d2);
             v.extend(grainflow_gem::bench_3d(d3));
@@ -71,6 +80,166 @@ pub fn bench(suite: &str, quick: bool) -> Result<Vec<BenchLine>, String> {
             suite_names().join(", ")
         )),
     }
+}
+
+/// `(time, values)` of a scalar or vector field of a run file.
+#[cfg(all(feature = "gem", feature = "dem"))]
+fn run_series(run: &Path, name: &str) -> Result<Vec<(f64, Vec<f64>)>, String> {
+    let e = |x: hdf5::Error| format!("{}: {name}: {x}", run.display());
+    let f = hdf5::File::open(run).map_err(e)?;
+    let t: Vec<f64> = f.dataset("time").and_then(|d| d.read_raw()).map_err(e)?;
+    let v: Vec<f64> = f.dataset(name).and_then(|d| d.read_raw()).map_err(e)?;
+    let w = if t.is_empty() { 0 } else { v.len() / t.len() };
+    Ok(t.into_iter()
+        .enumerate()
+        .map(|(k, t)| (t, v[k * w..(k + 1) * w].to_vec()))
+        .collect())
+}
+
+/// Issue 5 validation 4 on `gem_impact_2d` (dynamic GEM every 0.5 ms frame of the DEM intruder
+/// impact, exact accelerations, noiseless); see [`gem_impact_checks`].
+#[cfg(all(feature = "gem", feature = "dem"))]
+pub fn gem_impact_validation() -> Result<Vec<CheckLine>, String> {
+    let t0 = Instant::now();
+    let dir = scratch_dir("gem-impact");
+    let run = dir.join("gem_impact_2d.h5");
+    run_embedded("gem_impact_2d", &[], &to_file(&run))?;
+    let mut lines = gem_impact_checks(&run, t0)?;
+    // Finite-difference accelerations (ch. 3.3.2): the mean eq. 2.15 error over the admissible
+    // frames against the filter setting, reported against the error of knowing nothing.
+    for (order, cutoff) in [(0usize, 1.0f64), (4, 0.5), (8, 0.25)] {
+        let t0 = Instant::now();
+        let fd = format!(
+            "couplers[0].params.acceleration={{finite_difference: {{order: {order}, cutoff: {cutoff}}}}}"
+        );
+        run_embedded("gem_impact_2d", &[fd], &to_file(&run))?;
+        let err = run_series(&run, "measure/error")?;
+        let tension = run_series(&run, "measure/truth_tension")?;
+        let status = run_series(&run, "gem/status")?;
+        let errs: Vec<f64> = (1..err.len())
+            .filter(|&k| status[k].1[0] == 0.0 && tension[k - 1].1[0] == 0.0)
+            .map(|k| err[k].1[0])
+            .collect();
+        let mean = errs.iter().sum::<f64>() / errs.len() as f64;
+        lines.push(line(
+            &format!("gem_impact_fd_order{order}_cutoff{cutoff}_mean_error"),
+            mean,
+            1.0,
+            0.0,
+            ErrorKind::AtMost,
+            t0,
+        ));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(lines)
+}
+
+/// The check lines of a `gem_impact_2d` run file. A frame counts when GEM solved it and the DEM
+/// forces it was handed are cohesionless (`measure.truth_tension = 0`: the damped DEM law is
+/// briefly attractive at separating contacts, and GEM's `f_n ≥ 0` excludes such a truth); on
+/// those frames the eq. 2.15 error and the intruder's vertical force (relative to its peak, the
+/// Fig. 3.9 curve) must be ≤ 1e-4. The count of such frames is at least 50 of the 200. The
+/// Fig. 3.10 profile (running max |F| per 2 cm bin from the intruder) of the inferred forces
+/// matches the DEM's to 1e-3 relative in every bin. The DEM's intruder force equals the sum of
+/// its contact records (1e-9 of the peak).
+#[cfg(all(feature = "gem", feature = "dem"))]
+pub fn gem_impact_checks(run: &Path, t0: Instant) -> Result<Vec<CheckLine>, String> {
+    let err = run_series(run, "measure/error")?;
+    let tension = run_series(run, "measure/truth_tension")?;
+    let status = run_series(run, "gem/status")?;
+    let inferred = run_series(run, "gem/tracked_force")?;
+    let truth = run_series(run, "measure/truth_tracked_force")?;
+    let dem = run_series(run, "bed/intruder_force")?;
+    let prof = run_series(run, "gem/max_force_profile")?;
+    let tprof = run_series(run, "measure/truth_max_force_profile")?;
+    let peak = dem.iter().map(|(_, f)| f[1].abs()).fold(0.0, f64::max);
+    let mut worst_sum = 0.0f64;
+    for ((_, a), (_, b)) in truth.iter().zip(&dem) {
+        if a.len() == 3 {
+            worst_sum = worst_sum.max((a[1] - b[1]).abs() / peak);
+        }
+    }
+    // GEM's outputs at frame k are the inference of the measurement handed out at frame k − 1.
+    let (mut scored, mut excluded) = (0usize, 0usize);
+    let (mut worst, mut worst_force, mut worst_excluded) = (0.0f64, 0.0f64, 0.0f64);
+    for k in 1..err.len() {
+        if status[k].1[0] != 0.0 {
+            continue;
+        }
+        let e = err[k].1[0];
+        if tension[k - 1].1[0] > 0.0 {
+            excluded += 1;
+            worst_excluded = worst_excluded.max(e);
+            continue;
+        }
+        scored += 1;
+        worst = worst.max(e);
+        worst_force = worst_force.max((inferred[k].1[1] - truth[k - 1].1[1]).abs() / peak);
+    }
+    let (g, t) = match (prof.last(), tprof.len().checked_sub(2).map(|k| &tprof[k])) {
+        (Some(g), Some(t)) => (&g.1, &t.1),
+        _ => return Err("gem_impact_2d: no profile frames".into()),
+    };
+    let prof_diff = g
+        .iter()
+        .zip(t)
+        .filter(|(_, t)| **t > 0.0)
+        .map(|(g, t)| (g - t).abs() / t)
+        .fold(0.0f64, f64::max);
+    tracing::info!(
+        "gem_impact_2d: {scored} admissible frames (worst eq. 2.15 {worst:.2e}), {excluded} with attractive DEM contacts (worst {worst_excluded:.2e}); intruder peak {peak:.1} N/m"
+    );
+    Ok(vec![
+        line(
+            "gem_impact_admissible_frames",
+            scored as f64,
+            50.0,
+            0.0,
+            ErrorKind::AtLeast,
+            t0,
+        ),
+        line(
+            "gem_impact_worst_error_admissible",
+            worst,
+            1e-4,
+            0.0,
+            ErrorKind::AtMost,
+            t0,
+        ),
+        line(
+            "gem_impact_intruder_force_fig3_9",
+            worst_force,
+            1e-4,
+            0.0,
+            ErrorKind::AtMost,
+            t0,
+        ),
+        line(
+            "gem_impact_max_force_profile_fig3_10",
+            prof_diff,
+            1e-3,
+            0.0,
+            ErrorKind::AtMost,
+            t0,
+        ),
+        line(
+            "gem_impact_dem_intruder_force_is_contact_sum",
+            worst_sum,
+            1e-9,
+            0.0,
+            ErrorKind::AtMost,
+            t0,
+        ),
+        // Reported: frames with attractive DEM contacts, against the error of knowing nothing.
+        line(
+            "gem_impact_worst_error_attractive_frames",
+            worst_excluded,
+            1.0,
+            0.0,
+            ErrorKind::AtMost,
+            t0,
+        ),
+    ])
 }
 
 /// Runs an embedded scene with overrides; no output file unless `out` is given.

@@ -708,6 +708,8 @@ pub struct Session<'a> {
     direct: Option<crate::direct::DirectKkt>,
     /// Active rows of `B` at the last active-set solution (a warm start for the next `λ`).
     last_active: Vec<usize>,
+    /// The smallest `λ` at which the active-set rounds failed (see [`Session::solve`]).
+    active_set_failed_at: Option<f64>,
     /// Dynamic squared form on the direct path: the two parts of `H` and `q`.
     dyn_parts: Option<DynParts>,
 }
@@ -897,7 +899,16 @@ impl<'a> Session<'a> {
             direct,
             dyn_parts,
             last_active: Vec::new(),
+            active_set_failed_at: None,
         })
+    }
+
+    /// The current `λ` (0 for the static formulation).
+    fn lambda(&self) -> f64 {
+        match self.opts.formulation {
+            Formulation::Static => 0.0,
+            Formulation::Tikhonov { lambda, .. } | Formulation::Dynamic { lambda, .. } => lambda,
+        }
     }
 
     /// The assembled operators (for residuals and diagnostics).
@@ -984,12 +995,18 @@ impl<'a> Session<'a> {
                     self.last_active.clear();
                     return self.result(Status::Solved, f, Method::EqualityKkt, 0, solve_s);
                 }
-                if self.ops.b_soc.is_none() {
+                // After an active-set failure at a smaller λ, a larger one (more active rows)
+                // goes straight to the interior-point method instead of wasting rounds.
+                let hopeless = self
+                    .active_set_failed_at
+                    .is_some_and(|l| self.lambda() >= l);
+                if self.ops.b_soc.is_none() && !hopeless {
                     if let Some(fh) = self.active_set(fh) {
                         let f: Vec<f64> = fh.iter().map(|x| x * self.lay.force_scale).collect();
                         let solve_s = t.elapsed().as_secs_f64();
                         return self.result(Status::Solved, f, Method::ActiveSet, 0, solve_s);
                     }
+                    self.active_set_failed_at = Some(self.lambda());
                 }
             }
         }
