@@ -1,3 +1,5 @@
+//! Per-λ path (equality KKT, active set, interior point) and time of a 20-value Tikhonov sweep on
+//! a 2D bench packing: `cargo run --release -p grainflow-gem --example sweep_probe [N]`.
 use grainflow_gem::*;
 use std::time::Instant;
 fn main() {
