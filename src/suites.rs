@@ -106,11 +106,19 @@ pub fn gem_impact_validation() -> Result<Vec<CheckLine>, String> {
     run_embedded("gem_impact_2d", &[], &to_file(&run))?;
     let mut lines = gem_impact_checks(&run, t0)?;
     // Finite-difference accelerations (ch. 3.3.2): the mean eq. 2.15 error over the admissible
-    // frames against the filter setting, reported against the error of knowing nothing.
-    for (order, cutoff) in [(0usize, 1.0f64), (4, 0.5), (8, 0.25)] {
+    // frames against the filter setting, exact centres and with a 10 µm centroid error, reported
+    // against the error of knowing nothing.
+    for (order, cutoff, noise) in [
+        (0usize, 1.0f64, 0.0f64),
+        (4, 0.5, 0.0),
+        (8, 0.25, 0.0),
+        (0, 1.0, 1e-5),
+        (8, 0.25, 1e-5),
+        (16, 0.1, 1e-5),
+    ] {
         let t0 = Instant::now();
         let fd = format!(
-            "couplers[0].params.acceleration={{finite_difference: {{order: {order}, cutoff: {cutoff}}}}}"
+            "couplers[0].params.acceleration={{finite_difference: {{order: {order}, cutoff: {cutoff}, position_noise: {noise}}}}}"
         );
         run_embedded("gem_impact_2d", &[fd], &to_file(&run))?;
         let err = run_series(&run, "measure/error")?;
@@ -122,7 +130,7 @@ pub fn gem_impact_validation() -> Result<Vec<CheckLine>, String> {
             .collect();
         let mean = errs.iter().sum::<f64>() / errs.len() as f64;
         lines.push(line(
-            &format!("gem_impact_fd_order{order}_cutoff{cutoff}_mean_error"),
+            &format!("gem_impact_fd_order{order}_cutoff{cutoff}_noise{noise}_mean_error"),
             mean,
             1.0,
             0.0,

@@ -11,7 +11,10 @@ use std::time::Instant;
 
 /// Measured (idle machine): 60 of 200 frames admissible, worst eq. 2.15 error 1.8e-15, intruder
 /// force 7.7e-17 of its 23.6 kN/m peak, profile within 2.3e-4 in every bin; 140 frames with
-/// attractive damped DEM contacts excluded.
+/// attractive damped DEM contacts excluded. Finite-difference accelerations, mean eq. 2.15 error
+/// over the admissible frames: exact centres 3.2e-3 (no filter), 6.1e-3 (order 4, cutoff 0.5),
+/// 7.8e-3 (8, 0.25) — on noiseless centres the filter only adds bias; with a 10 µm centroid
+/// error 0.37 (no filter), 0.024 (8, 0.25), 0.0098 (16, 0.1). Run time of all seven runs: 110 s.
 #[test]
 #[ignore = "15 s on an idle machine, several minutes when loaded: 1.2 s of a 400-disk DEM with 200 dynamic GEM inferences"]
 fn gem_follows_the_dem_intruder_impact() {

@@ -126,6 +126,11 @@ pub struct FdFilter {
     /// Normalised cutoff frequency, a fraction of the Nyquist frequency `1 / (2 Δt)`, in (0, 1].
     #[serde(default = "default_cutoff")]
     pub cutoff: f64,
+    /// Standard deviation (m) of a Gaussian error added to every centre coordinate before the
+    /// differences (an experiment's centroid error; seeded). Only the differentiated positions
+    /// get it; the handed-out centres stay exact. Default 0.
+    #[serde(default)]
+    pub position_noise: f64,
 }
 
 fn default_cutoff() -> f64 {
@@ -216,7 +221,7 @@ pub const PARAMS: &[ParamDoc] = &[
         name: "acceleration",
         unit: "",
         default: "exact",
-        doc: "exact, or {finite_difference: {order: 2k, cutoff: (0, 1]}}: FIR-Hamming filtered second differences of positions (ch. 3.3.2), measurement handed out order+1 frames late",
+        doc: "exact, or {finite_difference: {order: 2k, cutoff: (0, 1], position_noise: m}}: FIR-Hamming filtered second differences of positions (ch. 3.3.2), measurement handed out order+1 frames late",
     },
 ];
 
@@ -346,6 +351,8 @@ struct Frame {
     volume: Vec<f64>,
     mass: Vec<f64>,
     stress: Vec<[f64; 9]>,
+    /// The centres the finite differences use (with `position_noise`).
+    fd_positions: Vec<[f64; 3]>,
 }
 
 pub struct Measure {
@@ -536,7 +543,7 @@ fn fd_accelerations(frames: &[Frame], kernel: &[f64]) -> Result<Vec<[f64; 3]>, S
                         f.time
                     )
                 })?;
-                for (ak, xk) in a.iter_mut().zip(&f.particles.positions[i]) {
+                for (ak, xk) in a.iter_mut().zip(&f.fd_positions[i]) {
                     *ak += g * xk;
                 }
             }
@@ -655,6 +662,20 @@ impl Coupler for Measure {
             );
             self.s.rng_draws += 1;
         }
+        let mut fd_positions = Vec::new();
+        if let AccelerationSource::FiniteDifference(f) = self.p.acceleration {
+            fd_positions = p.positions.clone();
+            if f.position_noise > 0.0 {
+                let mut rng = Rng::new(self.seed, 0x6364_6670 ^ self.s.rng_draws);
+                self.s.rng_draws += 1;
+                let d = usize::from(p.dim).min(3);
+                for x in &mut fd_positions {
+                    for xk in x.iter_mut().take(d) {
+                        *xk += f.position_noise * rng.normal();
+                    }
+                }
+            }
+        }
         let frame = Frame {
             time: now.secs(),
             particles: p.clone(),
@@ -662,6 +683,7 @@ impl Coupler for Measure {
             volume: d.volume,
             mass: d.mass,
             stress: d.stress,
+            fd_positions,
         };
         let error = (
             "error".to_string(),
@@ -825,6 +847,16 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Coupler>, ConfigError> {
                     "the filter order must be even (a linear-phase FIR with a centre tap); got {}",
                     f.order
                 ),
+            ));
+        }
+        if !(f.position_noise.is_finite() && f.position_noise >= 0.0) {
+            return Err(ctx.error_at(
+                &[
+                    Seg::K("acceleration"),
+                    Seg::K("finite_difference"),
+                    Seg::K("position_noise"),
+                ],
+                format!("a standard deviation in m, ≥ 0; got {}", f.position_noise),
             ));
         }
         if !(f.cutoff > 0.0 && f.cutoff <= 1.0) {
@@ -1098,7 +1130,11 @@ mod fd_tests {
                 density: 1000.0,
                 gravity: [0.0; 3],
                 noise: None,
-                acceleration: AccelerationSource::FiniteDifference(FdFilter { order, cutoff }),
+                acceleration: AccelerationSource::FiniteDifference(FdFilter {
+                    order,
+                    cutoff,
+                    position_noise: 0.0,
+                }),
                 export: None,
                 track: None,
             },
@@ -1160,6 +1196,7 @@ mod fd_tests {
         let h = FdFilter {
             order: 2,
             cutoff: 0.5,
+            position_noise: 0.0,
         }
         .taps();
         let pi = std::f64::consts::PI;
@@ -1171,6 +1208,7 @@ mod fd_tests {
         let h = FdFilter {
             order: 16,
             cutoff: 0.2,
+            position_noise: 0.0,
         }
         .taps();
         assert!((h.iter().sum::<f64>() - 1.0).abs() < 1e-14);
@@ -1212,6 +1250,7 @@ mod fd_tests {
         let filter = FdFilter {
             order: 20,
             cutoff: 0.2,
+            position_noise: 0.0,
         };
         let h = filter.taps();
         let mid = filter.order as f64 / 2.0;
@@ -1250,6 +1289,34 @@ mod fd_tests {
                 );
             }
         }
+    }
+
+    /// Centroid noise `σ` on a particle at rest: the finite-difference accelerations have the
+    /// standard deviation `σ ‖g‖₂ / Δt²` of the combined kernel `g` (within 10 % over 2,000
+    /// frames), and the low-pass filter lowers it (order 8, cutoff 0.25 against no filter).
+    #[test]
+    fn position_noise_propagates_through_the_kernel() {
+        let (sigma, dt) = (1e-6, 1e-3);
+        let mut sds = Vec::new();
+        for (order, cutoff) in [(0usize, 1.0f64), (8, 0.25)] {
+            let filter = FdFilter {
+                order,
+                cutoff,
+                position_noise: sigma,
+            };
+            let mut m = coupler(order, cutoff);
+            m.p.acceleration = AccelerationSource::FiniteDifference(filter);
+            let got = run(&mut m, dt, 2000, &|_| 0.25);
+            let a: Vec<f64> = got.iter().map(|g| g.1).collect();
+            let mean = a.iter().sum::<f64>() / a.len() as f64;
+            let sd = (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / a.len() as f64).sqrt();
+            let g2: f64 = filter.kernel().iter().map(|g| g * g).sum();
+            let expect = sigma * g2.sqrt() / (dt * dt);
+            println!("order {order}: sd {sd:.4} m/s², expected {expect:.4}");
+            assert!((sd / expect - 1.0).abs() < 0.1, "{sd} vs {expect}");
+            sds.push(sd);
+        }
+        assert!(sds[1] < 0.2 * sds[0], "{sds:?}");
     }
 
     /// Unequal frame spacing is an error naming the setting.

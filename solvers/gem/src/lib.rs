@@ -16,9 +16,12 @@
 //!    KKT-verified active-set rounds); clarabel's interior-point method runs when that does not
 //!    certify the optimum ([`Method`] says which path answered);
 //! 4. [`select_lambda_boundary`] (eq. 2.17) and [`pareto_front`] (eq. 3.18) for `λ`;
-//! 5. [`analysis`] — macro stress (eq. 2.1) and force statistics (ch. 6.2.1).
+//! 5. [`analysis`] — macro stress (eq. 2.1), force statistics (ch. 6.2.1) and the forces
+//!    around a tracked particle (Figs. 3.9, 3.10).
 //!
-//! Around it: [`actor`] (the `gem` actor and its registry entry), [`csv`] (the file schema),
+//! Around it: [`actor`] (the `gem` actor and its registry entry), [`h5`] and [`csv`] (the
+//! documented file schema, HDF5 and CSV, with located errors; the actor reads either with its
+//! `file` parameter, the `measure` coupler writes DEM frames to it with `export`),
 //! [`scenes`] (known-answer packings), [`noise`] (the eq. 2.16 noise model), [`validation`](mod@validation)
 //! (`grainflow validate gem` check lines) and [`bench`](mod@bench) (`grainflow bench gem` lines).
 
