@@ -49,6 +49,10 @@ pub const SCENES: &[(&str, &str)] = &[
         "sph_column_collapse",
         include_str!("../scenarios/sph_column_collapse.yaml"),
     ),
+    (
+        "gem_impact_2d",
+        include_str!("../scenarios/gem_impact_2d.yaml"),
+    ),
 ];
 
 /// The scene `grainflow run` runs when given none.

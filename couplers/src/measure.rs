@@ -63,6 +63,10 @@ pub struct MeasureParams {
     /// Also write every handed-out measurement to files in GEM's documented schema.
     #[serde(default)]
     pub export: Option<Export>,
+    /// Track one particle in the truth (the intruder, ch. 3.4): `truth_tracked_force` and
+    /// `truth_max_force_profile`, the DEM counterparts of the `gem` actor's `track` outputs.
+    #[serde(default)]
+    pub track: Option<grainflow_gem::analysis::Track>,
 }
 
 /// `export: {dir: frames, format: hdf5}`: every measurement handed out is written as
@@ -122,6 +126,11 @@ pub struct FdFilter {
     /// Normalised cutoff frequency, a fraction of the Nyquist frequency `1 / (2 Δt)`, in (0, 1].
     #[serde(default = "default_cutoff")]
     pub cutoff: f64,
+    /// Standard deviation (m) of a Gaussian error added to every centre coordinate before the
+    /// differences (an experiment's centroid error; seeded). Only the differentiated positions
+    /// get it; the handed-out centres stay exact. Default 0.
+    #[serde(default)]
+    pub position_noise: f64,
 }
 
 fn default_cutoff() -> f64 {
@@ -197,6 +206,12 @@ pub const PARAMS: &[ParamDoc] = &[
         doc: "{bias: 0.15, sigma: 0.1}: eq. 2.16 noise on the stresses",
     },
     ParamDoc {
+        name: "track",
+        unit: "",
+        default: "none",
+        doc: "{particle: id, bins: 20, max_distance: m}: true total force on that particle and running max |F| by distance (as gem's track)",
+    },
+    ParamDoc {
         name: "export",
         unit: "",
         default: "none",
@@ -206,7 +221,7 @@ pub const PARAMS: &[ParamDoc] = &[
         name: "acceleration",
         unit: "",
         default: "exact",
-        doc: "exact, or {finite_difference: {order: 2k, cutoff: (0, 1]}}: FIR-Hamming filtered second differences of positions (ch. 3.3.2), measurement handed out order+1 frames late",
+        doc: "exact, or {finite_difference: {order: 2k, cutoff: (0, 1], position_noise: m}}: FIR-Hamming filtered second differences of positions (ch. 3.3.2), measurement handed out order+1 frames late",
     },
 ];
 
@@ -225,6 +240,13 @@ fn ports() -> Ports {
                 "m",
                 "particle centres, radii, ids",
             ),
+            PortSpec::new(
+                "mass",
+                FieldKind::ScalarOnParticles,
+                "",
+                "particle masses: kg, or kg/m per unit thickness in 2D; instead of density × volume",
+            )
+            .optional(),
             PortSpec::new(
                 "inferred",
                 FieldKind::Contacts,
@@ -271,6 +293,30 @@ fn ports() -> Ports {
                 "centre-of-mass accelerations: exact, or filtered finite differences of positions",
             ),
             PortSpec::new(
+                "angular_momentum_rate",
+                FieldKind::VectorOnParticles,
+                "N m",
+                "Σ x × f about each centre (exact; zero with finite differences): the eq. 3.6 term",
+            ),
+            PortSpec::new(
+                "truth_tracked_force",
+                FieldKind::Vector,
+                "N",
+                "true total contact force on the `track` particle (empty without track)",
+            ),
+            PortSpec::new(
+                "truth_max_force_profile",
+                FieldKind::Vector,
+                "N",
+                "running max of true |F| per distance bin from the `track` particle",
+            ),
+            PortSpec::new(
+                "truth_tension",
+                FieldKind::Scalar,
+                "1",
+                "largest attractive true normal force of the frame handed out, over the largest |f| (0 when every contact is cohesionless, as GEM assumes)",
+            ),
+            PortSpec::new(
                 "error",
                 FieldKind::Scalar,
                 "1",
@@ -290,6 +336,7 @@ struct State {
     error: Option<f64>,
     /// Measurements handed out so far (numbers the exported files).
     handed_out: u64,
+    track: grainflow_gem::analysis::TrackState,
     /// Finite-difference accelerations: the last frames seen (oldest first), at most
     /// `2 order + 3`.
     frames: Vec<Frame>,
@@ -304,6 +351,8 @@ struct Frame {
     volume: Vec<f64>,
     mass: Vec<f64>,
     stress: Vec<[f64; 9]>,
+    /// The centres the finite differences use (with `position_noise`).
+    fd_positions: Vec<[f64; 3]>,
 }
 
 pub struct Measure {
@@ -318,6 +367,10 @@ pub struct Derived {
     pub mass: Vec<f64>,
     pub stress: Vec<[f64; 9]>,
     pub acceleration: Vec<[f64; 3]>,
+    /// `Σ_α x^α × f^α` about the centre (N·m; z only in 2D): the rate of change of angular
+    /// momentum (`I α` of a rigid grain) that balances the contact moments, the integral term
+    /// of eq. 3.6 the thesis neglects.
+    pub angular_momentum_rate: Vec<[f64; 3]>,
 }
 
 /// Eq. 2.7 stresses, masses and exact accelerations of every particle of `p` from the contacts `c`.
@@ -325,6 +378,7 @@ pub fn derive(
     p: &ParticleSet,
     c: &ContactSet,
     density: f64,
+    masses: Option<&[f64]>,
     gravity: [f64; 3],
 ) -> Result<Derived, String> {
     let n = p.ids.len();
@@ -342,6 +396,7 @@ pub fn derive(
         .collect();
     let mut moment = vec![[0.0f64; 9]; n];
     let mut force = vec![[0.0f64; 3]; n];
+    let mut torque = vec![[0.0f64; 3]; n];
     let mut add = |body: Body, f: [f64; 3], point: [f64; 3]| -> Result<(), String> {
         let Body::Particle(id) = body else {
             return Ok(());
@@ -354,7 +409,13 @@ pub fn derive(
             point[1] - p.positions[i][1],
             point[2] - p.positions[i][2],
         ];
+        let m = [
+            x[1] * f[2] - x[2] * f[1],
+            x[2] * f[0] - x[0] * f[2],
+            x[0] * f[1] - x[1] * f[0],
+        ];
         for a in 0..3 {
+            torque[i][a] += m[a];
             force[i][a] += f[a];
             for b in 0..3 {
                 moment[i][3 * a + b] += 0.5 * (f[a] * x[b] + f[b] * x[a]);
@@ -371,7 +432,24 @@ pub fn derive(
         add(c.b[k], f, c.points[k])?;
         add(c.a[k], [-f[0], -f[1], -f[2]], c.points[k])?;
     }
-    let mass: Vec<f64> = volume.iter().map(|v| density * v).collect();
+    let mass: Vec<f64> = match masses {
+        Some(m) if m.len() == n => {
+            if let Some(k) = m.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+                return Err(format!(
+                    "input `mass`: particle {} has mass {} (must be positive)",
+                    p.ids[k], m[k]
+                ));
+            }
+            m.to_vec()
+        }
+        Some(m) => {
+            return Err(format!(
+                "input `mass` has {} entries for {n} particles",
+                m.len()
+            ))
+        }
+        None => volume.iter().map(|v| density * v).collect(),
+    };
     let stress = moment
         .iter()
         .zip(&volume)
@@ -393,7 +471,27 @@ pub fn derive(
         mass,
         stress,
         acceleration,
+        angular_momentum_rate: torque,
     })
+}
+
+/// `max(0, −min_α f^α · n^α) / max_α |f^α|`: how attractive the most attractive true contact
+/// force is. A damped DEM contact law that is not clamped at zero (ours, and the thesis' ch. 4.3.1
+/// law) is briefly attractive just before separation; GEM's `f_n ≥ 0` (eq. 2.9) then excludes
+/// the truth and the inference cannot recover it exactly, so scores of such frames are not
+/// noiseless-accuracy references.
+pub fn truth_tension(c: &ContactSet) -> f64 {
+    let mut fmax = 0.0f64;
+    let mut tension = 0.0f64;
+    for (f, n) in c.forces.iter().zip(&c.normals) {
+        fmax = fmax.max((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
+        tension = tension.max(-(f[0] * n[0] + f[1] * n[1] + f[2] * n[2]));
+    }
+    if fmax > 0.0 {
+        tension / fmax
+    } else {
+        0.0
+    }
 }
 
 /// Eq. 2.15: `‖f − f_true‖ / ‖f_true‖` over all components.
@@ -445,7 +543,7 @@ fn fd_accelerations(frames: &[Frame], kernel: &[f64]) -> Result<Vec<[f64; 3]>, S
                         f.time
                     )
                 })?;
-                for (ak, xk) in a.iter_mut().zip(&f.particles.positions[i]) {
+                for (ak, xk) in a.iter_mut().zip(&f.fd_positions[i]) {
                     *ak += g * xk;
                 }
             }
@@ -456,7 +554,13 @@ fn fd_accelerations(frames: &[Frame], kernel: &[f64]) -> Result<Vec<[f64; 3]>, S
 
 impl Measure {
     /// Writes the frame about to be handed out (see [`Export`]).
-    fn export(&self, ex: &Export, frame: &Frame, acc: &[[f64; 3]]) -> Result<(), String> {
+    fn export(
+        &self,
+        ex: &Export,
+        frame: &Frame,
+        acc: &[[f64; 3]],
+        lrate: &[[f64; 3]],
+    ) -> Result<(), String> {
         let mut m = grainflow_gem::measurement_from_fields(
             &frame.contacts,
             &frame.particles,
@@ -467,6 +571,9 @@ impl Measure {
         )
         .map_err(|e| e.to_string())?;
         m.gravity = self.p.gravity;
+        for (p, l) in m.particles.iter_mut().zip(lrate) {
+            p.angular_momentum_rate = *l;
+        }
         let name = format!("frame_{:06}", self.s.handed_out);
         match ex.format {
             ExportFormat::Hdf5 => {
@@ -537,7 +644,12 @@ impl Coupler for Measure {
                 self.s.error = Some(relative_error(&inf.forces, &truth));
             }
         }
-        let mut d = derive(p, c, self.p.density, self.p.gravity).map_err(ActorError::Fatal)?;
+        let masses = match inputs.get("mass").map(|f| &f.data) {
+            Some(FieldData::ScalarOnParticles(m)) => Some(m.as_slice()),
+            _ => None,
+        };
+        let mut d =
+            derive(p, c, self.p.density, masses, self.p.gravity).map_err(ActorError::Fatal)?;
         if let Some(noise) = self.p.noise {
             // A fresh stream per measurement, so a rollback or resume redraws the same numbers.
             let mut rng = Rng::new(self.seed, 0x6D65_6173 ^ self.s.rng_draws);
@@ -550,6 +662,20 @@ impl Coupler for Measure {
             );
             self.s.rng_draws += 1;
         }
+        let mut fd_positions = Vec::new();
+        if let AccelerationSource::FiniteDifference(f) = self.p.acceleration {
+            fd_positions = p.positions.clone();
+            if f.position_noise > 0.0 {
+                let mut rng = Rng::new(self.seed, 0x6364_6670 ^ self.s.rng_draws);
+                self.s.rng_draws += 1;
+                let d = usize::from(p.dim).min(3);
+                for x in &mut fd_positions {
+                    for xk in x.iter_mut().take(d) {
+                        *xk += f.position_noise * rng.normal();
+                    }
+                }
+            }
+        }
         let frame = Frame {
             time: now.secs(),
             particles: p.clone(),
@@ -557,13 +683,14 @@ impl Coupler for Measure {
             volume: d.volume,
             mass: d.mass,
             stress: d.stress,
+            fd_positions,
         };
         let error = (
             "error".to_string(),
             Field::scalar("1", self.s.error.unwrap_or(1.0)),
         );
-        let (frame, acceleration) = match self.p.acceleration {
-            AccelerationSource::Exact => (frame, d.acceleration),
+        let (frame, acceleration, lrate) = match self.p.acceleration {
+            AccelerationSource::Exact => (frame, d.acceleration, d.angular_momentum_rate),
             AccelerationSource::FiniteDifference(filter) => {
                 let frames = &mut self.s.frames;
                 if frames.last().is_some_and(|f| f.time == frame.time) {
@@ -575,19 +702,50 @@ impl Coupler for Measure {
                     frames.remove(0);
                 }
                 if frames.len() < kernel.len() {
-                    // Not enough history yet: no measurement, only the score.
-                    return Ok(vec![error]);
+                    // Not enough history yet: no measurement, only the scalars.
+                    let bins = self.p.track.as_ref().map_or(0, |t| t.bins);
+                    let tracked = if self.p.track.is_some() { 3 } else { 0 };
+                    let unit = if p.dim == 2 { "N/m" } else { "N" };
+                    return Ok(vec![
+                        error,
+                        ("truth_tension".into(), Field::scalar("1", 0.0)),
+                        (
+                            "truth_tracked_force".into(),
+                            Field::new(unit, FieldData::Vector(vec![0.0; tracked])),
+                        ),
+                        (
+                            "truth_max_force_profile".into(),
+                            Field::new(unit, FieldData::Vector(vec![0.0; bins])),
+                        ),
+                    ]);
                 }
                 let acc = fd_accelerations(frames, &kernel).map_err(ActorError::Fatal)?;
-                (frames[filter.delay()].clone(), acc)
+                // Centre positions carry no orientation: the angular-momentum rate is not
+                // measured and is zero, as the thesis neglects it (ch. 3.3.3).
+                let zeros = vec![[0.0; 3]; acc.len()];
+                (frames[filter.delay()].clone(), acc, zeros)
             }
         };
         let (p, c) = (&frame.particles, &frame.contacts);
         if let Some(ex) = &self.p.export {
-            self.export(ex, &frame, &acceleration)
+            self.export(ex, &frame, &acceleration, &lrate)
                 .map_err(|e| ActorError::Fatal(format!("measure: export: {e}")))?;
         }
         self.s.handed_out += 1;
+        if let Some(t) = &self.p.track {
+            let bodies: Vec<_> = c.a.iter().copied().zip(c.b.iter().copied()).collect();
+            let centre = p
+                .ids
+                .iter()
+                .position(|id| *id == t.particle)
+                .map(|i| p.positions[i]);
+            t.update(&mut self.s.track, &bodies, &c.points, &c.forces, centre);
+        }
+        let tracked = if self.p.track.is_some() {
+            self.s.track.force.to_vec()
+        } else {
+            Vec::new()
+        };
         self.s.truth = c.forces.clone();
         self.s.truth_bodies =
             c.a.iter()
@@ -626,6 +784,25 @@ impl Coupler for Measure {
             (
                 "acceleration".into(),
                 Field::new("m/s^2", FieldData::VectorOnParticles(acceleration)),
+            ),
+            ("truth_tension".into(), Field::scalar("1", truth_tension(c))),
+            (
+                "truth_tracked_force".into(),
+                Field::new(unit_force, FieldData::Vector(tracked)),
+            ),
+            (
+                "truth_max_force_profile".into(),
+                Field::new(
+                    unit_force,
+                    FieldData::Vector(self.s.track.max_profile.clone()),
+                ),
+            ),
+            (
+                "angular_momentum_rate".into(),
+                Field::new(
+                    if p.dim == 2 { "N" } else { "N m" },
+                    FieldData::VectorOnParticles(lrate),
+                ),
             ),
             error,
         ])
@@ -672,6 +849,16 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Coupler>, ConfigError> {
                 ),
             ));
         }
+        if !(f.position_noise.is_finite() && f.position_noise >= 0.0) {
+            return Err(ctx.error_at(
+                &[
+                    Seg::K("acceleration"),
+                    Seg::K("finite_difference"),
+                    Seg::K("position_noise"),
+                ],
+                format!("a standard deviation in m, ≥ 0; got {}", f.position_noise),
+            ));
+        }
         if !(f.cutoff > 0.0 && f.cutoff <= 1.0) {
             return Err(ctx.error_at(
                 &[
@@ -685,6 +872,10 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Coupler>, ConfigError> {
                 ),
             ));
         }
+    }
+    if let Some(t) = &p.track {
+        t.check()
+            .map_err(|(f, m)| ctx.error_at(&[Seg::K("track"), Seg::K(f)], m))?;
     }
     let mut p = p;
     if let Some(ex) = &mut p.export {
@@ -740,7 +931,7 @@ mod tests {
             tangents: vec![[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
             forces: vec![[0.0, f, 0.0], [0.0, -f, 0.0]],
         };
-        let d = derive(&p, &c, 2500.0, [0.0, -9.81, 0.0]).unwrap();
+        let d = derive(&p, &c, 2500.0, None, [0.0, -9.81, 0.0]).unwrap();
         let area = std::f64::consts::PI * r * r;
         let expected = -2.0 * f * r / area;
         assert!(
@@ -774,7 +965,7 @@ mod tests {
             tangents: vec![[-0.8, 0.6, 0.0]],
             forces: vec![f],
         };
-        let d = derive(&p, &c, 1000.0, [0.0; 3]).unwrap();
+        let d = derive(&p, &c, 1000.0, None, [0.0; 3]).unwrap();
         let total: f64 = d
             .stress
             .iter()
@@ -806,7 +997,7 @@ mod tests {
             tangents: vec![[0.0, 1.0, 0.0]],
             forces: vec![[1.0, 0.0, 0.0]],
         };
-        let e = derive(&p, &c, 1.0, [0.0; 3]).err().unwrap();
+        let e = derive(&p, &c, 1.0, None, [0.0; 3]).err().unwrap();
         assert!(e.contains("particle 9"), "{e}");
     }
 
@@ -823,6 +1014,7 @@ mod tests {
                 }),
                 acceleration: AccelerationSource::Exact,
                 export: None,
+                track: None,
             },
             seed: 3,
             s: State::default(),
@@ -891,6 +1083,7 @@ mod subset_tests {
                 noise: None,
                 acceleration: AccelerationSource::Exact,
                 export: None,
+                track: None,
             },
             seed: 0,
             s: State {
@@ -899,6 +1092,7 @@ mod subset_tests {
                 truth_bodies: vec![(0, 1), (1, 2), (-1, 2)],
                 error: None,
                 handed_out: 0,
+                track: Default::default(),
                 frames: Vec::new(),
             },
         };
@@ -936,8 +1130,13 @@ mod fd_tests {
                 density: 1000.0,
                 gravity: [0.0; 3],
                 noise: None,
-                acceleration: AccelerationSource::FiniteDifference(FdFilter { order, cutoff }),
+                acceleration: AccelerationSource::FiniteDifference(FdFilter {
+                    order,
+                    cutoff,
+                    position_noise: 0.0,
+                }),
                 export: None,
+                track: None,
             },
             seed: 0,
             s: State::default(),
@@ -983,7 +1182,7 @@ mod fd_tests {
                 };
                 out.push((times[k - delay], a[0][0]));
             } else {
-                assert_eq!(fields.len(), 1, "only the score during the warm-up");
+                assert_eq!(fields.len(), 4, "only the scalars during the warm-up");
             }
         }
         out
@@ -997,6 +1196,7 @@ mod fd_tests {
         let h = FdFilter {
             order: 2,
             cutoff: 0.5,
+            position_noise: 0.0,
         }
         .taps();
         let pi = std::f64::consts::PI;
@@ -1008,6 +1208,7 @@ mod fd_tests {
         let h = FdFilter {
             order: 16,
             cutoff: 0.2,
+            position_noise: 0.0,
         }
         .taps();
         assert!((h.iter().sum::<f64>() - 1.0).abs() < 1e-14);
@@ -1049,6 +1250,7 @@ mod fd_tests {
         let filter = FdFilter {
             order: 20,
             cutoff: 0.2,
+            position_noise: 0.0,
         };
         let h = filter.taps();
         let mid = filter.order as f64 / 2.0;
@@ -1087,6 +1289,34 @@ mod fd_tests {
                 );
             }
         }
+    }
+
+    /// Centroid noise `σ` on a particle at rest: the finite-difference accelerations have the
+    /// standard deviation `σ ‖g‖₂ / Δt²` of the combined kernel `g` (within 10 % over 2,000
+    /// frames), and the low-pass filter lowers it (order 8, cutoff 0.25 against no filter).
+    #[test]
+    fn position_noise_propagates_through_the_kernel() {
+        let (sigma, dt) = (1e-6, 1e-3);
+        let mut sds = Vec::new();
+        for (order, cutoff) in [(0usize, 1.0f64), (8, 0.25)] {
+            let filter = FdFilter {
+                order,
+                cutoff,
+                position_noise: sigma,
+            };
+            let mut m = coupler(order, cutoff);
+            m.p.acceleration = AccelerationSource::FiniteDifference(filter);
+            let got = run(&mut m, dt, 2000, &|_| 0.25);
+            let a: Vec<f64> = got.iter().map(|g| g.1).collect();
+            let mean = a.iter().sum::<f64>() / a.len() as f64;
+            let sd = (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / a.len() as f64).sqrt();
+            let g2: f64 = filter.kernel().iter().map(|g| g * g).sum();
+            let expect = sigma * g2.sqrt() / (dt * dt);
+            println!("order {order}: sd {sd:.4} m/s², expected {expect:.4}");
+            assert!((sd / expect - 1.0).abs() < 0.1, "{sd} vs {expect}");
+            sds.push(sd);
+        }
+        assert!(sds[1] < 0.2 * sds[0], "{sds:?}");
     }
 
     /// Unequal frame spacing is an error naming the setting.
