@@ -22,6 +22,7 @@ pub mod boundary;
 pub mod density;
 pub mod diagnostics;
 pub mod eos;
+pub mod gas;
 pub mod granular;
 pub mod hurley2015_friction;
 pub mod kinematics;
@@ -57,6 +58,7 @@ pub fn register(reg: &mut Registry) {
         ports: SphGranular::ports_spec,
         build,
     });
+    gas::register(reg);
 }
 
 #[cfg(test)]

@@ -1,0 +1,1292 @@
+//! The `sph_gas` actor: weakly viscous ideal-gas SPH with fixed walls, a pressure outlet, a jet
+//! inlet and the stiff gas–grain drag integrated in closed form inside its sub-steps.
+//!
+//! Particles carry a kind: fluid (integrated), wall (fixed, Adami et al. 2012 pressure
+//! `p_w = (Σ_f p_f W_wf + g·Σ_f ρ_f (x_w − x_f) W_wf)/Σ_f W_wf`, density from the inverse
+//! equation of state, no-slip velocity `−Σ_f v_f W_wf/Σ_f W_wf` in the viscous term), outlet
+//! (fixed lattice behind an outflow face at the ambient pressure and density, velocity the
+//! Shepard average of the fluid; fluid that crosses the face is removed) and inlet buffer
+//! (layers above the nozzle exit moving at the jet velocity with the jet density and temperature;
+//! a buffer particle that crosses the exit plane becomes fluid and a new one enters at the top).
+//!
+//! Per step, on fluid particles:
+//! - density by summation `ρ_a = Σ_b m_b W_ab` (self included; walls count with mass
+//!   `ρ_w V₀`), the gas density per mixture volume; the equation of state uses the intrinsic
+//!   density `ρ_a/ε_a` with the porosity `ε_a` handed in by the drag coupler (1 without grains):
+//!   isothermal `p = (ρ/ε) R T/M`, adiabatic `p = (γ − 1)(ρ/ε) u`;
+//! - acceleration `a_a = −Σ_b m_b (p̂_a/ρ_a² + p̂_b/ρ_b² + Π_ab) ∇_a W_ab + Σ_b m_b (μ_a + μ_b)
+//!   r_ab² F_ab v_ab/(ρ_a ρ_b (r_ab² + 0.01 h²)) + g + F_ext/m_a` (symmetric pressure form; Morris
+//!   et al. 1997 laminar viscosity, `x_ab·∇_a W_ab = r² F`; `Π_ab` Monaghan's artificial
+//!   viscosity, off by default); every pair term is antisymmetric, so momentum is conserved to
+//!   round-off in a periodic box. `p̂ = p − p_amb`: the ambient pressure is subtracted (its
+//!   gradient is zero, and every pair term stays antisymmetric) so that the ambient lattice is an
+//!   exact rest state and the lattice instability of SPH under pressure is driven by the
+//!   deviation only (see [`GAS_H_OVER_DX`]);
+//! - adiabatic energy `du_a/dt = (p_a/ρ_a²) Σ_b m_b v_ab·∇_a W_ab + ½ Σ_b m_b Π_ab v_ab·∇_a W_ab`
+//!   (the Morris viscous heating is neglected: at μ_g = 10 µPa·s it is below 1e-4 of the pdV work
+//!   in the scenes here).
+//!
+//! Time integration: kick–drift–kick velocity Verlet whose two half kicks are the closed-form
+//! two-body relaxation of [`super::relax`] against each particle's granular partner (drag
+//! coefficient K, partner velocity and bulk density frozen at the window start, the partner's
+//! velocity evolving with the reaction inside the window). The step is therefore set by CFL and
+//! the viscous limit only, `Δt = min(cfl h/(c + |v| + 1.2(α c + β|v|)), cfl (h/|a|)^½,
+//! 0.125 ρ h²/μ)`, never by the drag stopping time. The drag impulse `m (Δv − a τ)` of every
+//! half kick is summed over the window and published (`drag_impulse`); the drag coupler hands the
+//! opposite to the grains.
+
+use super::params::{validate, EnergyModel, SphGasParams, GAS_CONSTANT};
+use super::relax::relax;
+use crate::boundary::{lattice, Wall};
+use crate::kernel::CubicSpline;
+use crate::neighbors::{CellList, DomainBox, NeighborList};
+use crate::pairs::PairKernel;
+use crate::params::ParamError;
+use grainflow_runtime::{
+    actor::{decode_state, encode_state},
+    ActorError, AdvanceReport, Field, FieldData, FieldKind, Inputs, ParticleSet, PortSpec, Ports,
+    SubSteps, Time, Window,
+};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Particle kinds.
+pub const FLUID: u8 = 0;
+pub const WALL: u8 = 1;
+pub const OUTLET: u8 = 2;
+pub const INLET: u8 = 3;
+
+/// A step longer than this multiple of the stable step recomputed after it is reported unstable.
+pub const CFL_BREACH_FACTOR: f64 = 2.0;
+
+/// Neighbour-list skin as a fraction of dx.
+pub const SKIN_OVER_DX: f64 = 0.2;
+
+/// Smoothing length over lattice spacing for the gas. A simple cubic lattice of an SPH gas under
+/// pressure is linearly unstable with the cubic spline at the granular actor's h = 1.2 Δx
+/// (Morris 1996; measured here: a periodic lattice at rest grows round-off at 2100 s⁻¹ with
+/// c = 50 m/s, Δx = 1 cm, to |v| ≈ 0.13 c); at 1.3 Δx the growth is 550 s⁻¹. Together with the
+/// background-pressure form of the momentum equation (below) the ambient lattice is exactly at
+/// rest and the remaining drive is the pressure deviation only.
+pub const GAS_H_OVER_DX: f64 = 1.3;
+
+/// Smallest porosity the equation of state accepts (a gas particle inside a fully packed region).
+pub const MIN_POROSITY: f64 = 0.05;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct State {
+    t: Time,
+    steps: u64,
+    x: Vec<[f64; 3]>,
+    v: Vec<[f64; 3]>,
+    /// Non-drag acceleration without the external force (m/s²).
+    a: Vec<[f64; 3]>,
+    rho: Vec<f64>,
+    p: Vec<f64>,
+    /// Specific internal energy (J/kg; adiabatic model).
+    e: Vec<f64>,
+    de: Vec<f64>,
+    m: Vec<f64>,
+    kind: Vec<u8>,
+    ids: Vec<u64>,
+    next_id: u64,
+    /// Drag impulse on each particle over the last window (N s).
+    impulse: Vec<[f64; 3]>,
+    dt_stable: f64,
+    /// Fluid particles removed through outflow faces.
+    removed: u64,
+    /// Fluid particles injected by the nozzle.
+    injected: u64,
+    /// Mass that left through outflow faces (kg) and entered through the nozzle.
+    mass_out: f64,
+    mass_in: f64,
+}
+
+/// Per-particle coupling inputs of the current window.
+#[derive(Clone, Debug, Default)]
+struct Coupling {
+    k: Vec<f64>,
+    partner_u: Vec<[f64; 3]>,
+    partner_rho: Vec<f64>,
+    eps: Vec<f64>,
+    force: Vec<[f64; 3]>,
+}
+
+impl Coupling {
+    fn resize(&mut self, n: usize) {
+        self.k.resize(n, 0.0);
+        self.partner_u.resize(n, [0.0; 3]);
+        self.partner_rho.resize(n, 0.0);
+        self.eps.resize(n, 1.0);
+        self.force.resize(n, [0.0; 3]);
+    }
+    fn clear(&mut self, n: usize) {
+        self.k.clear();
+        self.partner_u.clear();
+        self.partner_rho.clear();
+        self.eps.clear();
+        self.force.clear();
+        self.resize(n);
+    }
+}
+
+/// Nozzle geometry resolved from the parameters.
+#[derive(Clone, Copy, Debug)]
+struct Jet {
+    exit_z: f64,
+    lo: [f64; 2],
+    hi: [f64; 2],
+    velocity: f64,
+    rho: f64,
+    e: f64,
+    p: f64,
+    mass: f64,
+    start: f64,
+    /// Buffer depth (m): `layers` spacings.
+    depth: f64,
+}
+
+/// The SPH gas actor.
+pub struct SphGas {
+    prm: SphGasParams,
+    dx: f64,
+    h: f64,
+    kernel: CubicSpline,
+    w0: f64,
+    m0: f64,
+    rho_amb: f64,
+    p_amb: f64,
+    e_amb: f64,
+    /// Isothermal sound speed squared `R T/M` (J/kg).
+    c2_iso: f64,
+    bx: DomainBox,
+    cells: CellList,
+    list: NeighborList,
+    list_valid: bool,
+    x_build: Vec<[f64; 3]>,
+    skin: f64,
+    pk: PairKernel,
+    /// Outflow faces: (axis, upper, plane).
+    outflow: Vec<(usize, bool, f64)>,
+    jet: Option<Jet>,
+    cp: Coupling,
+    /// Velocity used for each neighbour in the viscous term (walls: no slip; outlets: Shepard).
+    vvis: Vec<[f64; 3]>,
+    rebuilds: u64,
+    s: State,
+}
+
+fn eos_pressure(model: EnergyModel, c2: f64, gamma: f64, rho_intr: f64, e: f64) -> f64 {
+    match model {
+        EnergyModel::Isothermal => c2 * rho_intr,
+        EnergyModel::Adiabatic => (gamma - 1.0) * rho_intr * e,
+    }
+}
+
+fn retain_by<T>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut i = 0;
+    v.retain(|_| {
+        let k = keep[i];
+        i += 1;
+        k
+    });
+}
+
+impl SphGas {
+    pub fn new(prm: SphGasParams) -> Result<SphGas, ParamError> {
+        let lay = validate(&prm)?;
+        let dx = prm.dx;
+        let h = GAS_H_OVER_DX * dx;
+        let kernel = CubicSpline::new(h);
+        let rho_amb = prm.ambient_density();
+        let m0 = rho_amb / kernel.lattice_sum(dx);
+        let c2_iso = GAS_CONSTANT * prm.temperature / prm.molar_mass;
+        let e_of_t = |t: f64| GAS_CONSTANT * t / (prm.molar_mass * (prm.gamma - 1.0));
+        let e_amb = e_of_t(prm.temperature);
+        let layers = prm.boundary_layers;
+        let jet = prm.nozzle.as_ref().map(|n| {
+            let c = n.center.unwrap_or([
+                0.5 * (prm.box_lo[0] + prm.box_hi[0]),
+                0.5 * (prm.box_lo[1] + prm.box_hi[1]),
+            ]);
+            let depth_y = n.depth.unwrap_or(prm.box_hi[1] - prm.box_lo[1]);
+            let rho = n.density.unwrap_or(rho_amb);
+            let t = n.temperature.unwrap_or(prm.temperature);
+            let e = e_of_t(t);
+            let p = match prm.energy {
+                EnergyModel::Isothermal => rho * GAS_CONSTANT * t / prm.molar_mass,
+                EnergyModel::Adiabatic => (prm.gamma - 1.0) * rho * e,
+            };
+            Jet {
+                exit_z: n.height.unwrap_or(prm.box_hi[2]),
+                lo: [c[0] - 0.5 * n.width, c[1] - 0.5 * depth_y],
+                hi: [c[0] + 0.5 * n.width, c[1] + 0.5 * depth_y],
+                velocity: n.velocity,
+                rho,
+                e,
+                p,
+                mass: m0 * rho / rho_amb,
+                start: n.start,
+                depth: layers as f64 * dx,
+            }
+        });
+        let in_jet_xy = |x: &[f64; 3], j: &Jet| {
+            x[0] >= j.lo[0] && x[0] < j.hi[0] && x[1] >= j.lo[1] && x[1] < j.hi[1]
+        };
+        let (mut x, mut kind, mut m) = (Vec::new(), Vec::new(), Vec::new());
+        let c = lay.cells;
+        for k in 0..c[2] {
+            for j in 0..c[1] {
+                for i in 0..c[0] {
+                    let p = [
+                        prm.box_lo[0] + (i as f64 + 0.5) * dx,
+                        prm.box_lo[1] + (j as f64 + 0.5) * dx,
+                        prm.box_lo[2] + (k as f64 + 0.5) * dx,
+                    ];
+                    if let Some(jt) = &jet {
+                        if in_jet_xy(&p, jt) && p[2] >= jt.exit_z && p[2] < jt.exit_z + jt.depth {
+                            continue;
+                        }
+                    }
+                    let eps = prm
+                        .porous
+                        .iter()
+                        .find(|r| (0..3).all(|a| p[a] >= r.lo[a] && p[a] < r.hi[a]))
+                        .map_or(1.0, |r| r.porosity);
+                    x.push(p);
+                    kind.push(FLUID);
+                    m.push(m0 * eps);
+                }
+            }
+        }
+        // Walls and outlets: lattice layers behind their faces (corners to the deepest face).
+        let mut faces: Vec<Wall> = Vec::new();
+        let mut face_kind = Vec::new();
+        for &(axis, upper) in &lay.walls {
+            faces.push(Wall {
+                axis,
+                upper,
+                plane: if upper {
+                    prm.box_hi[axis]
+                } else {
+                    prm.box_lo[axis]
+                },
+                velocity: [0.0; 3],
+            });
+            face_kind.push(WALL);
+        }
+        for &(axis, upper) in &lay.outflow {
+            faces.push(Wall {
+                axis,
+                upper,
+                plane: if upper {
+                    prm.box_hi[axis]
+                } else {
+                    prm.box_lo[axis]
+                },
+                velocity: [0.0; 3],
+            });
+            face_kind.push(OUTLET);
+        }
+        let bl = lattice(prm.box_lo, c, dx, layers, &faces);
+        for (i, p) in bl.positions.iter().enumerate() {
+            if let Some(jt) = &jet {
+                if in_jet_xy(p, jt) && p[2] >= jt.exit_z - 1e-12 {
+                    continue;
+                }
+            }
+            x.push(*p);
+            kind.push(face_kind[bl.wall[i] as usize]);
+            m.push(m0);
+        }
+        // Inlet buffer layers above the exit plane, on the lattice's x-y sites.
+        if let Some(jt) = &jet {
+            for k in 0..layers {
+                for j in 0..c[1] {
+                    for i in 0..c[0] {
+                        let p = [
+                            prm.box_lo[0] + (i as f64 + 0.5) * dx,
+                            prm.box_lo[1] + (j as f64 + 0.5) * dx,
+                            jt.exit_z + (k as f64 + 0.5) * dx,
+                        ];
+                        if in_jet_xy(&p, jt) {
+                            x.push(p);
+                            kind.push(INLET);
+                            m.push(jt.mass);
+                        }
+                    }
+                }
+            }
+        }
+        let n = x.len();
+        let mut lo = prm.box_lo;
+        let mut hi = prm.box_hi;
+        let ext = (layers as f64 + 1.0) * dx;
+        for k in 0..3 {
+            if !prm.periodic[k] {
+                lo[k] -= ext;
+                hi[k] += ext;
+            }
+        }
+        let bx = DomainBox {
+            lo,
+            hi,
+            periodic: prm.periodic,
+        };
+        let skin = SKIN_OVER_DX * dx;
+        let cells = CellList::new(bx, kernel.support() + skin).map_err(|e| ParamError {
+            field: "dx",
+            msg: format!("neighbour search: {e}"),
+        })?;
+        let outflow = lay
+            .outflow
+            .iter()
+            .map(|&(a, u)| (a, u, if u { prm.box_hi[a] } else { prm.box_lo[a] }))
+            .collect();
+        let v0 = prm.velocity;
+        let v: Vec<[f64; 3]> = kind
+            .iter()
+            .map(|&k| if k == FLUID { v0 } else { [0.0; 3] })
+            .collect();
+        let e: Vec<f64> = kind
+            .iter()
+            .map(|&k| {
+                if k == INLET {
+                    jet.map_or(e_amb, |j| j.e)
+                } else {
+                    e_amb
+                }
+            })
+            .collect();
+        let s = State {
+            t: Time::ZERO,
+            steps: 0,
+            x,
+            v,
+            a: vec![[0.0; 3]; n],
+            rho: vec![rho_amb; n],
+            p: vec![prm.pressure; n],
+            e,
+            de: vec![0.0; n],
+            m,
+            kind,
+            ids: (0..n as u64).collect(),
+            next_id: n as u64,
+            impulse: vec![[0.0; 3]; n],
+            dt_stable: 0.0,
+            removed: 0,
+            injected: 0,
+            mass_out: 0.0,
+            mass_in: 0.0,
+        };
+        let mut me = SphGas {
+            dx,
+            h,
+            kernel,
+            w0: kernel.w(0.0),
+            m0,
+            rho_amb,
+            p_amb: prm.pressure,
+            e_amb,
+            c2_iso,
+            bx,
+            cells,
+            list: NeighborList::default(),
+            list_valid: false,
+            x_build: Vec::new(),
+            skin,
+            pk: PairKernel::default(),
+            outflow,
+            jet,
+            cp: Coupling::default(),
+            vvis: vec![[0.0; 3]; n],
+            rebuilds: 0,
+            prm,
+            s,
+        };
+        me.cp.clear(n);
+        // Porous fill regions start at their porosity (the coupler refines it from the grains).
+        for i in 0..n {
+            if me.s.kind[i] == FLUID {
+                me.cp.eps[i] = (me.s.m[i] / me.m0).max(MIN_POROSITY);
+            }
+        }
+        me.refresh_neighbors();
+        me.evaluate();
+        me.s.dt_stable = me.compute_stable_dt();
+        if !(me.s.dt_stable.is_finite() && me.s.dt_stable > 0.0) {
+            return Err(ParamError {
+                field: "dx",
+                msg: "the initial gas state has no finite stable step".into(),
+            });
+        }
+        Ok(me)
+    }
+
+    pub fn params(&self) -> &SphGasParams {
+        &self.prm
+    }
+    pub fn time(&self) -> Time {
+        self.s.t
+    }
+    pub fn steps(&self) -> u64 {
+        self.s.steps
+    }
+    pub fn positions(&self) -> &[[f64; 3]] {
+        &self.s.x
+    }
+    pub fn velocities(&self) -> &[[f64; 3]] {
+        &self.s.v
+    }
+    pub fn velocities_mut(&mut self) -> &mut [[f64; 3]] {
+        &mut self.s.v
+    }
+    pub fn densities(&self) -> &[f64] {
+        &self.s.rho
+    }
+    pub fn pressures(&self) -> &[f64] {
+        &self.s.p
+    }
+    pub fn masses(&self) -> &[f64] {
+        &self.s.m
+    }
+    pub fn kinds(&self) -> &[u8] {
+        &self.s.kind
+    }
+    pub fn stable_dt(&self) -> f64 {
+        self.s.dt_stable
+    }
+    pub fn smoothing_length(&self) -> f64 {
+        self.h
+    }
+    pub fn ambient_density(&self) -> f64 {
+        self.rho_amb
+    }
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+    /// Number of fluid particles.
+    pub fn n_fluid(&self) -> usize {
+        self.s.kind.iter().filter(|&&k| k == FLUID).count()
+    }
+    /// Mass that left through outflow faces and entered through the nozzle so far (kg).
+    pub fn mass_flux(&self) -> (f64, f64) {
+        (self.s.mass_out, self.s.mass_in)
+    }
+    /// Sound speed squared of particle `i` with respect to the gas density per mixture volume.
+    fn sound2(&self, i: usize) -> f64 {
+        match self.prm.energy {
+            EnergyModel::Isothermal => self.c2_iso / self.cp.eps.get(i).copied().unwrap_or(1.0),
+            EnergyModel::Adiabatic => self.prm.gamma * self.s.p[i] / self.s.rho[i],
+        }
+    }
+
+    /// Total momentum of the fluid particles (kg m/s), deterministic.
+    pub fn momentum(&self) -> [f64; 3] {
+        let (m, v, k) = (&self.s.m, &self.s.v, &self.s.kind);
+        let n = m.len();
+        [0, 1, 2].map(|c| {
+            grainflow_runtime::par::sum(n, |i| if k[i] == FLUID { m[i] * v[i][c] } else { 0.0 })
+        })
+    }
+
+    pub fn kinetic_energy(&self) -> f64 {
+        let (m, v, k) = (&self.s.m, &self.s.v, &self.s.kind);
+        grainflow_runtime::par::sum(m.len(), |i| {
+            if k[i] == FLUID {
+                0.5 * m[i] * (v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2])
+            } else {
+                0.0
+            }
+        })
+    }
+
+    fn refresh_neighbors(&mut self) {
+        let _s = tracing::trace_span!("gas_neighbors").entered();
+        self.cells.bin(&self.s.x);
+        self.list = NeighborList::build(&self.cells, &self.s.x, self.kernel.support() + self.skin);
+        self.x_build.clear();
+        self.x_build.extend_from_slice(&self.s.x);
+        self.list_valid = true;
+        self.rebuilds += 1;
+    }
+
+    fn maybe_refresh(&mut self) {
+        if self.list_valid && self.x_build.len() == self.s.x.len() {
+            let bx = self.bx;
+            let max2 = self
+                .s
+                .x
+                .par_iter()
+                .zip(self.x_build.par_iter())
+                .with_min_len(4096)
+                .map(|(a, b)| {
+                    let d = bx.separation(a, b);
+                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+                })
+                .reduce(
+                    || 0.0,
+                    |a: f64, b: f64| if a.is_nan() { a } else { a.max(b) },
+                );
+            let lim = 0.5 * self.skin;
+            if max2.is_nan() || max2 < lim * lim {
+                return;
+            }
+        }
+        self.refresh_neighbors();
+    }
+
+    /// Density, pressure, boundary states and the non-drag acceleration at the current state.
+    fn evaluate(&mut self) {
+        let _s = tracing::trace_span!("gas_evaluate").entered();
+        self.pk
+            .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
+        let n = self.s.x.len();
+        let (model, c2, gamma) = (self.prm.energy, self.c2_iso, self.prm.gamma);
+        // Density of fluid particles; inlets and outlets keep their prescribed state.
+        {
+            let (list, pk, m, kind, w0) = (&self.list, &self.pk, &self.s.m, &self.s.kind, self.w0);
+            let (eps, e) = (&self.cp.eps, &self.s.e);
+            self.s
+                .rho
+                .par_iter_mut()
+                .zip(self.s.p.par_iter_mut())
+                .enumerate()
+                .with_min_len(512)
+                .for_each(|(a, (rho, p))| {
+                    if kind[a] != FLUID {
+                        return;
+                    }
+                    let mut s = m[a] * w0;
+                    for en in list.range(a) {
+                        let w = pk.w[en];
+                        if w != 0.0 {
+                            s += m[list.indices[en] as usize] * w;
+                        }
+                    }
+                    *rho = s;
+                    *p = eos_pressure(model, c2, gamma, s / eps[a].max(MIN_POROSITY), e[a]);
+                });
+        }
+        // Walls (Adami) and outlets (ambient pressure, Shepard velocity); viscous velocities.
+        {
+            let (list, pk, kind, x, v, rho, p, e) = (
+                &self.list,
+                &self.pk,
+                &self.s.kind,
+                &self.s.x,
+                &self.s.v,
+                &self.s.rho,
+                &self.s.p,
+                &self.s.e,
+            );
+            let (g, bx, p_amb, rho_amb, e_amb) = (
+                self.prm.gravity,
+                self.bx,
+                self.p_amb,
+                self.rho_amb,
+                self.e_amb,
+            );
+            let states: Vec<(f64, f64, [f64; 3], f64)> = (0..n)
+                .into_par_iter()
+                .with_min_len(512)
+                .map(|b| {
+                    let k = kind[b];
+                    if k == FLUID || k == INLET {
+                        return (rho[b], p[b], v[b], e[b]);
+                    }
+                    let (mut sw, mut sp, mut sg, mut sv, mut se) = (0.0, 0.0, 0.0, [0.0; 3], 0.0);
+                    for en in list.range(b) {
+                        let w = pk.w[en];
+                        let f = list.indices[en] as usize;
+                        if w == 0.0 || kind[f] != FLUID {
+                            continue;
+                        }
+                        let d = bx.separation(&x[b], &x[f]);
+                        sw += w;
+                        sp += p[f] * w;
+                        sg += rho[f] * (g[0] * d[0] + g[1] * d[1] + g[2] * d[2]) * w;
+                        se += e[f] * w;
+                        for c in 0..3 {
+                            sv[c] += v[f][c] * w;
+                        }
+                    }
+                    if sw == 0.0 {
+                        return (rho_amb, p_amb, [0.0; 3], e_amb);
+                    }
+                    let vs = sv.map(|c| c / sw);
+                    if k == OUTLET {
+                        return (rho_amb, p_amb, vs, e_amb);
+                    }
+                    let pw = (sp + sg) / sw;
+                    let ew = se / sw;
+                    let rw = match model {
+                        EnergyModel::Isothermal => pw / c2,
+                        EnergyModel::Adiabatic => pw / ((gamma - 1.0) * ew),
+                    };
+                    (rw.max(1e-6 * rho_amb), pw, vs.map(|c| -c), ew)
+                })
+                .collect();
+            for (b, (r, pr, vv, ee)) in states.into_iter().enumerate() {
+                self.vvis[b] = vv;
+                if self.s.kind[b] == WALL || self.s.kind[b] == OUTLET {
+                    self.s.rho[b] = r;
+                    self.s.p[b] = pr;
+                    self.s.e[b] = ee;
+                    if self.s.kind[b] == WALL {
+                        // Next evaluation's density sum sees the wall at its own density.
+                        self.s.m[b] = self.m0 * r / self.rho_amb;
+                    }
+                }
+            }
+        }
+        // Accelerations and energy rates of fluid particles.
+        {
+            let (list, pk, kind, x, m, rho, p, vvis) = (
+                &self.list,
+                &self.pk,
+                &self.s.kind,
+                &self.s.x,
+                &self.s.m,
+                &self.s.rho,
+                &self.s.p,
+                &self.vvis,
+            );
+            let mu = self.prm.viscosity;
+            let av = self.prm.artificial_viscosity;
+            let (h, bx, g) = (self.h, self.bx, self.prm.gravity);
+            let eta2 = 0.01 * h * h;
+            let p_ref = self.p_amb;
+            let sound: Vec<f64> = (0..n)
+                .into_par_iter()
+                .with_min_len(4096)
+                .map(|i| self.sound2(i).max(0.0).sqrt())
+                .collect();
+            let adiabatic = model == EnergyModel::Adiabatic;
+            self.s
+                .a
+                .par_iter_mut()
+                .zip(self.s.de.par_iter_mut())
+                .enumerate()
+                .with_min_len(256)
+                .for_each(|(a, (acc, de))| {
+                    if kind[a] != FLUID {
+                        *acc = [0.0; 3];
+                        *de = 0.0;
+                        return;
+                    }
+                    let pa = (p[a] - p_ref) / (rho[a] * rho[a]);
+                    let va = vvis[a];
+                    let mut f = [0.0; 3];
+                    let (mut work, mut heat) = (0.0, 0.0);
+                    for en in list.range(a) {
+                        if pk.w[en] == 0.0 {
+                            continue;
+                        }
+                        let b = list.indices[en] as usize;
+                        let d = bx.separation(&x[a], &x[b]);
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        let fab = pk.f[en];
+                        let gw = [d[0] * fab, d[1] * fab, d[2] * fab];
+                        let vb = vvis[b];
+                        let vab = [va[0] - vb[0], va[1] - vb[1], va[2] - vb[2]];
+                        let vdotx = vab[0] * d[0] + vab[1] * d[1] + vab[2] * d[2];
+                        let mut pi = 0.0;
+                        if let Some(av) = av {
+                            if vdotx < 0.0 {
+                                let muab = h * vdotx / (r2 + eta2);
+                                let cbar = 0.5 * (sound[a] + sound[b]);
+                                let rbar = 0.5 * (rho[a] + rho[b]);
+                                pi = (-av.alpha * cbar * muab + av.beta * muab * muab) / rbar;
+                            }
+                        }
+                        let pp = pa + (p[b] - p_ref) / (rho[b] * rho[b]) + pi;
+                        let visc = m[b] * 2.0 * mu * r2 * fab / (rho[a] * rho[b] * (r2 + eta2));
+                        for c in 0..3 {
+                            f[c] += -m[b] * pp * gw[c] + visc * vab[c];
+                        }
+                        if adiabatic {
+                            // pdV work with the full pressure (the background cancels in momentum only).
+                            let vg = vab[0] * gw[0] + vab[1] * gw[1] + vab[2] * gw[2];
+                            work += m[b] * vg;
+                            heat += 0.5 * m[b] * pi * vg;
+                        }
+                    }
+                    *acc = [f[0] + g[0], f[1] + g[1], f[2] + g[2]];
+                    *de = if adiabatic {
+                        p[a] / (rho[a] * rho[a]) * work + heat
+                    } else {
+                        0.0
+                    };
+                });
+        }
+    }
+
+    fn compute_stable_dt(&self) -> f64 {
+        let (cfl, h) = (self.prm.cfl, self.h);
+        let mu = self.prm.viscosity;
+        let (alpha, beta) = self
+            .prm
+            .artificial_viscosity
+            .map_or((0.0, 0.0), |a| (a.alpha, a.beta));
+        let s = &self.s;
+        (0..s.x.len())
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|i| {
+                if s.kind[i] != FLUID {
+                    return f64::INFINITY;
+                }
+                let ok = s.x[i]
+                    .iter()
+                    .chain(&s.v[i])
+                    .chain(&s.a[i])
+                    .all(|c| c.is_finite())
+                    && s.rho[i].is_finite()
+                    && s.p[i].is_finite()
+                    && s.rho[i] > 0.0
+                    && s.p[i] >= 0.0;
+                if !ok {
+                    return f64::NAN;
+                }
+                let c = self.sound2(i).max(0.0).sqrt();
+                let vm = (s.v[i][0].powi(2) + s.v[i][1].powi(2) + s.v[i][2].powi(2)).sqrt();
+                let mut dt = cfl * h / (c + vm + 1.2 * (alpha * c + beta * vm));
+                let am = (s.a[i][0].powi(2) + s.a[i][1].powi(2) + s.a[i][2].powi(2)).sqrt();
+                if am > 0.0 {
+                    dt = dt.min(cfl * (h / am).sqrt());
+                }
+                if mu > 0.0 {
+                    dt = dt.min(0.125 * s.rho[i] * h * h / mu);
+                }
+                dt
+            })
+            .reduce(
+                || f64::INFINITY,
+                |a, b| {
+                    if a.is_nan() || b.is_nan() {
+                        f64::NAN
+                    } else {
+                        a.min(b)
+                    }
+                },
+            )
+    }
+
+    /// Half kick of every fluid particle: closed-form relaxation against its partner under the
+    /// acceleration `a + F/m` over `tau`; drag impulses summed.
+    fn half_kick(&mut self, tau: f64) {
+        let s = &mut self.s;
+        let cp = &mut self.cp;
+        let adiabatic = self.prm.energy == EnergyModel::Adiabatic;
+        s.v.par_iter_mut()
+            .zip(cp.partner_u.par_iter_mut())
+            .zip(s.impulse.par_iter_mut())
+            .zip(s.e.par_iter_mut())
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(i, (((v, u), imp), e))| {
+                if s.kind[i] != FLUID {
+                    return;
+                }
+                let m = s.m[i];
+                let f = cp.force[i];
+                let a = [
+                    s.a[i][0] + f[0] / m,
+                    s.a[i][1] + f[1] / m,
+                    s.a[i][2] + f[2] / m,
+                ];
+                let r = relax(*v, *u, a, cp.k[i], s.rho[i], cp.partner_rho[i], tau);
+                *v = r.v;
+                *u = r.u;
+                for c in 0..3 {
+                    imp[c] += m * r.dv_drag[c];
+                }
+                if adiabatic {
+                    *e += tau * s.de[i];
+                }
+            });
+    }
+
+    /// One kick–drift–kick step.
+    pub fn step(&mut self, dt: f64) -> Result<(), ActorError> {
+        let t0 = self.s.t.secs();
+        self.half_kick(0.5 * dt);
+        // Drift: fluid with v, inlet buffer with the jet velocity once the jet has started.
+        let jet_v = self
+            .jet
+            .map_or(0.0, |j| if t0 >= j.start { -j.velocity } else { 0.0 });
+        let bx = self.bx;
+        {
+            let s = &mut self.s;
+            s.x.par_iter_mut()
+                .zip(s.v.par_iter_mut())
+                .zip(s.kind.par_iter())
+                .with_min_len(4096)
+                .for_each(|((x, v), &k)| {
+                    if k == FLUID {
+                        for c in 0..3 {
+                            x[c] += dt * v[c];
+                        }
+                        bx.wrap(x);
+                    } else if k == INLET {
+                        *v = [0.0, 0.0, jet_v];
+                        x[2] += dt * jet_v;
+                    }
+                });
+        }
+        let changed = self.inflow_outflow();
+        if changed {
+            self.list_valid = false;
+        }
+        self.maybe_refresh();
+        self.evaluate();
+        self.half_kick(0.5 * dt);
+        self.s.steps += 1;
+        let dt_new = self.compute_stable_dt();
+        self.s.dt_stable = dt_new;
+        if dt_new.is_nan() {
+            return Err(ActorError::Unstable(format!(
+                "non-finite or negative gas state after step {} (Δt = {dt:.3e} s)",
+                self.s.steps
+            )));
+        }
+        if dt > CFL_BREACH_FACTOR * dt_new {
+            return Err(ActorError::Unstable(format!(
+                "gas CFL breach: step {dt:.3e} s exceeds {CFL_BREACH_FACTOR} × the stable step {dt_new:.3e} s"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Inlet buffer particles below the exit become fluid (a new buffer particle enters `depth`
+    /// above); fluid past an outflow face is removed. Returns whether the set changed.
+    fn inflow_outflow(&mut self) -> bool {
+        let mut changed = false;
+        if let Some(j) = self.jet {
+            let n = self.s.x.len();
+            for i in 0..n {
+                if self.s.kind[i] == INLET && self.s.x[i][2] < j.exit_z {
+                    self.s.kind[i] = FLUID;
+                    self.s.v[i] = [0.0, 0.0, -j.velocity];
+                    self.s.injected += 1;
+                    self.s.mass_in += self.s.m[i];
+                    let mut xn = self.s.x[i];
+                    xn[2] += j.depth;
+                    self.push_particle(xn, INLET, j.mass, j.rho, j.p, j.e, [0.0, 0.0, -j.velocity]);
+                    changed = true;
+                }
+            }
+        }
+        if !self.outflow.is_empty() {
+            let (kind, x) = (&self.s.kind, &self.s.x);
+            let keep: Vec<bool> = (0..x.len())
+                .map(|i| {
+                    kind[i] != FLUID
+                        || !self.outflow.iter().any(|&(a, up, plane)| {
+                            if up {
+                                x[i][a] >= plane
+                            } else {
+                                x[i][a] < plane
+                            }
+                        })
+                })
+                .collect();
+            let gone = keep.iter().filter(|k| !**k).count();
+            if gone > 0 {
+                let out: f64 = (0..keep.len())
+                    .filter(|&i| !keep[i])
+                    .map(|i| self.s.m[i])
+                    .sum();
+                self.s.mass_out += out;
+                self.s.removed += gone as u64;
+                self.compact(&keep);
+                changed = true;
+            }
+        }
+        changed
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn push_particle(
+        &mut self,
+        x: [f64; 3],
+        kind: u8,
+        m: f64,
+        rho: f64,
+        p: f64,
+        e: f64,
+        v: [f64; 3],
+    ) {
+        let s = &mut self.s;
+        s.x.push(x);
+        s.v.push(v);
+        s.a.push([0.0; 3]);
+        s.rho.push(rho);
+        s.p.push(p);
+        s.e.push(e);
+        s.de.push(0.0);
+        s.m.push(m);
+        s.kind.push(kind);
+        s.ids.push(s.next_id);
+        s.next_id += 1;
+        s.impulse.push([0.0; 3]);
+        self.vvis.push(v);
+        let n = s.x.len();
+        self.cp.resize(n);
+    }
+
+    fn compact(&mut self, keep: &[bool]) {
+        let s = &mut self.s;
+        retain_by(&mut s.x, keep);
+        retain_by(&mut s.v, keep);
+        retain_by(&mut s.a, keep);
+        retain_by(&mut s.rho, keep);
+        retain_by(&mut s.p, keep);
+        retain_by(&mut s.e, keep);
+        retain_by(&mut s.de, keep);
+        retain_by(&mut s.m, keep);
+        retain_by(&mut s.kind, keep);
+        retain_by(&mut s.ids, keep);
+        retain_by(&mut s.impulse, keep);
+        retain_by(&mut self.vvis, keep);
+        let cp = &mut self.cp;
+        retain_by(&mut cp.k, keep);
+        retain_by(&mut cp.partner_u, keep);
+        retain_by(&mut cp.partner_rho, keep);
+        retain_by(&mut cp.eps, keep);
+        retain_by(&mut cp.force, keep);
+    }
+
+    /// Indices of the fluid particles, in array order (the order of every per-particle port).
+    fn fluid_indices(&self) -> Vec<usize> {
+        (0..self.s.x.len())
+            .filter(|&i| self.s.kind[i] == FLUID)
+            .collect()
+    }
+
+    /// Reads the coupling inputs of a window (per fluid particle, in published order).
+    fn read_inputs(&mut self, inputs: &Inputs) -> Result<(), ActorError> {
+        let n = self.s.x.len();
+        let fl = self.fluid_indices();
+        let prev_eps = std::mem::take(&mut self.cp.eps);
+        self.cp.clear(n);
+        // Porosity persists when no coupler provides it (initial porous fill).
+        if prev_eps.len() == n {
+            self.cp.eps = prev_eps;
+        }
+        let scalar = |port: &str| -> Result<Option<Vec<f64>>, ActorError> {
+            match inputs.get(port).map(|f| &f.data) {
+                None => Ok(None),
+                Some(FieldData::ScalarOnParticles(v)) if v.len() == fl.len() => Ok(Some(v.clone())),
+                Some(FieldData::ScalarOnParticles(v)) => Err(ActorError::Fatal(format!(
+                    "input `{port}` has {} values for {} gas particles",
+                    v.len(),
+                    fl.len()
+                ))),
+                Some(_) => Err(ActorError::Fatal(format!(
+                    "input `{port}` has the wrong kind"
+                ))),
+            }
+        };
+        let vector = |port: &str| -> Result<Option<Vec<[f64; 3]>>, ActorError> {
+            match inputs.get(port).map(|f| &f.data) {
+                None => Ok(None),
+                Some(FieldData::VectorOnParticles(v)) if v.len() == fl.len() => Ok(Some(v.clone())),
+                Some(FieldData::VectorOnParticles(v)) => Err(ActorError::Fatal(format!(
+                    "input `{port}` has {} values for {} gas particles",
+                    v.len(),
+                    fl.len()
+                ))),
+                Some(_) => Err(ActorError::Fatal(format!(
+                    "input `{port}` has the wrong kind"
+                ))),
+            }
+        };
+        if let Some(k) = scalar("drag_coefficient")? {
+            for (j, &i) in fl.iter().enumerate() {
+                self.cp.k[i] = k[j];
+            }
+        }
+        if let Some(r) = scalar("partner_density")? {
+            for (j, &i) in fl.iter().enumerate() {
+                self.cp.partner_rho[i] = r[j];
+            }
+        }
+        if let Some(e) = scalar("porosity")? {
+            for (j, &i) in fl.iter().enumerate() {
+                self.cp.eps[i] = e[j].clamp(MIN_POROSITY, 1.0);
+            }
+        }
+        if let Some(u) = vector("partner_velocity")? {
+            for (j, &i) in fl.iter().enumerate() {
+                self.cp.partner_u[i] = u[j];
+            }
+        }
+        if let Some(f) = vector("force")? {
+            for (j, &i) in fl.iter().enumerate() {
+                self.cp.force[i] = f[j];
+            }
+        }
+        Ok(())
+    }
+
+    /// Crosses `[t, end]` with adaptive sub-steps: each is the stable step of the current state
+    /// in whole ticks, the last two share the remainder so none is tiny, and the last lands on
+    /// `end` (the same rule as the granular actor's; a function of the state alone, so a restored
+    /// window replays bit for bit). The jet front changes the stable step within a window.
+    pub fn run_to(&mut self, end: Time, inputs: &Inputs) -> Result<u64, ActorError> {
+        self.read_inputs(inputs)?;
+        // A new porosity changes the pressure: re-evaluate at the window start.
+        self.evaluate();
+        self.s.dt_stable = self.compute_stable_dt();
+        self.s.impulse.iter_mut().for_each(|j| *j = [0.0; 3]);
+        SubSteps::new(self.s.t, end, self.s.dt_stable).map_err(ActorError::Unstable)?;
+        let mut n = 0u64;
+        while self.s.t < end {
+            let dt = self.s.dt_stable;
+            if !(dt.is_finite() && dt > 0.0) {
+                return Err(ActorError::Unstable(format!("gas stable step is {dt} s")));
+            }
+            let step = Time::from_secs(dt).ticks().max(1);
+            let left = (end - self.s.t).ticks();
+            let ticks = if left <= step {
+                left
+            } else if left < 2 * step {
+                (left + 1) / 2
+            } else {
+                step
+            };
+            self.step(Time(ticks).secs())?;
+            self.s.t = self.s.t + Time(ticks);
+            n += 1;
+            if n > 100_000_000 {
+                return Err(ActorError::Unstable(
+                    "more than 1e8 gas sub-steps in one window".into(),
+                ));
+            }
+        }
+        Ok(n)
+    }
+
+    /// Shepard-interpolated fluid pressure at a point (Pa); 0 where no fluid is within 2h.
+    pub fn pressure_at(&self, x: &[f64; 3]) -> f64 {
+        let s = &self.s;
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..s.x.len() {
+            if s.kind[i] != FLUID {
+                continue;
+            }
+            let d = self.bx.separation(x, &s.x[i]);
+            let w = self
+                .kernel
+                .w((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+            if w > 0.0 {
+                let vol = s.m[i] / s.rho[i];
+                num += vol * s.p[i] * w;
+                den += vol * w;
+            }
+        }
+        if den > 0.0 {
+            num / den
+        } else {
+            0.0
+        }
+    }
+
+    pub(crate) fn ports_spec() -> Ports {
+        let sc = |n: &str, u: &str, d: &str| PortSpec::new(n, FieldKind::ScalarOnParticles, u, d);
+        let vc = |n: &str, u: &str, d: &str| PortSpec::new(n, FieldKind::VectorOnParticles, u, d);
+        let s = |n: &str, u: &str, d: &str| PortSpec::new(n, FieldKind::Scalar, u, d);
+        Ports {
+            produces: vec![
+                PortSpec::new(
+                    "particles",
+                    FieldKind::Particles,
+                    "m",
+                    "fluid gas particles: ids, positions, radii dx/2, velocities",
+                ),
+                sc(
+                    "density",
+                    "kg/m^3",
+                    "gas mass per mixture volume (summation)",
+                ),
+                sc("pressure", "Pa", "p of the equation of state at ρ/ε"),
+                sc("mass", "kg", "particle masses"),
+                sc("temperature", "K", "temperature"),
+                vc("velocity", "m/s", "fluid velocities"),
+                vc(
+                    "drag_impulse",
+                    "N s",
+                    "drag impulse on each fluid particle over the last window",
+                ),
+                PortSpec::new(
+                    "probe_pressure",
+                    FieldKind::Vector,
+                    "Pa",
+                    "pressure at the `probes` points (0 where no gas is within 2h)",
+                ),
+                PortSpec::new(
+                    "momentum",
+                    FieldKind::Vector,
+                    "kg m/s",
+                    "total fluid momentum",
+                ),
+                s("kinetic_energy", "J", "½ Σ m |v|² of the fluid"),
+                s("count", "1", "number of fluid particles"),
+                s("mass_out", "kg", "mass that left through outflow faces"),
+                s("mass_in", "kg", "mass injected by the nozzle"),
+            ],
+            consumes: vec![
+                sc(
+                    "drag_coefficient",
+                    "kg/(m^3 s)",
+                    "K of each fluid particle against its granular partner",
+                )
+                .optional(),
+                vc(
+                    "partner_velocity",
+                    "m/s",
+                    "granular velocity at each fluid particle",
+                )
+                .optional(),
+                sc(
+                    "partner_density",
+                    "kg/m^3",
+                    "granular bulk density at each fluid particle",
+                )
+                .optional(),
+                sc("porosity", "1", "ε at each fluid particle").optional(),
+                vc("force", "N", "external force on each fluid particle").optional(),
+            ],
+        }
+    }
+
+    fn fluid_scalar(&self, f: impl Fn(usize) -> f64) -> Vec<f64> {
+        self.fluid_indices().into_iter().map(f).collect()
+    }
+    fn fluid_vector(&self, f: impl Fn(usize) -> [f64; 3]) -> Vec<[f64; 3]> {
+        self.fluid_indices().into_iter().map(f).collect()
+    }
+}
+
+impl grainflow_runtime::Actor for SphGas {
+    fn ports(&self) -> Ports {
+        Self::ports_spec()
+    }
+
+    fn stable_step(&self) -> f64 {
+        self.s.dt_stable
+    }
+
+    fn advance(&mut self, w: &Window<'_>) -> Result<AdvanceReport, ActorError> {
+        let _s = tracing::debug_span!("sph_gas_advance").entered();
+        let substeps = self.run_to(w.end, w.inputs)?;
+        Ok(AdvanceReport { substeps })
+    }
+
+    fn publish(&mut self, port: &str, _now: Time) -> Result<Field, ActorError> {
+        let s = &self.s;
+        Ok(match port {
+            "particles" => {
+                let fl = self.fluid_indices();
+                Field::new(
+                    "m",
+                    FieldData::Particles(ParticleSet {
+                        dim: 3,
+                        ids: fl.iter().map(|&i| s.ids[i]).collect(),
+                        positions: fl.iter().map(|&i| s.x[i]).collect(),
+                        radii: vec![0.5 * self.dx; fl.len()],
+                        velocities: fl.iter().map(|&i| s.v[i]).collect(),
+                    }),
+                )
+            }
+            "density" => Field::new(
+                "kg/m^3",
+                FieldData::ScalarOnParticles(self.fluid_scalar(|i| s.rho[i])),
+            ),
+            "pressure" => Field::new(
+                "Pa",
+                FieldData::ScalarOnParticles(self.fluid_scalar(|i| s.p[i])),
+            ),
+            "mass" => Field::new(
+                "kg",
+                FieldData::ScalarOnParticles(self.fluid_scalar(|i| s.m[i])),
+            ),
+            "temperature" => {
+                let (model, t, mm, g) = (
+                    self.prm.energy,
+                    self.prm.temperature,
+                    self.prm.molar_mass,
+                    self.prm.gamma,
+                );
+                Field::new(
+                    "K",
+                    FieldData::ScalarOnParticles(self.fluid_scalar(|i| match model {
+                        EnergyModel::Isothermal => t,
+                        EnergyModel::Adiabatic => (g - 1.0) * s.e[i] * mm / GAS_CONSTANT,
+                    })),
+                )
+            }
+            "velocity" => Field::new(
+                "m/s",
+                FieldData::VectorOnParticles(self.fluid_vector(|i| s.v[i])),
+            ),
+            "drag_impulse" => Field::new(
+                "N s",
+                FieldData::VectorOnParticles(self.fluid_vector(|i| s.impulse[i])),
+            ),
+            "probe_pressure" => Field::new(
+                "Pa",
+                FieldData::Vector(
+                    self.prm
+                        .probes
+                        .iter()
+                        .map(|x| self.pressure_at(x))
+                        .collect(),
+                ),
+            ),
+            "momentum" => Field::new("kg m/s", FieldData::Vector(self.momentum().to_vec())),
+            "kinetic_energy" => Field::scalar("J", self.kinetic_energy()),
+            "count" => Field::scalar("1", self.n_fluid() as f64),
+            "mass_out" => Field::scalar("kg", s.mass_out),
+            "mass_in" => Field::scalar("kg", s.mass_in),
+            other => return Err(ActorError::Fatal(format!("sph_gas has no port `{other}`"))),
+        })
+    }
+
+    fn snapshot(&self) -> Result<Vec<u8>, ActorError> {
+        encode_state(&(&self.s, &self.cp.eps))
+    }
+
+    fn restore(&mut self, b: &[u8]) -> Result<(), ActorError> {
+        let (s, eps): (State, Vec<f64>) = decode_state(b)?;
+        let n = s.x.len();
+        let lens = [
+            s.v.len(),
+            s.a.len(),
+            s.rho.len(),
+            s.p.len(),
+            s.e.len(),
+            s.de.len(),
+            s.m.len(),
+            s.kind.len(),
+            s.ids.len(),
+            s.impulse.len(),
+            eps.len(),
+        ];
+        if lens.iter().any(|&l| l != n) {
+            return Err(ActorError::Fatal(
+                "snapshot is inconsistent with this actor".into(),
+            ));
+        }
+        self.s = s;
+        self.cp.clear(n);
+        self.cp.eps = eps;
+        self.vvis = self.s.v.clone();
+        self.refresh_neighbors();
+        self.pk
+            .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
+        Ok(())
+    }
+}

@@ -1,0 +1,43 @@
+//! The SPH gas actor `sph_gas` (issue 6, thesis ch. 6.2.2): an ideal gas (isothermal by default,
+//! adiabatic with an energy equation as an option) with Morris laminar viscosity, fixed-particle
+//! walls, a pressure outlet, a jet inlet and periodic axes, built on the shared SPH core
+//! (kernel, cell lists, per-pair kernel values, boundary lattice).
+//!
+//! The gas occupies the pores of a granular phase that it only sees through its inputs, handed in
+//! by the `drag` coupler per gas particle: the drag coefficient K, the granular partner's velocity
+//! and bulk density, the porosity ε and an external force (the reaction to the pore-pressure force
+//! on the grains). The stiff drag is integrated in closed form inside the gas sub-steps
+//! ([`relax`]), so the gas step is set by CFL and viscosity, never by the drag stopping time;
+//! the drag impulse of every gas particle over the window is published for the coupler to hand
+//! back to the grains. See [`actor`] for the equations.
+
+pub mod actor;
+pub mod params;
+pub mod relax;
+
+pub use actor::SphGas;
+pub use params::{SphGasParams, PARAMS};
+
+use grainflow_runtime::{ActorEntry, BuildCtx, ConfigError, Registry};
+
+fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn grainflow_runtime::Actor>, ConfigError> {
+    let p: SphGasParams = ctx.parse()?;
+    match SphGas::new(p) {
+        Ok(a) => Ok(Box::new(a)),
+        Err(e) => Err(ctx.error(e.field, e.msg)),
+    }
+}
+
+/// Registers kind `sph_gas`.
+pub fn register(reg: &mut Registry) {
+    reg.register_actor(ActorEntry {
+        kind: "sph_gas",
+        doc: "SPH ideal gas (isothermal or adiabatic), Morris viscosity, walls, outlet, jet inlet; stiff gas-grain drag integrated in closed form (ch. 6.2.2)",
+        params: PARAMS,
+        ports: SphGas::ports_spec,
+        build,
+    });
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,386 @@
+//! Parameters of the `sph_gas` actor (SI units), their documentation and validation.
+//!
+//! Defaults describe the Martian near-surface atmosphere of the plume scene (ch. 6.2.2): CO₂
+//! (M = 44.01 g/mol, γ = 1.29) at 600 Pa and 210 K, so ρ = p M / (R T) = 0.01512 kg/m³ and the
+//! isothermal sound speed `(R T / M)^½ = 199.4 m/s`; viscosity 10 µPa·s (thesis value).
+
+use crate::boundary::parse_face;
+use crate::params::{whole_cells, ParamError};
+use grainflow_runtime::ParamDoc;
+use serde::{Deserialize, Serialize};
+
+/// Universal gas constant (J mol⁻¹ K⁻¹).
+pub const GAS_CONSTANT: f64 = 8.314_462_618;
+
+/// Equation of state / energy model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum EnergyModel {
+    /// `p = ρ R T / M` at the fixed temperature `temperature` (no energy equation).
+    #[default]
+    Isothermal,
+    /// `p = (γ − 1) ρ u` with the SPH energy equation `du/dt = (p/ρ²) Σ m_b v_ab·∇W_ab`.
+    Adiabatic,
+}
+
+/// Monaghan artificial viscosity `Π_ab = (−α c̄ μ_ab + β μ_ab²)/ρ̄` on approaching pairs (off by
+/// default: the physical Morris viscosity is the model; this is an option for strong shocks).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArtificialViscosity {
+    pub alpha: f64,
+    #[serde(default)]
+    pub beta: f64,
+}
+
+/// A block of the initial gas lattice whose particles carry `porosity` times the ambient mass, so
+/// that the gas in the pores of a bed starts at the ambient (intrinsic) pressure.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PorousRegion {
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    pub porosity: f64,
+}
+
+/// A downward (−z) jet: particles are injected through the rectangle `width × depth` centred at
+/// `center` in the plane `z = height`, at `velocity`, `density` and `temperature`.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Nozzle {
+    /// Centre `[x, y]` of the exit (m), default the box centre.
+    #[serde(default)]
+    pub center: Option<[f64; 2]>,
+    /// Exit extent along x (m).
+    #[serde(default = "d_width")]
+    pub width: f64,
+    /// Exit extent along y (m), default the box's y length (a slot across a periodic y).
+    #[serde(default)]
+    pub depth: Option<f64>,
+    /// z of the exit plane (m), default the top of the box.
+    #[serde(default)]
+    pub height: Option<f64>,
+    /// Jet speed, downward (m/s).
+    #[serde(default = "d_jet")]
+    pub velocity: f64,
+    /// Jet density (kg/m³), default the ambient density.
+    #[serde(default)]
+    pub density: Option<f64>,
+    /// Jet temperature (K), default the ambient temperature.
+    #[serde(default)]
+    pub temperature: Option<f64>,
+    /// Time the jet starts (s).
+    #[serde(default)]
+    pub start: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphGasParams {
+    /// Lattice spacing (m); h = 1.2 dx.
+    pub dx: f64,
+    #[serde(default)]
+    pub box_lo: [f64; 3],
+    /// Upper corner (m); a whole number of dx from `box_lo` on every axis.
+    pub box_hi: [f64; 3],
+    #[serde(default)]
+    pub periodic: [bool; 3],
+    /// Faces with fixed wall particles; default every non-periodic face not in `outflow`.
+    #[serde(default)]
+    pub walls: Option<Vec<String>>,
+    /// Faces through which gas leaves (held at the ambient pressure).
+    #[serde(default)]
+    pub outflow: Vec<String>,
+    #[serde(default = "d_layers")]
+    pub boundary_layers: usize,
+    /// Ambient pressure (Pa) of the initial fill.
+    #[serde(default = "d_p")]
+    pub pressure: f64,
+    /// Ambient temperature (K).
+    #[serde(default = "d_t")]
+    pub temperature: f64,
+    /// Molar mass (kg/mol).
+    #[serde(default = "d_m")]
+    pub molar_mass: f64,
+    /// Ratio of specific heats (adiabatic model).
+    #[serde(default = "d_gamma")]
+    pub gamma: f64,
+    #[serde(default)]
+    pub energy: EnergyModel,
+    /// Dynamic viscosity μ_g (Pa s).
+    #[serde(default = "d_mu")]
+    pub viscosity: f64,
+    #[serde(default)]
+    pub artificial_viscosity: Option<ArtificialViscosity>,
+    #[serde(default)]
+    pub gravity: [f64; 3],
+    #[serde(default = "d_cfl")]
+    pub cfl: f64,
+    /// Initial velocity of the fill (m/s).
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub porous: Vec<PorousRegion>,
+    #[serde(default)]
+    pub nozzle: Option<Nozzle>,
+    /// Points where the port `probe_pressure` samples the pressure (m).
+    #[serde(default)]
+    pub probes: Vec<[f64; 3]>,
+}
+
+fn d_width() -> f64 {
+    0.05
+}
+fn d_jet() -> f64 {
+    100.0
+}
+fn d_layers() -> usize {
+    3
+}
+fn d_p() -> f64 {
+    600.0
+}
+fn d_t() -> f64 {
+    210.0
+}
+fn d_m() -> f64 {
+    0.04401
+}
+fn d_gamma() -> f64 {
+    1.29
+}
+fn d_mu() -> f64 {
+    1e-5
+}
+fn d_cfl() -> f64 {
+    0.25
+}
+
+impl SphGasParams {
+    /// All defaults in a box `[0, box_hi]`.
+    pub fn new(dx: f64, box_hi: [f64; 3]) -> SphGasParams {
+        SphGasParams {
+            dx,
+            box_lo: [0.0; 3],
+            box_hi,
+            periodic: [false; 3],
+            walls: None,
+            outflow: Vec::new(),
+            boundary_layers: d_layers(),
+            pressure: d_p(),
+            temperature: d_t(),
+            molar_mass: d_m(),
+            gamma: d_gamma(),
+            energy: EnergyModel::Isothermal,
+            viscosity: d_mu(),
+            artificial_viscosity: None,
+            gravity: [0.0; 3],
+            cfl: d_cfl(),
+            velocity: [0.0; 3],
+            porous: Vec::new(),
+            nozzle: None,
+            probes: Vec::new(),
+        }
+    }
+
+    /// Ambient density `p M / (R T)` (kg/m³).
+    pub fn ambient_density(&self) -> f64 {
+        self.pressure * self.molar_mass / (GAS_CONSTANT * self.temperature)
+    }
+}
+
+#[rustfmt::skip]
+pub const PARAMS: &[ParamDoc] = &[
+    ParamDoc { name: "dx", unit: "m", default: "required", doc: "lattice spacing of the initial fill; h = 1.2 dx" },
+    ParamDoc { name: "box_lo", unit: "m", default: "[0, 0, 0]", doc: "lower corner of the gas domain" },
+    ParamDoc { name: "box_hi", unit: "m", default: "required", doc: "upper corner; whole number of dx per axis" },
+    ParamDoc { name: "periodic", unit: "", default: "[false, false, false]", doc: "periodic axes" },
+    ParamDoc { name: "walls", unit: "", default: "non-periodic faces not in outflow", doc: "faces with fixed wall particles (x_lo ... z_hi), Adami pressure, no slip" },
+    ParamDoc { name: "outflow", unit: "", default: "[]", doc: "faces through which gas leaves (buffer held at the ambient pressure)" },
+    ParamDoc { name: "boundary_layers", unit: "1", default: "3", doc: "particle layers of walls and buffers" },
+    ParamDoc { name: "pressure", unit: "Pa", default: "600", doc: "ambient pressure (Mars)" },
+    ParamDoc { name: "temperature", unit: "K", default: "210", doc: "ambient temperature (Mars)" },
+    ParamDoc { name: "molar_mass", unit: "kg/mol", default: "0.04401", doc: "CO2" },
+    ParamDoc { name: "gamma", unit: "1", default: "1.29", doc: "ratio of specific heats (adiabatic model)" },
+    ParamDoc { name: "energy", unit: "", default: "isothermal", doc: "isothermal | adiabatic (SPH energy equation)" },
+    ParamDoc { name: "viscosity", unit: "Pa s", default: "1e-5", doc: "μ_g, Morris laminar viscosity" },
+    ParamDoc { name: "artificial_viscosity", unit: "", default: "none", doc: "{alpha, beta}: Monaghan artificial viscosity (option)" },
+    ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, 0]", doc: "body force on the gas" },
+    ParamDoc { name: "cfl", unit: "1", default: "0.25", doc: "Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, 0.125 ρh²/μ)" },
+    ParamDoc { name: "velocity", unit: "m/s", default: "[0, 0, 0]", doc: "initial velocity of the fill" },
+    ParamDoc { name: "porous", unit: "", default: "[]", doc: "[{lo, hi, porosity}]: fill blocks at porosity × the ambient mass (gas in a bed's pores)" },
+    ParamDoc { name: "nozzle", unit: "", default: "none", doc: "{center [x,y], width 0.05, depth (y length), height (box top), velocity 100, density (ambient), temperature (ambient), start 0}: downward jet" },
+    ParamDoc { name: "probes", unit: "m", default: "[]", doc: "points sampled by port probe_pressure" },
+];
+
+/// The validated geometry.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GasLayout {
+    pub cells: [usize; 3],
+    /// `(axis, upper)` of walls.
+    pub walls: Vec<(usize, bool)>,
+    /// `(axis, upper)` of outflow faces.
+    pub outflow: Vec<(usize, bool)>,
+}
+
+fn err(field: &'static str, msg: impl Into<String>) -> ParamError {
+    ParamError {
+        field,
+        msg: msg.into(),
+    }
+}
+
+fn pos(field: &'static str, v: f64, unit: &str) -> Result<(), ParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(err(
+            field,
+            format!("must be a positive number of {unit}; got {v}"),
+        ))
+    }
+}
+
+fn faces(field: &'static str, list: &[String]) -> Result<Vec<(usize, bool)>, ParamError> {
+    list.iter()
+        .map(|s| {
+            parse_face(s).ok_or_else(|| {
+                err(
+                    field,
+                    format!("unknown face `{s}`; use x_lo, x_hi, y_lo, y_hi, z_lo or z_hi"),
+                )
+            })
+        })
+        .collect()
+}
+
+/// Checks every parameter; returns the geometry.
+pub fn validate(p: &SphGasParams) -> Result<GasLayout, ParamError> {
+    pos("dx", p.dx, "m")?;
+    let mut cells = [0; 3];
+    for k in 0..3 {
+        cells[k] = whole_cells(p.box_hi[k] - p.box_lo[k], p.dx).ok_or_else(|| {
+            err(
+                "box_hi",
+                format!(
+                    "box length on axis {k} is {} m: must be a positive whole number of dx = {} m",
+                    p.box_hi[k] - p.box_lo[k],
+                    p.dx
+                ),
+            )
+        })?;
+    }
+    let total = cells.iter().product::<usize>();
+    if total > 5_000_000 {
+        return Err(err(
+            "dx",
+            format!("{total} gas particles; enlarge dx (at most 5e6)"),
+        ));
+    }
+    pos("pressure", p.pressure, "Pa")?;
+    pos("temperature", p.temperature, "K")?;
+    pos("molar_mass", p.molar_mass, "kg/mol")?;
+    if !(p.gamma.is_finite() && p.gamma > 1.0) {
+        return Err(err("gamma", format!("must exceed 1; got {}", p.gamma)));
+    }
+    if !(p.viscosity.is_finite() && p.viscosity >= 0.0) {
+        return Err(err(
+            "viscosity",
+            format!("must be zero or positive (Pa s); got {}", p.viscosity),
+        ));
+    }
+    if let Some(av) = p.artificial_viscosity {
+        if !(av.alpha.is_finite() && av.alpha >= 0.0 && av.beta.is_finite() && av.beta >= 0.0) {
+            return Err(err(
+                "artificial_viscosity",
+                "alpha and beta must be zero or positive",
+            ));
+        }
+    }
+    if !(p.cfl.is_finite() && p.cfl > 0.0 && p.cfl <= 1.0) {
+        return Err(err("cfl", format!("must lie in (0, 1]; got {}", p.cfl)));
+    }
+    if p.boundary_layers < 2 {
+        return Err(err(
+            "boundary_layers",
+            "at least 2 layers are needed to cover the kernel support 2h = 2.4 dx",
+        ));
+    }
+    if !p.gravity.iter().chain(&p.velocity).all(|x| x.is_finite()) {
+        return Err(err("gravity", "gravity and velocity must be finite"));
+    }
+    let outflow = faces("outflow", &p.outflow)?;
+    let walls = match &p.walls {
+        Some(w) => faces("walls", w)?,
+        None => (0..3)
+            .filter(|&k| !p.periodic[k])
+            .flat_map(|k| [(k, false), (k, true)])
+            .filter(|f| !outflow.contains(f))
+            .collect(),
+    };
+    for &(k, u) in walls.iter().chain(&outflow) {
+        if p.periodic[k] {
+            return Err(err(
+                if outflow.contains(&(k, u)) {
+                    "outflow"
+                } else {
+                    "walls"
+                },
+                format!("axis {k} is periodic: it has no faces"),
+            ));
+        }
+    }
+    if walls.iter().any(|f| outflow.contains(f)) {
+        return Err(err(
+            "outflow",
+            "a face cannot be both a wall and an outflow",
+        ));
+    }
+    for r in &p.porous {
+        if !(r.porosity > 0.0 && r.porosity <= 1.0) {
+            return Err(err(
+                "porous",
+                format!("porosity must lie in (0, 1]; got {}", r.porosity),
+            ));
+        }
+    }
+    if let Some(n) = &p.nozzle {
+        pos("nozzle", n.width, "m (width)")?;
+        pos("nozzle", n.velocity, "m/s (velocity)")?;
+        if let Some(d) = n.density {
+            pos("nozzle", d, "kg/m^3 (density)")?;
+        }
+        if let Some(t) = n.temperature {
+            pos("nozzle", t, "K (temperature)")?;
+        }
+        if let Some(d) = n.depth {
+            pos("nozzle", d, "m (depth)")?;
+        }
+        let z = n.height.unwrap_or(p.box_hi[2]);
+        if !(z > p.box_lo[2] && z <= p.box_hi[2]) {
+            return Err(err(
+                "nozzle",
+                format!(
+                    "height {z} m must lie in ({}, {}] m",
+                    p.box_lo[2], p.box_hi[2]
+                ),
+            ));
+        }
+        if walls.contains(&(2, true)) && n.height.is_none_or(|h| h >= p.box_hi[2]) {
+            return Err(err(
+                "nozzle",
+                "the nozzle exits through the top face, which is a wall; add z_hi to `outflow` or set nozzle.height below the top",
+            ));
+        }
+    }
+    for x in &p.probes {
+        if !x.iter().all(|c| c.is_finite()) {
+            return Err(err("probes", "probe points must be finite"));
+        }
+    }
+    Ok(GasLayout {
+        cells,
+        walls,
+        outflow,
+    })
+}

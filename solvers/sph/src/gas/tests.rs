@@ -1,0 +1,271 @@
+use super::actor::{SphGas, FLUID};
+use super::params::{ArtificialViscosity, EnergyModel, Nozzle, SphGasParams, GAS_CONSTANT};
+use grainflow_runtime::{Actor, Field, FieldData, Inputs, Time, Window};
+use std::sync::Arc;
+
+/// A gas with ρ = 1 kg/m³ and an isothermal sound speed of 50 m/s (M = 1 kg/mol, T = 300 K).
+fn slow_gas(dx: f64, hi: [f64; 3]) -> SphGasParams {
+    let mut p = SphGasParams::new(dx, hi);
+    p.molar_mass = 1.0;
+    p.temperature = 300.0;
+    p.pressure = GAS_CONSTANT * 300.0;
+    p
+}
+
+fn advance(a: &mut SphGas, t0: f64, t1: f64, inputs: &Inputs) -> u64 {
+    a.advance(&Window {
+        start: Time::from_secs(t0),
+        end: Time::from_secs(t1),
+        inputs,
+    })
+    .unwrap()
+    .substeps
+}
+
+fn max_speed(a: &SphGas) -> f64 {
+    a.velocities()
+        .iter()
+        .zip(a.kinds())
+        .filter(|(_, &k)| k == FLUID)
+        .map(|(v, _)| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
+        .fold(0.0, f64::max)
+}
+
+/// A uniform gas at rest, periodic in x and y between fixed walls in z (isothermal and
+/// adiabatic): after 200 steps no particle moves faster than 1e-9 of the sound speed and the
+/// pressure stays the ambient one to 1e-9.
+#[test]
+fn uniform_gas_at_rest_stays_at_rest() {
+    for energy in [EnergyModel::Isothermal, EnergyModel::Adiabatic] {
+        let mut p = slow_gas(0.01, [0.09, 0.09, 0.08]);
+        p.periodic = [true, true, false];
+        p.energy = energy;
+        let mut a = SphGas::new(p).unwrap();
+        let dt = a.stable_dt();
+        advance(&mut a, 0.0, 200.0 * dt, &Inputs::default());
+        let c = 50.0;
+        assert!(max_speed(&a) < 1e-9 * c, "{energy:?}: {}", max_speed(&a));
+        let pmax = a
+            .pressures()
+            .iter()
+            .zip(a.kinds())
+            .filter(|(_, &k)| k == FLUID)
+            .map(|(p, _)| (p / (GAS_CONSTANT * 300.0) - 1.0).abs())
+            .fold(0.0, f64::max);
+        assert!(pmax < 1e-9, "{energy:?}: {pmax}");
+    }
+}
+
+/// Shear decay: v_x = V sin(2π z/L) in a fully periodic box decays as exp(−ν k² t) (the
+/// closed-form solution of the Navier–Stokes equations for this mode), ν = μ/ρ. Measured at
+/// Δx = L/20, h = 1.3 Δx: amplitude ratio 0.97 % above the closed form after e^{-0.79}; tol 2 %.
+#[test]
+fn shear_wave_decays_at_the_viscous_rate() {
+    let l = 0.1;
+    let mut p = slow_gas(0.005, [l, 0.045, l]);
+    p.periodic = [true; 3];
+    p.viscosity = 0.01;
+    let mut a = SphGas::new(p).unwrap();
+    let k = 2.0 * std::f64::consts::PI / l;
+    let v0 = 0.1;
+    let mode = |a: &SphGas| {
+        let (mut num, mut den) = (0.0, 0.0);
+        for (i, x) in a.positions().iter().enumerate() {
+            if a.kinds()[i] == FLUID {
+                let s = (k * x[2]).sin();
+                num += a.velocities()[i][0] * s;
+                den += s * s;
+            }
+        }
+        num / den
+    };
+    for (i, x) in a.positions().to_vec().iter().enumerate() {
+        a.velocities_mut()[i] = [v0 * (k * x[2]).sin(), 0.0, 0.0];
+    }
+    let rho = a.ambient_density();
+    let t = 0.02;
+    advance(&mut a, 0.0, t, &Inputs::default());
+    let expected = (-0.01 / rho * k * k * t).exp();
+    let ratio = mode(&a) / v0;
+    let err = (ratio / expected - 1.0).abs();
+    eprintln!("shear decay: ratio {ratio} vs {expected}: error {err}");
+    assert!(err < 0.02, "ratio {ratio} vs {expected}: {err}");
+}
+
+/// Total momentum of a fully periodic box with random velocities (and artificial viscosity) is
+/// conserved to round-off: every pair force is antisymmetric.
+#[test]
+fn periodic_box_conserves_momentum() {
+    let mut p = slow_gas(0.01, [0.09, 0.09, 0.09]);
+    p.periodic = [true; 3];
+    p.viscosity = 0.01;
+    p.artificial_viscosity = Some(ArtificialViscosity {
+        alpha: 1.0,
+        beta: 2.0,
+    });
+    let mut a = SphGas::new(p).unwrap();
+    let mut seed = 3u64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    };
+    for v in a.velocities_mut() {
+        *v = [5.0 * rnd(), 5.0 * rnd(), 5.0 * rnd()];
+    }
+    let p0 = a.momentum();
+    let scale: f64 = a
+        .velocities()
+        .iter()
+        .zip(a.masses())
+        .map(|(v, m)| m * (v[0].abs() + v[1].abs() + v[2].abs()))
+        .sum();
+    advance(&mut a, 0.0, 1e-3, &Inputs::default());
+    let p1 = a.momentum();
+    for c in 0..3 {
+        assert!(
+            (p1[c] - p0[c]).abs() < 1e-13 * scale,
+            "component {c}: {} -> {} (scale {scale})",
+            p0[c],
+            p1[c]
+        );
+    }
+    assert!(max_speed(&a) > 0.5, "the test must move the gas");
+}
+
+fn scalar_field(v: Vec<f64>) -> Arc<Field> {
+    Arc::new(Field::new("1", FieldData::ScalarOnParticles(v)))
+}
+fn vector_field(v: Vec<[f64; 3]>) -> Arc<Field> {
+    Arc::new(Field::new("1", FieldData::VectorOnParticles(v)))
+}
+
+/// DUSTYBOX inside the gas actor with a frozen partner: a uniform periodic gas with slip Δv₀ to
+/// its partner (ρ_s = ρ_g) relaxes as Δv₀ exp(−t/t_s) whatever the ratio of t_s to the step
+/// (here 100× below and 10× above it); the gas velocity matches the closed form to 1e-10 and the
+/// published drag impulse equals the gas momentum change.
+#[test]
+fn dustybox_in_the_actor_is_exact_for_any_stopping_time() {
+    for ratio in [0.01, 10.0] {
+        let mut p = slow_gas(0.01, [0.09, 0.09, 0.09]);
+        p.periodic = [true; 3];
+        p.velocity = [1.0, 0.0, 0.0];
+        let mut a = SphGas::new(p).unwrap();
+        let dt = a.stable_dt();
+        let rho_g = a.ambient_density();
+        let rho_s = rho_g;
+        let ts = ratio * dt;
+        let k = rho_g * rho_s / (ts * (rho_g + rho_s));
+        let n = a.n_fluid();
+        let mut inputs = Inputs::default();
+        inputs.set("drag_coefficient", scalar_field(vec![k; n]));
+        inputs.set("partner_density", scalar_field(vec![rho_s; n]));
+        inputs.set("partner_velocity", vector_field(vec![[0.0; 3]; n]));
+        let t = 20.0 * dt.max(ts);
+        let m0 = a.momentum()[0];
+        advance(&mut a, 0.0, t, &inputs);
+        let v = a.velocities()[0][0];
+        // v = V + ρ_s/(ρ_g+ρ_s) Δv₀ e^{−t/t_s}, V = ρ_g/(ρ_g+ρ_s) · 1.
+        let expected = 0.5 + 0.5 * (-t / ts).exp();
+        assert!(
+            (v - expected).abs() < 1e-10,
+            "t_s/dt = {ratio}: {v} vs {expected}"
+        );
+        let imp = match a.publish("drag_impulse", a.time()).unwrap().data {
+            FieldData::VectorOnParticles(j) => j.iter().map(|j| j[0]).sum::<f64>(),
+            _ => unreachable!(),
+        };
+        let dp = a.momentum()[0] - m0;
+        assert!((imp - dp).abs() < 1e-12 * m0.abs(), "{imp} vs {dp}");
+    }
+}
+
+/// Snapshot and restore continue bit for bit (jet, outflow, walls).
+#[test]
+fn restore_continues_bit_for_bit() {
+    let mut p = slow_gas(0.01, [0.09, 0.09, 0.08]);
+    p.periodic = [true, true, false];
+    p.outflow = vec!["z_hi".into()];
+    p.nozzle = Some(Nozzle {
+        center: None,
+        width: 0.03,
+        depth: None,
+        height: None,
+        velocity: 20.0,
+        density: None,
+        temperature: None,
+        start: 0.0,
+    });
+    let mut a = SphGas::new(p.clone()).unwrap();
+    let dt = a.stable_dt();
+    let none = Inputs::default();
+    advance(&mut a, 0.0, 20.0 * dt, &none);
+    let snap = a.snapshot().unwrap();
+    advance(&mut a, 20.0 * dt, 60.0 * dt, &none);
+    let x1 = a.positions().to_vec();
+    let mut b = SphGas::new(p).unwrap();
+    b.restore(&snap).unwrap();
+    advance(&mut b, 20.0 * dt, 60.0 * dt, &none);
+    assert_eq!(x1, b.positions());
+    assert_eq!(a.velocities(), b.velocities());
+}
+
+/// The nozzle injects ρ_j v A per unit time: the injected mass after t matches ρ_j v w d t to
+/// within one layer of particles (w d dx ρ_j).
+#[test]
+fn nozzle_injects_the_prescribed_mass_flux() {
+    let mut p = slow_gas(0.01, [0.1, 0.09, 0.1]);
+    p.periodic = [true, true, false];
+    p.outflow = vec!["z_hi".into()];
+    let (w, v) = (0.04, 10.0);
+    p.nozzle = Some(Nozzle {
+        center: None,
+        width: w,
+        depth: None,
+        height: None,
+        velocity: v,
+        density: Some(2.0),
+        temperature: None,
+        start: 0.0,
+    });
+    let mut a = SphGas::new(p).unwrap();
+    let t = 0.01;
+    advance(&mut a, 0.0, t, &Inputs::default());
+    let (_, m_in) = a.mass_flux();
+    // The inlet lattice has the ambient lattice's particle masses scaled by ρ_j/ρ_amb.
+    let rho_j = 2.0;
+    let expected = rho_j * v * w * 0.09 * t;
+    let layer = rho_j * w * 0.09 * 0.01;
+    assert!(
+        (m_in - expected).abs() <= layer * 1.0001,
+        "{m_in} vs {expected} (layer {layer})"
+    );
+    assert!(m_in > 0.5 * expected);
+}
+
+/// Bad parameters name their field.
+#[test]
+fn bad_parameters_are_named() {
+    let mut p = SphGasParams::new(0.01, [0.055, 0.05, 0.05]);
+    assert_eq!(SphGas::new(p.clone()).err().unwrap().field, "box_hi");
+    p.box_hi = [0.05; 3];
+    p.outflow = vec!["top".into()];
+    assert_eq!(SphGas::new(p.clone()).err().unwrap().field, "outflow");
+    p.outflow = vec![];
+    p.viscosity = -1.0;
+    assert_eq!(SphGas::new(p.clone()).err().unwrap().field, "viscosity");
+    p.viscosity = 1e-5;
+    p.nozzle = Some(Nozzle {
+        center: None,
+        width: 0.01,
+        depth: None,
+        height: None,
+        velocity: 10.0,
+        density: None,
+        temperature: None,
+        start: 0.0,
+    });
+    // The top is a wall by default: the nozzle cannot exit through it.
+    assert_eq!(SphGas::new(p).err().unwrap().field, "nozzle");
+}
