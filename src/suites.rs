@@ -24,6 +24,7 @@ pub fn suite_names() -> Vec<&'static str> {
     }
     if cfg!(feature = "sph") {
         v.push("sph");
+        v.push("gas");
     }
     v
 }
@@ -38,6 +39,8 @@ pub fn validate(suite: &str, quick: bool) -> Result<Vec<CheckLine>, String> {
         "gem" => Ok(grainflow_gem::validation(quick)),
         #[cfg(feature = "sph")]
         "sph" => Ok(grainflow_sph::validation(quick)),
+        #[cfg(feature = "sph")]
+        "gas" => gas::suite(quick),
         other => Err(format!(
             "no validation suite `{other}`; suites: {}",
             suite_names().join(", ")
@@ -66,6 +69,8 @@ pub fn bench(suite: &str, quick: bool) -> Result<Vec<BenchLine>, String> {
         }
         #[cfg(feature = "sph")]
         "sph" => Ok(grainflow_sph::bench(quick)),
+        #[cfg(feature = "sph")]
+        "gas" => gas::bench(quick),
         other => Err(format!(
             "no benchmark suite `{other}`; suites: {}",
             suite_names().join(", ")
@@ -445,4 +450,353 @@ fn runtime_bench(quick: bool) -> Vec<BenchLine> {
 
 fn rayon_threads() -> usize {
     grainflow_runtime::par::threads()
+}
+
+/// `grainflow validate gas` / `bench gas`: the SPH gas actor and the gas–grain `drag` coupler
+/// (issue 6), on the scenes `scenarios/gas_*.yaml` run by the scheduler and read back from their
+/// output files.
+///
+/// 1. DUSTYBOX (`gas_dustybox`): slip `v̄_g − v̄_s` against `Δv₀ exp(−t/t_s)` and the centre-of-mass
+///    velocity, every window, for `t_s` 100× below and 10× above the window (the gas takes 4
+///    sub-steps per window). The grains' momentum counts the drag impulse still in flight
+///    (handed to them over the next window); the slip of the grains' own velocity, one window
+///    late, is reported as `*_lagged` (information, not a check).
+/// 2. Darcy (`gas_darcy`): pressure gradient fitted to three probes inside a fixed bed against
+///    `μ_g q/k`, `q = ρ_j v_in/ρ_gas` (steady mass flux over the local intrinsic density), tol 2 %.
+/// 3. Fluidisation (`gas_fluidisation`): pressure drop across the bed (probes above and below)
+///    when it first leaves its floor, against `(1 − ε)(ρ_grain − ρ_g) g H`, tol 5 %.
+/// 4. Momentum (`gas_momentum`): gas + grains + in-flight momentum, largest change between
+///    consecutive exchanges relative to the initial momentum, ≤ 1e-12.
+/// 5. Extremes (`gas_jet_bed` with overrides): k = 1e-12 m², jet 300 m/s, bare substrate, grains
+///    at the switch porosity: each run ends normally or with an instability diagnostic, and
+///    publishes only finite numbers (the scheduler rejects a NaN as an instability).
+#[cfg(feature = "sph")]
+pub mod gas {
+    use super::{line, scratch_dir, to_file};
+    use crate::{registry, run_scene};
+    use grainflow_runtime::config::scene::Scene;
+    use grainflow_runtime::scheduler::RunSummary;
+    use grainflow_runtime::{BenchLine, CheckLine, ErrorKind};
+    use std::path::{Path, PathBuf};
+    use std::time::Instant;
+
+    pub const DUSTYBOX: &str = include_str!("../scenarios/gas_dustybox.yaml");
+    pub const DARCY: &str = include_str!("../scenarios/gas_darcy.yaml");
+    pub const FLUIDISATION: &str = include_str!("../scenarios/gas_fluidisation.yaml");
+    pub const MOMENTUM: &str = include_str!("../scenarios/gas_momentum.yaml");
+    pub const JET_BED: &str = include_str!("../scenarios/gas_jet_bed.yaml");
+
+    /// Runs a scene text with overrides, writing `out` when given.
+    pub fn run_text(
+        text: &str,
+        name: &str,
+        overrides: &[String],
+        out: Option<&Path>,
+    ) -> Result<RunSummary, String> {
+        let scene = Scene::from_yaml(text, &format!("scenarios/{name}.yaml"), overrides)
+            .map_err(|e| e.to_string())?;
+        let opts = out.map(to_file).unwrap_or_default();
+        run_scene(scene, &registry(), Path::new("."), &opts).map_err(|e| e.to_string())
+    }
+
+    /// A dataset of a run file as rows (frames) of `cols` numbers.
+    pub fn read_rows(path: &Path, name: &str) -> Result<Vec<Vec<f64>>, String> {
+        let f = hdf5::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let ds = f.dataset(name).map_err(|e| format!("{name}: {e}"))?;
+        let shape = ds.shape();
+        let data: Vec<f64> = ds.read_raw().map_err(|e| format!("{name}: {e}"))?;
+        let cols = if shape.len() > 1 { shape[1] } else { 1 };
+        Ok(data.chunks(cols.max(1)).map(|c| c.to_vec()).collect())
+    }
+
+    fn out_file(tag: &str) -> PathBuf {
+        scratch_dir("gas").join(format!("{tag}.h5"))
+    }
+
+    /// DUSTYBOX result: largest slip error over the frames relative to Δv₀, largest change of the
+    /// centre-of-mass velocity, the same slip error with the grains' own (lagged) velocity, and
+    /// t_s / window.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Dustybox {
+        pub slip_error: f64,
+        pub com_error: f64,
+        pub lagged_error: f64,
+        pub ts_over_window: f64,
+    }
+
+    /// Runs DUSTYBOX with drag coefficient `k` for `end` seconds.
+    pub fn dustybox(k: f64, end: f64) -> Result<Dustybox, String> {
+        let out = out_file(&format!("dustybox_{k}"));
+        let o = vec![
+            format!("couplers[0].params.constant_coefficient={k}"),
+            format!("schedule.end_time={end}"),
+        ];
+        let s = run_text(DUSTYBOX, "gas_dustybox", &o, Some(&out))?;
+        let window = 2.5e-4;
+        let t = read_rows(&out, "time")?;
+        let pg = read_rows(&out, "gas/momentum")?;
+        let ps = read_rows(&out, "grains/momentum")?;
+        let pf = read_rows(&out, "drag/inflight_momentum")?;
+        let mg = read_rows(&out, "gas/total_mass")?;
+        let ms = read_rows(&out, "grains/total_mass")?;
+        let (m_g, m_s) = (mg[0][0], ms[0][0]);
+        // The phase densities of the discrete system: the gas's summation density (1 kg/m³ on the
+        // lattice) and the grains' mass over the gas particles' volume V = Σ m_g/ρ_g = M_g/ρ_g
+        // (the volume the gas SPH discretises; the box volume differs from it by the kernel's
+        // lattice quadrature).
+        let rho_g = 1.0;
+        let rho_s = m_s * rho_g / m_g;
+        tracing::info!("dustybox: M_s/M_g = {:.9}", m_s / m_g);
+        let ts = rho_g * rho_s / (k * (rho_g + rho_s));
+        let dv0 = pg[0][0] / m_g - ps[0][0] / m_s;
+        let com0 = (pg[0][0] + ps[0][0]) / (m_g + m_s);
+        let (mut slip_e, mut com_e, mut lag_e) = (0.0f64, 0.0f64, 0.0f64);
+        for i in 0..t.len() {
+            let exact = dv0 * (-t[i][0] / ts).exp();
+            let slip = pg[i][0] / m_g - (ps[i][0] + pf[i][0]) / m_s;
+            let lagged = pg[i][0] / m_g - ps[i][0] / m_s;
+            slip_e = slip_e.max((slip - exact).abs() / dv0.abs());
+            lag_e = lag_e.max((lagged - exact).abs() / dv0.abs());
+            let com = (pg[i][0] + ps[i][0] + pf[i][0]) / (m_g + m_s);
+            com_e = com_e.max((com - com0).abs() / com0.abs());
+        }
+        if s.windows == 0 {
+            return Err("no windows".into());
+        }
+        Ok(Dustybox {
+            slip_error: slip_e,
+            com_error: com_e,
+            lagged_error: lag_e,
+            ts_over_window: ts / window,
+        })
+    }
+
+    /// Largest change of total momentum (gas + grains + in flight) between consecutive exchanges,
+    /// relative to the initial total momentum.
+    pub fn momentum_drift(end: f64) -> Result<(f64, f64), String> {
+        let out = out_file("momentum");
+        let s = run_text(
+            MOMENTUM,
+            "gas_momentum",
+            &[format!("schedule.end_time={end}")],
+            Some(&out),
+        )?;
+        let pg = read_rows(&out, "gas/momentum")?;
+        let ps = read_rows(&out, "grains/momentum")?;
+        let pf = read_rows(&out, "drag/inflight_momentum")?;
+        let total = |i: usize| [0, 1, 2].map(|c| pg[i][c] + ps[i][c] + pf[i][c]);
+        let p0 = total(0);
+        let norm = (p0[0] * p0[0] + p0[1] * p0[1] + p0[2] * p0[2]).sqrt();
+        let mut worst = 0.0f64;
+        for i in 1..pg.len() {
+            let (a, b) = (total(i - 1), total(i));
+            let d = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt();
+            worst = worst.max(d / norm);
+        }
+        // How much momentum the grains took: the check must exercise the coupling.
+        let grains = (ps[ps.len() - 1][0].powi(2)
+            + ps[ps.len() - 1][1].powi(2)
+            + ps[ps.len() - 1][2].powi(2))
+        .sqrt()
+            / norm;
+        let _ = s;
+        Ok((worst, grains))
+    }
+
+    /// Darcy: (fitted −dp/dz, μ q / k) at the end of the run.
+    pub fn darcy(end: f64) -> Result<(f64, f64), String> {
+        let out = out_file("darcy");
+        run_text(
+            DARCY,
+            "gas_darcy",
+            &[format!("schedule.end_time={end}")],
+            Some(&out),
+        )?;
+        let pr = read_rows(&out, "gas/probe_pressure")?;
+        let last = &pr[pr.len() - 1];
+        let z = [0.015, 0.025, 0.035];
+        let zm = z.iter().sum::<f64>() / 3.0;
+        let pm = last.iter().sum::<f64>() / 3.0;
+        let slope = z
+            .iter()
+            .zip(last)
+            .map(|(z, p)| (z - zm) * (p - pm))
+            .sum::<f64>()
+            / z.iter().map(|z| (z - zm).powi(2)).sum::<f64>();
+        // Scene values: μ = 1e-5 Pa s, k = 2e-10 m², ρ_j v_in = 1 · 0.01 kg m⁻² s⁻¹, c² = R T/M.
+        let c2 = 8.314_462_618 * 300.0 / 1.0;
+        let rho_i = pm / c2;
+        let q = 1.0 * 0.01 / rho_i;
+        Ok((-slope, 1e-5 * q / 2e-10))
+    }
+
+    /// Fluidisation: (pressure drop across the bed at lift-off, weight per area).
+    pub fn fluidisation(end: f64) -> Result<(f64, f64), String> {
+        let out = out_file("fluidisation");
+        run_text(
+            FLUIDISATION,
+            "gas_fluidisation",
+            &[format!("schedule.end_time={end}")],
+            Some(&out),
+        )?;
+        let pr = read_rows(&out, "gas/probe_pressure")?;
+        let lift = read_rows(&out, "grains/lift")?;
+        let i = lift
+            .iter()
+            .position(|l| l[0] > 0.0)
+            .ok_or("the bed never left its floor")?;
+        // The frame before lift-off holds the pressure drop that first exceeded the weight.
+        let dp = pr[i][0] - pr[i][1];
+        let (eps, rho_grain, rho_g, g, h) = (0.36, 2500.0, 1.0, 1.0, 0.04);
+        Ok((dp, (1.0 - eps) * (rho_grain - rho_g) * g * h))
+    }
+
+    /// The extreme cases: name and whether the run ended cleanly (`Ok`) or with an instability
+    /// diagnostic (`Err` holding it). Any other error (a panic, a NaN that got through) is a
+    /// failure.
+    pub fn extremes(end: f64) -> Vec<(&'static str, Result<String, String>)> {
+        let cases: [(&str, &[&str]); 4] = [
+            ("k_1e-12", &["couplers[0].params.permeability=1.0e-12"]),
+            ("jet_300", &["actors[0].params.nozzle.velocity=300.0"]),
+            (
+                "bare_substrate",
+                &["actors[1].params.hi=[0.2, 0.045, 0.0]", "actors[0].params.porous=[]"],
+            ),
+            (
+                "switch_porosity",
+                &[
+                    "actors[1].params.bulk_density=1550.0",
+                    "actors[0].params.porous=[{lo: [0, 0, 0], hi: [0.2, 0.045, 0.06], porosity: 0.38}]",
+                ],
+            ),
+        ];
+        cases
+            .iter()
+            .map(|(name, o)| {
+                let mut ov: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+                ov.push(format!("schedule.end_time={end}"));
+                let r = match run_text(JET_BED, "gas_jet_bed", &ov, None) {
+                    Ok(s) => Ok(format!(
+                        "ran to {:.3e} s in {} windows",
+                        s.end_time, s.windows
+                    )),
+                    Err(e) if e.contains("unstable") => Err(e),
+                    Err(e) => Err(format!("FAILED: {e}")),
+                };
+                (*name, r)
+            })
+            .collect()
+    }
+
+    pub fn suite(quick: bool) -> Result<Vec<CheckLine>, String> {
+        let mut v = Vec::new();
+        for (tag, k, end) in [("stiff", 2.0e5, 2.5e-3), ("soft", 200.0, 1.25e-2)] {
+            let t0 = Instant::now();
+            let d = dustybox(k, end)?;
+            tracing::info!("dustybox {tag}: t_s/window = {:.3e}", d.ts_over_window);
+            v.push(line(
+                &format!("gas_dustybox_{tag}_slip"),
+                d.slip_error,
+                0.0,
+                1e-3,
+                ErrorKind::AtMost,
+                t0,
+            ));
+            v.push(line(
+                &format!("gas_dustybox_{tag}_com"),
+                d.com_error,
+                0.0,
+                1e-3,
+                ErrorKind::AtMost,
+                t0,
+            ));
+            tracing::info!(
+                "dustybox {tag}: slip error of the grains' own (lagged) velocity {:.3e}",
+                d.lagged_error
+            );
+        }
+        let t0 = Instant::now();
+        let (drift, took) = momentum_drift(5e-3)?;
+        tracing::info!("momentum box: grains took {took:.3e} of the initial momentum");
+        v.push(line(
+            "gas_momentum_per_window",
+            drift,
+            0.0,
+            1e-12,
+            ErrorKind::AtMost,
+            t0,
+        ));
+        if !quick {
+            let t0 = Instant::now();
+            let (m, r) = darcy(0.15)?;
+            v.push(line(
+                "gas_darcy_pressure_gradient",
+                m,
+                r,
+                0.02,
+                ErrorKind::Relative,
+                t0,
+            ));
+            let t0 = Instant::now();
+            let (m, r) = fluidisation(0.12)?;
+            v.push(line(
+                "gas_fluidisation_dp",
+                m,
+                r,
+                0.05,
+                ErrorKind::Relative,
+                t0,
+            ));
+            for (name, r) in extremes(3e-3) {
+                let t0 = Instant::now();
+                match &r {
+                    Ok(m) => tracing::info!("extreme {name}: {m}"),
+                    Err(e) => tracing::info!("extreme {name}: {e}"),
+                }
+                let failed = matches!(&r, Err(e) if e.starts_with("FAILED"));
+                v.push(line(
+                    &format!("gas_extreme_{name}"),
+                    if failed { 1.0 } else { 0.0 },
+                    0.0,
+                    0.0,
+                    ErrorKind::AtMost,
+                    t0,
+                ));
+            }
+        }
+        Ok(v)
+    }
+
+    /// `bench gas`: the jet-on-bed scene, windows/s and gas particle-steps/s, share of time in
+    /// the coupler (the scheduler's exchange).
+    pub fn bench(quick: bool) -> Result<Vec<BenchLine>, String> {
+        let end = if quick { 5e-4 } else { 2e-3 };
+        let t0 = Instant::now();
+        let s = run_text(
+            JET_BED,
+            "gas_jet_bed",
+            &[format!("schedule.end_time={end}")],
+            None,
+        )?;
+        let wall = t0.elapsed().as_secs_f64();
+        let gas = s.actors.iter().find(|a| a.name == "gas");
+        let steps = gas.map_or(0, |a| a.substeps);
+        Ok(vec![BenchLine {
+            name: "gas_jet_bed".into(),
+            n: 11_000,
+            steps,
+            threads: rayon::current_num_threads(),
+            wall_s: wall,
+            extra: vec![
+                (
+                    "windows_per_s".into(),
+                    format!("{:.2}", s.windows as f64 / wall),
+                ),
+                (
+                    "coupler_share".into(),
+                    format!("{:.3}", s.exchange_wall_s / wall),
+                ),
+            ],
+        }])
+    }
 }

@@ -1,6 +1,7 @@
 //! Couplers between grainflow actors. Each coupler is its own module and knows field types,
 //! never a solver's internals.
 
+pub mod drag;
 pub mod drag_law;
 pub mod measure;
 pub mod spring;
@@ -11,4 +12,5 @@ use grainflow_runtime::Registry;
 pub fn register(reg: &mut Registry) {
     spring::register(reg);
     measure::register(reg);
+    drag::register(reg);
 }

@@ -12,6 +12,7 @@
 //! back to the grains. See [`actor`] for the equations.
 
 pub mod actor;
+pub mod grains;
 pub mod params;
 pub mod relax;
 
@@ -37,6 +38,7 @@ pub fn register(reg: &mut Registry) {
         ports: SphGas::ports_spec,
         build,
     });
+    grains::register(reg);
 }
 
 #[cfg(test)]

@@ -1,0 +1,39 @@
+# Steady gas flow through a fixed packed bed (Darcy). A gas (rho = 1 kg/m^3, c = 50 m/s) is pushed
+# down at 0.01 m/s by an inlet covering the whole top into a bed of fixed grains (bulk density
+# 1600 kg/m^3, grain density 2500: porosity 0.36, k = 2e-10 m^2) standing on a pressure outlet.
+# In steady state the pressure gradient inside the bed is -dp/dz = mu_g q / k with the superficial
+# velocity q = (rho_j v_in) / rho_gas: 500 Pa/m here. `grainflow validate gas` fits the probe
+# pressures inside the bed and compares (tol 2 %).
+name: gas_darcy
+schedule:
+  end_time: 0.15         # s
+  max_window: 1.0e-3     # s
+  window: fixed
+output:
+  interval: 0.01         # s
+  fields: [gas.probe_pressure, gas.mass_in, gas.mass_out, drag.min_porosity]
+actors:
+  - name: gas
+    kind: sph_gas
+    params:
+      dx: 0.005
+      box_hi: [0.045, 0.045, 0.1]
+      periodic: [true, true, false]
+      walls: []
+      outflow: [z_lo]
+      molar_mass: 1.0
+      temperature: 300.0
+      pressure: 2494.3387854
+      porous: [{ lo: [0, 0, 0], hi: [0.045, 0.045, 0.05], porosity: 0.36 }]
+      nozzle: { width: 0.045, depth: 0.045, velocity: 0.01, density: 1.0 }
+      probes: [[0.0225, 0.0225, 0.015], [0.0225, 0.0225, 0.025], [0.0225, 0.0225, 0.035]]
+    inputs: { drag_coefficient: drag.drag_coefficient, partner_velocity: drag.partner_velocity, partner_density: drag.partner_density, porosity: drag.porosity, force: drag.gas_force }
+  - name: grains
+    kind: grain_lattice
+    params: { dx: 0.005, lo: [0, 0, 0], hi: [0.045, 0.045, 0.05], bulk_density: 1600.0, motion: fixed, box_hi: [0.045, 0.045, 0.1], periodic: [true, true, false] }
+    inputs: { force: drag.grain_force }
+couplers:
+  - name: drag
+    kind: drag
+    params: { grain_density: 2500.0, permeability: 2.0e-10, gas_viscosity: 1.0e-5, box_hi: [0.045, 0.045, 0.1], periodic: [true, true, false] }
+    inputs: { gas_particles: gas.particles, gas_density: gas.density, gas_pressure: gas.pressure, gas_mass: gas.mass, gas_drag_impulse: gas.drag_impulse, grains: grains.particles, grain_mass: grains.mass }

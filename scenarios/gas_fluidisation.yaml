@@ -1,0 +1,42 @@
+# Fluidisation of a loose bed, mirrored: gravity (1 m/s^2) points up (+z), so the bed (a rigid
+# block of grains, bulk density 1600 kg/m^3, porosity 0.36, 4 cm thick) rests against a floor
+# above it, and the gas is pushed down through it by an inlet over the whole top (rho_j = 1 kg/m^3)
+# to a pressure outlet at the bottom. The bed leaves its floor when the pressure drop across it
+# reaches its weight per area (1 - eps)(rho_grain - rho_g) g H = 63.97 Pa. The inlet speed,
+# 0.04 m/s, is 1.25 x the Darcy prediction of the threshold (q* = k dp*/(mu H) = 0.032 m/s), so
+# the pressure builds up through the threshold; `grainflow validate gas` reads the probe pressures
+# above and below the bed at lift-off (tol 5 %).
+name: gas_fluidisation
+schedule:
+  end_time: 0.12         # s
+  max_window: 1.0e-3     # s
+  window: fixed
+output:
+  interval: 1.0e-3       # s
+  fields: [gas.probe_pressure, grains.lift, grains.total_force]
+actors:
+  - name: gas
+    kind: sph_gas
+    params:
+      dx: 0.005
+      box_hi: [0.045, 0.045, 0.1]
+      periodic: [true, true, false]
+      walls: []
+      outflow: [z_lo]
+      molar_mass: 1.0
+      temperature: 300.0
+      pressure: 2494.3387854
+      gravity: [0, 0, 1.0]
+      porous: [{ lo: [0, 0, 0.05], hi: [0.045, 0.045, 0.09], porosity: 0.36 }]
+      nozzle: { width: 0.045, depth: 0.045, velocity: 0.04, density: 1.0 }
+      probes: [[0.0225, 0.0225, 0.0975], [0.0225, 0.0225, 0.0375]]
+    inputs: { drag_coefficient: drag.drag_coefficient, partner_velocity: drag.partner_velocity, partner_density: drag.partner_density, porosity: drag.porosity, force: drag.gas_force }
+  - name: grains
+    kind: grain_lattice
+    params: { dx: 0.005, lo: [0, 0, 0.05], hi: [0.045, 0.045, 0.09], bulk_density: 1600.0, motion: rigid_on_floor, gravity: [0, 0, 1.0], box_hi: [0.045, 0.045, 0.1], periodic: [true, true, false] }
+    inputs: { force: drag.grain_force }
+couplers:
+  - name: drag
+    kind: drag
+    params: { grain_density: 2500.0, permeability: 2.0e-10, gas_viscosity: 1.0e-5, box_hi: [0.045, 0.045, 0.1], periodic: [true, true, false] }
+    inputs: { gas_particles: gas.particles, gas_density: gas.density, gas_pressure: gas.pressure, gas_mass: gas.mass, gas_drag_impulse: gas.drag_impulse, grains: grains.particles, grain_mass: grains.mass }
