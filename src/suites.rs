@@ -461,8 +461,8 @@ fn rayon_threads() -> usize {
 ///    sub-steps per window). The grains' momentum counts the drag impulse still in flight
 ///    (handed to them over the next window); the slip of the grains' own velocity, one window
 ///    late, is reported as `*_lagged` (information, not a check).
-/// 2. Darcy (`gas_darcy`): pressure gradient fitted to three probes inside a fixed bed against
-///    `μ_g q/k`, `q = ρ_j v_in/ρ_gas` (steady mass flux over the local intrinsic density), tol 2 %.
+/// 2. Darcy (`gas_darcy`): pressure gradient fitted to three probes inside a fixed bed (flow
+///    downward, so `dp/dz > 0`) against `μ_g q/k`, `q = ρ_j v_in/ρ_gas` (steady mass flux over the local intrinsic density), tol 2 %.
 /// 3. Fluidisation (`gas_fluidisation`): pressure drop across the bed (probes above and below)
 ///    when it first leaves its floor, against `(1 − ε)(ρ_grain − ρ_g) g H`, tol 5 %.
 /// 4. Momentum (`gas_momentum`): gas + grains + in-flight momentum, largest change between
@@ -613,6 +613,10 @@ pub mod gas {
             Some(&out),
         )?;
         let pr = read_rows(&out, "gas/probe_pressure")?;
+        let t = read_rows(&out, "time")?;
+        for (t, p) in t.iter().zip(&pr) {
+            tracing::info!("darcy: t = {:.3} s, probes {:?} Pa", t[0], p);
+        }
         let last = &pr[pr.len() - 1];
         let z = [0.015, 0.025, 0.035];
         let zm = z.iter().sum::<f64>() / 3.0;
@@ -627,7 +631,8 @@ pub mod gas {
         let c2 = 8.314_462_618 * 300.0 / 1.0;
         let rho_i = pm / c2;
         let q = 1.0 * 0.01 / rho_i;
-        Ok((-slope, 1e-5 * q / 2e-10))
+        // The flow is downward (−z): Darcy's law gives dp/dz = +μ q/k.
+        Ok((slope, 1e-5 * q / 2e-10))
     }
 
     /// Fluidisation: (pressure drop across the bed at lift-off, weight per area).

@@ -44,8 +44,12 @@ use grainflow_runtime::{
     ActorError, BuildCtx, ConfigError, Coupler, CouplerEntry, Field, FieldData, FieldKind, Inputs,
     ParamDoc, ParticleSet, PortSpec, Ports, Registry, Seg, Time,
 };
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
+
+/// A grain's normalised gas weights `(gas index, V_g W_sg / Σ V W)` and its pore-pressure force.
+type GrainShare = (Vec<(u32, f64)>, [f64; 3]);
 
 /// Smallest porosity handed to the gas.
 pub const MIN_POROSITY: f64 = 0.05;
@@ -148,13 +152,16 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "constant_coefficient", unit: "kg/(m^3 s)", default: "none", doc: "fixed K where grains are present, instead of the laws (verification)" },
 ];
 
-/// Weights of one exchange, by id, for spreading the next impulses.
+/// Weights of one exchange, for spreading the next impulses: rows by gas particle, entries by
+/// grain index, with the ids of both sets of that exchange (the next one maps its particles onto
+/// them by id when the sets changed).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 struct Weights {
     gas_ids: Vec<u64>,
-    /// `offsets[g]..offsets[g + 1]` index `grain_ids`, `w`.
-    offsets: Vec<usize>,
     grain_ids: Vec<u64>,
+    /// `offsets[g]..offsets[g + 1]` index `grain`, `w`.
+    offsets: Vec<usize>,
+    grain: Vec<u32>,
     w: Vec<f64>,
 }
 
@@ -162,8 +169,9 @@ struct Weights {
 struct State {
     last: Option<Time>,
     weights: Weights,
-    /// Drag impulse in flight to each grain (by id) and the force handed out for it.
-    inflight: Vec<(u64, [f64; 3], [f64; 3])>,
+    /// Drag impulse in flight to each grain (by its index in `weights.grain_ids`) and the force
+    /// handed out for it.
+    inflight: Vec<(u32, [f64; 3], [f64; 3])>,
 }
 
 pub struct Drag {
@@ -387,34 +395,43 @@ impl Coupler for Drag {
         let kernel = CubicSpline::new(h);
         let support = kernel.support();
         let bx = self.domain(gas, grains, support);
-        let grain_index: HashMap<u64, usize> = grains
-            .ids
-            .iter()
-            .enumerate()
-            .map(|(i, &id)| (id, i))
-            .collect();
+        // Index of each grain of the stored exchange in the current set (by id).
+        let wt = &self.s.weights;
+        let old_grain: Vec<Option<usize>> = if wt.grain_ids == grains.ids {
+            (0..ns).map(Some).collect()
+        } else {
+            let map: HashMap<u64, usize> = grains
+                .ids
+                .iter()
+                .enumerate()
+                .map(|(i, &id)| (id, i))
+                .collect();
+            wt.grain_ids.iter().map(|id| map.get(id).copied()).collect()
+        };
 
         // 2. Drag reaction of the window just ended, and delivery bookkeeping.
         let dt_last = self.s.last.map(|t| (now - t).secs()).unwrap_or(0.0);
         let mut inflight: Vec<[f64; 3]> = vec![[0.0; 3]; ns];
-        for (id, pend, force) in &self.s.inflight {
-            if let Some(&i) = grain_index.get(id) {
+        for &(k, pend, force) in &self.s.inflight {
+            if let Some(i) = old_grain.get(k as usize).copied().flatten() {
                 for c in 0..3 {
                     inflight[i][c] += pend[c] - force[c] * dt_last;
                 }
             }
         }
         if let (Some(j), true) = (impulse, dt_last > 0.0) {
-            let gas_index: HashMap<u64, usize> =
-                gas.ids.iter().enumerate().map(|(i, &id)| (id, i)).collect();
-            let wt = &self.s.weights;
-            for (k, gid) in wt.gas_ids.iter().enumerate() {
-                let Some(&g) = gas_index.get(gid) else {
-                    continue;
-                };
+            let gas_now: Vec<Option<usize>> = if wt.gas_ids == gas.ids {
+                (0..ng).map(Some).collect()
+            } else {
+                let map: HashMap<u64, usize> =
+                    gas.ids.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+                wt.gas_ids.iter().map(|id| map.get(id).copied()).collect()
+            };
+            for (k, g) in gas_now.iter().enumerate() {
+                let Some(g) = *g else { continue };
                 let jg = j[g];
                 for e in wt.offsets[k]..wt.offsets[k + 1] {
-                    if let Some(&s) = grain_index.get(&wt.grain_ids[e]) {
+                    if let Some(s) = old_grain[wt.grain[e] as usize] {
                         for c in 0..3 {
                             inflight[s][c] -= jg[c] * wt.w[e];
                         }
@@ -430,10 +447,31 @@ impl Coupler for Drag {
             ))
         })?;
         cells.bin(&grains.positions);
+        let rows: Vec<Vec<(u32, f64)>> = (0..ng)
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|g| {
+                let xg = &gas.positions[g];
+                let mut row = Vec::new();
+                cells.for_each_candidate(xg, |s| {
+                    let d = bx.separation(xg, &grains.positions[s as usize]);
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    if r2 < support * support {
+                        let w = kernel.w(r2.sqrt());
+                        if w > 0.0 {
+                            row.push((s, m_s[s as usize] * w));
+                        }
+                    }
+                });
+                row.sort_unstable_by_key(|e| e.0);
+                row
+            })
+            .collect();
         let mut weights = Weights {
             gas_ids: gas.ids.clone(),
+            grain_ids: grains.ids.clone(),
             offsets: Vec::with_capacity(ng + 1),
-            grain_ids: Vec::new(),
+            grain: Vec::new(),
             w: Vec::new(),
         };
         weights.offsets.push(0);
@@ -443,29 +481,17 @@ impl Coupler for Drag {
             vec![0.0; ng],
             vec![1.0; ng],
         );
-        let mut row: Vec<(u32, f64)> = Vec::new();
-        for g in 0..ng {
-            let xg = &gas.positions[g];
-            row.clear();
-            cells.for_each_candidate(xg, |s| {
-                let d = bx.separation(xg, &grains.positions[s as usize]);
-                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                let w = kernel.w(r);
-                if w > 0.0 {
-                    row.push((s, m_s[s as usize] * w));
-                }
-            });
-            row.sort_unstable_by_key(|e| e.0);
+        for (g, row) in rows.iter().enumerate() {
             let rho_b: f64 = row.iter().map(|e| e.1).sum();
             if rho_b > 0.0 {
                 let mut u = [0.0; 3];
-                for &(s, mw) in &row {
-                    let s = s as usize;
+                for &(s, mw) in row {
+                    let si = s as usize;
                     let w = mw / rho_b;
                     for c in 0..3 {
-                        u[c] += w * (grains.velocities[s][c] + inflight[s][c] / m_s[s]);
+                        u[c] += w * (grains.velocities[si][c] + inflight[si][c] / m_s[si]);
                     }
-                    weights.grain_ids.push(grains.ids[s]);
+                    weights.grain.push(s);
                     weights.w.push(w);
                 }
                 let e = (1.0 - rho_b / self.p.grain_density).clamp(MIN_POROSITY, 1.0);
@@ -480,7 +506,7 @@ impl Coupler for Drag {
                 rb[g] = rho_b;
                 eps[g] = e;
             }
-            weights.offsets.push(weights.grain_ids.len());
+            weights.offsets.push(weights.grain.len());
         }
 
         // 3. Grains → gas mass shares (the partner density) and the pore pressure on the grains,
@@ -492,61 +518,74 @@ impl Coupler for Drag {
             let mut gcells = CellList::new(bx, support)
                 .map_err(|e| ActorError::Fatal(format!("drag: neighbour search: {e}")))?;
             gcells.bin(&gas.positions);
-            let mut nb: Vec<(u32, f64, [f64; 3])> = Vec::new();
-            for s in 0..ns {
-                let xs = &grains.positions[s];
-                nb.clear();
-                gcells.for_each_candidate(xs, |g| {
-                    let d = bx.separation(xs, &gas.positions[g as usize]);
-                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                    let w = kernel.w(r);
-                    if w > 0.0 {
-                        nb.push((g, w, d));
+            let pore = self.p.pore_pressure;
+            let rho_grain = self.p.grain_density;
+            let per_grain: Vec<GrainShare> = (0..ns)
+                .into_par_iter()
+                .with_min_len(128)
+                .map(|s| {
+                    let xs = &grains.positions[s];
+                    let mut nb: Vec<(u32, f64, [f64; 3])> = Vec::new();
+                    gcells.for_each_candidate(xs, |g| {
+                        let d = bx.separation(xs, &gas.positions[g as usize]);
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        if r2 < support * support {
+                            let w = kernel.w(r2.sqrt());
+                            if w > 0.0 {
+                                nb.push((g, w, d));
+                            }
+                        }
+                    });
+                    if nb.is_empty() {
+                        return (Vec::new(), [0.0; 3]);
                     }
-                });
-                if nb.is_empty() {
-                    continue;
-                }
-                nb.sort_unstable_by_key(|e| e.0);
-                let (mut sw, mut sp) = (0.0, 0.0);
-                for &(g, w, _) in &nb {
-                    let vol = m_g[g as usize] / rho_g[g as usize];
-                    sw += vol * w;
-                    sp += vol * w * p_g[g as usize];
-                }
-                for &(g, w, _) in &nb {
-                    let gi = g as usize;
-                    partner_mass[gi] += m_s[s] * m_g[gi] / rho_g[gi] * w / sw;
-                }
-                if !self.p.pore_pressure {
-                    continue;
-                }
-                let ps = sp / sw;
-                let mut grad = [0.0; 3];
-                let mut mm = [[0.0; 3]; 3];
-                for &(g, _, d) in &nb {
-                    let gi = g as usize;
-                    let vol = m_g[gi] / rho_g[gi];
-                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                    // ∇_s W(x_s − x_g) = d F, d = x_s − x_g.
-                    let f = kernel.f(r);
-                    for a in 0..3 {
-                        grad[a] += vol * (p_g[gi] - ps) * d[a] * f;
-                        for b in 0..3 {
-                            mm[a][b] += vol * (-d[a]) * d[b] * f;
+                    nb.sort_unstable_by_key(|e| e.0);
+                    let (mut sw, mut sp) = (0.0, 0.0);
+                    for &(g, w, _) in &nb {
+                        let vol = m_g[g as usize] / rho_g[g as usize];
+                        sw += vol * w;
+                        sp += vol * w * p_g[g as usize];
+                    }
+                    // Normalised gas weights V_g W_sg / Σ V W.
+                    let shares: Vec<(u32, f64)> = nb
+                        .iter()
+                        .map(|&(g, w, _)| (g, m_g[g as usize] / rho_g[g as usize] * w / sw))
+                        .collect();
+                    if !pore {
+                        return (shares, [0.0; 3]);
+                    }
+                    let ps = sp / sw;
+                    let mut grad = [0.0; 3];
+                    let mut mm = [[0.0; 3]; 3];
+                    for &(g, _, d) in &nb {
+                        let gi = g as usize;
+                        let vol = m_g[gi] / rho_g[gi];
+                        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                        // ∇_s W(x_s − x_g) = d F, d = x_s − x_g.
+                        let f = kernel.f(r);
+                        for a in 0..3 {
+                            grad[a] += vol * (p_g[gi] - ps) * d[a] * f;
+                            for b in 0..3 {
+                                mm[a][b] += vol * (-d[a]) * d[b] * f;
+                            }
                         }
                     }
-                }
-                let grad = match inverse3(&mm, 1e-3) {
-                    Some(l) => [0, 1, 2].map(|a| (0..3).map(|b| l[a][b] * grad[b]).sum::<f64>()),
-                    None => grad,
-                };
-                let vgrain = m_s[s] / self.p.grain_density;
-                let f = grad.map(|c| -vgrain * c);
-                f_pp[s] = f;
-                for &(g, w, _) in &nb {
+                    let grad = match inverse3(&mm, 1e-3) {
+                        Some(l) => {
+                            [0, 1, 2].map(|a| (0..3).map(|b| l[a][b] * grad[b]).sum::<f64>())
+                        }
+                        None => grad,
+                    };
+                    let vgrain = m_s[s] / rho_grain;
+                    (shares, grad.map(|c| -vgrain * c))
+                })
+                .collect();
+            // Scatter in grain order (deterministic).
+            for (s, (shares, f)) in per_grain.iter().enumerate() {
+                f_pp[s] = *f;
+                for &(g, share) in shares {
                     let gi = g as usize;
-                    let share = m_g[gi] / rho_g[gi] * w / sw;
+                    partner_mass[gi] += m_s[s] * share;
                     for c in 0..3 {
                         f_gas[gi][c] -= f[c] * share;
                     }
@@ -581,7 +620,7 @@ impl Coupler for Drag {
                 total_inflight[c] += inflight[s][c];
             }
             if inflight[s] != [0.0; 3] {
-                new_inflight.push((grains.ids[s], inflight[s], fd));
+                new_inflight.push((s as u32, inflight[s], fd));
             }
         }
         self.s = State {
@@ -684,5 +723,203 @@ pub fn register(reg: &mut Registry) {
         params: PARAMS,
         ports,
         build,
+    });
+    register_crater(reg);
+}
+
+/// `crater`: erosion diagnostics of a granular bed from its particles (rocket plume, Fig. 6.2).
+///
+/// The bed is cut into `bins` columns along x. In each, the fill height is
+/// `base + M_col/(ρ_fill A_col)`, `M_col` the mass of the column's grains below
+/// `surface + cutoff` (grains above that height are airborne ejecta, not bed). Crater depth is
+/// `surface − min fill height`; crater width the x extent of the contiguous run of columns, around
+/// the deepest one, whose fill is below `surface − depth_threshold`; eroded mass the mass above
+/// `surface + cutoff`. With a lattice bed the fill height of an undisturbed column is the initial
+/// surface exactly (its mass is ρ_fill times its volume).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CraterParams {
+    /// Initial bed surface height z (m).
+    pub surface: f64,
+    /// Substrate height z (m).
+    #[serde(default)]
+    pub base: f64,
+    /// Bed extent along x (m).
+    pub x_lo: f64,
+    pub x_hi: f64,
+    /// Bed extent along y (m), for the column areas.
+    pub y_len: f64,
+    #[serde(default = "d_bins")]
+    pub bins: usize,
+    /// Bulk density of the undisturbed bed (kg/m³), for fill heights.
+    #[serde(default = "d_fill")]
+    pub fill_density: f64,
+    /// Height above the initial surface beyond which grains count as eroded (m).
+    #[serde(default = "d_cutoff")]
+    pub cutoff: f64,
+    /// Fill deficit that counts as crater for the width (m).
+    #[serde(default = "d_thresh")]
+    pub depth_threshold: f64,
+    #[serde(default)]
+    pub grain_particle_mass: Option<f64>,
+}
+
+fn d_bins() -> usize {
+    50
+}
+fn d_fill() -> f64 {
+    1600.0
+}
+fn d_cutoff() -> f64 {
+    0.02
+}
+fn d_thresh() -> f64 {
+    0.005
+}
+
+#[rustfmt::skip]
+pub const CRATER_PARAMS: &[ParamDoc] = &[
+    ParamDoc { name: "surface", unit: "m", default: "required", doc: "initial bed surface height" },
+    ParamDoc { name: "base", unit: "m", default: "0", doc: "substrate height" },
+    ParamDoc { name: "x_lo", unit: "m", default: "required", doc: "bed extent along x" },
+    ParamDoc { name: "x_hi", unit: "m", default: "required", doc: "bed extent along x" },
+    ParamDoc { name: "y_len", unit: "m", default: "required", doc: "bed extent along y" },
+    ParamDoc { name: "bins", unit: "1", default: "50", doc: "columns along x" },
+    ParamDoc { name: "fill_density", unit: "kg/m^3", default: "1600", doc: "bulk density of the undisturbed bed" },
+    ParamDoc { name: "cutoff", unit: "m", default: "0.02", doc: "grains higher than surface + cutoff are eroded" },
+    ParamDoc { name: "depth_threshold", unit: "m", default: "0.005", doc: "fill deficit counted in the crater width" },
+    ParamDoc { name: "grain_particle_mass", unit: "kg", default: "none", doc: "grain mass when grain_mass is unbound" },
+];
+
+pub struct Crater {
+    p: CraterParams,
+}
+
+fn crater_ports() -> Ports {
+    let s = |n: &str, u: &str, d: &str| PortSpec::new(n, FieldKind::Scalar, u, d);
+    Ports {
+        consumes: vec![
+            PortSpec::new("grains", FieldKind::Particles, "m", "grain particles"),
+            PortSpec::new(
+                "grain_mass",
+                FieldKind::ScalarOnParticles,
+                "kg",
+                "grain particle masses",
+            )
+            .optional(),
+        ],
+        produces: vec![
+            s(
+                "crater_depth",
+                "m",
+                "initial surface minus the lowest column fill",
+            ),
+            s("crater_width", "m", "x extent of the crater"),
+            s("eroded_mass", "kg", "mass above surface + cutoff"),
+            PortSpec::new(
+                "fill_profile",
+                FieldKind::Vector,
+                "m",
+                "fill height of each column",
+            ),
+        ],
+    }
+}
+
+impl Coupler for Crater {
+    fn ports(&self) -> Ports {
+        crater_ports()
+    }
+
+    fn couple(&mut self, inputs: &Inputs, _now: Time) -> Result<Vec<(String, Field)>, ActorError> {
+        let g = particles(inputs, "grains")?;
+        let n = g.positions.len();
+        let m: Vec<f64> = match scalars(inputs, "grain_mass", n)? {
+            Some(m) => m.to_vec(),
+            None => vec![
+                self.p.grain_particle_mass.ok_or_else(|| {
+                    ActorError::Fatal(
+                        "crater: bind input `grain_mass` or set params.grain_particle_mass".into(),
+                    )
+                })?;
+                n
+            ],
+        };
+        let p = &self.p;
+        let bw = (p.x_hi - p.x_lo) / p.bins as f64;
+        let top = p.surface + p.cutoff;
+        let mut col = vec![0.0; p.bins];
+        let mut eroded = 0.0;
+        for (x, mi) in g.positions.iter().zip(&m) {
+            if x[2] > top {
+                eroded += mi;
+                continue;
+            }
+            let b = ((x[0] - p.x_lo) / bw).floor();
+            if b >= 0.0 && (b as usize) < p.bins {
+                col[b as usize] += mi;
+            }
+        }
+        let fill: Vec<f64> = col
+            .iter()
+            .map(|c| p.base + c / (p.fill_density * bw * p.y_len))
+            .collect();
+        let (imin, fmin) =
+            fill.iter().enumerate().fold(
+                (0, f64::INFINITY),
+                |a, (i, &f)| if f < a.1 { (i, f) } else { a },
+            );
+        let depth = (p.surface - fmin).max(0.0);
+        let deep = |i: usize| fill[i] < p.surface - p.depth_threshold;
+        let width = if deep(imin) {
+            let (mut lo, mut hi) = (imin, imin);
+            while lo > 0 && deep(lo - 1) {
+                lo -= 1;
+            }
+            while hi + 1 < p.bins && deep(hi + 1) {
+                hi += 1;
+            }
+            (hi - lo + 1) as f64 * bw
+        } else {
+            0.0
+        };
+        Ok(vec![
+            ("crater_depth".into(), Field::scalar("m", depth)),
+            ("crater_width".into(), Field::scalar("m", width)),
+            ("eroded_mass".into(), Field::scalar("kg", eroded)),
+            (
+                "fill_profile".into(),
+                Field::new("m", FieldData::Vector(fill)),
+            ),
+        ])
+    }
+}
+
+fn build_crater(ctx: &BuildCtx<'_>) -> Result<Box<dyn Coupler>, ConfigError> {
+    let p: CraterParams = ctx.parse()?;
+    if !(p.surface.is_finite() && p.base.is_finite() && p.surface > p.base) {
+        return Err(ctx.error("surface", "must be finite and above `base`"));
+    }
+    if !(p.x_lo.is_finite() && p.x_hi.is_finite() && p.x_hi > p.x_lo) {
+        return Err(ctx.error("x_hi", "must be finite and above `x_lo`"));
+    }
+    ctx.positive("y_len", p.y_len, "m")?;
+    ctx.positive("fill_density", p.fill_density, "kg/m^3")?;
+    ctx.non_negative("cutoff", p.cutoff, "m")?;
+    ctx.non_negative("depth_threshold", p.depth_threshold, "m")?;
+    if p.bins == 0 || p.bins > 100_000 {
+        return Err(ctx.error("bins", "must lie in [1, 100000]"));
+    }
+    Ok(Box::new(Crater { p }))
+}
+
+/// Registers `crater` (called from [`register`]).
+fn register_crater(reg: &mut Registry) {
+    reg.register_coupler(CouplerEntry {
+        kind: "crater",
+        doc: "erosion diagnostics of a granular bed: crater depth and width from column fill heights, eroded mass",
+        params: CRATER_PARAMS,
+        ports: crater_ports,
+        build: build_crater,
     });
 }

@@ -60,7 +60,7 @@ pub const INLET: u8 = 3;
 pub const CFL_BREACH_FACTOR: f64 = 2.0;
 
 /// Neighbour-list skin as a fraction of dx.
-pub const SKIN_OVER_DX: f64 = 0.2;
+pub const SKIN_OVER_DX: f64 = 0.39;
 
 /// Smoothing length over lattice spacing for the gas. A simple cubic lattice of an SPH gas under
 /// pressure is linearly unstable with the cubic spline at the granular actor's h = 1.2 Δx
@@ -173,6 +173,8 @@ pub struct SphGas {
     /// Velocity used for each neighbour in the viscous term (walls: no slip; outlets: Shepard).
     vvis: Vec<[f64; 3]>,
     rebuilds: u64,
+    /// Wall seconds in neighbour search and in evaluation (density, boundaries, forces).
+    wall: [f64; 2],
     s: State,
 }
 
@@ -401,6 +403,7 @@ impl SphGas {
             cp: Coupling::default(),
             vvis: vec![[0.0; 3]; n],
             rebuilds: 0,
+            wall: [0.0; 2],
             prm,
             s,
         };
@@ -501,14 +504,21 @@ impl SphGas {
         })
     }
 
+    /// Wall seconds spent in neighbour search and in evaluation so far.
+    pub fn wall_split(&self) -> [f64; 2] {
+        self.wall
+    }
+
     fn refresh_neighbors(&mut self) {
         let _s = tracing::trace_span!("gas_neighbors").entered();
+        let t0 = std::time::Instant::now();
         self.cells.bin(&self.s.x);
         self.list = NeighborList::build(&self.cells, &self.s.x, self.kernel.support() + self.skin);
         self.x_build.clear();
         self.x_build.extend_from_slice(&self.s.x);
         self.list_valid = true;
         self.rebuilds += 1;
+        self.wall[0] += t0.elapsed().as_secs_f64();
     }
 
     fn maybe_refresh(&mut self) {
@@ -539,6 +549,7 @@ impl SphGas {
     /// Density, pressure, boundary states and the non-drag acceleration at the current state.
     fn evaluate(&mut self) {
         let _s = tracing::trace_span!("gas_evaluate").entered();
+        let t0 = std::time::Instant::now();
         self.pk
             .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
         let n = self.s.x.len();
@@ -720,6 +731,7 @@ impl SphGas {
                     };
                 });
         }
+        self.wall[1] += t0.elapsed().as_secs_f64();
     }
 
     fn compute_stable_dt(&self) -> f64 {

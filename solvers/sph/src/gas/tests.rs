@@ -269,3 +269,34 @@ fn bad_parameters_are_named() {
     // The top is a wall by default: the nozzle cannot exit through it.
     assert_eq!(SphGas::new(p).err().unwrap().field, "nozzle");
 }
+
+/// Where the time goes on a jet into a box (run by hand: `cargo test --release -p grainflow-sph
+/// gas_profile -- --ignored --nocapture`).
+#[test]
+#[ignore = "timing report, no assertion on time"]
+fn gas_profile() {
+    let mut p = SphGasParams::new(0.005, [0.2, 0.045, 0.15]);
+    p.periodic = [true, true, false];
+    p.walls = Some(vec!["z_lo".into()]);
+    p.outflow = vec!["z_hi".into()];
+    p.nozzle = Some(Nozzle {
+        center: None,
+        width: 0.04,
+        depth: None,
+        height: None,
+        velocity: 100.0,
+        density: None,
+        temperature: None,
+        start: 0.0,
+    });
+    let mut a = SphGas::new(p).unwrap();
+    let t0 = std::time::Instant::now();
+    let n = advance(&mut a, 0.0, 5e-4, &Inputs::default());
+    let w = t0.elapsed().as_secs_f64();
+    let [nb, ev] = a.wall_split();
+    eprintln!(
+        "{} particles, {n} steps, {} rebuilds: wall {w:.2} s, neighbours {nb:.2} s, evaluate {ev:.2} s",
+        a.positions().len(),
+        a.rebuilds()
+    );
+}

@@ -1,0 +1,59 @@
+//! The gas-grain coupling checks of `grainflow validate gas` (issue 6) as tests. The quick ones
+//! (DUSTYBOX, momentum) run by default, a few seconds; Darcy, fluidisation and the extreme cases
+//! take minutes and are ignored (run with `--ignored`).
+
+use grainflow::suites::gas;
+
+/// DUSTYBOX: slip against Δv₀ exp(−t/t_s), COM constant, to 1e-3 (measured 1e-14), with t_s 100×
+/// below and 10× above the window.
+#[test]
+fn dustybox_matches_the_closed_form_for_stiff_and_soft_drag() {
+    for (k, end) in [(2.0e5, 2.5e-3), (200.0, 1.25e-2)] {
+        let d = gas::dustybox(k, end).unwrap();
+        assert!(d.slip_error < 1e-3 && d.com_error < 1e-3, "K = {k}: {d:?}");
+        assert!(
+            (k > 1e4 && d.ts_over_window < 0.02) || (k < 1e3 && d.ts_over_window > 9.0),
+            "{d:?}"
+        );
+    }
+}
+
+/// Closed periodic box: gas + grains + in-flight momentum conserved to 1e-12 per window while
+/// the grains take a finite share of it.
+#[test]
+fn closed_box_conserves_total_momentum() {
+    let (drift, took) = gas::momentum_drift(5e-3).unwrap();
+    assert!(drift < 1e-12, "drift {drift}");
+    assert!(took > 1e-3, "the grains must take momentum: {took}");
+}
+
+/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 % (about 1.5 min).
+#[test]
+#[ignore = "about 90 s"]
+fn darcy_pressure_gradient() {
+    let (m, r) = gas::darcy(0.15).unwrap();
+    assert!(
+        (m / r - 1.0).abs() < 0.02,
+        "measured {m} Pa/m, Darcy {r} Pa/m"
+    );
+}
+
+/// Fluidisation: pressure drop at lift-off against the bed weight per area within 5 %
+/// (about 1 min; measured 1.4 %).
+#[test]
+#[ignore = "about 60 s"]
+fn fluidisation_threshold() {
+    let (m, r) = gas::fluidisation(0.12).unwrap();
+    assert!((m / r - 1.0).abs() < 0.05, "Δp {m} Pa vs weight {r} Pa");
+}
+
+/// The extreme cases run or stop with an instability diagnostic; none fails otherwise.
+#[test]
+#[ignore = "about 4 min"]
+fn extreme_cases_never_fail_silently() {
+    for (name, r) in gas::extremes(3e-3) {
+        if let Err(e) = &r {
+            assert!(!e.starts_with("FAILED"), "{name}: {e}");
+        }
+    }
+}
