@@ -772,36 +772,59 @@ pub mod gas {
         Ok(v)
     }
 
-    /// `bench gas`: the jet-on-bed scene, windows/s and gas particle-steps/s, share of time in
-    /// the coupler (the scheduler's exchange).
+    pub const PLUME_COARSE: &str = include_str!("../scenarios/rocket_plume_coarse.yaml");
+
+    /// `bench gas`: the coupled plume scene (`rocket_plume_coarse`) over a short span: windows/s,
+    /// gas and sand particle-steps/s (initial fluid and interior counts: 45 × 9 × 32 gas,
+    /// 45 × 9 × 23 sand), the coupler's share of the wall time. Thread count from `--threads`.
     pub fn bench(quick: bool) -> Result<Vec<BenchLine>, String> {
-        let end = if quick { 5e-4 } else { 2e-3 };
+        let end = if quick { 1e-4 } else { 5e-4 };
         let t0 = Instant::now();
         let s = run_text(
-            JET_BED,
-            "gas_jet_bed",
+            PLUME_COARSE,
+            "rocket_plume_coarse",
             &[format!("schedule.end_time={end}")],
             None,
         )?;
         let wall = t0.elapsed().as_secs_f64();
-        let gas = s.actors.iter().find(|a| a.name == "gas");
-        let steps = gas.map_or(0, |a| a.substeps);
-        Ok(vec![BenchLine {
-            name: "gas_jet_bed".into(),
-            n: 11_000,
-            steps,
-            threads: rayon::current_num_threads(),
-            wall_s: wall,
-            extra: vec![
-                (
-                    "windows_per_s".into(),
-                    format!("{:.2}", s.windows as f64 / wall),
-                ),
-                (
-                    "coupler_share".into(),
-                    format!("{:.3}", s.exchange_wall_s / wall),
-                ),
-            ],
-        }])
+        let steps = |n: &str| {
+            s.actors
+                .iter()
+                .find(|a| a.name == n)
+                .map_or(0, |a| a.substeps)
+        };
+        let extra = vec![
+            (
+                "windows_per_s".into(),
+                format!("{:.2}", s.windows as f64 / wall),
+            ),
+            (
+                "coupler_share".into(),
+                format!("{:.3}", s.exchange_wall_s / wall),
+            ),
+            (
+                "gas_substeps_per_window".into(),
+                format!("{:.2}", steps("gas") as f64 / s.windows.max(1) as f64),
+            ),
+        ];
+        let threads = rayon::current_num_threads();
+        Ok(vec![
+            BenchLine {
+                name: "plume_gas".into(),
+                n: 45 * 9 * 32,
+                steps: steps("gas"),
+                threads,
+                wall_s: wall,
+                extra: extra.clone(),
+            },
+            BenchLine {
+                name: "plume_sand".into(),
+                n: 45 * 9 * 23,
+                steps: steps("sand"),
+                threads,
+                wall_s: wall,
+                extra,
+            },
+        ])
     }
 }

@@ -10,6 +10,22 @@
 //! ([`relax`]), so the gas step is set by CFL and viscosity, never by the drag stopping time;
 //! the drag impulse of every gas particle over the window is published for the coupler to hand
 //! back to the grains. See [`actor`] for the equations.
+//!
+//! Design decisions (issue 6):
+//! - **Stiff drag.** Closed-form two-body relaxation per gas particle against a virtual partner
+//!   (the grains interpolated at the particle, frozen at the window start, then moving with the
+//!   reaction), used as the half kicks of velocity Verlet together with the frozen non-drag
+//!   acceleration: exact for any K Δt, exact terminal (Darcy) slip. The reaction reaches the
+//!   grains one window late as a force; the coupler keeps the impulse in flight and counts it in
+//!   the partner velocity, so momentum is conserved to round-off and DUSTYBOX is exact (1e-14)
+//!   for stopping times far below and above the window.
+//! - **Pore pressure ("model A").** The grains get `−(1 − ε)∇p` per unit volume; the gas gets the
+//!   opposite from the coupler (`gas_force`), so it feels `−ε∇p` and Darcy's law reads
+//!   `∇p = −μ_g q/k` with `K = μ_g ε²/k`.
+//! - **Porosity in the gas.** Gas density is mass per mixture volume; the equation of state uses
+//!   `ρ/ε`. A bed's pores start at the ambient intrinsic density through `porous` fill blocks.
+//! - **Background pressure and h = 1.3 Δx** against the lattice instability of SPH gas (see
+//!   [`actor::GAS_H_OVER_DX`]).
 
 pub mod actor;
 pub mod grains;
