@@ -30,6 +30,10 @@ pub const SCENES: &[(&str, &str)] = &[
         include_str!("../scenarios/dem_impact_2d.yaml"),
     ),
     (
+        "dem_simple_shear_3d",
+        include_str!("../scenarios/dem_simple_shear_3d.yaml"),
+    ),
+    (
         "gem_oedometer_2d",
         include_str!("../scenarios/gem_oedometer_2d.yaml"),
     ),

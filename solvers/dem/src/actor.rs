@@ -361,7 +361,7 @@ pub fn build_dim<const D: usize>(
     Ok(DemActor { dem })
 }
 
-/// Registers kind `dem`.
+/// Registers kinds `dem` and `dem_shear` ([`crate::shear_actor`]).
 pub fn register(reg: &mut Registry) {
     reg.register_actor(ActorEntry {
         kind: "dem",
@@ -370,6 +370,7 @@ pub fn register(reg: &mut Registry) {
         ports: default_ports,
         build,
     });
+    crate::shear_actor::register(reg);
 }
 
 #[cfg(test)]

@@ -1626,6 +1626,106 @@ impl<const D: usize> Dem<D> {
     pub fn coord(&self, i: usize, k: usize) -> f64 {
         comp(&self.x[i], k)
     }
+
+    /// Dissipation rates and stored energy of the touching particle pairs `(i, j)` for which
+    /// `keep(i, j)` holds, at the current positions and velocities (ch. 4.3.3):
+    ///
+    /// - `Γ_n = -F_n^v v_n` per contact, the viscous normal force (the law's normal force at the
+    ///   current `v_n` minus that at `v_n = 0`) times the normal relative velocity, `≥ 0`;
+    /// - `Γ_s = |F_t| |v_t|` per sliding contact (`|F_t| = μ |F_n|` at the last evaluation),
+    ///   `v_t` the tangential velocity of the contact points (levers `r - δ/2`);
+    /// - elastic energy: the normal spring's ([`ContactLaw::normal_energy`]) plus the tangential
+    ///   spring's `|F_t|² / (2 k_t^eff)`.
+    ///
+    /// The velocities are those the last force evaluation used: the half-step velocities of the
+    /// last step of size `dt`, `v - (dt/2) F/m` (`dt = 0`: the current ones).
+    pub fn contact_budget(&self, dt: f64, keep: impl Fn(usize, usize) -> bool) -> ContactBudget {
+        match self.model {
+            Model::Linear => self.budget_with(Linear, dt, keep),
+            Model::Hertz => self.budget_with(Hertz, dt, keep),
+        }
+    }
+
+    fn budget_with<L: ContactLaw>(
+        &self,
+        law: L,
+        dt: f64,
+        keep: impl Fn(usize, usize) -> bool,
+    ) -> ContactBudget {
+        let nm = self.materials.len();
+        let mut b = ContactBudget::default();
+        let h = 0.5 * dt;
+        let vel = |i: usize| -> ([f64; D], [f64; 3]) {
+            if h == 0.0 || self.is_driven(i) {
+                return (self.v[i], self.w[i]);
+            }
+            let mut w = self.w[i];
+            for a in 0..3 {
+                w[a] -= h * self.inv_i[i] * self.tq[i][a];
+            }
+            (axpy(&self.v[i], -h * self.inv_m[i], &self.f[i]), w)
+        };
+        for p in 0..self.pairs.len() {
+            let (i, j) = (self.pairs.i[p] as usize, self.pairs.j[p] as usize);
+            let d = self.separation(i, j);
+            let dist = dot(&d, &d).sqrt();
+            let delta = self.r[i] + self.r[j] - dist;
+            if delta <= 0.0 || !keep(i, j) {
+                continue;
+            }
+            let n = scale(&d, 1.0 / dist);
+            let (li, lj) = (self.r[i] - 0.5 * delta, self.r[j] - 0.5 * delta);
+            let ((vi, wi), (vj, wj)) = (vel(i), vel(j));
+            let mut ws = [0.0; 3];
+            for a in 0..3 {
+                ws[a] = li * wi[a] + lj * wj[a];
+            }
+            let vrel = sub(&sub(&vi, &vj), &cross_wr(&ws, &n));
+            let vn = dot(&vrel, &n);
+            let vt = axpy(&vrel, -vn, &n);
+            let meff = 1.0 / (self.inv_m[i] + self.inv_m[j]);
+            let reff = self.r[i] * self.r[j] / (self.r[i] + self.r[j]);
+            let c = &self.coef[self.mat[i] as usize * nm + self.mat[j] as usize];
+            let (f_all, kt) = law.normal_and_kt(c, delta, vn, meff, reff);
+            let (f_el, _) = law.normal_and_kt(c, delta, 0.0, meff, reff);
+            let f = &self.fpair[p];
+            let fnm = dot(f, &n);
+            let ftv = axpy(f, -fnm, &n);
+            let ft = crate::geom::norm(&ftv);
+            b.contacts += 1;
+            b.gamma_n += -(f_all - f_el) * vn;
+            if c.mu > 0.0 && ft >= c.mu * fnm.abs() * (1.0 - 1e-9) && ft > 0.0 {
+                b.sliding += 1;
+                b.gamma_s += -dot(&ftv, &vt);
+            }
+            b.elastic += law.normal_energy(c, delta, reff);
+            if kt > 0.0 {
+                let ut = 0.5 * ft * ft / kt;
+                b.elastic += ut;
+                // dU_t/dt at fixed Δs: U_t (d ln k_t/dδ) dδ/dt with dδ/dt = -v_n
+                let (_, kt2) = law.normal_and_kt(c, delta * (1.0 + 1e-6), 0.0, meff, reff);
+                b.spring_power += ut * ((kt2 / kt).ln() / (delta * 1e-6)) * (-vn);
+            }
+        }
+        b
+    }
+}
+
+/// Result of [`Dem::contact_budget`]: sums over the selected contacts.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactBudget {
+    pub contacts: usize,
+    pub sliding: usize,
+    /// Σ Γ_n (W; W/m in 2D).
+    pub gamma_n: f64,
+    /// Σ Γ_s over sliding contacts.
+    pub gamma_s: f64,
+    /// Stored elastic energy (J).
+    pub elastic: f64,
+    /// Power that enters the tangential springs through the overlap dependence of their
+    /// stiffness (Hertz: `k_t ∝ sqrt(δ)`), `U_t (d ln k_t/dδ) dδ/dt`, not through work: the
+    /// energy a spring holds when its contact opens is lost. Zero for the linear law.
+    pub spring_power: f64,
 }
 
 #[cfg(test)]

@@ -17,12 +17,16 @@
 //!    contact force; the sample stress by eq. (4.7) and the area-weighted mean particle stress by
 //!    eq. (2.7) equal the applied 30 kPa within 0.5 %.
 //!
+//! 6. `simple_shear`: the ch. 4.3.1 cell at nine inertial numbers, μ by eqs. 4.6 and 4.7, μ(I),
+//!    φ(I), the fits of eqs. 4.10 and 4.11 and the dissipation exponents ([`simple_shear`]).
+//!
 //! Collisions are resolved with a fixed number of steps per contact duration (stated in each
 //! case); the piles and the oedometer use the solver's own stable step.
 
 use crate::cells::Domain;
 use crate::config::random_packing;
 use crate::model::{hertz, linear, Model};
+use crate::shear;
 use crate::solver::{Dem, Material, ParticleInit, Setup, Wall, WallMotion};
 use grainflow_runtime::{CheckLine, ErrorKind};
 use std::time::Instant;
@@ -39,7 +43,139 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
     out.extend(pile::<3>(quick));
     out.extend(pile::<2>(quick));
     out.extend(oedometer_2d());
+    out.extend(simple_shear(quick).0);
     out
+}
+
+/// Case 6: the simple-shear cell of ch. 4.3.1 ([`crate::shear`]), [`shear::SweepPlan::full`]
+/// (or `quick`). Per inertial number: μ by eq. 4.6 over μ by eq. 4.7 within 3 % (quick: 5 %,
+/// the 300-sphere cell). Full sweep only: μ(I) rising (smallest increment ≥ 0), φ(I) falling
+/// (largest increment ≤ 0), the quasi-static φ (lowest I) against the thesis' 0.59 within 3 %,
+/// the fits of eqs. 4.10 and 4.11 (rms residual ≤ 5 % of the mean Z, ≤ 1 % of the mean φ), and
+/// the power-law exponents of ⟨Γ_n⟩/Γ̃ and ⟨Γ_s⟩/Γ̃ against the thesis' 2.4 and 1.87 within
+/// 15 %. Returns the lines and the sweep (for the table and plot).
+pub fn simple_shear(quick: bool) -> (Vec<CheckLine>, Vec<shear::ShearPoint>) {
+    let t0 = Instant::now();
+    let plan = if quick {
+        shear::SweepPlan::quick()
+    } else {
+        shear::SweepPlan::full()
+    };
+    let tag = if quick {
+        "simple_shear_quick"
+    } else {
+        "simple_shear"
+    };
+    let tol = if quick { 0.05 } else { 0.03 };
+    let points = match shear::sweep(&plan) {
+        Ok(p) => p,
+        Err(why) => {
+            let name = format!("dem.{tag}.run");
+            return (
+                vec![fail(&name, 1.0, tol, ErrorKind::Relative, t0, &why)],
+                Vec::new(),
+            );
+        }
+    };
+    let w = t0.elapsed().as_secs_f64();
+    let mut out = Vec::new();
+    for p in &points {
+        out.push(CheckLine::new(
+            &format!("dem.{tag}.I={:.0e}.mu_eq4.6_over_mu_eq4.7", p.target),
+            p.avg.mu_law / p.avg.mu_stress.0,
+            1.0,
+            tol,
+            ErrorKind::Relative,
+            p.wall_s,
+        ));
+    }
+    if quick {
+        return (out, points);
+    }
+    // ascending I
+    let mut pts: Vec<&shear::ShearPoint> = points.iter().collect();
+    pts.sort_by(|a, b| a.avg.inertial.0.total_cmp(&b.avg.inertial.0));
+    let i: Vec<f64> = pts.iter().map(|p| p.avg.inertial.0).collect();
+    let mu: Vec<f64> = pts.iter().map(|p| p.avg.mu_stress.0).collect();
+    let phi: Vec<f64> = pts.iter().map(|p| p.avg.phi.0).collect();
+    let z: Vec<f64> = pts.iter().map(|p| p.avg.z.0).collect();
+    let gn: Vec<f64> = pts.iter().map(|p| p.avg.gamma_n_over_tilde.0).collect();
+    let gs: Vec<f64> = pts.iter().map(|p| p.avg.gamma_s_over_tilde.0).collect();
+    let min_dmu = mu
+        .windows(2)
+        .map(|v| v[1] - v[0])
+        .fold(f64::INFINITY, f64::min);
+    let max_dphi = phi
+        .windows(2)
+        .map(|v| v[1] - v[0])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (phi_max, m, phi_rms) = shear::fit_line(&i, &phi);
+    let (z1, z2, b, z_rms) = shear::fit_eq_4_10(&i, &z);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    tracing::info!(
+        "eq. 4.10: Z = {z1:.3} + {z2:.4}/({b:.4} + I), rms {z_rms:.3}; eq. 4.11: phi = {phi_max:.4} - {:.4} I, rms {phi_rms:.4}",
+        -m
+    );
+    let line = |n: &str, v: f64, r: f64, t: f64, k: ErrorKind| {
+        CheckLine::new(&format!("dem.{tag}.{n}"), v, r, t, k, w)
+    };
+    out.push(line(
+        "mu_smallest_increment_with_I",
+        min_dmu,
+        0.0,
+        0.0,
+        ErrorKind::AtLeast,
+    ));
+    out.push(line(
+        "phi_largest_increment_with_I",
+        max_dphi,
+        0.0,
+        0.0,
+        ErrorKind::AtMost,
+    ));
+    out.push(line(
+        "phi_quasi_static",
+        phi[0],
+        0.59,
+        0.03,
+        ErrorKind::Relative,
+    ));
+    out.push(line(
+        "fit_eq4.10_rms_over_mean_Z",
+        z_rms / mean(&z),
+        0.05,
+        0.0,
+        ErrorKind::AtMost,
+    ));
+    out.push(line(
+        "fit_eq4.11_rms_over_mean_phi",
+        phi_rms / mean(&phi),
+        0.01,
+        0.0,
+        ErrorKind::AtMost,
+    ));
+    out.push(line(
+        "fit_eq4.11_phi_max",
+        phi_max,
+        0.59,
+        0.03,
+        ErrorKind::Relative,
+    ));
+    out.push(line(
+        "exponent_Gamma_n",
+        shear::power_exponent(&i, &gn),
+        2.4,
+        0.15,
+        ErrorKind::Relative,
+    ));
+    out.push(line(
+        "exponent_Gamma_s",
+        shear::power_exponent(&i, &gs),
+        1.87,
+        0.15,
+        ErrorKind::Relative,
+    ));
+    (out, points)
 }
 
 const R: f64 = 1e-3;
@@ -693,7 +829,12 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "the full (non-quick) suite, ~1 min: run with --ignored --nocapture"]
+    fn v6_simple_shear_quick() {
+        assert_pass(&simple_shear(true).0);
+    }
+
+    #[test]
+    #[ignore = "the full (non-quick) suite: ~1 min plus the simple-shear sweep (see tests/dem_simple_shear.rs for its run time); run with --ignored --nocapture"]
     fn full_validation() {
         assert_pass(&validation(false));
     }

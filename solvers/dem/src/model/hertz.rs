@@ -25,6 +25,11 @@ impl ContactLaw for Hertz {
         (s * (c.kn * delta - meff * c.damp * vn), s * c.kt)
     }
 
+    /// `∫ R* k_n δ^{3/2} dδ = (2/5) R* k_n δ^{5/2}`.
+    fn normal_energy(&self, c: &PairCoef, delta: f64, reff: f64) -> f64 {
+        0.4 * reff.sqrt() * c.kn * delta * delta * delta.sqrt()
+    }
+
     /// `dF_n^m/dδ = (3/2) R* k_n sqrt(δ)`, tangential `sqrt(δ) R* k_t`.
     fn stiffness(&self, c: &PairCoef, delta: f64, reff: f64) -> (f64, f64) {
         let s = (delta * reff).sqrt();

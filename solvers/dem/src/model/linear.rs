@@ -30,6 +30,11 @@ impl ContactLaw for Linear {
         (c.kn * delta - cn * vn, c.kt)
     }
 
+    /// `k_n δ² / 2`.
+    fn normal_energy(&self, c: &PairCoef, delta: f64, _reff: f64) -> f64 {
+        0.5 * c.kn * delta * delta
+    }
+
     fn stiffness(&self, c: &PairCoef, _delta: f64, _reff: f64) -> (f64, f64) {
         (c.kn, c.kt)
     }

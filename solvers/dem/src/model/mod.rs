@@ -43,6 +43,9 @@ pub trait ContactLaw: Copy + Send + Sync {
 
     /// Linearised normal and tangential stiffness at overlap `delta` (for the stable step).
     fn stiffness(&self, c: &PairCoef, delta: f64, reff: f64) -> (f64, f64);
+
+    /// Elastic energy of the normal spring at overlap `delta`, `∫_0^δ F_n^m dδ` (J; J/m in 2D).
+    fn normal_energy(&self, c: &PairCoef, delta: f64, reff: f64) -> f64;
 }
 
 /// The contact model selected by name.
@@ -76,7 +79,16 @@ pub struct Tangential<const D: usize> {
 ///    length (the contact frame rotates with the pair).
 /// 2. Trial: `Δs' = Δs + v_t dt`, `F_t' = -k_t^eff Δs'`.
 /// 3. If `|F_t'| <= μ |F_n|` the contact sticks: `Δs ← Δs'`, `F_t = F_t'`. Otherwise it slides:
-///    `F_t = μ |F_n| F_t' / |F_t'|` and `Δs` keeps its (projected) old value — frozen while sliding.
+///    `F_t = μ |F_n| F_t' / |F_t'|` and `Δs ← -F_t / k_t^eff`, the displacement at the Coulomb
+///    limit.
+///
+/// Decision on "Δs is frozen when grains are sliding" (ch. 4.3.1): the history does not grow
+/// while sliding, and it is held *at* the limit (as LAMMPS' `gran/hertz/history` rescales its
+/// shear history). Keeping the older, smaller-or-larger `Δs` instead leaves a spring stretched
+/// beyond the limit once `|F_n|` falls; when the slip then reverses the capped force still
+/// points along the motion and friction does positive work (measured in the simple-shear cell:
+/// a negative sliding dissipation and an energy balance off by 24 %). With the limit value,
+/// `|F_t|² / (2 k_t^eff)` is the spring's energy in every state.
 #[inline(always)]
 pub fn tangential<const D: usize>(
     hist: &mut [f64; D],
@@ -109,11 +121,13 @@ pub fn tangential<const D: usize>(
             sliding: false,
         }
     } else {
-        *hist = s;
         let f = norm(&ft_trial);
-        Tangential {
-            ft: scale(&ft_trial, lim / f),
-            sliding: true,
-        }
+        let ft = scale(&ft_trial, lim / f);
+        *hist = if kt_eff > 0.0 {
+            scale(&ft, -1.0 / kt_eff)
+        } else {
+            s
+        };
+        Tangential { ft, sliding: true }
     }
 }

@@ -1,0 +1,33 @@
+# Simple shear of ch. 4.3.1: bidisperse Hertz spheres (diameters (1 +- 0.2) d, d = 1 mm,
+# 2500 kg/m^3, mu_p = 0.3, k_t = k_n/2, (k_n/P)^(2/3) = 1e4) between rough walls of frozen
+# spheres, periodic in x and z; the top wall is servo-controlled to P = 1 kPa, the walls move at
+# +-V/2 with V = I H sqrt(P/rho)/d. Built, compressed to P and set to the wall speed at start.
+#
+# Default: 300 free spheres in a 4 d box (H = 14.6 d), I = 0.1, a small test case. The thesis
+# size (h/d >= 20, about 10,000 spheres):
+#   grainflow run dem_simple_shear_3d --set actors[0].params.free=10000 --set actors[0].params.width=21
+# Outputs (every 1 ms): `shear` = [I, mu (eq. 4.7), mu (eq. 4.6), mu_n, mu_s, phi, Z,
+# Gamma_n/Gamma~, Gamma_s/Gamma~, sigma_yy, sliding fraction] (instantaneous) and `shear_mean`,
+# `shear_std` (averages after the transient strain); `grainflow validate dem` runs the sweep.
+name: dem_simple_shear_3d
+seed: 43
+schedule:
+  end_time: 0.025        # s: strain about 1.8 at I = 0.1 (t_p = d sqrt(rho/P) = 1.58 ms)
+  max_window: 1.0e-4     # s: a diagnostics sample per window
+output:
+  interval: 1.0e-3       # s
+  fields: [cell.shear, cell.shear_mean, cell.shear_std, cell.strain, cell.mu_law_over_mu_stress]
+actors:
+  - name: cell
+    kind: dem_shear
+    params:
+      free: 300
+      width: 4.0
+      inertial_number: 0.1
+      transient_strain: 0.5
+checks:
+  - name: friction_law_eq4.6_vs_stress_eq4.7
+    field: cell.mu_law_over_mu_stress
+    reference: 1.0
+    tol: 0.05          # the quick cell's tolerance (validation 6: 3 % in the full cell)
+    error: relative

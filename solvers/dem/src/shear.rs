@@ -1,0 +1,731 @@
+//! The simple-shear cell of thesis ch. 4.3.1 and its friction-law diagnostics (eqs. 4.6-4.11).
+//!
+//! Set-up: bidisperse spheres, diameters `(1 ± 0.2) d̃` with equal probability (decision: the
+//! thesis writes "grain radii are (1 ± 0.2) d̃"; we read `d̃` as the mean *diameter*, so that it
+//! is the grain size the inertial number is built on), Hertz contacts with history (`k_t = k_n/2`,
+//! `μ_p = 0.3`), `(k_n/σ_yy)^{2/3} = 10⁴`, periodic in `x` and `z`, between two rough walls made
+//! of frozen spheres (diameter `d̃` on a square lattice of pitch `≥ d̃`, centres jittered by up to
+//! `0.3 d̃` in `y`). The bottom wall moves with `+V/2` along `x`, the top one with `-V/2` and is
+//! servo-controlled in `y` to the confining pressure `P` ([`crate::solver::Drive`]). The free
+//! grains start as a seeded loose packing, are compressed by the top wall without shear
+//! ([`compress`]) and then sheared at the wall speed that sets the inertial number
+//! `I = γ̇ d / sqrt(P/ρ)` ([`set_inertial_number`]), `γ̇ = V / H` with `H` the distance between
+//! the walls' centre planes.
+//!
+//! Diagnostics per sample ([`sample`]), over the free grains and every contact that involves one:
+//! - stress by eq. 4.7 (contact part) over `V = L_x L_z H`; `μ = σ_yx / σ_yy`;
+//! - `Z = 2 N_c / N_p`, `φ = V_s / V`, `d` from `N_p (4/3) π d³ / 8 = V_s` (ch. 4.2 (2));
+//! - `Γ̃ = π d² σ_yy^{3/2} / (3 sqrt ρ)`; `Γ_n`, `Γ_s` by [`Dem::contact_budget`];
+//! - eq. 4.6 `μ = (Z φ / I) ⟨Γ_c⟩ / Γ̃` and eq. 4.9 `μ_n`, `μ_s`.
+//!
+//! Decision on eq. 4.8/4.9: the thesis averages `Γ_s` "only over sliding contacts", but eqs.
+//! 4.3-4.6 need `N_c ⟨Γ_c⟩`, the total dissipation rate. We report `⟨Γ_s⟩` over sliding
+//! contacts (its Fig. 4.7c quantity) and build `μ_s` (and `μ` by eq. 4.6) from the total
+//! sliding dissipation over all `N_c` contacts, so that `μ_n + μ_s` is the energy balance 4.2.
+//!
+//! Time averages ([`Averages`]): samples at a fixed step interval after a transient strain;
+//! means and sample standard deviations; `μ` by eq. 4.7 is `mean σ_yx / mean σ_yy` as in the
+//! thesis, and eq. 4.6 uses the product of the means (the thesis' "averages of products can be
+//! written as products of averages"). Steady-state criterion: the means of `μ` (eq. 4.7) over
+//! the two halves of the window differ by less than 3 combined standard errors, and by less
+//! than 5 % of the mean ([`Averages::steady`]).
+
+use crate::cells::Domain;
+use crate::config::random_packing_bidisperse;
+use crate::model::Model;
+use crate::solver::{Dem, Drive, DriveServo, Material, ParticleInit, Setup};
+use grainflow_runtime::rng::Rng;
+
+/// Parameters of a shear cell.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShearSpec {
+    /// Number of free spheres.
+    pub free: usize,
+    /// Box width `L/d̃` along `x` and `z` (periodic).
+    pub width: f64,
+    /// Mean diameter `d̃` (m).
+    pub d: f64,
+    /// Grain density (kg/m³).
+    pub density: f64,
+    /// Confining pressure `P` (Pa).
+    pub pressure: f64,
+    /// `(k_n / P)^{2/3}` (thesis: `≥ 10⁴`).
+    pub stiffness_ratio: f64,
+    /// Inter-particle friction `μ_p`.
+    pub mu: f64,
+    /// Restitution of a head-on collision of two `d̃` spheres at `sqrt(P/ρ)`, which sets `γ_n`
+    /// (the thesis' Fig. 4.3b curve is not given numerically).
+    pub restitution: f64,
+    pub seed: u64,
+    pub dt_fraction: f64,
+}
+
+impl Default for ShearSpec {
+    /// About 730 free spheres in a 6 d̃ square box: `H ≈ 20 d̃` at `φ = 0.59`.
+    fn default() -> Self {
+        ShearSpec {
+            free: 730,
+            width: 6.0,
+            d: 1e-3,
+            density: 2500.0,
+            pressure: 1e3,
+            stiffness_ratio: 1e4,
+            mu: 0.3,
+            restitution: 0.5,
+            seed: 43,
+            dt_fraction: 0.05,
+        }
+    }
+}
+
+impl ShearSpec {
+    /// A small cell for tests: 300 free spheres in a 4 d̃ box (`H ≈ 14.6 d̃` compressed).
+    pub fn quick() -> ShearSpec {
+        ShearSpec {
+            free: 300,
+            width: 4.0,
+            ..ShearSpec::default()
+        }
+    }
+}
+
+/// Drive indices of the rough walls.
+pub const BOTTOM: usize = 0;
+pub const TOP: usize = 1;
+
+impl ShearSpec {
+    pub fn kn(&self) -> f64 {
+        self.pressure * self.stiffness_ratio.powf(1.5)
+    }
+
+    /// Confinement velocity `sqrt(P/ρ)`.
+    pub fn vp(&self) -> f64 {
+        (self.pressure / self.density).sqrt()
+    }
+
+    /// `γ_n` giving [`ShearSpec::restitution`], by bisection on the independent RK4 integration
+    /// of the two-body Hertz ODE ([`crate::validation::hertz_restitution_rk4`]).
+    pub fn gamma_n(&self) -> f64 {
+        let (m, _) = crate::solver::mass_and_inv_inertia::<3>(self.density, 0.5 * self.d);
+        let e = |g: f64| {
+            crate::validation::hertz_restitution_rk4(
+                self.kn(),
+                g,
+                0.5 * m,
+                0.25 * self.d,
+                self.vp(),
+                20_000,
+            )
+        };
+        // e falls monotonically with γ_n; bracket then bisect in log space
+        let (mut lo, mut hi) = (1.0f64, 10.0f64);
+        while e(hi) > self.restitution && hi < 1e30 {
+            lo = hi;
+            hi *= 10.0;
+        }
+        for _ in 0..60 {
+            let mid = (lo * hi).sqrt();
+            if e(mid) > self.restitution {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        (lo * hi).sqrt()
+    }
+}
+
+/// Builds the cell: walls, a loose packing of free spheres between them, top wall servo at `P`.
+pub fn build(spec: &ShearSpec) -> Result<Dem<3>, String> {
+    let d = spec.d;
+    let l = spec.width * d;
+    if spec.width < 3.0 {
+        return Err(format!(
+            "shear cell width {} d is below 3 d (the periodic box must hold twice the neighbour range)",
+            spec.width
+        ));
+    }
+    let nx = spec.width.floor() as usize;
+    let pitch = l / nx as f64;
+    let mut rng = Rng::new(spec.seed, 7);
+    let mut parts = Vec::new();
+    let mut group = Vec::new();
+    let mut wall_layer = |y0: f64, g: u8, parts: &mut Vec<ParticleInit<3>>, group: &mut Vec<u8>| {
+        for ix in 0..nx {
+            for iz in 0..nx {
+                parts.push(ParticleInit {
+                    x: [
+                        (ix as f64 + 0.5) * pitch,
+                        y0 + 0.3 * d * rng.uniform(),
+                        (iz as f64 + 0.5) * pitch,
+                    ],
+                    v: [0.0; 3],
+                    w: [0.0; 3],
+                    r: 0.5 * d,
+                    mat: 0,
+                });
+                group.push(g);
+            }
+        }
+    };
+    wall_layer(0.0, 1, &mut parts, &mut group);
+    // loose packing at solid fraction 0.33 above the bottom wall
+    let mean_vol = std::f64::consts::PI / 6.0 * d * d * d * 0.5 * (0.8f64.powi(3) + 1.2f64.powi(3));
+    let height = spec.free as f64 * mean_vol / (0.33 * l * l);
+    let y_lo = 0.3 * d + 0.5 * d;
+    let y_hi = y_lo + height + 1.2 * d;
+    let free = random_packing_bidisperse(
+        spec.free,
+        0.4 * d,
+        0.6 * d,
+        [0.0, y_lo, 0.0],
+        [l, y_hi, l],
+        [true, false, true],
+        spec.seed,
+        0,
+        0.0,
+    )?;
+    group.extend(std::iter::repeat_n(0u8, free.len()));
+    parts.extend(free);
+    wall_layer(y_hi + 0.5 * d, 2, &mut parts, &mut group);
+    let kn = spec.kn();
+    let mat = Material {
+        density: spec.density,
+        kn,
+        kt: 0.5 * kn,
+        damp: spec.gamma_n(),
+        mu: spec.mu,
+    };
+    let dom = Domain {
+        lo: [0.0, -2.0 * d, 0.0],
+        hi: [l, y_hi + 3.0 * d, l],
+        periodic: [true, false, true],
+    };
+    let mut s = Setup::new(Model::Hertz, vec![mat], dom);
+    s.particles = parts;
+    s.group = group;
+    // Servo gain: an unloaded wall approaches at sqrt(P/ρ) (the confinement velocity).
+    let area = l * l;
+    let gain = spec.vp() / (spec.pressure * area);
+    s.drives = vec![
+        Drive::moving([0.0; 3]),
+        Drive {
+            servo: Some(DriveServo {
+                axis: 1,
+                upper: true,
+                stress: spec.pressure,
+                gain,
+            }),
+            ..Drive::moving([0.0; 3])
+        },
+    ];
+    s.dt_fraction = spec.dt_fraction;
+    s.hertz_ref_overlap = 1e-3;
+    s.sort_particles = true;
+    Dem::new(s)
+}
+
+/// Mean centre height of a wall's particles.
+fn wall_height(dem: &Dem<3>, g: usize) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for i in 0..dem.len() {
+        if dem.group[i] as usize == g + 1 {
+            s += dem.x[i][1];
+            n += 1;
+        }
+    }
+    s / n.max(1) as f64
+}
+
+/// Distance `H` between the walls' centre planes.
+pub fn gap(dem: &Dem<3>) -> f64 {
+    wall_height(dem, TOP) - wall_height(dem, BOTTOM)
+}
+
+/// Sets the wall speeds `±V/2` along `x` for inertial number `i`: `V = I H sqrt(P/ρ) / d̃`.
+pub fn set_inertial_number(dem: &mut Dem<3>, spec: &ShearSpec, i: f64) {
+    let v = i * gap(dem) * spec.vp() / spec.d;
+    dem.drives[BOTTOM].velocity[0] = 0.5 * v;
+    dem.drives[TOP].velocity[0] = -0.5 * v;
+}
+
+/// Compresses the cell to `P` without shear, with background damping at 5 % of the confinement rate
+/// `sqrt(P/ρ)/d̃` (removed at the end): steps until the top-wall force is within 1 % of `P A`,
+/// its speed below `1e-3 sqrt(P/ρ)` and the free grains' kinetic energy below `1e-5 P V`, for
+/// four consecutive checks (every 500 steps). Returns the steps taken.
+pub fn compress(dem: &mut Dem<3>, spec: &ShearSpec, max_steps: usize) -> Result<usize, String> {
+    let c0 = dem.global_damping;
+    dem.global_damping = 0.05 * spec.vp() / spec.d;
+    let r = compress_damped(dem, spec, max_steps);
+    dem.global_damping = c0;
+    r
+}
+
+fn compress_damped(dem: &mut Dem<3>, spec: &ShearSpec, max_steps: usize) -> Result<usize, String> {
+    let area = dem.domain.length(0) * dem.domain.length(2);
+    let mut steps = 0;
+    let mut ok = 0;
+    while steps < max_steps {
+        let dt = dem.stable_step();
+        for _ in 0..500 {
+            dem.step(dt)?;
+        }
+        steps += 500;
+        let f = dem.drives[TOP].force[1];
+        let vy = dem.drives[TOP].velocity[1];
+        let ke = dem.free_kinetic_energy();
+        let good = (f / (spec.pressure * area) - 1.0).abs() < 0.01
+            && vy.abs() < 1e-3 * spec.vp()
+            && ke < 1e-5 * spec.pressure * area * gap(dem);
+        ok = if good { ok + 1 } else { 0 };
+        if ok >= 4 {
+            return Ok(steps);
+        }
+    }
+    Err(format!(
+        "compression did not reach equilibrium in {max_steps} steps: wall force / P A = {:.4}, wall speed {:.3e} m/s, kinetic energy / P V = {:.3e}",
+        dem.drives[TOP].force[1] / (spec.pressure * area),
+        dem.drives[TOP].velocity[1],
+        dem.free_kinetic_energy() / (spec.pressure * area * gap(dem))
+    ))
+}
+
+/// One diagnostics sample (SI units).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sample {
+    pub sigma_yy: f64,
+    pub sigma_yx: f64,
+    /// Shear rate `V / H` (1/s).
+    pub gamma_dot: f64,
+    /// Volume-equivalent diameter of ch. 4.2 (2).
+    pub d: f64,
+    pub inertial: f64,
+    pub z: f64,
+    pub phi: f64,
+    /// `⟨Γ_n⟩` over all contacts (W).
+    pub gamma_n: f64,
+    /// Total sliding dissipation over all contacts, `Σ Γ_s / N_c` (W).
+    pub gamma_s_all: f64,
+    /// `⟨Γ_s⟩` over sliding contacts only (W).
+    pub gamma_s_sliding: f64,
+    /// `Γ̃ = π d² σ_yy^{3/2} / (3 sqrt ρ)` (W).
+    pub gamma_tilde: f64,
+    pub sliding_fraction: f64,
+}
+
+/// Samples the diagnostics at the current state.
+pub fn sample(dem: &Dem<3>, spec: &ShearSpec, dt: f64) -> Sample {
+    let free: Vec<bool> = (0..dem.len()).map(|i| !dem.is_driven(i)).collect();
+    let keep = |i: usize, j: usize| free[i] || free[j];
+    let h = gap(dem);
+    let vol = dem.domain.length(0) * dem.domain.length(2) * h;
+    // eq. 4.7 over the contacts that involve a free grain
+    let (mut syy, mut syx) = (0.0, 0.0);
+    for p in 0..dem.pairs.len() {
+        let (i, j) = (dem.pairs.i[p] as usize, dem.pairs.j[p] as usize);
+        let f = dem.fpair[p];
+        if !keep(i, j) || f.iter().all(|a| *a == 0.0) {
+            continue;
+        }
+        let l = dem.separation(i, j);
+        syy += l[1] * f[1];
+        syx += l[1] * f[0];
+    }
+    syy /= vol;
+    syx /= vol;
+    let b = dem.contact_budget(dt, keep);
+    let np = free.iter().filter(|f| **f).count();
+    let vs: f64 = (0..dem.len())
+        .filter(|&i| free[i])
+        .map(|i| 4.0 / 3.0 * std::f64::consts::PI * dem.r[i].powi(3))
+        .sum();
+    let d = (6.0 * vs / (std::f64::consts::PI * np as f64)).cbrt();
+    let v_rel = dem.drives[BOTTOM].velocity[0] - dem.drives[TOP].velocity[0];
+    let gamma_dot = v_rel / h;
+    let nc = b.contacts.max(1) as f64;
+    let p = syy.max(0.0);
+    Sample {
+        sigma_yy: syy,
+        sigma_yx: syx,
+        gamma_dot,
+        d,
+        inertial: gamma_dot * d / (p / spec.density).sqrt(),
+        z: 2.0 * b.contacts as f64 / np as f64,
+        phi: vs / vol,
+        gamma_n: b.gamma_n / nc,
+        gamma_s_all: b.gamma_s / nc,
+        gamma_s_sliding: if b.sliding > 0 {
+            b.gamma_s / b.sliding as f64
+        } else {
+            0.0
+        },
+        gamma_tilde: std::f64::consts::PI * d * d * p.powf(1.5) / (3.0 * spec.density.sqrt()),
+        sliding_fraction: b.sliding as f64 / nc,
+    }
+}
+
+/// Mean and sample standard deviation.
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, var.sqrt())
+}
+
+/// Time averages over a steady window.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Averages {
+    pub samples: usize,
+    /// Shear strain of the averaging window.
+    pub strain: f64,
+    /// (mean, std) of each quantity.
+    pub inertial: (f64, f64),
+    pub z: (f64, f64),
+    pub phi: (f64, f64),
+    pub sigma_yy: (f64, f64),
+    /// μ by eq. 4.7: mean σ_yx / mean σ_yy; std of the instantaneous ratio.
+    pub mu_stress: (f64, f64),
+    /// μ by eq. 4.6 (products of means) and its parts by eq. 4.9.
+    pub mu_law: f64,
+    pub mu_n: f64,
+    pub mu_s: f64,
+    pub gamma_n_over_tilde: (f64, f64),
+    pub gamma_s_over_tilde: (f64, f64),
+    pub sliding_fraction: f64,
+    /// Means of μ (eq. 4.7) over the first and second halves of the window.
+    pub halves: (f64, f64),
+    /// Standard error of a half's mean (from the ratio's std and the half's sample count).
+    pub half_se: f64,
+}
+
+impl Averages {
+    /// The steady-state criterion (module doc).
+    pub fn steady(&self) -> bool {
+        let d = (self.halves.0 - self.halves.1).abs();
+        d < 3.0 * std::f64::consts::SQRT_2 * self.half_se && d < 0.05 * self.mu_stress.0.abs()
+    }
+
+    pub fn from_samples(s: &[Sample], strain: f64, rho: f64) -> Averages {
+        let col = |f: &dyn Fn(&Sample) -> f64| s.iter().map(f).collect::<Vec<f64>>();
+        let syy = mean_std(&col(&|x| x.sigma_yy));
+        let syx = mean_std(&col(&|x| x.sigma_yx));
+        let ratio = col(&|x| x.sigma_yx / x.sigma_yy);
+        let z = mean_std(&col(&|x| x.z));
+        let phi = mean_std(&col(&|x| x.phi));
+        let gd = mean_std(&col(&|x| x.gamma_dot)).0;
+        let d = mean_std(&col(&|x| x.d)).0;
+        let inertial = mean_std(&col(&|x| x.inertial));
+        // I of the means: γ̇ d / sqrt(σ̄_yy / ρ)
+        let i_bar = gd * d / (syy.0 / rho).sqrt();
+        let gt = std::f64::consts::PI * d * d * syy.0.powf(1.5) / (3.0 * rho.sqrt());
+        let gn = mean_std(&col(&|x| x.gamma_n)).0;
+        let gs = mean_std(&col(&|x| x.gamma_s_all)).0;
+        let k = z.0 * phi.0 / i_bar / gt;
+        let half = s.len() / 2;
+        let hm = |v: &[f64]| mean_std(v).0;
+        let ratio_std = mean_std(&ratio).1;
+        Averages {
+            samples: s.len(),
+            strain,
+            inertial,
+            z,
+            phi,
+            sigma_yy: syy,
+            mu_stress: (syx.0 / syy.0, ratio_std),
+            mu_law: k * (gn + gs),
+            mu_n: k * gn,
+            mu_s: k * gs,
+            gamma_n_over_tilde: mean_std(&col(&|x| x.gamma_n / x.gamma_tilde)),
+            gamma_s_over_tilde: mean_std(&col(&|x| x.gamma_s_sliding / x.gamma_tilde)),
+            sliding_fraction: mean_std(&col(&|x| x.sliding_fraction)).0,
+            halves: (hm(&ratio[..half]), hm(&ratio[half..])),
+            half_se: ratio_std / (half.max(1) as f64).sqrt(),
+        }
+    }
+}
+
+/// Shears at inertial number `i`: a transient of `transient` strain, then `samples` samples over
+/// `window` strain. The wall speed is set once from the current gap.
+pub fn run(
+    dem: &mut Dem<3>,
+    spec: &ShearSpec,
+    i: f64,
+    transient: f64,
+    window: f64,
+    samples: usize,
+) -> Result<Averages, String> {
+    set_inertial_number(dem, spec, i);
+    let strain_rate =
+        |dem: &Dem<3>| (dem.drives[BOTTOM].velocity[0] - dem.drives[TOP].velocity[0]) / gap(dem);
+    let mut strain = 0.0;
+    while strain < transient {
+        let dt = dem.stable_step();
+        for _ in 0..100 {
+            dem.step(dt)?;
+        }
+        strain += 100.0 * dt * strain_rate(dem);
+    }
+    let per = window / samples as f64;
+    let mut out = Vec::with_capacity(samples);
+    let mut done = 0.0;
+    for _ in 0..samples {
+        let mut s = 0.0;
+        let mut dt = 0.0;
+        while s < per {
+            dt = dem.stable_step();
+            dem.step(dt)?;
+            s += dt * strain_rate(dem);
+        }
+        done += s;
+        out.push(sample(dem, spec, dt));
+    }
+    Ok(Averages::from_samples(&out, done, spec.density))
+}
+
+/// Power the driven walls deliver to the grains, `-Σ_driven F_i · v_i` (their spin is zero).
+pub fn wall_power(d: &Dem<3>) -> f64 {
+    (0..d.len())
+        .filter(|&i| d.is_driven(i))
+        .map(|i| -crate::geom::dot(&d.contact_force(i), &d.v[i]))
+        .sum()
+}
+
+/// Energy balance over `steps` steps of the current flow: `(W, ΔKE, ΔU, ∫Γ_n, ∫Γ_s, ∫P_k)` with
+/// `W` the walls' work, `KE` the free grains' kinetic energy, `U` the contacts' elastic energy
+/// and `P_k` the tangential springs' stiffening power ([`crate::solver::ContactBudget`]); rates
+/// by the trapezoid rule, evaluated every step. Conservation: `W + ∫P_k = ΔKE + ΔU + ∫Γ`.
+pub fn energy_balance(d: &mut Dem<3>, steps: usize) -> Result<[f64; 6], String> {
+    let dt = d.stable_step();
+    let budget = |d: &Dem<3>| {
+        let free: Vec<bool> = (0..d.len()).map(|i| !d.is_driven(i)).collect();
+        d.contact_budget(dt, |i, j| free[i] || free[j])
+    };
+    let b0 = budget(d);
+    let ke0 = d.free_kinetic_energy();
+    let mut prev = (wall_power(d), b0.gamma_n, b0.gamma_s, b0.spring_power);
+    let mut acc = [0.0; 4];
+    for _ in 0..steps {
+        d.step(dt)?;
+        let b = budget(d);
+        let now = (wall_power(d), b.gamma_n, b.gamma_s, b.spring_power);
+        acc[0] += 0.5 * dt * (prev.0 + now.0);
+        acc[1] += 0.5 * dt * (prev.1 + now.1);
+        acc[2] += 0.5 * dt * (prev.2 + now.2);
+        acc[3] += 0.5 * dt * (prev.3 + now.3);
+        prev = now;
+    }
+    let b1 = budget(d);
+    Ok([
+        acc[0],
+        d.free_kinetic_energy() - ke0,
+        b1.elastic - b0.elastic,
+        acc[1],
+        acc[2],
+        acc[3],
+    ])
+}
+
+/// One inertial number of a sweep.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShearPoint {
+    /// Imposed inertial number (from the wall speed and the initial gap).
+    pub target: f64,
+    pub avg: Averages,
+    /// Wall-clock seconds of this point.
+    pub wall_s: f64,
+}
+
+/// A sweep plan: the cell and, per imposed inertial number, the transient and window strains.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepPlan {
+    pub spec: ShearSpec,
+    pub points: Vec<(f64, f64, f64)>,
+    pub samples: usize,
+}
+
+impl SweepPlan {
+    /// Validation 6: nine inertial numbers from 1e-3 to 0.5 in a cell of 600 free spheres in a
+    /// `5 d̃` box (`H ≈ 24 d̃`; the thesis' ~10,000 spheres do not fit the time budget of the
+    /// shared two-core machine). Strains (transient + averaged): 0.5 + 1 for `I ≥ 0.01`,
+    /// 0.3 + 0.5 for 5e-3 and 2e-3, 0.2 + 0.4 for 1e-3 (the cost grows as `1/I`). Run from high
+    /// to low `I`, each from the previous state.
+    pub fn full() -> SweepPlan {
+        let mut points = Vec::new();
+        for i in [0.5, 0.2, 0.1, 0.05, 0.02, 0.01] {
+            points.push((i, 0.5, 1.0));
+        }
+        points.push((5e-3, 0.3, 0.5));
+        points.push((2e-3, 0.3, 0.5));
+        points.push((1e-3, 0.2, 0.4));
+        SweepPlan {
+            spec: ShearSpec {
+                free: 600,
+                width: 5.0,
+                ..ShearSpec::default()
+            },
+            points,
+            samples: 100,
+        }
+    }
+
+    /// `--quick`: the 300-sphere cell at two inertial numbers.
+    pub fn quick() -> SweepPlan {
+        SweepPlan {
+            spec: ShearSpec::quick(),
+            points: vec![(0.2, 0.5, 1.0), (0.05, 0.5, 1.0)],
+            samples: 50,
+        }
+    }
+}
+
+/// Runs a sweep: builds and compresses the cell once, then shears at each point in order.
+pub fn sweep(plan: &SweepPlan) -> Result<Vec<ShearPoint>, String> {
+    let mut d = build(&plan.spec)?;
+    compress(&mut d, &plan.spec, 2_000_000)?;
+    let mut out = Vec::new();
+    for &(i, transient, window) in &plan.points {
+        let t0 = std::time::Instant::now();
+        let avg = run(&mut d, &plan.spec, i, transient, window, plan.samples)?;
+        let wall_s = t0.elapsed().as_secs_f64();
+        eprintln!(
+            "simple shear I = {i}: mu(4.7) = {:.4}, mu(4.6) = {:.4}, phi = {:.4}, Z = {:.3} ({wall_s:.0} s)",
+            avg.mu_stress.0,
+            avg.mu_law,
+            avg.phi.0,
+            avg.z.0
+        );
+        tracing::debug!(
+            "simple shear I = {i}: mu(4.7) = {:.4}, mu(4.6) = {:.4}, phi = {:.4}, Z = {:.3} ({wall_s:.0} s)",
+            avg.mu_stress.0,
+            avg.mu_law,
+            avg.phi.0,
+            avg.z.0
+        );
+        out.push(ShearPoint {
+            target: i,
+            avg,
+            wall_s,
+        });
+    }
+    Ok(out)
+}
+
+/// Least-squares line `y = a + b x`; returns `(a, b, rms residual)`.
+pub fn fit_line(x: &[f64], y: &[f64]) -> (f64, f64, f64) {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    let b = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    let a = my - b * mx;
+    let rms = (x
+        .iter()
+        .zip(y)
+        .map(|(p, q)| (q - a - b * p).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    (a, b, rms)
+}
+
+/// Fit of eq. 4.10, `Z = Z_1 + Z_2 / (b + I)`: linear in `(Z_1, Z_2)` for fixed `b`, `b` by a
+/// scan over 1e-4..10 (log-spaced, 400 values). Returns `(Z_1, Z_2, b, rms)`.
+pub fn fit_eq_4_10(i: &[f64], z: &[f64]) -> (f64, f64, f64, f64) {
+    let mut best = (0.0, 0.0, 0.0, f64::INFINITY);
+    for k in 0..400 {
+        let b = 10f64.powf(-4.0 + 5.0 * k as f64 / 399.0);
+        let x: Vec<f64> = i.iter().map(|v| 1.0 / (b + v)).collect();
+        let (z1, z2, rms) = fit_line(&x, z);
+        if rms < best.3 {
+            best = (z1, z2, b, rms);
+        }
+    }
+    best
+}
+
+/// Power-law exponent of `y ∝ x^p` by a line fit in log-log space (positive values only).
+pub fn power_exponent(x: &[f64], y: &[f64]) -> f64 {
+    let (lx, ly): (Vec<f64>, Vec<f64>) = x
+        .iter()
+        .zip(y)
+        .filter(|(a, b)| **a > 0.0 && **b > 0.0)
+        .map(|(a, b)| (a.ln(), b.ln()))
+        .unzip();
+    fit_line(&lx, &ly).1
+}
+
+/// The sweep's table (one row per inertial number, means ± standard deviations).
+pub fn table(points: &[ShearPoint]) -> String {
+    let mut t = String::from(
+        "I_target  I            mu(4.7)        mu(4.6)  mu_n    mu_s    phi            Z            Gn/G~      Gs/G~      sliding  steady strain  wall_s\n",
+    );
+    for p in points {
+        let a = &p.avg;
+        t += &format!(
+            "{:<9.0e} {:.3e}±{:.0e} {:.4}±{:.3} {:.4}   {:.4}  {:.4}  {:.4}±{:.4} {:.3}±{:.2} {:.3e}  {:.3e}  {:.3}    {:<6} {:.2}   {:.0}\n",
+            p.target,
+            a.inertial.0,
+            a.inertial.1,
+            a.mu_stress.0,
+            a.mu_stress.1,
+            a.mu_law,
+            a.mu_n,
+            a.mu_s,
+            a.phi.0,
+            a.phi.1,
+            a.z.0,
+            a.z.1,
+            a.gamma_n_over_tilde.0,
+            a.gamma_s_over_tilde.0,
+            a.sliding_fraction,
+            a.steady(),
+            a.strain,
+            p.wall_s
+        );
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Energy conservation in the sheared cell (I = 0.05, 20,000 steps, strain 0.4): the walls'
+    /// work equals the change of kinetic and elastic energy plus the dissipation `∫(Γ_n + Γ_s)`
+    /// minus the springs' stiffening power. Tolerance 1 % of the work (measured: 0.26 %). The
+    /// Hertz history law has one non-work channel that is not measured, the Coulomb-limit
+    /// rescaling of a sliding contact's spring when its normal force changes, and the rates are
+    /// sampled once per step; both stay well inside the tolerance.
+    #[test]
+    fn shear_cell_energy_balance() {
+        let spec = ShearSpec::quick();
+        let mut d = build(&spec).unwrap();
+        compress(&mut d, &spec, 400_000).unwrap();
+        set_inertial_number(&mut d, &spec, 0.05);
+        let dt = d.stable_step();
+        for _ in 0..20_000 {
+            d.step(dt).unwrap();
+        }
+        let [w, dke, du, gn, gs, pk] = energy_balance(&mut d, 20_000).unwrap();
+        let res = (w + pk - dke - du - gn - gs) / w;
+        println!("W {w:.4e} J, dKE {dke:.3e}, dU {du:.3e}, Γn {gn:.4e}, Γs {gs:.4e}, Pk {pk:.3e}: residual {res:.3e}");
+        assert!(w > 0.0 && gn > 0.0 && gs > 0.0);
+        assert!(res.abs() < 0.01, "{res}");
+    }
+
+    /// μ by the friction law (eq. 4.6) against μ by the stress (eq. 4.7) in the quick cell at
+    /// I = 0.05, within 5 % (validation 6 holds the full-size cell to 3 %).
+    #[test]
+    fn friction_law_matches_stress_in_a_quick_cell() {
+        let spec = ShearSpec::quick();
+        let mut d = build(&spec).unwrap();
+        compress(&mut d, &spec, 400_000).unwrap();
+        let a = run(&mut d, &spec, 0.05, 0.5, 1.0, 50).unwrap();
+        println!("{a:?}");
+        let (m7, m6) = (a.mu_stress.0, a.mu_law);
+        assert!(m7 > 0.1 && m7 < 1.0, "{m7}");
+        assert!((m6 - m7).abs() < 0.05 * m7, "eq. 4.6 {m6} vs eq. 4.7 {m7}");
+        assert!((a.mu_n + a.mu_s - m6).abs() < 1e-12 * m6);
+        assert!((a.inertial.0 - 0.05).abs() < 0.2 * 0.05, "{:?}", a.inertial);
+    }
+}

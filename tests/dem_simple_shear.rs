@@ -1,0 +1,80 @@
+//! Validation 6 of `grainflow validate dem` (the simple-shear cell of ch. 4.3.1) run on its own,
+//! writing its table and SVG plots to `solvers/dem/docs/` (or `$DEM_SHEAR_OUT`). Expensive:
+//! `cargo test --release --test dem_simple_shear -- --ignored --nocapture` (run time in the
+//! table's `wall_s` column and in the crate's README).
+
+use grainflow::plot::{loglog_svg, Series};
+use grainflow_dem::shear::ShearPoint;
+use std::path::PathBuf;
+
+fn out_dir() -> PathBuf {
+    std::env::var("DEM_SHEAR_OUT")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| PathBuf::from("solvers/dem/docs"))
+}
+
+fn series(label: &str, pts: &[ShearPoint], f: impl Fn(&ShearPoint) -> f64) -> Series {
+    Series {
+        label: label.into(),
+        points: pts.iter().map(|p| (p.avg.inertial.0, f(p))).collect(),
+    }
+}
+
+fn report(quick: bool) {
+    let t0 = std::time::Instant::now();
+    let (lines, pts) = grainflow_dem::validation::simple_shear(quick);
+    let table = grainflow_dem::shear::table(&pts);
+    let mut text = table.clone();
+    for l in &lines {
+        text += &format!("{l}\n");
+    }
+    text += &format!("total wall time {:.0} s\n", t0.elapsed().as_secs_f64());
+    println!("{text}");
+    let dir = out_dir();
+    std::fs::create_dir_all(&dir).unwrap();
+    let tag = if quick {
+        "simple_shear_quick"
+    } else {
+        "simple_shear"
+    };
+    std::fs::write(dir.join(format!("{tag}.txt")), &text).unwrap();
+    let mu = loglog_svg(
+        "simple shear: effective friction (Fig. 4.5, 4.6a)",
+        "inertial number I",
+        "mu",
+        &[
+            series("mu, stress (eq. 4.7)", &pts, |p| p.avg.mu_stress.0),
+            series("mu, friction law (eq. 4.6)", &pts, |p| p.avg.mu_law),
+            series("mu_n (eq. 4.9)", &pts, |p| p.avg.mu_n),
+            series("mu_s (eq. 4.9)", &pts, |p| p.avg.mu_s),
+        ],
+    );
+    std::fs::write(dir.join(format!("{tag}_mu.svg")), mu).unwrap();
+    let g = loglog_svg(
+        "simple shear: dissipation rates (Fig. 4.7c, 4.8)",
+        "inertial number I",
+        "<Gamma>/Gamma~",
+        &[
+            series("<Gamma_n>/Gamma~", &pts, |p| p.avg.gamma_n_over_tilde.0),
+            series("<Gamma_s>/Gamma~ (sliding contacts)", &pts, |p| {
+                p.avg.gamma_s_over_tilde.0
+            }),
+        ],
+    );
+    std::fs::write(dir.join(format!("{tag}_gamma.svg")), g).unwrap();
+    for l in &lines {
+        assert!(l.pass, "{l}");
+    }
+}
+
+#[test]
+#[ignore = "validation 6, full sweep: about 40 min on the shared 2-core machine"]
+fn simple_shear_full() {
+    report(false);
+}
+
+#[test]
+#[ignore = "validation 6 --quick with table and plots, about 1 min"]
+fn simple_shear_quick() {
+    report(true);
+}
