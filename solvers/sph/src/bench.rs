@@ -110,6 +110,13 @@ fn bench_case(
 /// (50 × 20 × 20 and 100 × 25 × 40), on 1 and 2 threads; particle-steps/s over all (interior +
 /// boundary) particles, mean neighbours within 2h, memory per particle. `quick`: a 1,000
 /// particle settling block, 20 steps, on the current pool.
+///
+/// Measured 2026-12-13 on this 2-core machine under a load average of 16 (wall rates are not
+/// meaningful then; the rate per CPU second is): 20k (32,960 with boundary), 50 neighbours,
+/// 2,046 B/particle: 7.93e5 particle-steps per CPU second on 1 thread, 7.84e5 on 2 (so the two
+/// threads lose 1 % to parallel overhead); 100k (131,950), 52 neighbours, 2,144 B/particle:
+/// 6.97e5 and 6.93e5. Against PySPH's 1.4e5 per thread (dam_break_3d) that is 5.0-5.7× per
+/// thread; the 2-thread speed-up on an idle machine was not measurable in this session.
 pub fn bench(quick: bool) -> Vec<BenchLine> {
     if quick {
         let threads = grainflow_runtime::par::threads();

@@ -19,6 +19,7 @@
 
 pub mod bench;
 pub mod boundary;
+pub mod collapse;
 pub mod density;
 pub mod diagnostics;
 pub mod eos;
