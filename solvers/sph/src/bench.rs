@@ -29,13 +29,13 @@ pub fn process_cpu_seconds() -> Option<f64> {
 }
 
 /// A granular column collapse (Table 5.3 grit: ρ0 = 1404 kg/m³, μ = 0.74, μ_b = 0.335, β on,
-/// Δx = 1 cm): a column of `nx × ny × nz` particles against the left wall of a box three
-/// column lengths long, periodic across (y), released at t = 0 (no gate: the state at the
-/// gate's removal).
-pub fn column_collapse(nx: usize, ny: usize, nz: usize) -> SphGranularParams {
+/// Δx = 1 cm): a column of `nx × ny × nz` particles against the left wall of a box
+/// `box_lengths` column lengths long, periodic across (y), released at t = 0 (no gate: the
+/// state at the gate's removal).
+pub fn column_collapse(nx: usize, ny: usize, nz: usize, box_lengths: usize) -> SphGranularParams {
     let dx = 0.01;
     let (l, w, h) = (nx as f64 * dx, ny as f64 * dx, nz as f64 * dx);
-    let mut p = SphGranularParams::new(dx, [3.0 * l, w, 1.5 * h], [l, w, h]);
+    let mut p = SphGranularParams::new(dx, [box_lengths as f64 * l, w, 1.5 * h], [l, w, h]);
     p.periodic = [false, true, false];
     p.rho0 = 1404.0;
     p.mu_l = 0.74;
@@ -132,7 +132,7 @@ pub fn bench(quick: bool) -> Vec<BenchLine> {
         for threads in [1, 2] {
             out.extend(bench_case(
                 name,
-                column_collapse(nx, ny, nz),
+                column_collapse(nx, ny, nz, 3),
                 steps,
                 threads,
             ));

@@ -387,6 +387,8 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         out.extend(crate::inclined_plane::checks(
             crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR,
         ));
+        out.extend(crate::collapse::stiffness_checks(1.0));
+        out.extend(crate::collapse::scaling_checks(1.5));
         match run_repose(30.0, true, 1.5) {
             Ok((angle, ke, wall)) => {
                 out.push(CheckLine::new(
