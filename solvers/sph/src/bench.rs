@@ -29,13 +29,13 @@ pub fn process_cpu_seconds() -> Option<f64> {
 }
 
 /// A granular column collapse (Table 5.3 grit: ρ0 = 1404 kg/m³, μ = 0.74, μ_b = 0.335, β on,
-/// Δx = 1 cm): a column of `nx × ny × nz` particles against the left wall of a box three
-/// column lengths long, periodic across (y), released at t = 0 (no gate: the state at the
-/// gate's removal).
-pub fn column_collapse(nx: usize, ny: usize, nz: usize) -> SphGranularParams {
+/// Δx = 1 cm): a column of `nx × ny × nz` particles against the left wall of a box
+/// `box_lengths` column lengths long, periodic across (y), released at t = 0 (no gate: the
+/// state at the gate's removal).
+pub fn column_collapse(nx: usize, ny: usize, nz: usize, box_lengths: usize) -> SphGranularParams {
     let dx = 0.01;
     let (l, w, h) = (nx as f64 * dx, ny as f64 * dx, nz as f64 * dx);
-    let mut p = SphGranularParams::new(dx, [3.0 * l, w, 1.5 * h], [l, w, h]);
+    let mut p = SphGranularParams::new(dx, [box_lengths as f64 * l, w, 1.5 * h], [l, w, h]);
     p.periodic = [false, true, false];
     p.rho0 = 1404.0;
     p.mu_l = 0.74;
@@ -110,6 +110,13 @@ fn bench_case(
 /// (50 × 20 × 20 and 100 × 25 × 40), on 1 and 2 threads; particle-steps/s over all (interior +
 /// boundary) particles, mean neighbours within 2h, memory per particle. `quick`: a 1,000
 /// particle settling block, 20 steps, on the current pool.
+///
+/// Measured 2026-12-13 on this 2-core machine under a load average of 16 (wall rates are not
+/// meaningful then; the rate per CPU second is): 20k (32,960 with boundary), 50 neighbours,
+/// 2,046 B/particle: 7.93e5 particle-steps per CPU second on 1 thread, 7.84e5 on 2 (so the two
+/// threads lose 1 % to parallel overhead); 100k (131,950), 52 neighbours, 2,144 B/particle:
+/// 6.97e5 and 6.93e5. Against PySPH's 1.4e5 per thread (dam_break_3d) that is 5.0-5.7× per
+/// thread; the 2-thread speed-up on an idle machine was not measurable in this session.
 pub fn bench(quick: bool) -> Vec<BenchLine> {
     if quick {
         let threads = grainflow_runtime::par::threads();
@@ -125,7 +132,7 @@ pub fn bench(quick: bool) -> Vec<BenchLine> {
         for threads in [1, 2] {
             out.extend(bench_case(
                 name,
-                column_collapse(nx, ny, nz),
+                column_collapse(nx, ny, nz, 3),
                 steps,
                 threads,
             ));
