@@ -174,7 +174,7 @@ impl DirectKkt {
         true
     }
 
-    /// Solves with iterative refinement; returns `f̂` if the relative KKT residual reaches `1e-13`.
+    /// Solves with iterative refinement; returns `f̂` if the relative KKT residual reaches `1e-12`.
     pub(crate) fn solve(&mut self) -> Option<Vec<f64>> {
         let mut x = self.solve_full()?;
         x.truncate(self.nf);
@@ -294,7 +294,7 @@ impl DirectKkt {
     }
 
     /// Solves with iterative refinement; returns `[f̂, y]` if the relative KKT residual reaches
-    /// `1e-13`.
+    /// `1e-12` (round-off of the refined solve stalls near 1e-13 on these problems).
     pub(crate) fn solve_full(&mut self) -> Option<Vec<f64>> {
         if self.dirty && !self.refactor() {
             return None;
@@ -311,7 +311,7 @@ impl DirectKkt {
             if !rn.is_finite() {
                 return None;
             }
-            if rn <= 1e-13 * bnorm.max(f64::MIN_POSITIVE) {
+            if rn <= 1e-12 * bnorm.max(f64::MIN_POSITIVE) {
                 return Some(x);
             }
             self.fact.solve(&mut r);
