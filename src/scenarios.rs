@@ -38,6 +38,18 @@ pub const SCENES: &[(&str, &str)] = &[
         include_str!("../scenarios/gem_local_2d.yaml"),
     ),
     (
+        "sph_angle_of_repose",
+        include_str!("../scenarios/sph_angle_of_repose.yaml"),
+    ),
+    (
+        "sph_inclined_plane",
+        include_str!("../scenarios/sph_inclined_plane.yaml"),
+    ),
+    (
+        "sph_column_collapse",
+        include_str!("../scenarios/sph_column_collapse.yaml"),
+    ),
+    (
         "gem_impact_2d",
         include_str!("../scenarios/gem_impact_2d.yaml"),
     ),

@@ -22,8 +22,10 @@ pub mod boundary;
 pub mod density;
 pub mod diagnostics;
 pub mod eos;
+pub mod gas;
 pub mod granular;
 pub mod hurley2015_friction;
+pub mod inclined_plane;
 pub mod kinematics;
 pub mod pairs;
 pub mod params;
@@ -57,6 +59,7 @@ pub fn register(reg: &mut Registry) {
         ports: SphGranular::ports_spec,
         build,
     });
+    gas::register(reg);
 }
 
 #[cfg(test)]
