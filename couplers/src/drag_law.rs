@@ -235,3 +235,39 @@ mod tests {
         assert_eq!(l.validate().unwrap_err().0, "permeability");
     }
 }
+
+#[cfg(test)]
+mod switch_tests {
+    use super::*;
+
+    /// How the laws meet at ε_s = 0.38 (defaults: k = 2e-10 m², d = 200 µm, μ_g = 10 µPa·s, Mars
+    /// gas ρ_g = 0.0151 kg/m³ at 1 m/s slip): Darcy gives 7220 kg m⁻³ s⁻¹, the dusty gas 2.9e3,
+    /// a ratio of 2.5. A grain whose porosity jitters by ±0.002 about the switch (its neighbours
+    /// rearranging) sees K jump by that ratio with the plain switch (swing measured 148 %), and
+    /// change smoothly with the blend: 27 % over the 0.004 of porosity, i.e. at most 1.5 × the
+    /// mean log-slope of the 0.02-wide smoothstep; tol 35 %.
+    #[test]
+    fn no_chatter_at_the_switch() {
+        let law = DragLaw::default();
+        let (rho, dv) = (0.0151, 1.0);
+        let es = law.switch_porosity;
+        let ratio = law.darcy(es) / law.dusty(es, rho, dv);
+        assert!(
+            (2.3..2.7).contains(&ratio),
+            "Darcy/dusty at the switch: {ratio}"
+        );
+        let jump = DragLaw {
+            blend_width: 0.0,
+            ..law
+        };
+        let swing = |l: &DragLaw| {
+            let a = l.coefficient(es - 0.002, rho, dv);
+            let b = l.coefficient(es + 0.002, rho, dv);
+            a.max(b) / a.min(b) - 1.0
+        };
+        let (blend, plain) = (swing(&law), swing(&jump));
+        eprintln!("swing: blend {blend}, plain {plain}");
+        assert!(blend < 0.35, "blended swing {blend}");
+        assert!(plain > 1.3, "plain switch swing {plain}");
+    }
+}
