@@ -57,3 +57,46 @@ fn extreme_cases_never_fail_silently() {
         }
     }
 }
+
+/// The plume scene runs under the scheduler (a few windows here) and its pictures show the bed:
+/// in the sand side view the pixel row at mid-bed height is painted and the row near the top of
+/// the domain (gas only) is white.
+#[test]
+fn plume_runs_and_pictures_show_the_bed() {
+    let dir = std::env::temp_dir().join(format!("grainflow-plume-{}", std::process::id()));
+    let out = dir.join("plume.h5");
+    let s = gas::run_text(
+        gas::PLUME_COARSE,
+        "rocket_plume_coarse",
+        &["schedule.end_time=2.0e-5".into()],
+        Some(&out),
+    )
+    .unwrap();
+    assert!(s.windows >= 1);
+    let files = gas::plume_pictures(&out, &dir, &[0.0]).unwrap();
+    let sand = std::fs::read(&files[0]).unwrap();
+    assert_eq!(&sand[1..4], b"PNG");
+    // Decode our own stored-deflate PNG: 500 × 360 RGB, rows of 1 + 1500 bytes after the zlib
+    // header and the 5-byte stored-block headers.
+    let idat = sand.windows(4).position(|w| w == b"IDAT").unwrap() + 4;
+    let mut raw = Vec::new();
+    let mut i = idat + 2;
+    loop {
+        let last = sand[i] & 1 == 1;
+        let n = u16::from_le_bytes([sand[i + 1], sand[i + 2]]) as usize;
+        raw.extend_from_slice(&sand[i + 5..i + 5 + n]);
+        i += 5 + n;
+        if last {
+            break;
+        }
+    }
+    let row = |z: f64| {
+        let j = ((1.0 - z / 0.36) * 360.0) as usize;
+        &raw[j * 1501 + 1..(j + 1) * 1501]
+    };
+    assert!(
+        row(0.12).iter().any(|&b| b != 255),
+        "mid-bed row is painted"
+    );
+    assert!(row(0.33).iter().all(|&b| b == 255), "gas-only row is white");
+}

@@ -2,10 +2,11 @@
 //! inlet and the stiff gas–grain drag integrated in closed form inside its sub-steps.
 //!
 //! Particles carry a kind: fluid (integrated), wall (fixed, Adami et al. 2012 pressure
-//! `p_w = (Σ_f p_f W_wf + g·Σ_f ρ_f (x_w − x_f) W_wf)/Σ_f W_wf`, density from the inverse
-//! equation of state, no-slip velocity `−Σ_f v_f W_wf/Σ_f W_wf` in the viscous term), outlet
-//! (fixed lattice behind an outflow face at the ambient pressure and density, velocity the
-//! Shepard average of the fluid; fluid that crosses the face is removed) and inlet buffer
+//! `p_w = (Σ_f p_f W_wf + g·Σ_f ρ_f (x_w − x_f) W_wf)/Σ_f W_wf` with intrinsic ρ_f, density
+//! from the inverse equation of state times the Shepard-mean porosity of its fluid neighbours,
+//! no-slip velocity `−Σ_f v_f W_wf/Σ_f W_wf` in the viscous term), outlet (fixed lattice behind an
+//! outflow face at the ambient pressure, ambient density times the neighbours' porosity,
+//! velocity the Shepard average of the fluid; fluid that crosses the face is removed) and inlet buffer
 //! (layers above the nozzle exit moving at the jet velocity with the jet density and temperature;
 //! a buffer particle that crosses the exit plane becomes fluid and a new one enters at the top).
 //!
@@ -598,15 +599,18 @@ impl SphGas {
                 self.rho_amb,
                 self.e_amb,
             );
-            let states: Vec<(f64, f64, [f64; 3], f64)> = (0..n)
+            let eps = &self.cp.eps;
+            // (superficial density, pressure, viscous velocity, energy, mean fluid porosity)
+            let states: Vec<(f64, f64, [f64; 3], f64, f64)> = (0..n)
                 .into_par_iter()
                 .with_min_len(512)
                 .map(|b| {
                     let k = kind[b];
                     if k == FLUID || k == INLET {
-                        return (rho[b], p[b], v[b], e[b]);
+                        return (rho[b], p[b], v[b], e[b], 1.0);
                     }
-                    let (mut sw, mut sp, mut sg, mut sv, mut se) = (0.0, 0.0, 0.0, [0.0; 3], 0.0);
+                    let (mut sw, mut sp, mut sg, mut sv, mut se, mut sh) =
+                        (0.0, 0.0, 0.0, [0.0; 3], 0.0, 0.0);
                     for en in list.range(b) {
                         let w = pk.w[en];
                         let f = list.indices[en] as usize;
@@ -616,18 +620,20 @@ impl SphGas {
                         let d = bx.separation(&x[b], &x[f]);
                         sw += w;
                         sp += p[f] * w;
-                        sg += rho[f] * (g[0] * d[0] + g[1] * d[1] + g[2] * d[2]) * w;
+                        sg += rho[f] / eps[f] * (g[0] * d[0] + g[1] * d[1] + g[2] * d[2]) * w;
                         se += e[f] * w;
+                        sh += eps[f] * w;
                         for c in 0..3 {
                             sv[c] += v[f][c] * w;
                         }
                     }
                     if sw == 0.0 {
-                        return (rho_amb, p_amb, [0.0; 3], e_amb);
+                        return (rho_amb, p_amb, [0.0; 3], e_amb, 1.0);
                     }
                     let vs = sv.map(|c| c / sw);
+                    let eb = sh / sw;
                     if k == OUTLET {
-                        return (rho_amb, p_amb, vs, e_amb);
+                        return (eb * rho_amb, p_amb, vs, e_amb, eb);
                     }
                     let pw = (sp + sg) / sw;
                     let ew = se / sw;
@@ -635,19 +641,19 @@ impl SphGas {
                         EnergyModel::Isothermal => pw / c2,
                         EnergyModel::Adiabatic => pw / ((gamma - 1.0) * ew),
                     };
-                    (rw.max(1e-6 * rho_amb), pw, vs.map(|c| -c), ew)
+                    (eb * rw.max(1e-6 * rho_amb), pw, vs.map(|c| -c), ew, eb)
                 })
                 .collect();
-            for (b, (r, pr, vv, ee)) in states.into_iter().enumerate() {
+            for (b, (r, pr, vv, ee, _)) in states.into_iter().enumerate() {
                 self.vvis[b] = vv;
                 if self.s.kind[b] == WALL || self.s.kind[b] == OUTLET {
                     self.s.rho[b] = r;
                     self.s.p[b] = pr;
                     self.s.e[b] = ee;
-                    if self.s.kind[b] == WALL {
-                        // Next evaluation's density sum sees the wall at its own density.
-                        self.s.m[b] = self.m0 * r / self.rho_amb;
-                    }
+                    // Next evaluation's density sum sees the boundary particle as gas at its own
+                    // (superficial) density: in a porous region it carries the pores' porosity,
+                    // so a bed's gas does not see a full-density wall or outlet.
+                    self.s.m[b] = self.m0 * r / self.rho_amb;
                 }
             }
         }
