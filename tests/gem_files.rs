@@ -130,9 +130,6 @@ fn exported_dem_frame_infers_the_same_forces() {
             .unwrap();
             let mut m = fr.measurement.clone();
             m.gravity = [0.0; 3]; // not part of the CSV schema (zero here)
-            for p in &mut m.particles {
-                p.angular_momentum_rate = [0.0; 3]; // not part of the CSV schema either
-            }
             assert_eq!(back, m, "frame {k}: CSV and HDF5 exports differ");
             compared += 1;
         }

@@ -10,7 +10,8 @@
 //! `particles.csv`: `id,x,y,z,volume,mass,ax,ay,az,s11,s12,s13,s21,s22,s23,s31,s32,s33`
 //! — id (non-negative integer), centre of mass (m), volume (m³; 2D: face area, m² per unit
 //! thickness), mass (kg; 2D: per unit thickness), centre-of-mass acceleration (m/s²), average
-//! stress σ̄ row-major (Pa, compression negative).
+//! stress σ̄ row-major (Pa, compression negative); optionally followed by `lx,ly,lz`, the rate
+//! of change of angular momentum about the centre (N·m, the eq. 3.6 term; zero when absent).
 //!
 //! `contacts.csv`: `a,b,px,py,pz,nx,ny,nz,tx,ty,tz` — bodies as integer codes (a particle id
 //! `≥ 0`, wall `w` as `−(w + 1)`, the runtime's `Body::code`), contact point (m), unit normal
@@ -28,6 +29,10 @@ use std::path::Path;
 
 pub const PARTICLES_HEADER: &str =
     "id,x,y,z,volume,mass,ax,ay,az,s11,s12,s13,s21,s22,s23,s31,s32,s33";
+/// [`PARTICLES_HEADER`] with the angular-momentum rate (N·m; 2D: z only) as three more columns;
+/// written by [`write_csv`], and either header is read.
+pub const PARTICLES_HEADER_L: &str =
+    "id,x,y,z,volume,mass,ax,ay,az,s11,s12,s13,s21,s22,s23,s31,s32,s33,lx,ly,lz";
 pub const CONTACTS_HEADER: &str = "a,b,px,py,pz,nx,ny,nz,tx,ty,tz";
 pub const BOUNDARY_HEADER: &str = "wall,fx,fy,fz,known_x,known_y,known_z";
 
@@ -50,8 +55,11 @@ fn body_of(code: i64) -> Result<Body, String> {
     }
 }
 
-/// Rows of a CSV file after its header: `(line number, fields)`.
-fn rows(path: &Path, header: &str, ncols: usize) -> Result<Vec<(usize, Vec<String>)>, CsvError> {
+/// Rows of a CSV file after its header, which must be one of `headers`: the index of the
+/// header found and `(line number, fields)` per row.
+type Rows = (usize, Vec<(usize, Vec<String>)>);
+
+fn rows(path: &Path, headers: &[&str]) -> Result<Rows, CsvError> {
     let p = path.display().to_string();
     let err = |line: usize, msg: String| CsvError {
         path: p.clone(),
@@ -61,6 +69,8 @@ fn rows(path: &Path, header: &str, ncols: usize) -> Result<Vec<(usize, Vec<Strin
     let text = std::fs::read_to_string(path).map_err(|e| err(0, format!("cannot read: {e}")))?;
     let mut out = Vec::new();
     let mut seen_header = false;
+    let mut which = 0;
+    let mut header = headers[0];
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
         if line.is_empty() || line.starts_with('#') {
@@ -68,16 +78,21 @@ fn rows(path: &Path, header: &str, ncols: usize) -> Result<Vec<(usize, Vec<Strin
         }
         if !seen_header {
             let got: String = line.split(',').map(str::trim).collect::<Vec<_>>().join(",");
-            if got != header {
+            let Some(k) = headers.iter().position(|h| *h == got) else {
                 return Err(err(
                     i + 1,
-                    format!("header must be `{header}`, found `{line}`"),
+                    format!(
+                        "header must be `{}`, found `{line}`",
+                        headers.join("` or `")
+                    ),
                 ));
-            }
+            };
+            (which, header) = (k, headers[k]);
             seen_header = true;
             continue;
         }
         let fields: Vec<String> = line.split(',').map(|s| s.trim().to_string()).collect();
+        let ncols = header.split(',').count();
         if fields.len() != ncols {
             return Err(err(
                 i + 1,
@@ -92,7 +107,7 @@ fn rows(path: &Path, header: &str, ncols: usize) -> Result<Vec<(usize, Vec<Strin
             format!("empty file: expected the header `{header}`"),
         ));
     }
-    Ok(out)
+    Ok((which, out))
 }
 
 fn num(path: &Path, line: usize, col: &str, s: &str) -> Result<f64, CsvError> {
@@ -147,17 +162,18 @@ fn parse_csv(
     boundary: Option<&Path>,
 ) -> Result<(Measurement, Lines), CsvError> {
     let mut lines: Lines = (Vec::new(), Vec::new(), Vec::new());
-    let pcols: Vec<&str> = PARTICLES_HEADER.split(',').collect();
+    let pcols: Vec<&str> = PARTICLES_HEADER_L.split(',').collect();
     let mut ps = Vec::new();
-    for (line, f) in rows(particles, PARTICLES_HEADER, pcols.len())? {
+    let (with_l, prows) = rows(particles, &[PARTICLES_HEADER, PARTICLES_HEADER_L])?;
+    for (line, f) in prows {
         let id = int(particles, line, "id", &f[0])?;
         let id = u64::try_from(id).map_err(|_| CsvError {
             path: particles.display().to_string(),
             line,
             msg: format!("id {id} must be non-negative"),
         })?;
-        let mut v = [0.0; 17];
-        for k in 0..17 {
+        let mut v = [0.0; 20];
+        for k in 0..f.len() - 1 {
             v[k] = num(particles, line, pcols[k + 1], &f[k + 1])?;
         }
         let mut stress = [0.0; 9];
@@ -170,12 +186,16 @@ fn parse_csv(
             mass: v[4],
             acceleration: [v[5], v[6], v[7]],
             stress,
-            angular_momentum_rate: [0.0; 3],
+            angular_momentum_rate: if with_l == 1 {
+                [v[17], v[18], v[19]]
+            } else {
+                [0.0; 3]
+            },
         });
     }
     let ccols: Vec<&str> = CONTACTS_HEADER.split(',').collect();
     let mut cs = Vec::new();
-    for (line, f) in rows(contacts, CONTACTS_HEADER, ccols.len())? {
+    for (line, f) in rows(contacts, &[CONTACTS_HEADER])?.1 {
         let located = |msg: String| CsvError {
             path: contacts.display().to_string(),
             line,
@@ -199,7 +219,7 @@ fn parse_csv(
     let mut bfs = Vec::new();
     if let Some(bp) = boundary {
         let bcols: Vec<&str> = BOUNDARY_HEADER.split(',').collect();
-        for (line, f) in rows(bp, BOUNDARY_HEADER, bcols.len())? {
+        for (line, f) in rows(bp, &[BOUNDARY_HEADER])?.1 {
             let w = int(bp, line, "wall", &f[0])?;
             let wall = u32::try_from(w).map_err(|_| CsvError {
                 path: bp.display().to_string(),
@@ -230,8 +250,8 @@ fn parse_csv(
     ))
 }
 
-/// Writes a measurement in the schema (boundary file only when it has boundary forces).
-/// Angular-momentum rates and gravity are not part of the schema and are not written.
+/// Writes a measurement in the schema (boundary file only when it has boundary forces), with the
+/// angular-momentum columns ([`PARTICLES_HEADER_L`]). Gravity is not part of the CSV schema.
 pub fn write_csv(
     m: &Measurement,
     particles: &Path,
@@ -239,14 +259,19 @@ pub fn write_csv(
     boundary: Option<&Path>,
 ) -> std::io::Result<()> {
     let mut s = String::new();
-    let _ = writeln!(s, "{PARTICLES_HEADER}");
+    let _ = writeln!(s, "{PARTICLES_HEADER_L}");
     for p in &m.particles {
         let _ = write!(
             s,
             "{},{},{},{},{},{}",
             p.id, p.centre[0], p.centre[1], p.centre[2], p.volume, p.mass
         );
-        for x in p.acceleration.iter().chain(p.stress.iter()) {
+        for x in p
+            .acceleration
+            .iter()
+            .chain(p.stress.iter())
+            .chain(p.angular_momentum_rate.iter())
+        {
             let _ = write!(s, ",{x}");
         }
         s.push('\n');

@@ -428,10 +428,7 @@ fn noise_lines(
 /// difference of the eq. 2.13 forces relative to the largest force.
 fn file_round_trip(case: Option<&Case>, via: u8) -> Option<f64> {
     let case = case?;
-    let mut m = case.measurement.clone();
-    for p in &mut m.particles {
-        p.angular_momentum_rate = [0.0; 3]; // not part of the CSV schema
-    }
+    let m = case.measurement.clone();
     let dir = std::env::temp_dir().join(format!("gem_validate_{}_{via}", std::process::id()));
     std::fs::create_dir_all(&dir).ok()?;
     let back = if via == 0 {

@@ -2,7 +2,7 @@
 //! as the in-process one (bit for bit: the numbers round-trip exactly); bad files get located
 //! errors.
 
-use grainflow_gem::csv::{read_csv, write_csv};
+use grainflow_gem::csv::{self, read_csv, write_csv};
 use grainflow_gem::*;
 use grainflow_runtime::Body;
 
@@ -10,10 +10,7 @@ use grainflow_runtime::Body;
 fn csv_round_trip_gives_identical_forces() {
     let top = [(3u32, [false, true, false])];
     let case = scenes::disordered_static(Dim::Two, [8, 6, 1], 2e-3, 0.3, 100.0, 1, &top).unwrap();
-    let mut m = case.measurement.clone();
-    for p in &mut m.particles {
-        p.angular_momentum_rate = [0.0; 3]; // not part of the schema (round-off here)
-    }
+    let m = case.measurement.clone();
     let dir = std::env::temp_dir().join(format!("gem_csv_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let (pp, cp, bp) = (
@@ -39,6 +36,19 @@ fn csv_round_trip_gives_identical_forces() {
         relative_error(&b.forces, &case.truth)
     );
     assert_eq!(diff, 0.0);
+    // The 18-column particle header (no angular-momentum columns) is still read, as zeros.
+    let text = std::fs::read_to_string(&pp).unwrap();
+    let short: Vec<String> = text
+        .lines()
+        .map(|l| l.rsplitn(4, ',').last().unwrap().to_string())
+        .collect();
+    assert_eq!(short[0], csv::PARTICLES_HEADER);
+    std::fs::write(&pp, short.join("\n")).unwrap();
+    let back = read_csv(Dim::Two, &pp, &cp, Some(&bp)).unwrap();
+    for (a, b) in back.particles.iter().zip(&m.particles) {
+        assert_eq!(a.angular_momentum_rate, [0.0; 3]);
+        assert_eq!((a.id, a.centre, a.stress), (b.id, b.centre, b.stress));
+    }
     // A located error: a non-numeric field on the contacts file's third line.
     let text = std::fs::read_to_string(&cp).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
