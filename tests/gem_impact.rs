@@ -16,7 +16,7 @@ use std::time::Instant;
 /// 7.8e-3 (8, 0.25) — on noiseless centres the filter only adds bias; with a 10 µm centroid
 /// error 0.37 (no filter), 0.024 (8, 0.25), 0.0098 (16, 0.1). Run time of all seven runs: 110 s.
 #[test]
-#[ignore = "15 s on an idle machine, several minutes when loaded: 1.2 s of a 400-disk DEM with 200 dynamic GEM inferences"]
+#[ignore = "about 2 minutes (110 s measured): seven 1.2 s runs of a 400-disk DEM with 200 dynamic GEM inferences each"]
 fn gem_follows_the_dem_intruder_impact() {
     // GEM_IMPACT_RUN=run.h5 checks an existing run of the scene instead of running it.
     let lines = match std::env::var("GEM_IMPACT_RUN") {
