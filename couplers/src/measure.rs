@@ -66,13 +66,13 @@ pub struct MeasureParams {
     /// Track one particle in the truth (the intruder, ch. 3.4): `truth_tracked_force` and
     /// `truth_max_force_profile`, the DEM counterparts of the `gem` actor's `track` outputs.
     #[serde(default)]
-    pub track: Option<grainflow_gem::analysis::Track>,
+    pub track: Option<grainflow_measurement::analysis::Track>,
 }
 
 /// `export: {dir: frames, format: hdf5}`: every measurement handed out is written as
-/// `dir/frame_NNNNNN.h5` ([`grainflow_gem::h5`], with the true forces in `/contacts/force` and
+/// `dir/frame_NNNNNN.h5` ([`grainflow_measurement::h5`], with the true forces in `/contacts/force` and
 /// the frame time) or, for `format: csv`, as `dir/frame_NNNNNN/{particles,contacts}.csv`
-/// ([`grainflow_gem::csv`]); `NNNNNN` counts the handed-out frames from 0. `dir` is relative
+/// ([`grainflow_measurement::csv`]); `NNNNNN` counts the handed-out frames from 0. `dir` is relative
 /// to the scene file. Boundary forces are not part of a DEM frame's measurement and are not
 /// written.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -336,7 +336,7 @@ struct State {
     error: Option<f64>,
     /// Measurements handed out so far (numbers the exported files).
     handed_out: u64,
-    track: grainflow_gem::analysis::TrackState,
+    track: grainflow_measurement::analysis::TrackState,
     /// Finite-difference accelerations: the last frames seen (oldest first), at most
     /// `2 order + 3`.
     frames: Vec<Frame>,
@@ -561,7 +561,7 @@ impl Measure {
         acc: &[[f64; 3]],
         lrate: &[[f64; 3]],
     ) -> Result<(), String> {
-        let mut m = grainflow_gem::measurement_from_fields(
+        let mut m = grainflow_measurement::measurement_from_fields(
             &frame.contacts,
             &frame.particles,
             &frame.volume,
@@ -577,18 +577,18 @@ impl Measure {
         let name = format!("frame_{:06}", self.s.handed_out);
         match ex.format {
             ExportFormat::Hdf5 => {
-                let f = grainflow_gem::h5::Frame {
+                let f = grainflow_measurement::h5::Frame {
                     measurement: m,
                     truth: Some(frame.contacts.forces.clone()),
                     time: Some(frame.time),
                 };
-                grainflow_gem::h5::write_h5(&f, &ex.dir.join(format!("{name}.h5")))
+                grainflow_measurement::h5::write_h5(&f, &ex.dir.join(format!("{name}.h5")))
                     .map_err(|e| e.to_string())
             }
             ExportFormat::Csv => {
                 let d = ex.dir.join(name);
                 std::fs::create_dir_all(&d).map_err(|e| format!("{}: {e}", d.display()))?;
-                grainflow_gem::csv::write_csv(
+                grainflow_measurement::csv::write_csv(
                     &m,
                     &d.join("particles.csv"),
                     &d.join("contacts.csv"),

@@ -39,9 +39,7 @@ use crate::assembly::{BranchOrigin, Friction};
 use crate::formulation::{
     infer, Formulation, IllPosedReason, Inference, NormForm, Options, SolverSettings, Status,
 };
-use crate::input::{
-    BoundaryForce, ContactMeasurement, Dim, InputError, Measurement, ParticleMeasurement,
-};
+use crate::input::{measurement_from_fields, BoundaryForce, Dim, Measurement};
 use crate::sweep::{boundary_mismatch, pareto_front, select_lambda_boundary};
 use grainflow_runtime::actor::{decode_state, encode_state};
 use grainflow_runtime::{
@@ -289,86 +287,6 @@ fn status_code(s: &Status) -> f64 {
         Status::IllPosed { .. } => 3.0,
         Status::NotConverged { .. } => 4.0,
     }
-}
-
-/// Builds a [`Measurement`] from runtime fields. `mass` and `acceleration` default to zero.
-/// Per-particle arrays must have one entry per particle of `particles`.
-pub fn measurement_from_fields(
-    contacts: &ContactSet,
-    particles: &ParticleSet,
-    volume: &[f64],
-    stress: &[[f64; 9]],
-    mass: Option<&[f64]>,
-    acceleration: Option<&[[f64; 3]]>,
-) -> Result<Measurement, InputError> {
-    let dim = match contacts.dim {
-        2 => Dim::Two,
-        3 => Dim::Three,
-        d => {
-            return Err(InputError::BadField {
-                what: format!("contact set has dim {d} (must be 2 or 3)"),
-            })
-        }
-    };
-    let np = particles.ids.len();
-    let check = |what: &str, n: usize| {
-        if n == np {
-            Ok(())
-        } else {
-            Err(InputError::BadField {
-                what: format!("{what} has {n} entries for {np} particles"),
-            })
-        }
-    };
-    check("particle positions", particles.positions.len())?;
-    check("volume", volume.len())?;
-    check("stress", stress.len())?;
-    if let Some(m) = mass {
-        check("mass", m.len())?;
-    }
-    if let Some(a) = acceleration {
-        check("acceleration", a.len())?;
-    }
-    let nc = contacts.a.len();
-    for (what, n) in [
-        ("contact b", contacts.b.len()),
-        ("contact points", contacts.points.len()),
-        ("contact normals", contacts.normals.len()),
-        ("contact tangents", contacts.tangents.len()),
-    ] {
-        if n != nc {
-            return Err(InputError::BadField {
-                what: format!("{what} has {n} entries for {nc} contacts"),
-            });
-        }
-    }
-    let particles = (0..np)
-        .map(|i| ParticleMeasurement {
-            id: particles.ids[i],
-            centre: particles.positions[i],
-            volume: volume[i],
-            stress: stress[i],
-            mass: mass.map_or(0.0, |m| m[i]),
-            acceleration: acceleration.map_or([0.0; 3], |a| a[i]),
-            angular_momentum_rate: [0.0; 3],
-        })
-        .collect();
-    let contacts = (0..nc)
-        .map(|c| ContactMeasurement {
-            a: contacts.a[c],
-            b: contacts.b[c],
-            point: contacts.points[c],
-            normal: contacts.normals[c],
-            tangent: contacts.tangents[c],
-        })
-        .collect();
-    Ok(Measurement {
-        dim,
-        particles,
-        contacts,
-        boundary_forces: Vec::new(),
-        gravity: [0.0; 3],
-    })
 }
 
 /// The `gem` actor (see the module documentation).

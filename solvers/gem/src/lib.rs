@@ -30,26 +30,27 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod actor;
-pub mod analysis;
+
+/// The measurement data model, file schema and force analyses (crate `grainflow-measurement`,
+/// shared with the `measure` coupler), under the paths this crate has always used.
+pub use grainflow_measurement::{analysis, csv, h5, input};
 pub mod assembly;
 pub mod bench;
-pub mod csv;
 pub mod direct;
 pub mod formulation;
-pub mod h5;
-pub mod input;
 pub mod noise;
 pub mod scenes;
 pub mod sweep;
 pub mod validation;
 
-pub use actor::{entry as actor_entry, measurement_from_fields, GemActor, GemParams};
+pub use actor::{entry as actor_entry, GemActor, GemParams};
 pub use assembly::{spmv, BranchOrigin, Friction, Operators};
 pub use bench::{bench, bench_3d};
 pub use formulation::{
     infer, relative_error, Formulation, GemError, IllPosedReason, Inference, Method, NormForm,
     Options, Session, SolverSettings, Status,
 };
+pub use grainflow_measurement::measurement_from_fields;
 pub use input::{
     BoundaryForce, ContactMeasurement, Dim, InputError, Item, Measurement, ParticleMeasurement,
     Validated, LOCAL_WALL_BASE,

@@ -83,7 +83,7 @@ pub fn magnitudes(v: &Validated, f: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::noise::Rng;
+    use grainflow_runtime::rng::Rng;
 
     /// Half the magnitudes uniform on (0, 1), half `1 + Exp(β = 2)` (mean 1, so the tail starts
     /// at the mean): the MLE recovers β within 4 standard errors (`β/√n`, n = 40,000 tail

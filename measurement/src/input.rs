@@ -15,7 +15,7 @@
 //!   thickness, and inferred forces are forces per unit thickness.
 //! * Stresses are Cauchy stresses, compression negative (as in eq. 2.2), row-major 3x3.
 
-use grainflow_runtime::Body;
+use grainflow_runtime::{Body, ContactSet, ParticleSet};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -183,11 +183,13 @@ fn planar(dim: Dim, v: &[f64; 3], what: impl Fn() -> String) -> Result<(), Input
     }
 }
 
-pub(crate) fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+/// `a · b` of 3-vectors.
+pub fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-pub(crate) fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+/// `a × b` of 3-vectors.
+pub fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
@@ -195,7 +197,8 @@ pub(crate) fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     ]
 }
 
-pub(crate) fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+/// `a − b` of 3-vectors.
+pub fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
@@ -361,7 +364,7 @@ impl Measurement {
     /// Local inference (ch. 2.4.3): the particles `ids` with every contact touching them. A contact
     /// with a particle outside the region keeps its unknown force, but the outside particle has no
     /// equations, exactly like a wall: it becomes `Body::Wall(LOCAL_WALL_BASE + k)` (`k` numbers
-    /// the outside particles in order of appearance); [`crate::Friction::per_contact`] still gives
+    /// the outside particles in order of appearance); `grainflow_gem::Friction::per_contact` still gives
     /// such a contact the particle friction coefficient. Returns the local measurement and, for each
     /// of its contacts, the index of the contact in `self`. Boundary forces on walls that no longer
     /// appear are dropped.
@@ -470,4 +473,84 @@ impl Validated<'_> {
         }
         out
     }
+}
+
+/// Builds a [`Measurement`] from runtime fields. `mass` and `acceleration` default to zero.
+/// Per-particle arrays must have one entry per particle of `particles`.
+pub fn measurement_from_fields(
+    contacts: &ContactSet,
+    particles: &ParticleSet,
+    volume: &[f64],
+    stress: &[[f64; 9]],
+    mass: Option<&[f64]>,
+    acceleration: Option<&[[f64; 3]]>,
+) -> Result<Measurement, InputError> {
+    let dim = match contacts.dim {
+        2 => Dim::Two,
+        3 => Dim::Three,
+        d => {
+            return Err(InputError::BadField {
+                what: format!("contact set has dim {d} (must be 2 or 3)"),
+            })
+        }
+    };
+    let np = particles.ids.len();
+    let check = |what: &str, n: usize| {
+        if n == np {
+            Ok(())
+        } else {
+            Err(InputError::BadField {
+                what: format!("{what} has {n} entries for {np} particles"),
+            })
+        }
+    };
+    check("particle positions", particles.positions.len())?;
+    check("volume", volume.len())?;
+    check("stress", stress.len())?;
+    if let Some(m) = mass {
+        check("mass", m.len())?;
+    }
+    if let Some(a) = acceleration {
+        check("acceleration", a.len())?;
+    }
+    let nc = contacts.a.len();
+    for (what, n) in [
+        ("contact b", contacts.b.len()),
+        ("contact points", contacts.points.len()),
+        ("contact normals", contacts.normals.len()),
+        ("contact tangents", contacts.tangents.len()),
+    ] {
+        if n != nc {
+            return Err(InputError::BadField {
+                what: format!("{what} has {n} entries for {nc} contacts"),
+            });
+        }
+    }
+    let particles = (0..np)
+        .map(|i| ParticleMeasurement {
+            id: particles.ids[i],
+            centre: particles.positions[i],
+            volume: volume[i],
+            stress: stress[i],
+            mass: mass.map_or(0.0, |m| m[i]),
+            acceleration: acceleration.map_or([0.0; 3], |a| a[i]),
+            angular_momentum_rate: [0.0; 3],
+        })
+        .collect();
+    let contacts = (0..nc)
+        .map(|c| ContactMeasurement {
+            a: contacts.a[c],
+            b: contacts.b[c],
+            point: contacts.points[c],
+            normal: contacts.normals[c],
+            tangent: contacts.tangents[c],
+        })
+        .collect();
+    Ok(Measurement {
+        dim,
+        particles,
+        contacts,
+        boundary_forces: Vec::new(),
+        gravity: [0.0; 3],
+    })
 }
