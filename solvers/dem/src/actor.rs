@@ -204,9 +204,9 @@ impl<const D: usize> DemActor<D> {
                 if f.iter().all(|a| *a == 0.0) {
                     continue;
                 }
-                let n = wl.normal();
-                // on the wall plane
-                let point = crate::geom::axpy(&d.x[i], -d.wall_gap(wl, &d.x[i]), &n);
+                // on the wall
+                let (h, n) = wl.gap_normal(&d.x[i]);
+                let point = crate::geom::axpy(&d.x[i], -h, &n);
                 c.a.push(Body::Wall(wi as u32));
                 c.b.push(Body::Particle(d.id[i]));
                 c.points.push(pad3(&point));
@@ -323,7 +323,7 @@ pub static PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "material.mu", unit: "1", default: "0", doc: "particle-particle friction coefficient mu_p" },
     ParamDoc { name: "particles", unit: "", default: "required", doc: "`explicit: {positions, radii, velocities?, angular_velocities?, materials?}` or `random: {count, radius_min, radius_max, sizes?: uniform | bidisperse, lo?, hi?, seed?, material?, speed?}` (seeded loose packing)" },
     ParamDoc { name: "domain", unit: "m", default: "required", doc: "box {lo, hi, periodic?: [bool per axis]}" },
-    ParamDoc { name: "walls", unit: "", default: "[]", doc: "flat walls [{axis: x|y|z, side: lower|upper, position? (m), mu?, motion?: fixed | {velocity: m/s} | {servo: {stress: Pa, gain?: m/(N s)}}, tangential_velocity? (m/s), material? (index; default the particle's)}]" },
+    ParamDoc { name: "walls", unit: "", default: "[]", doc: "flat walls [{axis: x|y|z, side: lower|upper, position? (m), mu?, motion?: fixed | {velocity: m/s} | {servo: {stress: Pa, gain?: m/(N s)}}, tangential_velocity? (m/s), material? (index; default the particle's)} | {axis, cylinder: {centre (m), radius (m)}, mu?, material?} (fixed, 3D, particles inside)]" },
     ParamDoc { name: "intruder", unit: "", default: "none", doc: "rigid intruder (ch. 3.4), appended as the last particle: {radius (m), position (m), material: {...}, velocity? (m/s at release), release_time? (s, held fixed before), impact_speed? (m/s: placed at release to hit the first grain below at this speed)}" },
     ParamDoc { name: "gravity", unit: "m/s^2", default: "0", doc: "gravity vector, one component per dimension" },
     ParamDoc { name: "global_damping", unit: "1/s", default: "0", doc: "background viscous damping F -= c m v (quasi-static relaxation only)" },

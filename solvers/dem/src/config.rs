@@ -197,9 +197,14 @@ pub struct DomainParams {
 #[serde(deny_unknown_fields)]
 pub struct WallParams {
     /// `x`, `y`, `z` or 0, 1, 2 (scenes are read with YAML 1.2 booleans, so a bare `y` is the letter).
+    /// For a cylinder: the direction of its axis.
     pub axis: AxisParam,
-    /// `lower` (particles above, normal +axis) or `upper`.
-    pub side: String,
+    /// `lower` (particles above, normal +axis) or `upper`; not for a cylinder.
+    #[serde(default)]
+    pub side: Option<String>,
+    /// A fixed cylindrical wall around `axis` (3D), particles inside.
+    #[serde(default)]
+    pub cylinder: Option<CylinderParams>,
     /// m; default the domain bound on that side.
     #[serde(default)]
     pub position: Option<f64>,
@@ -215,6 +220,16 @@ pub struct WallParams {
     /// In-plane velocity of a sliding wall (m/s), one component per dimension.
     #[serde(default)]
     pub tangential_velocity: Option<Vec<f64>>,
+}
+
+/// `cylinder: {centre, radius}` of a wall.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderParams {
+    /// A point of the axis (m), one component per dimension.
+    pub centre: Vec<f64>,
+    /// m
+    pub radius: f64,
 }
 
 /// A wall axis as written in YAML.
@@ -587,7 +602,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
                 ));
             }
         };
-        if periodic[axis] {
+        if periodic[axis] && w.cylinder.is_none() {
             return Err(ctx.error_at(
                 &at("axis"),
                 format!(
@@ -595,13 +610,41 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
                 ),
             ));
         }
-        let upper = match w.side.as_str() {
-            "lower" => false,
-            "upper" => true,
-            s => {
+        let cylinder = match &w.cylinder {
+            None => None,
+            Some(c) => {
+                let cp = |f: &'static str| vec![K("walls"), I(k), K("cylinder"), K(f)];
+                if D != 3 {
+                    return Err(
+                        ctx.error_at(&at("cylinder"), "cylindrical walls are 3D (`dimension: 3`)")
+                    );
+                }
+                if w.side.is_some()
+                    || w.motion.is_some()
+                    || w.tangential_velocity.is_some()
+                    || w.position.is_some()
+                {
+                    return Err(ctx.error_at(&at("cylinder"), "a cylinder is fixed: remove `side`, `position`, `motion` and `tangential_velocity`"));
+                }
+                check_pos(ctx, &cp("radius"), c.radius, "m")?;
+                let centre = vec_d::<D>(ctx, &cp("centre"), &c.centre, "m")?;
+                Some((c.radius, centre))
+            }
+        };
+        let upper = match (w.side.as_deref(), cylinder.is_some()) {
+            (_, true) => false,
+            (Some("lower"), _) => false,
+            (Some("upper"), _) => true,
+            (Some(s), _) => {
                 return Err(ctx.error_at(
                     &at("side"),
                     format!("must be `lower` or `upper`; got `{s}`"),
+                ))
+            }
+            (None, _) => {
+                return Err(ctx.error_at(
+                    &[K("walls"), I(k)],
+                    "missing `side: lower | upper` (or give `cylinder: {centre, radius}`)",
                 ))
             }
         };
@@ -665,6 +708,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
             vn,
             vt,
             mu: w.mu,
+            cylinder,
             material: w.material,
             force: [0.0; D],
         });

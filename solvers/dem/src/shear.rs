@@ -13,7 +13,11 @@
 //! the walls' centre planes.
 //!
 //! Diagnostics per sample ([`sample`]), over the free grains and every contact that involves one:
-//! - stress by eq. 4.7 (contact part) over `V = L_x L_z H`; `μ = σ_yx / σ_yy`;
+//! - stress by eq. 4.7 (contact part) over `V = L_x L_z H`, plus the kinetic part
+//!   `(1/V) Σ m δv δv` ([`kinetic_stress`]); `μ = σ_yx / σ_yy`. Decision: the energy balance
+//!   behind eq. 4.6 holds for the total stress (the walls' work is done against it), and at
+//!   `I ≥ 0.2` the kinetic part changed μ by 20 % in our cell, so `μ` (eq. 4.7), `I` and `Γ̃`
+//!   use the total and the contact-only μ is reported beside it;
 //! - `Z = 2 N_c / N_p`, `φ = V_s / V`, `d` from `N_p (4/3) π d³ / 8 = V_s` (ch. 4.2 (2));
 //! - `Γ̃ = π d² σ_yy^{3/2} / (3 sqrt ρ)`; `Γ_n`, `Γ_s` by [`Dem::contact_budget`];
 //! - eq. 4.6 `μ = (Z φ / I) ⟨Γ_c⟩ / Γ̃` and eq. 4.9 `μ_n`, `μ_s`.
@@ -290,11 +294,40 @@ fn compress_damped(dem: &mut Dem<3>, spec: &ShearSpec, max_steps: usize) -> Resu
     ))
 }
 
+/// Kinetic part of the stress, `(1/V) Σ m δv_y δv_{y,x}` over the free grains, `δv` the velocity
+/// relative to the mass-weighted mean of the grain's layer (layers of height `d̃` from the
+/// bottom wall's centre plane). Returns `(σ_yy, σ_yx)`.
+pub fn kinetic_stress(dem: &Dem<3>, free: &[bool], d: f64, vol: f64) -> (f64, f64) {
+    let y0 = wall_height(dem, BOTTOM);
+    let nb = ((gap(dem) / d).ceil() as usize).max(1);
+    let bin = |y: f64| (((y - y0) / d).floor().max(0.0) as usize).min(nb - 1);
+    let mut acc = vec![[0.0f64; 3]; nb];
+    for i in (0..dem.len()).filter(|&i| free[i]) {
+        let a = &mut acc[bin(dem.x[i][1])];
+        a[0] += dem.m[i];
+        a[1] += dem.m[i] * dem.v[i][0];
+        a[2] += dem.m[i] * dem.v[i][1];
+    }
+    let (mut yy, mut yx) = (0.0, 0.0);
+    for i in (0..dem.len()).filter(|&i| free[i]) {
+        let a = &acc[bin(dem.x[i][1])];
+        let (ux, uy) = (a[1] / a[0], a[2] / a[0]);
+        let (dx, dy) = (dem.v[i][0] - ux, dem.v[i][1] - uy);
+        yy += dem.m[i] * dy * dy;
+        yx += dem.m[i] * dy * dx;
+    }
+    (yy / vol, yx / vol)
+}
+
 /// One diagnostics sample (SI units).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Sample {
+    /// Stress by eq. 4.7 plus the kinetic part ([`kinetic_stress`]).
     pub sigma_yy: f64,
     pub sigma_yx: f64,
+    /// Contact part alone (eq. 4.7 as written).
+    pub contact_yy: f64,
+    pub contact_yx: f64,
     /// Shear rate `V / H` (1/s).
     pub gamma_dot: f64,
     /// Volume-equivalent diameter of ch. 4.2 (2).
@@ -333,6 +366,7 @@ pub fn sample(dem: &Dem<3>, spec: &ShearSpec, dt: f64) -> Sample {
     }
     syy /= vol;
     syx /= vol;
+    let (kyy, kyx) = kinetic_stress(dem, &free, spec.d, vol);
     let b = dem.contact_budget(dt, keep);
     let np = free.iter().filter(|f| **f).count();
     let vs: f64 = (0..dem.len())
@@ -343,10 +377,12 @@ pub fn sample(dem: &Dem<3>, spec: &ShearSpec, dt: f64) -> Sample {
     let v_rel = dem.drives[BOTTOM].velocity[0] - dem.drives[TOP].velocity[0];
     let gamma_dot = v_rel / h;
     let nc = b.contacts.max(1) as f64;
-    let p = syy.max(0.0);
+    let p = (syy + kyy).max(0.0);
     Sample {
-        sigma_yy: syy,
-        sigma_yx: syx,
+        sigma_yy: syy + kyy,
+        sigma_yx: syx + kyx,
+        contact_yy: syy,
+        contact_yx: syx,
         gamma_dot,
         d,
         inertial: gamma_dot * d / (p / spec.density).sqrt(),
@@ -383,8 +419,10 @@ pub struct Averages {
     pub z: (f64, f64),
     pub phi: (f64, f64),
     pub sigma_yy: (f64, f64),
-    /// μ by eq. 4.7: mean σ_yx / mean σ_yy; std of the instantaneous ratio.
+    /// μ by eq. 4.7 with the kinetic part: mean σ_yx / mean σ_yy; std of the instantaneous ratio.
     pub mu_stress: (f64, f64),
+    /// μ by eq. 4.7's contact part alone.
+    pub mu_contact: f64,
     /// μ by eq. 4.6 (products of means) and its parts by eq. 4.9.
     pub mu_law: f64,
     pub mu_n: f64,
@@ -432,6 +470,7 @@ impl Averages {
             phi,
             sigma_yy: syy,
             mu_stress: (syx.0 / syy.0, ratio_std),
+            mu_contact: mean_std(&col(&|x| x.contact_yx)).0 / mean_std(&col(&|x| x.contact_yy)).0,
             mu_law: k * (gn + gs),
             mu_n: k * gn,
             mu_s: k * gs,
@@ -546,17 +585,22 @@ pub struct SweepPlan {
 impl SweepPlan {
     /// Validation 6: nine inertial numbers from 1e-3 to 0.5 in a cell of 600 free spheres in a
     /// `5 d̃` box (`H ≈ 24 d̃`; the thesis' ~10,000 spheres do not fit the time budget of the
-    /// shared two-core machine). Strains (transient + averaged): 0.5 + 1 for `I ≥ 0.01`,
-    /// 0.3 + 0.5 for 5e-3 and 2e-3, 0.2 + 0.4 for 1e-3 (the cost grows as `1/I`). Run from high
-    /// to low `I`, each from the previous state.
+    /// shared two-core machine). Run from low to high `I`, each from the previous state; the
+    /// strains (transient + averaged) grow with `I`, where the servo wall needs more strain to
+    /// follow the dilation and the cost (`∝ 1/I`) is small: 0.2 + 0.4 at 1e-3, 0.3 + 0.5 at
+    /// 2e-3 and 5e-3, 0.5 + 1 at 0.01 and 0.02, 1 + 1 at 0.05, 2 + 2 at 0.1 and 0.2, 3 + 2 at 0.5.
     pub fn full() -> SweepPlan {
-        let mut points = Vec::new();
-        for i in [0.5, 0.2, 0.1, 0.05, 0.02, 0.01] {
-            points.push((i, 0.5, 1.0));
-        }
-        points.push((5e-3, 0.3, 0.5));
-        points.push((2e-3, 0.3, 0.5));
-        points.push((1e-3, 0.2, 0.4));
+        let points = vec![
+            (1e-3, 0.2, 0.4),
+            (2e-3, 0.3, 0.5),
+            (5e-3, 0.3, 0.5),
+            (0.01, 0.5, 1.0),
+            (0.02, 0.5, 1.0),
+            (0.05, 1.0, 1.0),
+            (0.1, 2.0, 2.0),
+            (0.2, 2.0, 2.0),
+            (0.5, 3.0, 2.0),
+        ];
         SweepPlan {
             spec: ShearSpec {
                 free: 600,
@@ -587,14 +631,7 @@ pub fn sweep(plan: &SweepPlan) -> Result<Vec<ShearPoint>, String> {
         let t0 = std::time::Instant::now();
         let avg = run(&mut d, &plan.spec, i, transient, window, plan.samples)?;
         let wall_s = t0.elapsed().as_secs_f64();
-        eprintln!(
-            "simple shear I = {i}: mu(4.7) = {:.4}, mu(4.6) = {:.4}, phi = {:.4}, Z = {:.3} ({wall_s:.0} s)",
-            avg.mu_stress.0,
-            avg.mu_law,
-            avg.phi.0,
-            avg.z.0
-        );
-        tracing::debug!(
+        tracing::info!(
             "simple shear I = {i}: mu(4.7) = {:.4}, mu(4.6) = {:.4}, phi = {:.4}, Z = {:.3} ({wall_s:.0} s)",
             avg.mu_stress.0,
             avg.mu_law,
@@ -657,18 +694,19 @@ pub fn power_exponent(x: &[f64], y: &[f64]) -> f64 {
 /// The sweep's table (one row per inertial number, means ± standard deviations).
 pub fn table(points: &[ShearPoint]) -> String {
     let mut t = String::from(
-        "I_target  I            mu(4.7)        mu(4.6)  mu_n    mu_s    phi            Z            Gn/G~      Gs/G~      sliding  steady strain  wall_s\n",
+        "I_target  I            mu(4.7)        mu(4.6)  mu_c    mu_n    mu_s    phi            Z            Gn/G~      Gs/G~      sliding  steady strain  wall_s\n",
     );
     for p in points {
         let a = &p.avg;
         t += &format!(
-            "{:<9.0e} {:.3e}±{:.0e} {:.4}±{:.3} {:.4}   {:.4}  {:.4}  {:.4}±{:.4} {:.3}±{:.2} {:.3e}  {:.3e}  {:.3}    {:<6} {:.2}   {:.0}\n",
+            "{:<9.0e} {:.3e}±{:.0e} {:.4}±{:.3} {:.4}   {:.4}  {:.4}  {:.4}  {:.4}±{:.4} {:.3}±{:.2} {:.3e}  {:.3e}  {:.3}    {:<6} {:.2}   {:.0}\n",
             p.target,
             a.inertial.0,
             a.inertial.1,
             a.mu_stress.0,
             a.mu_stress.1,
             a.mu_law,
+            a.mu_contact,
             a.mu_n,
             a.mu_s,
             a.phi.0,

@@ -261,12 +261,12 @@ impl Actor for ShearActor {
 
     fn snapshot(&self) -> Result<Vec<u8>, ActorError> {
         let inner = self.inner.snapshot()?;
-        let samples: Vec<[f64; 12]> = self.samples.iter().chain([&self.last]).map(pack).collect();
+        let samples: Vec<[f64; 14]> = self.samples.iter().chain([&self.last]).map(pack).collect();
         encode_state(&(inner, self.strain, samples))
     }
 
     fn restore(&mut self, snapshot: &[u8]) -> Result<(), ActorError> {
-        let (inner, strain, mut samples): (Vec<u8>, f64, Vec<[f64; 12]>) = decode_state(snapshot)?;
+        let (inner, strain, mut samples): (Vec<u8>, f64, Vec<[f64; 14]>) = decode_state(snapshot)?;
         self.inner.restore(&inner)?;
         self.strain = strain;
         let last = samples
@@ -278,10 +278,12 @@ impl Actor for ShearActor {
     }
 }
 
-fn pack(s: &Sample) -> [f64; 12] {
+fn pack(s: &Sample) -> [f64; 14] {
     [
         s.sigma_yy,
         s.sigma_yx,
+        s.contact_yy,
+        s.contact_yx,
         s.gamma_dot,
         s.d,
         s.inertial,
@@ -295,20 +297,22 @@ fn pack(s: &Sample) -> [f64; 12] {
     ]
 }
 
-fn unpack(a: &[f64; 12]) -> Sample {
+fn unpack(a: &[f64; 14]) -> Sample {
     Sample {
         sigma_yy: a[0],
         sigma_yx: a[1],
-        gamma_dot: a[2],
-        d: a[3],
-        inertial: a[4],
-        z: a[5],
-        phi: a[6],
-        gamma_n: a[7],
-        gamma_s_all: a[8],
-        gamma_s_sliding: a[9],
-        gamma_tilde: a[10],
-        sliding_fraction: a[11],
+        contact_yy: a[2],
+        contact_yx: a[3],
+        gamma_dot: a[4],
+        d: a[5],
+        inertial: a[6],
+        z: a[7],
+        phi: a[8],
+        gamma_n: a[9],
+        gamma_s_all: a[10],
+        gamma_s_sliding: a[11],
+        gamma_tilde: a[12],
+        sliding_fraction: a[13],
     }
 }
 

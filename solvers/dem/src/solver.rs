@@ -70,6 +70,12 @@ pub struct Wall<const D: usize> {
     pub vt: [f64; D],
     /// Particle-wall friction coefficient (0: frictionless).
     pub mu: f64,
+    /// A cylindrical wall instead of a plane: radius (m) and a point of its axis (the axis runs
+    /// along `axis`; the point's `axis` component is ignored). Particles lie inside. It is
+    /// fixed (`motion`, `vn`, `vt` are not used) and treated like a plane tangent at the contact
+    /// (its concave curvature is not in the contact law; the GEM oedometer's cylinder is 30
+    /// particle radii across, so the Hertz radius changes by ~3 %, a stated approximation).
+    pub cylinder: Option<(f64, [f64; D])>,
     /// Material of the wall: a contact with a particle of material `a` takes the pair
     /// coefficients of (`material`, `a`) by [`mix`]; `None`: those of (`a`, `a`), a wall of the
     /// particle's own material.
@@ -79,11 +85,39 @@ pub struct Wall<const D: usize> {
 }
 
 impl<const D: usize> Wall<D> {
-    /// Inward normal.
+    /// Inward normal of a plane wall.
     pub fn normal(&self) -> [f64; D] {
         let mut n = [0.0; D];
         n[self.axis] = if self.upper { -1.0 } else { 1.0 };
         n
+    }
+
+    /// Distance from `x` to the wall along the inward normal at the nearest wall point, and that
+    /// normal.
+    #[inline(always)]
+    pub fn gap_normal(&self, x: &[f64; D]) -> (f64, [f64; D]) {
+        match &self.cylinder {
+            None => {
+                let h = if self.upper {
+                    self.pos - x[self.axis]
+                } else {
+                    x[self.axis] - self.pos
+                };
+                (h, self.normal())
+            }
+            Some((radius, c)) => {
+                let mut rho = sub(x, c);
+                rho[self.axis] = 0.0;
+                let dist = dot(&rho, &rho).sqrt();
+                let mut n = [0.0; D];
+                if dist > 0.0 {
+                    n = scale(&rho, -1.0 / dist);
+                } else {
+                    n[(self.axis + 1) % D] = 1.0;
+                }
+                (radius - dist, n)
+            }
+        }
     }
 }
 
@@ -1017,8 +1051,9 @@ impl<const D: usize> Dem<D> {
     /// Extent of the domain along axis `k`: between the lower and upper walls on that axis if
     /// both exist, else the box length.
     pub fn extent(&self, k: usize) -> f64 {
-        let lo = self.walls.iter().find(|w| w.axis == k && !w.upper);
-        let hi = self.walls.iter().find(|w| w.axis == k && w.upper);
+        let plane = |w: &&Wall<D>| w.cylinder.is_none() && w.axis == k;
+        let lo = self.walls.iter().filter(plane).find(|w| !w.upper);
+        let hi = self.walls.iter().filter(plane).find(|w| w.upper);
         match (lo, hi) {
             (Some(a), Some(b)) => b.pos - a.pos,
             (Some(a), None) => self.domain.hi[k] - a.pos,
@@ -1194,8 +1229,8 @@ impl<const D: usize> Dem<D> {
                 if f.iter().all(|a| *a == 0.0) {
                     continue;
                 }
-                let h = self.wall_gap(wl, &self.x[i]);
-                let l = scale(&wl.normal(), h);
+                let (h, n) = wl.gap_normal(&self.x[i]);
+                let l = scale(&n, h);
                 for a in 0..D {
                     for b in 0..D {
                         s[a * 3 + b] += l[a] * f[b];
@@ -1246,8 +1281,8 @@ impl<const D: usize> Dem<D> {
                     continue;
                 }
                 // wall contacts act at the wall plane (as in eq. 4.7's branch vector)
-                let h = self.wall_gap(wl, &self.x[i]);
-                add_sym(i, &f, &scale(&wl.normal(), -h));
+                let (h, n) = wl.gap_normal(&self.x[i]);
+                add_sym(i, &f, &scale(&n, -h));
             }
         }
         let pi = std::f64::consts::PI;
@@ -1267,11 +1302,7 @@ impl<const D: usize> Dem<D> {
 
     /// Distance from a point to a wall along its inward normal.
     pub fn wall_gap(&self, wl: &Wall<D>, x: &[f64; D]) -> f64 {
-        if wl.upper {
-            wl.pos - x[wl.axis]
-        } else {
-            x[wl.axis] - wl.pos
-        }
+        wl.gap_normal(x).0
     }
 
     /// Solid fraction: particle volume (area in 2D) over the domain volume.
@@ -1356,20 +1387,19 @@ fn wall_kernel<L: ContactLaw, const D: usize>(
     dt: f64,
     hist: &mut [f64; D],
 ) -> ([f64; D], [f64; 3], f64) {
-    let h = if wl.upper {
-        wl.pos - x[wl.axis]
-    } else {
-        x[wl.axis] - wl.pos
-    };
+    let (h, n) = wl.gap_normal(x);
     let delta = r - h;
     if delta.is_nan() || delta <= 0.0 {
         *hist = [0.0; D];
         return ([0.0; D], [0.0; 3], if h.is_nan() { f64::NAN } else { 0.0 });
     }
-    let n = wl.normal();
-    let mut vwall = wl.vt;
-    vwall[wl.axis] = 0.0;
-    let vwall = axpy(&vwall, wl.vn, &n);
+    let vwall = if wl.cylinder.is_some() {
+        [0.0; D]
+    } else {
+        let mut vt = wl.vt;
+        vt[wl.axis] = 0.0;
+        axpy(&vt, wl.vn, &n)
+    };
     // The contact point lies on the wall plane, `h = r - δ` from the centre: the lever arm.
     let vrel = sub(
         &sub(v, &vwall),
@@ -1579,11 +1609,10 @@ impl<const D: usize> Dem<D> {
         for (wi, wl) in self.walls.iter().enumerate() {
             let fw = self.wall_f[i * nw + wi];
             f = add(&f, &fw);
-            let n = wl.normal();
+            let (lever, n) = wl.gap_normal(&self.x[i]);
             let ft = axpy(&fw, -dot(&fw, &n), &n);
             let cn = cross_rf(&n, &ft);
-            // Lever: the distance to the wall plane, where the contact point lies.
-            let lever = self.wall_gap(wl, &self.x[i]);
+            // Lever: the distance to the wall, where the contact point lies.
             for a in 0..3 {
                 t[a] -= lever * cn[a];
             }
@@ -1763,6 +1792,7 @@ mod tests {
             vn: 0.0,
             vt: [0.0; 3],
             mu: 0.5,
+            cylinder: None,
             material: None,
             force: [0.0; 3],
         };

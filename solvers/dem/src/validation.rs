@@ -568,6 +568,7 @@ fn wall<const D: usize>(axis: usize, upper: bool, pos: f64, motion: WallMotion) 
         vn: 0.0,
         vt: [0.0; D],
         mu: 0.0,
+        cylinder: None,
         material: None,
         force: [0.0; D],
     }

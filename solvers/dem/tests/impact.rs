@@ -149,3 +149,78 @@ fn intruder_free_fall_impact_speed_and_impulse_balance() {
     let i = a.dem.index_of(id).unwrap();
     assert_eq!(mass[i], m);
 }
+
+/// Bad intruder and material input: one located error naming the field.
+#[test]
+fn bad_intruder_and_modulus_input_is_a_located_error() {
+    let cases: &[(&str, &str, &str)] = &[
+        (
+            "position: [0.405, 0.79]",
+            "position: [0.405, 0.3]",
+            "intruder.position",
+        ),
+        (
+            "position: [0.405, 0.79]",
+            "position: [0.405]",
+            "intruder.position",
+        ),
+        (
+            "impact_speed: 2.4",
+            "impact_speed: -1",
+            "intruder.impact_speed",
+        ),
+        (
+            "sizes: bidisperse",
+            "sizes: trimodal",
+            "particles.random.sizes",
+        ),
+        (
+            "youngs_modulus: 12.0e6, poisson_ratio: 0.5,",
+            "youngs_modulus: 12.0e6,",
+            "material.poisson_ratio",
+        ),
+        (
+            "youngs_modulus: 12.0e6, poisson_ratio: 0.5,",
+            "youngs_modulus: 12.0e6, poisson_ratio: 0.7,",
+            "material.poisson_ratio",
+        ),
+        (
+            "youngs_modulus: 12.0e6, poisson_ratio: 0.5,",
+            "kn: 1.0e6, youngs_modulus: 12.0e6, poisson_ratio: 0.5,",
+            "material.youngs_modulus",
+        ),
+        (
+            "mu: 0.6, material: 0 }",
+            "mu: 0.6, material: 3 }",
+            "walls[0].material",
+        ),
+        ("dimension: 2", "dimension: 3", "not `linear` in 3D"),
+    ];
+    for (from, to, field) in cases {
+        let text = SCENE.replacen(from, to, 1);
+        assert_ne!(text, SCENE, "{from}");
+        let scene = Scene::from_yaml(&text, "scenarios/dem_impact_2d.yaml", &[]).unwrap();
+        let a = &scene.actors[0];
+        let ctx = BuildCtx {
+            name: &a.name,
+            params: &a.params,
+            path: a.path.clone(),
+            seed: scene.seed,
+            base_dir: ".".into(),
+        };
+        let e = match ctx.parse::<DemParams>() {
+            Err(e) => e,
+            Ok(p) => {
+                let r = if p.dimension == 2 {
+                    build_dim::<2>(&ctx, &p).map(|_| ())
+                } else {
+                    build_dim::<3>(&ctx, &p).map(|_| ())
+                };
+                r.err().unwrap_or_else(|| panic!("{to} accepted"))
+            }
+        };
+        let s = e.to_string();
+        assert!(s.contains(field), "{to}: {s}");
+        assert!(e.loc.is_some_and(|l| l.line > 0), "{to}: not located: {s}");
+    }
+}
