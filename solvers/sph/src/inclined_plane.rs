@@ -180,13 +180,19 @@ pub fn bagnold_fit(profile: &[(f64, f64, usize)], h: f64) -> Option<(f64, f64, f
     fit_line(&x, &y).map(|f| (f.intercept, f.slope, f.r2))
 }
 
-/// Flow time after the tilt of the full check (s): the approach to the steady state has the
-/// time scale `H²/ν_t`, `ν_t = p (dμ/d‖D‖)/ρ` ≈ 4e-3 m²/s at 21° and 15 cm, about 2 s.
-pub const FULL_FLOW_TIME: f64 = 4.0;
+/// Flow time after the tilt of the full check (s). The approach to the steady state is slow:
+/// measured at 21° without β, 15 cm (before the deep-boundary step change of this session, so
+/// with a slightly shorter step): after 4 s of flow the bulk velocity is 0.897 m/s and still
+/// rising by 0.05 m/s per 0.5 s (relaxation time about 2 s), eq. (5.31) gives b = 0.041 m/s²
+/// (the 1 % bound is 0.035), the bulk shear rate is 10.36 against the steady 12.00 1/s
+/// (−14 %), the Bagnold fit R² = 0.978, the slip velocity 0.237 m/s; 1,637 s of wall time on
+/// this loaded machine. 8 s should bring b and the shear rate within their tolerances
+/// (extrapolated, not run).
+pub const FULL_FLOW_TIME: f64 = 8.0;
 
 /// The check lines of check 3 (full): θ = 15, 18, 21, 24, 27, 33° with and without β, 15 cm
-/// deep, `FULL_FLOW_TIME` of flow each. Run time: about 15 min per run on one loaded core of
-/// this machine (1.2 s of flow took 255 s), 12 runs.
+/// deep, `FULL_FLOW_TIME` of flow each. Run time: about 55 min per run on this loaded machine
+/// (4 s of flow took 27 min), 12 runs: the full check has not been run.
 ///
 /// - 15°: `tanθ = μ_l`, incipient flow (the thesis: it stops). The regularised law creeps at
 ///   most at `D_min`: the bulk shear rate is checked against that bound.
@@ -328,7 +334,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 3 in full: 12 runs of 4 s flow on a 15 cm layer, about 3 h on this machine"]
+    #[ignore = "check 3 in full: 12 runs of 8 s flow on a 15 cm layer, about 11 h on this loaded machine; not run (one 4 s run at 21° measured, see FULL_FLOW_TIME)"]
     fn inclined_plane_full() {
         let lines = checks(crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR);
         for c in &lines {

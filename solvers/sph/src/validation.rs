@@ -377,7 +377,7 @@ pub fn run_repose(phi_deg: f64, dilation: bool, t_end: f64) -> Result<(f64, f64,
 }
 
 /// All validation checks; `quick` fits the test budget (hydrostatics and the sub-yield creep);
-/// the full suite adds the 2 s creep check, the inclined plane (check 3, about 3 h here, see
+/// the full suite adds the 2 s creep check, the inclined plane (check 3, about 11 h here, see
 /// [`crate::inclined_plane::checks`]) and the angle of repose at φ = 30° with β (slow: 34 min
 /// here; measured at 1.5 s, not yet at rest: 25.45°).
 pub fn validation(quick: bool) -> Vec<CheckLine> {
