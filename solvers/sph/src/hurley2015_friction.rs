@@ -17,7 +17,7 @@
 //! Its effect on a pile that should be static: at rest the deviatoric stress vanishes, so a
 //! shear stress `τ < μp + c` is carried only by creep at `‖D‖ = D_min τ/(μp + c)`; a layer on a
 //! plane inclined below its friction angle creeps at `D_min tanθ/μ` (checked in
-//! [`crate::validation::run_incline_creep`]: −1.4 % at D_min = 1 s⁻¹, −0.7 % at 2 s⁻¹). A flat
+//! [`crate::validation::run_incline_creep`]: −1.4 % at D_min = 1 s⁻¹, −1.2 % at 2 s⁻¹). A flat
 //! pile (τ = 0) is unaffected.
 //!
 //! ## Viscous step condition (a correction of eq. 5.28)

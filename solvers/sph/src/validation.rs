@@ -302,8 +302,8 @@ pub fn run_incline_creep(
 }
 
 /// Check lines of the sub-yield creep at θ = 15°, D_min = 1 and 2 s⁻¹ (t = 0.2 s, about six
-/// viscous times `ρ H² D_min/(μ p)`). Measured: 0.4577 against 0.4641 s⁻¹ (−1.4 %) and 0.9220
-/// against 0.9282 s⁻¹ (−0.7 %) at t = 0.3 s.
+/// viscous times `ρ H² D_min/(μ p)`). Measured: 0.4575 against 0.4641 s⁻¹ (−1.4 %) and 0.9167
+/// against 0.9282 s⁻¹ (−1.2 %); 17 s and 8 s of wall time.
 pub fn creep_checks() -> Vec<CheckLine> {
     let mut out = Vec::new();
     for d_min in [1.0, 2.0] {
