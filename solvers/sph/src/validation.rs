@@ -302,8 +302,8 @@ pub fn run_incline_creep(
 }
 
 /// Check lines of the sub-yield creep at θ = 15°, D_min = 1 and 2 s⁻¹ (t = 0.2 s, about six
-/// viscous times `ρ H² D_min/(μ p)`). Measured: 0.4577 against 0.4641 s⁻¹ (−1.4 %) and 0.9220
-/// against 0.9282 s⁻¹ (−0.7 %) at t = 0.3 s.
+/// viscous times `ρ H² D_min/(μ p)`). Measured: 0.4575 against 0.4641 s⁻¹ (−1.4 %) and 0.9167
+/// against 0.9282 s⁻¹ (−1.2 %); 17 s and 8 s of wall time.
 pub fn creep_checks() -> Vec<CheckLine> {
     let mut out = Vec::new();
     for d_min in [1.0, 2.0] {
@@ -377,7 +377,7 @@ pub fn run_repose(phi_deg: f64, dilation: bool, t_end: f64) -> Result<(f64, f64,
 }
 
 /// All validation checks; `quick` fits the test budget (hydrostatics and the sub-yield creep);
-/// the full suite adds the 2 s creep check, the inclined plane (check 3, about 3 h here, see
+/// the full suite adds the 2 s creep check, the inclined plane (check 3, about 11 h here, see
 /// [`crate::inclined_plane::checks`]) and the angle of repose at φ = 30° with β (slow: 34 min
 /// here; measured at 1.5 s, not yet at rest: 25.45°).
 pub fn validation(quick: bool) -> Vec<CheckLine> {
