@@ -659,7 +659,7 @@ pub mod gas {
     /// The extreme cases: name and whether the run ended cleanly (`Ok`) or with an instability
     /// diagnostic (`Err` holding it). Any other error (a panic, a NaN that got through) is a
     /// failure.
-    pub fn extremes(end: f64) -> Vec<(&'static str, Result<String, String>)> {
+    pub fn extremes(end: f64) -> Vec<(&'static str, Result<String, String>, f64)> {
         let cases: [(&str, &[&str]); 4] = [
             ("k_1e-12", &["couplers[0].params.permeability=1.0e-12"]),
             ("jet_300", &["actors[0].params.nozzle.velocity=300.0"]),
@@ -680,6 +680,7 @@ pub mod gas {
             .map(|(name, o)| {
                 let mut ov: Vec<String> = o.iter().map(|s| s.to_string()).collect();
                 ov.push(format!("schedule.end_time={end}"));
+                let t0 = Instant::now();
                 let r = match run_text(JET_BED, "gas_jet_bed", &ov, None) {
                     Ok(s) => Ok(format!(
                         "ran to {:.3e} s in {} windows",
@@ -688,7 +689,7 @@ pub mod gas {
                     Err(e) if e.contains("unstable") => Err(e),
                     Err(e) => Err(format!("FAILED: {e}")),
                 };
-                (*name, r)
+                (*name, r, t0.elapsed().as_secs_f64())
             })
             .collect()
     }
@@ -752,20 +753,19 @@ pub mod gas {
                 ErrorKind::Relative,
                 t0,
             ));
-            for (name, r) in extremes(3e-3) {
-                let t0 = Instant::now();
+            for (name, r, wall) in extremes(3e-3) {
                 match &r {
                     Ok(m) => tracing::info!("extreme {name}: {m}"),
                     Err(e) => tracing::info!("extreme {name}: {e}"),
                 }
                 let failed = matches!(&r, Err(e) if e.starts_with("FAILED"));
-                v.push(line(
+                v.push(CheckLine::new(
                     &format!("gas_extreme_{name}"),
                     if failed { 1.0 } else { 0.0 },
                     0.0,
                     0.0,
                     ErrorKind::AtMost,
-                    t0,
+                    wall,
                 ));
             }
         }

@@ -27,9 +27,11 @@ fn closed_box_conserves_total_momentum() {
     assert!(took > 1e-3, "the grains must take momentum: {took}");
 }
 
-/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 % (about 1.5 min).
+/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 %. Does not pass yet:
+/// measured dp/dz = 317 Pa/m at 0.15 s (−36 %) and 457 Pa/m at 0.45 s (−8 %, still drifting, with
+/// ±5 % jumps when a lattice layer enters at the inlet or leaves at the outlet) against 499 Pa/m.
 #[test]
-#[ignore = "about 90 s"]
+#[ignore = "about 90 s; fails: measured 317 Pa/m vs Darcy 499 Pa/m at 0.15 s (457 at 0.45 s)"]
 fn darcy_pressure_gradient() {
     let (m, r) = gas::darcy(0.15).unwrap();
     assert!(
@@ -51,7 +53,7 @@ fn fluidisation_threshold() {
 #[test]
 #[ignore = "about 4 min"]
 fn extreme_cases_never_fail_silently() {
-    for (name, r) in gas::extremes(3e-3) {
+    for (name, r, _) in gas::extremes(3e-3) {
         if let Err(e) = &r {
             assert!(!e.starts_with("FAILED"), "{name}: {e}");
         }

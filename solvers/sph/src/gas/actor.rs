@@ -5,8 +5,8 @@
 //! `p_w = (Σ_f p_f W_wf + g·Σ_f ρ_f (x_w − x_f) W_wf)/Σ_f W_wf` with intrinsic ρ_f, density
 //! from the inverse equation of state times the Shepard-mean porosity of its fluid neighbours,
 //! no-slip velocity `−Σ_f v_f W_wf/Σ_f W_wf` in the viscous term), outlet (fixed lattice behind an
-//! outflow face at the ambient pressure, ambient density times the neighbours' porosity,
-//! velocity the Shepard average of the fluid; fluid that crosses the face is removed) and inlet buffer
+//! outflow face at the ambient pressure and density, velocity the Shepard average of the fluid;
+//! fluid that crosses the face is removed) and inlet buffer
 //! (layers above the nozzle exit moving at the jet velocity with the jet density and temperature;
 //! a buffer particle that crosses the exit plane becomes fluid and a new one enters at the top).
 //!
@@ -633,7 +633,7 @@ impl SphGas {
                     let vs = sv.map(|c| c / sw);
                     let eb = sh / sw;
                     if k == OUTLET {
-                        return (eb * rho_amb, p_amb, vs, e_amb, eb);
+                        return (rho_amb, p_amb, vs, e_amb, eb);
                     }
                     let pw = (sp + sg) / sw;
                     let ew = se / sw;
@@ -650,10 +650,13 @@ impl SphGas {
                     self.s.rho[b] = r;
                     self.s.p[b] = pr;
                     self.s.e[b] = ee;
-                    // Next evaluation's density sum sees the boundary particle as gas at its own
-                    // (superficial) density: in a porous region it carries the pores' porosity,
-                    // so a bed's gas does not see a full-density wall or outlet.
-                    self.s.m[b] = self.m0 * r / self.rho_amb;
+                    // Next evaluation's density sum sees a wall as gas at its own (superficial)
+                    // density: under a bed it carries the pores' porosity, so the bed's gas does
+                    // not see a full-density wall. Outlets keep the ambient state (scaling them
+                    // too was tried: it made the Darcy check's pressures noisier, ±15 Pa).
+                    if self.s.kind[b] == WALL {
+                        self.s.m[b] = self.m0 * r / self.rho_amb;
+                    }
                 }
             }
         }
