@@ -9,7 +9,13 @@
 # Spacing 1/90 m for both phases: the thinnest the periodic y = 0.1 m allows (the neighbour
 # search needs three cells across a period). Outputs every 5 ms: crater depth and width, eroded
 # mass, gas pressure under the impingement zone (probe 1 cm below the initial surface on the jet
-# axis) and at mid-depth, and both particle sets (pictures).
+# axis) and at mid-depth, and both particle sets (pictures: grainflow::suites::gas::plume_pictures).
+#
+# Cost, measured here (2 shared cores, loaded): 5 ms simulated in 663 s wall, 479 windows (the
+# sand's stable step, about 1e-5 s, sets them), 1.8 gas sub-steps per window, 39 % of the wall
+# time in the exchange (drag coupler). 75 ms therefore takes hours, not the 2 minutes the issue
+# asks for; see the issue report. At 5 ms: gas 703 Pa under the impingement zone (686 Pa at
+# t = 0, the bed-surface artefact of the porous fill), no crater yet (0.2 mm = fill offset).
 name: rocket_plume_coarse
 schedule:
   end_time: 0.075        # s
