@@ -1,12 +1,15 @@
 # Steady gas flow through a fixed packed bed (Darcy). A gas (rho = 1 kg/m^3, c = 50 m/s) is pushed
 # down at 0.01 m/s by an inlet covering the whole top into a bed of fixed grains (bulk density
-# 1600 kg/m^3, grain density 2500: porosity 0.36, k = 2e-10 m^2) standing on a pressure outlet.
+# 1600 kg/m^3, grain density 2500: porosity 0.36, k = 2e-10 m^2) 5 cm thick, with 2 cm of free
+# gas above and below it, over a pressure outlet. (A bed standing on the outlet does not work:
+# the outlet's full-density particles raise the pores' summation density and block the outflow.)
 # In steady state the pressure gradient inside the bed is -dp/dz = mu_g q / k with the superficial
 # velocity q = (rho_j v_in) / rho_gas: 500 Pa/m here. `grainflow validate gas` fits the probe
-# pressures inside the bed and compares (tol 2 %).
+# pressures inside the bed and compares (tol 2 %). Measured: linear and quasi-steady from 0.1 s,
+# slope 346-412 Pa/m (384 at 0.2 s): 23 % below Darcy, an open issue.
 name: gas_darcy
 schedule:
-  end_time: 0.15         # s
+  end_time: 0.2          # s
   max_window: 1.0e-3     # s
   window: fixed
 output:
@@ -17,23 +20,23 @@ actors:
     kind: sph_gas
     params:
       dx: 0.005
-      box_hi: [0.045, 0.045, 0.1]
+      box_hi: [0.045, 0.045, 0.09]
       periodic: [true, true, false]
       walls: []
       outflow: [z_lo]
       molar_mass: 1.0
       temperature: 300.0
       pressure: 2494.3387854
-      porous: [{ lo: [0, 0, 0], hi: [0.045, 0.045, 0.05], porosity: 0.36 }]
+      porous: [{ lo: [0, 0, 0.02], hi: [0.045, 0.045, 0.07], porosity: 0.36 }]
       nozzle: { width: 0.045, depth: 0.045, velocity: 0.01, density: 1.0 }
-      probes: [[0.0225, 0.0225, 0.015], [0.0225, 0.0225, 0.025], [0.0225, 0.0225, 0.035]]
+      probes: [[0.0225, 0.0225, 0.035], [0.0225, 0.0225, 0.045], [0.0225, 0.0225, 0.055]]
     inputs: { drag_coefficient: drag.drag_coefficient, partner_velocity: drag.partner_velocity, partner_density: drag.partner_density, porosity: drag.porosity, force: drag.gas_force }
   - name: grains
     kind: grain_lattice
-    params: { dx: 0.005, lo: [0, 0, 0], hi: [0.045, 0.045, 0.05], bulk_density: 1600.0, motion: fixed, box_hi: [0.045, 0.045, 0.1], periodic: [true, true, false] }
+    params: { dx: 0.005, lo: [0, 0, 0.02], hi: [0.045, 0.045, 0.07], bulk_density: 1600.0, motion: fixed, box_hi: [0.045, 0.045, 0.09], periodic: [true, true, false] }
     inputs: { force: drag.grain_force }
 couplers:
   - name: drag
     kind: drag
-    params: { grain_density: 2500.0, permeability: 2.0e-10, gas_viscosity: 1.0e-5, box_hi: [0.045, 0.045, 0.1], periodic: [true, true, false] }
+    params: { grain_density: 2500.0, permeability: 2.0e-10, gas_viscosity: 1.0e-5, box_hi: [0.045, 0.045, 0.09], periodic: [true, true, false] }
     inputs: { gas_particles: gas.particles, gas_density: gas.density, gas_pressure: gas.pressure, gas_mass: gas.mass, gas_drag_impulse: gas.drag_impulse, grains: grains.particles, grain_mass: grains.mass }

@@ -618,7 +618,7 @@ pub mod gas {
             tracing::info!("darcy: t = {:.3} s, probes {:?} Pa", t[0], p);
         }
         let last = &pr[pr.len() - 1];
-        let z = [0.015, 0.025, 0.035];
+        let z = [0.035, 0.045, 0.055];
         let zm = z.iter().sum::<f64>() / 3.0;
         let pm = last.iter().sum::<f64>() / 3.0;
         let slope = z
@@ -734,7 +734,7 @@ pub mod gas {
         ));
         if !quick {
             let t0 = Instant::now();
-            let (m, r) = darcy(0.15)?;
+            let (m, r) = darcy(0.2)?;
             v.push(line(
                 "gas_darcy_pressure_gradient",
                 m,

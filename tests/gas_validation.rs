@@ -27,13 +27,14 @@ fn closed_box_conserves_total_momentum() {
     assert!(took > 1e-3, "the grains must take momentum: {took}");
 }
 
-/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 %. Does not pass yet:
-/// measured dp/dz = 317 Pa/m at 0.15 s (−36 %) and 457 Pa/m at 0.45 s (−8 %, still drifting, with
-/// ±5 % jumps when a lattice layer enters at the inlet or leaves at the outlet) against 499 Pa/m.
+/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 %. Does not pass yet: the
+/// profile inside the bed is linear and quasi-steady from 0.1 s on, but its slope is
+/// 346–412 Pa/m (−18 to −31 %, fluctuating as lattice layers enter at the inlet and leave at the
+/// outlet) against 499 Pa/m; 384 Pa/m at 0.2 s.
 #[test]
-#[ignore = "about 90 s; fails: measured 317 Pa/m vs Darcy 499 Pa/m at 0.15 s (457 at 0.45 s)"]
+#[ignore = "about 2 min; fails: measured 384 Pa/m vs Darcy 499 Pa/m at 0.2 s"]
 fn darcy_pressure_gradient() {
-    let (m, r) = gas::darcy(0.15).unwrap();
+    let (m, r) = gas::darcy(0.2).unwrap();
     assert!(
         (m / r - 1.0).abs() < 0.02,
         "measured {m} Pa/m, Darcy {r} Pa/m"
