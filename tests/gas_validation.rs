@@ -41,10 +41,13 @@ fn darcy_pressure_gradient() {
     );
 }
 
-/// Fluidisation: pressure drop at lift-off against the bed weight per area within 5 %
-/// (about 1 min; measured 1.4 %).
+/// Fluidisation: pressure drop at lift-off against the bed weight per area within 5 %.
+/// Fragile: measured +1.4 % (64.9 Pa) with the neighbour-list skin at 0.2 Δx, −21 % (50.2 Pa)
+/// with the current 0.39 Δx, which should not change the physics (rows are sorted, entries past
+/// the support skipped): the lift-off frame is probably set by a pressure transient, not the
+/// steady drop. Open.
 #[test]
-#[ignore = "about 60 s"]
+#[ignore = "about 6 min under load; fails now: Δp 50.2 Pa vs weight 64.0 Pa (was 64.9 Pa at skin 0.2 dx)"]
 fn fluidisation_threshold() {
     let (m, r) = gas::fluidisation(0.12).unwrap();
     assert!((m / r - 1.0).abs() < 0.05, "Δp {m} Pa vs weight {r} Pa");
