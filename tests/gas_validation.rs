@@ -27,21 +27,27 @@ fn closed_box_conserves_total_momentum() {
     assert!(took > 1e-3, "the grains must take momentum: {took}");
 }
 
-/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 % (about 1.5 min).
+/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 %. Does not pass yet: the
+/// profile inside the bed is linear and quasi-steady from 0.1 s on, but its slope is
+/// 346–412 Pa/m (−18 to −31 %, fluctuating as lattice layers enter at the inlet and leave at the
+/// outlet) against 499 Pa/m; 384 Pa/m at 0.2 s.
 #[test]
-#[ignore = "about 90 s"]
+#[ignore = "about 2 min; fails: measured 384 Pa/m vs Darcy 499 Pa/m at 0.2 s"]
 fn darcy_pressure_gradient() {
-    let (m, r) = gas::darcy(0.15).unwrap();
+    let (m, r) = gas::darcy(0.2).unwrap();
     assert!(
         (m / r - 1.0).abs() < 0.02,
         "measured {m} Pa/m, Darcy {r} Pa/m"
     );
 }
 
-/// Fluidisation: pressure drop at lift-off against the bed weight per area within 5 %
-/// (about 1 min; measured 1.4 %).
+/// Fluidisation: pressure drop at lift-off against the bed weight per area within 5 %.
+/// Fragile: measured +1.4 % (64.9 Pa) with the neighbour-list skin at 0.2 Δx, −21 % (50.2 Pa)
+/// with the current 0.39 Δx, which should not change the physics (rows are sorted, entries past
+/// the support skipped): the lift-off frame is probably set by a pressure transient, not the
+/// steady drop. Open.
 #[test]
-#[ignore = "about 60 s"]
+#[ignore = "about 6 min under load; fails now: Δp 50.2 Pa vs weight 64.0 Pa (was 64.9 Pa at skin 0.2 dx)"]
 fn fluidisation_threshold() {
     let (m, r) = gas::fluidisation(0.12).unwrap();
     assert!((m / r - 1.0).abs() < 0.05, "Δp {m} Pa vs weight {r} Pa");
@@ -51,7 +57,7 @@ fn fluidisation_threshold() {
 #[test]
 #[ignore = "about 4 min"]
 fn extreme_cases_never_fail_silently() {
-    for (name, r) in gas::extremes(3e-3) {
+    for (name, r, _) in gas::extremes(3e-3) {
         if let Err(e) = &r {
             assert!(!e.starts_with("FAILED"), "{name}: {e}");
         }
