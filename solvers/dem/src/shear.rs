@@ -425,6 +425,10 @@ pub struct Averages {
     pub mu_contact: f64,
     /// μ by eq. 4.6 (products of means) and its parts by eq. 4.9.
     pub mu_law: f64,
+    /// The energy balance without the thesis' decorrelation assumption:
+    /// `φ̄ mean(Z ⟨Γ_c⟩) / (Ī Γ̃)`, i.e. eq. 4.6 with the mean of the
+    /// product `Z ⟨Γ_c⟩` in place of the product of the means.
+    pub mu_energy: f64,
     pub mu_n: f64,
     pub mu_s: f64,
     pub gamma_n_over_tilde: (f64, f64),
@@ -472,6 +476,8 @@ impl Averages {
             mu_stress: (syx.0 / syy.0, ratio_std),
             mu_contact: mean_std(&col(&|x| x.contact_yx)).0 / mean_std(&col(&|x| x.contact_yy)).0,
             mu_law: k * (gn + gs),
+            mu_energy: phi.0 / i_bar / gt
+                * mean_std(&col(&|x| x.z * (x.gamma_n + x.gamma_s_all))).0,
             mu_n: k * gn,
             mu_s: k * gs,
             gamma_n_over_tilde: mean_std(&col(&|x| x.gamma_n / x.gamma_tilde)),
@@ -749,6 +755,52 @@ mod tests {
         println!("W {w:.4e} J, dKE {dke:.3e}, dU {du:.3e}, Γn {gn:.4e}, Γs {gs:.4e}, Pk {pk:.3e}: residual {res:.3e}");
         assert!(w > 0.0 && gn > 0.0 && gs > 0.0);
         assert!(res.abs() < 0.01, "{res}");
+    }
+
+    /// Diagnostic of the high-I mismatch of validation 6 (about 1 min). Measured: at I = 0.62
+    /// the servo wall's mean normal stress was 723 Pa for a 1000 Pa target and the two walls'
+    /// shear stresses differed (391, 459 Pa); μ(4.6) = 0.567 vs μ(4.7) = 0.487, and the mean of
+    /// the product Z⟨Γ_c⟩ gives 0.564, so the thesis' decorrelation is not the cause.
+    #[test]
+    #[ignore = "diagnostic, about 1 min; measured values in the doc comment"]
+    fn probe_high_inertial_number() {
+        let plan = SweepPlan::full();
+        let mut d = build(&plan.spec).unwrap();
+        compress(&mut d, &plan.spec, 2_000_000).unwrap();
+        for i in [0.5, 0.2] {
+            let a = run(&mut d, &plan.spec, i, 3.0, 2.0, 100).unwrap();
+            // wall shear and normal stresses over a further window, time-averaged
+            let area = d.domain.length(0) * d.domain.length(2);
+            let (mut tb, mut tt, mut py, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            let n = 2000;
+            for _ in 0..n {
+                let dt = d.stable_step();
+                d.step(dt).unwrap();
+                tb += -d.drives[BOTTOM].force[0] / area;
+                tt += d.drives[TOP].force[0] / area;
+                py += d.drives[TOP].force[1] / area;
+                let smp = sample(&d, &plan.spec, dt);
+                sxy += smp.sigma_yx;
+                syy += smp.sigma_yy;
+            }
+            let k = 1.0 / n as f64;
+            println!(
+                "wall tau bottom {:.2} top {:.2} P_top {:.1}; volume sigma_yx {:.2} sigma_yy {:.1}",
+                tb * k,
+                tt * k,
+                py * k,
+                sxy * k,
+                syy * k
+            );
+            println!(
+                "I {:.3}: mu47 {:.4} mu46 {:.4} mu_energy {:.4} steady {}",
+                a.inertial.0,
+                a.mu_stress.0,
+                a.mu_law,
+                a.mu_energy,
+                a.steady()
+            );
+        }
     }
 
     /// μ by the friction law (eq. 4.6) against μ by the stress (eq. 4.7) in the quick cell at
