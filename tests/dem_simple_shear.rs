@@ -21,11 +21,6 @@ fn series(label: &str, pts: &[ShearPoint], f: impl Fn(&ShearPoint) -> f64) -> Se
 }
 
 fn report(quick: bool) {
-    // progress lines per inertial number on stderr
-    let _ = tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_max_level(tracing::Level::INFO)
-        .try_init();
     let t0 = std::time::Instant::now();
     let (lines, pts) = grainflow_dem::validation::simple_shear(quick);
     let table = grainflow_dem::shear::table(&pts);
