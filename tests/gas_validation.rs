@@ -42,12 +42,12 @@ fn darcy_pressure_gradient() {
 }
 
 /// Fluidisation: pressure drop at lift-off against the bed weight per area within 5 %.
-/// Fragile: measured +1.4 % (64.9 Pa) with the neighbour-list skin at 0.2 Δx, −21 % (50.2 Pa)
-/// with the current 0.39 Δx, which should not change the physics (rows are sorted, entries past
-/// the support skipped): the lift-off frame is probably set by a pressure transient, not the
-/// steady drop. Open.
+/// Fragile: measured +1.4 % (64.9 Pa) with an earlier build whose partner-mass sum rounded
+/// differently (`m_s · (V_g W / Σ V W)` against `(m_s V_g W)/Σ V W`), −21 % (50.2 Pa) now,
+/// bit-identical with neighbour-list skins 0.2 Δx and 0.39 Δx: the lift-off frame is sensitive to
+/// round-off, i.e. set by a pressure transient of the noisy SPH gas, not by the steady drop. Open.
 #[test]
-#[ignore = "about 6 min under load; fails now: Δp 50.2 Pa vs weight 64.0 Pa (was 64.9 Pa at skin 0.2 dx)"]
+#[ignore = "about 6 min under load; fails now: Δp 50.2 Pa vs weight 64.0 Pa (64.9 Pa with an earlier rounding)"]
 fn fluidisation_threshold() {
     let (m, r) = gas::fluidisation(0.12).unwrap();
     assert!((m / r - 1.0).abs() < 0.05, "Δp {m} Pa vs weight {r} Pa");
