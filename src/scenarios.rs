@@ -57,6 +57,28 @@ pub const SCENES: &[(&str, &str)] = &[
         "gem_impact_2d",
         include_str!("../scenarios/gem_impact_2d.yaml"),
     ),
+    (
+        "gas_dustybox",
+        include_str!("../scenarios/gas_dustybox.yaml"),
+    ),
+    (
+        "gas_momentum",
+        include_str!("../scenarios/gas_momentum.yaml"),
+    ),
+    ("gas_darcy", include_str!("../scenarios/gas_darcy.yaml")),
+    (
+        "gas_fluidisation",
+        include_str!("../scenarios/gas_fluidisation.yaml"),
+    ),
+    ("gas_jet_bed", include_str!("../scenarios/gas_jet_bed.yaml")),
+    (
+        "rocket_plume_coarse",
+        include_str!("../scenarios/rocket_plume_coarse.yaml"),
+    ),
+    (
+        "rocket_plume",
+        include_str!("../scenarios/rocket_plume.yaml"),
+    ),
 ];
 
 /// The scene `grainflow run` runs when given none.
