@@ -42,6 +42,10 @@ pub const SCENES: &[(&str, &str)] = &[
         include_str!("../scenarios/gem_local_2d.yaml"),
     ),
     (
+        "gem_oedometer_3d",
+        include_str!("../scenarios/gem_oedometer_3d.yaml"),
+    ),
+    (
         "sph_angle_of_repose",
         include_str!("../scenarios/sph_angle_of_repose.yaml"),
     ),
