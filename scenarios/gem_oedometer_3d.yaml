@@ -13,7 +13,8 @@
 # `wall_area` ignores the cylinder), so `stress` is 70 N / 2.25 mm² = 31.1 MPa; on the cylinder's
 # section π (0.75 mm)² = 1.767 mm² that is 39.6 MPa, 70 N. γ_n = 2.7e11 /(m s) (damping ratio ≈ 0.3
 # at 2 % overlap) and global damping 2e4 /s bring the column to rest (KE 4.9e-29 J at 9 ms;
-# without γ_n the spheres never settle: KE 1e-5 J and the reaction wanders by ±1.5 %).
+# without γ_n it does not settle: the reaction ends at 70.94 N, 1.3 % off, and the spheres keep
+# ~1e-5 J of kinetic energy; global damping acts on translation only).
 # GEM infers once, from the 9 ms frame.
 #
 # Measured (`cargo run --release -- run scenarios/gem_oedometer_3d.yaml`, 2-core shared machine):
@@ -28,6 +29,9 @@
 # 1e-10 max|f|, so GEM falls back to the interior-point method, which in 3D (second-order cones,
 # no active set) stops at 8.7e-6 (tol 1e-10; 5.4e-7 at 1e-12 and 1.8e-7 at 1e-13, both reported
 # "inaccurate"): the error ~ sqrt(tol) of active cones. 1e-9 max|f| accepts the exact solution.
+# Over seeds 2015, 1..5: with 1e-9 every packing gives 8e-11..3.2e-10; with the default 1e-10
+# three of the six (2015, 2, 5) fall back and give 8.7e-6. The fix belongs in solvers/gem (an
+# acceptance bound scaled to the KKT solve's round-off, or an active set / polish for cones).
 name: gem_oedometer_3d
 seed: 2015
 schedule:
