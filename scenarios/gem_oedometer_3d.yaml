@@ -9,17 +9,16 @@
 # 0.528) and the ±9 % spread stands for "nearly spherical" grains of similar size. Quartz:
 # E = 95 GPa, ν = 0.08, ρ = 2650 kg/m³, Hertz (ch. 4.3.1), μ_p = 0.5; walls frictionless (the DEM
 # wall default, hence GEM `mu_wall: 0`); no gravity (the grains weigh 4e-5 N, 6e-7 of the load).
-# Load: the servo's area is the box section normal to z (1.5 mm x 1.5 mm = 2.25 mm², the DEM's
-# `wall_area` ignores the cylinder), so `stress` is 70 N / 2.25 mm² = 31.1 MPa; on the cylinder's
-# section π (0.75 mm)² = 1.767 mm² that is 39.6 MPa, 70 N. γ_n = 2.7e11 /(m s) (damping ratio ≈ 0.3
+# Load: the servo's area is the cylinder's section π (0.75 mm)² = 1.767 mm², so `stress` is
+# 70 N / 1.767 mm² = 39.6 MPa. γ_n = 2.7e11 /(m s) (damping ratio ≈ 0.3
 # at 2 % overlap) and global damping 2e4 /s bring the column to rest (KE 4.9e-29 J at 9 ms;
 # without γ_n it does not settle: the reaction ends at 70.94 N, 1.3 % off, and the spheres keep
 # ~1e-5 J of kinetic energy; global damping acts on translation only).
 # GEM infers once, from the 9 ms frame.
 #
 # Measured (`cargo run --release -- run scenarios/gem_oedometer_3d.yaml`, 2-core shared machine):
-# eq. 2.15 error 2.0e-10, top-wall reaction 70.000000 N (relative 1.3e-11; bottom −70.000000 N),
-# 229 contacts (162 particle-particle, 43 cylinder, 11 bottom, 13 top; 2 rattlers), Z = 4.21,
+# eq. 2.15 error 3.4e-10, top-wall reaction 70.00006 N (relative 8.3e-7),
+# (contact counts from the first set-up, same 70 N:) 229 contacts (162 particle-particle, 43 cylinder, 11 bottom, 13 top; 2 rattlers), Z = 4.21,
 # strong network (|F| > <|F|>) 40.2 % of contacts (thesis: 40 %), 4.8 s wall for the whole run
 # (DEM 99 %; GEM's solve a few ms).
 #
@@ -54,7 +53,7 @@ actors:
       walls:
         - { axis: z, cylinder: { centre: [0, 0, 0], radius: 0.75e-3 } }   # 1.5 mm diameter, fixed
         - { axis: z, side: lower }
-        - { axis: z, side: upper, position: 6.2e-3, motion: { servo: { stress: 3.1111111111e7, gain: 0.0143 } } }   # Pa (70 N on 2.25 mm²); m/(N s): at most 1 m/s
+        - { axis: z, side: upper, position: 6.2e-3, motion: { servo: { stress: 3.9611897e7, gain: 0.0143 } } }   # Pa (70 N on π (0.75 mm)²); m/(N s): at most 1 m/s
       global_damping: 2.0e4   # 1/s
   - name: gem
     kind: gem

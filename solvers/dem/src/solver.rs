@@ -1040,12 +1040,30 @@ impl<const D: usize> Dem<D> {
 
     /// Area (3D) or length (2D) of a wall: the product of the domain's extents along the other
     /// axes, taken between walls where an axis has two.
+    ///
+    /// Inside a cylindrical wall whose axis is the wall's normal (the oedometer cell of ch. 6.2.1)
+    /// the area is the cylinder's cross-section `π r²`, not the bounding box's.
     pub fn wall_area(&self, wi: usize) -> f64 {
         let axis = self.walls[wi].axis;
+        if let Some((r, _)) = self.walls[wi].cylinder {
+            // The cylinder's own lateral surface.
+            return 2.0 * std::f64::consts::PI * r * self.extent(axis);
+        }
+        if let Some(r) = self.cylinder_radius(axis) {
+            return std::f64::consts::PI * r * r;
+        }
         (0..D)
             .filter(|&k| k != axis)
             .map(|k| self.extent(k))
             .product()
+    }
+
+    /// Radius of a cylindrical wall around `axis`, if there is one.
+    fn cylinder_radius(&self, axis: usize) -> Option<f64> {
+        self.walls
+            .iter()
+            .filter(|w| w.axis == axis)
+            .find_map(|w| w.cylinder.map(|(r, _)| r))
     }
 
     /// Extent of the domain along axis `k`: between the lower and upper walls on that axis if
@@ -1063,7 +1081,11 @@ impl<const D: usize> Dem<D> {
     }
 
     /// Volume (3D) or area (2D) of the domain.
+    /// Inside a cylindrical wall: its cross-section times the extent along its axis.
     pub fn volume(&self) -> f64 {
+        if let Some((axis, r)) = (0..D).find_map(|k| self.cylinder_radius(k).map(|r| (k, r))) {
+            return std::f64::consts::PI * r * r * self.extent(axis);
+        }
         (0..D).map(|k| self.extent(k)).product()
     }
 
