@@ -17,20 +17,17 @@
 # GEM infers once, from the 9 ms frame.
 #
 # Measured (`cargo run --release -- run scenarios/gem_oedometer_3d.yaml`, 2-core shared machine):
-# eq. 2.15 error 3.4e-10, top-wall reaction 70.00006 N (relative 8.3e-7),
+# eq. 2.15 error 2.9e-10 (seeds 1..5: 1.4e-10..2.6e-10, default solver settings), top-wall reaction 70.00006 N (relative 8.3e-7),
 # (contact counts from the first set-up, same 70 N:) 229 contacts (162 particle-particle, 43 cylinder, 11 bottom, 13 top; 2 rattlers), Z = 4.21,
 # strong network (|F| > <|F|>) 40.2 % of contacts (thesis: 40 %), 4.8 s wall for the whole run
 # (DEM 99 %; GEM's solve a few ms).
 #
-# `solver: {tol_feas: 1.0e-9}` and why: with the default 1e-10, the equality-constrained KKT
-# solution (exact here: error 2.0e-10) misses the friction cones of the contacts that slid
-# during loading and sit at |f_t| = μ f_n by 2.8e-9 N, just above the acceptance bound
-# 1e-10 max|f|, so GEM falls back to the interior-point method, which in 3D (second-order cones,
-# no active set) stops at 8.7e-6 (tol 1e-10; 5.4e-7 at 1e-12 and 1.8e-7 at 1e-13, both reported
-# "inaccurate"): the error ~ sqrt(tol) of active cones. 1e-9 max|f| accepts the exact solution.
-# Over seeds 2015, 1..5: with 1e-9 every packing gives 8e-11..3.2e-10; with the default 1e-10
-# three of the six (2015, 2, 5) fall back and give 8.7e-6. The fix belongs in solvers/gem (an
-# acceptance bound scaled to the KKT solve's round-off, or an active set / polish for cones).
+# GEM's default settings: the equality-constrained KKT solution (exact here) misses the friction
+# cones of the contacts that slid during loading (|f_t| = μ f_n in the DEM) by round-off, 2.8e-9 N
+# of max|f|; the direct solution is accepted within `solver.direct_margin` (default 1e-8 max|f|,
+# the feasibility criterion of issue 5). With the former bound 1e-10 (the interior-point
+# tolerance) three of six seeds fell back to the interior-point method, which in 3D stops about
+# sqrt(tol) short of active cones: eq. 2.15 error 8.7e-6.
 name: gem_oedometer_3d
 seed: 2015
 schedule:
@@ -57,7 +54,7 @@ actors:
       global_damping: 2.0e4   # 1/s
   - name: gem
     kind: gem
-    params: { formulation: static, mu_particle: 0.5, mu_wall: 0.0, start: 9.0e-3, solver: { tol_feas: 1.0e-9 } }
+    params: { formulation: static, mu_particle: 0.5, mu_wall: 0.0, start: 9.0e-3 }
     inputs:
       contacts: measure.contacts
       particles: measure.particles

@@ -86,6 +86,15 @@ pub struct SolverSettings {
     /// counts as a null direction) and report [`IllPosedReason::TooFewIndependentRows`] when it is
     /// below the number of unknowns. Default on. (Tikhonov is unique for `λ > 0` and skips it.)
     pub rank_check: bool,
+    /// Relative constraint margin at which the direct (equality-KKT) solution is accepted:
+    /// kept when `B f ≥ −direct_margin · max|f|` and the cones hold to the same bound. Default
+    /// 1e-8, the feasibility criterion of issue 5's validation 2. Decision: contacts that slid
+    /// in the DEM sit exactly on the Coulomb limit, so the true forces, and the exact
+    /// equality-constrained optimum that recovers them, violate the cone at round-off (2.8e-9 N
+    /// of 70 N in `gem_oedometer_3d`); with the interior-point tolerance (1e-10) as the bound,
+    /// such a solution was sent to the interior-point method, which in 3D stops about
+    /// `sqrt(tol)` short of those cone boundaries (eq. 2.15 error 8.7e-6 on 3 of 6 packings).
+    pub direct_margin: f64,
 }
 
 impl Default for SolverSettings {
@@ -107,6 +116,7 @@ impl Default for SolverSettings {
             lift_stress_residual: false,
             direct_first: true,
             rank_check: true,
+            direct_margin: 1e-8,
         }
     }
 }
@@ -267,6 +277,7 @@ impl SolverSettings {
             ("tol_gap_rel", self.tol_gap_rel),
             ("tol_feas", self.tol_feas),
             ("tol_ktratio", self.tol_ktratio),
+            ("direct_margin", self.direct_margin),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(GemError::Settings(format!(
@@ -990,7 +1001,7 @@ impl<'a> Session<'a> {
             if let Some(fh) = d.solve() {
                 let f: Vec<f64> = fh.iter().map(|x| x * self.lay.force_scale).collect();
                 let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-                if self.ops.constraint_violation(&f) >= -self.opts.settings.tol_feas * fmax {
+                if self.ops.constraint_violation(&f) >= -self.opts.settings.direct_margin * fmax {
                     let solve_s = t.elapsed().as_secs_f64();
                     self.last_active.clear();
                     return self.result(Status::Solved, f, Method::EqualityKkt, 0, solve_s);
