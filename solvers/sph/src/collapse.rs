@@ -191,7 +191,7 @@ mod tests {
 #[cfg(test)]
 mod slow {
     #[test]
-    #[ignore = "check 5 (stiffness), three collapse runs of 1 s; minutes each"]
+    #[ignore = "check 5 (stiffness), three collapse runs of 1 s (2,600 particles); did not finish in 48 min of wall time on this loaded machine (load 16-19 on 2 cores), no result yet"]
     fn stiffness_does_not_change_the_deposit() {
         let lines = super::stiffness_checks(1.0);
         for c in &lines {
