@@ -3,7 +3,7 @@
 # outside the six are unknowns of the local problem, like walls). Otherwise as
 # scenarios/gem_oedometer_2d.yaml: every 0.1 s the `measure` coupler hands GEM the contact
 # geometry and eq. 2.7 stresses and scores the inference by eq. 2.15 (thesis: local inference
-# recovers the forces exactly when noiseless; measured here 1.4e-13).
+# recovers the forces exactly when noiseless; measured here 1.5e-12).
 name: gem_local_2d
 seed: 2015
 schedule:

@@ -3,7 +3,7 @@
 # would see (contact geometry without forces, per-particle average stresses by eq. 2.7, masses),
 # the `gem` actor infers the contact forces by eq. 2.13, and `measure` scores the inference
 # against the DEM forces by eq. 2.15. At equilibrium the noiseless error is ~0 (thesis: "exact
-# inter-particle forces were recovered with relative error ≈ 0"; measured here 9.0e-11: the
+# inter-particle forces were recovered with relative error ≈ 0"; measured here 1.0e-10: the
 # coupler's accelerations and angular-momentum rates reach gem by name, round-off at rest). With
 # `--set couplers[0].params.noise={bias: 0.15, sigma: 0.1}` it runs the eq. 2.16 noise case.
 name: gem_oedometer_2d
