@@ -12,6 +12,11 @@
 //! /particles/centre      [N, 3]   centre of mass (m)
 //! /particles/volume      [N]      volume (m³; 2D: face area, m² per unit thickness)
 //! /particles/stress      [N, 9]   average Cauchy stress σ̄, row-major (Pa, compression negative)
+//!                                 — or, instead, when the experiment measures strain:
+//! /particles/strain      [N, 9]   average small strain ε̄, row-major, with the root attributes
+//!                                 youngs_modulus (Pa, > 0) and poisson_ratio (in (−1, 0.5));
+//!                                 σ̄ follows by isotropic elasticity ([`crate::input::hooke_stress`]:
+//!                                 3D Hooke, 2D plane stress)
 //! /particles/mass        [N]      optional (default 0): kg (2D: per unit thickness)
 //! /particles/acceleration [N, 3]  optional (default 0): centre-of-mass acceleration (m/s²)
 //! /particles/angular_momentum_rate [N, 3]  optional (default 0): N·m
@@ -29,7 +34,7 @@
 //! 2D files keep `z = 0` and 3-component vectors, so one reader serves both.
 
 use crate::input::{
-    BoundaryForce, ContactMeasurement, Dim, Item, Measurement, ParticleMeasurement,
+    hooke_stress, BoundaryForce, ContactMeasurement, Dim, Item, Measurement, ParticleMeasurement,
 };
 use grainflow_runtime::Body;
 use hdf5::types::VarLenUnicode;
@@ -248,6 +253,10 @@ impl Reader<'_> {
     }
 }
 
+fn file_attr_f64(file: &hdf5::File, name: &str) -> Option<f64> {
+    file.attr(name).and_then(|a| a.read_scalar::<f64>()).ok()
+}
+
 fn body_of(path: &Path, at: &str, code: i64) -> Result<Body, H5Error> {
     if code >= 0 {
         Ok(Body::Particle(code as u64))
@@ -299,7 +308,7 @@ pub fn read_h5(path: &Path) -> Result<Frame, H5Error> {
         3 => Dim::Three,
         d => return Err(err(path, "/", format!("dim = {d}, must be 2 or 3"))),
     };
-    let time = file.attr("time").and_then(|a| a.read_scalar::<f64>()).ok();
+    let time = file_attr_f64(&file, "time");
     let gravity = match file.attr("gravity") {
         Ok(a) => {
             let g: Vec<f64> = a
@@ -319,9 +328,50 @@ pub fn read_h5(path: &Path) -> Result<Frame, H5Error> {
     let volume = r
         .read::<f64>("particles/volume", Some(np), 0, true)?
         .unwrap_or_default();
-    let stress = r
-        .read::<f64>("particles/stress", Some(np), 9, true)?
-        .unwrap_or_default();
+    let stress = match r.read::<f64>("particles/stress", Some(np), 9, false)? {
+        Some(s) => s,
+        None => {
+            let Some(strain) = r.read::<f64>("particles/strain", Some(np), 9, false)? else {
+                return Err(err(
+                    path,
+                    "particles/stress",
+                    "required dataset is missing (give the stress, or `particles/strain` with the root attributes `youngs_modulus` and `poisson_ratio`)",
+                ));
+            };
+            let elastic = |name: &str| -> Result<f64, H5Error> {
+                file_attr_f64(&r.file, name).ok_or_else(|| {
+                    err(
+                        path,
+                        "/",
+                        format!("`particles/strain` needs the root attribute `{name}`"),
+                    )
+                })
+            };
+            let (e, nu) = (elastic("youngs_modulus")?, elastic("poisson_ratio")?);
+            if !(e.is_finite() && e > 0.0) {
+                return Err(err(
+                    path,
+                    "/",
+                    format!("youngs_modulus = {e} must be a positive number of Pa"),
+                ));
+            }
+            if !(nu > -1.0 && nu < 0.5) {
+                return Err(err(
+                    path,
+                    "/",
+                    format!("poisson_ratio = {nu} must lie in (-1, 0.5)"),
+                ));
+            }
+            strain
+                .chunks(9)
+                .flat_map(|c| {
+                    let mut t = [0.0; 9];
+                    t.copy_from_slice(c);
+                    hooke_stress(dim, e, nu, &t)
+                })
+                .collect()
+        }
+    };
     let mass = r.read::<f64>("particles/mass", Some(np), 0, false)?;
     let acc = r.vec3("particles/acceleration", np, false)?;
     let lrate = r.vec3("particles/angular_momentum_rate", np, false)?;

@@ -475,6 +475,49 @@ impl Validated<'_> {
     }
 }
 
+/// Average stress from a measured average strain by isotropic linear elasticity, for grains whose
+/// strain is what the experiment measures (3D X-ray diffraction, ch. 6; the file schema's
+/// `/particles/strain` with `youngs_modulus` and `poisson_ratio`). `strain` is the symmetric small
+/// strain tensor, row-major.
+///
+/// - 3D: `σ = λ tr(ε) I + 2G ε`, `λ = Eν / ((1 + ν)(1 − 2ν))`, `G = E / (2(1 + ν))`.
+/// - 2D (disks per unit thickness): plane stress in the x–y plane, `σ_αβ = E/(1 − ν²) [(1 − ν)
+///   ε_αβ + ν ε_γγ δ_αβ]`, out-of-plane components zero. Decision: thin photoelastic disks are
+///   free to expand out of plane, so plane stress, not plane strain.
+pub fn hooke_stress(
+    dim: Dim,
+    youngs_modulus: f64,
+    poisson_ratio: f64,
+    strain: &[f64; 9],
+) -> [f64; 9] {
+    let (e, nu) = (youngs_modulus, poisson_ratio);
+    let mut s = [0.0; 9];
+    match dim {
+        Dim::Three => {
+            let lambda = e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
+            let g = e / (2.0 * (1.0 + nu));
+            let tr = strain[0] + strain[4] + strain[8];
+            for i in 0..3 {
+                for j in 0..3 {
+                    s[3 * i + j] =
+                        2.0 * g * strain[3 * i + j] + if i == j { lambda * tr } else { 0.0 };
+                }
+            }
+        }
+        Dim::Two => {
+            let c = e / (1.0 - nu * nu);
+            let tr = strain[0] + strain[4];
+            for i in 0..2 {
+                for j in 0..2 {
+                    s[3 * i + j] =
+                        c * ((1.0 - nu) * strain[3 * i + j] + if i == j { nu * tr } else { 0.0 });
+                }
+            }
+        }
+    }
+    s
+}
+
 /// Builds a [`Measurement`] from runtime fields. `mass` and `acceleration` default to zero.
 /// Per-particle arrays must have one entry per particle of `particles`.
 pub fn measurement_from_fields(
@@ -553,4 +596,42 @@ pub fn measurement_from_fields(
         boundary_forces: Vec::new(),
         gravity: [0.0; 3],
     })
+}
+
+#[cfg(test)]
+mod hooke_tests {
+    use super::*;
+
+    /// Uniaxial stress `s` along x: the strain `(s/E, −ν s/E, −ν s/E)` (3D) or `(s/E, −ν s/E)`
+    /// (2D plane stress) gives back exactly `σ_xx = s` and zero elsewhere (to 1e-12 of s).
+    #[test]
+    fn uniaxial_stress_round_trips() {
+        let (e, nu, s) = (2e9, 0.3, -5e6);
+        for (dim, eps) in [
+            (
+                Dim::Three,
+                [
+                    s / e,
+                    0.0,
+                    0.0,
+                    0.0,
+                    -nu * s / e,
+                    0.0,
+                    0.0,
+                    0.0,
+                    -nu * s / e,
+                ],
+            ),
+            (
+                Dim::Two,
+                [s / e, 0.0, 0.0, 0.0, -nu * s / e, 0.0, 0.0, 0.0, 0.0],
+            ),
+        ] {
+            let sig = hooke_stress(dim, e, nu, &eps);
+            assert!((sig[0] - s).abs() <= 1e-12 * s.abs(), "{dim:?}: {sig:?}");
+            for k in 1..9 {
+                assert!(sig[k].abs() <= 1e-12 * s.abs(), "{dim:?}: {sig:?}");
+            }
+        }
+    }
 }

@@ -173,3 +173,97 @@ fn inconsistent_files_are_located_errors() {
     assert!(e.path.ends_with("p.csv") && e.msg.contains("volume"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Inverse of [`input::hooke_stress`] (3D Hooke; 2D plane stress), for building strain files.
+fn strain_of(dim: Dim, e: f64, nu: f64, s: &[f64; 9]) -> [f64; 9] {
+    let (n, tr) = match dim {
+        Dim::Three => (3, s[0] + s[4] + s[8]),
+        Dim::Two => (2, s[0] + s[4]),
+    };
+    let mut eps = [0.0; 9];
+    for i in 0..n {
+        for j in 0..n {
+            eps[3 * i + j] = ((1.0 + nu) * s[3 * i + j] - if i == j { nu * tr } else { 0.0 }) / e;
+        }
+    }
+    eps
+}
+
+/// A file that gives strain and elastic constants instead of stress (an X-ray diffraction
+/// measurement) yields the stresses by isotropic elasticity (to 1e-12 of the largest) and the
+/// same inference (eq. 2.15 against the truth ≤ 1e-6); missing constants are located errors.
+#[test]
+fn hdf5_strain_with_elastic_constants_gives_the_stress() {
+    let top = [(3u32, [false, true, false])];
+    let (e, nu) = (70e9, 0.22);
+    for dim in [Dim::Two, Dim::Three] {
+        let n = if dim == Dim::Two {
+            [8, 6, 1]
+        } else {
+            [4, 4, 3]
+        };
+        let case = scenes::disordered_static(dim, n, 2e-3, 0.3, 100.0, 1, &top).unwrap();
+        let dir = scratch("strain");
+        let path = dir.join("frame.h5");
+        let frame = h5::Frame {
+            measurement: case.measurement.clone(),
+            truth: None,
+            time: None,
+        };
+        h5::write_h5(&frame, &path).unwrap();
+        {
+            let f = hdf5::File::open_rw(&path).unwrap();
+            f.unlink("particles/stress").unwrap();
+            let eps: Vec<f64> = case
+                .measurement
+                .particles
+                .iter()
+                .flat_map(|p| strain_of(dim, e, nu, &p.stress))
+                .collect();
+            let np = case.measurement.particles.len();
+            f.new_dataset::<f64>()
+                .shape((np, 9))
+                .create("particles/strain")
+                .unwrap()
+                .write_raw(&eps)
+                .unwrap();
+        }
+        // Without the elastic constants: a located error naming the attribute.
+        let msg = h5::read_h5(&path).unwrap_err().to_string();
+        assert!(msg.contains("youngs_modulus"), "{msg}");
+        {
+            let f = hdf5::File::open_rw(&path).unwrap();
+            for (name, v) in [("youngs_modulus", e), ("poisson_ratio", nu)] {
+                f.new_attr::<f64>()
+                    .create(name)
+                    .unwrap()
+                    .write_scalar(&v)
+                    .unwrap();
+            }
+        }
+        let back = h5::read_h5(&path).unwrap().measurement;
+        let smax = case
+            .measurement
+            .particles
+            .iter()
+            .flat_map(|p| p.stress)
+            .fold(0.0f64, |a, x| a.max(x.abs()));
+        let worst = back
+            .particles
+            .iter()
+            .zip(&case.measurement.particles)
+            .flat_map(|(a, b)| a.stress.iter().zip(b.stress).map(|(x, y)| (x - y).abs()))
+            .fold(0.0f64, f64::max);
+        println!(
+            "{dim:?}: worst stress difference {:.2e} of max",
+            worst / smax
+        );
+        assert!(worst <= 1e-12 * smax, "{worst} of {smax}");
+        let opts = Options::new(Formulation::Static, case.friction);
+        let inf = infer(&back, &opts).unwrap();
+        assert_eq!(inf.status, Status::Solved);
+        let err = relative_error(&inf.forces, &case.truth);
+        assert!(err <= 1e-6, "eq. 2.15 error {err}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
