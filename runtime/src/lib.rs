@@ -23,4 +23,4 @@ pub use config::node::{ConfigError, Node};
 pub use field::{Body, ContactSet, Field, FieldData, FieldKind, ParticleSet, SharedField};
 pub use registry::{ActorEntry, BuildCtx, CouplerEntry, ParamDoc, Registry, Seg};
 pub use report::{BenchLine, CheckLine, ErrorKind};
-pub use time::{SubSteps, Time};
+pub use time::{adaptive_substep, SubSteps, Time};

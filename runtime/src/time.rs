@@ -127,6 +127,26 @@ impl SubSteps {
     }
 }
 
+/// The next sub-step of an actor whose stable step changes within a window (adaptive
+/// sub-cycling, as the SPH actors need): from `now` towards `end` with a step of at most `dt`
+/// seconds; when less than two steps remain the remainder is shared equally, so none is tiny,
+/// and the last lands exactly on `end`. A function of its arguments alone, so a restored window
+/// replays bit for bit. Errors on a non-positive or non-finite `dt`.
+pub fn adaptive_substep(now: Time, end: Time, dt: f64) -> Result<Time, String> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(format!("stable step is {dt} s"));
+    }
+    let step = Time::from_secs(dt).ticks().max(1);
+    let left = (end - now).ticks();
+    Ok(Time(if left <= step {
+        left
+    } else if left < 2 * step {
+        (left + 1) / 2
+    } else {
+        step
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

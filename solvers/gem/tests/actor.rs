@@ -7,6 +7,19 @@ use grainflow_runtime::{
 };
 use std::sync::Arc;
 
+/// Builds a `gem` actor from its YAML parameters, as a scene's `actors[0].params`.
+fn build(yaml: &str) -> Result<Box<dyn grainflow_runtime::Actor>, grainflow_runtime::ConfigError> {
+    let params = Node::parse(yaml, "test.yaml").unwrap();
+    let ctx = BuildCtx {
+        name: "gem",
+        params: &params,
+        path: "actors[0].params".into(),
+        seed: 0,
+        base_dir: ".".into(),
+    };
+    (actor_entry().build)(&ctx)
+}
+
 fn inputs_of(case: &scenes::Case) -> Inputs {
     let m = &case.measurement;
     let dim = if m.dim == Dim::Two { 2 } else { 3 };
@@ -71,15 +84,7 @@ fn actor_infers_a_frame() {
             Friction::NormalOnly => 0.0,
         }
     );
-    let params = Node::parse(&yaml, "test.yaml").unwrap();
-    let ctx = BuildCtx {
-        name: "gem",
-        params: &params,
-        path: "actors[0].params".into(),
-        seed: 0,
-        base_dir: ".".into(),
-    };
-    let mut actor = (actor_entry().build)(&ctx).map_err(|e| e.msg).unwrap();
+    let mut actor = build(&yaml).map_err(|e| e.msg).unwrap();
     let inputs = inputs_of(&case);
     let w = Window {
         start: Time::from_secs(0.0),
@@ -117,25 +122,12 @@ fn actor_infers_a_frame() {
 
 #[test]
 fn actor_rejects_bad_params() {
-    let params = Node::parse("mu_particle: -1\n", "test.yaml").unwrap();
-    let ctx = BuildCtx {
-        name: "gem",
-        params: &params,
-        path: "actors[0].params".into(),
-        seed: 0,
-        base_dir: ".".into(),
-    };
-    let err = (actor_entry().build)(&ctx)
+    let err = build("mu_particle: -1\n")
         .err()
         .expect("negative μ is rejected");
     assert!(err.path.ends_with("mu_particle"), "{}", err.path);
-    let params = Node::parse("formulaton: static\n", "test.yaml").unwrap();
-    let ctx = BuildCtx {
-        params: &params,
-        ..ctx
-    };
     assert!(
-        (actor_entry().build)(&ctx).is_err(),
+        build("formulaton: static\n").is_err(),
         "unknown field is rejected"
     );
 }
@@ -157,15 +149,7 @@ fn actor_publishes_residuals_macro_stress_and_statistics() {
     let yaml = format!(
         "formulation: static\nmu_particle: {mu}\nmu_wall: {mu}\nknown_walls: [3]\nmacro_volume: {omega}\nmacro_include_walls: true\n"
     );
-    let params = Node::parse(&yaml, "test.yaml").unwrap();
-    let ctx = BuildCtx {
-        name: "gem",
-        params: &params,
-        path: "actors[0].params".into(),
-        seed: 0,
-        base_dir: ".".into(),
-    };
-    let mut actor = (actor_entry().build)(&ctx).map_err(|e| e.msg).unwrap();
+    let mut actor = build(&yaml).map_err(|e| e.msg).unwrap();
     let mut inputs = inputs_of(&case);
     let bf = &case.measurement.boundary_forces[0];
     inputs.set(

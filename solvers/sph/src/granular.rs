@@ -40,8 +40,8 @@ use crate::pairs::PairKernel;
 use crate::params::{validate, ParamError, SphGranularParams};
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
-    ActorError, AdvanceReport, Field, FieldData, FieldKind, ParticleSet, PortSpec, Ports, SubSteps,
-    Time, Window,
+    adaptive_substep, ActorError, AdvanceReport, Field, FieldData, FieldKind, ParticleSet,
+    PortSpec, Ports, SubSteps, Time, Window,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -996,7 +996,7 @@ impl SphGranular {
 
     /// Advances from the current time to `t_end` (what `Actor::advance` does for a window).
     ///
-    /// Sub-steps adapt: each is the stable step of the current state in whole ticks, the last two
+    /// Sub-steps adapt ([`adaptive_substep`]): each is the stable step of the current state in whole ticks, the last two
     /// share the remainder equally so none is tiny, and the last lands exactly on `t_end`. The
     /// viscous condition follows ‖D‖, which can fall by orders of magnitude within a window as a
     /// flow comes to rest, so a step fixed at the window start (as [`SubSteps`] gives) would
@@ -1007,21 +1007,10 @@ impl SphGranular {
         SubSteps::new(self.s.t, t_end, self.s.dt_stable).map_err(ActorError::Unstable)?;
         let mut n = 0u64;
         while self.s.t < t_end {
-            let dt = self.s.dt_stable;
-            if !(dt.is_finite() && dt > 0.0) {
-                return Err(ActorError::Unstable(format!("stable step is {dt} s")));
-            }
-            let step = Time::from_secs(dt).ticks().max(1);
-            let left = (t_end - self.s.t).ticks();
-            let ticks = if left <= step {
-                left
-            } else if left < 2 * step {
-                (left + 1) / 2
-            } else {
-                step
-            };
-            self.step(Time(ticks).secs())?;
-            self.s.t = self.s.t + Time(ticks);
+            let h = adaptive_substep(self.s.t, t_end, self.s.dt_stable)
+                .map_err(ActorError::Unstable)?;
+            self.step(h.secs())?;
+            self.s.t = self.s.t + h;
             n += 1;
             if n > 1_000_000_000 {
                 return Err(ActorError::Unstable(

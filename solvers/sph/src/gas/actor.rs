@@ -45,8 +45,8 @@ use crate::pairs::PairKernel;
 use crate::params::ParamError;
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
-    ActorError, AdvanceReport, Field, FieldData, FieldKind, Inputs, ParticleSet, PortSpec, Ports,
-    SubSteps, Time, Window,
+    adaptive_substep, ActorError, AdvanceReport, Field, FieldData, FieldKind, Inputs, ParticleSet,
+    PortSpec, Ports, SubSteps, Time, Window,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -265,7 +265,8 @@ impl SphGas {
         // Walls and outlets: lattice layers behind their faces (corners to the deepest face).
         let mut faces: Vec<Wall> = Vec::new();
         let mut face_kind = Vec::new();
-        for &(axis, upper) in &lay.walls {
+        let sides = lay.walls.iter().map(|s| (s, WALL));
+        for (&(axis, upper), k) in sides.chain(lay.outflow.iter().map(|s| (s, OUTLET))) {
             faces.push(Wall {
                 axis,
                 upper,
@@ -276,20 +277,7 @@ impl SphGas {
                 },
                 velocity: [0.0; 3],
             });
-            face_kind.push(WALL);
-        }
-        for &(axis, upper) in &lay.outflow {
-            faces.push(Wall {
-                axis,
-                upper,
-                plane: if upper {
-                    prm.box_hi[axis]
-                } else {
-                    prm.box_lo[axis]
-                },
-                velocity: [0.0; 3],
-            });
-            face_kind.push(OUTLET);
+            face_kind.push(k);
         }
         let bl = lattice(prm.box_lo, c, dx, layers, &faces);
         for (i, p) in bl.positions.iter().enumerate() {
@@ -1065,21 +1053,10 @@ impl SphGas {
         SubSteps::new(self.s.t, end, self.s.dt_stable).map_err(ActorError::Unstable)?;
         let mut n = 0u64;
         while self.s.t < end {
-            let dt = self.s.dt_stable;
-            if !(dt.is_finite() && dt > 0.0) {
-                return Err(ActorError::Unstable(format!("gas stable step is {dt} s")));
-            }
-            let step = Time::from_secs(dt).ticks().max(1);
-            let left = (end - self.s.t).ticks();
-            let ticks = if left <= step {
-                left
-            } else if left < 2 * step {
-                (left + 1) / 2
-            } else {
-                step
-            };
-            self.step(Time(ticks).secs())?;
-            self.s.t = self.s.t + Time(ticks);
+            let h = adaptive_substep(self.s.t, end, self.s.dt_stable)
+                .map_err(|e| ActorError::Unstable(format!("gas: {e}")))?;
+            self.step(h.secs())?;
+            self.s.t = self.s.t + h;
             n += 1;
             if n > 100_000_000 {
                 return Err(ActorError::Unstable(
