@@ -46,11 +46,7 @@ use grainflow_runtime::{
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// A sub-step longer than this multiple of the stable step recomputed after it is a CFL breach
-/// (reported as `Unstable`). The factors of eq. (5.28) (0.25, 0.125) sit a factor 2-4 inside the
-/// actual stability limits of velocity Verlet, so 2 catches a real breach without rejecting the
-/// slow drift of the stable step within a window.
-pub const CFL_BREACH_FACTOR: f64 = 2.0;
+pub use crate::stability::CFL_BREACH_FACTOR;
 
 /// Verlet-list skin as a fraction of Δx: lists are rebuilt when a particle has moved half of it.
 pub const SKIN_OVER_DX: f64 = 0.25;
@@ -783,18 +779,7 @@ impl SphGranular {
         self.s.steps += 1;
         let dt_new = self.compute_stable_dt();
         self.s.dt_stable = dt_new;
-        if dt_new.is_nan() {
-            return Err(ActorError::Unstable(format!(
-                "non-finite particle state after step {} (Δt = {dt:.3e} s)",
-                self.s.steps
-            )));
-        }
-        if dt > CFL_BREACH_FACTOR * dt_new {
-            return Err(ActorError::Unstable(format!(
-                "CFL breach: step {dt:.3e} s exceeds {CFL_BREACH_FACTOR} × the stable step {dt_new:.3e} s"
-            )));
-        }
-        Ok(())
+        crate::stability::check_step(dt, dt_new, self.s.steps, "particle")
     }
 
     /// Time-triggered changes at the start of a step at time `t`: wall velocities, vanishing

@@ -7,8 +7,8 @@
 //! (per-step kernel values per neighbour pair), [`density`] (summation density with the Shepard
 //! filter, eqs. 5.17-5.18), [`eos`] (eqs. 5.5-5.6), [`kinematics`] (velocity gradient eq. 5.21,
 //! strain rate eq. 5.2), [`diagnostics`] (surface profiles, angle of repose, velocity profiles)
-//! and [`boundary`] (boundary particle layers, artificial velocity eqs.
-//! 5.23-5.24).
+//! [`boundary`] (boundary particle layers, artificial velocity eqs. 5.23-5.24) and [`stability`]
+//! (the NaN / CFL-breach check after each sub-step). The gas actor is in [`gas`].
 //!
 //! The granular model (Hurley 2015 ch. 5): [`hurley2015_friction`] (eqs. 5.3, 5.7, 5.8 and the
 //! corrected viscous step), [`granular`] (the `sph_granular` actor, Algorithm 1), [`params`],
@@ -30,6 +30,7 @@ pub mod inclined_plane;
 pub mod kinematics;
 pub mod pairs;
 pub mod params;
+pub mod stability;
 pub mod validation;
 
 /// The shared kernel and neighbour search (crate `grainflow-numerics`), re-exported under the

@@ -57,8 +57,7 @@ pub const WALL: u8 = 1;
 pub const OUTLET: u8 = 2;
 pub const INLET: u8 = 3;
 
-/// A step longer than this multiple of the stable step recomputed after it is reported unstable.
-pub const CFL_BREACH_FACTOR: f64 = 2.0;
+pub use crate::stability::CFL_BREACH_FACTOR;
 
 /// Neighbour-list skin as a fraction of dx.
 pub const SKIN_OVER_DX: f64 = 0.39;
@@ -854,18 +853,7 @@ impl SphGas {
         self.s.steps += 1;
         let dt_new = self.compute_stable_dt();
         self.s.dt_stable = dt_new;
-        if dt_new.is_nan() {
-            return Err(ActorError::Unstable(format!(
-                "non-finite or negative gas state after step {} (Δt = {dt:.3e} s)",
-                self.s.steps
-            )));
-        }
-        if dt > CFL_BREACH_FACTOR * dt_new {
-            return Err(ActorError::Unstable(format!(
-                "gas CFL breach: step {dt:.3e} s exceeds {CFL_BREACH_FACTOR} × the stable step {dt_new:.3e} s"
-            )));
-        }
-        Ok(())
+        crate::stability::check_step(dt, dt_new, self.s.steps, "gas")
     }
 
     /// Inlet buffer particles below the exit become fluid (a new buffer particle enters `depth`
