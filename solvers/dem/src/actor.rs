@@ -310,6 +310,7 @@ impl<const D: usize> Actor for DemActor<D> {
 pub static PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "dimension", unit: "1", default: "3", doc: "2: disks per unit thickness (forces in N/m), 3: spheres" },
     ParamDoc { name: "model", unit: "", default: "hertz", doc: "contact model: `linear` (spring-dashpot + Coulomb slider, ch. 2.4) or `hertz` (ch. 4.3.1)" },
+    ParamDoc { name: "limit_damping", unit: "", default: "false", doc: "clamp the total normal force (elastic + viscous) at >= 0, as LAMMPS' limit_damping: a damped contact never pulls as it separates (restitution rises; off = the thesis' law)" },
     ParamDoc { name: "material", unit: "", default: "required", doc: "one material for all particles: {density, kn, kt, damping_ratio | restitution (linear), gamma_n (hertz), mu}" },
     ParamDoc { name: "materials", unit: "", default: "none", doc: "list of materials (instead of `material`), indexed by particles' `materials`" },
     ParamDoc { name: "material.density", unit: "kg/m^3", default: "required", doc: "grain density (2D mass is rho*pi*r^2 per unit thickness)" },
@@ -400,14 +401,17 @@ gravity: [0, -9.81, 0]
             path: String::new(),
             msg: "not registered".into(),
         })?;
-        let ctx = BuildCtx {
+        (e.build)(&test_ctx(&node))
+    }
+
+    fn test_ctx(node: &Node) -> BuildCtx<'_> {
+        BuildCtx {
             name: "dem",
-            params: &node,
+            params: node,
             path: "actors[0].params".into(),
             seed: 1,
             base_dir: ".".into(),
-        };
-        (e.build)(&ctx)
+        }
     }
 
     fn window(a: f64, b: f64, inputs: &Inputs) -> Window<'_> {
@@ -489,6 +493,11 @@ gravity: [0, -9.81, 0]
                 "domain.periodic",
             ),
             ("model: hertz", "model: hooke", "model"),
+            (
+                "model: hertz",
+                "model: hertz\nlimit_damping: 1",
+                "limit_damping",
+            ),
         ];
         for (from, to, field) in cases {
             let text = PILE.replacen(from, to, 1);
@@ -500,6 +509,34 @@ gravity: [0, -9.81, 0]
             assert!(s.contains(field), "{to}: {s}");
             assert!(e.loc.is_some_and(|l| l.line > 0), "{to}: not located: {s}");
         }
+    }
+
+    /// `limit_damping: true` in YAML reaches the solver, and with it no contact pulls: the
+    /// settling pile's pair normal forces are all >= 0 at every step (and some are < 0
+    /// without it).
+    #[test]
+    fn limit_damping_from_yaml_keeps_normal_forces_repulsive() {
+        let most_attractive = |text: &str| {
+            let node = Node::parse(text, "test.yaml").unwrap();
+            let ctx = test_ctx(&node);
+            let p: DemParams = ctx.parse().unwrap();
+            let mut a = build_dim::<3>(&ctx, &p).unwrap();
+            let d = &mut a.dem;
+            let dt = d.stable_step();
+            let mut worst = 0.0f64;
+            for _ in 0..4000 {
+                d.step(dt).unwrap();
+                for q in 0..d.pairs.len() {
+                    let l = d.separation(d.pairs.i[q] as usize, d.pairs.j[q] as usize);
+                    worst = worst.min(crate::geom::dot(&d.fpair[q], &l));
+                }
+            }
+            (p.limit_damping, d.limit_damping, worst)
+        };
+        let on = PILE.replacen("model: hertz", "model: hertz\nlimit_damping: true", 1);
+        assert_eq!(most_attractive(&on), (true, true, 0.0));
+        let (asked, set, worst) = most_attractive(PILE);
+        assert!(!asked && !set && worst < 0.0, "{worst}");
     }
 
     #[test]

@@ -18,6 +18,10 @@ pub struct DemParams {
     /// Contact model name.
     #[serde(default = "default_model")]
     pub model: Model,
+    /// Clamp the total normal force (elastic + viscous) at zero, as LAMMPS' `limit_damping`
+    /// keyword ([`crate::model::LimitDamping`]); default off (the thesis' law).
+    #[serde(default)]
+    pub limit_damping: bool,
     /// One material for all particles ...
     #[serde(default)]
     pub material: Option<MaterialParams>,
@@ -790,6 +794,7 @@ pub fn setup<const D: usize>(ctx: &BuildCtx<'_>, p: &DemParams) -> Result<Setup<
         });
     }
     let mut s = Setup::new(p.model, mats, domain);
+    s.limit_damping = p.limit_damping;
     s.group = group;
     s.drives = drives;
     s.intruder = intruder;

@@ -119,6 +119,7 @@ impl ShearSpec {
                 0.25 * self.d,
                 self.vp(),
                 20_000,
+                false,
             )
         };
         // e falls monotonically with γ_n; bracket then bisect in log space

@@ -18,7 +18,9 @@
 
 use crate::cells::{build_half_list, cell_order, Domain, PairList, Skin};
 use crate::geom::{add, axpy, comp, cross_rf, cross_wr, dot, scale, sub};
-use crate::model::{hertz::Hertz, linear::Linear, tangential, ContactLaw, Model, PairCoef};
+use crate::model::{
+    hertz::Hertz, linear::Linear, tangential, with_law, ContactLaw, Model, PairCoef,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -213,6 +215,8 @@ pub struct Dem<const D: usize> {
     pub time: f64,
 
     pub model: Model,
+    /// Clamp the total normal force at zero ([`crate::model::LimitDamping`]); off by default.
+    pub limit_damping: bool,
     pub materials: Vec<Material>,
     coef: Vec<PairCoef>,
     pub walls: Vec<Wall<D>>,
@@ -288,6 +292,8 @@ pub struct ParticleInit<const D: usize> {
 #[derive(Clone, Debug)]
 pub struct Setup<const D: usize> {
     pub model: Model,
+    /// See [`Dem::limit_damping`].
+    pub limit_damping: bool,
     pub materials: Vec<Material>,
     pub particles: Vec<ParticleInit<D>>,
     pub walls: Vec<Wall<D>>,
@@ -312,6 +318,7 @@ impl<const D: usize> Setup<D> {
     pub fn new(model: Model, materials: Vec<Material>, domain: Domain<D>) -> Setup<D> {
         Setup {
             model,
+            limit_damping: false,
             materials,
             particles: Vec::new(),
             walls: Vec::new(),
@@ -417,6 +424,7 @@ impl<const D: usize> Dem<D> {
             intruder: s.intruder,
             time: 0.0,
             model: s.model,
+            limit_damping: s.limit_damping,
             materials: s.materials.clone(),
             coef,
             // at least one slot per particle so the chunked passes zip evenly without walls
@@ -647,15 +655,11 @@ impl<const D: usize> Dem<D> {
 
     /// [`Dem::compute_forces`] followed by the closing half kick `v += h F/m`, `ω += h T/I`.
     fn forces_and_kick(&mut self, dt: f64, h: f64) -> Result<(), StepError> {
-        let ratio = match self.model {
-            Model::Linear => self.pair_pass(Linear, dt),
-            Model::Hertz => self.pair_pass(Hertz, dt),
-        };
+        let ratio = with_law!(self.model, self.limit_damping, |law| self
+            .pair_pass(law, dt));
         let driven = self.driven_velocities();
-        let wall_sum = match self.model {
-            Model::Linear => self.particle_pass(Linear, dt, h, &driven),
-            Model::Hertz => self.particle_pass(Hertz, dt, h, &driven),
-        };
+        let wall_sum = with_law!(self.model, self.limit_damping, |law| self
+            .particle_pass(law, dt, h, &driven));
         let (wratio, wall_forces, bad) = wall_sum;
         for (wl, fw) in self.walls.iter_mut().zip(wall_forces) {
             wl.force = fw;
@@ -1691,10 +1695,8 @@ impl<const D: usize> Dem<D> {
     /// The velocities are those the last force evaluation used: the half-step velocities of the
     /// last step of size `dt`, `v - (dt/2) F/m` (`dt = 0`: the current ones).
     pub fn contact_budget(&self, dt: f64, keep: impl Fn(usize, usize) -> bool) -> ContactBudget {
-        match self.model {
-            Model::Linear => self.budget_with(Linear, dt, keep),
-            Model::Hertz => self.budget_with(Hertz, dt, keep),
-        }
+        with_law!(self.model, self.limit_damping, |law| self
+            .budget_with(law, dt, keep))
     }
 
     fn budget_with<L: ContactLaw>(

@@ -7,7 +7,9 @@
 //! 2. `linear_restitution`: `e = exp(-π ζ / sqrt(1 - ζ²))` within 0.5 %; `hertz_restitution`: the
 //!    damped Hertz restitution against an RK4 integration of the two-body contact ODE
 //!    ([`hertz_restitution_rk4`], written separately from the solver) within 1 % for impact speeds
-//!    0.1-10 m/s (Fig. 4.3b).
+//!    0.1-10 m/s (Fig. 4.3b). `limit_damping`: the same collisions with the normal force clamped
+//!    at zero against the clamped references, `F_n >= 0` in every step, and the restitution's
+//!    gain over the unclamped run.
 //! 3. `oblique`: sliding impact of two spheres (and disks); rebound tangential and angular
 //!    velocities against the rigid-body gross-sliding Coulomb limit within 1 %.
 //! 4. `pile`: a settled pile under gravity (3D and 2D): bottom-wall force = total weight within
@@ -38,6 +40,7 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
     out.extend(hertz_head_on());
     out.extend(linear_restitution());
     out.extend(hertz_restitution(quick));
+    out.extend(limit_damping());
     out.extend(oblique::<3>());
     out.extend(oblique::<2>());
     out.extend(pile::<3>(quick));
@@ -241,6 +244,19 @@ struct Collision<const D: usize> {
     duration: f64,
     before: Dem<D>,
     after: Dem<D>,
+    /// Smallest and largest normal force of the pair over the steps (positive repulsive).
+    fn_range: (f64, f64),
+}
+
+/// Normal force of the pair (0, 1) at the last evaluation, positive repulsive (0 apart).
+fn pair_normal_force<const D: usize>(d: &Dem<D>) -> f64 {
+    (0..d.pairs.len())
+        .map(|p| {
+            let (i, j) = (d.pairs.i[p] as usize, d.pairs.j[p] as usize);
+            let l = d.separation(i, j);
+            crate::geom::dot(&d.fpair[p], &l) / crate::geom::dot(&l, &l).sqrt()
+        })
+        .sum()
 }
 
 /// Steps `dt` until the pair has touched and separated (or `max_steps`); contact start and end
@@ -252,9 +268,12 @@ fn collide<const D: usize>(s: Setup<D>, dt: f64, max_steps: usize) -> Result<Col
     let mut prev = overlap(&d);
     let mut t_in = None;
     let mut t_out = None;
+    let mut fn_range = (f64::INFINITY, f64::NEG_INFINITY);
     for _ in 0..max_steps {
         d.step(dt)?;
         t += dt;
+        let f = pair_normal_force(&d);
+        fn_range = (fn_range.0.min(f), fn_range.1.max(f));
         let o = overlap(&d);
         if t_in.is_none() && prev <= 0.0 && o > 0.0 {
             t_in = Some(t - dt + dt * (-prev) / (o - prev));
@@ -275,6 +294,7 @@ fn collide<const D: usize>(s: Setup<D>, dt: f64, max_steps: usize) -> Result<Col
                 duration: b - a,
                 before,
                 after: d,
+                fn_range,
             })
         }
         _ => Err("the particles did not complete a collision".into()),
@@ -371,18 +391,35 @@ fn restitution_of<const D: usize>(c: &Collision<D>) -> f64 {
     -after / before
 }
 
+/// The frictionless linear pair material of the restitution cases (`k_n = k_t = 1e4` N/m,
+/// damping ratio `zeta`).
+fn linear_material(zeta: f64) -> Material {
+    Material {
+        density: RHO,
+        kn: 1e4,
+        kt: 1e4,
+        damp: zeta,
+        mu: 0.0,
+    }
+}
+
+/// The frictionless Hertz pair material of the restitution cases ([`HERTZ_KN`], [`HERTZ_GAMMA_N`]).
+fn hertz_material() -> Material {
+    Material {
+        density: RHO,
+        kn: HERTZ_KN,
+        kt: 0.5 * HERTZ_KN,
+        damp: HERTZ_GAMMA_N,
+        mu: 0.0,
+    }
+}
+
 /// Case 2a: linear spring-dashpot restitution for ζ = 0.05, 0.2, 0.5, 1000 steps per contact.
 pub fn linear_restitution() -> Vec<CheckLine> {
     let mut out = Vec::new();
     for zeta in [0.05, 0.2, 0.5] {
         let t0 = Instant::now();
-        let mat = Material {
-            density: RHO,
-            kn: 1e4,
-            kt: 1e4,
-            damp: zeta,
-            mu: 0.0,
-        };
+        let mat = linear_material(zeta);
         let (m, _) = crate::solver::mass_and_inv_inertia::<3>(RHO, R);
         let tc = std::f64::consts::PI / (mat.kn / (0.5 * m) * (1.0 - zeta * zeta)).sqrt();
         let dt = tc / 1000.0;
@@ -410,6 +447,9 @@ pub fn linear_restitution() -> Vec<CheckLine> {
 /// `m_eff δ'' = -sqrt(R_eff δ) (k_n δ + m_eff γ_n δ')` from `δ = 0, δ' = v0` until `δ` returns to
 /// zero, with `steps` steps per undamped contact duration; returns `e = -δ'_end / v0`. The last
 /// step is cut by bisection on its length so the exit lands on `δ = 0`.
+///
+/// `limit_damping`: the contact force `sqrt(R_eff δ) (k_n δ + m_eff γ_n δ')` is clamped at zero
+/// (LAMMPS' `limit_damping`, [`crate::model::LimitDamping`]).
 pub fn hertz_restitution_rk4(
     kn: f64,
     gamma_n: f64,
@@ -417,12 +457,17 @@ pub fn hertz_restitution_rk4(
     reff: f64,
     v0: f64,
     steps: usize,
+    limit_damping: bool,
 ) -> f64 {
     let acc = |d: f64, u: f64| {
         if d <= 0.0 {
+            return 0.0;
+        }
+        let f = (reff * d).sqrt() * (kn * d + meff * gamma_n * u);
+        if limit_damping && f < 0.0 {
             0.0
         } else {
-            -(reff * d).sqrt() * (kn * d + meff * gamma_n * u) / meff
+            -f / meff
         }
     };
     let rk4 = |d: f64, u: f64, h: f64| {
@@ -475,16 +520,10 @@ pub fn hertz_restitution(quick: bool) -> Vec<CheckLine> {
     let mut out = Vec::new();
     for &v0 in speeds {
         let t0 = Instant::now();
-        let mat = Material {
-            density: RHO,
-            kn: HERTZ_KN,
-            kt: 0.5 * HERTZ_KN,
-            damp: HERTZ_GAMMA_N,
-            mu: 0.0,
-        };
+        let mat = hertz_material();
         let (m, _) = crate::solver::mass_and_inv_inertia::<3>(RHO, R);
         let tc = hertz::contact_duration(mat.kn, 0.5 * m, 0.5 * R, v0);
-        let e_ref = hertz_restitution_rk4(mat.kn, mat.damp, 0.5 * m, 0.5 * R, v0, 100_000);
+        let e_ref = hertz_restitution_rk4(mat.kn, mat.damp, 0.5 * m, 0.5 * R, v0, 100_000, false);
         let dt = tc / 1000.0;
         let gap = 0.01 * R;
         let s = pair_setup::<3>(Model::Hertz, mat, v0, 0.0, gap, 0.0);
@@ -499,6 +538,104 @@ pub fn hertz_restitution(quick: bool) -> Vec<CheckLine> {
                 t0.elapsed().as_secs_f64(),
             )),
             Err(why) => out.push(fail(&name, e_ref, 0.01, ErrorKind::Relative, t0, &why)),
+        }
+    }
+    out
+}
+
+/// Restitution of the linear spring-dashpot (ζ < 1) with `limit_damping`: the pair flies apart
+/// when the total force `k δ + c δ'` first reaches zero, at `ω_d t* = π - θ` with
+/// `θ = atan2(2ζ sqrt(1-ζ²), 1 - 2ζ²)` (`ω_0 = sqrt(k/m_eff)`, `ω_d = ω_0 sqrt(1-ζ²)`), with the
+/// velocity it has then: `e = exp(-ζ ω_0 t*) (ζ sin(ω_d t*) / sqrt(1-ζ²) - cos(ω_d t*))`
+/// (from `δ = (v_0/ω_d) exp(-ζ ω_0 t) sin(ω_d t)`; Schwager & Pöschel, Phys. Rev. E 2007).
+/// ζ = 0 gives 1, and the unclamped `exp(-π ζ / sqrt(1-ζ²))` is the same expression at
+/// `ω_d t* = π`.
+pub fn linear_restitution_limited(zeta: f64) -> f64 {
+    let s = (1.0 - zeta * zeta).sqrt();
+    let theta = (2.0 * zeta * s).atan2(1.0 - 2.0 * zeta * zeta);
+    let wt = std::f64::consts::PI - theta;
+    (-zeta / s * wt).exp() * (zeta / s * wt.sin() - wt.cos())
+}
+
+/// Case 2c: `limit_damping` ([`crate::model::LimitDamping`]) on the head-on collisions of case 2.
+/// Per case three lines: the restitution against the clamped reference (linear ζ = 0.2, 0.5:
+/// [`linear_restitution_limited`], 0.5 %; Hertz at 0.1, 1, 10 m/s: the RK4 integration with the
+/// clamped force, 1 %); the smallest normal force over the largest in any step, at least 0
+/// (never pulls); and the restitution over that of the same collision with the option off,
+/// against the references' ratio (same tolerance) — the clamp's gain in restitution.
+pub fn limit_damping() -> Vec<CheckLine> {
+    let (m, _) = crate::solver::mass_and_inv_inertia::<3>(RHO, R);
+    let mut cases = Vec::new();
+    for zeta in [0.2, 0.5] {
+        let mat = linear_material(zeta);
+        let tc = std::f64::consts::PI / (mat.kn / (0.5 * m) * (1.0 - zeta * zeta)).sqrt();
+        let refs = (linear_restitution_limited(zeta), linear::restitution(zeta));
+        let name = format!("dem.limit_damping.linear.zeta_{zeta}");
+        cases.push((name, Model::Linear, mat, 0.1, tc / 1000.0, 0.005, refs));
+    }
+    for v0 in [0.1, 1.0, 10.0] {
+        let mat = hertz_material();
+        let tc = hertz::contact_duration(mat.kn, 0.5 * m, 0.5 * R, v0);
+        let rk4 =
+            |limit| hertz_restitution_rk4(mat.kn, mat.damp, 0.5 * m, 0.5 * R, v0, 100_000, limit);
+        let name = format!("dem.limit_damping.hertz.v_{v0}");
+        cases.push((
+            name,
+            Model::Hertz,
+            mat,
+            v0,
+            tc / 1000.0,
+            0.01,
+            (rk4(true), rk4(false)),
+        ));
+    }
+    let mut out = Vec::new();
+    for (name, model, mat, v0, dt, tol, (e_on, e_off)) in cases {
+        let t0 = Instant::now();
+        let gap = 0.01 * R;
+        let run = |limit: bool| {
+            let mut s = pair_setup::<3>(model, mat, v0, 0.0, gap, 0.0);
+            s.limit_damping = limit;
+            collide(s, dt, (gap / v0 / dt) as usize + 5000)
+        };
+        match (run(true), run(false)) {
+            (Ok(on), Ok(off)) => {
+                let w = t0.elapsed().as_secs_f64();
+                let (e1, e0) = (restitution_of(&on), restitution_of(&off));
+                out.push(CheckLine::new(
+                    &format!("{name}.restitution"),
+                    e1,
+                    e_on,
+                    tol,
+                    ErrorKind::Relative,
+                    w,
+                ));
+                out.push(CheckLine::new(
+                    &format!("{name}.min_over_max_normal_force"),
+                    on.fn_range.0 / on.fn_range.1,
+                    0.0,
+                    0.0,
+                    ErrorKind::AtLeast,
+                    w,
+                ));
+                out.push(CheckLine::new(
+                    &format!("{name}.restitution_over_off"),
+                    e1 / e0,
+                    e_on / e_off,
+                    tol,
+                    ErrorKind::Relative,
+                    w,
+                ));
+            }
+            (Err(why), _) | (_, Err(why)) => {
+                for (k, r, kind) in [
+                    ("restitution", e_on, ErrorKind::Relative),
+                    ("min_over_max_normal_force", 0.0, ErrorKind::AtLeast),
+                    ("restitution_over_off", e_on / e_off, ErrorKind::Relative),
+                ] {
+                    out.push(fail(&format!("{name}.{k}"), r, tol, kind, t0, &why));
+                }
+            }
         }
     }
     out
@@ -840,15 +977,97 @@ mod tests {
         assert_pass(&validation(false));
     }
 
+    /// FNV-1a over the bits of every position, velocity, spin and pair force of a damped
+    /// head-on collision, step by step (the regression fingerprint of the contact law).
+    fn trajectory_fingerprint(model: Model) -> u64 {
+        let (m, _) = crate::solver::mass_and_inv_inertia::<3>(RHO, R);
+        let (mat, dt, v0) = match model {
+            Model::Linear => {
+                let mat = linear_material(0.2);
+                let tc = std::f64::consts::PI / (mat.kn / (0.5 * m) * (1.0 - 0.04)).sqrt();
+                (mat, tc / 1000.0, 0.1)
+            }
+            Model::Hertz => {
+                let mat = hertz_material();
+                (
+                    mat,
+                    hertz::contact_duration(mat.kn, 0.5 * m, 0.5 * R, 1.0) / 1000.0,
+                    1.0,
+                )
+            }
+        };
+        let gap = 0.01 * R;
+        let mut d = Dem::new(pair_setup::<3>(model, mat, v0, 0.0, gap, 0.0)).unwrap();
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |x: f64| {
+            h ^= x.to_bits();
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        };
+        for _ in 0..((gap / v0 / dt) as usize + 1500) {
+            d.step(dt).unwrap();
+            for i in 0..2 {
+                d.x[i]
+                    .iter()
+                    .chain(&d.v[i])
+                    .chain(&d.w[i])
+                    .for_each(|&x| eat(x));
+            }
+            d.fpair.iter().flatten().for_each(|&x| eat(x));
+        }
+        h
+    }
+
+    #[test]
+    fn v2_limit_damping() {
+        let lines = limit_damping();
+        assert_pass(&lines);
+        // the unclamped runs do pull (so the lines above test something)
+        let (m, _) = crate::solver::mass_and_inv_inertia::<3>(RHO, R);
+        let mat = linear_material(0.5);
+        let tc = std::f64::consts::PI / (mat.kn / (0.5 * m) * 0.75).sqrt();
+        let off = collide(
+            pair_setup::<3>(Model::Linear, mat, 0.1, 0.0, 0.01 * R, 0.0),
+            tc / 1000.0,
+            6000,
+        )
+        .unwrap();
+        println!("off: normal force range {:?}", off.fn_range);
+        assert!(off.fn_range.0 < -0.1 * off.fn_range.1, "{:?}", off.fn_range);
+    }
+
+    /// With `limit_damping` off (the default) the trajectories are bit-identical to those before
+    /// the option existed: fingerprints recorded at commit 7fb0f9b (`trajectory_fingerprint`).
+    #[test]
+    fn limit_damping_off_is_bit_identical_to_before() {
+        assert_eq!(trajectory_fingerprint(Model::Linear), 0xb13a_cd79_f38a_0cad);
+        assert_eq!(trajectory_fingerprint(Model::Hertz), 0xac7f_87d8_0381_d58c);
+    }
+
     #[test]
     fn rk4_reference_converges() {
         // the reference itself: halving the step changes e by far less than the 1 % tolerance
         let (m, _) = crate::solver::mass_and_inv_inertia::<3>(RHO, R);
-        let a = hertz_restitution_rk4(HERTZ_KN, HERTZ_GAMMA_N, 0.5 * m, 0.5 * R, 1.0, 50_000);
-        let b = hertz_restitution_rk4(HERTZ_KN, HERTZ_GAMMA_N, 0.5 * m, 0.5 * R, 1.0, 100_000);
+        let a = hertz_restitution_rk4(
+            HERTZ_KN,
+            HERTZ_GAMMA_N,
+            0.5 * m,
+            0.5 * R,
+            1.0,
+            50_000,
+            false,
+        );
+        let b = hertz_restitution_rk4(
+            HERTZ_KN,
+            HERTZ_GAMMA_N,
+            0.5 * m,
+            0.5 * R,
+            1.0,
+            100_000,
+            false,
+        );
         assert!((a - b).abs() < 1e-6 * b, "{a} {b}");
         // undamped: e = 1
-        let e = hertz_restitution_rk4(HERTZ_KN, 0.0, 0.5 * m, 0.5 * R, 1.0, 100_000);
+        let e = hertz_restitution_rk4(HERTZ_KN, 0.0, 0.5 * m, 0.5 * R, 1.0, 100_000, false);
         assert!((e - 1.0).abs() < 1e-8, "{e}");
     }
 }

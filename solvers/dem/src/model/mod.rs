@@ -9,8 +9,9 @@
 //!   `j` is the wall and `n` its normal pointing into the particles;
 //! - the overlap is `δ = r_i + r_j - |x_i - x_j| > 0` while in contact;
 //! - `v_n = (v_i - v_j + ω-terms) · n` is the normal relative velocity (negative while approaching);
-//! - the normal force on `i` is `F_n n` with `F_n > 0` repulsive; it is not clamped at zero, so
-//!   damping can make it slightly attractive just before separation (as in the thesis' law);
+//! - the normal force on `i` is `F_n n` with `F_n > 0` repulsive; by default it is not clamped
+//!   at zero, so damping can make it slightly attractive just before separation (as in the
+//!   thesis' law); `limit_damping: true` clamps it ([`LimitDamping`]);
 //! - `Δs` is the accumulated tangential displacement (history), kept in the tangent plane; the
 //!   tangential force on `i` is `F_t = -k_t^eff Δs`, capped at `μ |F_n|` with `Δs` frozen while
 //!   sliding (see [`tangential`]).
@@ -47,6 +48,59 @@ pub trait ContactLaw: Copy + Send + Sync {
     /// Elastic energy of the normal spring at overlap `delta`, `∫_0^δ F_n^m dδ` (J; J/m in 2D).
     fn normal_energy(&self, c: &PairCoef, delta: f64, reff: f64) -> f64;
 }
+
+/// LAMMPS' `limit_damping` keyword for any law: the total normal force (elastic + viscous) is
+/// clamped at `F_n >= 0`, so a damped contact never pulls its grains together as they separate
+/// (thesis ch. 4.3.1 and ch. 2.4 write the unclamped sum; GEM's inference assumes `f_n >= 0`).
+/// The Coulomb limit `μ |F_n|` then uses the clamped force; stiffness and elastic energy are the
+/// wrapped law's. Off by default ([`with_law`]), so the thesis' law is unchanged.
+///
+/// Decision: the clamp is `if F_n < 0 { 0 }`, not `F_n.max(0)`, so a NaN force stays NaN and the
+/// step reports the instability instead of hiding it.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LimitDamping<L>(pub L);
+
+impl<L: ContactLaw> ContactLaw for LimitDamping<L> {
+    #[inline(always)]
+    fn normal_and_kt(&self, c: &PairCoef, delta: f64, vn: f64, meff: f64, reff: f64) -> (f64, f64) {
+        let (f, kt) = self.0.normal_and_kt(c, delta, vn, meff, reff);
+        (if f < 0.0 { 0.0 } else { f }, kt)
+    }
+
+    fn stiffness(&self, c: &PairCoef, delta: f64, reff: f64) -> (f64, f64) {
+        self.0.stiffness(c, delta, reff)
+    }
+
+    fn normal_energy(&self, c: &PairCoef, delta: f64, reff: f64) -> f64 {
+        self.0.normal_energy(c, delta, reff)
+    }
+}
+
+/// Evaluates `$body` with `$law` bound to the kernel of `$model` (a [`Model`]), wrapped in
+/// [`LimitDamping`] when `$limit` is true: one `match` per pass, each arm monomorphised.
+macro_rules! with_law {
+    ($model:expr, $limit:expr, |$law:ident| $body:expr) => {
+        match ($model, $limit) {
+            ($crate::model::Model::Linear, false) => {
+                let $law = $crate::model::linear::Linear;
+                $body
+            }
+            ($crate::model::Model::Linear, true) => {
+                let $law = $crate::model::LimitDamping($crate::model::linear::Linear);
+                $body
+            }
+            ($crate::model::Model::Hertz, false) => {
+                let $law = $crate::model::hertz::Hertz;
+                $body
+            }
+            ($crate::model::Model::Hertz, true) => {
+                let $law = $crate::model::LimitDamping($crate::model::hertz::Hertz);
+                $body
+            }
+        }
+    };
+}
+pub(crate) use with_law;
 
 /// The contact model selected by name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
