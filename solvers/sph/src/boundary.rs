@@ -142,6 +142,40 @@ pub fn lattice(
     out
 }
 
+/// The particles of an internal gate (see [`crate::params::Gate`]): `layers` lattice layers on
+/// the material-free side of the plane `plane` normal to `axis` (behind it as the box face
+/// `(axis, upper)` would be), spanning the box's `n` cells from `lo` on the other two axes; all
+/// owned by wall `wall`.
+#[allow(clippy::too_many_arguments)]
+pub fn gate_lattice(
+    lo: [f64; 3],
+    n: [usize; 3],
+    dx: f64,
+    layers: usize,
+    axis: usize,
+    upper: bool,
+    plane: f64,
+    wall: u16,
+) -> BoundaryLattice {
+    let (a1, a2) = ((axis + 1) % 3, (axis + 2) % 3);
+    let mut out = BoundaryLattice::default();
+    for l in 0..layers {
+        let depth = (l as f64 + 0.5) * dx;
+        for j in 0..n[a2] {
+            for i in 0..n[a1] {
+                let mut x = [0.0; 3];
+                x[axis] = if upper { plane + depth } else { plane - depth };
+                x[a1] = lo[a1] + (i as f64 + 0.5) * dx;
+                x[a2] = lo[a2] + (j as f64 + 0.5) * dx;
+                out.positions.push(x);
+                out.wall.push(wall);
+                out.depth.push(depth);
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

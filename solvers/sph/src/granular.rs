@@ -37,7 +37,8 @@ use crate::kernel::{CubicSpline, H_OVER_DX};
 use crate::kinematics::{add_gradient_term, strain_rate, sym_dot, Sym};
 use crate::neighbors::{CellList, DomainBox, NeighborList};
 use crate::pairs::PairKernel;
-use crate::params::{validate, ParamError, SphGranularParams};
+use crate::params::{validate, ParamError, SphGranularParams, SubYield};
+use crate::sub_yield::{cap, elastic_update, shear_modulus};
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
     adaptive_substep, ActorError, AdvanceReport, Field, FieldData, FieldKind, ParticleSet,
@@ -105,6 +106,10 @@ struct State {
     /// External force on each interior particle (N) from the `force` input, held constant over
     /// the current window; empty when the input is absent (zero force).
     force: Vec<[f64; 3]>,
+    /// Deviatoric stress τ of the elastic sub-yield model (Pa), all zero with `viscous`.
+    tau: Vec<Sym>,
+    /// The step the last force evaluation advanced τ by (s).
+    dt_eval: f64,
 }
 
 /// The SPH granular actor.
@@ -153,6 +158,20 @@ fn reference_densities(wall_of: &[u16], rho0: f64, factor: f64) -> Vec<f64> {
         .iter()
         .map(|&w| if w == NO_WALL { rho0 } else { rho0 * factor })
         .collect()
+}
+
+/// The Monaghan (1992) artificial viscosity `Π_ab` for pair separation `r = x_a − x_b` and
+/// relative velocity `v = v_a − v_b`: `−α c̄ μ_ab/ρ̄` with `μ_ab = h v·r/(r² + 0.01 h²)` on
+/// approaching pairs (`v·r < 0`), zero otherwise. It enters eq. (5.20) next to
+/// `p_a/ρ_a² + p_b/ρ_b²`.
+#[inline]
+fn monaghan_viscosity(alpha: f64, h: f64, r: [f64; 3], v: [f64; 3], c: f64, rho: f64) -> f64 {
+    let vr = v[0] * r[0] + v[1] * r[1] + v[2] * r[2];
+    if vr >= 0.0 {
+        return 0.0;
+    }
+    let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    -alpha * c * h * vr / ((r2 + 0.01 * h * h) * rho)
 }
 
 /// Keeps the entries of `v` whose flag is set.
@@ -219,6 +238,28 @@ impl SphGranular {
         }
         let n_int = x.len();
         let mut bl = lattice(prm.box_lo, lay.box_cells, dx, prm.boundary_layers, &walls);
+        let mut walls = walls;
+        for &(axis, upper, plane) in &lay.gates {
+            let g = crate::boundary::gate_lattice(
+                prm.box_lo,
+                lay.box_cells,
+                dx,
+                prm.boundary_layers,
+                axis,
+                upper,
+                plane,
+                walls.len() as u16,
+            );
+            bl.positions.extend_from_slice(&g.positions);
+            bl.wall.extend_from_slice(&g.wall);
+            bl.depth.extend_from_slice(&g.depth);
+            walls.push(Wall {
+                axis,
+                upper,
+                plane,
+                velocity: [0.0; 3],
+            });
+        }
         if let Some((ow, lo, hi)) = lay.orifice {
             // Leave out the opening's sites of the orifice wall.
             let axis = walls[ow].axis;
@@ -288,6 +329,8 @@ impl SphGranular {
             gravity: prm.gravity,
             removed: 0,
             force: Vec::new(),
+            tau: vec![[0.0; 6]; n],
+            dt_eval: 0.0,
         };
         let mut me = SphGranular {
             n_int,
@@ -372,6 +415,11 @@ impl SphGranular {
     }
     pub fn kinematics(&self) -> &[Kin] {
         &self.s.kin
+    }
+    /// Deviatoric stress τ per particle of the elastic sub-yield model (Pa; zero with
+    /// `viscous`, whose stress is `(μp + c) D/‖D‖_reg`).
+    pub fn deviatoric_stress(&self) -> &[Sym] {
+        &self.s.tau
     }
     pub fn walls(&self) -> &[Wall] {
         &self.s.walls
@@ -526,13 +574,24 @@ impl SphGranular {
             let basal = self.prm.basal_friction;
             let needs_stress = &self.needs_stress;
             let bx = self.bx;
+            let (elastic, nu, dt, eos, rho0) = (
+                self.prm.sub_yield == SubYield::Elastic,
+                self.prm.poisson_ratio,
+                self.s.dt_eval,
+                self.eos,
+                &self.rho0,
+            );
             self.s
                 .kin
                 .par_iter_mut()
-                .zip(self.coef.par_iter_mut().zip(self.sdb.par_iter_mut()))
+                .zip(
+                    self.coef
+                        .par_iter_mut()
+                        .zip(self.sdb.par_iter_mut().zip(self.s.tau.par_iter_mut())),
+                )
                 .enumerate()
                 .with_min_len(256)
-                .for_each(|(a, (kin, (coef, sdb_a)))| {
+                .for_each(|(a, (kin, (coef, (sdb_a, tau_a))))| {
                     let interior = a < n_int;
                     if !interior && !needs_stress[a] {
                         // Not a neighbour of any interior particle: its stress is never used.
@@ -542,6 +601,7 @@ impl SphGranular {
                             sd: [0.0; 6],
                         };
                         *sdb_a = [0.0; 6];
+                        *tau_a = [0.0; 6];
                         return;
                     }
                     let va = vh[a];
@@ -572,13 +632,24 @@ impl SphGranular {
                     let mu_bulk = fs.mu_rate + fs.beta;
                     let mu_basal = basal.map_or(mu_bulk, |mb| mb + fs.beta);
                     let inv_r2 = 1.0 / (rho[a] * rho[a]);
-                    let s_bulk = shear_coefficient(mu_bulk, p[a], cohesion, fs.dnorm_reg) * inv_r2;
-                    let s_basal =
-                        shear_coefficient(mu_basal, p[a], cohesion, fs.dnorm_reg) * inv_r2;
-                    let sdb = d.map(|v| v * s_basal);
+                    let (sd_bulk, sdb) = if elastic {
+                        // See `crate::sub_yield`: τ advanced over the step, returned to the
+                        // eq. (5.4) yield surface.
+                        let g = shear_modulus(eos.bulk_modulus(rho[a].max(rho0[a]), rho0[a]), nu);
+                        let t = cap(&elastic_update(tau_a, &l, g, dt), mu_bulk * p[a] + cohesion);
+                        *tau_a = t;
+                        let tb = cap(&t, mu_basal * p[a] + cohesion);
+                        (t.map(|v| v * inv_r2), tb.map(|v| v * inv_r2))
+                    } else {
+                        let s_bulk =
+                            shear_coefficient(mu_bulk, p[a], cohesion, fs.dnorm_reg) * inv_r2;
+                        let s_basal =
+                            shear_coefficient(mu_basal, p[a], cohesion, fs.dnorm_reg) * inv_r2;
+                        (d.map(|v| v * s_bulk), d.map(|v| v * s_basal))
+                    };
                     *coef = Coef {
                         pr: p[a] * inv_r2,
-                        sd: if interior { d.map(|v| v * s_bulk) } else { sdb },
+                        sd: if interior { sd_bulk } else { sdb },
                     };
                     *sdb_a = sdb;
                     *kin = Kin {
@@ -593,7 +664,8 @@ impl SphGranular {
         {
             let n_int = self.n_int;
             let (list, pk, m, coef, sdb) = (&self.list, &self.pk, &self.m, &self.coef, &self.sdb);
-            let (x, bx) = (&self.s.x, self.bx);
+            let (x, bx, vh, rho, rho0) = (&self.s.x, self.bx, &self.vh, &self.s.rho, &self.rho0);
+            let (alpha, eos, h) = (self.prm.artificial_viscosity, self.eos, self.h);
             let g = self.s.gravity;
             let (force, inv_m) = (&self.s.force, 1.0 / self.m.first().copied().unwrap_or(1.0));
             self.s.a[..n_int]
@@ -602,6 +674,11 @@ impl SphGranular {
                 .with_min_len(256)
                 .for_each(|(a, acc)| {
                     let ca = &coef[a];
+                    let c_a = if alpha > 0.0 {
+                        eos.jammed_sound_speed(rho[a], rho0[a])
+                    } else {
+                        0.0
+                    };
                     let mut f = [0.0; 3];
                     for e in list.range(a) {
                         if pk.w[e] == 0.0 {
@@ -620,7 +697,21 @@ impl SphGranular {
                         ];
                         let gw = pk.grad(e, &x[a], &x[b], &bx);
                         let t = sym_dot(&s, gw);
-                        let pp = ca.pr + cb.pr;
+                        let mut pp = ca.pr + cb.pr;
+                        if alpha > 0.0 {
+                            pp += monaghan_viscosity(
+                                alpha,
+                                h,
+                                bx.separation(&x[a], &x[b]),
+                                [
+                                    vh[a][0] - vh[b][0],
+                                    vh[a][1] - vh[b][1],
+                                    vh[a][2] - vh[b][2],
+                                ],
+                                0.5 * (c_a + eos.jammed_sound_speed(rho[b], rho0[b])),
+                                0.5 * (rho[a] + rho[b]),
+                            );
+                        }
                         let mb = m[b];
                         f[0] += mb * (t[0] - pp * gw[0]);
                         f[1] += mb * (t[1] - pp * gw[1]);
@@ -692,6 +783,14 @@ impl SphGranular {
         );
         let (eos, friction, cohesion) = (self.eos, self.friction, self.prm.cohesion);
         let needs_stress = &self.needs_stress;
+        let elastic = self.prm.sub_yield == SubYield::Elastic;
+        // Elastic: the P-wave speed (K + 4G/3)^½/ρ^½ = c (1 + 4G/(3K))^½; artificial viscosity:
+        // Monaghan's c (1 + 0.6 α).
+        let c_factor = if elastic {
+            (1.0 + 4.0 * shear_modulus(1.0, self.prm.poisson_ratio) / 3.0).sqrt()
+        } else {
+            1.0
+        } * (1.0 + 0.6 * self.prm.artificial_viscosity);
         (0..self.n_total())
             .into_par_iter()
             .with_min_len(4096)
@@ -704,7 +803,7 @@ impl SphGranular {
                     return f64::NAN;
                 }
                 let vm = (v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2]).sqrt();
-                let c = eos.jammed_sound_speed(rho[i], rho0[i]);
+                let c = c_factor * eos.jammed_sound_speed(rho[i], rho0[i]);
                 let mut dt = cfl * h / (c + vm);
                 if i < n_int {
                     let am = (a[i][0] * a[i][0] + a[i][1] * a[i][1] + a[i][2] * a[i][2]).sqrt();
@@ -715,7 +814,8 @@ impl SphGranular {
                 // The viscous condition concerns the stresses that enter an interior particle's
                 // momentum: boundary particles deeper in a wall (no interior neighbour) carry
                 // none and do not bound the step.
-                if !needs_stress.get(i).copied().unwrap_or(true) {
+                // The elastic sub-yield model has no viscosity.
+                if elastic || !needs_stress.get(i).copied().unwrap_or(true) {
                     return dt;
                 }
                 let dreg = kin[i].dnorm.max(friction.strain_rate_floor);
@@ -756,11 +856,12 @@ impl SphGranular {
                 }
                 bx.wrap(x);
             });
-        self.move_walls(dt);
+        self.move_walls(self.s.t.secs(), dt);
         self.remove_escaped();
         let n_int = self.n_int;
         self.maybe_refresh();
         // 3. (a)-(f)
+        self.s.dt_eval = dt;
         self.evaluate();
         // 3. (g) v^{n+1}
         self.s.v[..n_int]
@@ -822,25 +923,30 @@ impl SphGranular {
         }
     }
 
-    /// Moves the boundary particles of moving walls by `v_w Δt` (and the wall plane by its normal
-    /// component); their velocity is `v_w`.
-    fn move_walls(&mut self, dt: f64) {
+    /// Moves the boundary particles of moving walls over the step `[t, t + Δt]` by `v_w` times
+    /// the part of the step after the motion's start (so a start inside a step is exact), and
+    /// the wall plane by its normal component; their velocity is `v_w`.
+    fn move_walls(&mut self, t: f64, dt: f64) {
         if self.motions.is_empty() {
             return;
         }
         let n_int = self.n_int;
-        for w in self.s.walls.iter_mut() {
-            w.plane += dt * w.velocity[w.axis];
+        let mut disp = vec![[0.0; 3]; self.s.walls.len()];
+        for &(w, v, start) in &self.motions {
+            let dur = (t + dt - t.max(start)).clamp(0.0, dt);
+            disp[w] = v.map(|c| c * dur);
+            self.s.walls[w].plane += disp[w][self.s.walls[w].axis];
         }
         let walls = &self.s.walls;
         for i in n_int..self.s.x.len() {
-            let vw = walls[self.s.wall_of[i] as usize].velocity;
-            if vw != [0.0; 3] || self.s.v[i] != [0.0; 3] {
+            let w = self.s.wall_of[i] as usize;
+            let d = disp[w];
+            if d != [0.0; 3] || self.s.v[i] != [0.0; 3] || walls[w].velocity != [0.0; 3] {
                 for k in 0..3 {
-                    self.s.x[i][k] += dt * vw[k];
+                    self.s.x[i][k] += d[k];
                 }
-                self.s.v[i] = vw;
-                self.vh[i] = vw;
+                self.s.v[i] = walls[w].velocity;
+                self.vh[i] = walls[w].velocity;
             }
         }
     }
@@ -876,6 +982,7 @@ impl SphGranular {
         retain_by(&mut s.ids, keep);
         retain_by(&mut s.wall_of, keep);
         retain_by(&mut s.depth, keep);
+        retain_by(&mut s.tau, keep);
         retain_by(&mut self.vh, keep);
         if !s.force.is_empty() {
             retain_by(&mut s.force, &keep[..s.n_int]);
@@ -963,6 +1070,7 @@ impl SphGranular {
                 + self.vol.capacity())
                 * 8
             + s.kin.capacity() * size_of::<Kin>()
+            + s.tau.capacity() * size_of::<Sym>()
             + self.coef.capacity() * size_of::<Coef>()
             + self.sdb.capacity() * size_of::<Sym>()
             + s.ids.capacity() * 8
@@ -1009,10 +1117,27 @@ impl SphGranular {
     /// The SPH interpolant (eq. 5.15, Shepard-normalised) of the interior pressure at each
     /// interior particle, over interior neighbours: `Σ_b V_b p_b W_ab / Σ_b V_b W_ab`. On a lattice
     /// the collocated pressure has an odd-even mode that the symmetric gradient of eq. (5.20) does
-    /// not see; the kernel average removes it and is the pressure field the SPH solution
+    /// not see; the kernel average removes part of it and is the pressure field the SPH solution
     /// represents.
     pub fn smoothed_pressure(&self) -> Vec<f64> {
-        let (list, pk, m, rho, p) = (&self.list, &self.pk, &self.m, &self.s.rho, &self.s.p);
+        self.smoothed(&self.s.p)
+    }
+
+    /// The vertical normal stress `−σ_zz = p − τ_zz` per interior particle, smoothed as
+    /// [`Self::smoothed_pressure`] (with `viscous` the deviatoric part of eq. 5.3 vanishes at
+    /// rest, so it is the pressure there).
+    pub fn smoothed_vertical_stress(&self) -> Vec<f64> {
+        let (axis, _) = self.vertical();
+        let f: Vec<f64> = (0..self.n_int)
+            .map(|i| self.s.p[i] - self.s.tau[i][axis])
+            .collect();
+        self.smoothed(&f)
+    }
+
+    /// The Shepard-normalised interpolant (eq. 5.15) of an interior field `f` at each interior
+    /// particle, over interior neighbours.
+    fn smoothed(&self, f: &[f64]) -> Vec<f64> {
+        let (list, pk, m, rho) = (&self.list, &self.pk, &self.m, &self.s.rho);
         let n_int = self.n_int;
         let w0 = self.w0;
         (0..n_int)
@@ -1020,12 +1145,12 @@ impl SphGranular {
             .with_min_len(1024)
             .map(|a| {
                 let va = m[a] / rho[a] * w0;
-                let (mut num, mut den) = (va * p[a], va);
+                let (mut num, mut den) = (va * f[a], va);
                 for e in list.range(a) {
                     let b = list.indices[e] as usize;
                     if b < n_int && pk.w[e] != 0.0 {
                         let vw = m[b] / rho[b] * pk.w[e];
-                        num += vw * p[b];
+                        num += vw * f[b];
                         den += vw;
                     }
                 }
@@ -1241,7 +1366,7 @@ impl grainflow_runtime::Actor for SphGranular {
         let s: State = decode_state(b)?;
         let n = s.x.len();
         let lens = [s.v.len(), s.a.len(), s.rho.len(), s.p.len(), s.kin.len()];
-        let lens2 = [s.ids.len(), s.wall_of.len(), s.depth.len()];
+        let lens2 = [s.ids.len(), s.wall_of.len(), s.depth.len(), s.tau.len()];
         if lens.iter().chain(&lens2).any(|&l| l != n)
             || s.n_int > n
             || !(s.force.is_empty() || s.force.len() == s.n_int)
@@ -1697,6 +1822,136 @@ mod tests {
             .flatten()
             .zip(a.positions().iter().flatten())
             .all(|(p, q)| p.to_bits() == q.to_bits()));
+    }
+
+    /// A 4 × 8 × 6 column (Δx = 1 cm) in a 12 × 8 × 10 box, periodic in y, held by a gate.
+    fn gated(gate: crate::params::Gate) -> SphGranular {
+        let mut p = SphGranularParams::new(0.01, [0.12, 0.08, 0.1], [0.04, 0.08, 0.06]);
+        p.periodic = [false, true, false];
+        p.gates = vec![gate];
+        p.strain_rate_floor = 5.0;
+        SphGranular::new(p).unwrap()
+    }
+
+    #[test]
+    fn gate_holds_the_column_then_vanishes() {
+        let mut a = gated(crate::params::Gate {
+            face: "x_hi".into(),
+            position: 0.04,
+            remove_time: Some(0.05),
+            velocity: None,
+            start: 0.0,
+        });
+        let n = a.n_interior();
+        let nb0 = a.n_total() - n;
+        // The gate: 3 layers × 8 (y) × 10 (z) sites at x = 0.045, 0.055, 0.065.
+        let gate = a.walls().len() - 1;
+        let owned = a.s.wall_of.iter().filter(|&&w| w as usize == gate).count();
+        assert_eq!(owned, 3 * 8 * 10);
+        a.run_to(Time::from_secs(0.05)).unwrap();
+        // Held: no interior particle centre reaches the gate plane (the first gate layer is
+        // Δx/2 behind it).
+        assert!(
+            a.max_coordinate(0, 1.0) < 0.04,
+            "{}",
+            a.max_coordinate(0, 1.0)
+        );
+        a.run_to(Time::from_secs(0.15)).unwrap();
+        assert_eq!(a.n_total() - a.n_interior(), nb0 - owned);
+        // Gone: a particle centre passes the first gate site (x = 0.045), which no interior
+        // particle could while the gate stood (measured 0.049 at 0.15 s).
+        assert!(
+            a.max_coordinate(0, 1.0) > 0.045,
+            "{}",
+            a.max_coordinate(0, 1.0)
+        );
+        assert_eq!(a.n_interior(), n);
+    }
+
+    #[test]
+    fn lifted_gate_moves_at_its_velocity() {
+        let mut a = gated(crate::params::Gate {
+            face: "x_hi".into(),
+            position: 0.04,
+            remove_time: None,
+            velocity: Some([0.0, 0.0, 2.0]),
+            start: 0.02,
+        });
+        let gate = (a.walls().len() - 1) as u16;
+        let ids: Vec<usize> = (0..a.n_total())
+            .filter(|&i| a.s.wall_of[i] == gate)
+            .collect();
+        let z0: Vec<f64> = ids.iter().map(|&i| a.positions()[i][2]).collect();
+        a.run_to(Time::from_secs(0.05)).unwrap();
+        // z = z0 + 2 m/s (t − 0.02 s), to round-off; the gate plane (normal x) stays.
+        for (&i, z) in ids.iter().zip(&z0) {
+            assert!((a.positions()[i][2] - z - 2.0 * 0.03).abs() < 1e-12);
+        }
+        assert_eq!(a.walls()[gate as usize].plane, 0.04);
+        // The lifted gate opens the bottom: material passes under it, beyond the first gate
+        // site x = 0.045 (measured 0.055 at 0.15 s).
+        a.run_to(Time::from_secs(0.15)).unwrap();
+        assert!(
+            a.max_coordinate(0, 1.0) > 0.045,
+            "{}",
+            a.max_coordinate(0, 1.0)
+        );
+    }
+
+    #[test]
+    fn bad_gates_are_located_errors() {
+        let mk = |position: f64| {
+            let mut p = SphGranularParams::new(0.01, [0.12, 0.08, 0.1], [0.04, 0.08, 0.06]);
+            p.periodic = [false, true, false];
+            p.gates = vec![crate::params::Gate {
+                face: "x_hi".into(),
+                position,
+                remove_time: None,
+                velocity: None,
+                start: 0.0,
+            }];
+            SphGranular::new(p).err().map(|e| (e.field, e.msg))
+        };
+        let e = mk(0.13).unwrap();
+        assert!(e.0 == "gates" && e.1.contains("inside the box"), "{e:?}");
+        let e = mk(0.03).unwrap();
+        assert!(
+            e.0 == "gates" && e.1.contains("cuts the particle block"),
+            "{e:?}"
+        );
+        let e = mk(0.0455).unwrap();
+        assert!(e.0 == "gates" && e.1.contains("whole number"), "{e:?}");
+        assert!(mk(0.05).is_none());
+    }
+
+    #[test]
+    fn elastic_sub_yield_block_on_a_floor_is_stable_and_restores() {
+        // The elastic option runs, restores bit for bit and carries a traceless τ within the
+        // yield stress μp (eq. 5.4) at every particle.
+        let mut p = small();
+        p.sub_yield = SubYield::Elastic;
+        p.artificial_viscosity = 1.0;
+        let mut a = SphGranular::new(p).unwrap();
+        advance(&mut a, 0.0, 0.01).unwrap();
+        let snap = a.snapshot().unwrap();
+        advance(&mut a, 0.01, 0.05).unwrap();
+        let x1 = a.s.x.clone();
+        a.restore(&snap).unwrap();
+        advance(&mut a, 0.01, 0.05).unwrap();
+        assert!(x1
+            .iter()
+            .flatten()
+            .zip(a.s.x.iter().flatten())
+            .all(|(p, q)| p.to_bits() == q.to_bits()));
+        let mut loaded = 0;
+        for i in 0..a.n_interior() {
+            let t = a.deviatoric_stress()[i];
+            assert!((t[0] + t[1] + t[2]).abs() < 1e-9 * (1.0 + crate::kinematics::norm(&t)));
+            let y = a.kinematics()[i].mu * a.pressures()[i];
+            assert!(crate::kinematics::norm(&t) <= y * (1.0 + 1e-12), "{i}");
+            loaded += usize::from(crate::kinematics::norm(&t) > 0.0);
+        }
+        assert!(loaded > 0, "no particle carries a shear stress");
     }
 
     #[test]

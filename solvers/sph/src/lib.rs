@@ -31,6 +31,7 @@ pub mod kinematics;
 pub mod pairs;
 pub mod params;
 pub mod stability;
+pub mod sub_yield;
 pub mod validation;
 
 /// The shared kernel and neighbour search (crate `grainflow-numerics`), re-exported under the

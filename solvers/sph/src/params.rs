@@ -39,6 +39,29 @@ pub struct Orifice {
     pub hi: [f64; 3],
 }
 
+/// An internal gate (ch. 5.3.5, ch. 5.4.3): a wall of `boundary_layers` layers of boundary
+/// particles inside the box, a plane normal to one axis at `position`, spanning the box on the
+/// other axes. `face` says which side it holds the material on, as the box face it stands in
+/// for: `x_hi` holds material at `x < position` (its particles lie at `x > position`), `x_lo`
+/// at `x > position`. It stays, vanishes at `remove_time`, or moves with `velocity` from `start`
+/// (a gate lifted at 2 m/s: `velocity: [0, 0, 2]`).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Gate {
+    pub face: String,
+    /// Plane coordinate (m), a whole number of Δx from `box_lo`.
+    pub position: f64,
+    /// Time its particles are deleted (s); none: never.
+    #[serde(default)]
+    pub remove_time: Option<f64>,
+    /// Velocity (m/s) from `start` on; none: fixed.
+    #[serde(default)]
+    pub velocity: Option<[f64; 3]>,
+    /// Time the motion starts (s).
+    #[serde(default)]
+    pub start: f64,
+}
+
 /// Gravity replaced by `gravity` at `time` (an instantaneous tilt, ch. 5.4.2).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -47,6 +70,20 @@ pub struct Tilt {
     pub time: f64,
     /// Gravity after it (m/s²).
     pub gravity: [f64; 3],
+}
+
+/// What carries a shear stress below the yield surface (see [`crate::sub_yield`]).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SubYield {
+    /// The thesis's rigid-viscoplastic law, eq. (5.3), regularised below `strain_rate_floor`
+    /// (a Newtonian fluid of viscosity (μp + c)/D_min there).
+    #[default]
+    Viscous,
+    /// Elastic below the eq. (5.3)/(5.7) yield stress: a rate-form (Jaumann) deviatoric stress
+    /// with the shear modulus `G` tied to the bulk modulus (eq. 5.6) by `poisson_ratio`, capped
+    /// at `μp + c`.
+    Elastic,
 }
 
 /// A block of particles on a cubic lattice of spacing `dx` inside a box with boundary layers.
@@ -114,12 +151,25 @@ pub struct SphGranularParams {
     /// D_min of the ‖D‖ regularisation (1/s).
     #[serde(default = "d_floor")]
     pub strain_rate_floor: f64,
+    /// Sub-yield treatment (`viscous`: the thesis's regularised law; `elastic`).
+    #[serde(default)]
+    pub sub_yield: SubYield,
+    /// Poisson ratio ν tying the shear modulus to the bulk modulus in the `elastic` sub-yield
+    /// model: `G = 3K(1 − 2ν)/(2(1 + ν))`.
+    #[serde(default = "d_poisson")]
+    pub poisson_ratio: f64,
+    /// α of the Monaghan artificial viscosity (0: off, the thesis's model).
+    #[serde(default)]
+    pub artificial_viscosity: f64,
     /// Moving walls.
     #[serde(default)]
     pub wall_motion: Vec<WallMotion>,
     /// Walls deleted at a time.
     #[serde(default)]
     pub remove_walls: Vec<WallRemoval>,
+    /// Internal gates.
+    #[serde(default)]
+    pub gates: Vec<Gate>,
     /// An opening through which particles leave.
     #[serde(default)]
     pub orifice: Option<Orifice>,
@@ -136,6 +186,10 @@ pub struct SphGranularParams {
     /// Seed of the jitter.
     #[serde(default)]
     pub seed: u64,
+}
+
+fn d_poisson() -> f64 {
+    0.3
 }
 
 fn d_rest() -> f64 {
@@ -201,8 +255,12 @@ impl SphGranularParams {
             gravity: d_gravity(),
             cfl: d_cfl(),
             strain_rate_floor: d_floor(),
+            sub_yield: SubYield::Viscous,
+            poisson_ratio: d_poisson(),
+            artificial_viscosity: 0.0,
             wall_motion: Vec::new(),
             remove_walls: Vec::new(),
+            gates: Vec::new(),
             orifice: None,
             tilt: None,
             rest_ke_density: d_rest(),
@@ -233,8 +291,12 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "beta_max", unit: "1", default: "1.5", doc: "β_max of the artificial boundary velocity (eq. 5.24)" },
     ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, -9.81]", doc: "body force b of eq. 5.20" },
     ParamDoc { name: "cfl", unit: "1", default: "0.25", doc: "step factor: Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, (cfl/2) ρh²‖D‖_reg/(μp+c)) (eq. 5.28, corrected)" },
+    ParamDoc { name: "sub_yield", unit: "", default: "viscous", doc: "below yield: viscous (the thesis's regularised eq. 5.3) or elastic (Jaumann-rate deviatoric stress, G from K and poisson_ratio, capped at μp + c)" },
+    ParamDoc { name: "poisson_ratio", unit: "1", default: "0.3", doc: "ν of the elastic sub-yield model: G = 3K(1 − 2ν)/(2(1 + ν)), K of eq. 5.6" },
+    ParamDoc { name: "artificial_viscosity", unit: "1", default: "0", doc: "α of the Monaghan (1992) artificial viscosity, pairwise on approaching pairs; 0 = the thesis's model" },
     ParamDoc { name: "wall_motion", unit: "", default: "[]", doc: "list of {face, velocity [m/s], start [s]}: walls moving with a prescribed velocity (a gate lifted at 2 m/s)" },
     ParamDoc { name: "remove_walls", unit: "", default: "[]", doc: "list of {face, time [s]}: walls whose particles vanish at a time (0: at the start)" },
+    ParamDoc { name: "gates", unit: "", default: "[]", doc: "list of {face, position [m], remove_time [s], velocity [m/s], start [s]}: internal walls of boundary particles (face x_hi holds material at x < position); vanish at remove_time or move (lifted gate: velocity [0, 0, 2])" },
     ParamDoc { name: "orifice", unit: "", default: "none", doc: "{face, lo [m], hi [m]}: opening in a wall; particles that pass (boundary_layers + 1) Δx behind it are removed" },
     ParamDoc { name: "tilt", unit: "", default: "none", doc: "{time [s], gravity [m/s^2]}: gravity replaced at a time (tilt)" },
     ParamDoc { name: "rest_ke_density", unit: "J/m^3", default: "1e-5", doc: "rest criterion on kinetic energy per volume (port at_rest)" },
@@ -308,6 +370,8 @@ pub struct Layout {
     pub removals: Vec<(usize, f64)>,
     /// `(wall, lo, hi)`.
     pub orifice: Option<(usize, [f64; 3], [f64; 3])>,
+    /// `(axis, upper, plane)` of each gate; gate `g` is wall `walls.len() + g`.
+    pub gates: Vec<(usize, bool, f64)>,
 }
 
 /// Checks every parameter; returns the geometry.
@@ -442,6 +506,20 @@ pub fn validate(p: &SphGranularParams) -> Result<Layout, ParamError> {
     }
     in_range("cfl", p.cfl, 1e-6, 1.0, "(step factor)")?;
     positive("strain_rate_floor", p.strain_rate_floor, "1/s")?;
+    in_range(
+        "poisson_ratio",
+        p.poisson_ratio,
+        0.0,
+        0.49,
+        "(G = 3K(1 − 2ν)/(2(1 + ν)) must be positive)",
+    )?;
+    in_range(
+        "artificial_viscosity",
+        p.artificial_viscosity,
+        0.0,
+        10.0,
+        "(Monaghan α)",
+    )?;
     let n_int: u128 = block_cells.iter().map(|&c| c as u128).product();
     let mut enlarged: u128 = 1;
     for k in 0..3 {
@@ -496,6 +574,57 @@ pub fn validate(p: &SphGranularParams) -> Result<Layout, ParamError> {
             return Err(err("tilt", "time must be finite and ≥ 0, gravity finite"));
         }
     }
+    let mut gates = Vec::new();
+    for (g, gate) in p.gates.iter().enumerate() {
+        let (axis, upper) = parse_face(&gate.face).ok_or_else(|| {
+            err(
+                "gates",
+                format!(
+                    "gate {g}: unknown face `{}`; expected x_lo, x_hi, y_lo, y_hi, z_lo or z_hi",
+                    gate.face
+                ),
+            )
+        })?;
+        let off = gate.position - p.box_lo[axis];
+        let inside = whole_cells(off, p.dx).is_some_and(|c| c < box_cells[axis]);
+        if !inside {
+            return Err(err(
+                "gates",
+                format!("gate {g}: position {} m must lie inside the box on axis {axis}, a whole number of dx = {} m from box_lo", gate.position, p.dx),
+            ));
+        }
+        let material_ok = if upper {
+            p.block_hi[axis] <= gate.position + tol
+        } else {
+            block_lo[axis] >= gate.position - tol
+        };
+        if !material_ok {
+            return Err(err(
+                "gates",
+                format!("gate {g} ({}) at {} m cuts the particle block: the block must lie on its material side", gate.face, gate.position),
+            ));
+        }
+        let idx = walls.len() + g;
+        if let Some(t) = gate.remove_time {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(err(
+                    "gates",
+                    format!("gate {g}: remove_time must be finite and ≥ 0"),
+                ));
+            }
+            removals.push((idx, t));
+        }
+        if let Some(v) = gate.velocity {
+            if !(v.iter().all(|c| c.is_finite()) && gate.start.is_finite() && gate.start >= 0.0) {
+                return Err(err(
+                    "gates",
+                    format!("gate {g}: velocity and start must be finite, start ≥ 0"),
+                ));
+            }
+            motions.push((idx, v, gate.start));
+        }
+        gates.push((axis, upper, gate.position));
+    }
     positive("rest_ke_density", p.rest_ke_density, "J/m^3")?;
     in_range("jitter", p.jitter, 0.0, 0.5, "(fraction of dx)")?;
     Ok(Layout {
@@ -506,6 +635,7 @@ pub fn validate(p: &SphGranularParams) -> Result<Layout, ParamError> {
         motions,
         removals,
         orifice,
+        gates,
     })
 }
 

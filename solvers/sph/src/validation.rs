@@ -71,6 +71,8 @@ pub struct Hydrostatic {
     pub layer_pressure: Vec<f64>,
     /// Layer-mean raw particle pressure (Pa).
     pub layer_raw_pressure: Vec<f64>,
+    /// Layer-mean smoothed vertical normal stress `p − τ_zz` (Pa; the pressure with `viscous`).
+    pub layer_vertical_stress: Vec<f64>,
     /// Reference `ρ g z` at each layer's centre (Pa).
     pub layer_reference: Vec<f64>,
     /// Smallest distance of an interior particle above the bottom wall plane (m).
@@ -108,14 +110,17 @@ pub fn run_hydrostatic(
     let area = (n as f64 * dx).powi(2);
     let m = a.mass();
     let smooth = a.smoothed_pressure();
+    let vertical = a.smoothed_vertical_stress();
     let (mut layer_pressure, mut layer_raw_pressure, mut layer_reference) =
         (Vec::new(), Vec::new(), Vec::new());
+    let mut layer_vertical_stress = Vec::new();
     for k in 1..=n {
         // Interior ids are z-major from the bottom: layer k from the top is block layer n − k.
         let ids = (n - k) * per_layer..(n - k + 1) * per_layer;
         let mean = |f: &dyn Fn(usize) -> f64| ids.clone().map(f).sum::<f64>() / per_layer as f64;
         layer_pressure.push(mean(&|i| smooth[i]));
         layer_raw_pressure.push(mean(&|i| a.pressures()[i]));
+        layer_vertical_stress.push(mean(&|i| vertical[i]));
         layer_reference.push(m * g * per_layer as f64 * (k as f64 - 0.5) / area);
     }
     let n_int = a.n_interior();
@@ -151,6 +156,7 @@ pub fn run_hydrostatic(
     Ok(Hydrostatic {
         layer_pressure,
         layer_raw_pressure,
+        layer_vertical_stress,
         layer_reference,
         min_height,
         ke_density,
@@ -162,79 +168,106 @@ pub fn run_hydrostatic(
     })
 }
 
-/// Settling and creep times (s) of the quick and full hydrostatic checks (the quick form has no
-/// creep window).
-pub fn hydrostatic_times(quick: bool) -> (f64, f64) {
-    if quick {
-        (0.3, 0.0)
-    } else {
-        (0.3, 2.0)
+/// Settling and creep times (s) of the hydrostatic checks: the thesis's (viscous) model settles
+/// 0.3 s (quick: no creep window, full: 2 s); the [`elastic_model`] settles 1 s (its
+/// undamped elastic waves decay by the artificial viscosity only: KE density 7e-6 J/m³ at
+/// 0.8 s, 7e-7 at 1 s) and creeps 0.5 s (quick) or 2 s (full).
+pub fn hydrostatic_times(quick: bool, elastic: bool) -> (f64, f64) {
+    match (elastic, quick) {
+        (false, true) => (0.3, 0.0),
+        (false, false) => (0.3, 2.0),
+        (true, true) => (1.0, 0.5),
+        (true, false) => (1.0, 2.0),
     }
 }
 
-/// The check lines of the hydrostatic layer.
+/// Largest relative deviation from `reference` over the layers below the first (the
+/// free-surface layer).
+fn worst_below_first(values: &[f64], reference: &[f64]) -> f64 {
+    values
+        .iter()
+        .zip(reference)
+        .skip(1)
+        .map(|(p, r)| ((p - r) / r).abs())
+        .fold(0.0, f64::max)
+}
+
+/// The check lines of the hydrostatic layer (checks 1 and 6): with the thesis's model
+/// (`viscous`) the pressure against `ρ g z`; with the [`elastic_model`] the vertical normal stress
+/// `p − τ_zz` (the pressure is not `ρ g z` in an elastic layer at rest: the horizontal stress
+/// differs from the vertical one, see [`crate::sub_yield`]; the vertical stress is `ρ g z` by
+/// equilibrium alone). Both with the boundary, rest and creep lines.
 pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
-    let (settle, creep) = hydrostatic_times(quick);
-    match run_hydrostatic(10, settle, creep, |_| {}) {
-        Ok(h) => {
-            let worst = h
-                .layer_pressure
-                .iter()
-                .zip(&h.layer_reference)
-                .skip(1)
-                .map(|(p, r)| ((p - r) / r).abs())
-                .fold(0.0, f64::max);
-            let w = h.settle_wall_s;
-            let mut v = vec![
-                CheckLine::new(
-                    "sph_hydrostatic_pressure",
+    let mut out = Vec::new();
+    for elastic in [false, true] {
+        let (settle, creep) = hydrostatic_times(quick, elastic);
+        let sfx = if elastic { "_elastic" } else { "" };
+        let tweak = |p: &mut SphGranularParams| {
+            if elastic {
+                elastic_model(p)
+            }
+        };
+        match run_hydrostatic(10, settle, creep, tweak) {
+            Ok(h) => {
+                let w = h.settle_wall_s;
+                let (name, values) = if elastic {
+                    (
+                        "sph_hydrostatic_vertical_stress_elastic",
+                        &h.layer_vertical_stress,
+                    )
+                } else {
+                    ("sph_hydrostatic_pressure", &h.layer_pressure)
+                };
+                let worst = worst_below_first(values, &h.layer_reference);
+                out.push(CheckLine::new(
+                    name,
                     worst,
                     0.0,
                     0.02,
                     ErrorKind::Absolute,
                     w,
-                ),
-                CheckLine::new(
-                    "sph_hydrostatic_min_height",
+                ));
+                out.push(CheckLine::new(
+                    &format!("sph_hydrostatic_min_height{sfx}"),
                     h.min_height,
                     0.0,
                     0.0,
                     ErrorKind::AtLeast,
                     w,
-                ),
-                CheckLine::new(
-                    "sph_hydrostatic_rest_ke_density",
+                ));
+                out.push(CheckLine::new(
+                    &format!("sph_hydrostatic_rest_ke_density{sfx}"),
                     h.ke_density,
                     1e-5,
                     0.0,
                     ErrorKind::AtMost,
                     w,
-                ),
-            ];
-            if creep > 0.0 {
-                v.push(CheckLine::new(
-                    "sph_static_layer_creep_2s",
-                    h.creep,
-                    0.1 * h.dx,
+                ));
+                if creep > 0.0 {
+                    out.push(CheckLine::new(
+                        &format!("sph_static_layer_creep_{creep}s{sfx}"),
+                        h.creep,
+                        0.1 * h.dx,
+                        0.0,
+                        ErrorKind::AtMost,
+                        h.creep_wall_s,
+                    ));
+                }
+            }
+            Err(e) => {
+                tracing::error!("hydrostatic run{sfx} failed: {e}");
+                out.push(CheckLine::new(
+                    &format!("sph_hydrostatic_min_height{sfx}"),
+                    f64::NAN,
                     0.0,
-                    ErrorKind::AtMost,
-                    h.creep_wall_s,
+                    0.0,
+                    ErrorKind::AtLeast,
+                    0.0,
                 ));
             }
-            v
-        }
-        Err(e) => {
-            tracing::error!("hydrostatic run failed: {e}");
-            vec![CheckLine::new(
-                "sph_hydrostatic_pressure",
-                f64::NAN,
-                0.0,
-                0.02,
-                ErrorKind::Absolute,
-                0.0,
-            )]
         }
     }
+    out
 }
 
 /// Result of [`run_incline_creep`].
@@ -359,21 +392,135 @@ pub fn repose_params(phi_deg: f64, dilation: bool) -> SphGranularParams {
     p
 }
 
-/// Runs the slab for `t_end` s; the fitted angle (degrees), the kinetic energy density at the
-/// end and the wall time.
-pub fn run_repose(phi_deg: f64, dilation: bool, t_end: f64) -> Result<(f64, f64, f64), String> {
+/// The outcome of [`run_repose`].
+#[derive(Clone, Copy, Debug)]
+pub struct Repose {
+    /// Fitted surface angle (degrees).
+    pub angle: f64,
+    /// Kinetic energy density at the end (J/m³).
+    pub ke_density: f64,
+    /// Simulated time at the end (s): the first 0.01 s window end after 0.2 s at which the
+    /// rest criterion holds, or `t_max`.
+    pub t_end: f64,
+    pub wall_s: f64,
+}
+
+/// Runs the slab (with `tweak` applied to [`repose_params`]) in 0.01 s windows until it is at
+/// rest (kinetic energy density below `rest_ke_density`, checked from 0.2 s on) or `t_max`;
+/// then fits the surface angle.
+pub fn run_repose(
+    phi_deg: f64,
+    dilation: bool,
+    t_max: f64,
+    tweak: impl Fn(&mut SphGranularParams),
+) -> Result<Repose, String> {
     let t0 = Instant::now();
-    let mut a = SphGranular::new(repose_params(phi_deg, dilation)).map_err(|e| e.to_string())?;
-    let windows = (t_end / 0.01).ceil() as usize;
+    let mut p = repose_params(phi_deg, dilation);
+    tweak(&mut p);
+    let rest = p.rest_ke_density;
+    let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
+    let windows = (t_max / 0.01).ceil() as usize;
+    let mut t_end = t_max;
     for w in 1..=windows {
-        a.run_to(Time::from_secs(t_end * w as f64 / windows as f64))
-            .map_err(|e| e.to_string())?;
+        let t = t_max * w as f64 / windows as f64;
+        a.run_to(Time::from_secs(t)).map_err(|e| e.to_string())?;
+        if t >= 0.2 && a.ke_density() < rest {
+            t_end = t;
+            break;
+        }
     }
     let n = a.n_interior();
     let (angle, _) =
         crate::diagnostics::repose_angle(&a.positions()[..n], 0, 2, 0.0, 0.25, 0.02, 0.005)
             .ok_or("no surface to fit")?;
-    Ok((angle, a.ke_density(), t0.elapsed().as_secs_f64()))
+    Ok(Repose {
+        angle,
+        ke_density: a.ke_density(),
+        t_end,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The model the rest checks (2, 6) run: the elastic sub-yield option with Monaghan artificial
+/// viscosity α = [`RESTING_ALPHA`] (see [`crate::sub_yield`]; measured on the settled layer:
+/// with α = 0 the lattice breaks up while settling, with α = 0.5 a mode grows within the 2 s
+/// window, 0.81 Δx; with α = 1 the layer creeps 0.014 Δx).
+pub fn elastic_model(p: &mut SphGranularParams) {
+    p.sub_yield = crate::params::SubYield::Elastic;
+    p.artificial_viscosity = RESTING_ALPHA;
+}
+
+/// α of the artificial viscosity of [`elastic_model`].
+pub const RESTING_ALPHA: f64 = 1.0;
+
+/// Check lines of the angle of repose (check 2) at the friction angles `phis`, with β
+/// (`|θ − φ| ≤ 2°`) and without (`φ − 5° ≤ θ ≤ φ`), each run to rest (at most 4 s), with the
+/// [`elastic_model`]; plus the kinetic energy density at the end against the rest criterion.
+pub fn repose_checks(phis: &[f64], with_beta: &[bool]) -> Vec<CheckLine> {
+    let mut out = Vec::new();
+    for &phi in phis {
+        for &beta in with_beta {
+            let tag = format!("phi{phi}_{}", if beta { "beta" } else { "nobeta" });
+            match run_repose(phi, beta, 4.0, elastic_model) {
+                Ok(r) => {
+                    tracing::info!(
+                        "sph_repose {tag}: θ = {:.2}° at t = {:.2} s, KE density {:.2e}, {:.0} s",
+                        r.angle,
+                        r.t_end,
+                        r.ke_density,
+                        r.wall_s
+                    );
+                    if beta {
+                        out.push(CheckLine::new(
+                            &format!("sph_repose_angle_{tag}"),
+                            r.angle,
+                            phi,
+                            2.0,
+                            ErrorKind::Absolute,
+                            r.wall_s,
+                        ));
+                    } else {
+                        out.push(CheckLine::new(
+                            &format!("sph_repose_angle_{tag}_at_most_phi"),
+                            r.angle,
+                            phi,
+                            0.0,
+                            ErrorKind::AtMost,
+                            r.wall_s,
+                        ));
+                        out.push(CheckLine::new(
+                            &format!("sph_repose_angle_{tag}_at_least_phi_minus_5"),
+                            r.angle,
+                            phi - 5.0,
+                            0.0,
+                            ErrorKind::AtLeast,
+                            r.wall_s,
+                        ));
+                    }
+                    out.push(CheckLine::new(
+                        &format!("sph_repose_rest_ke_density_{tag}"),
+                        r.ke_density,
+                        1e-5,
+                        0.0,
+                        ErrorKind::AtMost,
+                        r.wall_s,
+                    ));
+                }
+                Err(e) => {
+                    tracing::error!("repose run {tag} failed: {e}");
+                    out.push(CheckLine::new(
+                        &format!("sph_repose_angle_{tag}"),
+                        f64::NAN,
+                        phi,
+                        2.0,
+                        ErrorKind::Absolute,
+                        0.0,
+                    ));
+                }
+            }
+        }
+    }
+    out
 }
 
 /// All validation checks; `quick` fits the test budget (hydrostatics and the sub-yield creep);
@@ -389,27 +536,7 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         ));
         out.extend(crate::collapse::stiffness_checks(1.0));
         out.extend(crate::collapse::scaling_checks(1.5));
-        match run_repose(30.0, true, 1.5) {
-            Ok((angle, ke, wall)) => {
-                out.push(CheckLine::new(
-                    "sph_repose_angle_phi30_beta",
-                    angle,
-                    30.0,
-                    2.0,
-                    ErrorKind::Absolute,
-                    wall,
-                ));
-                out.push(CheckLine::new(
-                    "sph_repose_rest_ke_density",
-                    ke,
-                    1e-5,
-                    0.0,
-                    ErrorKind::AtMost,
-                    wall,
-                ));
-            }
-            Err(e) => tracing::error!("repose run failed: {e}"),
-        }
+        out.extend(repose_checks(&[20.0, 25.0, 30.0, 35.0], &[true, false]));
     }
     out
 }
@@ -445,14 +572,38 @@ mod tests {
     }
 
     #[test]
-    fn no_interior_particle_crosses_the_boundary() {
-        let c = line("sph_hydrostatic_min_height");
+    #[ignore = "fails (the same odd-even layer mode, see the module docs): with the elastic sub-yield model the settled layer's smoothed vertical stress deviates from ρgz by up to 0.39 (bottom layer)"]
+    fn elastic_vertical_stress_matches_rho_g_z() {
+        let c = line("sph_hydrostatic_vertical_stress_elastic");
         assert!(c.pass, "{c}");
     }
 
     #[test]
+    fn no_interior_particle_crosses_the_boundary() {
+        for name in [
+            "sph_hydrostatic_min_height",
+            "sph_hydrostatic_min_height_elastic",
+        ] {
+            let c = line(name);
+            assert!(c.pass, "{c}");
+        }
+    }
+
+    #[test]
     fn settled_layer_reaches_the_rest_criterion() {
-        let c = line("sph_hydrostatic_rest_ke_density");
+        for name in [
+            "sph_hydrostatic_rest_ke_density",
+            "sph_hydrostatic_rest_ke_density_elastic",
+        ] {
+            let c = line(name);
+            assert!(c.pass, "{c}");
+        }
+    }
+
+    #[test]
+    fn elastic_settled_layer_does_not_creep() {
+        // Check 6, quick: 0.5 s after settling (the full 2 s in `validate sph`).
+        let c = line("sph_static_layer_creep_0.5s_elastic");
         assert!(c.pass, "{c}");
     }
 
@@ -487,19 +638,16 @@ mod creep {
 #[cfg(test)]
 mod repose {
     #[test]
-    #[ignore = "fails and is slow (34 min on a shared core): at t = 1.5 s the slab is not yet at rest (KE density 13.3 J/m³ > 1e-5); fitted angle 25.45° against φ = 30° ± 2°; needs a run to rest"]
-    fn repose_angle_matches_friction_angle_with_beta() {
-        let (angle, ke, wall) = super::run_repose(30.0, true, 1.5).expect("run");
-        let c = grainflow_runtime::CheckLine::new(
-            "sph_repose_angle_phi30_beta",
-            angle,
-            30.0,
-            2.0,
-            grainflow_runtime::ErrorKind::Absolute,
-            wall,
-        );
-        eprintln!("{c} ke_density={ke:.3e}");
-        assert!(c.pass, "{c}");
+    #[ignore = "diagnostic: SPH_PHI, SPH_BETA=0/1"]
+    fn explore_repose() {
+        let phi: f64 = std::env::var("SPH_PHI")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(30.0);
+        let beta = std::env::var("SPH_BETA").map_or(true, |b| b != "0");
+        for c in super::repose_checks(&[phi], &[beta]) {
+            eprintln!("{c}");
+        }
     }
 }
 
@@ -524,6 +672,23 @@ mod explore {
     }
     #[test]
     #[ignore = "diagnostic"]
+    fn explore_hydrostatic_creep() {
+        let env = |k: &str| std::env::var(k).ok().and_then(|t| t.parse::<f64>().ok());
+        let settle = env("SPH_SETTLE").unwrap_or(0.3);
+        let creep = env("SPH_CREEP").unwrap_or(2.0);
+        let h = run_hydrostatic(10, settle, creep, |p| {
+            if let Some(v) = env("SPH_AV") {
+                p.artificial_viscosity = v;
+            }
+            if std::env::var("SPH_ELASTIC").is_ok() {
+                p.sub_yield = crate::params::SubYield::Elastic;
+            }
+        })
+        .unwrap();
+        eprintln!("{h:?}");
+    }
+    #[test]
+    #[ignore = "diagnostic"]
     fn explore_settling() {
         let nz: usize = std::env::var("SPH_NZ")
             .ok()
@@ -544,6 +709,12 @@ mod explore {
         }
         if let Ok(f) = std::env::var("SPH_BF") {
             p.boundary_rho0_factor = f.parse().unwrap();
+        }
+        if let Ok(f) = std::env::var("SPH_AV") {
+            p.artificial_viscosity = f.parse().unwrap();
+        }
+        if std::env::var("SPH_ELASTIC").is_ok() {
+            p.sub_yield = crate::params::SubYield::Elastic;
         }
         let mut a = SphGranular::new(p).unwrap();
         let tend: f64 = std::env::var("SPH_T")
@@ -575,7 +746,15 @@ mod explore {
                         .clone()
                         .map(|i| a.velocities()[i][2].abs())
                         .fold(0.0, f64::max);
-                    eprintln!("layer {k} vh {vh:.2e} vz {vz:.2e}");
+                    let szz = ids
+                        .clone()
+                        .map(|i| a.pressures()[i] - a.deviatoric_stress()[i][2])
+                        .sum::<f64>()
+                        / 100.0;
+                    eprintln!(
+                        "layer {k} vh {vh:.2e} vz {vz:.2e} -szz {szz:.1} ({:+.3})",
+                        szz / r - 1.0
+                    );
                     eprintln!(
                         "layer {k} raw {raw:.1} ({:+.3}) smooth {sm:.1} ({:+.3}) z {zm:.6} zstd {zs:.2e} prange {pr:.2e} rho {rho:.3}",
                         raw / r - 1.0,

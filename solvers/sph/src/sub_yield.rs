@@ -1,0 +1,139 @@
+//! The elastic sub-yield option (`sub_yield: elastic`), a departure from the thesis's
+//! rigid-viscoplastic law made selectable next to it.
+//!
+//! ## Why (a decision)
+//!
+//! Eq. (5.3) gives every moving particle the full yield stress `(μp + c) D/‖D‖`; below yield
+//! the stress is indeterminate. The thesis's law must be regularised at `‖D‖ → 0`
+//! ([`crate::hurley2015_friction`]: a Newtonian fluid of viscosity `(μp + c)/D_min` below
+//! `D_min`), so a slope below its friction angle creeps at `D_min τ/(μp + c)` and never reaches
+//! the rest criterion of ch. 5.4.1, and the viscous step `ρ h² D_min/(μp + c)` is what limits a
+//! resting bed. With an elastic deviatoric stress below yield a pile can carry its shear stress
+//! without moving, and there is no viscosity, hence no viscous step (the step is the sound
+//! condition with the P-wave speed). Above yield the stress magnitude is the thesis's eq. (5.4)
+//! `‖τ‖ = μp + c` with μ of eq. (5.7) (β of eq. 5.8 included), so flowing material follows the
+//! same yield criterion (its direction follows the elastic trial stress rather than `D`: the
+//! classical elastic–perfectly-plastic return, as in Bui et al. 2008 for SPH soils).
+//!
+//! ## The model
+//!
+//! - Deviatoric stress `τ` per particle, rate form with the Jaumann (co-rotational) rate:
+//!   `τ̇ = G D' + W τ − τ W`, `W = ½(L − Lᵀ)`, `D' = D − ⅓ tr(D) I` (the thesis's `D = L + Lᵀ`,
+//!   twice the strain rate, so `G D'` is the usual `2G ε̇'`), integrated over each step with the
+//!   velocity gradient of Algorithm 1 step 3(c), which is evaluated at `v^{n+1/2}`, the mean
+//!   velocity over the step.
+//! - Shear modulus `G = 3K(1 − 2ν)/(2(1 + ν))` with `K` the bulk modulus of eq. (5.6) at the
+//!   jammed density `max(ρ, ρ0)` and ν = `poisson_ratio` (default 0.3, a choice for sand).
+//! - Return to the yield surface after each update: `τ ← τ min(1, (μp + c)/‖τ‖)`, with the
+//!   thesis's norm `‖τ‖ = (½ τ:τ)^½` of eq. (5.4). With `p = 0` and `c = 0` (loose material) the
+//!   stress is zero, as in eq. (5.3).
+//! - The pressure stays eq. (5.5)'s `p`: `σ = −p I + τ`. Unlike eq. (5.3), whose `D` carries a
+//!   trace (a bulk viscosity `(μp + c)/‖D‖`), `τ` is traceless; volumetric motion is damped only
+//!   by the artificial viscosity if it is on.
+//! - Interior–boundary pairs with `basal_friction` use `τ` capped at `μ_b p + c` instead.
+
+use crate::kinematics::{Mat, Sym};
+
+/// `G = 3K(1 − 2ν)/(2(1 + ν))`.
+#[inline]
+pub fn shear_modulus(bulk: f64, nu: f64) -> f64 {
+    1.5 * bulk * (1.0 - 2.0 * nu) / (1.0 + nu)
+}
+
+/// `‖τ‖ = (½ τ:τ)^½` (eq. 5.4's norm; also [`crate::kinematics::norm`]).
+#[inline]
+pub fn stress_norm(t: &Sym) -> f64 {
+    crate::kinematics::norm(t)
+}
+
+/// One Jaumann-rate elastic update `τ + Δt (G D' + W τ − τ W)` from the velocity gradient `l`.
+pub fn elastic_update(tau: &Sym, l: &Mat, g: f64, dt: f64) -> Sym {
+    let d = crate::kinematics::strain_rate(l);
+    let tr3 = (d[0] + d[1] + d[2]) / 3.0;
+    // W = ½(L − Lᵀ): w01, w02, w12.
+    let w01 = 0.5 * (l[0][1] - l[1][0]);
+    let w02 = 0.5 * (l[0][2] - l[2][0]);
+    let w12 = 0.5 * (l[1][2] - l[2][1]);
+    let w = [[0.0, w01, w02], [-w01, 0.0, w12], [-w02, -w12, 0.0]];
+    let t = [
+        [tau[0], tau[3], tau[4]],
+        [tau[3], tau[1], tau[5]],
+        [tau[4], tau[5], tau[2]],
+    ];
+    // (W τ − τ W)_ij = Σ_k W_ik τ_kj − τ_ik W_kj (symmetric since W is skew).
+    let rot =
+        |i: usize, j: usize| -> f64 { (0..3).map(|k| w[i][k] * t[k][j] - t[i][k] * w[k][j]).sum() };
+    [
+        tau[0] + dt * (g * (d[0] - tr3) + rot(0, 0)),
+        tau[1] + dt * (g * (d[1] - tr3) + rot(1, 1)),
+        tau[2] + dt * (g * (d[2] - tr3) + rot(2, 2)),
+        tau[3] + dt * (g * d[3] + rot(0, 1)),
+        tau[4] + dt * (g * d[4] + rot(0, 2)),
+        tau[5] + dt * (g * d[5] + rot(1, 2)),
+    ]
+}
+
+/// `τ min(1, yield/‖τ‖)`; zero when `yield ≤ 0`.
+#[inline]
+pub fn cap(tau: &Sym, yield_stress: f64) -> Sym {
+    if yield_stress <= 0.0 {
+        return [0.0; 6];
+    }
+    let n = stress_norm(tau);
+    if n > yield_stress {
+        let s = yield_stress / n;
+        tau.map(|x| x * s)
+    } else {
+        *tau
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn simple_shear_loads_elastically_then_yields_at_mu_p() {
+        // v_x = γ̇ z: D_xz = γ̇, so τ_xz grows at G γ̇ (the thesis's D is 2ε̇: 2G ε̇_xz), the
+        // normal components stay zero to first order; capped at ‖τ‖ = |τ_xz| = μp.
+        let (g, gd, dt) = (1e6, 2.0, 1e-6);
+        let mut l = [[0.0; 3]; 3];
+        l[0][2] = gd;
+        let mut tau = [0.0; 6];
+        for _ in 0..100 {
+            tau = cap(&elastic_update(&tau, &l, g, dt), 1e9);
+        }
+        assert!(
+            (tau[4] - g * gd * 100.0 * dt).abs() < 1e-6 * tau[4],
+            "{tau:?}"
+        );
+        // Jaumann rotation: W_xz = γ̇/2 turns τ_xz into normal stresses at second order.
+        assert!(tau[0].abs() < 1e-3 * tau[4] && (tau[0] + tau[2]).abs() < 1e-12 * tau[4]);
+        let y = 50.0;
+        let t2 = cap(&tau, y);
+        assert!((stress_norm(&t2) - y).abs() < 1e-12 * y);
+        assert_eq!(cap(&tau, 0.0), [0.0; 6]);
+        // ν = 0.5 is incompressible: G = 0; ν = 0 gives G = 1.5 K.
+        assert_eq!(shear_modulus(2.0, 0.5), 0.0);
+        assert!((shear_modulus(2.0, 0.0) - 3.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn rigid_rotation_rotates_the_stress_without_changing_its_norm() {
+        // L skew (rigid rotation about y at ω): D = 0, τ only rotates, its components at 2ω.
+        // Forward Euler of that rotation grows the norm by (1 + (2ωΔt)²)^½ per step exactly.
+        let w = 1.0;
+        let mut l = [[0.0; 3]; 3];
+        l[0][2] = w;
+        l[2][0] = -w;
+        let mut tau = [100.0, 0.0, -100.0, 0.0, 0.0, 0.0];
+        let n0 = stress_norm(&tau);
+        for _ in 0..1000 {
+            tau = elastic_update(&tau, &l, 1e6, 1e-3);
+        }
+        let grow = (1.0 + 4e-6f64).powf(500.0);
+        assert!((stress_norm(&tau) / n0 - grow).abs() < 1e-12, "{tau:?}");
+        // Turned by 1 rad: τ_xx = 100 cos 2θ.
+        assert!((tau[0] - 100.0 * 2f64.cos()).abs() < 1.0, "{tau:?}");
+    }
+}
