@@ -6,10 +6,12 @@
 # φ = 20° to 40°), c = 0, κ = 1e5 Pa, Δx = 1 cm. The thesis's slab is 6 cm deep, periodic;
 # here 8 cm (a periodic axis spans at least 8 Δx).
 #
-# Slow: 26,000 particles for several seconds of flow. With the regularisation D_min of
-# ‖D‖ (strain_rate_floor, 1 1/s) a slope below φ creeps at D_min τ/(μp) instead of resting (see
-# `grainflow validate sph`, sph_sub_yield_creep_rate), so the run may end at end_time, not at
-# rest. `grainflow validate sph` runs a smaller slab (30 × 20 cm).
+# Slow: 26,000 particles for several seconds of flow. Model: the elastic sub-yield option with
+# artificial viscosity α = 1 (solvers/sph/src/sub_yield.rs), so the pile can rest below its
+# friction angle; `sub_yield: viscous, artificial_viscosity: 0` is the thesis's regularised law,
+# whose slopes creep at D_min τ/(μp) instead of resting (`grainflow validate sph`,
+# sph_sub_yield_creep_rate) and never meet the rest criterion. `grainflow validate sph` runs a
+# smaller slab (30 × 20 cm).
 name: sph_angle_of_repose
 schedule:
   end_time: 10.0         # s
@@ -30,6 +32,8 @@ actors:
       mu_l: 0.5774                     # tan 30°
       basal_friction: 0.5774
       dilation: true
+      sub_yield: elastic
+      artificial_viscosity: 1.0
       orifice: { face: z_lo, lo: [0.55, 0.0, 0.0], hi: [0.6, 0.08, 0.0] }   # m
 # No `checks:` block: the embedded-scene test runs every scene with checks to its end, and
 # this one takes minutes; its checks are in `grainflow validate sph`.

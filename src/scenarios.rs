@@ -58,6 +58,14 @@ pub const SCENES: &[(&str, &str)] = &[
         include_str!("../scenarios/sph_column_collapse.yaml"),
     ),
     (
+        "sph_column_collapse_glass",
+        include_str!("../scenarios/sph_column_collapse_glass.yaml"),
+    ),
+    (
+        "sph_collapse_incline",
+        include_str!("../scenarios/sph_collapse_incline.yaml"),
+    ),
+    (
         "gem_impact_2d",
         include_str!("../scenarios/gem_impact_2d.yaml"),
     ),

@@ -174,6 +174,97 @@ pub fn scaling_checks(t_end: f64) -> Vec<CheckLine> {
     out
 }
 
+/// Table 5.6 (ch. 5.4.4): glass beads, a column 20 cm (x) × 14 cm (z) × 10 cm (y) behind a gate
+/// at x = 20 cm on a plane inclined at `theta_deg` (gravity tilted from t = 0), settled for
+/// [`INCLINE_SETTLE`] s, then the gate is lifted at 2 m/s; periodic across (y) or between
+/// sidewalls; β on or off; with the [`crate::validation::elastic_model`] so it comes to rest.
+/// Floor 1.2 m long.
+pub fn incline_params(theta_deg: f64, sidewalls: bool, beta: bool) -> SphGranularParams {
+    let mut p = SphGranularParams::new(0.01, [1.2, 0.1, 0.3], [0.2, 0.1, 0.14]);
+    p.periodic = [false, !sidewalls, false];
+    p.walls = Some(if sidewalls {
+        vec![
+            "x_lo".into(),
+            "x_hi".into(),
+            "y_lo".into(),
+            "y_hi".into(),
+            "z_lo".into(),
+        ]
+    } else {
+        vec!["x_lo".into(), "x_hi".into(), "z_lo".into()]
+    });
+    p.rho0 = 1550.0;
+    p.mu_l = 0.435;
+    p.basal_friction = Some(0.435);
+    p.dilation = beta;
+    let th = theta_deg.to_radians();
+    p.gravity = [9.81 * th.sin(), 0.0, -9.81 * th.cos()];
+    p.gates = vec![crate::params::Gate {
+        face: "x_hi".into(),
+        position: 0.2,
+        remove_time: None,
+        velocity: Some([0.0, 0.0, 2.0]),
+        start: INCLINE_SETTLE,
+    }];
+    crate::validation::elastic_model(&mut p);
+    p
+}
+
+/// Settling time before the gate is lifted in [`incline_params`] (s).
+pub const INCLINE_SETTLE: f64 = 0.5;
+
+/// Outcome of [`run_incline`]: surface profiles `h(x)` (2 cm bins, top of the highest particle
+/// in each) at the requested times after the lift, the runout (largest x plus Δx/2) at the end.
+#[derive(Clone, Debug)]
+pub struct InclineCollapse {
+    pub profiles: Vec<(f64, Vec<(f64, f64)>)>,
+    pub runout: f64,
+    pub t_end: f64,
+    pub ke_density: f64,
+    pub wall_s: f64,
+}
+
+/// Runs [`incline_params`] until rest (after the last of `times`) or `t_max` after the lift.
+pub fn run_incline(
+    theta_deg: f64,
+    sidewalls: bool,
+    beta: bool,
+    times: &[f64],
+    t_max: f64,
+) -> Result<InclineCollapse, String> {
+    let t0 = Instant::now();
+    let p = incline_params(theta_deg, sidewalls, beta);
+    let (rest, half) = (p.rest_ke_density, 0.5 * p.dx);
+    let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
+    let mut profiles = Vec::new();
+    let mut next = 0;
+    let windows = ((INCLINE_SETTLE + t_max) / 0.01).round() as usize;
+    let mut t_end = t_max;
+    for w in 1..=windows {
+        let t = 0.01 * w as f64;
+        a.run_to(Time::from_secs(t)).map_err(|e| e.to_string())?;
+        let after = t - INCLINE_SETTLE;
+        if next < times.len() && after >= times[next] - 1e-9 {
+            let n = a.n_interior();
+            let prof =
+                crate::diagnostics::surface_profile(&a.positions()[..n], 0, 2, 0.0, 1.2, 60, half);
+            profiles.push((times[next], prof));
+            next += 1;
+        }
+        if next == times.len() && after > 0.1 && a.ke_density() < rest {
+            t_end = after;
+            break;
+        }
+    }
+    Ok(InclineCollapse {
+        profiles,
+        runout: a.max_coordinate(0, 1.0) + half,
+        t_end,
+        ke_density: a.ke_density(),
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -208,6 +299,29 @@ mod slow {
             eprintln!("{c}");
         }
         assert!(lines.iter().all(|c| c.pass));
+    }
+
+    #[test]
+    #[ignore = "check 7, one case (SPH_THETA, SPH_SIDEWALLS=1, SPH_BETA=0): profiles at 0.1, 0.2, 0.4 s after the lift and the runout at rest"]
+    fn explore_incline() {
+        let theta: f64 = std::env::var("SPH_THETA")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(10.0);
+        let side = std::env::var("SPH_SIDEWALLS").is_ok_and(|s| s == "1");
+        let beta = std::env::var("SPH_BETA").map_or(true, |b| b != "0");
+        let r = super::run_incline(theta, side, beta, &[0.1, 0.2, 0.4], 2.5).expect("run");
+        for (t, prof) in &r.profiles {
+            let row: Vec<String> = prof.iter().map(|(x, h)| format!("{x:.2}:{h:.3}")).collect();
+            eprintln!(
+                "theta {theta} side {side} beta {beta} t {t}: {}",
+                row.join(" ")
+            );
+        }
+        eprintln!(
+            "theta {theta} side {side} beta {beta}: runout {:.4} m at t = {:.2} s after the lift, KE density {:.2e}, {:.0} s wall",
+            r.runout, r.t_end, r.ke_density, r.wall_s
+        );
     }
 
     #[test]

@@ -17,6 +17,19 @@
 //! momentum pairwise. For an interior–boundary pair both stresses use `μ_b + β` in place of
 //! eq. (5.7)'s rate part when `basal_friction` is set.
 //!
+//! ## Options beyond the thesis (off by default)
+//!
+//! - `sub_yield: elastic` ([`crate::sub_yield`]): below the yield stress of eq. (5.4) the
+//!   deviatoric stress is elastic (Jaumann rate, `G` from `K` of eq. 5.6 and ν), so piles rest
+//!   and the viscous step disappears; the stress factors of the momentum sum are `τ/ρ²` in
+//!   place of `(μp + c) D/(‖D‖_reg ρ²)`.
+//! - `artificial_viscosity: α`: Monaghan's (1992) `Π_ab` added to `p_a/ρ_a² + p_b/ρ_b²` in
+//!   eq. (5.20) for approaching pairs, with the jammed sound speeds and `v^{n+1/2}` (boundary
+//!   neighbours at the wall velocity); the sound condition of the step becomes
+//!   `cfl h/(c (1 + 0.6 α) + |v|)`. It damps the pairwise (odd-even) motions eq. (5.21) does not
+//!   see; see [`crate::validation`] for what it is needed for.
+//! - `gates`: internal walls that vanish or move (ch. 5.4.3, 5.4.4).
+//!
 //! ## Coupling ports
 //!
 //! - input `force` (optional, `vector_on_particles`, N): an external force `F_a` per interior

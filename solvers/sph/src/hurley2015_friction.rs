@@ -33,6 +33,10 @@
 //! default `D_min = 1 s⁻¹` therefore reproduces the thesis's step at rest, and flowing regions
 //! (`‖D‖ > D_min`) get a longer step. A smaller `D_min` means less creep of a pile below yield
 //! (creep rate `≈ D_min τ/(μp + c)`) and a proportionally shorter step.
+//!
+//! Both costs (creep below yield, the viscous step of a resting bed) are removed by the
+//! selectable elastic sub-yield model of [`crate::sub_yield`] (`sub_yield: elastic`), which keeps
+//! this law's yield stress `μp + c` and drops the regularised viscosity.
 
 use crate::kinematics::{norm, trace, Sym};
 use serde::{Deserialize, Serialize};

@@ -679,11 +679,30 @@ mod scene_files {
                 9 * 10 * 18,
                 None,
             ),
+            (
+                "sph_column_collapse_glass",
+                include_str!("../../../scenarios/sph_column_collapse_glass.yaml"),
+                5 * 10 * 20,
+                None,
+            ),
+            (
+                "sph_collapse_incline",
+                include_str!("../../../scenarios/sph_collapse_incline.yaml"),
+                20 * 10 * 14,
+                None,
+            ),
         ] {
             let p = scene_params(text, name);
             let lay = validate(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
             let n: usize = lay.block_cells.iter().product();
             assert_eq!(n, n_expected, "{name}");
+            if name == "sph_collapse_incline" {
+                // θ = 10°: gravity 9.81 m/s² rotated, to the 5 digits written.
+                let th = 10f64.to_radians();
+                assert!((p.gravity[0] - 9.81 * th.sin()).abs() < 1e-4, "{name}");
+                assert!((p.gravity[2] + 9.81 * th.cos()).abs() < 1e-4, "{name}");
+                assert_eq!(lay.gates.len(), 1, "{name}");
+            }
             if let (Some(th), Some(t)) = (theta, &p.tilt) {
                 // The tilted gravity is 9.81 m/s² rotated by θ, to the 5 digits written.
                 let th = th.to_radians();

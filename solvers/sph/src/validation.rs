@@ -1,28 +1,66 @@
 //! Validation checks of the granular solver (`grainflow validate sph`).
 //!
-//! Hydrostatics and rest (issue 4, checks 1 and 6, quick form): a layer of 10 × 10 × 10
-//! particles (Δx = 1 cm, ρ0 = 1550 kg/m³, κ = 1e5 Pa, μ = 0.5, β off), periodic in x and y, on
-//! three boundary layers with the thesis's boundary ρ0 = 0.97 ρ0, settles under gravity from the
-//! lattice. Then:
+//! Hydrostatics and rest (issue 4, checks 1 and 6): a layer of 10 × 10 × 10 particles
+//! (Δx = 1 cm, ρ0 = 1550 kg/m³, κ = 1e5 Pa, μ = 0.5, β off), periodic in x and y, on three
+//! boundary layers with the thesis's boundary ρ0 = 0.97 ρ0, settles under gravity from the
+//! lattice, once with the thesis's model (`viscous`, 0.3 s) and once with the
+//! [`elastic_model`] (elastic sub-yield stress, artificial viscosity α = 1; 1 s). Then:
 //!
-//! - `sph_hydrostatic_pressure`: the largest relative error, over the layers below the first
-//!   (free-surface) layer, of the layer-mean pressure against `ρ g z`. The reference of layer `k`
-//!   (from the top) is the weight per unit area above its centre, `m g N_layer (k − ½)/A`. The
-//!   pressure is the SPH field at the particles, i.e. the Shepard-normalised interpolant (5.15) of
-//!   the particle pressures ([`SphGranular::smoothed_pressure`]); the raw particle values carry
-//!   an odd-even layer mode that the symmetric gradient (5.20) cannot see on a lattice. Tol 2 %.
-//! - `sph_hydrostatic_min_height`: the lowest interior particle stays above the wall plane.
-//! - `sph_hydrostatic_rest_ke_density`: kinetic energy density at the end of settling below the
-//!   rest criterion 1e-5 J/m³ of ch. 5.4.1.
-//! - `sph_static_layer_creep`: the largest displacement of an interior particle over a further
-//!   `creep_time` of simulated time after settling, against 0.1 Δx (check 6 for a flat pile).
+//! - `sph_hydrostatic_pressure` (thesis model): the largest relative error, over the layers
+//!   below the first (free-surface) layer, of the layer-mean pressure against `ρ g z`. The
+//!   reference of layer `k` (from the top) is the weight per unit area above its centre,
+//!   `m g N_layer (k − ½)/A`. The pressure is the SPH field at the particles, i.e. the
+//!   Shepard-normalised interpolant (5.15) of the particle pressures
+//!   ([`SphGranular::smoothed_pressure`]); the raw particle values carry an odd-even layer mode
+//!   that the symmetric gradient (5.20) cannot see on a lattice. Tol 2 %.
+//!   `sph_hydrostatic_vertical_stress_elastic`: the same for the vertical normal stress
+//!   `p − τ_zz` of the elastic model (its pressure is the mean stress, not the vertical one).
+//! - `sph_hydrostatic_min_height[_elastic]`: the lowest interior particle stays above the wall
+//!   plane.
+//! - `sph_hydrostatic_rest_ke_density[_elastic]`: kinetic energy density at the end of settling
+//!   below the rest criterion 1e-5 J/m³ of ch. 5.4.1.
+//! - `sph_static_layer_creep_{T}s[_elastic]`: the largest displacement of an interior particle
+//!   over a further `T` of simulated time after settling, against 0.1 Δx (check 6 for a flat
+//!   pile; quick: elastic 0.5 s; full: both models 2 s).
 //!
-//! The runs use the default `D_min = 1 s⁻¹`. At rest the deviatoric stress `(μp + c) D/‖D‖_reg`
+//! ## Decision: how a pile rests (checks 2 and 6)
+//!
+//! Measured on the settled layer (`explore_settling`, `explore_hydrostatic_creep`):
+//!
+//! | model | settled lattice | creep over 2 s after settling |
+//! |---|---|---|
+//! | thesis (viscous, D_min = 1) | a 2nd-layer mode grows at 58 s⁻¹ from ~0.45 s | 1.45 Δx |
+//! | + Monaghan artificial stress ε = 0.1 (Monaghan 2000, the thesis's ref. 138, applied to the compressive p) | unstable from 0.45 s, as without | — |
+//! | elastic sub-yield, no artificial viscosity | lattice breaks up while settling (KE density 0.9 J/m³ at 1 s) | — |
+//! | elastic + α = 0.5 | settles (7e-7 J/m³ at 1 s) | 0.81 Δx (a mode grows) |
+//! | elastic + α = 1 | settles (7.2e-7 J/m³ at 1 s) | **0.014 Δx** |
+//!
+//! The cubic lattice under a positive pressure is not a stable SPH equilibrium with the cubic
+//! spline at h = 1.2 Δx (the gas actor found the same, `gas/`): the 2nd-layer mode is one the
+//! central differences of eq. (5.21) do not see, so the rate-dependent friction cannot resist
+//! it; a pairwise dissipation (Monaghan's artificial viscosity, which sees `v_ab · r_ab` of each
+//! pair) can, once the material has an elastic shear stiffness. The rest checks therefore run
+//! the [`elastic_model`]: the thesis's eq. (5.4) yield stress above yield, an elastic deviatoric
+//! stress below it (see [`crate::sub_yield`], which also removes the viscous step), and α = 1.
+//! The thesis's model stays the actor's default and is still checked where it can be.
+//!
+//! ## What still fails (check 1), measured
+//!
+//! Neither model meets 2 %: the layer values alternate from layer to layer (below). The
+//! elastic model's settled layer (α = 1) has raw vertical stresses +15 %, +4 %, −2 %, +8 %,
+//! −5 %, +13 %, −12 %, +24 %, −26 % about ρ g z (layers 2 to 10), so the odd-even mode is not a
+//! property of the viscous law; with the boundary at `boundary_rho0_factor = 1` the pattern
+//! shrinks to ±6 % but the elastic layer then does not settle (KE density rising to 7e-3 J/m³ at
+//! 1 s). The likely cure is a boundary whose pressure is extrapolated from the interior
+//! (Adami et al. 2012) instead of the thesis's reduced boundary ρ0 — not tried.
+//!
+//! The thesis-model runs use the default `D_min = 1 s⁻¹`. At rest the deviatoric stress `(μp + c) D/‖D‖_reg`
 //! vanishes whatever `D_min`, so the settled pressures do not depend on it (measured: layer
 //! pressures with D_min = 1 and 5 s⁻¹ agree within 0.5 %), but the settling does: with 5 s⁻¹ the
 //! kinetic energy density is still 2e-4 J/m³ at 0.3 s, with 1 s⁻¹ it is 3e-13 J/m³.
 //!
-//! Why checks 1 and 6 fail in this model (measured, see the ignored tests and `explore`):
+//! Why checks 1 and 6 fail with the thesis's model (measured, see the ignored tests and
+//! `explore`):
 //!
 //! - Odd-even modes. Eq. (5.21) and eq. (5.20) are central differences on a lattice: an
 //!   alternating (layer-by-layer) velocity, displacement or pressure is in the null space of
