@@ -33,16 +33,21 @@
 //! | + Monaghan artificial stress ε = 0.1 (Monaghan 2000, the thesis's ref. 138, applied to the compressive p) | unstable from 0.45 s, as without | — |
 //! | elastic sub-yield, no artificial viscosity | lattice breaks up while settling (KE density 0.9 J/m³ at 1 s) | — |
 //! | elastic + α = 0.5 | settles (7e-7 J/m³ at 1 s) | 0.81 Δx (a mode grows) |
-//! | elastic + α = 1 | settles (7.2e-7 J/m³ at 1 s) | **0.014 Δx** |
+//! | elastic + α = 1 | settles (7.2e-7 J/m³ at 1 s) | **0.014 Δx** (0.5 s: 2.4e-5 Δx) |
+//! | thesis + α = 1 | settles (3.0e-6 J/m³ at 0.3 s) | **0.0046 Δx** (15 min of wall time) |
 //!
 //! The cubic lattice under a positive pressure is not a stable SPH equilibrium with the cubic
 //! spline at h = 1.2 Δx (the gas actor found the same, `gas/`): the 2nd-layer mode is one the
 //! central differences of eq. (5.21) do not see, so the rate-dependent friction cannot resist
 //! it; a pairwise dissipation (Monaghan's artificial viscosity, which sees `v_ab · r_ab` of each
-//! pair) can, once the material has an elastic shear stiffness. The rest checks therefore run
-//! the [`elastic_model`]: the thesis's eq. (5.4) yield stress above yield, an elastic deviatoric
-//! stress below it (see [`crate::sub_yield`], which also removes the viscous step), and α = 1.
-//! The thesis's model stays the actor's default and is still checked where it can be.
+//! pair) can: α = 1 alone keeps the thesis's flat layer at rest. A slope below its friction
+//! angle still creeps with the thesis's regularised law (at `D_min τ/(μp)`, see
+//! [`run_incline_creep`]), so the angle of repose (check 2) needs a sub-yield stress as well.
+//! The rest checks therefore run the [`elastic_model`]: the thesis's eq. (5.4) yield stress
+//! above yield, an elastic deviatoric stress below it (see [`crate::sub_yield`], which also
+//! removes the viscous step, so its 2 s window takes 2 min here, not 15), and α = 1. The thesis's
+//! model stays the actor's default and is still checked where it can be (and with α = 1 in the
+//! full suite).
 //!
 //! ## What still fails (check 1), measured
 //!
@@ -219,6 +224,16 @@ pub fn hydrostatic_times(quick: bool, elastic: bool) -> (f64, f64) {
     }
 }
 
+/// The models of the hydrostatic layer: the thesis's; the thesis's with artificial viscosity
+/// α = [`RESTING_ALPHA`] (full suite only: its viscous step makes the 2 s window take 15 min
+/// here); the [`elastic_model`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum LayerModel {
+    Thesis,
+    ThesisViscosity,
+    Elastic,
+}
+
 /// Largest relative deviation from `reference` over the layers below the first (the
 /// free-surface layer).
 fn worst_below_first(values: &[f64], reference: &[f64]) -> f64 {
@@ -237,28 +252,40 @@ fn worst_below_first(values: &[f64], reference: &[f64]) -> f64 {
 /// equilibrium alone). Both with the boundary, rest and creep lines.
 pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
     let mut out = Vec::new();
-    for elastic in [false, true] {
+    let models: &[LayerModel] = if quick {
+        &[LayerModel::Thesis, LayerModel::Elastic]
+    } else {
+        &[
+            LayerModel::Thesis,
+            LayerModel::ThesisViscosity,
+            LayerModel::Elastic,
+        ]
+    };
+    for &model in models {
+        let elastic = model == LayerModel::Elastic;
         let (settle, creep) = hydrostatic_times(quick, elastic);
-        let sfx = if elastic { "_elastic" } else { "" };
-        let tweak = |p: &mut SphGranularParams| {
-            if elastic {
-                elastic_model(p)
-            }
+        let sfx = match model {
+            LayerModel::Thesis => "",
+            LayerModel::ThesisViscosity => "_artificial_viscosity",
+            LayerModel::Elastic => "_elastic",
+        };
+        let tweak = |p: &mut SphGranularParams| match model {
+            LayerModel::Thesis => {}
+            LayerModel::ThesisViscosity => p.artificial_viscosity = RESTING_ALPHA,
+            LayerModel::Elastic => elastic_model(p),
         };
         match run_hydrostatic(10, settle, creep, tweak) {
             Ok(h) => {
                 let w = h.settle_wall_s;
                 let (name, values) = if elastic {
-                    (
-                        "sph_hydrostatic_vertical_stress_elastic",
-                        &h.layer_vertical_stress,
-                    )
+                    ("sph_hydrostatic_vertical_stress", &h.layer_vertical_stress)
                 } else {
                     ("sph_hydrostatic_pressure", &h.layer_pressure)
                 };
+                let name = format!("{name}{sfx}");
                 let worst = worst_below_first(values, &h.layer_reference);
                 out.push(CheckLine::new(
-                    name,
+                    &name,
                     worst,
                     0.0,
                     0.02,
@@ -610,7 +637,7 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails (the same odd-even layer mode, see the module docs): with the elastic sub-yield model the settled layer's smoothed vertical stress deviates from ρgz by up to 0.39 (bottom layer)"]
+    #[ignore = "fails (the same odd-even layer mode, see the module docs): with the elastic sub-yield model and α = 1 the settled layer's smoothed vertical stress deviates from ρgz by up to 15.9 % (measured 1.587e-1)"]
     fn elastic_vertical_stress_matches_rho_g_z() {
         let c = line("sph_hydrostatic_vertical_stress_elastic");
         assert!(c.pass, "{c}");
@@ -645,15 +672,43 @@ mod tests {
         assert!(c.pass, "{c}");
     }
 
-    #[test]
-    #[ignore = "fails and is slow (~3 min): the settled cubic lattice is unstable, a mode in the 2nd layer under the stress-free surface layer grows from round-off at 58 1/s whatever D_min (1 or 5 1/s), the layer moves from ~0.45 s; measured max displacement over 2 s after settling 1.451e-2 m = 1.45 Δx (reference 0.1 Δx)"]
-    fn settled_layer_does_not_creep_for_2_s() {
-        let lines = hydrostatic_checks(false);
-        let c = lines
+    /// The full hydrostatic suite (three models, 2 s windows), run once.
+    fn full() -> &'static [CheckLine] {
+        static LINES: OnceLock<Vec<CheckLine>> = OnceLock::new();
+        LINES.get_or_init(|| {
+            let l = hydrostatic_checks(false);
+            for c in &l {
+                eprintln!("{c}");
+            }
+            l
+        })
+    }
+
+    fn full_line(name: &str) -> &'static CheckLine {
+        full()
             .iter()
-            .find(|c| c.name == "sph_static_layer_creep_2s")
-            .expect("creep line");
-        eprintln!("{c}");
+            .find(|c| c.name == name)
+            .unwrap_or_else(|| panic!("no check {name}"))
+    }
+
+    #[test]
+    #[ignore = "fails and is slow (the full hydrostatic suite, ~20 min here under load): the settled cubic lattice is unstable, a mode in the 2nd layer under the stress-free surface layer grows from round-off at 58 1/s whatever D_min (1 or 5 1/s), the layer moves from ~0.45 s; measured max displacement over 2 s after settling 1.451e-2 m = 1.45 Δx (reference 0.1 Δx)"]
+    fn settled_layer_does_not_creep_for_2_s() {
+        let c = full_line("sph_static_layer_creep_2s");
+        assert!(c.pass, "{c}");
+    }
+
+    #[test]
+    #[ignore = "slow (the full hydrostatic suite, ~20 min here under load, this model's 2 s window 15 min): the thesis's model with artificial viscosity α = 1; measured 4.604e-5 m = 0.0046 Δx (reference 0.1 Δx)"]
+    fn thesis_layer_with_artificial_viscosity_does_not_creep_for_2_s() {
+        let c = full_line("sph_static_layer_creep_2s_artificial_viscosity");
+        assert!(c.pass, "{c}");
+    }
+
+    #[test]
+    #[ignore = "slow (the full hydrostatic suite, ~20 min here under load, this model 2.5 min): the elastic model over the full 2 s; measured 1.375e-4 m = 0.014 Δx (reference 0.1 Δx)"]
+    fn elastic_layer_does_not_creep_for_2_s() {
+        let c = full_line("sph_static_layer_creep_2s_elastic");
         assert!(c.pass, "{c}");
     }
 }
