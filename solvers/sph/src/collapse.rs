@@ -1,10 +1,10 @@
 //! Granular column collapse (ch. 5.4.3, Table 5.3; issue 4, checks 4 and 5).
 //!
-//! The column of [`crate::bench::column_collapse`] (grit, Δx = 1 cm, β on) released at t = 0
-//! (decision: no containing wall, see `scenarios/sph_column_collapse.yaml`); runout `L` is the
-//! largest x of an interior particle, height `H` the highest interior particle (ch. 5.4.3).
+//! A column of Table 5.3 grit or glass ([`gated_column`]) settles behind a gate that is deleted
+//! at [`COLLAPSE_SETTLE`] (ch. 5.4.3), with the [`crate::validation::elastic_model`] so that the
+//! deposit comes to rest; runout `L` is the largest x of an interior particle, height `H` the
+//! highest interior particle (ch. 5.4.3), both plus Δx/2, taken at rest (or at `t_max`).
 
-use crate::bench::column_collapse;
 use crate::params::SphGranularParams;
 use crate::SphGranular;
 use grainflow_runtime::{CheckLine, ErrorKind, Time};
@@ -22,15 +22,82 @@ pub struct Collapse {
     pub wall_s: f64,
 }
 
-/// Runs `p` to `t_end` s in 0.01 s windows.
-pub fn run_collapse(p: SphGranularParams, t_end: f64) -> Result<Collapse, String> {
+/// Table 5.3 materials.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Material {
+    /// ρ0 = 1404 kg/m³, μ = 0.74, μ_b = 0.335, Δx = 1 cm, L0 = 9 cm.
+    Grit,
+    /// ρ0 = 1450 kg/m³, μ = 0.456, μ_b = 0.263, Δx = 0.5 cm, L0 = 2.5 cm (the thesis's 2.5 cm
+    /// is 5 Δx).
+    Glass,
+}
+
+impl Material {
+    /// `(ρ0, μ, μ_b, Δx, L0 in Δx)`.
+    fn table(self) -> (f64, f64, f64, f64, usize) {
+        match self {
+            Material::Grit => (1404.0, 0.74, 0.335, 0.01, 9),
+            Material::Glass => (1450.0, 0.456, 0.263, 0.005, 5),
+        }
+    }
+
+    /// L0 (m).
+    pub fn l0(self) -> f64 {
+        let t = self.table();
+        t.3 * t.4 as f64
+    }
+}
+
+/// Settling time behind the gate before it is deleted (s).
+pub const COLLAPSE_SETTLE: f64 = 0.3;
+
+/// A column of `material` with aspect ratio `a = H0/L0` (H0 a whole number of Δx), 8 Δx wide
+/// and periodic across, against the left wall of a floor `box_lengths` L0 long, held by a gate
+/// at x = L0 deleted at [`COLLAPSE_SETTLE`]; β on or off; the elastic model.
+pub fn gated_column(
+    material: Material,
+    a: f64,
+    beta: bool,
+    box_lengths: usize,
+) -> SphGranularParams {
+    let (rho0, mu, mu_b, dx, nl) = material.table();
+    let nz = (a * nl as f64).round() as usize;
+    let (l0, w, h0) = (nl as f64 * dx, 8.0 * dx, nz as f64 * dx);
+    let mut p = SphGranularParams::new(
+        dx,
+        [box_lengths as f64 * l0, w, (1.5 * h0 / dx).ceil() * dx],
+        [l0, w, h0],
+    );
+    p.periodic = [false, true, false];
+    p.rho0 = rho0;
+    p.mu_l = mu;
+    p.basal_friction = Some(mu_b);
+    p.dilation = beta;
+    p.gates = vec![crate::params::Gate {
+        face: "x_hi".into(),
+        position: l0,
+        remove_time: Some(COLLAPSE_SETTLE),
+        velocity: None,
+        start: 0.0,
+    }];
+    crate::validation::elastic_model(&mut p);
+    p
+}
+
+/// Runs `p` in 0.01 s windows until it is at rest after [`COLLAPSE_SETTLE`] + 0.1 s (kinetic
+/// energy density below `rest_ke_density`) or `t_max`.
+pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String> {
     let t0 = Instant::now();
     let half = 0.5 * p.dx;
+    let rest = p.rest_ke_density;
     let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
-    let windows = (t_end / 0.01).round() as usize;
+    let windows = (t_max / 0.01).round() as usize;
     for w in 1..=windows {
-        a.run_to(Time::from_secs(0.01 * w as f64))
-            .map_err(|e| e.to_string())?;
+        let t = 0.01 * w as f64;
+        a.run_to(Time::from_secs(t)).map_err(|e| e.to_string())?;
+        if t > COLLAPSE_SETTLE + 0.1 && a.ke_density() < rest {
+            break;
+        }
     }
     Ok(Collapse {
         runout: a.max_coordinate(0, 1.0) + half,
@@ -41,17 +108,17 @@ pub fn run_collapse(p: SphGranularParams, t_end: f64) -> Result<Collapse, String
     })
 }
 
-/// Check 5, stiffness: the grit column of aspect ratio 2 (9 × 8 × 18 particles) with κ = 1e5,
-/// 1e6, 1e7 Pa runs stably with the negotiated step (eq. 5.28 corrected) and its runout and
-/// height at `t_end` differ from κ = 1e5 by less than 5 %.
-pub fn stiffness_checks(t_end: f64) -> Vec<CheckLine> {
+/// Check 5, stiffness: the gated grit column of aspect ratio 2 (9 × 8 × 18 particles) with
+/// κ = 1e5, 1e6, 1e7 Pa runs stably with the negotiated step (eq. 5.28 corrected) and its runout
+/// and height at rest (or `t_max`) differ from κ = 1e5 by less than 5 %.
+pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
     let mut out = Vec::new();
     let mut base: Option<Collapse> = None;
     for kappa in [1e5, 1e6, 1e7] {
-        let mut p = column_collapse(9, 8, 18, 6);
+        let mut p = gated_column(Material::Grit, 2.0, true, 6);
         p.kappa = kappa;
         let tag = format!("sph_collapse_kappa{kappa:.0e}");
-        match run_collapse(p, t_end) {
+        match run_collapse(p, t_max) {
             Ok(c) => {
                 tracing::info!(
                     "{tag}: L {:.4} m, H {:.4} m, KE density {:.3e} J/m³, {} steps, {:.0} s",
@@ -106,69 +173,72 @@ pub fn power_law(a: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     crate::diagnostics::fit_line(&la, &ly).map(|f| (f.intercept.exp(), f.slope))
 }
 
-/// Check 4: grit columns (L0 = 9 cm, 8 cm periodic width) of aspect ratios 2, 3, 4, 6 (> 1.7),
-/// each run `t_end` s; eq. (5.32) fitted: with β, α1 in [0.5, 0.75] and α2 in [0.8, 1.1]
-/// (Balmforth & Kerswell 2005: α1 ≈ 0.6, α2 = 0.9 ± 0.1; thesis Table 5.4); without β reported.
-/// The deposits are taken at `t_end`, not at rest (the regularised law creeps, see
-/// [`crate::validation::run_incline_creep`]). Glass (Table 5.3, Δx = 0.5 cm) is not run.
-pub fn scaling_checks(t_end: f64) -> Vec<CheckLine> {
-    let l0 = 0.09;
+/// Check 4: gated columns of Table 5.3 grit and glass ([`gated_column`]) of aspect ratios 2,
+/// 3, 4, 6 (> 1.7), each run to rest (at most `t_max` s); eq. (5.32) fitted: with β, α1 in
+/// [0.5, 0.75] and α2 in [0.8, 1.1] for both materials (Balmforth & Kerswell 2005: α1 ≈ 0.6,
+/// α2 = 0.9 ± 0.1; thesis Table 5.4); without β reported.
+pub fn scaling_checks(t_max: f64) -> Vec<CheckLine> {
     let mut out = Vec::new();
-    for dilation in [true, false] {
-        let (mut av, mut hr, mut lr, mut wall) = (Vec::new(), Vec::new(), Vec::new(), 0.0);
-        for a in [2usize, 3, 4, 6] {
-            // Box long enough for (L − L0)/L0 ≈ 2 a^0.72 (Table 5.4, β = 0) plus margin.
-            let mut p = column_collapse(9, 8, 9 * a, 3 + 2 * a);
-            p.dilation = dilation;
-            match run_collapse(p, t_end) {
-                Ok(c) => {
-                    let h0 = 0.09 * a as f64;
-                    tracing::info!(
-                        "grit a = {a}, β {dilation}: L {:.4} m, H {:.4} m",
-                        c.runout,
-                        c.height
-                    );
-                    av.push(a as f64);
-                    hr.push(h0 / c.height);
-                    lr.push((c.runout - l0) / l0);
-                    wall += c.wall_s;
+    for material in [Material::Grit, Material::Glass] {
+        let l0 = material.l0();
+        let name = format!("{material:?}").to_lowercase();
+        for dilation in [true, false] {
+            let (mut av, mut hr, mut lr, mut wall) = (Vec::new(), Vec::new(), Vec::new(), 0.0);
+            for a in [2usize, 3, 4, 6] {
+                // Floor long enough for (L − L0)/L0 ≈ 2 a^0.72 (Table 5.4, β = 0) plus margin.
+                let p = gated_column(material, a as f64, dilation, 3 + 2 * a);
+                let h0 = p.block_hi[2];
+                match run_collapse(p, t_max) {
+                    Ok(c) => {
+                        tracing::info!(
+                            "{name} a = {a}, β {dilation}: L {:.4} m, H {:.4} m, KE density {:.2e}, {:.0} s",
+                            c.runout,
+                            c.height,
+                            c.ke_density,
+                            c.wall_s
+                        );
+                        av.push(h0 / l0);
+                        hr.push(h0 / c.height);
+                        lr.push((c.runout - l0) / l0);
+                        wall += c.wall_s;
+                    }
+                    Err(e) => tracing::error!("{name} a = {a}: {e}"),
                 }
-                Err(e) => tracing::error!("grit a = {a}: {e}"),
             }
-        }
-        let tag = if dilation { "beta" } else { "nobeta" };
-        let (a1, a2) = match (power_law(&av, &hr), power_law(&av, &lr)) {
-            (Some(h), Some(l)) if av.len() == 4 => {
-                tracing::info!(
-                    "grit β {dilation}: λ1 {:.3} α1 {:.3}, λ2 {:.3} α2 {:.3}",
-                    h.0,
-                    h.1,
-                    l.0,
-                    l.1
-                );
-                (h.1, l.1)
+            let tag = if dilation { "beta" } else { "nobeta" };
+            let (a1, a2) = match (power_law(&av, &hr), power_law(&av, &lr)) {
+                (Some(h), Some(l)) if av.len() == 4 => {
+                    tracing::info!(
+                        "{name} β {dilation}: λ1 {:.3} α1 {:.3}, λ2 {:.3} α2 {:.3}",
+                        h.0,
+                        h.1,
+                        l.0,
+                        l.1
+                    );
+                    (h.1, l.1)
+                }
+                _ => (f64::NAN, f64::NAN),
+            };
+            if dilation {
+                out.push(CheckLine::new(
+                    &format!("sph_collapse_{name}_{tag}_alpha1"),
+                    a1,
+                    0.625,
+                    0.125,
+                    ErrorKind::Absolute,
+                    wall,
+                ));
+                out.push(CheckLine::new(
+                    &format!("sph_collapse_{name}_{tag}_alpha2"),
+                    a2,
+                    0.95,
+                    0.15,
+                    ErrorKind::Absolute,
+                    wall,
+                ));
+            } else {
+                tracing::info!("sph_collapse_{name}_{tag}: α1 {a1:.3}, α2 {a2:.3} (reported)");
             }
-            _ => (f64::NAN, f64::NAN),
-        };
-        if dilation {
-            out.push(CheckLine::new(
-                &format!("sph_collapse_grit_{tag}_alpha1"),
-                a1,
-                0.625,
-                0.125,
-                ErrorKind::Absolute,
-                wall,
-            ));
-            out.push(CheckLine::new(
-                &format!("sph_collapse_grit_{tag}_alpha2"),
-                a2,
-                0.95,
-                0.15,
-                ErrorKind::Absolute,
-                wall,
-            ));
-        } else {
-            tracing::info!("sph_collapse_grit_{tag}: α1 {a1:.3}, α2 {a2:.3} (reported)");
         }
     }
     out
@@ -267,6 +337,27 @@ pub fn run_incline(
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
+    #[test]
+    fn gated_columns_of_both_materials_build_with_the_table_geometry() {
+        // Table 5.3: L0 = 9 cm (grit, Δx = 1 cm) and 2.5 cm (glass, 0.5 cm); H0 = a L0; the
+        // gate at L0 holds 3 layers × 8 × (box height) sites.
+        for (m, l0, dx) in [
+            (Material::Grit, 0.09, 0.01),
+            (Material::Glass, 0.025, 0.005),
+        ] {
+            for a in [2usize, 3, 4, 6] {
+                let p = gated_column(m, a as f64, true, 3 + 2 * a);
+                let lay = crate::params::validate(&p).unwrap_or_else(|e| panic!("{m:?} {a}: {e}"));
+                assert!((p.block_hi[0] - l0).abs() < 1e-12 && (p.dx - dx).abs() < 1e-15);
+                assert!((p.block_hi[2] - a as f64 * l0).abs() < 1e-9, "{m:?} {a}");
+                assert_eq!(lay.gates, vec![(0, true, l0)]);
+                assert_eq!(lay.removals.len(), 1);
+            }
+        }
+    }
+
     #[test]
     fn power_law_fit_recovers_an_exact_law() {
         let a = [2.0, 3.0, 4.0, 6.0];
@@ -282,9 +373,9 @@ mod tests {
 #[cfg(test)]
 mod slow {
     #[test]
-    #[ignore = "check 5 (stiffness), three collapse runs of 1 s (2,600 particles); did not finish in 48 min of wall time on this loaded machine (load 16-19 on 2 cores), no result yet"]
+    #[ignore = "check 5 (stiffness), three gated collapse runs to rest (≤ 3 s, 1,300 particles, elastic model); not run since the gated version was written (the earlier 1 s lattice-release version did not finish in 48 min here under load)"]
     fn stiffness_does_not_change_the_deposit() {
-        let lines = super::stiffness_checks(1.0);
+        let lines = super::stiffness_checks(3.0);
         for c in &lines {
             eprintln!("{c}");
         }
@@ -292,9 +383,9 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 4 (scaling), eight collapse runs of 1.5 s, aspect ratios up to 6; not run in the session that wrote it (estimated an hour or more here)"]
+    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s; grit and glass, a = 2..6, β on/off); not run (estimated hours here)"]
     fn collapse_scaling_matches_balmforth_kerswell() {
-        let lines = super::scaling_checks(1.5);
+        let lines = super::scaling_checks(4.0);
         for c in &lines {
             eprintln!("{c}");
         }
@@ -335,7 +426,7 @@ mod slow {
             .ok()
             .and_then(|t| t.parse().ok())
             .unwrap_or(1.0);
-        let mut p = crate::bench::column_collapse(9, 8, 18, 6);
+        let mut p = super::gated_column(super::Material::Grit, 2.0, true, 6);
         p.kappa = kappa;
         for k in 1..=((t / 0.25).round() as usize) {
             let c = super::run_collapse(p.clone(), 0.25 * k as f64);

@@ -440,19 +440,30 @@ pub fn creep_checks() -> Vec<CheckLine> {
 }
 
 /// Angle of repose (issue 4, check 2, small): a slab 30 cm wide (x), 8 cm periodic (y), filled
-/// 20 cm high, drains through a 5 cm orifice at the right end of the floor; after `t_end` the
+/// 20 cm high, drains through a 5 cm orifice at the right end of the floor; at rest the
 /// surface between the left wall and the orifice is fitted over the middle 75 % (ch. 5.4.1).
 /// Table 5.1 material (ρ0 = 1550, κ = 1e5, μ_b = μ_l, rate independent) at Δx = 1 cm.
 pub fn repose_params(phi_deg: f64, dilation: bool) -> SphGranularParams {
-    let mut p = SphGranularParams::new(0.01, [0.3, 0.08, 0.3], [0.3, 0.08, 0.2]);
+    repose_slab(phi_deg, dilation, 30, 20)
+}
+
+/// The quick slab of check 2: 20 cm wide, 12 cm high, otherwise as [`repose_params`].
+pub fn quick_repose_params(phi_deg: f64, dilation: bool) -> SphGranularParams {
+    repose_slab(phi_deg, dilation, 20, 12)
+}
+
+/// A slab `nx` Δx wide and `nz` Δx high (Δx = 1 cm) with a 5 cm orifice at the right end.
+fn repose_slab(phi_deg: f64, dilation: bool, nx: usize, nz: usize) -> SphGranularParams {
+    let (w, h) = (nx as f64 * 0.01, nz as f64 * 0.01);
+    let mut p = SphGranularParams::new(0.01, [w, 0.08, 1.5 * h], [w, 0.08, h]);
     p.periodic = [false, true, false];
     p.mu_l = phi_deg.to_radians().tan();
     p.basal_friction = Some(p.mu_l);
     p.dilation = dilation;
     p.orifice = Some(crate::params::Orifice {
         face: "z_lo".into(),
-        lo: [0.25, 0.0, 0.0],
-        hi: [0.3, 0.08, 0.0],
+        lo: [w - 0.05, 0.0, 0.0],
+        hi: [w, 0.08, 0.0],
     });
     p
 }
@@ -470,19 +481,13 @@ pub struct Repose {
     pub wall_s: f64,
 }
 
-/// Runs the slab (with `tweak` applied to [`repose_params`]) in 0.01 s windows until it is at
-/// rest (kinetic energy density below `rest_ke_density`, checked from 0.2 s on) or `t_max`;
-/// then fits the surface angle.
-pub fn run_repose(
-    phi_deg: f64,
-    dilation: bool,
-    t_max: f64,
-    tweak: impl Fn(&mut SphGranularParams),
-) -> Result<Repose, String> {
+/// Runs a slab with an orifice in the floor in 0.01 s windows until it is at rest (kinetic
+/// energy density below `rest_ke_density`, checked from 0.2 s on) or `t_max`; then fits the
+/// surface angle between the left wall (x = 0) and the orifice's left edge.
+pub fn run_repose(p: SphGranularParams, t_max: f64) -> Result<Repose, String> {
     let t0 = Instant::now();
-    let mut p = repose_params(phi_deg, dilation);
-    tweak(&mut p);
     let rest = p.rest_ke_density;
+    let x_orifice = p.orifice.as_ref().map_or(p.box_hi[0], |o| o.lo[0]);
     let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
     let windows = (t_max / 0.01).ceil() as usize;
     let mut t_end = t_max;
@@ -496,7 +501,7 @@ pub fn run_repose(
     }
     let n = a.n_interior();
     let (angle, _) =
-        crate::diagnostics::repose_angle(&a.positions()[..n], 0, 2, 0.0, 0.25, 0.02, 0.005)
+        crate::diagnostics::repose_angle(&a.positions()[..n], 0, 2, 0.0, x_orifice, 0.02, 0.005)
             .ok_or("no surface to fit")?;
     Ok(Repose {
         angle,
@@ -521,12 +526,23 @@ pub const RESTING_ALPHA: f64 = 1.0;
 /// Check lines of the angle of repose (check 2) at the friction angles `phis`, with β
 /// (`|θ − φ| ≤ 2°`) and without (`φ − 5° ≤ θ ≤ φ`), each run to rest (at most 4 s), with the
 /// [`elastic_model`]; plus the kinetic energy density at the end against the rest criterion.
-pub fn repose_checks(phis: &[f64], with_beta: &[bool]) -> Vec<CheckLine> {
+/// `quick`: the smaller slab of [`quick_repose_params`].
+pub fn repose_checks(phis: &[f64], with_beta: &[bool], quick: bool) -> Vec<CheckLine> {
     let mut out = Vec::new();
     for &phi in phis {
         for &beta in with_beta {
-            let tag = format!("phi{phi}_{}", if beta { "beta" } else { "nobeta" });
-            match run_repose(phi, beta, 4.0, elastic_model) {
+            let tag = format!(
+                "phi{phi}_{}{}",
+                if beta { "beta" } else { "nobeta" },
+                if quick { "_quick" } else { "" }
+            );
+            let mut p = if quick {
+                quick_repose_params(phi, beta)
+            } else {
+                repose_params(phi, beta)
+            };
+            elastic_model(&mut p);
+            match run_repose(p, 4.0) {
                 Ok(r) => {
                     tracing::info!(
                         "sph_repose {tag}: θ = {:.2}° at t = {:.2} s, KE density {:.2e}, {:.0} s",
@@ -599,9 +615,13 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         out.extend(crate::inclined_plane::checks(
             crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR,
         ));
-        out.extend(crate::collapse::stiffness_checks(1.0));
-        out.extend(crate::collapse::scaling_checks(1.5));
-        out.extend(repose_checks(&[20.0, 25.0, 30.0, 35.0], &[true, false]));
+        out.extend(crate::collapse::stiffness_checks(3.0));
+        out.extend(crate::collapse::scaling_checks(4.0));
+        out.extend(repose_checks(
+            &[20.0, 25.0, 30.0, 35.0],
+            &[true, false],
+            false,
+        ));
     }
     out
 }
@@ -738,7 +758,8 @@ mod repose {
             .and_then(|t| t.parse().ok())
             .unwrap_or(30.0);
         let beta = std::env::var("SPH_BETA").map_or(true, |b| b != "0");
-        for c in super::repose_checks(&[phi], &[beta]) {
+        let quick = std::env::var("SPH_QUICK").is_ok();
+        for c in super::repose_checks(&[phi], &[beta], quick) {
             eprintln!("{c}");
         }
     }
