@@ -781,6 +781,10 @@ impl SphGranular {
     ///   form of the references it cites);
     /// - viscous: `(cfl/2) · ρ_a h² ‖D‖_reg/(μ_a p_a + c)` (`0.125 · cfl/0.25`` (see [`crate::hurley2015_friction`]);
     ///   with the default cfl = 0.25 the three factors are the thesis's 0.25, 0.25, 0.125.
+    ///
+    /// With `sub_yield: elastic` there is no viscous condition and `c_a` is the P-wave speed
+    /// `c (1 + 4G/(3K))^½`; with artificial viscosity `c_a` is multiplied by `1 + 0.6 α`
+    /// (Monaghan's condition with its β term left out: no quadratic viscosity here).
     fn compute_stable_dt(&self) -> f64 {
         let cfl = self.prm.cfl;
         let h = self.h;

@@ -523,6 +523,11 @@ pub fn elastic_model(p: &mut SphGranularParams) {
 /// α of the artificial viscosity of [`elastic_model`].
 pub const RESTING_ALPHA: f64 = 1.0;
 
+/// Measured (`explore_repose`, 30 × 20 cm slab, elastic model, under load): φ = 30° with β
+/// 29.46° but not at rest at 4 s (KE density 1.47 J/m³: particles still trickle into the
+/// orifice), 1228 s; without β 28.88° (within φ − 5° ≤ θ ≤ φ), KE density 2.3e-3 J/m³ at 4 s,
+/// 1239 s. The other angles were not run.
+///
 /// Check lines of the angle of repose (check 2) at the friction angles `phis`, with β
 /// (`|θ − φ| ≤ 2°`) and without (`φ − 5° ≤ θ ≤ φ`), each run to rest (at most 4 s), with the
 /// [`elastic_model`]; plus the kinetic energy density at the end against the rest criterion.
@@ -750,6 +755,16 @@ mod creep {
 
 #[cfg(test)]
 mod repose {
+    #[test]
+    #[ignore = "fails and is slow (276 s here under load): the quick slab (20 × 12 cm, φ = 30°, β, elastic model) is not at rest after 4 s: KE density 1.39e-2 J/m³ (> 1e-5; a few particles still trickle into the orifice, each falling one adds ~0.2 J/m³); the angle then is 28.06° (|θ − φ| ≤ 2°: passes by 0.06°)"]
+    fn quick_repose_angle_at_rest_matches_phi_with_beta() {
+        let lines = super::repose_checks(&[30.0], &[true], true);
+        for c in &lines {
+            eprintln!("{c}");
+        }
+        assert!(lines.iter().all(|c| c.pass));
+    }
+
     #[test]
     #[ignore = "diagnostic: SPH_PHI, SPH_BETA=0/1"]
     fn explore_repose() {
