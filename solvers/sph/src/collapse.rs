@@ -295,6 +295,12 @@ pub struct InclineCollapse {
 }
 
 /// Runs [`incline_params`] until rest (after the last of `times`) or `t_max` after the lift.
+///
+/// Measured (`explore_incline`, θ = 10°, no sidewalls, β, under load, 1194 s): the front at
+/// x ≈ 0.21, 0.27, 0.45 m at 0.1, 0.2, 0.4 s after the lift (2 cm bins), the top of the column
+/// 0.133, 0.128, 0.111 m at the back wall, material dragged up to 0.165 m beside the rising gate
+/// at 0.1 s; runout 0.578 m at 2.5 s, not yet at rest (KE density 7.3e-4 J/m³). The other 15
+/// cases of Fig. 5.9 were not run and no plot is drawn yet.
 pub fn run_incline(
     theta_deg: f64,
     sidewalls: bool,
@@ -373,7 +379,7 @@ mod tests {
 #[cfg(test)]
 mod slow {
     #[test]
-    #[ignore = "check 5 (stiffness), three gated collapse runs to rest (≤ 3 s, 1,300 particles, elastic model); not run since the gated version was written (the earlier 1 s lattice-release version did not finish in 48 min here under load)"]
+    #[ignore = "check 5 (stiffness), three gated collapse runs to rest (≤ 3 s, 1,300 particles, elastic model); measured under load (explore_collapse): κ = 1e5 L 0.3066 m, H 0.1067 m at 3 s, not at rest (KE density 0.071 J/m³), 417 s; κ = 1e6 did not finish before the session's stop; κ = 1e7 not run"]
     fn stiffness_does_not_change_the_deposit() {
         let lines = super::stiffness_checks(3.0);
         for c in &lines {
@@ -428,9 +434,7 @@ mod slow {
             .unwrap_or(1.0);
         let mut p = super::gated_column(super::Material::Grit, 2.0, true, 6);
         p.kappa = kappa;
-        for k in 1..=((t / 0.25).round() as usize) {
-            let c = super::run_collapse(p.clone(), 0.25 * k as f64);
-            eprintln!("kappa {kappa:e} t {} {c:?}", 0.25 * k as f64);
-        }
+        let c = super::run_collapse(p, t);
+        eprintln!("kappa {kappa:e} t_max {t} {c:?}");
     }
 }
