@@ -379,7 +379,7 @@ mod tests {
 #[cfg(test)]
 mod slow {
     #[test]
-    #[ignore = "check 5 (stiffness), three gated collapse runs to rest (≤ 3 s, 1,300 particles, elastic model); measured under load (explore_collapse): κ = 1e5 L 0.3066 m, H 0.1067 m at 3 s, not at rest (KE density 0.071 J/m³), 417 s; κ = 1e6 did not finish before the session's stop; κ = 1e7 not run"]
+    #[ignore = "check 5 (stiffness), three gated collapse runs to rest (≤ 3 s, 1,300 particles, elastic model); measured under load (explore_collapse): κ = 1e5 L 0.3066 m, H 0.1067 m at 3 s, not at rest (KE density 0.071 J/m³), 417 s; κ = 1e6 L 0.3543 m (+15.6 %), H 0.1055 m (−1.1 %) at 3 s, not at rest (KE density 6.9e-3 J/m³), 1073 s; κ = 1e7 not run"]
     fn stiffness_does_not_change_the_deposit() {
         let lines = super::stiffness_checks(3.0);
         for c in &lines {
