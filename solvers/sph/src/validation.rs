@@ -1,28 +1,71 @@
 //! Validation checks of the granular solver (`grainflow validate sph`).
 //!
-//! Hydrostatics and rest (issue 4, checks 1 and 6, quick form): a layer of 10 × 10 × 10
-//! particles (Δx = 1 cm, ρ0 = 1550 kg/m³, κ = 1e5 Pa, μ = 0.5, β off), periodic in x and y, on
-//! three boundary layers with the thesis's boundary ρ0 = 0.97 ρ0, settles under gravity from the
-//! lattice. Then:
+//! Hydrostatics and rest (issue 4, checks 1 and 6): a layer of 10 × 10 × 10 particles
+//! (Δx = 1 cm, ρ0 = 1550 kg/m³, κ = 1e5 Pa, μ = 0.5, β off), periodic in x and y, on three
+//! boundary layers with the thesis's boundary ρ0 = 0.97 ρ0, settles under gravity from the
+//! lattice, once with the thesis's model (`viscous`, 0.3 s) and once with the
+//! [`elastic_model`] (elastic sub-yield stress, artificial viscosity α = 1; 1 s). Then:
 //!
-//! - `sph_hydrostatic_pressure`: the largest relative error, over the layers below the first
-//!   (free-surface) layer, of the layer-mean pressure against `ρ g z`. The reference of layer `k`
-//!   (from the top) is the weight per unit area above its centre, `m g N_layer (k − ½)/A`. The
-//!   pressure is the SPH field at the particles, i.e. the Shepard-normalised interpolant (5.15) of
-//!   the particle pressures ([`SphGranular::smoothed_pressure`]); the raw particle values carry
-//!   an odd-even layer mode that the symmetric gradient (5.20) cannot see on a lattice. Tol 2 %.
-//! - `sph_hydrostatic_min_height`: the lowest interior particle stays above the wall plane.
-//! - `sph_hydrostatic_rest_ke_density`: kinetic energy density at the end of settling below the
-//!   rest criterion 1e-5 J/m³ of ch. 5.4.1.
-//! - `sph_static_layer_creep`: the largest displacement of an interior particle over a further
-//!   `creep_time` of simulated time after settling, against 0.1 Δx (check 6 for a flat pile).
+//! - `sph_hydrostatic_pressure` (thesis model): the largest relative error, over the layers
+//!   below the first (free-surface) layer, of the layer-mean pressure against `ρ g z`. The
+//!   reference of layer `k` (from the top) is the weight per unit area above its centre,
+//!   `m g N_layer (k − ½)/A`. The pressure is the SPH field at the particles, i.e. the
+//!   Shepard-normalised interpolant (5.15) of the particle pressures
+//!   ([`SphGranular::smoothed_pressure`]); the raw particle values carry an odd-even layer mode
+//!   that the symmetric gradient (5.20) cannot see on a lattice. Tol 2 %.
+//!   `sph_hydrostatic_vertical_stress_elastic`: the same for the vertical normal stress
+//!   `p − τ_zz` of the elastic model (its pressure is the mean stress, not the vertical one).
+//! - `sph_hydrostatic_min_height[_elastic]`: the lowest interior particle stays above the wall
+//!   plane.
+//! - `sph_hydrostatic_rest_ke_density[_elastic]`: kinetic energy density at the end of settling
+//!   below the rest criterion 1e-5 J/m³ of ch. 5.4.1.
+//! - `sph_static_layer_creep_{T}s[_elastic]`: the largest displacement of an interior particle
+//!   over a further `T` of simulated time after settling, against 0.1 Δx (check 6 for a flat
+//!   pile; quick: elastic 0.5 s; full: both models 2 s).
 //!
-//! The runs use the default `D_min = 1 s⁻¹`. At rest the deviatoric stress `(μp + c) D/‖D‖_reg`
+//! ## Decision: how a pile rests (checks 2 and 6)
+//!
+//! Measured on the settled layer (`explore_settling`, `explore_hydrostatic_creep`):
+//!
+//! | model | settled lattice | creep over 2 s after settling |
+//! |---|---|---|
+//! | thesis (viscous, D_min = 1) | a 2nd-layer mode grows at 58 s⁻¹ from ~0.45 s | 1.45 Δx |
+//! | + Monaghan artificial stress ε = 0.1 (Monaghan 2000, the thesis's ref. 138, applied to the compressive p) | unstable from 0.45 s, as without | — |
+//! | elastic sub-yield, no artificial viscosity | lattice breaks up while settling (KE density 0.9 J/m³ at 1 s) | — |
+//! | elastic + α = 0.5 | settles (7e-7 J/m³ at 1 s) | 0.81 Δx (a mode grows) |
+//! | elastic + α = 1 | settles (7.2e-7 J/m³ at 1 s) | **0.014 Δx** (0.5 s: 2.4e-5 Δx) |
+//! | thesis + α = 1 | settles (3.0e-6 J/m³ at 0.3 s) | **0.0046 Δx** (15 min of wall time) |
+//!
+//! The cubic lattice under a positive pressure is not a stable SPH equilibrium with the cubic
+//! spline at h = 1.2 Δx (the gas actor found the same, `gas/`): the 2nd-layer mode is one the
+//! central differences of eq. (5.21) do not see, so the rate-dependent friction cannot resist
+//! it; a pairwise dissipation (Monaghan's artificial viscosity, which sees `v_ab · r_ab` of each
+//! pair) can: α = 1 alone keeps the thesis's flat layer at rest. A slope below its friction
+//! angle still creeps with the thesis's regularised law (at `D_min τ/(μp)`, see
+//! [`run_incline_creep`]), so the angle of repose (check 2) needs a sub-yield stress as well.
+//! The rest checks therefore run the [`elastic_model`]: the thesis's eq. (5.4) yield stress
+//! above yield, an elastic deviatoric stress below it (see [`crate::sub_yield`], which also
+//! removes the viscous step, so its 2 s window takes 2 min here, not 15), and α = 1. The thesis's
+//! model stays the actor's default and is still checked where it can be (and with α = 1 in the
+//! full suite).
+//!
+//! ## What still fails (check 1), measured
+//!
+//! Neither model meets 2 %: the layer values alternate from layer to layer (below). The
+//! elastic model's settled layer (α = 1) has raw vertical stresses +15 %, +4 %, −2 %, +8 %,
+//! −5 %, +13 %, −12 %, +24 %, −26 % about ρ g z (layers 2 to 10), so the odd-even mode is not a
+//! property of the viscous law; with the boundary at `boundary_rho0_factor = 1` the pattern
+//! shrinks to ±6 % but the elastic layer then does not settle (KE density rising to 7e-3 J/m³ at
+//! 1 s). The likely cure is a boundary whose pressure is extrapolated from the interior
+//! (Adami et al. 2012) instead of the thesis's reduced boundary ρ0 — not tried.
+//!
+//! The thesis-model runs use the default `D_min = 1 s⁻¹`. At rest the deviatoric stress `(μp + c) D/‖D‖_reg`
 //! vanishes whatever `D_min`, so the settled pressures do not depend on it (measured: layer
 //! pressures with D_min = 1 and 5 s⁻¹ agree within 0.5 %), but the settling does: with 5 s⁻¹ the
 //! kinetic energy density is still 2e-4 J/m³ at 0.3 s, with 1 s⁻¹ it is 3e-13 J/m³.
 //!
-//! Why checks 1 and 6 fail in this model (measured, see the ignored tests and `explore`):
+//! Why checks 1 and 6 fail with the thesis's model (measured, see the ignored tests and
+//! `explore`):
 //!
 //! - Odd-even modes. Eq. (5.21) and eq. (5.20) are central differences on a lattice: an
 //!   alternating (layer-by-layer) velocity, displacement or pressure is in the null space of
@@ -71,6 +114,8 @@ pub struct Hydrostatic {
     pub layer_pressure: Vec<f64>,
     /// Layer-mean raw particle pressure (Pa).
     pub layer_raw_pressure: Vec<f64>,
+    /// Layer-mean smoothed vertical normal stress `p − τ_zz` (Pa; the pressure with `viscous`).
+    pub layer_vertical_stress: Vec<f64>,
     /// Reference `ρ g z` at each layer's centre (Pa).
     pub layer_reference: Vec<f64>,
     /// Smallest distance of an interior particle above the bottom wall plane (m).
@@ -108,14 +153,17 @@ pub fn run_hydrostatic(
     let area = (n as f64 * dx).powi(2);
     let m = a.mass();
     let smooth = a.smoothed_pressure();
+    let vertical = a.smoothed_vertical_stress();
     let (mut layer_pressure, mut layer_raw_pressure, mut layer_reference) =
         (Vec::new(), Vec::new(), Vec::new());
+    let mut layer_vertical_stress = Vec::new();
     for k in 1..=n {
         // Interior ids are z-major from the bottom: layer k from the top is block layer n − k.
         let ids = (n - k) * per_layer..(n - k + 1) * per_layer;
         let mean = |f: &dyn Fn(usize) -> f64| ids.clone().map(f).sum::<f64>() / per_layer as f64;
         layer_pressure.push(mean(&|i| smooth[i]));
         layer_raw_pressure.push(mean(&|i| a.pressures()[i]));
+        layer_vertical_stress.push(mean(&|i| vertical[i]));
         layer_reference.push(m * g * per_layer as f64 * (k as f64 - 0.5) / area);
     }
     let n_int = a.n_interior();
@@ -151,6 +199,7 @@ pub fn run_hydrostatic(
     Ok(Hydrostatic {
         layer_pressure,
         layer_raw_pressure,
+        layer_vertical_stress,
         layer_reference,
         min_height,
         ke_density,
@@ -162,79 +211,128 @@ pub fn run_hydrostatic(
     })
 }
 
-/// Settling and creep times (s) of the quick and full hydrostatic checks (the quick form has no
-/// creep window).
-pub fn hydrostatic_times(quick: bool) -> (f64, f64) {
-    if quick {
-        (0.3, 0.0)
-    } else {
-        (0.3, 2.0)
+/// Settling and creep times (s) of the hydrostatic checks: the thesis's (viscous) model settles
+/// 0.3 s (quick: no creep window, full: 2 s); the [`elastic_model`] settles 1 s (its
+/// undamped elastic waves decay by the artificial viscosity only: KE density 7e-6 J/m³ at
+/// 0.8 s, 7e-7 at 1 s) and creeps 0.5 s (quick) or 2 s (full).
+pub fn hydrostatic_times(quick: bool, elastic: bool) -> (f64, f64) {
+    match (elastic, quick) {
+        (false, true) => (0.3, 0.0),
+        (false, false) => (0.3, 2.0),
+        (true, true) => (1.0, 0.5),
+        (true, false) => (1.0, 2.0),
     }
 }
 
-/// The check lines of the hydrostatic layer.
+/// The models of the hydrostatic layer: the thesis's; the thesis's with artificial viscosity
+/// α = [`RESTING_ALPHA`] (full suite only: its viscous step makes the 2 s window take 15 min
+/// here); the [`elastic_model`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum LayerModel {
+    Thesis,
+    ThesisViscosity,
+    Elastic,
+}
+
+/// Largest relative deviation from `reference` over the layers below the first (the
+/// free-surface layer).
+fn worst_below_first(values: &[f64], reference: &[f64]) -> f64 {
+    values
+        .iter()
+        .zip(reference)
+        .skip(1)
+        .map(|(p, r)| ((p - r) / r).abs())
+        .fold(0.0, f64::max)
+}
+
+/// The check lines of the hydrostatic layer (checks 1 and 6): with the thesis's model
+/// (`viscous`) the pressure against `ρ g z`; with the [`elastic_model`] the vertical normal stress
+/// `p − τ_zz` (the pressure is not `ρ g z` in an elastic layer at rest: the horizontal stress
+/// differs from the vertical one, see [`crate::sub_yield`]; the vertical stress is `ρ g z` by
+/// equilibrium alone). Both with the boundary, rest and creep lines.
 pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
-    let (settle, creep) = hydrostatic_times(quick);
-    match run_hydrostatic(10, settle, creep, |_| {}) {
-        Ok(h) => {
-            let worst = h
-                .layer_pressure
-                .iter()
-                .zip(&h.layer_reference)
-                .skip(1)
-                .map(|(p, r)| ((p - r) / r).abs())
-                .fold(0.0, f64::max);
-            let w = h.settle_wall_s;
-            let mut v = vec![
-                CheckLine::new(
-                    "sph_hydrostatic_pressure",
+    let mut out = Vec::new();
+    let models: &[LayerModel] = if quick {
+        &[LayerModel::Thesis, LayerModel::Elastic]
+    } else {
+        &[
+            LayerModel::Thesis,
+            LayerModel::ThesisViscosity,
+            LayerModel::Elastic,
+        ]
+    };
+    for &model in models {
+        let elastic = model == LayerModel::Elastic;
+        let (settle, creep) = hydrostatic_times(quick, elastic);
+        let sfx = match model {
+            LayerModel::Thesis => "",
+            LayerModel::ThesisViscosity => "_artificial_viscosity",
+            LayerModel::Elastic => "_elastic",
+        };
+        let tweak = |p: &mut SphGranularParams| match model {
+            LayerModel::Thesis => {}
+            LayerModel::ThesisViscosity => p.artificial_viscosity = RESTING_ALPHA,
+            LayerModel::Elastic => elastic_model(p),
+        };
+        match run_hydrostatic(10, settle, creep, tweak) {
+            Ok(h) => {
+                let w = h.settle_wall_s;
+                let (name, values) = if elastic {
+                    ("sph_hydrostatic_vertical_stress", &h.layer_vertical_stress)
+                } else {
+                    ("sph_hydrostatic_pressure", &h.layer_pressure)
+                };
+                let name = format!("{name}{sfx}");
+                let worst = worst_below_first(values, &h.layer_reference);
+                out.push(CheckLine::new(
+                    &name,
                     worst,
                     0.0,
                     0.02,
                     ErrorKind::Absolute,
                     w,
-                ),
-                CheckLine::new(
-                    "sph_hydrostatic_min_height",
+                ));
+                out.push(CheckLine::new(
+                    &format!("sph_hydrostatic_min_height{sfx}"),
                     h.min_height,
                     0.0,
                     0.0,
                     ErrorKind::AtLeast,
                     w,
-                ),
-                CheckLine::new(
-                    "sph_hydrostatic_rest_ke_density",
+                ));
+                out.push(CheckLine::new(
+                    &format!("sph_hydrostatic_rest_ke_density{sfx}"),
                     h.ke_density,
                     1e-5,
                     0.0,
                     ErrorKind::AtMost,
                     w,
-                ),
-            ];
-            if creep > 0.0 {
-                v.push(CheckLine::new(
-                    "sph_static_layer_creep_2s",
-                    h.creep,
-                    0.1 * h.dx,
+                ));
+                if creep > 0.0 {
+                    out.push(CheckLine::new(
+                        &format!("sph_static_layer_creep_{creep}s{sfx}"),
+                        h.creep,
+                        0.1 * h.dx,
+                        0.0,
+                        ErrorKind::AtMost,
+                        h.creep_wall_s,
+                    ));
+                }
+            }
+            Err(e) => {
+                tracing::error!("hydrostatic run{sfx} failed: {e}");
+                out.push(CheckLine::new(
+                    &format!("sph_hydrostatic_min_height{sfx}"),
+                    f64::NAN,
                     0.0,
-                    ErrorKind::AtMost,
-                    h.creep_wall_s,
+                    0.0,
+                    ErrorKind::AtLeast,
+                    0.0,
                 ));
             }
-            v
-        }
-        Err(e) => {
-            tracing::error!("hydrostatic run failed: {e}");
-            vec![CheckLine::new(
-                "sph_hydrostatic_pressure",
-                f64::NAN,
-                0.0,
-                0.02,
-                ErrorKind::Absolute,
-                0.0,
-            )]
         }
     }
+    out
 }
 
 /// Result of [`run_incline_creep`].
@@ -342,38 +440,173 @@ pub fn creep_checks() -> Vec<CheckLine> {
 }
 
 /// Angle of repose (issue 4, check 2, small): a slab 30 cm wide (x), 8 cm periodic (y), filled
-/// 20 cm high, drains through a 5 cm orifice at the right end of the floor; after `t_end` the
+/// 20 cm high, drains through a 5 cm orifice at the right end of the floor; at rest the
 /// surface between the left wall and the orifice is fitted over the middle 75 % (ch. 5.4.1).
 /// Table 5.1 material (ρ0 = 1550, κ = 1e5, μ_b = μ_l, rate independent) at Δx = 1 cm.
 pub fn repose_params(phi_deg: f64, dilation: bool) -> SphGranularParams {
-    let mut p = SphGranularParams::new(0.01, [0.3, 0.08, 0.3], [0.3, 0.08, 0.2]);
+    repose_slab(phi_deg, dilation, 30, 20)
+}
+
+/// The quick slab of check 2: 20 cm wide, 12 cm high, otherwise as [`repose_params`].
+pub fn quick_repose_params(phi_deg: f64, dilation: bool) -> SphGranularParams {
+    repose_slab(phi_deg, dilation, 20, 12)
+}
+
+/// A slab `nx` Δx wide and `nz` Δx high (Δx = 1 cm) with a 5 cm orifice at the right end.
+fn repose_slab(phi_deg: f64, dilation: bool, nx: usize, nz: usize) -> SphGranularParams {
+    let (w, h) = (nx as f64 * 0.01, nz as f64 * 0.01);
+    let mut p = SphGranularParams::new(0.01, [w, 0.08, 1.5 * h], [w, 0.08, h]);
     p.periodic = [false, true, false];
     p.mu_l = phi_deg.to_radians().tan();
     p.basal_friction = Some(p.mu_l);
     p.dilation = dilation;
     p.orifice = Some(crate::params::Orifice {
         face: "z_lo".into(),
-        lo: [0.25, 0.0, 0.0],
-        hi: [0.3, 0.08, 0.0],
+        lo: [w - 0.05, 0.0, 0.0],
+        hi: [w, 0.08, 0.0],
     });
     p
 }
 
-/// Runs the slab for `t_end` s; the fitted angle (degrees), the kinetic energy density at the
-/// end and the wall time.
-pub fn run_repose(phi_deg: f64, dilation: bool, t_end: f64) -> Result<(f64, f64, f64), String> {
+/// The outcome of [`run_repose`].
+#[derive(Clone, Copy, Debug)]
+pub struct Repose {
+    /// Fitted surface angle (degrees).
+    pub angle: f64,
+    /// Kinetic energy density at the end (J/m³).
+    pub ke_density: f64,
+    /// Simulated time at the end (s): the first 0.01 s window end after 0.2 s at which the
+    /// rest criterion holds, or `t_max`.
+    pub t_end: f64,
+    pub wall_s: f64,
+}
+
+/// Runs a slab with an orifice in the floor in 0.01 s windows until it is at rest (kinetic
+/// energy density below `rest_ke_density`, checked from 0.2 s on) or `t_max`; then fits the
+/// surface angle between the left wall (x = 0) and the orifice's left edge.
+pub fn run_repose(p: SphGranularParams, t_max: f64) -> Result<Repose, String> {
     let t0 = Instant::now();
-    let mut a = SphGranular::new(repose_params(phi_deg, dilation)).map_err(|e| e.to_string())?;
-    let windows = (t_end / 0.01).ceil() as usize;
+    let rest = p.rest_ke_density;
+    let x_orifice = p.orifice.as_ref().map_or(p.box_hi[0], |o| o.lo[0]);
+    let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
+    let windows = (t_max / 0.01).ceil() as usize;
+    let mut t_end = t_max;
     for w in 1..=windows {
-        a.run_to(Time::from_secs(t_end * w as f64 / windows as f64))
-            .map_err(|e| e.to_string())?;
+        let t = t_max * w as f64 / windows as f64;
+        a.run_to(Time::from_secs(t)).map_err(|e| e.to_string())?;
+        if t >= 0.2 && a.ke_density() < rest {
+            t_end = t;
+            break;
+        }
     }
     let n = a.n_interior();
     let (angle, _) =
-        crate::diagnostics::repose_angle(&a.positions()[..n], 0, 2, 0.0, 0.25, 0.02, 0.005)
+        crate::diagnostics::repose_angle(&a.positions()[..n], 0, 2, 0.0, x_orifice, 0.02, 0.005)
             .ok_or("no surface to fit")?;
-    Ok((angle, a.ke_density(), t0.elapsed().as_secs_f64()))
+    Ok(Repose {
+        angle,
+        ke_density: a.ke_density(),
+        t_end,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The model the rest checks (2, 6) run: the elastic sub-yield option with Monaghan artificial
+/// viscosity α = [`RESTING_ALPHA`] (see [`crate::sub_yield`]; measured on the settled layer:
+/// with α = 0 the lattice breaks up while settling, with α = 0.5 a mode grows within the 2 s
+/// window, 0.81 Δx; with α = 1 the layer creeps 0.014 Δx).
+pub fn elastic_model(p: &mut SphGranularParams) {
+    p.sub_yield = crate::params::SubYield::Elastic;
+    p.artificial_viscosity = RESTING_ALPHA;
+}
+
+/// α of the artificial viscosity of [`elastic_model`].
+pub const RESTING_ALPHA: f64 = 1.0;
+
+/// Measured (`explore_repose`, 30 × 20 cm slab, elastic model, under load): φ = 30° with β
+/// 29.46° but not at rest at 4 s (KE density 1.47 J/m³: particles still trickle into the
+/// orifice), 1228 s; without β 28.88° (within φ − 5° ≤ θ ≤ φ), KE density 2.3e-3 J/m³ at 4 s,
+/// 1239 s. The other angles were not run.
+///
+/// Check lines of the angle of repose (check 2) at the friction angles `phis`, with β
+/// (`|θ − φ| ≤ 2°`) and without (`φ − 5° ≤ θ ≤ φ`), each run to rest (at most 4 s), with the
+/// [`elastic_model`]; plus the kinetic energy density at the end against the rest criterion.
+/// `quick`: the smaller slab of [`quick_repose_params`].
+pub fn repose_checks(phis: &[f64], with_beta: &[bool], quick: bool) -> Vec<CheckLine> {
+    let mut out = Vec::new();
+    for &phi in phis {
+        for &beta in with_beta {
+            let tag = format!(
+                "phi{phi}_{}{}",
+                if beta { "beta" } else { "nobeta" },
+                if quick { "_quick" } else { "" }
+            );
+            let mut p = if quick {
+                quick_repose_params(phi, beta)
+            } else {
+                repose_params(phi, beta)
+            };
+            elastic_model(&mut p);
+            match run_repose(p, 4.0) {
+                Ok(r) => {
+                    tracing::info!(
+                        "sph_repose {tag}: θ = {:.2}° at t = {:.2} s, KE density {:.2e}, {:.0} s",
+                        r.angle,
+                        r.t_end,
+                        r.ke_density,
+                        r.wall_s
+                    );
+                    if beta {
+                        out.push(CheckLine::new(
+                            &format!("sph_repose_angle_{tag}"),
+                            r.angle,
+                            phi,
+                            2.0,
+                            ErrorKind::Absolute,
+                            r.wall_s,
+                        ));
+                    } else {
+                        out.push(CheckLine::new(
+                            &format!("sph_repose_angle_{tag}_at_most_phi"),
+                            r.angle,
+                            phi,
+                            0.0,
+                            ErrorKind::AtMost,
+                            r.wall_s,
+                        ));
+                        out.push(CheckLine::new(
+                            &format!("sph_repose_angle_{tag}_at_least_phi_minus_5"),
+                            r.angle,
+                            phi - 5.0,
+                            0.0,
+                            ErrorKind::AtLeast,
+                            r.wall_s,
+                        ));
+                    }
+                    out.push(CheckLine::new(
+                        &format!("sph_repose_rest_ke_density_{tag}"),
+                        r.ke_density,
+                        1e-5,
+                        0.0,
+                        ErrorKind::AtMost,
+                        r.wall_s,
+                    ));
+                }
+                Err(e) => {
+                    tracing::error!("repose run {tag} failed: {e}");
+                    out.push(CheckLine::new(
+                        &format!("sph_repose_angle_{tag}"),
+                        f64::NAN,
+                        phi,
+                        2.0,
+                        ErrorKind::Absolute,
+                        0.0,
+                    ));
+                }
+            }
+        }
+    }
+    out
 }
 
 /// All validation checks; `quick` fits the test budget (hydrostatics and the sub-yield creep);
@@ -387,29 +620,13 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         out.extend(crate::inclined_plane::checks(
             crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR,
         ));
-        out.extend(crate::collapse::stiffness_checks(1.0));
-        out.extend(crate::collapse::scaling_checks(1.5));
-        match run_repose(30.0, true, 1.5) {
-            Ok((angle, ke, wall)) => {
-                out.push(CheckLine::new(
-                    "sph_repose_angle_phi30_beta",
-                    angle,
-                    30.0,
-                    2.0,
-                    ErrorKind::Absolute,
-                    wall,
-                ));
-                out.push(CheckLine::new(
-                    "sph_repose_rest_ke_density",
-                    ke,
-                    1e-5,
-                    0.0,
-                    ErrorKind::AtMost,
-                    wall,
-                ));
-            }
-            Err(e) => tracing::error!("repose run failed: {e}"),
-        }
+        out.extend(crate::collapse::stiffness_checks(3.0));
+        out.extend(crate::collapse::scaling_checks(4.0));
+        out.extend(repose_checks(
+            &[20.0, 25.0, 30.0, 35.0],
+            &[true, false],
+            false,
+        ));
     }
     out
 }
@@ -445,26 +662,78 @@ mod tests {
     }
 
     #[test]
-    fn no_interior_particle_crosses_the_boundary() {
-        let c = line("sph_hydrostatic_min_height");
+    #[ignore = "fails (the same odd-even layer mode, see the module docs): with the elastic sub-yield model and α = 1 the settled layer's smoothed vertical stress deviates from ρgz by up to 15.9 % (measured 1.587e-1)"]
+    fn elastic_vertical_stress_matches_rho_g_z() {
+        let c = line("sph_hydrostatic_vertical_stress_elastic");
         assert!(c.pass, "{c}");
+    }
+
+    #[test]
+    fn no_interior_particle_crosses_the_boundary() {
+        for name in [
+            "sph_hydrostatic_min_height",
+            "sph_hydrostatic_min_height_elastic",
+        ] {
+            let c = line(name);
+            assert!(c.pass, "{c}");
+        }
     }
 
     #[test]
     fn settled_layer_reaches_the_rest_criterion() {
-        let c = line("sph_hydrostatic_rest_ke_density");
+        for name in [
+            "sph_hydrostatic_rest_ke_density",
+            "sph_hydrostatic_rest_ke_density_elastic",
+        ] {
+            let c = line(name);
+            assert!(c.pass, "{c}");
+        }
+    }
+
+    #[test]
+    fn elastic_settled_layer_does_not_creep() {
+        // Check 6, quick: 0.5 s after settling (the full 2 s in `validate sph`).
+        let c = line("sph_static_layer_creep_0.5s_elastic");
+        assert!(c.pass, "{c}");
+    }
+
+    /// The full hydrostatic suite (three models, 2 s windows), run once.
+    fn full() -> &'static [CheckLine] {
+        static LINES: OnceLock<Vec<CheckLine>> = OnceLock::new();
+        LINES.get_or_init(|| {
+            let l = hydrostatic_checks(false);
+            for c in &l {
+                eprintln!("{c}");
+            }
+            l
+        })
+    }
+
+    fn full_line(name: &str) -> &'static CheckLine {
+        full()
+            .iter()
+            .find(|c| c.name == name)
+            .unwrap_or_else(|| panic!("no check {name}"))
+    }
+
+    #[test]
+    #[ignore = "fails and is slow (the full hydrostatic suite, ~20 min here under load): the settled cubic lattice is unstable, a mode in the 2nd layer under the stress-free surface layer grows from round-off at 58 1/s whatever D_min (1 or 5 1/s), the layer moves from ~0.45 s; measured max displacement over 2 s after settling 1.451e-2 m = 1.45 Δx (reference 0.1 Δx)"]
+    fn settled_layer_does_not_creep_for_2_s() {
+        let c = full_line("sph_static_layer_creep_2s");
         assert!(c.pass, "{c}");
     }
 
     #[test]
-    #[ignore = "fails and is slow (~3 min): the settled cubic lattice is unstable, a mode in the 2nd layer under the stress-free surface layer grows from round-off at 58 1/s whatever D_min (1 or 5 1/s), the layer moves from ~0.45 s; measured max displacement over 2 s after settling 1.451e-2 m = 1.45 Δx (reference 0.1 Δx)"]
-    fn settled_layer_does_not_creep_for_2_s() {
-        let lines = hydrostatic_checks(false);
-        let c = lines
-            .iter()
-            .find(|c| c.name == "sph_static_layer_creep_2s")
-            .expect("creep line");
-        eprintln!("{c}");
+    #[ignore = "slow (the full hydrostatic suite, ~20 min here under load, this model's 2 s window 15 min): the thesis's model with artificial viscosity α = 1; measured 4.604e-5 m = 0.0046 Δx (reference 0.1 Δx)"]
+    fn thesis_layer_with_artificial_viscosity_does_not_creep_for_2_s() {
+        let c = full_line("sph_static_layer_creep_2s_artificial_viscosity");
+        assert!(c.pass, "{c}");
+    }
+
+    #[test]
+    #[ignore = "slow (the full hydrostatic suite, ~20 min here under load, this model 2.5 min): the elastic model over the full 2 s; measured 1.375e-4 m = 0.014 Δx (reference 0.1 Δx)"]
+    fn elastic_layer_does_not_creep_for_2_s() {
+        let c = full_line("sph_static_layer_creep_2s_elastic");
         assert!(c.pass, "{c}");
     }
 }
@@ -487,19 +756,27 @@ mod creep {
 #[cfg(test)]
 mod repose {
     #[test]
-    #[ignore = "fails and is slow (34 min on a shared core): at t = 1.5 s the slab is not yet at rest (KE density 13.3 J/m³ > 1e-5); fitted angle 25.45° against φ = 30° ± 2°; needs a run to rest"]
-    fn repose_angle_matches_friction_angle_with_beta() {
-        let (angle, ke, wall) = super::run_repose(30.0, true, 1.5).expect("run");
-        let c = grainflow_runtime::CheckLine::new(
-            "sph_repose_angle_phi30_beta",
-            angle,
-            30.0,
-            2.0,
-            grainflow_runtime::ErrorKind::Absolute,
-            wall,
-        );
-        eprintln!("{c} ke_density={ke:.3e}");
-        assert!(c.pass, "{c}");
+    #[ignore = "fails and is slow (276 s here under load): the quick slab (20 × 12 cm, φ = 30°, β, elastic model) is not at rest after 4 s: KE density 1.39e-2 J/m³ (> 1e-5; a few particles still trickle into the orifice, each falling one adds ~0.2 J/m³); the angle then is 28.06° (|θ − φ| ≤ 2°: passes by 0.06°)"]
+    fn quick_repose_angle_at_rest_matches_phi_with_beta() {
+        let lines = super::repose_checks(&[30.0], &[true], true);
+        for c in &lines {
+            eprintln!("{c}");
+        }
+        assert!(lines.iter().all(|c| c.pass));
+    }
+
+    #[test]
+    #[ignore = "diagnostic: SPH_PHI, SPH_BETA=0/1"]
+    fn explore_repose() {
+        let phi: f64 = std::env::var("SPH_PHI")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(30.0);
+        let beta = std::env::var("SPH_BETA").map_or(true, |b| b != "0");
+        let quick = std::env::var("SPH_QUICK").is_ok();
+        for c in super::repose_checks(&[phi], &[beta], quick) {
+            eprintln!("{c}");
+        }
     }
 }
 
@@ -524,6 +801,23 @@ mod explore {
     }
     #[test]
     #[ignore = "diagnostic"]
+    fn explore_hydrostatic_creep() {
+        let env = |k: &str| std::env::var(k).ok().and_then(|t| t.parse::<f64>().ok());
+        let settle = env("SPH_SETTLE").unwrap_or(0.3);
+        let creep = env("SPH_CREEP").unwrap_or(2.0);
+        let h = run_hydrostatic(10, settle, creep, |p| {
+            if let Some(v) = env("SPH_AV") {
+                p.artificial_viscosity = v;
+            }
+            if std::env::var("SPH_ELASTIC").is_ok() {
+                p.sub_yield = crate::params::SubYield::Elastic;
+            }
+        })
+        .unwrap();
+        eprintln!("{h:?}");
+    }
+    #[test]
+    #[ignore = "diagnostic"]
     fn explore_settling() {
         let nz: usize = std::env::var("SPH_NZ")
             .ok()
@@ -544,6 +838,12 @@ mod explore {
         }
         if let Ok(f) = std::env::var("SPH_BF") {
             p.boundary_rho0_factor = f.parse().unwrap();
+        }
+        if let Ok(f) = std::env::var("SPH_AV") {
+            p.artificial_viscosity = f.parse().unwrap();
+        }
+        if std::env::var("SPH_ELASTIC").is_ok() {
+            p.sub_yield = crate::params::SubYield::Elastic;
         }
         let mut a = SphGranular::new(p).unwrap();
         let tend: f64 = std::env::var("SPH_T")
@@ -575,7 +875,15 @@ mod explore {
                         .clone()
                         .map(|i| a.velocities()[i][2].abs())
                         .fold(0.0, f64::max);
-                    eprintln!("layer {k} vh {vh:.2e} vz {vz:.2e}");
+                    let szz = ids
+                        .clone()
+                        .map(|i| a.pressures()[i] - a.deviatoric_stress()[i][2])
+                        .sum::<f64>()
+                        / 100.0;
+                    eprintln!(
+                        "layer {k} vh {vh:.2e} vz {vz:.2e} -szz {szz:.1} ({:+.3})",
+                        szz / r - 1.0
+                    );
                     eprintln!(
                         "layer {k} raw {raw:.1} ({:+.3}) smooth {sm:.1} ({:+.3}) z {zm:.6} zstd {zs:.2e} prange {pr:.2e} rho {rho:.3}",
                         raw / r - 1.0,
