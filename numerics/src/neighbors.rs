@@ -2,8 +2,8 @@
 //! it can later be merged with the DEM cell list into one shared module.
 //!
 //! - [`DomainBox`]: an axis-aligned box, some axes periodic (minimum image, wrapping).
-//! - [`CellList`]: particles binned by a counting sort into cells no smaller than the search
-//!   radius; on non-periodic axes particles outside the box fall into the edge cells, so nothing is
+//! - [`CellList`]: particles binned by a counting sort into cells of a fraction of the search
+//!   radius, searched through a precomputed stencil; on non-periodic axes particles outside the box fall into the edge cells, so nothing is
 //!   ever lost, only searched more slowly.
 //! - [`NeighborList`]: a compressed (CSR) Verlet list of all `j ≠ i` within a radius, each row
 //!   sorted by index. Sorted rows make every sum over neighbours independent of when the list was
@@ -18,7 +18,7 @@ pub enum NeighborError {
     BadRadius(f64),
     #[error("box axis {axis} has non-positive or non-finite length {len}")]
     BadBox { axis: usize, len: f64 },
-    #[error("periodic axis {axis} of length {len} holds fewer than 3 cells of the search radius {radius}; make the period at least 3 × {radius}")]
+    #[error("periodic axis {axis} of length {len} is not longer than twice the search radius {radius} (minimum image needs radius < period / 2); make the period longer than {} or the spacing finer", 2.0 * radius)]
     PeriodTooShort { axis: usize, len: f64, radius: f64 },
     #[error("the cell grid would need {0} cells; enlarge the search radius or shrink the box")]
     TooManyCells(u128),
@@ -79,54 +79,114 @@ impl DomainBox {
     }
 }
 
-/// Particles binned into cells of at least the search radius.
+/// Cells per search radius along each axis by default ([`CellList::new`]). Measured on the
+/// coarse rocket-plume gas lattice (12 960 particles at 1/90 m, 101.6 neighbours each; `cargo run
+/// --release -p grainflow-numerics --example neighbor_bench`, loaded machine): candidates per
+/// particle 734 (1, the 27-cell search), 410 (2), 295 (3), 251 (4), 226 (5), 202 (6); build time
+/// 1.55-1.66× faster at 3 than at 1, no better at 4-6 (more rows; noisy under load). 3 it is.
+pub const DEFAULT_SUBDIVISION: usize = 3;
+
+/// Particles binned into cells of at least `radius / subdivision`, searched through a
+/// precomputed stencil of the cells that can hold a particle within `radius`.
+///
+/// Decisions:
+/// - The stencil is stored as rows along x: for each `(oy, oz)` offset the largest `|ox|` whose
+///   cell can still be within the radius (the gap between two cells `o` apart is
+///   `max(0, |o| − 1)` cell widths). Cells along x are contiguous in the counting sort, so one
+///   row is one slice of `items` (two where a periodic x wraps): empty cells cost nothing.
+/// - Periodic axes only need the radius below half the period (minimum image is then unique); a
+///   period shorter than the stencil is covered once by the centred window of its cells, so no
+///   candidate is visited twice. A period of `2 × radius` or less is an error.
 #[derive(Clone, Debug)]
 pub struct CellList {
     bx: DomainBox,
     radius: f64,
     n: [usize; 3],
     inv_cell: [f64; 3],
+    /// `(oy, oz, max |ox|)` of the stencil.
+    rows: Vec<(i32, i32, i32)>,
     /// `start[c]..start[c + 1]` indexes `items` for cell `c`.
     start: Vec<u32>,
     items: Vec<u32>,
 }
 
+/// The offsets `o` of an axis with `n` cells and stencil half-width `m`: `-m..=m`, or on a
+/// periodic axis shorter than the stencil the centred window of its `n` cells.
+fn axis_offsets(n: usize, m: usize, periodic: bool) -> std::ops::RangeInclusive<i32> {
+    let (n, m) = (n as i32, m as i32);
+    if periodic && 2 * m + 1 > n {
+        let lo = -((n - 1) / 2);
+        lo..=lo + n - 1
+    } else {
+        -m..=m
+    }
+}
+
 impl CellList {
-    /// A grid over `bx` whose cells are at least `radius` wide.
+    /// A grid over `bx` with [`DEFAULT_SUBDIVISION`] cells per search radius.
     pub fn new(bx: DomainBox, radius: f64) -> Result<CellList, NeighborError> {
+        CellList::with_subdivision(bx, radius, DEFAULT_SUBDIVISION)
+    }
+
+    /// A grid over `bx` whose cells are at least `radius / subdivision` wide (`subdivision = 1`
+    /// is the classic 27-cell search).
+    pub fn with_subdivision(
+        bx: DomainBox,
+        radius: f64,
+        subdivision: usize,
+    ) -> Result<CellList, NeighborError> {
         if !(radius.is_finite() && radius > 0.0) {
             return Err(NeighborError::BadRadius(radius));
         }
+        let sub = subdivision.max(1);
         let mut n = [1usize; 3];
         let mut inv_cell = [0.0; 3];
+        let mut width = [0.0; 3];
         for k in 0..3 {
             let len = bx.len(k);
             if !(len.is_finite() && len > 0.0) {
                 return Err(NeighborError::BadBox { axis: k, len });
             }
-            let nk = (len / radius).floor().max(1.0);
-            if bx.periodic[k] && nk < 3.0 {
+            if bx.periodic[k] && 2.0 * radius >= len {
                 return Err(NeighborError::PeriodTooShort {
                     axis: k,
                     len,
                     radius,
                 });
             }
+            let nk = (len * sub as f64 / radius).floor().max(1.0);
             if nk > 1e6 {
                 return Err(NeighborError::TooManyCells(nk as u128));
             }
             n[k] = nk as usize;
             inv_cell[k] = nk / len;
+            width[k] = len / nk;
         }
         let total = n[0] as u128 * n[1] as u128 * n[2] as u128;
         if total > 50_000_000 {
             return Err(NeighborError::TooManyCells(total));
+        }
+        // Half-width of the stencil per axis: cells of width w ≥ radius/sub reach ⌈radius/w⌉.
+        let m: [usize; 3] = std::array::from_fn(|k| ((radius / width[k]).ceil() as usize).max(1));
+        let gap = |o: i32, k: usize| (o.unsigned_abs() as f64 - 1.0).max(0.0) * width[k];
+        let mut rows = Vec::new();
+        for oz in axis_offsets(n[2], m[2], bx.periodic[2]) {
+            for oy in axis_offsets(n[1], m[1], bx.periodic[1]) {
+                let rem = radius * radius - gap(oy, 1).powi(2) - gap(oz, 2).powi(2);
+                if rem < 0.0 {
+                    continue;
+                }
+                // |ox| − 1 ≤ sqrt(rem)/w, never beyond the stencil half-width.
+                let mx = ((rem.sqrt() / width[0]).floor() as i32 + 1).min(m[0] as i32);
+                rows.push((oy, oz, mx));
+            }
         }
         Ok(CellList {
             bx,
             radius,
             n,
             inv_cell,
+            rows,
             start: vec![0; total as usize + 1],
             items: Vec::new(),
         })
@@ -188,40 +248,80 @@ impl CellList {
         }
     }
 
-    /// Calls `f(j)` for every binned particle in the 27 cells around `x` (candidates; the caller
-    /// tests the distance).
+    /// Cell coordinate `c + o` on axis `k`, wrapped on a periodic axis, `None` off a closed one.
+    #[inline]
+    fn shift(&self, c: usize, o: i32, k: usize) -> Option<usize> {
+        let n = self.n[k] as i64;
+        let v = c as i64 + o as i64;
+        if self.bx.periodic[k] {
+            Some(v.rem_euclid(n) as usize)
+        } else if (0..n).contains(&v) {
+            Some(v as usize)
+        } else {
+            None
+        }
+    }
+
+    /// The particles binned in cells `x0..=x1` of row `(cy, cz)`.
+    #[inline]
+    fn slice(&self, x0: usize, x1: usize, cy: usize, cz: usize) -> &[u32] {
+        let a = self.index([x0, cy, cz]);
+        let b = self.index([x1, cy, cz]);
+        &self.items[self.start[a] as usize..self.start[b + 1] as usize]
+    }
+
+    /// Calls `f(j)` for every binned particle in the stencil cells around `x` (candidates, each
+    /// once; the caller tests the distance). Every particle within the search radius of `x` is
+    /// among them.
     #[inline]
     pub fn for_each_candidate(&self, x: &[f64; 3], mut f: impl FnMut(u32)) {
         let c = self.coord(x);
-        let range = |k: usize| -> ([usize; 3], usize) {
-            let n = self.n[k];
-            if self.bx.periodic[k] {
-                ([(c[k] + n - 1) % n, c[k], (c[k] + 1) % n], 3)
+        let nx = self.n[0] as i64;
+        for &(oy, oz, mx) in &self.rows {
+            let (Some(cy), Some(cz)) = (self.shift(c[1], oy, 1), self.shift(c[2], oz, 2)) else {
+                continue;
+            };
+            let (lo, hi) = (c[0] as i64 - mx as i64, c[0] as i64 + mx as i64);
+            if !self.bx.periodic[0] {
+                let (a, b) = (lo.max(0) as usize, hi.min(nx - 1) as usize);
+                self.slice(a, b, cy, cz).iter().for_each(|&j| f(j));
+            } else if hi - lo + 1 >= nx {
+                self.slice(0, nx as usize - 1, cy, cz)
+                    .iter()
+                    .for_each(|&j| f(j));
             } else {
-                let lo = c[k].saturating_sub(1);
-                let hi = (c[k] + 1).min(n - 1);
-                let mut r = [lo, lo, lo];
-                let mut m = 0;
-                for v in lo..=hi {
-                    r[m] = v;
-                    m += 1;
-                }
-                (r, m)
-            }
-        };
-        let (rx, nx) = range(0);
-        let (ry, ny) = range(1);
-        let (rz, nz) = range(2);
-        for &cz in &rz[..nz] {
-            for &cy in &ry[..ny] {
-                for &cx in &rx[..nx] {
-                    let ci = self.index([cx, cy, cz]);
-                    for &j in &self.items[self.start[ci] as usize..self.start[ci + 1] as usize] {
-                        f(j);
-                    }
+                let (a, b) = (lo.rem_euclid(nx) as usize, hi.rem_euclid(nx) as usize);
+                if a <= b {
+                    self.slice(a, b, cy, cz).iter().for_each(|&j| f(j));
+                } else {
+                    self.slice(a, nx as usize - 1, cy, cz)
+                        .iter()
+                        .for_each(|&j| f(j));
+                    self.slice(0, b, cy, cz).iter().for_each(|&j| f(j));
                 }
             }
         }
+    }
+
+    /// Volume of the stencil (m³): the cells searched around a particle away from closed faces.
+    pub fn stencil_volume(&self) -> f64 {
+        let cell: f64 = self.inv_cell.iter().map(|v| 1.0 / v).product();
+        let mut k = 0usize;
+        for &(_, _, mx) in &self.rows {
+            k += (2 * mx as usize + 1).min(if self.bx.periodic[0] {
+                self.n[0]
+            } else {
+                usize::MAX
+            });
+        }
+        k as f64 * cell
+    }
+
+    /// Number of candidates [`CellList::for_each_candidate`] visits around `x` (for benches).
+    pub fn candidates(&self, x: &[f64; 3]) -> usize {
+        let mut k = 0;
+        self.for_each_candidate(x, |_| k += 1);
+        k
     }
 }
 
@@ -240,7 +340,7 @@ pub struct NeighborList {
 const ROWS_PER_TASK: usize = 512;
 
 impl NeighborList {
-    /// Builds the list from a binned cell list whose cell width is at least `radius`.
+    /// Builds the list from a binned cell list whose search radius is at least `radius`.
     pub fn build(cells: &CellList, positions: &[[f64; 3]], radius: f64) -> NeighborList {
         let n = positions.len();
         let r2 = radius * radius;
@@ -328,26 +428,17 @@ mod tests {
         ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
     }
 
-    #[test]
-    fn matches_brute_force_with_periodic_axes() {
-        let bx = DomainBox {
-            lo: [0.0, -1.0, 0.0],
-            hi: [1.0, 1.0, 0.5],
-            periodic: [true, false, true],
-        };
-        let mut s = 7u64;
-        // A few particles outside the non-periodic range, to exercise the edge cells.
-        let pos: Vec<[f64; 3]> = (0..1500)
-            .map(|_| {
-                let mut x = [rng(&mut s), -1.2 + 2.4 * rng(&mut s), 0.5 * rng(&mut s)];
-                bx.wrap(&mut x);
-                x
-            })
-            .collect();
-        let radius = 0.13;
-        let mut cells = CellList::new(bx, radius).unwrap();
-        cells.bin(&pos);
-        let list = NeighborList::build(&cells, &pos, radius);
+    /// Checks every row of the list built with `sub` cells per radius against a brute-force
+    /// search under the minimum image; returns the number of pairs.
+    fn check_against_brute_force(
+        bx: DomainBox,
+        pos: &[[f64; 3]],
+        radius: f64,
+        sub: usize,
+    ) -> usize {
+        let mut cells = CellList::with_subdivision(bx, radius, sub).unwrap();
+        cells.bin(pos);
+        let list = NeighborList::build(&cells, pos, radius);
         let mut brute_pairs = 0usize;
         for i in 0..pos.len() {
             let brute: Vec<u32> = (0..pos.len() as u32)
@@ -357,12 +448,85 @@ mod tests {
                 })
                 .collect();
             brute_pairs += brute.len();
-            assert_eq!(list.row(i), &brute[..], "row {i}");
+            assert_eq!(list.row(i), &brute[..], "row {i}, subdivision {sub}");
         }
         assert_eq!(list.pairs(), brute_pairs);
+        brute_pairs
+    }
+
+    fn random_positions(bx: &DomainBox, count: usize, seed: u64) -> Vec<[f64; 3]> {
+        let mut s = seed;
+        // A few particles outside the non-periodic ranges, to exercise the edge cells.
+        (0..count)
+            .map(|_| {
+                let mut x = [0.0; 3];
+                for k in 0..3 {
+                    let (lo, l) = (bx.lo[k], bx.len(k));
+                    x[k] = lo - 0.1 * l + 1.2 * l * rng(&mut s);
+                }
+                bx.wrap(&mut x);
+                x
+            })
+            .collect()
+    }
+
+    #[test]
+    fn matches_brute_force_with_periodic_axes() {
+        let bx = DomainBox {
+            lo: [0.0, -1.0, 0.0],
+            hi: [1.0, 1.0, 0.5],
+            periodic: [true, false, true],
+        };
+        let pos = random_positions(&bx, 1500, 7);
+        for sub in 1..=4 {
+            let pairs = check_against_brute_force(bx, &pos, 0.13, sub);
+            assert!(pairs > 1000, "the test must exercise pairs: {pairs}");
+        }
+    }
+
+    /// Periods between 2 and 3 search radii (the old 27-cell search refused them): the stencil
+    /// covers each cell of a short period once, and minimum image gives every pair exactly once.
+    #[test]
+    fn short_periods_match_brute_force() {
+        let bx = DomainBox {
+            lo: [0.0; 3],
+            hi: [0.25, 0.11, 0.4],
+            periodic: [true, true, false],
+        };
+        let pos = random_positions(&bx, 900, 3);
+        for sub in 1..=4 {
+            let pairs = check_against_brute_force(bx, &pos, 0.05, sub);
+            assert!(pairs > 1000, "the test must exercise pairs: {pairs}");
+        }
+    }
+
+    /// The subdivided stencil visits fewer candidates than the 27-cell search and still finds
+    /// every neighbour (the lists above are equal to brute force).
+    #[test]
+    fn subdivision_cuts_candidates() {
+        let bx = DomainBox {
+            lo: [0.0; 3],
+            hi: [1.0; 3],
+            periodic: [true, true, true],
+        };
+        let pos = random_positions(&bx, 4000, 5);
+        let count = |sub: usize| -> (usize, f64) {
+            let mut cells = CellList::with_subdivision(bx, 0.1, sub).unwrap();
+            cells.bin(&pos);
+            (
+                pos.iter().map(|x| cells.candidates(x)).sum(),
+                cells.stencil_volume(),
+            )
+        };
+        let ((c1, v1), (c3, v3)) = (count(1), count(3));
+        // Uniform positions in a fully periodic box: candidates scale with the stencil volume
+        // (27 cells of r against about 311 of r/3); sampling noise, so 5 % either way.
+        let expected = v1 / v3;
+        assert!(expected > 2.0, "stencil volumes {v1} / {v3}");
+        let ratio = c1 as f64 / c3 as f64;
         assert!(
-            brute_pairs > 1000,
-            "the test must exercise pairs: {brute_pairs}"
+            (ratio / expected - 1.0).abs() < 0.05,
+            "{c1} / {c3} = {ratio}, expected {expected}"
         );
     }
 
@@ -370,13 +534,14 @@ mod tests {
     fn short_period_is_an_error() {
         let bx = DomainBox {
             lo: [0.0; 3],
-            hi: [0.25, 1.0, 1.0],
+            hi: [0.2, 1.0, 1.0],
             periodic: [true, false, false],
         };
         assert!(matches!(
             CellList::new(bx, 0.1),
             Err(NeighborError::PeriodTooShort { axis: 0, .. })
         ));
+        assert!(CellList::new(bx, 0.099).is_ok());
         assert!(matches!(
             CellList::new(bx, f64::NAN),
             Err(NeighborError::BadRadius(_))
