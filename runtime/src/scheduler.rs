@@ -89,6 +89,8 @@ pub struct RunSummary {
     pub rejected: u64,
     pub frames: u64,
     pub actors: Vec<ActorStats>,
+    /// Per coupler: `windows` counts its runs, `wall_s` its own time (part of the exchange).
+    pub couplers: Vec<ActorStats>,
     pub exchange_wall_s: f64,
     pub output_wall_s: f64,
     pub wall_s: f64,
@@ -100,39 +102,48 @@ pub struct RunSummary {
 }
 
 impl RunSummary {
-    /// The end-of-run table: per actor windows, sub-steps, wall time and share of the run.
+    /// The end-of-run table: per actor windows, sub-steps, sub-steps per window (the
+    /// sub-cycling), wall time and share of the run; then each coupler (runs, wall time, inside
+    /// the exchange), the exchange (publishing + coupling) and the output. Actors advance
+    /// concurrently, so their shares may add up to more than 100 %.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "{:<16} {:>10} {:>12} {:>10} {:>7}\n",
-            "component", "windows", "sub-steps", "wall_s", "share"
+            "{:<16} {:>10} {:>12} {:>13} {:>10} {:>7}\n",
+            "component", "windows", "sub-steps", "steps/window", "wall_s", "share"
         );
         let total = self.wall_s.max(1e-12);
         for a in &self.actors {
             s.push_str(&format!(
-                "{:<16} {:>10} {:>12} {:>10.3} {:>6.1}%\n",
+                "{:<16} {:>10} {:>12} {:>13.2} {:>10.3} {:>6.1}%\n",
                 a.name,
                 a.windows,
                 a.substeps,
+                a.substeps as f64 / a.windows.max(1) as f64,
                 a.wall_s,
                 100.0 * a.wall_s / total
             ));
         }
-        s.push_str(&format!(
-            "{:<16} {:>10} {:>12} {:>10.3} {:>6.1}%\n",
-            "(exchange)",
-            "",
-            "",
-            self.exchange_wall_s,
-            100.0 * self.exchange_wall_s / total
-        ));
-        s.push_str(&format!(
-            "{:<16} {:>10} {:>12} {:>10.3} {:>6.1}%\n",
-            "(output)",
-            "",
-            "",
-            self.output_wall_s,
-            100.0 * self.output_wall_s / total
-        ));
+        let row = |s: &mut String, name: &str, runs: String, wall: f64| {
+            s.push_str(&format!(
+                "{:<16} {:>10} {:>12} {:>13} {:>10.3} {:>6.1}%\n",
+                name,
+                runs,
+                "",
+                "",
+                wall,
+                100.0 * wall / total
+            ));
+        };
+        for c in &self.couplers {
+            row(
+                &mut s,
+                &format!("{} (coupler)", c.name),
+                c.windows.to_string(),
+                c.wall_s,
+            );
+        }
+        row(&mut s, "(exchange)", String::new(), self.exchange_wall_s);
+        row(&mut s, "(output)", String::new(), self.output_wall_s);
         s.push_str(&format!(
             "simulated {:.6e} s in {} windows ({} rejected), {} frames, wall {:.3} s\n",
             self.end_time, self.windows, self.rejected, self.frames, self.wall_s
@@ -305,6 +316,8 @@ struct CouplerSlot {
     bindings: Vec<Binding>,
     coupler: Box<dyn Coupler>,
     inputs: Inputs,
+    /// Runs and wall time, for the summary.
+    stats: ActorStats,
 }
 
 /// A scene built and wired, ready to run.
@@ -694,6 +707,10 @@ impl Simulation {
         let couplers = built_couplers
             .into_iter()
             .map(|(name, coupler, ports)| CouplerSlot {
+                stats: ActorStats {
+                    name: name.clone(),
+                    ..Default::default()
+                },
                 name,
                 ports,
                 bindings: bind_iter.next().unwrap_or_default(),
@@ -884,7 +901,11 @@ impl Simulation {
                     c.inputs.set(&b.port, f.clone());
                 }
             }
-            match guarded(|| c.coupler.couple(&c.inputs, now)) {
+            let t0 = Instant::now();
+            let res = guarded(|| c.coupler.couple(&c.inputs, now));
+            c.stats.windows += 1;
+            c.stats.wall_s += t0.elapsed().as_secs_f64();
+            match res {
                 Ok(out) => {
                     for (port, f) in out {
                         if c.ports.produced(&port).map(|p| p.kind) != Some(f.kind()) {
@@ -1523,6 +1544,7 @@ impl Simulation {
             rejected: clock.rejected,
             frames: file.as_ref().map(|f| f.frames() as u64).unwrap_or(0),
             actors: stats,
+            couplers: self.couplers.iter().map(|c| c.stats.clone()).collect(),
             exchange_wall_s: exch_wall + self.exchange_wall,
             output_wall_s: out_wall,
             wall_s,

@@ -17,6 +17,7 @@
 //! output:
 //!   interval: 0.01                   # s, frame interval (default: only the start and end)
 //!   fields: [stiff.position]         # actor.port list; default: every port every actor produces
+//!   pictures: { painter: plume, times: [0.0, 0.025] }  # optional PNGs the CLI paints after the run
 //! actors:
 //!   - name: stiff                    # unique, letters, digits and `_`
 //!     kind: oscillator               # a registered kind (`grainflow list`)
@@ -105,6 +106,19 @@ pub struct OutputSpec {
     pub interval: Option<f64>,
     #[serde(default)]
     pub fields: Option<Vec<String>>,
+    /// Pictures painted from the output file after the run, by a painter the front end knows
+    /// (the runtime knows none by name).
+    #[serde(default)]
+    pub pictures: Option<PicturesSpec>,
+}
+
+/// `output.pictures`: which painter, and at which simulated times (the nearest frame is used;
+/// times after the run's end, e.g. under a shortened `end_time`, are skipped).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PicturesSpec {
+    pub painter: String,
+    pub times: Vec<f64>,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -347,6 +361,16 @@ impl Scene {
                     "output.interval",
                     format!("must be a positive number of seconds; got {i}"),
                 ));
+            }
+        }
+        if let Some(p) = &self.output.pictures {
+            for (i, &t) in p.times.iter().enumerate() {
+                if !(t.is_finite() && t >= 0.0) {
+                    return Err(self.field_err(
+                        &format!("output.pictures.times[{i}]"),
+                        format!("must be a time ≥ 0 s (times after end_time are skipped); got {t}"),
+                    ));
+                }
             }
         }
         for (i, c) in self.checks.iter().enumerate() {
