@@ -1,6 +1,7 @@
 //! Couplers between grainflow actors. Each coupler is its own module and knows field types,
 //! never a solver's internals.
 
+pub mod crater;
 pub mod drag;
 pub mod drag_law;
 pub mod measure;
@@ -13,4 +14,5 @@ pub fn register(reg: &mut Registry) {
     spring::register(reg);
     measure::register(reg);
     drag::register(reg);
+    crater::register(reg);
 }
