@@ -19,8 +19,27 @@ USAGE:
   grainflow sweep SCENE --param PATH --values A,B,C [--check NAME] [--set PATH=VALUE]... [--out PREFIX]
   grainflow bench [SUITE...] [--quick] [--threads N]
 
-SCENE is a YAML file or the name of an embedded scene (default: gem_oedometer_2d).
+SCENE is a YAML file or the name of an embedded scene (default: rocket_plume_coarse).
 ";
+
+/// Paints pictures from a run's output file: `(run file, directory, times) -> written files`.
+type Painter = fn(&std::path::Path, &std::path::Path, &[f64]) -> Result<Vec<PathBuf>, String>;
+
+/// The painters a scene's `output.pictures.painter` may name.
+fn painter(name: &str) -> Result<Painter, String> {
+    match name {
+        #[cfg(feature = "sph")]
+        "plume" => Ok(suites::gas::plume_pictures),
+        other => Err(format!(
+            "output.pictures.painter: unknown painter `{other}`; this build knows: {}",
+            if cfg!(feature = "sph") {
+                "plume (sand and gas side views)"
+            } else {
+                "none (build with the sph feature for `plume`)"
+            }
+        )),
+    }
+}
 
 struct Args {
     pos: Vec<String>,
@@ -229,9 +248,36 @@ fn cmd_run(a: &Args) -> Result<i32, String> {
         interrupt: Some(flag.clone()),
         progress: !a.has("--quiet"),
     };
+    // Checked before the run, so a bad painter never costs a run.
+    let pictures = match &scene.output.pictures {
+        Some(p) => Some((
+            painter(&p.painter)?,
+            p.times
+                .iter()
+                .copied()
+                .filter(|&t| t <= scene.schedule.end_time)
+                .collect::<Vec<f64>>(),
+        )),
+        None => None,
+    };
     tracing::info!(scene = %scene.name, out = %out.display(), "running");
     let summary = run_scene(scene, &registry(), &base, &opts).map_err(|e| e.to_string())?;
     println!("{}", summary.table());
+    match &pictures {
+        Some((paint, times)) if !summary.stopped_early && !times.is_empty() => {
+            let dir = PathBuf::from(format!("{}_pictures", out.with_extension("").display()));
+            let files = paint(&out, &dir, times)?;
+            println!(
+                "pictures: {}",
+                files
+                    .iter()
+                    .map(|f| f.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        _ => {}
+    }
     if let Some(ck) = &summary.checkpoint {
         println!(
             "checkpoint: {} (continue with `grainflow run --resume {}`)",

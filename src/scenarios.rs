@@ -85,8 +85,9 @@ pub const SCENES: &[(&str, &str)] = &[
     ),
 ];
 
-/// The scene `grainflow run` runs when given none.
-pub const DEFAULT_SCENE: &str = "gem_oedometer_2d";
+/// The scene `grainflow run` runs when given none: the coupled rocket plume of ch. 6.2.2
+/// (gas + drag + sand + crater), coarse, 75 ms.
+pub const DEFAULT_SCENE: &str = "rocket_plume_coarse";
 
 /// Reads a scene from a file path, or an embedded scene by name. Returns the scene and the
 /// directory relative paths in it resolve against.

@@ -951,11 +951,14 @@ pub mod gas {
 
     pub const PLUME_COARSE: &str = include_str!("../scenarios/rocket_plume_coarse.yaml");
 
-    /// `bench gas`: the coupled plume scene (`rocket_plume_coarse`) over a short span: windows/s,
-    /// gas and sand particle-steps/s (initial fluid and interior counts: 45 × 9 × 32 gas,
-    /// 45 × 9 × 23 sand), the coupler's share of the wall time. Thread count from `--threads`.
+    /// `bench gas`: the coupled plume scene (`rocket_plume_coarse`) over a short span (2 ms
+    /// quick, 10 ms full: 10 / 50 windows): windows/s, gas and sand particle-steps/s (initial
+    /// fluid and interior counts of the scene's lattices: 30 × 6 × 21 gas at 1/60 m,
+    /// 40 × 8 × 20 sand at 1/80 m), the couplers' share of the wall time (drag + crater, inside
+    /// the exchange), the exchange's share (publishing + coupling), gas and sand sub-steps per
+    /// window. Thread count from `--threads`.
     pub fn bench(quick: bool) -> Result<Vec<BenchLine>, String> {
-        let end = if quick { 1e-4 } else { 5e-4 };
+        let end = if quick { 2e-3 } else { 1e-2 };
         let t0 = Instant::now();
         let s = run_text(
             PLUME_COARSE,
@@ -970,6 +973,8 @@ pub mod gas {
                 .find(|a| a.name == n)
                 .map_or(0, |a| a.substeps)
         };
+        let per_window = |n: &str| steps(n) as f64 / s.windows.max(1) as f64;
+        let coupler_wall: f64 = s.couplers.iter().map(|c| c.wall_s).sum();
         let extra = vec![
             (
                 "windows_per_s".into(),
@@ -977,18 +982,26 @@ pub mod gas {
             ),
             (
                 "coupler_share".into(),
+                format!("{:.3}", coupler_wall / wall),
+            ),
+            (
+                "exchange_share".into(),
                 format!("{:.3}", s.exchange_wall_s / wall),
             ),
             (
                 "gas_substeps_per_window".into(),
-                format!("{:.2}", steps("gas") as f64 / s.windows.max(1) as f64),
+                format!("{:.2}", per_window("gas")),
+            ),
+            (
+                "sand_substeps_per_window".into(),
+                format!("{:.2}", per_window("sand")),
             ),
         ];
         let threads = rayon::current_num_threads();
         Ok(vec![
             BenchLine {
                 name: "plume_gas".into(),
-                n: 45 * 9 * 32,
+                n: 30 * 6 * 21,
                 steps: steps("gas"),
                 threads,
                 wall_s: wall,
@@ -996,7 +1009,7 @@ pub mod gas {
             },
             BenchLine {
                 name: "plume_sand".into(),
-                n: 45 * 9 * 23,
+                n: 40 * 8 * 20,
                 steps: steps("sand"),
                 threads,
                 wall_s: wall,
@@ -1062,10 +1075,52 @@ pub mod gas {
         out
     }
 
+    /// The plume's time series from a run file as CSV rows: time, crater depth and width,
+    /// eroded mass, gas pressure at each probe (the first is under the impingement zone),
+    /// one row per frame.
+    pub fn plume_series(run: &Path) -> Result<String, String> {
+        let t = read_rows(run, "time")?;
+        let col = |name: &str| -> Result<Vec<Vec<f64>>, String> { read_rows(run, name) };
+        let (d, w, e, p) = (
+            col("crater/crater_depth")?,
+            col("crater/crater_width")?,
+            col("crater/eroded_mass")?,
+            col("gas/probe_pressure")?,
+        );
+        let np = p.first().map_or(0, |r| r.len());
+        let mut s = String::from("time_s,crater_depth_m,crater_width_m,eroded_mass_kg");
+        for k in 0..np {
+            s.push_str(&format!(",probe{k}_pressure_pa"));
+        }
+        s.push('\n');
+        for (i, ti) in t.iter().enumerate() {
+            let v = |c: &[Vec<f64>]| {
+                c.get(i)
+                    .and_then(|r| r.first())
+                    .copied()
+                    .unwrap_or(f64::NAN)
+            };
+            s.push_str(&format!(
+                "{:.4},{:.6e},{:.6e},{:.6e}",
+                ti[0],
+                v(&d),
+                v(&w),
+                v(&e)
+            ));
+            for k in 0..np {
+                let pk = p.get(i).and_then(|r| r.get(k)).copied().unwrap_or(f64::NAN);
+                s.push_str(&format!(",{pk:.6e}"));
+            }
+            s.push('\n');
+        }
+        Ok(s)
+    }
+
     /// Side views (x–z, all y) of a plume run at the frames nearest `times`, like Fig. 6.2: the sand
     /// coloured by its height change from the initial surface region (tan, darker where it moved),
     /// the gas by pressure (blue at or below ambient, red at the highest). Writes
-    /// `sand_<t>.png` and `gas_<t>.png` into `dir`; returns the paths.
+    /// `sand_<t>.png` and `gas_<t>.png` into `dir`; plus `series.csv`
+    /// ([`plume_series`]) when the run has the crater fields; returns the paths.
     pub fn plume_pictures(run: &Path, dir: &Path, times: &[f64]) -> Result<Vec<PathBuf>, String> {
         let f = hdf5::File::open(run).map_err(|e| format!("{}: {e}", run.display()))?;
         let t = read_rows(run, "time")?;
@@ -1155,6 +1210,12 @@ pub mod gas {
                     .map_err(|e| format!("{}: {e}", path.display()))?;
                 out.push(path);
             }
+        }
+        if f.dataset("crater/crater_depth").is_ok() {
+            let path = dir.join("series.csv");
+            std::fs::write(&path, plume_series(run)?)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            out.push(path);
         }
         Ok(out)
     }

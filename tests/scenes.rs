@@ -39,7 +39,14 @@ fn embedded_scenes_pass_their_checks() {
             continue;
         }
         checked += 1;
-        let s = suites::run_embedded(name, &[], &RunOptions::default()).unwrap();
+        // The default main job (75 ms of the coupled plume, minutes) runs its first 5 ms here:
+        // its checks (conservation, pressure under the jet) hold at any end time.
+        let short = if name.starts_with("rocket_plume") {
+            vec!["schedule.end_time=0.005".to_string()]
+        } else {
+            Vec::new()
+        };
+        let s = suites::run_embedded(name, &short, &RunOptions::default()).unwrap();
         assert!(!s.checks.is_empty(), "{name} has checks");
         for c in &s.checks {
             assert!(c.pass, "{name}: {c}");
