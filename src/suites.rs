@@ -956,7 +956,8 @@ pub mod gas {
     /// fluid and interior counts of the scene's lattices: 30 × 6 × 21 gas at 1/60 m,
     /// 40 × 8 × 20 sand at 1/80 m), the couplers' share of the wall time (drag + crater, inside
     /// the exchange), the exchange's share (publishing + coupling), gas and sand sub-steps per
-    /// window. Thread count from `--threads`.
+    /// window, simulated milliseconds per wall second. Wall time includes building the scene.
+    /// Thread count from `--threads`.
     pub fn bench(quick: bool) -> Result<Vec<BenchLine>, String> {
         let end = if quick { 2e-3 } else { 1e-2 };
         let t0 = Instant::now();
@@ -979,6 +980,12 @@ pub mod gas {
             (
                 "windows_per_s".into(),
                 format!("{:.2}", s.windows as f64 / wall),
+            ),
+            // Windows now span many steps: simulated time per wall second compares across
+            // window policies.
+            (
+                "simulated_ms_per_s".into(),
+                format!("{:.4}", 1e3 * end / wall),
             ),
             (
                 "coupler_share".into(),
