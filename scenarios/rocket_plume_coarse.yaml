@@ -28,6 +28,12 @@
 # zone (probe 1 cm below the initial surface on the jet axis) and at mid-depth, gas mass in/out/
 # held, the conservation residuals, both particle sets; PNG side views of sand and gas at
 # 0, 25, 50 and 75 ms (output.pictures, written next to the output file by `grainflow run`).
+#
+# Measured (2 shared cores at load ~15, so slow): 75 ms in 618 s wall, 116 s CPU (an idle
+# machine: about 1-2 min, estimated from the CPU time); 375 windows, 13.4 gas and 1.5 sand
+# sub-steps per window, drag coupler 17 % of the wall time. No crater forms in 75 ms here:
+# crater depth stays at the 0.20 mm fill offset, eroded mass 0 (the jet's stagnation pressure
+# at the ambient density is only 1/2 rho v^2 = 75 Pa).
 name: rocket_plume_coarse
 schedule:
   end_time: 0.075        # s
@@ -92,7 +98,10 @@ checks:
     tol: 0.0
     error: at_most
   # The jet's stagnation bulb (Fig. 6.2): the pore pressure 1 cm under the impingement point
-  # stays above the ambient 600 Pa.
+  # stays above the ambient 600 Pa. A weak check: the porous fill alone puts 687 Pa there at
+  # t = 0 (the bed-surface artefact of issue 6); measured 663-691 Pa over the 75 ms. The
+  # mid-depth probe (13 cm) rises from 600 to 622 Pa by 60 ms, but a check there cannot run
+  # in the 5 ms prefix the scene test uses.
   - name: impingement_pressure_above_ambient
     field: gas.probe_pressure[0]
     reference: 600.0
