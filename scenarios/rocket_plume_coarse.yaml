@@ -29,8 +29,8 @@
 # held, the conservation residuals, both particle sets; PNG side views of sand and gas at
 # 0, 25, 50 and 75 ms (output.pictures, written next to the output file by `grainflow run`).
 #
-# Measured (2 shared cores at load ~15, so slow): 75 ms in 618 s wall, 116 s CPU (an idle
-# machine: about 1-2 min, estimated from the CPU time); 375 windows, 13.4 gas and 1.5 sand
+# Measured (2 shared cores): 75 ms in 180 s wall at load 4-8 (112 s CPU), 618 s at load ~15;
+# an idle machine: about 1-2 min, estimated from the CPU time; 375 windows, 13.4 gas and 1.5 sand
 # sub-steps per window, drag coupler 17 % of the wall time. No crater forms in 75 ms here:
 # crater depth stays at the 0.20 mm fill offset, eroded mass 0 (the jet's stagnation pressure
 # at the ambient density is only 1/2 rho v^2 = 75 Pa).
