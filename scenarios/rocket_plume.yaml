@@ -19,7 +19,9 @@
 #   reaction handed back as an impulse: momentum is exchanged exactly whatever the window).
 #   A jet particle moves 2 cm (2 gas dx) in a window.
 #
-# Cost: see the decisions' measured figures in the report of issue 6 (a 30-minute budget here).
+# Cost, measured (2 shared cores): 10 ms in 169 s wall at load ~8 (94 s CPU), 22.2 gas and 2.9
+# sand sub-steps per window, drag coupler 8 % of the wall time; 5 ms in 277 s at load ~15 (45 s
+# CPU). 75 ms extrapolates to about 21 min at load ~8 and 6-8 min idle (the budget is 30 min).
 # Outputs every 5 ms: crater depth and width, eroded mass, gas pressure under the impingement
 # zone (probe 1 cm below the initial surface on the jet axis) and at mid-depth, gas mass in/out/
 # held, the conservation residuals, both particle sets; PNG side views of sand and gas at
