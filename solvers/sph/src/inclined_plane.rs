@@ -2,8 +2,9 @@
 //!
 //! A layer 10 cm long (x, periodic), 15 cm deep (z) on five boundary layers, settles under
 //! gravity for `settle` s, then gravity is rotated by θ about y (`tilt`). The thesis's 5 cm
-//! periodic width becomes 8 cm here: a periodic axis must span 8 Δx (kernel support plus skin
-//! in three cells); the flow is uniform across it, so the width only sets the particle count.
+//! periodic width becomes 8 cm here: a periodic axis must be longer than twice the kernel support
+//! plus skin (5.3 Δx, so 6 cm would now do; the 8 cm of the first runs is kept so their figures
+//! stay comparable); the flow is uniform across it, so the width only sets the particle count.
 //! Table 5.2: ρ0 = 1550 kg/m³, μ_l = 0.268, μ_h = 0.577, D* = 20 s⁻¹, c = 0, μ_b = μ (the
 //! rate law, `basal_friction` unset), κ = 1e5 Pa, Δx = 1 cm.
 //!

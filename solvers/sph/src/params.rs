@@ -276,7 +276,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "box_hi", unit: "m", default: "required", doc: "upper corner of the container (a whole number of Δx from box_lo on each axis)" },
     ParamDoc { name: "block_lo", unit: "m", default: "box_lo", doc: "lower corner of the particle block" },
     ParamDoc { name: "block_hi", unit: "m", default: "required", doc: "upper corner of the particle block (inside the box, a whole number of Δx)" },
-    ParamDoc { name: "periodic", unit: "", default: "[false, false, false]", doc: "periodic axes [x, y, z] (period = box length, at least 8 Δx)" },
+    ParamDoc { name: "periodic", unit: "", default: "[false, false, false]", doc: "periodic axes [x, y, z] (period = box length, at least 6 Δx: longer than twice the kernel support plus skin)" },
     ParamDoc { name: "walls", unit: "", default: "non-periodic faces except the top", doc: "faces with boundary layers: x_lo, x_hi, y_lo, y_hi, z_lo, z_hi" },
     ParamDoc { name: "boundary_layers", unit: "1", default: "3", doc: "layers of fixed boundary particles behind each wall (≥ 2 for a full kernel support)" },
     ParamDoc { name: "rho0", unit: "kg/m^3", default: "1550", doc: "ρ0, loosest packing density (eq. 5.5)" },
@@ -394,10 +394,13 @@ pub fn validate(p: &SphGranularParams) -> Result<Layout, ParamError> {
                 ),
             )
         })?;
-        if p.periodic[k] && box_cells[k] < 8 {
+        // Minimum image needs the neighbour search radius (kernel support 2h plus the Verlet
+        // skin) below half the period: 2 (2.4 + 0.25) dx = 5.3 dx, so at least 6 dx.
+        let min_period = 2.0 * (2.0 * crate::kernel::H_OVER_DX + crate::granular::SKIN_OVER_DX);
+        if p.periodic[k] && box_cells[k] as f64 <= min_period {
             return Err(err(
                 "periodic",
-                format!("periodic axis {k} must span at least 8 dx (the kernel support plus skin fits 3 cells); got {}", box_cells[k]),
+                format!("periodic axis {k} spans {} dx: it must be longer than {min_period:.2} dx (twice the kernel support plus skin); lengthen the box or refine dx", box_cells[k]),
             ));
         }
     }
