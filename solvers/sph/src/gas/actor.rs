@@ -36,7 +36,7 @@
 //! half kick is summed over the window and published (`drag_impulse`); the drag coupler hands the
 //! opposite to the grains.
 
-use super::params::{validate, EnergyModel, SphGasParams, GAS_CONSTANT};
+use super::params::{validate, BufferPressure, EnergyModel, SphGasParams, GAS_CONSTANT};
 use super::relax::relax;
 use crate::boundary::{lattice, Wall};
 use crate::kernel::CubicSpline;
@@ -144,6 +144,8 @@ struct Jet {
     start: f64,
     /// Buffer depth (m): `layers` spacings.
     depth: f64,
+    /// Buffer pressure from the fluid next to it (zero gradient) instead of the jet's own.
+    extrapolated: bool,
 }
 
 /// The SPH gas actor.
@@ -170,6 +172,9 @@ pub struct SphGas {
     outflow: Vec<(usize, bool, f64)>,
     jet: Option<Jet>,
     cp: Coupling,
+    /// Porosity of the equation of state, `1 − (1 − ε)/θ` with ε the input porosity and θ the
+    /// fluid coverage of the particle's kernel (see [`SphGas::evaluate`]); 1 for non-fluid.
+    eps_eos: Vec<f64>,
     /// Velocity used for each neighbour in the viscous term (walls: no slip; outlets: Shepard).
     vvis: Vec<[f64; 3]>,
     rebuilds: u64,
@@ -183,6 +188,14 @@ fn eos_pressure(model: EnergyModel, c2: f64, gamma: f64, rho_intr: f64, e: f64) 
         EnergyModel::Isothermal => c2 * rho_intr,
         EnergyModel::Adiabatic => (gamma - 1.0) * rho_intr * e,
     }
+}
+
+/// Porosity of the `porous` fill block holding `x` (1 outside every block).
+fn fill_porosity(prm: &SphGasParams, x: &[f64; 3]) -> f64 {
+    prm.porous
+        .iter()
+        .find(|r| (0..3).all(|a| x[a] >= r.lo[a] && x[a] < r.hi[a]))
+        .map_or(1.0, |r| r.porosity)
 }
 
 fn retain_by<T>(v: &mut Vec<T>, keep: &[bool]) {
@@ -230,6 +243,7 @@ impl SphGas {
                 mass: m0 * rho / rho_amb,
                 start: n.start,
                 depth: layers as f64 * dx,
+                extrapolated: n.buffer_pressure == BufferPressure::Extrapolated,
             }
         });
         let in_jet_xy = |x: &[f64; 3], j: &Jet| {
@@ -250,11 +264,7 @@ impl SphGas {
                             continue;
                         }
                     }
-                    let eps = prm
-                        .porous
-                        .iter()
-                        .find(|r| (0..3).all(|a| p[a] >= r.lo[a] && p[a] < r.hi[a]))
-                        .map_or(1.0, |r| r.porosity);
+                    let eps = fill_porosity(&prm, &p);
                     x.push(p);
                     kind.push(FLUID);
                     m.push(m0 * eps);
@@ -286,8 +296,18 @@ impl SphGas {
                 }
             }
             x.push(*p);
-            kind.push(face_kind[bl.wall[i] as usize]);
-            m.push(m0);
+            let k = face_kind[bl.wall[i] as usize];
+            kind.push(k);
+            // A wall under (or beside) a porous fill carries the fill's porosity, as the
+            // evaluation rescales it later (`m = m0 ρ_w/ρ_amb` times the fluid's porosity):
+            // the pores' gas next to it starts at the ambient intrinsic density.
+            let inside =
+                [0, 1, 2].map(|a| p[a].clamp(prm.box_lo[a] + 0.5 * dx, prm.box_hi[a] - 0.5 * dx));
+            m.push(if k == WALL {
+                m0 * fill_porosity(&prm, &inside)
+            } else {
+                m0
+            });
         }
         // Inlet buffer layers above the exit plane, on the lattice's x-y sites.
         if let Some(jt) = &jet {
@@ -389,6 +409,7 @@ impl SphGas {
             outflow,
             jet,
             cp: Coupling::default(),
+            eps_eos: Vec::new(),
             vvis: vec![[0.0; 3]; n],
             rebuilds: 0,
             wall: [0.0; 2],
@@ -396,13 +417,45 @@ impl SphGas {
             s,
         };
         me.cp.clear(n);
-        // Porous fill regions start at their porosity (the coupler refines it from the grains).
-        for i in 0..n {
-            if me.s.kind[i] == FLUID {
-                me.cp.eps[i] = (me.s.m[i] / me.m0).max(MIN_POROSITY);
-            }
-        }
         me.refresh_neighbors();
+        // Porous fill regions start at the porosity their own density sum implies (the coupler
+        // replaces it from the grains at the first exchange): `ε_a = Σ_b m_b W_ab / Σ_b m_b° W_ab`
+        // with `m_b°` the mass particle b would carry without grains. Then `ρ_a/ε_a` is the
+        // ambient density on the initial lattice, also across the fill's edge, so the gas starts
+        // at the ambient pressure everywhere (the per-particle fill fraction `m/m0`, used before,
+        // put the gas just inside a bed's surface at 1.14 × ambient: 686 Pa for 600 Pa in the
+        // plume scene).
+        me.pk.compute(&me.list, &me.s.x, &me.bx, &me.kernel);
+        let jet_mass = me.jet.map_or(me.m0, |j| j.mass);
+        let m_ref = |b: usize| {
+            if me.s.kind[b] == INLET {
+                jet_mass
+            } else {
+                me.m0
+            }
+        };
+        for a in 0..n {
+            if me.s.kind[a] != FLUID {
+                continue;
+            }
+            let (mut num, mut den) = (me.s.m[a] * me.w0, m_ref(a) * me.w0);
+            // Fluid share of the kernel (lattice volumes): stored as the coupler would hand it
+            // in, truncated where the fluid stops (see the porosity of the equation of state in
+            // `evaluate`).
+            let (mut wf, mut wa) = (me.w0, me.w0);
+            for en in me.list.range(a) {
+                let b = me.list.indices[en] as usize;
+                let w = me.pk.w[en];
+                num += me.s.m[b] * w;
+                den += m_ref(b) * w;
+                wa += w;
+                if me.s.kind[b] == FLUID {
+                    wf += w;
+                }
+            }
+            let eps = num / den;
+            me.cp.eps[a] = (1.0 - (1.0 - eps) * wf / wa).clamp(MIN_POROSITY, 1.0);
+        }
         me.evaluate();
         me.s.dt_stable = me.compute_stable_dt();
         if !(me.s.dt_stable.is_finite() && me.s.dt_stable > 0.0) {
@@ -467,7 +520,10 @@ impl SphGas {
     /// Sound speed squared of particle `i` with respect to the gas density per mixture volume.
     fn sound2(&self, i: usize) -> f64 {
         match self.prm.energy {
-            EnergyModel::Isothermal => self.c2_iso / self.cp.eps.get(i).copied().unwrap_or(1.0),
+            EnergyModel::Isothermal => {
+                let eps = self.eps_eos.get(i).or(self.cp.eps.get(i));
+                self.c2_iso / eps.copied().unwrap_or(1.0)
+            }
             EnergyModel::Adiabatic => self.prm.gamma * self.s.p[i] / self.s.rho[i],
         }
     }
@@ -542,10 +598,55 @@ impl SphGas {
             .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
         let n = self.s.x.len();
         let (model, c2, gamma) = (self.prm.energy, self.c2_iso, self.prm.gamma);
+        // Porosity of the equation of state. The input ε (the grains' volume fraction
+        // interpolated at the particle by the coupler, which sees only the published fluid and
+        // the grains) is truncated where the fluid's kernel reaches past a wall, an outlet or an
+        // inlet, while the density sum includes those particles (walls at the pores' porosity).
+        // Decision (issue 6): the solid fraction is divided by the fluid coverage
+        // `θ_a = Σ_fluid V_b W_ab / Σ_all V_b W_ab` (self included, `V = m/ρ` of the last
+        // evaluation), `ε_eos = 1 − (1 − ε)/θ`. In the open θ = 1 exactly (every neighbour is
+        // fluid), so nothing changes there; at a bed's substrate the uncorrected ε was about
+        // 0.6 for a 0.36 bed and the pores' gas read 0.67 × ambient.
+        self.eps_eos = {
+            let (list, pk, m, kind, rho, w0) = (
+                &self.list,
+                &self.pk,
+                &self.s.m,
+                &self.s.kind,
+                &self.s.rho,
+                self.w0,
+            );
+            let eps = &self.cp.eps;
+            (0..n)
+                .into_par_iter()
+                .with_min_len(512)
+                .map(|a| {
+                    if kind[a] != FLUID {
+                        return 1.0;
+                    }
+                    let va = m[a] / rho[a] * w0;
+                    let (mut sf, mut sa) = (va, va);
+                    for en in list.range(a) {
+                        let w = pk.w[en];
+                        if w == 0.0 {
+                            continue;
+                        }
+                        let b = list.indices[en] as usize;
+                        let vb = m[b] / rho[b] * w;
+                        sa += vb;
+                        if kind[b] == FLUID {
+                            sf += vb;
+                        }
+                    }
+                    let theta = if sa > 0.0 { sf / sa } else { 1.0 };
+                    (1.0 - (1.0 - eps[a]) / theta).clamp(MIN_POROSITY, 1.0)
+                })
+                .collect()
+        };
         // Density of fluid particles; inlets and outlets keep their prescribed state.
         {
             let (list, pk, m, kind, w0) = (&self.list, &self.pk, &self.s.m, &self.s.kind, self.w0);
-            let (eps, e) = (&self.cp.eps, &self.s.e);
+            let (eps, e) = (&self.eps_eos, &self.s.e);
             self.s
                 .rho
                 .par_iter_mut()
@@ -586,14 +687,16 @@ impl SphGas {
                 self.rho_amb,
                 self.e_amb,
             );
-            let eps = &self.cp.eps;
+            let eps = &self.eps_eos;
+            let jet = self.jet;
+            let inlet_extrapolated = jet.is_some_and(|j| j.extrapolated);
             // (superficial density, pressure, viscous velocity, energy, mean fluid porosity)
             let states: Vec<(f64, f64, [f64; 3], f64, f64)> = (0..n)
                 .into_par_iter()
                 .with_min_len(512)
                 .map(|b| {
                     let k = kind[b];
-                    if k == FLUID || k == INLET {
+                    if k == FLUID || (k == INLET && !inlet_extrapolated) {
                         return (rho[b], p[b], v[b], e[b], 1.0);
                     }
                     let (mut sw, mut sp, mut sg, mut sv, mut se, mut sh) =
@@ -614,6 +717,23 @@ impl SphGas {
                             sv[c] += v[f][c] * w;
                         }
                     }
+                    if k == INLET {
+                        // Zero-gradient pressure (`buffer_pressure: extrapolated`): the Shepard
+                        // mean of the fluid next to it, the jet's own state where there is none;
+                        // density from the equation of state (no grains in the buffer).
+                        let Some(j) = jet else {
+                            return (rho[b], p[b], v[b], e[b], 1.0);
+                        };
+                        if sw == 0.0 {
+                            return (j.rho, j.p, v[b], j.e, 1.0);
+                        }
+                        let pb = sp / sw;
+                        let rb = match model {
+                            EnergyModel::Isothermal => pb / c2,
+                            EnergyModel::Adiabatic => pb / ((gamma - 1.0) * j.e),
+                        };
+                        return (rb, pb, v[b], j.e, 1.0);
+                    }
                     if sw == 0.0 {
                         return (rho_amb, p_amb, [0.0; 3], e_amb, 1.0);
                     }
@@ -633,6 +753,10 @@ impl SphGas {
                 .collect();
             for (b, (r, pr, vv, ee, _)) in states.into_iter().enumerate() {
                 self.vvis[b] = vv;
+                if self.s.kind[b] == INLET {
+                    self.s.rho[b] = r;
+                    self.s.p[b] = pr;
+                }
                 if self.s.kind[b] == WALL || self.s.kind[b] == OUTLET {
                     self.s.rho[b] = r;
                     self.s.p[b] = pr;
@@ -647,6 +771,7 @@ impl SphGas {
                 }
             }
         }
+
         // Accelerations and energy rates of fluid particles.
         {
             let (list, pk, kind, x, m, rho, p, vvis) = (

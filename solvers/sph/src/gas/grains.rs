@@ -9,11 +9,15 @@
 //!   position, on the side gravity points to (lifts when the net force against gravity exceeds
 //!   the weight; fluidisation check).
 //!
-//! The particle mass is `ρ_bulk / Σ_lattice W(1.2 Δx)`, so that the drag coupler's default
-//! interpolation (cubic spline, h = 1.2 · 2 r, r = Δx/2) of the bulk density on the lattice is
-//! `ρ_bulk` exactly.
+//! The particle mass is `ρ_bulk / Σ_lattice W(1.3 Δx)`, so that the drag coupler's default
+//! interpolation of the bulk density on the lattice is `ρ_bulk` exactly: its default smoothing
+//! length is `max(1.2 · 2 r_grain, 1.3 · 2 r_gas)`, which is the gas's `h = 1.3 Δx`
+//! ([`super::actor::GAS_H_OVER_DX`]) whenever gas and grains share Δx, as in every gas scene.
+//! (Normalised for 1.2 Δx, as before, the coupler read ε = 0.3623 for a 0.36 bed and the pores'
+//! gas, filled at 0.36, sat 0.6 % below the ambient pressure.)
 
-use crate::kernel::{CubicSpline, H_OVER_DX};
+use super::actor::GAS_H_OVER_DX;
+use crate::kernel::CubicSpline;
 use crate::neighbors::DomainBox;
 use crate::params::ParamError;
 use grainflow_runtime::{
@@ -147,7 +151,7 @@ impl GrainLattice {
                 ))
             }
         };
-        let kernel = CubicSpline::new(H_OVER_DX * p.dx);
+        let kernel = CubicSpline::new(GAS_H_OVER_DX * p.dx);
         let m = p.bulk_density / kernel.lattice_sum(p.dx);
         let v = vec![
             if p.motion == Motion::Free {

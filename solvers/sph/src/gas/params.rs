@@ -72,6 +72,29 @@ pub struct Nozzle {
     /// Time the jet starts (s).
     #[serde(default)]
     pub start: f64,
+    /// Pressure of the inlet buffer in the momentum equation (see [`BufferPressure`]).
+    #[serde(default)]
+    pub buffer_pressure: BufferPressure,
+}
+
+/// What pressure the inlet buffer particles carry. Either way the buffer moves at the jet
+/// velocity and carries the jet density in its particle masses, so the injected mass flux is
+/// `ρ_j v` exactly; the choice only sets the pressure the fluid next to the buffer feels.
+///
+/// Decision (issue 6): `prescribed` (the default) holds the jet's own state, `p(ρ_j, T_j)`: a
+/// free jet exhausting into the ambient at its exit pressure (the plume). `extrapolated` gives
+/// each buffer particle the Shepard mean of its fluid neighbours' pressure (a zero-gradient
+/// pressure condition, the usual one for a subsonic velocity inlet): a fan pushing gas into a
+/// duct whose pressure builds up behind the inlet (Darcy and fluidisation checks). With the
+/// prescribed pressure there, the buffer sits below the pressure the bed needs, the fluid next
+/// to it is sucked against the buffer and only 77 % of `ρ_j v` reached the bed (measured:
+/// superficial mass flux 0.0078 of 0.01 kg m⁻² s⁻¹ in `gas_darcy`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum BufferPressure {
+    #[default]
+    Prescribed,
+    Extrapolated,
 }
 
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
@@ -209,7 +232,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "cfl", unit: "1", default: "0.25", doc: "Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, 0.125 ρh²/μ)" },
     ParamDoc { name: "velocity", unit: "m/s", default: "[0, 0, 0]", doc: "initial velocity of the fill" },
     ParamDoc { name: "porous", unit: "", default: "[]", doc: "[{lo, hi, porosity}]: fill blocks at porosity × the ambient mass (gas in a bed's pores)" },
-    ParamDoc { name: "nozzle", unit: "", default: "none", doc: "{center [x,y], width 0.05, depth (y length), height (box top), velocity 100, density (ambient), temperature (ambient), start 0}: downward jet" },
+    ParamDoc { name: "nozzle", unit: "", default: "none", doc: "{center [x,y], width 0.05, depth (y length), height (box top), velocity 100, density (ambient), temperature (ambient), start 0, buffer_pressure prescribed | extrapolated}: downward jet" },
     ParamDoc { name: "probes", unit: "m", default: "[]", doc: "points sampled by port probe_pressure" },
 ];
 

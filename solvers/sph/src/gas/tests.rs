@@ -188,6 +188,7 @@ fn restore_continues_bit_for_bit() {
     p.periodic = [true, true, false];
     p.outflow = vec!["z_hi".into()];
     p.nozzle = Some(Nozzle {
+        buffer_pressure: Default::default(),
         center: None,
         width: 0.03,
         depth: None,
@@ -220,6 +221,7 @@ fn nozzle_injects_the_prescribed_mass_flux() {
     p.outflow = vec!["z_hi".into()];
     let (w, v) = (0.04, 10.0);
     p.nozzle = Some(Nozzle {
+        buffer_pressure: Default::default(),
         center: None,
         width: w,
         depth: None,
@@ -257,6 +259,7 @@ fn bad_parameters_are_named() {
     assert_eq!(SphGas::new(p.clone()).err().unwrap().field, "viscosity");
     p.viscosity = 1e-5;
     p.nozzle = Some(Nozzle {
+        buffer_pressure: Default::default(),
         center: None,
         width: 0.01,
         depth: None,
@@ -280,6 +283,7 @@ fn gas_profile() {
     p.walls = Some(vec!["z_lo".into()]);
     p.outflow = vec!["z_hi".into()];
     p.nozzle = Some(Nozzle {
+        buffer_pressure: Default::default(),
         center: None,
         width: 0.04,
         depth: None,
