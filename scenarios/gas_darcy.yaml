@@ -1,19 +1,23 @@
 # Steady gas flow through a fixed packed bed (Darcy). A gas (rho = 1 kg/m^3, c = 50 m/s) is pushed
-# down at 0.01 m/s by an inlet covering the whole top into a bed of fixed grains (bulk density
-# 1600 kg/m^3, grain density 2500: porosity 0.36, k = 2e-10 m^2) 5 cm thick, with 2 cm of free
-# gas above and below it, over a pressure outlet. (A bed standing on the outlet does not work:
-# the outlet's full-density particles raise the pores' summation density and block the outflow.)
-# In steady state the pressure gradient inside the bed is -dp/dz = mu_g q / k with the superficial
+# down at 0.01 m/s by an inlet covering the whole top (its buffer at the pressure of the gas
+# next to it: a fan feeding a duct) into a bed of fixed grains (bulk density 1600 kg/m^3, grain
+# density 2500: porosity 0.36, k = 2e-10 m^2) 5 cm thick, with 2 cm of free gas above and below
+# it, over a pressure outlet. (A bed standing on the outlet does not work: the outlet's
+# full-density particles raise the pores' summation density and block the outflow.) In steady
+# state the pressure gradient inside the bed is -dp/dz = mu_g q / k with the superficial
 # velocity q = (rho_j v_in) / rho_gas: 500 Pa/m here. `grainflow validate gas` fits the probe
-# pressures inside the bed and compares (tol 2 %). Measured: linear and quasi-steady from 0.1 s,
-# slope 346-412 Pa/m (384 at 0.2 s): 23 % below Darcy, an open issue.
+# pressures inside the bed every window and compares their mean over 0.1-0.2 s (tol 2 %).
+# Measured: 21 % low. The bed's local Darcy balance holds (its measured mass flux gives the
+# slope to 2 %), but only ~77 % of the inlet flux crosses the bed: the fixed outlet lattice lets
+# gas out only in bursts (none for 0.1 s, then 2.6 x the inflow). An open issue (see
+# tests/gas_validation.rs).
 name: gas_darcy
 schedule:
   end_time: 0.2          # s
   max_window: 1.0e-3     # s
   window: fixed
 output:
-  interval: 0.01         # s
+  interval: 1.0e-3       # s
   fields: [gas.probe_pressure, gas.mass_in, gas.mass_out, drag.min_porosity]
 actors:
   - name: gas
@@ -28,7 +32,7 @@ actors:
       temperature: 300.0
       pressure: 2494.3387854
       porous: [{ lo: [0, 0, 0.02], hi: [0.045, 0.045, 0.07], porosity: 0.36 }]
-      nozzle: { width: 0.045, depth: 0.045, velocity: 0.01, density: 1.0 }
+      nozzle: { width: 0.045, depth: 0.045, velocity: 0.01, density: 1.0, buffer_pressure: extrapolated }
       probes: [[0.0225, 0.0225, 0.035], [0.0225, 0.0225, 0.045], [0.0225, 0.0225, 0.055]]
     inputs: { drag_coefficient: drag.drag_coefficient, partner_velocity: drag.partner_velocity, partner_density: drag.partner_density, porosity: drag.porosity, force: drag.gas_force }
   - name: grains

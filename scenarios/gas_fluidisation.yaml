@@ -1,11 +1,16 @@
 # Fluidisation of a loose bed, mirrored: gravity (1 m/s^2) points up (+z), so the bed (a rigid
 # block of grains, bulk density 1600 kg/m^3, porosity 0.36, 4 cm thick) rests against a floor
-# above it, and the gas is pushed down through it by an inlet over the whole top (rho_j = 1 kg/m^3)
-# to a pressure outlet at the bottom. The bed leaves its floor when the pressure drop across it
-# reaches its weight per area (1 - eps)(rho_grain - rho_g) g H = 63.97 Pa. The inlet speed,
-# 0.04 m/s, is 1.25 x the Darcy prediction of the threshold (q* = k dp*/(mu H) = 0.032 m/s), so
-# the pressure builds up through the threshold; `grainflow validate gas` reads the probe pressures
-# above and below the bed at lift-off (tol 5 %).
+# above it, and the gas is pushed down through it by an inlet over the whole top (rho_j = 1 kg/m^3,
+# buffer at the pressure of the gas next to it) to a pressure outlet at the bottom. The bed
+# leaves its floor when the pressure drop across it reaches its weight per area
+# (1 - eps)(rho_grain - rho_g) g H = 64.2 Pa (from the grains' mass). The inlet speed, 0.04 m/s,
+# is 1.25 x the Darcy prediction of the threshold (q* = k dp*/(mu H) = 0.032 m/s), so the
+# pressure builds up through the threshold; `grainflow validate gas` averages the drop between
+# the probes above and below the bed over the frames after the bed has left its floor for good
+# (lift above 0.02 dx) and compares it with the weight (tol 5 %). Measured: the drop saturates
+# near 33 Pa at 0.02 s and sinks to 22 Pa (only ~40 % of the inlet flux crosses the bed, the
+# outlet problem of gas_darcy); a pressure burst at 0.06 s lifts the bed, which then drifts
+# under a force of about 48 Pa and settles back.
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s
@@ -13,7 +18,7 @@ schedule:
   window: fixed
 output:
   interval: 1.0e-3       # s
-  fields: [gas.probe_pressure, grains.lift, grains.total_force]
+  fields: [gas.probe_pressure, grains.lift, grains.total_force, grains.total_mass]
 actors:
   - name: gas
     kind: sph_gas
@@ -28,7 +33,7 @@ actors:
       pressure: 2494.3387854
       gravity: [0, 0, 1.0]
       porous: [{ lo: [0, 0, 0.05], hi: [0.045, 0.045, 0.09], porosity: 0.36 }]
-      nozzle: { width: 0.045, depth: 0.045, velocity: 0.04, density: 1.0 }
+      nozzle: { width: 0.045, depth: 0.045, velocity: 0.04, density: 1.0, buffer_pressure: extrapolated }
       probes: [[0.0225, 0.0225, 0.0975], [0.0225, 0.0225, 0.0375]]
     inputs: { drag_coefficient: drag.drag_coefficient, partner_velocity: drag.partner_velocity, partner_density: drag.partner_density, porosity: drag.porosity, force: drag.gas_force }
   - name: grains

@@ -76,6 +76,10 @@ pub const SCENES: &[(&str, &str)] = &[
     ),
     ("gas_jet_bed", include_str!("../scenarios/gas_jet_bed.yaml")),
     (
+        "gas_bed_rest",
+        include_str!("../scenarios/gas_bed_rest.yaml"),
+    ),
+    (
         "rocket_plume_coarse",
         include_str!("../scenarios/rocket_plume_coarse.yaml"),
     ),

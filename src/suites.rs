@@ -639,14 +639,20 @@ fn rayon_threads() -> usize {
 ///    (handed to them over the next window); the slip of the grains' own velocity, one window
 ///    late, is reported as `*_lagged` (information, not a check).
 /// 2. Darcy (`gas_darcy`): pressure gradient fitted to three probes inside a fixed bed (flow
-///    downward, so `dp/dz > 0`) against `μ_g q/k`, `q = ρ_j v_in/ρ_gas` (steady mass flux over the local intrinsic density), tol 2 %.
+///    downward, so `dp/dz > 0`), averaged over every window from 0.1 s on, against `μ_g q/k`,
+///    `q = ρ_j v_in/ρ_gas` (steady mass flux over the local intrinsic density), tol 2 %.
 /// 3. Fluidisation (`gas_fluidisation`): pressure drop across the bed (probes above and below)
-///    when it first leaves its floor, against `(1 − ε)(ρ_grain − ρ_g) g H`, tol 5 %.
+///    averaged over the frames after the bed has left its floor for good (lift above 0.02 Δx),
+///    against `(1 − ε)(ρ_grain − ρ_g) g H` from the grains' mass, tol 5 %.
 /// 4. Momentum (`gas_momentum`): gas + grains + in-flight momentum, largest change between
 ///    consecutive exchanges relative to the initial momentum, ≤ 1e-12.
 /// 5. Extremes (`gas_jet_bed` with overrides): k = 1e-12 m², jet 300 m/s, bare substrate, grains
 ///    at the switch porosity: each run ends normally or with an instability diagnostic, and
 ///    publishes only finite numbers (the scheduler rejects a NaN as an instability).
+/// 6. Bed at rest (`gas_bed_rest`): a gas-filled bed on a substrate under ambient pressure holds
+///    it at every probe (inside, at the surface, above) to 1e-3 of the ambient, from t = 0.
+/// 7. Switch porosity (`gas_darcy` at ε = 0.38): the drag coefficient's largest change between
+///    windows at gas particles in the blend band, against a tenth of the laws' jump.
 #[cfg(feature = "sph")]
 pub mod gas {
     use super::{line, scratch_dir, to_file};
@@ -780,7 +786,17 @@ pub mod gas {
         Ok((worst, grains))
     }
 
-    /// Darcy: (fitted −dp/dz, μ q / k) at the end of the run.
+    /// Start of the steady part of the Darcy run (s): the pressure field's relaxation time is
+    /// about 0.025 s (the upper free gas's compliance times the bed's resistance).
+    pub const DARCY_STEADY_FROM: f64 = 0.1;
+
+    /// Darcy: (−dp/dz fitted to the three probes inside the bed and averaged over every window
+    /// from `DARCY_STEADY_FROM` to `end`, μ q / k).
+    ///
+    /// Decision (issue 6): the time average, not one frame. Sampled every window, the slope in
+    /// the bed swings by ±100 Pa/m around its mean within a few ms (the SPH gas's acoustic
+    /// noise drives the Darcy flow directly, v = k ∇p/(μ ε) with no inertia), so one frame —
+    /// the old reading at 0.2 s — is one sample of that noise.
     pub fn darcy(end: f64) -> Result<(f64, f64), String> {
         let out = out_file("darcy");
         run_text(
@@ -791,19 +807,34 @@ pub mod gas {
         )?;
         let pr = read_rows(&out, "gas/probe_pressure")?;
         let t = read_rows(&out, "time")?;
-        for (t, p) in t.iter().zip(&pr) {
-            tracing::info!("darcy: t = {:.3} s, probes {:?} Pa", t[0], p);
-        }
-        let last = &pr[pr.len() - 1];
         let z = [0.035, 0.045, 0.055];
         let zm = z.iter().sum::<f64>() / 3.0;
-        let pm = last.iter().sum::<f64>() / 3.0;
-        let slope = z
-            .iter()
-            .zip(last)
-            .map(|(z, p)| (z - zm) * (p - pm))
-            .sum::<f64>()
-            / z.iter().map(|z| (z - zm).powi(2)).sum::<f64>();
+        let szz = z.iter().map(|z| (z - zm).powi(2)).sum::<f64>();
+        let (mut slope, mut pmean, mut n) = (0.0, 0.0, 0.0);
+        for (t, p) in t.iter().zip(&pr) {
+            let pm = p.iter().sum::<f64>() / 3.0;
+            let s = z
+                .iter()
+                .zip(p)
+                .map(|(z, p)| (z - zm) * (p - pm))
+                .sum::<f64>()
+                / szz;
+            tracing::info!(
+                "darcy: t = {:.3} s, probes {p:?} Pa, slope {s:.1} Pa/m",
+                t[0]
+            );
+            if t[0] >= DARCY_STEADY_FROM - 1e-12 {
+                slope += s;
+                pmean += pm;
+                n += 1.0;
+            }
+        }
+        if n < 10.0 {
+            return Err(format!(
+                "darcy: only {n} frames after {DARCY_STEADY_FROM} s; run longer"
+            ));
+        }
+        let (slope, pm) = (slope / n, pmean / n);
         // Scene values: μ = 1e-5 Pa s, k = 2e-10 m², ρ_j v_in = 1 · 0.01 kg m⁻² s⁻¹, c² = R T/M.
         let c2 = 8.314_462_618 * 300.0 / 1.0;
         let rho_i = pm / c2;
@@ -812,8 +843,33 @@ pub mod gas {
         Ok((slope, 1e-5 * q / 2e-10))
     }
 
-    /// Fluidisation: (pressure drop across the bed at lift-off, weight per area).
-    pub fn fluidisation(end: f64) -> Result<(f64, f64), String> {
+    /// Simulated time of the fluidisation check (s).
+    pub const FLUIDISATION_END: f64 = 0.15;
+
+    /// Fluidisation result: the pressure drop across the bed (probe above minus probe below,
+    /// Pa) on its plateau once fluidised, the largest drop while the bed still rested on its
+    /// floor, the lift-off time (s), and the bed's weight per area `(1 − ε)(ρ_grain − ρ_g) g H`.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Fluidisation {
+        pub plateau_dp: f64,
+        pub resting_max_dp: f64,
+        pub lift_off: f64,
+        pub frames_lifted: usize,
+        pub weight: f64,
+    }
+
+    /// Fraction of Δx the bed must have risen, and stay risen, to count as lifted.
+    pub const LIFT_FRACTION: f64 = 0.02;
+
+    /// Fluidisation, with a time-robust criterion (decision, issue 6): the bed is lifted from
+    /// the first frame after which its lift stays above `LIFT_FRACTION · Δx` (0.1 mm here) in
+    /// every later frame; the measured drop is the mean of Δp over those frames (the plateau a
+    /// fluidised bed holds: once it floats, any excess drop accelerates it until the drop equals
+    /// its weight again; the relaxation time `m k/(μ_g H)` is 3e-5 s here). A single frame's Δp
+    /// carries the SPH gas's acoustic noise (a few Pa on 64 Pa), which set the old first-frame
+    /// reading. While the bed rests, the largest frame Δp is reported (it must not exceed the
+    /// weight by more than that noise: the packed phase).
+    pub fn fluidisation(end: f64) -> Result<Fluidisation, String> {
         let out = out_file("fluidisation");
         run_text(
             FLUIDISATION,
@@ -823,14 +879,177 @@ pub mod gas {
         )?;
         let pr = read_rows(&out, "gas/probe_pressure")?;
         let lift = read_rows(&out, "grains/lift")?;
-        let i = lift
-            .iter()
-            .position(|l| l[0] > 0.0)
-            .ok_or("the bed never left its floor")?;
-        // The frame before lift-off holds the pressure drop that first exceeded the weight.
-        let dp = pr[i][0] - pr[i][1];
-        let (eps, rho_grain, rho_g, g, h) = (0.36, 2500.0, 1.0, 1.0, 0.04);
-        Ok((dp, (1.0 - eps) * (rho_grain - rho_g) * g * h))
+        let t = read_rows(&out, "time")?;
+        let dx = 0.005;
+        let n = lift.len();
+        let mut first = n;
+        while first > 0 && lift[first - 1][0] > LIFT_FRACTION * dx {
+            first -= 1;
+        }
+        if first == n {
+            return Err("the bed never left its floor".into());
+        }
+        let dp = |i: usize| pr[i][0] - pr[i][1];
+        let plateau = (first..n).map(dp).sum::<f64>() / (n - first) as f64;
+        let resting = (0..n)
+            .filter(|&i| lift[i][0] == 0.0)
+            .map(dp)
+            .fold(f64::NEG_INFINITY, f64::max);
+        for i in 0..n {
+            tracing::info!(
+                "fluidisation: t = {:.3} s, dp = {:.3} Pa, lift = {:.3e} m",
+                t[i][0],
+                dp(i),
+                lift[i][0]
+            );
+        }
+        // The weight per area from the grains' actual mass M (the scene's lattice carries
+        // 1600 kg/m³ to the kernel's quadrature): (1 − ε)(ρ_grain − ρ_g) g H with
+        // (1 − ε) ρ_grain H = M/A; ρ_g = 1 kg/m³, g = 1 m/s², A = 0.045² m².
+        let m = read_rows(&out, "grains/total_mass")?[0][0];
+        let (rho_grain, rho_g, g, area) = (2500.0, 1.0, 1.0, 0.045 * 0.045);
+        Ok(Fluidisation {
+            plateau_dp: plateau,
+            resting_max_dp: resting,
+            lift_off: t[first][0],
+            frames_lifted: n - first,
+            weight: m / area * (1.0 - rho_g / rho_grain) * g,
+        })
+    }
+
+    /// Drag-coefficient time series at the switch porosity: the result of [`switch_chatter`].
+    #[derive(Clone, Copy, Debug)]
+    pub struct SwitchSeries {
+        /// Largest `|K_{n+1} − K_n| / K_n` between consecutive windows at gas particles whose
+        /// porosity lies in the blend band `ε_s ± 0.01` at both windows.
+        pub max_rel_change: f64,
+        /// Largest excess of that change over what the porosity's own change allows,
+        /// `|ΔK|/K − L |Δε|` with `L` the blended default law's largest `|d ln K/dε|` in the
+        /// band (Stokes).
+        pub max_excess: f64,
+        /// Largest `|ε_{n+1} − ε_n|` of those pairs.
+        pub max_eps_change: f64,
+        /// Pairs counted, and pairs where ε crossed the switch value.
+        pub pairs: usize,
+        pub crossings: usize,
+    }
+
+    /// Gas flowing at 0.1 m/s into the fixed bed of `gas_darcy` (ε = 0.36), so that the gas
+    /// particles entering it pass through the smoothed porosity of its surface, across the
+    /// switch 0.38 and its blend band, within the run; the drag coefficient of every gas
+    /// particle in the band is followed by id from window to window, with the drag law's blend
+    /// width `blend` (0: the plain jump).
+    ///
+    /// The measure (decision, issue 6): chatter is K changing more than the porosity's own
+    /// change allows. With the blend, K is a Lipschitz function of ε (constant `L`, from the
+    /// law at the scene's parameters), so `|ΔK|/K ≤ L |Δε|` up to the dusty law's slip
+    /// dependence; with the jump, a crossing changes K by the laws' ratio (2.6×) however small
+    /// Δε is.
+    pub fn switch_chatter(blend: f64, end: f64) -> Result<SwitchSeries, String> {
+        use grainflow_couplers::drag_law::DragLaw;
+        let out = out_file(&format!("switch_{blend}"));
+        let ov = vec![
+            format!("schedule.end_time={end}"),
+            "actors[0].params.nozzle.velocity=0.1".into(),
+            format!("couplers[0].params.blend_width={blend}"),
+            "output.fields=[gas.particles, drag.drag_coefficient, drag.porosity]".into(),
+        ];
+        run_text(DARCY, "gas_darcy", &ov, Some(&out))?;
+        let (es, band) = (0.38, 0.01);
+        // L of the blended default law (the scene's parameters) in both runs: the jump has no
+        // finite constant, which is the point.
+        let law = DragLaw::default();
+        let lnk = |e: f64| law.coefficient(e, 1.0 / e, 0.0).ln();
+        let lip = (0..=200)
+            .map(|i| es - band + 2.0 * band * i as f64 / 200.0)
+            .map(|e| ((lnk(e + 1e-6) - lnk(e - 1e-6)) / 2e-6).abs())
+            .fold(0.0, f64::max);
+        let ids = read_rows(&out, "gas/particles/id")?;
+        let off = read_rows(&out, "gas/particles/offset")?;
+        let cnt = read_rows(&out, "gas/particles/count")?;
+        let k = read_rows(&out, "drag/drag_coefficient/value")?;
+        let koff = read_rows(&out, "drag/drag_coefficient/offset")?;
+        let e = read_rows(&out, "drag/porosity/value")?;
+        let eoff = read_rows(&out, "drag/porosity/offset")?;
+        let frame = |f: usize| -> std::collections::HashMap<u64, (f64, f64)> {
+            let (o, n) = (off[f][0] as usize, cnt[f][0] as usize);
+            let (ko, eo) = (koff[f][0] as usize, eoff[f][0] as usize);
+            (0..n)
+                .map(|j| (ids[o + j][0] as u64, (k[ko + j][0], e[eo + j][0])))
+                .collect()
+        };
+        let mut r = SwitchSeries {
+            max_rel_change: 0.0,
+            max_excess: f64::NEG_INFINITY,
+            max_eps_change: 0.0,
+            pairs: 0,
+            crossings: 0,
+        };
+        let mut prev = frame(1);
+        for f in 2..off.len() {
+            let cur = frame(f);
+            for (id, &(k1, e1)) in &cur {
+                let Some(&(k0, e0)) = prev.get(id) else {
+                    continue;
+                };
+                if (e0 - es).abs() > band || (e1 - es).abs() > band || k0 <= 0.0 {
+                    continue;
+                }
+                let d = (k1 - k0).abs() / k0;
+                r.max_rel_change = r.max_rel_change.max(d);
+                r.max_excess = r.max_excess.max(d - lip * (e1 - e0).abs());
+                r.max_eps_change = r.max_eps_change.max((e1 - e0).abs());
+                r.pairs += 1;
+                if (e0 - es) * (e1 - es) < 0.0 {
+                    r.crossings += 1;
+                }
+            }
+            prev = cur;
+        }
+        if r.pairs == 0 {
+            return Err("switch: no gas particle stayed in the band".into());
+        }
+        tracing::info!("switch: L = {lip:.1} per unit porosity");
+        Ok(r)
+    }
+
+    pub const BED_REST: &str = include_str!("../scenarios/gas_bed_rest.yaml");
+
+    /// Tolerance of the bed at rest: 1e-3 of the ambient pressure (0.6 Pa; the hydrostatic
+    /// difference across the box would be 0.05 Pa under Mars gravity, and gravity is off).
+    pub const BED_REST_TOL: f64 = 1e-3;
+
+    /// Simulated time of the switch-porosity series (s): 50 windows.
+    pub const SWITCH_END: f64 = 0.05;
+
+    /// Largest excess of a window's relative change of K over `L |Δε|` (see
+    /// [`switch_chatter`]) that still counts as smooth: 1 % (the dusty law's slip dependence).
+    pub const SWITCH_MAX_EXCESS: f64 = 0.01;
+
+    /// A gas-filled bed at rest (`gas_bed_rest`): the largest deviation of any probe pressure
+    /// (inside the bed, across its surface, above it) from the ambient 600 Pa over every window
+    /// from t = 0, relative to the ambient, and that of the window-0 frame alone.
+    pub fn bed_rest(end: f64) -> Result<(f64, f64), String> {
+        let out = out_file("bed_rest");
+        run_text(
+            BED_REST,
+            "gas_bed_rest",
+            &[format!("schedule.end_time={end}")],
+            Some(&out),
+        )?;
+        let pr = read_rows(&out, "gas/probe_pressure")?;
+        let t = read_rows(&out, "time")?;
+        let p_amb = 600.0;
+        let dev = |row: &[f64]| {
+            row.iter()
+                .map(|p| (p - p_amb).abs() / p_amb)
+                .fold(0.0, f64::max)
+        };
+        for (t, p) in t.iter().zip(&pr) {
+            tracing::info!("bed at rest: t = {:.4} s, probes {p:?} Pa", t[0]);
+        }
+        let worst = pr.iter().map(|r| dev(r)).fold(0.0, f64::max);
+        Ok((worst, dev(&pr[0])))
     }
 
     /// The extreme cases: name and whether the run ended cleanly (`Ok`) or with an instability
@@ -899,6 +1118,17 @@ pub mod gas {
             );
         }
         let t0 = Instant::now();
+        let (worst, first) = bed_rest(0.02)?;
+        tracing::info!("bed at rest: t = 0 deviation {first:.3e} of ambient");
+        v.push(line(
+            "gas_bed_rest_pressure",
+            worst,
+            0.0,
+            BED_REST_TOL,
+            ErrorKind::AtMost,
+            t0,
+        ));
+        let t0 = Instant::now();
         let (drift, took) = momentum_drift(5e-3)?;
         tracing::info!("momentum box: grains took {took:.3e} of the initial momentum");
         v.push(line(
@@ -921,13 +1151,26 @@ pub mod gas {
                 t0,
             ));
             let t0 = Instant::now();
-            let (m, r) = fluidisation(0.12)?;
+            let f = fluidisation(FLUIDISATION_END)?;
+            tracing::info!("fluidisation: {f:?}");
             v.push(line(
                 "gas_fluidisation_dp",
-                m,
-                r,
+                f.plateau_dp,
+                f.weight,
                 0.05,
                 ErrorKind::Relative,
+                t0,
+            ));
+            let t0 = Instant::now();
+            let blend = switch_chatter(0.02, SWITCH_END)?;
+            let jump = switch_chatter(0.0, SWITCH_END)?;
+            tracing::info!("switch porosity: blend {blend:?}, jump {jump:?}");
+            v.push(line(
+                "gas_switch_max_excess_blend",
+                blend.max_excess,
+                0.0,
+                SWITCH_MAX_EXCESS,
+                ErrorKind::AtMost,
                 t0,
             ));
             for (name, r, wall) in extremes(3e-3) {

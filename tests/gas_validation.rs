@@ -27,12 +27,18 @@ fn closed_box_conserves_total_momentum() {
     assert!(took > 1e-3, "the grains must take momentum: {took}");
 }
 
-/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 %. Does not pass yet: the
-/// profile inside the bed is linear and quasi-steady from 0.1 s on, but its slope is
-/// 346–412 Pa/m (−18 to −31 %, fluctuating as lattice layers enter at the inlet and leave at the
-/// outlet) against 499 Pa/m; 384 Pa/m at 0.2 s.
+/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 %, averaged over every
+/// window from 0.1 s to 0.2 s. Does not pass: measured 405 Pa/m against 498 (−19 %). Cause as
+/// far as measured (diagnostic runs, per-window particle output): the bed's local Darcy balance
+/// is right — its time-averaged superficial mass flux, 0.0077 kg m⁻² s⁻¹, times μ/(k ρ) gives
+/// 385 Pa/m against the 393 Pa/m slope of the same run (2 %) — but only about 77 % of the
+/// inlet's ρ_j v_in crosses the bed, and the run is not steady: over 20 ms blocks the slope was
+/// 60–215 Pa/m up to 0.1 s, 423 at 0.10–0.12 s, 342 at 0.18–0.20 s, while the fixed outlet let
+/// no gas out until 0.1 s and then 2.6 × ρ_j v_in (a particle leaves only when it crosses the
+/// face, and it must close in on the full-density outlet lattice to do so). An outlet buffer
+/// advected with the outflow was tried and ran away (40 % of the gas left within 20 ms).
 #[test]
-#[ignore = "about 2 min; fails: measured 384 Pa/m vs Darcy 499 Pa/m at 0.2 s"]
+#[ignore = "about 4 min under load; fails: 405 Pa/m (mean 0.1-0.2 s) vs Darcy 498 Pa/m; ~77 % of the inlet flux crosses the bed (fixed outlet releases gas in bursts)"]
 fn darcy_pressure_gradient() {
     let (m, r) = gas::darcy(0.2).unwrap();
     assert!(
@@ -41,16 +47,51 @@ fn darcy_pressure_gradient() {
     );
 }
 
-/// Fluidisation: pressure drop at lift-off against the bed weight per area within 5 %.
-/// Fragile: measured +1.4 % (64.9 Pa) with an earlier build whose partner-mass sum rounded
-/// differently (`m_s · (V_g W / Σ V W)` against `(m_s V_g W)/Σ V W`), −21 % (50.2 Pa) now,
-/// bit-identical with neighbour-list skins 0.2 Δx and 0.39 Δx: the lift-off frame is sensitive to
-/// round-off, i.e. set by a pressure transient of the noisy SPH gas, not by the steady drop. Open.
+/// Fluidisation: once the bed has left its floor (lift above 0.02 Δx from then on), the mean
+/// pressure drop across it (its plateau) against the bed weight per area within 5 %; while it
+/// rests, the drop stays below the weight (within the same 5 %: the packed phase). Does not
+/// pass: the drop saturates near 33 Pa at 0.02 s and sinks to 22 Pa by 0.05 s (the inlet's
+/// 1.25 × threshold flux would give 80 Pa: only ~40 % of it crosses the bed, the outlet problem
+/// of the Darcy check); a burst to 191 Pa at 0.06 s lifts the bed, which then drifts under a
+/// grain force of about 48 Pa and settles back; plateau 40.7 Pa, largest resting drop 76.5 Pa.
 #[test]
-#[ignore = "about 6 min under load; fails now: Δp 50.2 Pa vs weight 64.0 Pa (64.9 Pa with an earlier rounding)"]
+#[ignore = "about 4 min under load; fails: plateau 40.7 Pa vs weight 64.2 Pa, resting max 76.5 Pa (burst); only ~40 % of the inlet flux crosses the bed"]
 fn fluidisation_threshold() {
-    let (m, r) = gas::fluidisation(0.12).unwrap();
-    assert!((m / r - 1.0).abs() < 0.05, "Δp {m} Pa vs weight {r} Pa");
+    let f = gas::fluidisation(gas::FLUIDISATION_END).unwrap();
+    assert!((f.plateau_dp / f.weight - 1.0).abs() < 0.05, "{f:?}");
+    assert!(f.resting_max_dp < 1.05 * f.weight, "{f:?}");
+    assert!(f.frames_lifted >= 20, "plateau too short: {f:?}");
+}
+
+/// A gas-filled bed at rest under ambient pressure holds it: every probe (in the bed, across
+/// its surface, in the free gas above) within BED_REST_TOL of 600 Pa at every window from t = 0.
+#[test]
+fn bed_at_rest_holds_the_ambient_pressure() {
+    let (worst, first) = gas::bed_rest(0.02).unwrap();
+    assert!(first < 1e-9, "t = 0 frame: {first:e}");
+    assert!(
+        worst < gas::BED_REST_TOL,
+        "worst deviation {worst:e} of ambient"
+    );
+}
+
+/// Near the switch porosity the drag coefficient follows the porosity smoothly: gas entering a
+/// bed crosses ε = 0.38 in its surface; with the default blend (0.37–0.39) no window-to-window
+/// change of K at a particle in the band exceeds L |Δε| by more than SWITCH_MAX_EXCESS; with
+/// the plain jump the same run exceeds it tenfold (the measure detects a jump). Measured
+/// (loaded machine): blend −3.5e-3 (K changes up to 34 % per window there, ε up to 0.0078).
+#[test]
+#[ignore = "about 2 min under load"]
+fn drag_at_the_switch_porosity_does_not_chatter() {
+    let blend = gas::switch_chatter(0.02, gas::SWITCH_END).unwrap();
+    let jump = gas::switch_chatter(0.0, gas::SWITCH_END).unwrap();
+    println!("blend {blend:?}\njump {jump:?}");
+    assert!(
+        blend.crossings > 0 && jump.crossings > 0,
+        "{blend:?} {jump:?}"
+    );
+    assert!(blend.max_excess < gas::SWITCH_MAX_EXCESS, "{blend:?}");
+    assert!(jump.max_excess > 10.0 * gas::SWITCH_MAX_EXCESS, "{jump:?}");
 }
 
 /// The extreme cases run or stop with an instability diagnostic; none fails otherwise.
