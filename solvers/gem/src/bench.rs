@@ -37,7 +37,9 @@ fn line(name: &str, n: usize, wall_s: f64, extra: Vec<(String, String)>) -> Benc
 /// problem forced through clarabel's interior-point method (`ipm_total`); the total of a 20-value
 /// eq. 3.18 Pareto sweep over `[1e-2, 1e2]` (with the knee's eq. 2.15 error); and the total of a
 /// 20-value Tikhonov `λ` sweep over `[1e-5, 1e-2]` m reusing one session (`equality_kkt` and
-/// `active_set` count the values solved by those paths, the rest by interior point). Each
+/// `active_set` count the values solved by those paths, the rest by interior point), once with
+/// the current active-set rule and once with the previous one (`legacy_rule_total`: add every
+/// violated row at once, no backtracking, each solve from no active row). Each
 /// single-solve figure carries `contacts`, `iterations` and the eq. 2.15 error against the
 /// generating forces.
 pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
@@ -130,31 +132,10 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         if !sweep {
             return out;
         }
-        // 20-value Tikhonov sweep with one solver.
-        let t1 = Instant::now();
-        let topts = Options::new(
-            Formulation::Tikhonov {
-                lambda: 1e-5,
-                form: NormForm::Squared,
-            },
-            case.friction,
-        );
-        let mut iters = 0u32;
-        let mut ok = 0usize;
-        let mut direct = 0usize;
-        let mut active = 0usize;
-        if let Ok(mut s) = Session::new(m, &topts) {
-            for lam in crate::sweep::log_space(1e-5, 1e-2, 20) {
-                if s.set_lambda(lam).is_ok() {
-                    let r = s.solve();
-                    iters += r.iterations;
-                    ok += usize::from(r.status.is_solved());
-                    direct += usize::from(r.method == crate::formulation::Method::EqualityKkt);
-                    active += usize::from(r.method == crate::formulation::Method::ActiveSet);
-                }
-            }
-        }
-        let tikhonov_s = t1.elapsed().as_secs_f64();
+        // 20-value Tikhonov sweep with one session: this session's active-set rule, then the
+        // previous one (same process, same packing) for the old/new ratio.
+        let tik = tikhonov_sweep(m, case.friction, false);
+        let tik_legacy = tikhonov_sweep(m, case.friction, true);
         // 20-value eq. 3.18 Pareto sweep (squared form) with one session.
         let t3 = Instant::now();
         let dopts = Options::new(
@@ -179,18 +160,90 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
                 ],
             ));
         }
-        out.push(line(
-            &format!("gem_tikhonov_sweep20_{tag}_total"),
-            nparticles,
-            tikhonov_s,
-            vec![
-                ("contacts".to_string(), nc.to_string()),
-                ("iterations".to_string(), iters.to_string()),
-                ("solved".to_string(), format!("{ok}/20")),
-                ("equality_kkt".to_string(), format!("{direct}/20")),
-                ("active_set".to_string(), format!("{active}/20")),
-            ],
-        ));
+        for (what, t) in [("total", &tik), ("legacy_rule_total", &tik_legacy)] {
+            out.push(line(
+                &format!("gem_tikhonov_sweep20_{tag}_{what}"),
+                nparticles,
+                t.wall_s,
+                vec![
+                    ("contacts".to_string(), nc.to_string()),
+                    ("cpu_s".to_string(), format!("{:.3}", t.cpu_s)),
+                    ("iterations".to_string(), t.iterations.to_string()),
+                    ("solved".to_string(), format!("{}/20", t.solved)),
+                    ("equality_kkt".to_string(), format!("{}/20", t.direct)),
+                    ("active_set".to_string(), format!("{}/20", t.active)),
+                    (
+                        "worst_violation".to_string(),
+                        format!("{:.1e}", t.worst_violation),
+                    ),
+                ],
+            ));
+        }
     }
     out
+}
+
+/// Totals of a 20-value squared-Tikhonov sweep over `[1e-5, 1e-2]` m on one [`Session`].
+struct SweepTotals {
+    wall_s: f64,
+    cpu_s: f64,
+    iterations: u32,
+    solved: usize,
+    direct: usize,
+    active: usize,
+    /// Most negative `B f` margin relative to `max|f|` over the solved values.
+    worst_violation: f64,
+}
+
+fn tikhonov_sweep(
+    m: &crate::input::Measurement,
+    friction: crate::assembly::Friction,
+    legacy: bool,
+) -> SweepTotals {
+    let t1 = Instant::now();
+    let c1 = thread_cpu_s();
+    let topts = Options::new(
+        Formulation::Tikhonov {
+            lambda: 1e-5,
+            form: NormForm::Squared,
+        },
+        friction,
+    );
+    let mut t = SweepTotals {
+        wall_s: 0.0,
+        cpu_s: f64::NAN,
+        iterations: 0,
+        solved: 0,
+        direct: 0,
+        active: 0,
+        worst_violation: 0.0,
+    };
+    if let Ok(mut s) = Session::new(m, &topts) {
+        s.set_legacy(legacy);
+        for lam in crate::sweep::log_space(1e-5, 1e-2, 20) {
+            if s.set_lambda(lam).is_ok() {
+                let r = s.solve();
+                t.iterations += r.iterations;
+                if r.status.is_solved() {
+                    t.solved += 1;
+                    let fmax = r.forces.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+                    t.worst_violation = t.worst_violation.min(r.constraint_violation / fmax);
+                }
+                t.direct += usize::from(r.method == crate::formulation::Method::EqualityKkt);
+                t.active += usize::from(r.method == crate::formulation::Method::ActiveSet);
+            }
+        }
+    }
+    t.wall_s = t1.elapsed().as_secs_f64();
+    t.cpu_s = thread_cpu_s().zip(c1).map_or(f64::NAN, |(b, a)| b - a);
+    t
+}
+
+/// CPU time of the calling thread (s) from `/proc/thread-self/schedstat` (Linux; `None`
+/// elsewhere): on a loaded machine the wall time of a single-threaded solve mostly measures the
+/// other processes, its CPU time does not.
+fn thread_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
 }

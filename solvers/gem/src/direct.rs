@@ -46,6 +46,9 @@ pub(crate) struct DirectKkt {
     g: Option<GRows>,
     /// Values changed since the last factorisation.
     dirty: bool,
+    /// The previous solve (iterative refinement, 20 steps at most: here GMRES(1), which is
+    /// refinement with a residual-minimising step length), for the bench's old/new comparison.
+    pub(crate) refinement_only: bool,
 }
 
 struct GRows {
@@ -274,6 +277,7 @@ impl DirectKkt {
             nf,
             g: None,
             dirty: false,
+            refinement_only: false,
         })
     }
 
@@ -293,32 +297,137 @@ impl DirectKkt {
         true
     }
 
-    /// Solves with iterative refinement; returns `[f̂, y]` if the relative KKT residual reaches
-    /// `1e-12` (round-off of the refined solve stalls near 1e-13 on these problems).
+    /// Solves; returns `[f̂, y]` if the relative KKT residual (of the unregularised system)
+    /// reaches `1e-12` (round-off stalls near 1e-13 on these problems).
+    ///
+    /// The regularised factorisation is used as a right preconditioner of restarted GMRES on the
+    /// unregularised system (plain iterative refinement is GMRES(1)). Decision: with many rows of
+    /// `B` active (large Tikhonov `λ`) the KKT matrix is nearly singular — on the 10,000-particle
+    /// bench packing its smallest pivots are of the order of the `δ = 1e-10` regularisation, and
+    /// refinement then converges at a rate of ~0.7 per step (60 steps to 1e-12), while GMRES needs
+    /// one step per such outlying eigenvalue of the preconditioned matrix.
     pub(crate) fn solve_full(&mut self) -> Option<Vec<f64>> {
         if self.dirty && !self.refactor() {
             return None;
         }
-        let n = self.rhs.len();
-        let bnorm = norm(&self.rhs);
+        let bnorm = norm(&self.rhs).max(f64::MIN_POSITIVE);
         let mut x = self.rhs.clone();
         self.fact.solve(&mut x);
-        let mut kx = vec![0.0; n];
-        for _ in 0..20 {
-            sym_upper_mv(&self.kkt, &x, &mut kx);
-            let mut r: Vec<f64> = self.rhs.iter().zip(&kx).map(|(b, k)| b - k).collect();
-            let rn = norm(&r);
-            if !rn.is_finite() {
-                return None;
-            }
-            if rn <= 1e-12 * bnorm.max(f64::MIN_POSITIVE) {
-                return Some(x);
-            }
-            self.fact.solve(&mut r);
-            for (xi, di) in x.iter_mut().zip(&r) {
-                *xi += di;
-            }
+        let b = self.rhs.clone();
+        let (restart, max_steps) = if self.refinement_only {
+            (1, 20)
+        } else {
+            (30, 90)
+        };
+        gmres(
+            &self.kkt,
+            &mut self.fact,
+            &b,
+            &mut x,
+            1e-12 * bnorm,
+            restart,
+            max_steps,
+        )
+        .then_some(x)
+    }
+}
+
+/// Restarted GMRES on `K x = b` (the unregularised KKT matrix), right-preconditioned by the
+/// factorisation, from `x`, restarted every `restart` steps, `max_steps` in all; `true` when
+/// `‖b − K x‖ ≤ tol`.
+fn gmres(
+    kkt: &CscMatrix<f64>,
+    fact: &mut QDLDLFactorisation<f64>,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    restart: usize,
+    max_steps: usize,
+) -> bool {
+    // Give up early on a system that is not converging: every `CHECK` steps the residual must
+    // have dropped tenfold (a converging solve here takes 2–30 steps in all).
+    const CHECK: usize = 10;
+    let n = b.len();
+    let residual = |x: &[f64], kx: &mut Vec<f64>| -> Vec<f64> {
+        sym_upper_mv(kkt, x, kx);
+        b.iter().zip(kx.iter()).map(|(b, k)| b - k).collect()
+    };
+    let mut kx = vec![0.0; n];
+    let mut steps = 0;
+    let mut checkpoint = f64::INFINITY;
+    loop {
+        let r = residual(x, &mut kx);
+        let beta = norm(&r);
+        if !beta.is_finite() {
+            return false;
         }
-        None
+        if beta <= tol {
+            return true;
+        }
+        if steps >= max_steps {
+            return false;
+        }
+        // Arnoldi on K M⁻¹ with modified Gram–Schmidt; Givens rotations on the Hessenberg.
+        let mut v: Vec<Vec<f64>> = vec![r.iter().map(|x| x / beta).collect()];
+        let mut z: Vec<Vec<f64>> = Vec::new();
+        let mut h: Vec<Vec<f64>> = Vec::new();
+        let (mut cs, mut sn): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
+        let mut g = vec![beta];
+        let mut k = 0;
+        while k < restart && steps < max_steps {
+            let mut zk = v[k].clone();
+            fact.solve(&mut zk);
+            let mut w = vec![0.0; n];
+            sym_upper_mv(kkt, &zk, &mut w);
+            z.push(zk);
+            let mut hk = vec![0.0; k + 2];
+            for (i, vi) in v.iter().enumerate() {
+                let d: f64 = w.iter().zip(vi).map(|(a, b)| a * b).sum();
+                hk[i] = d;
+                w.iter_mut().zip(vi).for_each(|(a, b)| *a -= d * b);
+            }
+            let wn = norm(&w);
+            hk[k + 1] = wn;
+            for i in 0..k {
+                let t = cs[i] * hk[i] + sn[i] * hk[i + 1];
+                hk[i + 1] = -sn[i] * hk[i] + cs[i] * hk[i + 1];
+                hk[i] = t;
+            }
+            let den = hk[k].hypot(hk[k + 1]);
+            if !(den.is_finite() && den > 0.0) {
+                return false;
+            }
+            cs.push(hk[k] / den);
+            sn.push(hk[k + 1] / den);
+            hk[k] = den;
+            hk[k + 1] = 0.0;
+            g.push(-sn[k] * g[k]);
+            g[k] *= cs[k];
+            h.push(hk);
+            k += 1;
+            steps += 1;
+            if restart > 1 && steps % CHECK == 0 {
+                if g[k].abs() > 0.1 * checkpoint {
+                    return false;
+                }
+                checkpoint = g[k].abs();
+            }
+            if g[k].abs() <= 0.5 * tol || wn == 0.0 {
+                break;
+            }
+            v.push(w.iter().map(|x| x / wn).collect());
+        }
+        // Back substitution for the Krylov coefficients, then x += Σ y_i z_i.
+        let mut y = vec![0.0; k];
+        for i in (0..k).rev() {
+            let mut acc = g[i];
+            for j in i + 1..k {
+                acc -= h[j][i] * y[j];
+            }
+            y[i] = acc / h[i][i];
+        }
+        for (yi, zi) in y.iter().zip(&z) {
+            x.iter_mut().zip(zi).for_each(|(a, b)| *a += yi * b);
+        }
     }
 }

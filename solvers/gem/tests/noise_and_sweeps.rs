@@ -217,3 +217,44 @@ fn active_set_matches_interior_point() {
         "at least one problem exercises the active-set path"
     );
 }
+
+/// A 20-value Tikhonov sweep on one session (the bench's λ range, where the largest values make
+/// thousands of rows of `B` active on the big packings): each value answered by the direct or
+/// active-set path (warm-started from the previous λ) agrees with the interior-point method at
+/// tight tolerances (1e-13; measured differences ≤ 3e-10, while the default 1e-10 interior point
+/// itself is 2.5e-6 off at λ = 2.3e-3) to 1e-6 and satisfies `B f ≥ −1e-8 max|f|`; the active-set
+/// path answers some of them.
+#[test]
+fn tikhonov_sweep_active_set_matches_interior_point() {
+    let case = scenes::random_lattice(Dim::Two, [24, 24, 1], 2e-3, 1000.0, 100.0, 0.5, 1);
+    let form = |lambda: f64| Formulation::Tikhonov {
+        lambda,
+        form: NormForm::Squared,
+    };
+    let mut s = Session::new(&case.measurement, &Options::new(form(1e-5), case.friction)).unwrap();
+    let mut active = 0;
+    for lam in log_space(1e-5, 1e-2, 20) {
+        s.set_lambda(lam).unwrap();
+        let fast = s.solve();
+        assert!(fast.status.is_solved(), "λ = {lam}: {:?}", fast.status);
+        let fmax = fast.forces.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        assert!(fast.constraint_violation >= -1e-8 * fmax);
+        if fast.method == Method::InteriorPoint {
+            continue;
+        }
+        active += usize::from(fast.method == Method::ActiveSet);
+        let mut o = Options::new(form(lam), case.friction);
+        o.settings.direct_first = false;
+        o.settings.tol_gap_abs = 1e-13;
+        o.settings.tol_gap_rel = 1e-13;
+        o.settings.tol_feas = 1e-13;
+        let ipm = infer(&case.measurement, &o).unwrap();
+        let d = relative_error(&fast.forces, &ipm.forces);
+        println!(
+            "λ {lam:.2e}: {:?}, relative difference {d:.2e}",
+            fast.method
+        );
+        assert!(d <= 1e-6, "λ = {lam}: {d}");
+    }
+    assert!(active >= 3, "{active} values by the active-set path");
+}
