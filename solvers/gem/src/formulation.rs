@@ -1113,7 +1113,7 @@ impl<'a> Session<'a> {
     fn active_set(&mut self, f0: Option<Vec<f64>>) -> Option<Vec<f64>> {
         // Each solve is one numeric refactorisation on the session's symbolic one.
         const ROUNDS: usize = 40;
-        const STALL: usize = 8;
+        const STALL: usize = 3;
         let backtrack = !self.legacy_active_set;
         let g = &self.ops.b_lin;
         let tol = self.opts.settings.tol_feas;
