@@ -13,6 +13,13 @@
 //! stress σ̄ row-major (Pa, compression negative); optionally followed by `lx,ly,lz`, the rate
 //! of change of angular momentum about the centre (N·m, the eq. 3.6 term; zero when absent).
 //!
+//! When the experiment measures strain (X-ray diffraction, ch. 6) the particle file may instead
+//! have the header `id,x,y,z,volume,mass,ax,ay,az,e11,e12,e13,e21,e22,e23,e31,e32,e33,
+//! youngs_modulus,poisson_ratio` (optionally followed by `lx,ly,lz`): the average small strain
+//! ε̄ row-major and the grain's isotropic elastic constants (Pa, 1) per row, turned into σ̄ by
+//! [`crate::input::hooke_stress`] (3D Hooke; 2D plane stress), as the HDF5 schema's
+//! `/particles/strain` with its root attributes. Constants out of range are errors at their line.
+//!
 //! `contacts.csv`: `a,b,px,py,pz,nx,ny,nz,tx,ty,tz` — bodies as integer codes (a particle id
 //! `≥ 0`, wall `w` as `−(w + 1)`, the runtime's `Body::code`), contact point (m), unit normal
 //! from `a` to `b`, unit tangent.
@@ -33,6 +40,10 @@ pub const PARTICLES_HEADER: &str =
 /// written by [`write_csv`], and either header is read.
 pub const PARTICLES_HEADER_L: &str =
     "id,x,y,z,volume,mass,ax,ay,az,s11,s12,s13,s21,s22,s23,s31,s32,s33,lx,ly,lz";
+/// The strain form of [`PARTICLES_HEADER`]: strain instead of stress, with the elastic constants.
+pub const PARTICLES_HEADER_STRAIN: &str = "id,x,y,z,volume,mass,ax,ay,az,e11,e12,e13,e21,e22,e23,e31,e32,e33,youngs_modulus,poisson_ratio";
+/// [`PARTICLES_HEADER_STRAIN`] with the angular-momentum rate columns.
+pub const PARTICLES_HEADER_STRAIN_L: &str = "id,x,y,z,volume,mass,ax,ay,az,e11,e12,e13,e21,e22,e23,e31,e32,e33,youngs_modulus,poisson_ratio,lx,ly,lz";
 pub const CONTACTS_HEADER: &str = "a,b,px,py,pz,nx,ny,nz,tx,ty,tz";
 pub const BOUNDARY_HEADER: &str = "wall,fx,fy,fz,known_x,known_y,known_z";
 
@@ -162,9 +173,17 @@ fn parse_csv(
     boundary: Option<&Path>,
 ) -> Result<(Measurement, Lines), CsvError> {
     let mut lines: Lines = (Vec::new(), Vec::new(), Vec::new());
-    let pcols: Vec<&str> = PARTICLES_HEADER_L.split(',').collect();
+    let headers = [
+        PARTICLES_HEADER,
+        PARTICLES_HEADER_L,
+        PARTICLES_HEADER_STRAIN,
+        PARTICLES_HEADER_STRAIN_L,
+    ];
     let mut ps = Vec::new();
-    let (with_l, prows) = rows(particles, &[PARTICLES_HEADER, PARTICLES_HEADER_L])?;
+    let (which, prows) = rows(particles, &headers)?;
+    let pcols: Vec<&str> = headers[which].split(',').collect();
+    let strain = which >= 2;
+    let with_l = which % 2 == 1;
     for (line, f) in prows {
         let id = int(particles, line, "id", &f[0])?;
         let id = u64::try_from(id).map_err(|_| CsvError {
@@ -172,12 +191,24 @@ fn parse_csv(
             line,
             msg: format!("id {id} must be non-negative"),
         })?;
-        let mut v = [0.0; 20];
+        let mut v = [0.0; 22];
         for k in 0..f.len() - 1 {
             v[k] = num(particles, line, pcols[k + 1], &f[k + 1])?;
         }
         let mut stress = [0.0; 9];
         stress.copy_from_slice(&v[8..17]);
+        let l0 = if strain {
+            let (e, nu) = (v[17], v[18]);
+            crate::input::check_elastic_constants(e, nu).map_err(|msg| CsvError {
+                path: particles.display().to_string(),
+                line,
+                msg,
+            })?;
+            stress = crate::input::hooke_stress(dim, e, nu, &stress);
+            19
+        } else {
+            17
+        };
         lines.0.push(line);
         ps.push(ParticleMeasurement {
             id,
@@ -186,8 +217,8 @@ fn parse_csv(
             mass: v[4],
             acceleration: [v[5], v[6], v[7]],
             stress,
-            angular_momentum_rate: if with_l == 1 {
-                [v[17], v[18], v[19]]
+            angular_momentum_rate: if with_l {
+                [v[l0], v[l0 + 1], v[l0 + 2]]
             } else {
                 [0.0; 3]
             },

@@ -348,20 +348,7 @@ pub fn read_h5(path: &Path) -> Result<Frame, H5Error> {
                 })
             };
             let (e, nu) = (elastic("youngs_modulus")?, elastic("poisson_ratio")?);
-            if !(e.is_finite() && e > 0.0) {
-                return Err(err(
-                    path,
-                    "/",
-                    format!("youngs_modulus = {e} must be a positive number of Pa"),
-                ));
-            }
-            if !(nu > -1.0 && nu < 0.5) {
-                return Err(err(
-                    path,
-                    "/",
-                    format!("poisson_ratio = {nu} must lie in (-1, 0.5)"),
-                ));
-            }
+            crate::input::check_elastic_constants(e, nu).map_err(|m| err(path, "/", m))?;
             strain
                 .chunks(9)
                 .flat_map(|c| {

@@ -475,6 +475,22 @@ impl Validated<'_> {
     }
 }
 
+/// Checks the isotropic elastic constants of [`hooke_stress`]: `E > 0` (Pa, finite) and
+/// `−1 < ν < 0.5`; the message names the constant and its range.
+pub fn check_elastic_constants(youngs_modulus: f64, poisson_ratio: f64) -> Result<(), String> {
+    if !(youngs_modulus.is_finite() && youngs_modulus > 0.0) {
+        return Err(format!(
+            "youngs_modulus = {youngs_modulus} must be a positive number of Pa"
+        ));
+    }
+    if !(poisson_ratio > -1.0 && poisson_ratio < 0.5) {
+        return Err(format!(
+            "poisson_ratio = {poisson_ratio} must lie in (-1, 0.5)"
+        ));
+    }
+    Ok(())
+}
+
 /// Average stress from a measured average strain by isotropic linear elasticity, for grains whose
 /// strain is what the experiment measures (3D X-ray diffraction, ch. 6; the file schema's
 /// `/particles/strain` with `youngs_modulus` and `poisson_ratio`). `strain` is the symmetric small

@@ -267,3 +267,72 @@ fn hdf5_strain_with_elastic_constants_gives_the_stress() {
         std::fs::remove_dir_all(&dir).ok();
     }
 }
+
+/// The CSV form of the strain input: a particle file with strain and per-row elastic constants
+/// instead of stress reads back the stresses (to 1e-12 of the largest) and gives the same
+/// inference (eq. 2.15 against the truth ≤ 1e-6), 2D and 3D; a Poisson ratio out of range is an
+/// error at its line naming the constant.
+#[test]
+fn csv_strain_with_elastic_constants_gives_the_stress() {
+    let top = [(3u32, [false, true, false])];
+    let (e, nu) = (70e9, 0.22);
+    for dim in [Dim::Two, Dim::Three] {
+        let n = if dim == Dim::Two {
+            [8, 6, 1]
+        } else {
+            [4, 4, 3]
+        };
+        let case = scenes::disordered_static(dim, n, 2e-3, 0.3, 100.0, 1, &top).unwrap();
+        let m = &case.measurement;
+        let dir = scratch("csv_strain");
+        let (pp, cp) = (dir.join("particles.csv"), dir.join("contacts.csv"));
+        write_csv(m, &pp, &cp, None).unwrap();
+        // Rewrite the particle rows in the strain form.
+        let mut text = format!("{}\n", csv::PARTICLES_HEADER_STRAIN_L);
+        for p in &m.particles {
+            let eps = strain_of(dim, e, nu, &p.stress);
+            let mut cols: Vec<String> = vec![p.id.to_string()];
+            cols.extend(p.centre.iter().map(|x| x.to_string()));
+            cols.push(p.volume.to_string());
+            cols.push(p.mass.to_string());
+            cols.extend(p.acceleration.iter().map(|x| x.to_string()));
+            cols.extend(eps.iter().map(|x| x.to_string()));
+            cols.push(e.to_string());
+            cols.push(nu.to_string());
+            cols.extend(p.angular_momentum_rate.iter().map(|x| x.to_string()));
+            text.push_str(&cols.join(","));
+            text.push('\n');
+        }
+        std::fs::write(&pp, &text).unwrap();
+        let back = read_csv(dim, &pp, &cp, None).unwrap();
+        let smax = m
+            .particles
+            .iter()
+            .flat_map(|p| p.stress)
+            .fold(0.0f64, |a, x| a.max(x.abs()));
+        let worst = back
+            .particles
+            .iter()
+            .zip(&m.particles)
+            .flat_map(|(a, b)| a.stress.iter().zip(b.stress).map(|(x, y)| (x - y).abs()))
+            .fold(0.0f64, f64::max);
+        println!(
+            "{dim:?}: worst stress difference {:.2e} of max",
+            worst / smax
+        );
+        assert!(worst <= 1e-12 * smax, "{worst} of {smax}");
+        let inf = infer(&back, &Options::new(Formulation::Static, case.friction)).unwrap();
+        assert_eq!(inf.status, Status::Solved);
+        let err = relative_error(&inf.forces, &case.truth);
+        assert!(err <= 1e-6, "eq. 2.15 error {err}");
+        // ν = 0.5 on the second data row (line 3): located, naming the constant.
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        lines[2] = lines[2].replace(&format!(",{nu},"), ",0.5,");
+        std::fs::write(&pp, lines.join("\n")).unwrap();
+        let err = read_csv(dim, &pp, &cp, None).unwrap_err();
+        println!("{err}");
+        assert_eq!(err.line, 3);
+        assert!(err.msg.contains("poisson_ratio"), "{err}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
