@@ -4,8 +4,9 @@
 # hands GEM the contact geometry, eq. 2.7 stresses, the DEM masses, exact centre-of-mass
 # accelerations and angular-momentum rates (set `acceleration: {finite_difference: {...}}` for
 # the ch. 3.3.2 filtered differences of positions), and scores every inference against the DEM
-# forces by eq. 2.15 (`measure.error`; `measure.truth_tension` > 0 marks frames where a damped
-# DEM contact is attractive, which GEM's f_n >= 0 excludes).
+# forces by eq. 2.15 (`measure.error`; `measure.truth_tension` > 0 would mark frames where a
+# damped DEM contact is attractive, which GEM's f_n >= 0 cannot recover: the DEM runs with
+# `limit_damping: true`, the total normal force clamped at >= 0, so there are none).
 #
 # Outputs for the thesis' figures: the intruder's vertical force against time, inferred
 # (`gem.tracked_force[1]`) and DEM (`bed.intruder_force[1]`, `measure.truth_tracked_force[1]`),
@@ -28,6 +29,7 @@ actors:
     params:
       dimension: 2
       model: linear
+      limit_damping: true    # no attractive damped contacts: every frame is admissible for GEM
       material: { density: 1200, youngs_modulus: 12.0e6, poisson_ratio: 0.5, restitution: 0.5, mu: 0.6 }
       particles:
         random: { count: 400, radius_min: 0.0127, radius_max: 0.015875, sizes: bidisperse, lo: [0, 0], hi: [0.81, 0.69] }

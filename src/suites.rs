@@ -105,12 +105,22 @@ fn run_series(run: &Path, name: &str) -> Result<Vec<(f64, Vec<f64>)>, String> {
 /// impact, exact accelerations, noiseless); see [`gem_impact_checks`].
 #[cfg(all(feature = "gem", feature = "dem"))]
 pub fn gem_impact_validation() -> Result<Vec<CheckLine>, String> {
+    gem_impact_validation_plots(None)
+}
+
+/// [`gem_impact_validation`]; with `plots`, the Fig. 3.9 and 3.10 SVGs of the exact-acceleration
+/// run are written there ([`gem_impact_plots`]).
+#[cfg(all(feature = "gem", feature = "dem"))]
+pub fn gem_impact_validation_plots(plots: Option<&Path>) -> Result<Vec<CheckLine>, String> {
     let t0 = Instant::now();
     let dir = scratch_dir("gem-impact");
     let run = dir.join("gem_impact_2d.h5");
     run_embedded("gem_impact_2d", &[], &to_file(&run))?;
     let mut lines = gem_impact_checks(&run, t0)?;
-    // Finite-difference accelerations (ch. 3.3.2): the mean eq. 2.15 error over the admissible
+    if let Some(p) = plots {
+        gem_impact_plots(&run, p)?;
+    }
+    // Finite-difference accelerations (ch. 3.3.2): the mean eq. 2.15 error over the solved
     // frames against the filter setting, exact centres and with a 10 µm centroid error, reported
     // against the error of knowing nothing.
     for (order, cutoff, noise) in [
@@ -127,10 +137,9 @@ pub fn gem_impact_validation() -> Result<Vec<CheckLine>, String> {
         );
         run_embedded("gem_impact_2d", &[fd], &to_file(&run))?;
         let err = run_series(&run, "measure/error")?;
-        let tension = run_series(&run, "measure/truth_tension")?;
         let status = run_series(&run, "gem/status")?;
         let errs: Vec<f64> = (1..err.len())
-            .filter(|&k| status[k].1[0] == 0.0 && tension[k - 1].1[0] == 0.0)
+            .filter(|&k| status[k].1[0] == 0.0)
             .map(|k| err[k].1[0])
             .collect();
         let mean = errs.iter().sum::<f64>() / errs.len() as f64;
@@ -147,14 +156,14 @@ pub fn gem_impact_validation() -> Result<Vec<CheckLine>, String> {
     Ok(lines)
 }
 
-/// The check lines of a `gem_impact_2d` run file. A frame counts when GEM solved it and the DEM
-/// forces it was handed are cohesionless (`measure.truth_tension = 0`: the damped DEM law is
-/// briefly attractive at separating contacts, and GEM's `f_n ≥ 0` excludes such a truth); on
-/// those frames the eq. 2.15 error and the intruder's vertical force (relative to its peak, the
-/// Fig. 3.9 curve) must be ≤ 1e-4. The count of such frames is at least 50 of the 200. The
-/// Fig. 3.10 profile (running max |F| per 2 cm bin from the intruder) of the inferred forces
-/// matches the DEM's to 1e-3 relative in every bin. The DEM's intruder force equals the sum of
-/// its contact records (1e-9 of the peak).
+/// The check lines of a `gem_impact_2d` run file. The DEM runs with `limit_damping` (the damped
+/// normal force clamped at ≥ 0), so the forces GEM is handed are cohesionless at every frame
+/// (`measure.truth_tension = 0`, checked); every frame from GEM's first inference on (200 frames
+/// of 0.5 ms from 1.1 s) must be solved, and at every frame the
+/// eq. 2.15 error and the intruder's vertical force (relative to its peak, the Fig. 3.9 curve)
+/// must be ≤ 1e-4 — no frame is excluded. The Fig. 3.10 profile (running max |F| per 2 cm bin
+/// from the intruder) of the inferred forces matches the DEM's to 1e-3 relative in every bin.
+/// The DEM's intruder force equals the sum of its contact records (1e-9 of the peak).
 #[cfg(all(feature = "gem", feature = "dem"))]
 pub fn gem_impact_checks(run: &Path, t0: Instant) -> Result<Vec<CheckLine>, String> {
     let err = run_series(run, "measure/error")?;
@@ -172,21 +181,25 @@ pub fn gem_impact_checks(run: &Path, t0: Instant) -> Result<Vec<CheckLine>, Stri
             worst_sum = worst_sum.max((a[1] - b[1]).abs() / peak);
         }
     }
-    // GEM's outputs at frame k are the inference of the measurement handed out at frame k − 1.
-    let (mut scored, mut excluded) = (0usize, 0usize);
-    let (mut worst, mut worst_force, mut worst_excluded) = (0.0f64, 0.0f64, 0.0f64);
-    for k in 1..err.len() {
+    // GEM's outputs at frame k are the inference of the measurement handed out at frame k − 1;
+    // GEM starts at its `start` time (1.1 s): the frames from its first solved one on count.
+    let first = (1..err.len())
+        .find(|&k| status[k].1[0] == 0.0)
+        .unwrap_or(err.len());
+    let frames = err.len() - first;
+    let (mut unsolved, mut attractive) = (0usize, 0usize);
+    let (mut worst, mut worst_force, mut worst_frame) = (0.0f64, 0.0f64, 0.0f64);
+    for k in first..err.len() {
         if status[k].1[0] != 0.0 {
+            unsolved += 1;
             continue;
         }
+        attractive += usize::from(tension[k - 1].1[0] > 0.0);
         let e = err[k].1[0];
-        if tension[k - 1].1[0] > 0.0 {
-            excluded += 1;
-            worst_excluded = worst_excluded.max(e);
-            continue;
+        if e > worst {
+            worst = e;
+            worst_frame = err[k].0;
         }
-        scored += 1;
-        worst = worst.max(e);
         worst_force = worst_force.max((inferred[k].1[1] - truth[k - 1].1[1]).abs() / peak);
     }
     let (g, t) = match (prof.last(), tprof.len().checked_sub(2).map(|k| &tprof[k])) {
@@ -200,19 +213,35 @@ pub fn gem_impact_checks(run: &Path, t0: Instant) -> Result<Vec<CheckLine>, Stri
         .map(|(g, t)| (g - t).abs() / t)
         .fold(0.0f64, f64::max);
     tracing::info!(
-        "gem_impact_2d: {scored} admissible frames (worst eq. 2.15 {worst:.2e}), {excluded} with attractive DEM contacts (worst {worst_excluded:.2e}); intruder peak {peak:.1} N/m"
+        "gem_impact_2d: {frames} frames, {unsolved} not solved, {attractive} with attractive DEM contacts; worst eq. 2.15 {worst:.2e} at t = {worst_frame:.4} s; intruder peak {peak:.1} N/m"
     );
     Ok(vec![
         line(
-            "gem_impact_admissible_frames",
-            scored as f64,
-            50.0,
+            "gem_impact_frames",
+            frames as f64,
+            200.0,
             0.0,
             ErrorKind::AtLeast,
             t0,
         ),
         line(
-            "gem_impact_worst_error_admissible",
+            "gem_impact_unsolved_frames",
+            unsolved as f64,
+            0.0,
+            0.0,
+            ErrorKind::AtMost,
+            t0,
+        ),
+        line(
+            "gem_impact_frames_with_attractive_dem_contacts",
+            attractive as f64,
+            0.0,
+            0.0,
+            ErrorKind::AtMost,
+            t0,
+        ),
+        line(
+            "gem_impact_worst_error_every_frame",
             worst,
             1e-4,
             0.0,
@@ -243,16 +272,82 @@ pub fn gem_impact_checks(run: &Path, t0: Instant) -> Result<Vec<CheckLine>, Stri
             ErrorKind::AtMost,
             t0,
         ),
-        // Reported: frames with attractive DEM contacts, against the error of knowing nothing.
-        line(
-            "gem_impact_worst_error_attractive_frames",
-            worst_excluded,
-            1.0,
-            0.0,
-            ErrorKind::AtMost,
-            t0,
-        ),
     ])
+}
+
+/// The thesis' impact figures from a `gem_impact_2d` run file, as SVGs in `dir` (log-log, the
+/// house plot, `crate::plot`): `gem_impact_fig3_9.svg`, the intruder's vertical force against
+/// time since GEM's start (1.1 s), inferred (eq. 3.18) and DEM, like Fig. 3.9 (zero force before
+/// the impact is off the log axis); `gem_impact_fig3_10.svg`, the maximum contact force so far
+/// against distance from the intruder centre (2 cm bins, bin centres), inferred and DEM, like
+/// Fig. 3.10.
+#[cfg(all(feature = "gem", feature = "dem"))]
+pub fn gem_impact_plots(run: &Path, dir: &Path) -> Result<(), String> {
+    use crate::plot::{loglog_svg, Series};
+    let status = run_series(run, "gem/status")?;
+    let inferred = run_series(run, "gem/tracked_force")?;
+    let truth = run_series(run, "measure/truth_tracked_force")?;
+    let prof = run_series(run, "gem/max_force_profile")?;
+    let tprof = run_series(run, "measure/truth_max_force_profile")?;
+    let t_start = 1.1;
+    // Frame k's inference is of the measurement handed out at frame k − 1 (its time).
+    let (mut gem, mut dem) = (Vec::new(), Vec::new());
+    for k in 1..status.len() {
+        if status[k].1[0] == 0.0 && inferred[k].1.len() == 3 && truth[k - 1].1.len() == 3 {
+            let t = truth[k - 1].0 - t_start;
+            gem.push((t, inferred[k].1[1]));
+            dem.push((t, truth[k - 1].1[1]));
+        }
+    }
+    let fig9 = loglog_svg(
+        "gem_impact_2d: intruder vertical force (Fig. 3.9)",
+        "time since 1.1 s (s)",
+        "force on the intruder, vertical (N/m)",
+        &[
+            Series {
+                label: "DEM".into(),
+                points: dem,
+            },
+            Series {
+                label: "GEM, eq. 3.18".into(),
+                points: gem,
+            },
+        ],
+    );
+    let bins = |v: &[f64]| -> Vec<(f64, f64)> {
+        v.iter()
+            .enumerate()
+            .map(|(i, f)| (0.02 * (i as f64 + 0.5), *f))
+            .collect()
+    };
+    let (g, t) = match (prof.last(), tprof.len().checked_sub(2).map(|k| &tprof[k])) {
+        (Some(g), Some(t)) => (&g.1, &t.1),
+        _ => return Err("gem_impact_2d: no profile frames".into()),
+    };
+    let fig10 = loglog_svg(
+        "gem_impact_2d: maximum contact force vs distance (Fig. 3.10)",
+        "distance from the intruder centre (m)",
+        "maximum contact force so far (N/m)",
+        &[
+            Series {
+                label: "DEM".into(),
+                points: bins(t),
+            },
+            Series {
+                label: "GEM, eq. 3.18".into(),
+                points: bins(g),
+            },
+        ],
+    );
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    for (name, svg) in [
+        ("gem_impact_fig3_9.svg", fig9),
+        ("gem_impact_fig3_10.svg", fig10),
+    ] {
+        let p = dir.join(name);
+        std::fs::write(&p, svg).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    Ok(())
 }
 
 /// Runs an embedded scene with overrides; no output file unless `out` is given.

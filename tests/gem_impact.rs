@@ -9,19 +9,24 @@ use grainflow::suites;
 use std::path::Path;
 use std::time::Instant;
 
-/// Measured (idle machine): 60 of 200 frames admissible, worst eq. 2.15 error 1.8e-15, intruder
-/// force 7.7e-17 of its 23.6 kN/m peak, profile within 2.3e-4 in every bin; 140 frames with
-/// attractive damped DEM contacts excluded. Finite-difference accelerations, mean eq. 2.15 error
-/// over the admissible frames: exact centres 3.2e-3 (no filter), 6.1e-3 (order 4, cutoff 0.5),
-/// 7.8e-3 (8, 0.25) — on noiseless centres the filter only adds bias; with a 10 µm centroid
-/// error 0.37 (no filter), 0.024 (8, 0.25), 0.0098 (16, 0.1). Run time of all seven runs: 110 s.
+/// Measured (loaded machine, 2026-12-13, DEM with `limit_damping`): all 200 frames from 1.1 s
+/// solved and scored, none excluded (no attractive DEM contact), worst eq. 2.15 error 5.4e-15,
+/// intruder force 7.1e-16 of its peak, profile within 1.4e-15 in every bin. Finite-difference
+/// accelerations, mean eq. 2.15 error over the 200 frames: exact centres 0.040 (no filter), 0.067
+/// (order 4, cutoff 0.5), 0.076 (8, 0.25) — on noiseless centres the filter only adds lag, which
+/// the impact frames now counted feel; with a 10 µm centroid error 0.26 (no filter), 0.087 (8,
+/// 0.25), 0.076 (16, 0.1). Run time of all seven runs: 37–46 s (loaded). Writes
+/// `solvers/gem/docs/gem_impact_fig3_9.svg` and `gem_impact_fig3_10.svg`.
 #[test]
-#[ignore = "about 2 minutes (110 s measured): seven 1.2 s runs of a 400-disk DEM with 200 dynamic GEM inferences each"]
+#[ignore = "about 1 minute (37-46 s measured, loaded machine): seven 1.2 s runs of a 400-disk DEM with 200 dynamic GEM inferences each"]
 fn gem_follows_the_dem_intruder_impact() {
-    // GEM_IMPACT_RUN=run.h5 checks an existing run of the scene instead of running it.
+    // GEM_IMPACT_RUN=run.h5 checks an existing run of the scene instead of running it; the
+    // Fig. 3.9 / 3.10 SVGs go to GEM_IMPACT_OUT (default solvers/gem/docs).
+    let out = std::env::var("GEM_IMPACT_OUT").unwrap_or_else(|_| "solvers/gem/docs".into());
     let lines = match std::env::var("GEM_IMPACT_RUN") {
-        Ok(p) => suites::gem_impact_checks(Path::new(&p), Instant::now()),
-        Err(_) => suites::gem_impact_validation(),
+        Ok(p) => suites::gem_impact_plots(Path::new(&p), Path::new(&out))
+            .and_then(|_| suites::gem_impact_checks(Path::new(&p), Instant::now())),
+        Err(_) => suites::gem_impact_validation_plots(Some(Path::new(&out))),
     }
     .unwrap();
     for l in &lines {
