@@ -63,14 +63,13 @@ pub fn bench(suite: &str, quick: bool) -> Result<Vec<BenchLine>, String> {
         "dem" => Ok(grainflow_dem::bench(rayon_threads(), quick)),
         #[cfg(feature = "gem")]
         "gem" => {
-            // 3D at 10,000 spheres is left to an explicit run (`GEM_BENCH_3D=1 cargo run
-            // --release -p grainflow-gem --example gem_bench 10000`): its sparse LDLᵀ fill makes
-            // it take over 20 minutes on this machine (3D 1,000: 1.4 s direct, 6.4 s interior
-            // point).
+            // The sizes: 2D 58 (an 8 × 8 grid, 64), 1,000, 10,000, 50,000; 3D 77 (80),
+            // 1,000, 10,000 (the forced interior-point comparison is skipped above 3,000
+            // spheres, see `grainflow_gem::bench_3d`).
             let (d2, d3): (&[usize], &[usize]) = if quick {
                 (&[1_000], &[77])
             } else {
-                (&[58, 1_000, 10_000, 50_000], &[77, 1_000])
+                (&[58, 1_000, 10_000, 50_000], &[77, 1_000, 10_000])
             };
             let mut v = grainflow_gem::bench(d2);
             v.extend(grainflow_gem::bench_3d(d3));

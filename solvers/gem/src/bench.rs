@@ -51,7 +51,9 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
 }
 
 /// The single-solve figures (no sweep) for 3D simple-cubic-connectivity packings of about `n`
-/// spheres each.
+/// spheres each, eq. 2.13 with the friction cones of eq. 3.19 (second-order cones). Each line
+/// carries `kkt_nnz` and `l_nnz`, the non-zeros of the direct path's KKT matrix and of its
+/// `L` factor (AMD ordering): the fill-in sets the growth with N in 3D.
 pub fn bench_3d(particles: &[usize]) -> Vec<BenchLine> {
     let mut out = Vec::new();
     for &np in particles {
@@ -91,12 +93,16 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         let inf = s.solve();
         let total = t0.elapsed().as_secs_f64();
         let err = relative_error(&inf.forces, &case.truth);
+        let (nnz_l, nnz_kkt) = s.direct_fill().unwrap_or((0, 0));
         let extra = |st: &str| {
             vec![
                 ("contacts".to_string(), nc.to_string()),
                 ("iterations".to_string(), inf.iterations.to_string()),
                 ("error".to_string(), format!("{err:.2e}")),
                 ("status".to_string(), st.to_string()),
+                ("method".to_string(), format!("{:?}", inf.method)),
+                ("kkt_nnz".to_string(), nnz_kkt.to_string()),
+                ("l_nnz".to_string(), nnz_l.to_string()),
             ]
         };
         let st = format!("{:?}", inf.status).replace(' ', "");
@@ -110,7 +116,13 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         out.push(line(&name("setup"), nparticles, inf.setup_s, extra(&st)));
         out.push(line(&name("solve"), nparticles, inf.solve_s, extra(&st)));
         out.push(line(&name("total"), nparticles, total, extra(&st)));
-        // The same problem forced through the interior-point method (no equality-KKT path).
+        // The same problem forced through the interior-point method (no equality-KKT path);
+        // skipped for 3D packings above 3,000 spheres: its second-order-cone KKT system fills in
+        // like the direct one (L grows as N^1.4, a factorisation as N^2.3 from 1,000 to 3,150
+        // spheres) and needs ~10 factorisations, so at 10,000 it alone took over 20 minutes.
+        if dim == Dim::Three && nparticles > 3_000 {
+            return out;
+        }
         let t2 = Instant::now();
         let mut ipm = opts.clone();
         ipm.settings.direct_first = false;

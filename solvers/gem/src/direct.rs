@@ -80,6 +80,16 @@ fn norm(v: &[f64]) -> f64 {
 }
 
 impl DirectKkt {
+    /// Non-zeros of the `L` factor (the fill-in of the session's ordering).
+    pub(crate) fn nnz_l(&self) -> usize {
+        self.fact.nnzL()
+    }
+
+    /// Non-zeros of the (upper-triangle) KKT matrix.
+    pub(crate) fn nnz_kkt(&self) -> usize {
+        self.kkt.nzval.len()
+    }
+
     /// Number of equality rows before the inequality rows (`K̂_m`).
     pub(crate) fn n_eq(&self) -> usize {
         self.g.as_ref().map_or(self.nm, |g| g.first)

@@ -928,6 +928,12 @@ impl<'a> Session<'a> {
         }
     }
 
+    /// Non-zeros of the direct path's `L` factor and of its KKT matrix (`None` without a direct
+    /// path), for the bench.
+    pub(crate) fn direct_fill(&self) -> Option<(usize, usize)> {
+        self.direct.as_ref().map(|d| (d.nnz_l(), d.nnz_kkt()))
+    }
+
     /// The current `λ` (0 for the static formulation).
     fn lambda(&self) -> f64 {
         match self.opts.formulation {
