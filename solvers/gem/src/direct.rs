@@ -8,8 +8,9 @@
 //! [ K_m  0    ] [y] = [ b_m ]
 //! ```
 //!
-//! One sparse LDLᵀ (clarabel's QDLDL, quasi-definite with a static regularisation `δ` removed by
-//! iterative refinement) replaces the ~10 factorisations of the interior-point method. The
+//! One sparse LDLᵀ (clarabel's QDLDL, quasi-definite with a static regularisation `δ`, removed by
+//! GMRES on the unregularised system preconditioned by the factorisation) replaces the ~10
+//! factorisations of the interior-point method. The
 //! result is accepted only if the KKT residual is at round-off level and the forces satisfy
 //! `B f ≥ 0` and the cones to the interior-point feasibility tolerance; then it *is* the optimum of
 //! the constrained problem (a minimiser of a relaxation that is feasible for the original).
@@ -20,13 +21,18 @@
 //! active-set change, like a new `λ`, is a numeric refactorisation on the one symbolic
 //! factorisation (AMD ordering, elimination tree) of the session; its result is accepted
 //! only when the KKT conditions hold (primal feasibility to the interior-point tolerance and
-//! non-negative multipliers). Failing that, the interior-point method runs as usual.
+//! non-negative multipliers). In a `λ` sweep the rounds start from the previous `λ`'s active
+//! rows, add the violated rows most violated first (halving them when the enlarged system does
+//! not solve) and, after a round without progress, change only the worst half (see
+//! `Session::active_set`). Failing that, the interior-point method runs as usual.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
-/// Static regularisation of the dimensionless KKT matrix (entries of order 1).
-const DELTA: f64 = 1e-10;
+/// Static regularisation of the dimensionless KKT matrix (entries of order 1). Decision: 1e-12
+/// (was 1e-10): the Krylov correction needs fewer steps on the nearly singular large-`λ` systems
+/// (10,000-particle Tikhonov sweep: ~20 % less CPU), and every known-answer test still passes.
+const DELTA: f64 = 1e-12;
 
 pub(crate) struct DirectKkt {
     fact: QDLDLFactorisation<f64>,
@@ -313,8 +319,8 @@ impl DirectKkt {
     /// The regularised factorisation is used as a right preconditioner of restarted GMRES on the
     /// unregularised system (plain iterative refinement is GMRES(1)). Decision: with many rows of
     /// `B` active (large Tikhonov `λ`) the KKT matrix is nearly singular — on the 10,000-particle
-    /// bench packing its smallest pivots are of the order of the `δ = 1e-10` regularisation, and
-    /// refinement then converges at a rate of ~0.7 per step (60 steps to 1e-12), while GMRES needs
+    /// bench packing its smallest pivots were of the order of a `δ = 1e-10` regularisation, and
+    /// refinement then converged at a rate of ~0.7 per step (60 steps to 1e-12), while GMRES needs
     /// one step per such outlying eigenvalue of the preconditioned matrix.
     pub(crate) fn solve_full(&mut self) -> Option<Vec<f64>> {
         if self.dirty && !self.refactor() {
