@@ -8,7 +8,11 @@
 //! `0.3 d̃` in `y`). The bottom wall moves with `+V/2` along `x`, the top one with `-V/2` and is
 //! servo-controlled in `y` to the confining pressure `P` ([`crate::solver::Drive`]). The free
 //! grains start as a seeded loose packing, are compressed by the top wall without shear
-//! ([`compress`]) and then sheared at the wall speed that sets the inertial number
+//! ([`compress`]) and then sheared with the top wall as a Newtonian piston of its own grains'
+//! mass under the constant load `P A` (decision: the thesis only says the boundaries "are moved
+//! in the y direction to maintain a constant confining pressure"; the velocity servo we used
+//! first held 681 Pa of 1000 at I = 0.5, kept creeping and did work on the grains that eq. 4.2's
+//! balance does not contain), at the wall speed that sets the inertial number
 //! `I = γ̇ d / sqrt(P/ρ)` ([`set_inertial_number`]), `γ̇ = V / H` with `H` the distance between
 //! the walls' centre planes.
 //!
@@ -32,7 +36,8 @@
 //! thesis, and eq. 4.6 uses the product of the means (the thesis' "averages of products can be
 //! written as products of averages"). Steady-state criterion: the means of `μ` (eq. 4.7) over
 //! the two halves of the window differ by less than 3 combined standard errors, and by less
-//! than 5 % of the mean ([`Averages::steady`]).
+//! than 5 % of the mean ([`Averages::steady`]); the standard errors come from the spread of 10
+//! block means (thousands of samples per window are correlated; the thesis takes ~5×10⁴).
 
 use crate::cells::Domain;
 use crate::config::random_packing_bidisperse;
@@ -62,6 +67,9 @@ pub struct ShearSpec {
     pub restitution: f64,
     pub seed: u64,
     pub dt_fraction: f64,
+    /// Mass of the top wall as a piston while shearing, in units of its own grains' mass
+    /// ([`crate::solver::DriveServo::mass`]); 0: the velocity servo throughout.
+    pub wall_mass: f64,
 }
 
 impl Default for ShearSpec {
@@ -78,6 +86,7 @@ impl Default for ShearSpec {
             restitution: 0.5,
             seed: 43,
             dt_fraction: 0.05,
+            wall_mass: 1.0,
         }
     }
 }
@@ -220,6 +229,7 @@ pub fn build(spec: &ShearSpec) -> Result<Dem<3>, String> {
                 upper: true,
                 stress: spec.pressure,
                 gain,
+                mass: None,
             }),
             ..Drive::moving([0.0; 3])
         },
@@ -227,7 +237,15 @@ pub fn build(spec: &ShearSpec) -> Result<Dem<3>, String> {
     s.dt_fraction = spec.dt_fraction;
     s.hertz_ref_overlap = 1e-3;
     s.sort_particles = true;
-    Dem::new(s)
+    let mut dem = Dem::new(s)?;
+    let top: f64 = (0..dem.len())
+        .filter(|&i| dem.group[i] as usize == TOP + 1)
+        .map(|i| dem.m[i])
+        .sum();
+    if let Some(sv) = dem.drives[TOP].servo.as_mut() {
+        sv.mass = (spec.wall_mass > 0.0).then_some(spec.wall_mass * top);
+    }
+    Ok(dem)
 }
 
 /// Mean centre height of a wall's particles.
@@ -258,11 +276,19 @@ pub fn set_inertial_number(dem: &mut Dem<3>, spec: &ShearSpec, i: f64) {
 /// `sqrt(P/ρ)/d̃` (removed at the end): steps until the top-wall force is within 1 % of `P A`,
 /// its speed below `1e-3 sqrt(P/ρ)` and the free grains' kinetic energy below `1e-5 P V`, for
 /// four consecutive checks (every 500 steps). Returns the steps taken.
+///
+/// The top wall is the velocity servo while compressing (it brings a loose packing to `P`
+/// without overshoot) and the piston of [`ShearSpec::wall_mass`] again at the end, at rest.
 pub fn compress(dem: &mut Dem<3>, spec: &ShearSpec, max_steps: usize) -> Result<usize, String> {
     let c0 = dem.global_damping;
     dem.global_damping = 0.05 * spec.vp() / spec.d;
+    let piston = dem.drives[TOP].servo.as_mut().and_then(|s| s.mass.take());
     let r = compress_damped(dem, spec, max_steps);
     dem.global_damping = c0;
+    if let Some(sv) = dem.drives[TOP].servo.as_mut() {
+        sv.mass = piston;
+    }
+    dem.drives[TOP].velocity[1] = 0.0;
     r
 }
 
@@ -437,9 +463,12 @@ pub struct Averages {
     pub sliding_fraction: f64,
     /// Means of μ (eq. 4.7) over the first and second halves of the window.
     pub halves: (f64, f64),
-    /// Standard error of a half's mean (from the ratio's std and the half's sample count).
+    /// Standard error of a half's mean, from the spread of [`BLOCKS`] block means.
     pub half_se: f64,
 }
+
+/// Blocks of the steady-state criterion ([`Averages::steady`]).
+pub const BLOCKS: usize = 10;
 
 impl Averages {
     /// The steady-state criterion (module doc).
@@ -464,7 +493,12 @@ impl Averages {
         let gn = mean_std(&col(&|x| x.gamma_n)).0;
         let gs = mean_std(&col(&|x| x.gamma_s_all)).0;
         let k = z.0 * phi.0 / i_bar / gt;
-        let half = s.len() / 2;
+        // halves and their standard error from block means: successive samples are correlated
+        let nb = BLOCKS.min(s.len()).max(1);
+        let blocks: Vec<f64> = (0..nb)
+            .map(|b| mean_std(&ratio[b * s.len() / nb..(b + 1) * s.len() / nb]).0)
+            .collect();
+        let hb = nb / 2;
         let hm = |v: &[f64]| mean_std(v).0;
         let ratio_std = mean_std(&ratio).1;
         Averages {
@@ -484,8 +518,8 @@ impl Averages {
             gamma_n_over_tilde: mean_std(&col(&|x| x.gamma_n / x.gamma_tilde)),
             gamma_s_over_tilde: mean_std(&col(&|x| x.gamma_s_sliding / x.gamma_tilde)),
             sliding_fraction: mean_std(&col(&|x| x.sliding_fraction)).0,
-            halves: (hm(&ratio[..half]), hm(&ratio[half..])),
-            half_se: ratio_std / (half.max(1) as f64).sqrt(),
+            halves: (hm(&blocks[..hb.max(1)]), hm(&blocks[hb..])),
+            half_se: mean_std(&blocks).1 / (hb.max(1) as f64).sqrt(),
         }
     }
 }
@@ -591,22 +625,23 @@ pub struct SweepPlan {
 
 impl SweepPlan {
     /// Validation 6: nine inertial numbers from 1e-3 to 0.5 in a cell of 600 free spheres in a
-    /// `5 d̃` box (`H ≈ 24 d̃`; the thesis' ~10,000 spheres do not fit the time budget of the
+    /// `5 d̃` box (`H ≈ 19-21 d̃`; the thesis' ~10,000 spheres do not fit the time budget of the
     /// shared two-core machine). Run from low to high `I`, each from the previous state; the
-    /// strains (transient + averaged) grow with `I`, where the servo wall needs more strain to
-    /// follow the dilation and the cost (`∝ 1/I`) is small: 0.2 + 0.4 at 1e-3, 0.3 + 0.5 at
-    /// 2e-3 and 5e-3, 0.5 + 1 at 0.01 and 0.02, 1 + 1 at 0.05, 2 + 2 at 0.1 and 0.2, 3 + 2 at 0.5.
+    /// strains (transient + averaged) grow with `I`, where the piston wall breathes slowly
+    /// (windows of 2 strain at 0.5 left μ(4.6)/μ(4.7) off by 7 %) and the cost (`∝ 1/I`) is
+    /// small: 0.2 + 0.4 at 1e-3, 0.3 + 0.8 at 2e-3, 0.3 + 1 at 5e-3, 0.5 + 1.5 at 0.01, 0.5 + 2
+    /// at 0.02, 1 + 3 at 0.05, 2 + 6 at 0.1, 3 + 8 at 0.2, 6 + 10 at 0.5; 4000 samples each.
     pub fn full() -> SweepPlan {
         let points = vec![
             (1e-3, 0.2, 0.4),
-            (2e-3, 0.3, 0.5),
-            (5e-3, 0.3, 0.5),
-            (0.01, 0.5, 1.0),
-            (0.02, 0.5, 1.0),
-            (0.05, 1.0, 1.0),
-            (0.1, 2.0, 2.0),
-            (0.2, 2.0, 2.0),
-            (0.5, 3.0, 2.0),
+            (2e-3, 0.3, 0.8),
+            (5e-3, 0.3, 1.0),
+            (0.01, 0.5, 1.5),
+            (0.02, 0.5, 2.0),
+            (0.05, 1.0, 3.0),
+            (0.1, 2.0, 6.0),
+            (0.2, 3.0, 8.0),
+            (0.5, 6.0, 10.0),
         ];
         SweepPlan {
             spec: ShearSpec {
@@ -615,16 +650,17 @@ impl SweepPlan {
                 ..ShearSpec::default()
             },
             points,
-            samples: 100,
+            samples: 4000,
         }
     }
 
-    /// `--quick`: the 300-sphere cell at two inertial numbers.
+    /// `--quick`: the 300-sphere cell at two inertial numbers (at 0.2, 3 + 4 strain: with 0.5 + 1
+    /// the piston had not settled from the compression and μ(4.6)/μ(4.7) was 1.075).
     pub fn quick() -> SweepPlan {
         SweepPlan {
             spec: ShearSpec::quick(),
-            points: vec![(0.2, 0.5, 1.0), (0.05, 0.5, 1.0)],
-            samples: 50,
+            points: vec![(0.2, 3.0, 4.0), (0.05, 0.5, 1.0)],
+            samples: 1000,
         }
     }
 }
@@ -758,48 +794,94 @@ mod tests {
         assert!(res.abs() < 0.01, "{res}");
     }
 
-    /// Diagnostic of the high-I mismatch of validation 6 (about 1 min). Measured: at I = 0.62
-    /// the servo wall's mean normal stress was 723 Pa for a 1000 Pa target and the two walls'
-    /// shear stresses differed (391, 459 Pa); μ(4.6) = 0.567 vs μ(4.7) = 0.487, and the mean of
-    /// the product Z⟨Γ_c⟩ gives 0.564, so the thesis' decorrelation is not the cause.
+    /// Diagnostic of validation 6 at chosen inertial numbers (`PROBE_I=0.5,0.2`, optional
+    /// `PROBE_TRANSIENT`, `PROBE_WINDOW`, `PROBE_SAMPLES`; full cell, about 1-3 min): the averages,
+    /// then over 4000 further steps the walls' shear and normal work, the dissipation (net of
+    /// the springs' stiffening power), ΔKE, the top wall's mean push and speed and the gap.
+    /// Measured with the piston at I = 0.5 (6 + 8 strain): μ(4.7) 0.466, μ(4.6) 0.492, σ_yy 1101
+    /// Pa; at I = 0.2 (after it, 6 + 8): 0.468, 0.473, σ_yy 1005 Pa.
     #[test]
-    #[ignore = "diagnostic, about 1 min; measured values in the doc comment"]
-    fn probe_high_inertial_number() {
+    #[ignore = "diagnostic, 1-3 min; measured values in the doc comment"]
+    fn probe_wall_power() {
+        let i_list: Vec<f64> = std::env::var("PROBE_I")
+            .unwrap_or("0.5".into())
+            .split(',')
+            .map(|x| x.parse().unwrap())
+            .collect();
         let plan = SweepPlan::full();
         let mut d = build(&plan.spec).unwrap();
+        let t0 = std::time::Instant::now();
         compress(&mut d, &plan.spec, 2_000_000).unwrap();
-        for i in [0.5, 0.2] {
-            let a = run(&mut d, &plan.spec, i, 3.0, 2.0, 100).unwrap();
-            // wall shear and normal stresses over a further window, time-averaged
-            let area = d.domain.length(0) * d.domain.length(2);
-            let (mut tb, mut tt, mut py, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-            let n = 2000;
+        let s0 = sample(&d, &plan.spec, 0.0);
+        println!(
+            "compress {:.1} s: gap/d {:.3}, phi {:.4}, sigma_yy {:.1}, free {}",
+            t0.elapsed().as_secs_f64(),
+            gap(&d) / plan.spec.d,
+            s0.phi,
+            s0.sigma_yy,
+            (0..d.len()).filter(|&k| !d.is_driven(k)).count()
+        );
+        let area = d.domain.length(0) * d.domain.length(2);
+        for i in i_list {
+            let env = |k: &str, v: f64| std::env::var(k).map_or(v, |x| x.parse().unwrap());
+            let a = run(
+                &mut d,
+                &plan.spec,
+                i,
+                env("PROBE_TRANSIENT", 3.0),
+                env("PROBE_WINDOW", 2.0),
+                env("PROBE_SAMPLES", 4000.0) as usize,
+            )
+            .unwrap();
+            let h0 = gap(&d);
+            let (mut px, mut py, mut f, mut u, mut gam, mut t) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+            let ke0 = d.free_kinetic_energy();
+            let n = 4000;
             for _ in 0..n {
                 let dt = d.stable_step();
                 d.step(dt).unwrap();
-                tb += -d.drives[BOTTOM].force[0] / area;
-                tt += d.drives[TOP].force[0] / area;
-                py += d.drives[TOP].force[1] / area;
-                let smp = sample(&d, &plan.spec, dt);
-                sxy += smp.sigma_yx;
-                syy += smp.sigma_yy;
+                for k in (0..d.len()).filter(|&k| d.is_driven(k)) {
+                    let fc = d.contact_force(k);
+                    px += -fc[0] * d.v[k][0] * dt;
+                    py += -fc[1] * d.v[k][1] * dt;
+                }
+                f += d.drives[TOP].force[1] * dt;
+                u += d.drives[TOP].velocity[1] * dt;
+                // indices change at the rebuilds (particle sort): `free` is taken afresh
+                let free: Vec<bool> = (0..d.len()).map(|k| !d.is_driven(k)).collect();
+                let b = d.contact_budget(dt, |p, q| free[p] || free[q]);
+                gam += (b.gamma_n + b.gamma_s - b.spring_power) * dt;
+                t += dt;
             }
-            let k = 1.0 / n as f64;
             println!(
-                "wall tau bottom {:.2} top {:.2} P_top {:.1}; volume sigma_yx {:.2} sigma_yy {:.1}",
-                tb * k,
-                tt * k,
-                py * k,
-                sxy * k,
-                syy * k
+                "I {i}: phi {:.4} sigma_yy {:.1} I {:.3e}",
+                a.phi.0, a.sigma_yy.0, a.inertial.0
             );
             println!(
-                "I {:.3}: mu47 {:.4} mu46 {:.4} mu_energy {:.4} steady {}",
-                a.inertial.0,
+                "I {i}: mu47 {:.4} mu46 {:.4}; over {t:.3e} s: gap {h0:.4e} -> {:.4e}, P_top {:.1} Pa, u_top {:.3e} m/s, W_x {px:.4e} W_y {py:.4e} diss {gam:.4e} dKE {:.3e} -> (W - diss)/W {:.3e}",
                 a.mu_stress.0,
                 a.mu_law,
-                a.mu_energy,
-                a.steady()
+                gap(&d),
+                f / t / area,
+                u / t,
+                d.free_kinetic_energy() - ke0,
+                (px + py - gam) / px
+            );
+            let free: Vec<bool> = (0..d.len()).map(|k| !d.is_driven(k)).collect();
+            let (yb, yt) = (wall_height(&d, BOTTOM), wall_height(&d, TOP));
+            let out: Vec<(f64, f64)> = (0..d.len())
+                .filter(|&k| free[k] && (d.x[k][1] > yt || d.x[k][1] < yb))
+                .map(|k| ((d.x[k][1] - yb) / plan.spec.d, d.v[k][1]))
+                .collect();
+            let vmax = (0..d.len())
+                .filter(|&k| free[k])
+                .map(|k| crate::geom::norm(&d.v[k]))
+                .fold(0.0, f64::max);
+            println!(
+                "  outside the walls: {} {:?}; vmax {vmax:.3} m/s; gap/d {:.2}",
+                out.len(),
+                &out[..out.len().min(5)],
+                (yt - yb) / plan.spec.d
             );
         }
     }

@@ -439,6 +439,7 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Actor>, ConfigError> {
         restitution: p.restitution,
         seed: p.seed.unwrap_or(ctx.seed),
         dt_fraction: p.dt_fraction.min(0.3),
+        ..ShearSpec::default()
     };
     let mut dem = shear::build(&spec)
         .map_err(|m| ctx.error("free", format!("cannot build the cell: {m}")))?;

@@ -143,6 +143,13 @@ pub struct DriveServo {
     pub stress: f64,
     /// m/(N·s)
     pub gain: f64,
+    /// `Some(M)`: a Newtonian piston instead of the velocity servo — the group moves along `axis`
+    /// as a rigid body of mass `M` (kg) under the particles' push `P` and the constant load
+    /// `σ A`, `M du/dt = σ A - P` (`u` along the inward normal; `gain` unused). The load is
+    /// conservative, so in a steady state its work and the piston's kinetic energy average to
+    /// nothing and the mean push is exactly `σ A`. The velocity servo `u ∝ σ A - P` instead does
+    /// net work `∝ gain var(P)` on the particles and lags behind a dilating flow.
+    pub mass: Option<f64>,
 }
 
 /// A group of particles with prescribed translational velocity and zero spin ("frozen"
@@ -926,7 +933,7 @@ impl<const D: usize> Dem<D> {
             self.rebuild()?;
         }
         self.forces_and_kick(dt, h)?;
-        self.update_servos();
+        self.update_servos(dt);
         self.steps += 1;
         self.time += dt;
         Ok(())
@@ -1093,7 +1100,9 @@ impl<const D: usize> Dem<D> {
         (0..D).map(|k| self.extent(k)).product()
     }
 
-    fn update_servos(&mut self) {
+    /// Servo and piston velocities after the force evaluation that ends a step of `dt` (the
+    /// piston: a kick by `dt`, so its velocity lives at half steps like the particles' drift).
+    fn update_servos(&mut self, dt: f64) {
         for wi in 0..self.walls.len() {
             if let WallMotion::Servo { stress, gain } = self.walls[wi].motion {
                 let area = self.wall_area(wi);
@@ -1118,7 +1127,11 @@ impl<const D: usize> Dem<D> {
             let dr = &mut self.drives[k];
             // the particles push along -n: P = -F·n; velocity along n
             let p = -sgn * dr.force[sv.axis];
-            let vn = servo_velocity(sgn * dr.velocity[sv.axis], sv.gain, sv.stress * area, p);
+            let u = sgn * dr.velocity[sv.axis];
+            let vn = match sv.mass {
+                Some(m) => u + dt * (sv.stress * area - p) / m,
+                None => servo_velocity(u, sv.gain, sv.stress * area, p),
+            };
             dr.velocity[sv.axis] = sgn * vn;
         }
     }

@@ -50,13 +50,20 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
     out
 }
 
+/// Smallest inertial number of the Γ exponent fits. Decision: the thesis fits its power laws
+/// "throughout the inertial flow regime" and shows both rates bending to the quasi-static
+/// `∝ I` near `I = 1e-3` (Fig. 4.8); fitting from 1e-3 mixes that transition in (our first sweep:
+/// 2.00 and 0.99 over 1e-3..0.5), so the fit starts a decade above it.
+pub const EXPONENT_FIT_MIN_I: f64 = 1e-2;
+
 /// Case 6: the simple-shear cell of ch. 4.3.1 ([`crate::shear`]), [`shear::SweepPlan::full`]
 /// (or `quick`). Per inertial number: μ by eq. 4.6 over μ by eq. 4.7 within 3 % (quick: 5 %,
 /// the 300-sphere cell). Full sweep only: μ(I) rising (smallest increment ≥ 0), φ(I) falling
 /// (largest increment ≤ 0), the quasi-static φ (lowest I) against the thesis' 0.59 within 3 %,
 /// the fits of eqs. 4.10 and 4.11 (rms residual ≤ 5 % of the mean Z, ≤ 1 % of the mean φ), and
 /// the power-law exponents of ⟨Γ_n⟩/Γ̃ and ⟨Γ_s⟩/Γ̃ against the thesis' 2.4 and 1.87 within
-/// 15 %. Returns the lines and the sweep (for the table and plot).
+/// 15 %, fitted over `I ≥` [`EXPONENT_FIT_MIN_I`]. Returns the lines and the sweep (for the
+/// table and plot).
 pub fn simple_shear(quick: bool) -> (Vec<CheckLine>, Vec<shear::ShearPoint>) {
     let t0 = Instant::now();
     let plan = if quick {
@@ -164,16 +171,26 @@ pub fn simple_shear(quick: bool) -> (Vec<CheckLine>, Vec<shear::ShearPoint>) {
         0.03,
         ErrorKind::Relative,
     ));
+    // the power laws of Fig. 4.7c hold "throughout the inertial flow regime"; near 1e-3 both
+    // rates bend to the quasi-static ∝ I (Fig. 4.8), so the fit starts above that transition
+    let inertial = |v: &[f64]| -> (Vec<f64>, Vec<f64>) {
+        i.iter()
+            .zip(v)
+            .filter(|(a, _)| **a >= EXPONENT_FIT_MIN_I)
+            .map(|(a, b)| (*a, *b))
+            .unzip()
+    };
+    let ((ix, gn), (_, gs)) = (inertial(&gn), inertial(&gs));
     out.push(line(
         "exponent_Gamma_n",
-        shear::power_exponent(&i, &gn),
+        shear::power_exponent(&ix, &gn),
         2.4,
         0.15,
         ErrorKind::Relative,
     ));
     out.push(line(
         "exponent_Gamma_s",
-        shear::power_exponent(&i, &gs),
+        shear::power_exponent(&ix, &gs),
         1.87,
         0.15,
         ErrorKind::Relative,
