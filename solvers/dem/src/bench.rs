@@ -18,6 +18,7 @@ use crate::config::random_packing;
 use crate::model::Model;
 use crate::solver::{Dem, Material, ParticleInit, Setup};
 use grainflow_runtime::BenchLine;
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// Process CPU time (user + system, s) from `/proc/self/stat`, `None` where unavailable. Lets a
@@ -159,9 +160,16 @@ fn force_shear(d: &mut Dem<3>, amp: f64, dt: f64) {
     let ly = d.domain.length(1);
     let y0 = d.domain.lo[1];
     let k = 2.0 * std::f64::consts::PI / ly;
-    for (x, v) in d.x.iter().zip(d.v.iter_mut()) {
-        v[0] += amp * (k * (x[1] - y0)).sin() * dt;
-    }
+    // in parallel like the solver's own passes: serial, its `sin` per particle took 6.5 % of a
+    // one-thread step at 4k (`tests::rebuild_cost_in_steps`), which caps a two-thread speed-up
+    // at 1.88
+    d.x.par_chunks(1024)
+        .zip(d.v.par_chunks_mut(1024))
+        .for_each(|(xs, vs)| {
+            for (x, v) in xs.iter().zip(vs.iter_mut()) {
+                v[0] += amp * (k * (x[1] - y0)).sin() * dt;
+            }
+        });
 }
 
 /// Times `steps` steps; `rebuild_every` forces a neighbour-list rebuild (with particle sort)
@@ -280,6 +288,106 @@ pub fn bench(threads: usize, quick: bool) -> Vec<BenchLine> {
 
 #[cfg(test)]
 mod tests {
+    /// Cost of one neighbour-list rebuild (with particle sort) in units of one step, on the
+    /// sheared 4k packing, one thread (a ratio, so it holds on a loaded machine).
+    #[test]
+    #[ignore = "benchmark: run with --ignored --nocapture"]
+    fn rebuild_cost_in_steps() {
+        let mut d = super::dense_packing(4000, 42, 6.0).unwrap();
+        d.materials = vec![super::material(0.3)];
+        d.refresh_coefficients();
+        let dt = d.stable_step();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            for _ in 0..200 {
+                super::force_shear(&mut d, super::AMP, dt);
+                d.step(dt).unwrap();
+            }
+            let k = 200;
+            let t0 = std::time::Instant::now();
+            for _ in 0..k {
+                d.step(dt).unwrap();
+            }
+            let step = t0.elapsed().as_secs_f64() / k as f64;
+            let t0 = std::time::Instant::now();
+            for _ in 0..k {
+                d.rebuild().unwrap();
+            }
+            let rebuild = t0.elapsed().as_secs_f64() / k as f64;
+            let t0 = std::time::Instant::now();
+            for _ in 0..k {
+                super::force_shear(&mut d, 0.0, dt);
+            }
+            println!(
+                "  the bench's forcing: {:.3} steps",
+                t0.elapsed().as_secs_f64() / k as f64 / step
+            );
+            // its parts: the cell order and the pair search, as `Dem::rebuild` calls them
+            let rmax = d.r.iter().cloned().fold(0.0, f64::max);
+            let range = 2.0 * rmax + d.skin;
+            let t0 = std::time::Instant::now();
+            for _ in 0..k {
+                std::hint::black_box(crate::cells::cell_order(&d.domain, &d.x, range).unwrap());
+            }
+            let order = t0.elapsed().as_secs_f64() / k as f64;
+            let search = |stencil: usize| {
+                let t0 = std::time::Instant::now();
+                for _ in 0..k {
+                    let r = &d.r;
+                    let skin = d.skin;
+                    std::hint::black_box(
+                        crate::cells::half_list_with_stencil(&d.domain, &d.x, range, stencil, |i, j, dd| {
+                            let c = r[i] + r[j] + skin;
+                            crate::geom::dot(dd, dd) < c * c
+                        })
+                        .unwrap(),
+                    );
+                }
+                t0.elapsed().as_secs_f64() / k as f64
+            };
+            let (s2, s1) = (search(2), search(1));
+            println!(
+                "  pair search: stencil 2 (125 half cells) {:.2} steps, stencil 1 (27 cells) {:.2} steps: {:.2}x",
+                s2 / step,
+                s1 / step,
+                s2 / s1
+            );
+            let search = if crate::cells::STENCIL == 1 { s1 } else { s2 };
+            println!("  of which cell order {:.2} steps, pair search {:.2} steps", order / step, search / step);
+            println!(
+                "step {:.3e} s, rebuild {:.3e} s = {:.2} steps (n {}, pairs {})",
+                step,
+                rebuild,
+                rebuild / step,
+                d.len(),
+                d.pairs.len()
+            );
+        });
+        // the step (with the forcing, as the bench times it) on two threads
+        let per_step = |threads: usize, d: &mut crate::solver::Dem<3>| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let t0 = std::time::Instant::now();
+                for _ in 0..200 {
+                    super::force_shear(d, super::AMP, dt);
+                    d.step(dt).unwrap();
+                }
+                t0.elapsed().as_secs_f64() / 200.0
+            })
+        };
+        let (t1, t2) = (per_step(1, &mut d), per_step(2, &mut d));
+        println!(
+            "step with forcing: 1 thread {t1:.3e} s, 2 threads {t2:.3e} s: speed-up {:.2}",
+            t1 / t2
+        );
+    }
+
     #[test]
     #[ignore = "benchmark: run with --ignored --nocapture (DEM_BENCH_FULL=1 for the full sizes)"]
     fn bench_lines() {

@@ -120,10 +120,17 @@ impl std::fmt::Display for CellError {
 /// Largest number of cells per axis (bounds memory for sparse, spread-out point sets).
 const MAX_CELLS_PER_AXIS: usize = 1 << 10;
 
-/// Cells are `range / STENCIL` wide and the stencil spans `STENCIL` cells each way (125 half-size
-/// cells hold 42 % less volume than 27 full-size ones; the finer cells also give a better
-/// particle order for [`cell_order`]).
-const STENCIL: usize = 2;
+/// The pair search's cells are `range / STENCIL` wide and its stencil spans `STENCIL` cells each
+/// way. Measured on the dense 4k bench packing (one thread, same process, loaded machine:
+/// `bench::tests::rebuild_cost_in_steps`): 27 range-size cells search 1.86-1.97x faster than 125
+/// half-size ones (`STENCIL = 2`, the first choice: 7.9-9.4 vs 4.0-5.0 steps' time per search). Those
+/// hold 42 % less volume, so fewer distance tests, but with ~0.3 points per cell the per-cell
+/// work (125 neighbour cells per point) dominated.
+pub(crate) const STENCIL: usize = 1;
+
+/// [`cell_order`] sorts by cells `range / ORDER_SUBDIV` wide: finer than the search's, so that
+/// points close in space are close in memory.
+const ORDER_SUBDIV: usize = 2;
 
 /// Points per chunk of `i` in the parallel build (fixed, so the output is thread independent).
 const BUILD_CHUNK: usize = 2048;
@@ -186,6 +193,18 @@ pub fn build_half_list<const D: usize>(
     range: f64,
     accept: impl Fn(usize, usize, &[f64; D]) -> bool + Sync,
 ) -> Result<PairList, CellError> {
+    half_list_with_stencil(domain, x, range, STENCIL, accept)
+}
+
+/// [`build_half_list`] with cells `range / stencil` wide and a stencil of `stencil` cells each
+/// way (the same pairs for any `stencil >= 1`; exposed for the benchmark).
+pub(crate) fn half_list_with_stencil<const D: usize>(
+    domain: &Domain<D>,
+    x: &[[f64; D]],
+    range: f64,
+    stencil: usize,
+    accept: impl Fn(usize, usize, &[f64; D]) -> bool + Sync,
+) -> Result<PairList, CellError> {
     if !(range.is_finite() && range > 0.0) {
         return Err(CellError::BadRange(range));
     }
@@ -196,19 +215,19 @@ pub fn build_half_list<const D: usize>(
     // wrapped copies: separations of wrapped points need only one shift per periodic axis
     let x = wrapped(domain, x)?;
     let x = &x[..];
-    let grid = make_grid(domain, x, range, range / STENCIL as f64)?;
+    let grid = make_grid(domain, x, range, range / stencil as f64)?;
 
-    // Stencil: offsets in [-STENCIL, STENCIL]^D whose cells can hold a point within `range` (the gap between
-    // the cells is below `range`). Duplicates arise only on periodic axes with fewer than `2 STENCIL + 1`
+    // Stencil: offsets in [-stencil, stencil]^D whose cells can hold a point within `range` (the gap between
+    // the cells is below `range`). Duplicates arise only on periodic axes with fewer than `2 stencil + 1`
     // cells; they are removed per cell then.
     let mut offsets: Vec<[i64; D]> = Vec::new();
-    let side = 2 * STENCIL + 1;
+    let side = 2 * stencil + 1;
     let nst = side.pow(D as u32);
     for s in 0..nst {
         let mut o = [0i64; D];
         let mut t = s;
         for ok in o.iter_mut() {
-            *ok = (t % side) as i64 - STENCIL as i64;
+            *ok = (t % side) as i64 - stencil as i64;
             t /= side;
         }
         let mut gap2 = 0.0;
@@ -397,7 +416,7 @@ pub fn cell_order<const D: usize>(
         return Ok(Vec::new());
     }
     let x = wrapped(domain, x)?;
-    Ok(make_grid(domain, &x, range, range / STENCIL as f64)?.order)
+    Ok(make_grid(domain, &x, range, range / ORDER_SUBDIV as f64)?.order)
 }
 
 /// Verlet-skin bookkeeping: the positions at the last build.
@@ -483,12 +502,16 @@ mod tests {
                 p
             })
             .collect();
-        let l = build_half_list(&dom, &x, r, |_, _, d| {
-            d.iter().map(|a| a * a).sum::<f64>() < r * r
-        })
-        .unwrap();
-        let got: Vec<(u32, u32)> = l.i.iter().zip(&l.j).map(|(&a, &b)| (a, b)).collect();
-        assert_eq!(got, brute(&dom, &x, r), "periodic={periodic:?}");
+        let want = brute(&dom, &x, r);
+        // the default stencil and the finer ones give the same list
+        for stencil in [STENCIL, 2, 3] {
+            let l = half_list_with_stencil(&dom, &x, r, stencil, |_, _, d| {
+                d.iter().map(|a| a * a).sum::<f64>() < r * r
+            })
+            .unwrap();
+            let got: Vec<(u32, u32)> = l.i.iter().zip(&l.j).map(|(&a, &b)| (a, b)).collect();
+            assert_eq!(got, want, "periodic={periodic:?}, stencil {stencil}");
+        }
     }
 
     #[test]
