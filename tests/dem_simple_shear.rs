@@ -68,7 +68,7 @@ fn report(quick: bool) {
 }
 
 #[test]
-#[ignore = "validation 6, full sweep: 1128 s on the shared 2-core machine (load ~18). Measured 18:30 UTC 2026-12-13: mu(4.6)/mu(4.7) within 3 % at 5 of 9 I (1e-3, 1e-2, 2e-2, 5e-2, 0.1; off by 5.3, 5.7, 4.8, 7.3 % at 2e-3, 5e-3, 0.2, 0.5); mu(I) not monotone below 5e-3 (dips 0.013, within its 0.04-0.06 std); phi not monotone below 2e-3 (+0.004); phi_qs 0.573 (thesis 0.59, 2.8 %); Gamma exponents 2.00 and 0.99 (thesis 2.4, 1.87). Table and analysis: solvers/dem/README.md"]
+#[ignore = "validation 6, full sweep: 1801 s on the shared 2-core machine (loaded). Measured 20:41 UTC 2026-12-13 (piston top wall, 4000 samples per window): mu(4.6)/mu(4.7) within 3 % at 6 of 9 I (off 4.4, 3.5, 4.6 % at 1e-3, 5e-3, 0.5); mu(I) not monotone below 5e-3 (dips 0.019 from 1e-3 to 5e-3, within its 0.05-0.06 std); phi not monotone below 5e-3 (+0.004); phi_qs 0.575 (thesis 0.59, 2.6 %); Gamma exponents over I >= 1e-2: 2.26 (thesis 2.4, passes) and 1.28 (thesis 1.87). Table and analysis: solvers/dem/README.md"]
 fn simple_shear_full() {
     report(false);
 }
