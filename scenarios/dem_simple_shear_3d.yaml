@@ -1,7 +1,8 @@
 # Simple shear of ch. 4.3.1: bidisperse Hertz spheres (diameters (1 +- 0.2) d, d = 1 mm,
 # 2500 kg/m^3, mu_p = 0.3, k_t = k_n/2, (k_n/P)^(2/3) = 1e4) between rough walls of frozen
-# spheres, periodic in x and z; the top wall is servo-controlled to P = 1 kPa, the walls move at
-# +-V/2 with V = I H sqrt(P/rho)/d. Built, compressed to P and set to the wall speed at start.
+# spheres, periodic in x and z; the top wall holds P = 1 kPa (a servo while compressing, then a
+# piston of its own grains' mass under P A), the walls move at +-V/2 with V = I H sqrt(P/rho)/d.
+# Built, compressed to P and set to the wall speed at start.
 #
 # Default: 300 free spheres in a 4 d box (H = 14.6 d), I = 0.1, a small test case. The thesis
 # size (h/d >= 20, about 10,000 spheres):

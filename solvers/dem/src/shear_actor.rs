@@ -345,7 +345,7 @@ pub static PARAMS: &[ParamDoc] = &[
         name: "pressure",
         unit: "Pa",
         default: "1e3",
-        doc: "confining pressure P (servo on the top rough wall)",
+        doc: "confining pressure P (the top rough wall: a servo while compressing, a piston of its grains' mass under P A while shearing)",
     },
     ParamDoc {
         name: "stiffness_ratio",
@@ -460,7 +460,7 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Actor>, ConfigError> {
 pub fn register(reg: &mut Registry) {
     reg.register_actor(ActorEntry {
         kind: "dem_shear",
-        doc: "simple-shear cell of Hurley 2015 ch. 4.3.1: Hertz spheres between rough servo walls, friction-law diagnostics (eqs. 4.6-4.9)",
+        doc: "simple-shear cell of Hurley 2015 ch. 4.3.1: Hertz spheres between rough walls (top: servo, then piston at P), friction-law diagnostics (eqs. 4.6-4.9)",
         params: PARAMS,
         ports,
         build,
