@@ -795,11 +795,14 @@ mod tests {
     }
 
     /// Diagnostic of validation 6 at chosen inertial numbers (`PROBE_I=0.5,0.2`, optional
-    /// `PROBE_TRANSIENT`, `PROBE_WINDOW`, `PROBE_SAMPLES`; full cell, about 1-3 min): the averages,
+    /// `PROBE_TRANSIENT`, `PROBE_WINDOW`, `PROBE_SAMPLES`, `PROBE_WALL_MASS`; full cell, about 1-3 min): the averages,
     /// then over 4000 further steps the walls' shear and normal work, the dissipation (net of
     /// the springs' stiffening power), ΔKE, the top wall's mean push and speed and the gap.
     /// Measured with the piston at I = 0.5 (6 + 8 strain): μ(4.7) 0.466, μ(4.6) 0.492, σ_yy 1101
-    /// Pa; at I = 0.2 (after it, 6 + 8): 0.468, 0.473, σ_yy 1005 Pa.
+    /// Pa; at I = 0.2 (after it, 6 + 8): 0.468, 0.473, σ_yy 1005 Pa. Piston mass at I = 0.5
+    /// (`PROBE_WALL_MASS`, units of the wall's grains): 0.2 → μ(4.6)/μ(4.7) 1.092, σ_yy 1141 Pa;
+    /// 1 → 1.057, 1101 Pa; 10 → 0.848, 1298 Pa (the heavy piston breathes: 416 Pa push over the
+    /// last 4000 steps).
     #[test]
     #[ignore = "diagnostic, 1-3 min; measured values in the doc comment"]
     fn probe_wall_power() {
@@ -808,7 +811,10 @@ mod tests {
             .split(',')
             .map(|x| x.parse().unwrap())
             .collect();
-        let plan = SweepPlan::full();
+        let mut plan = SweepPlan::full();
+        if let Ok(m) = std::env::var("PROBE_WALL_MASS") {
+            plan.spec.wall_mass = m.parse().unwrap();
+        }
         let mut d = build(&plan.spec).unwrap();
         let t0 = std::time::Instant::now();
         compress(&mut d, &plan.spec, 2_000_000).unwrap();
