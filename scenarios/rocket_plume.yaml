@@ -11,6 +11,8 @@
 # Decisions (as in rocket_plume_coarse.yaml, which explains them):
 # - Spacing: gas 1/100 m, sand 1/120 m (coarse: 1/60 and 1/80). Both lattices end at the bed
 #   surface 0.25 m and the box top 0.35 m.
+# - Jet: 100 m/s at 10x the ambient density (0.151 kg/m^3): an ambient-density jet's 75 Pa
+#   stagnation pressure opens no crater in 75 ms (measured on the coarse scene).
 # - strain_rate_floor = 10 1/s (default 1): at 1/120 m the sand's viscous step is 1.6e-5 s at
 #   D_min = 1 and 1.6e-4 s at 10, against its sound step 2.6e-4 s; creep slower than 10 1/s does
 #   not matter to a 75 ms erosion event.
@@ -49,7 +51,7 @@ actors:
       molar_mass: 0.04401      # kg/mol (CO2)
       viscosity: 1.0e-5        # Pa s
       porous: [{ lo: [0, 0, 0], hi: [0.5, 0.1, 0.25], porosity: 0.36 }]
-      nozzle: { width: 0.05, velocity: 100.0 }
+      nozzle: { width: 0.05, velocity: 100.0, density: 0.151 }   # 10x ambient: see the jet decision above
       probes: [[0.25, 0.05, 0.24], [0.25, 0.05, 0.13]]
     inputs: { drag_coefficient: drag.drag_coefficient, partner_velocity: drag.partner_velocity, partner_density: drag.partner_density, porosity: drag.porosity, force: drag.gas_force }
   - name: sand

@@ -1,6 +1,8 @@
-//! A small SVG line plot on log-log axes (for `grainflow sweep`), with no plotting dependency.
+//! Small SVG line plots on log-log or linear axes (`grainflow sweep`, the validation figures), with
+//! no plotting dependency.
 
-/// One series: label and points `(x, y)`; non-positive values are skipped on log axes.
+/// One series: label and points `(x, y)`; non-positive values are skipped on log axes, non-finite
+/// ones on both.
 pub struct Series {
     pub label: String,
     pub points: Vec<(f64, f64)>,
@@ -15,11 +17,74 @@ fn nice_decades(lo: f64, hi: f64) -> (f64, f64) {
 
 /// Renders an SVG with log-log axes, decade grid lines, labels and a legend.
 pub fn loglog_svg(title: &str, xlabel: &str, ylabel: &str, series: &[Series]) -> String {
+    svg(title, xlabel, ylabel, series, Axes::LogLog)
+}
+
+/// Renders an SVG with linear axes (ticks at 1, 2 or 5 × 10^k), labels and a legend.
+pub fn linear_svg(title: &str, xlabel: &str, ylabel: &str, series: &[Series]) -> String {
+    svg(title, xlabel, ylabel, series, Axes::Linear)
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Axes {
+    LogLog,
+    Linear,
+}
+
+/// A tick step of 1, 2 or 5 × 10^k giving at most about eight intervals over `[lo, hi]`.
+fn nice_step(lo: f64, hi: f64) -> f64 {
+    let raw = ((hi - lo) / 8.0).max(f64::MIN_POSITIVE);
+    let k = 10f64.powf(raw.log10().floor());
+    [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * k)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * k)
+}
+
+/// The axis range and tick positions (in plot coordinates: log10 values on log axes).
+fn axis(lo: f64, hi: f64, axes: Axes, empty: bool) -> (f64, f64, Vec<(f64, String)>) {
+    if empty {
+        return (0.0, 1.0, vec![(0.0, "0".into()), (1.0, "1".into())]);
+    }
+    match axes {
+        Axes::LogLog => {
+            let (a, b) = nice_decades(lo, hi);
+            let ticks = ((a as i64)..=(b as i64))
+                .map(|d| (d as f64, format!("1e{d}")))
+                .collect();
+            (a, b, ticks)
+        }
+        Axes::Linear => {
+            let (lo, hi) = if hi > lo {
+                (lo, hi)
+            } else {
+                (lo - 0.5 * lo.abs().max(1.0), hi + 0.5 * hi.abs().max(1.0))
+            };
+            let st = nice_step(lo, hi);
+            let (a, b) = ((lo / st).floor() * st, (hi / st).ceil() * st);
+            let n = ((b - a) / st).round() as i64;
+            let ticks = (0..=n)
+                .map(|i| {
+                    let v = a + i as f64 * st;
+                    (v, format!("{}", (v / st).round() * st))
+                })
+                .collect();
+            (a, b, ticks)
+        }
+    }
+}
+
+fn svg(title: &str, xlabel: &str, ylabel: &str, series: &[Series], axes: Axes) -> String {
     let (w, h, ml, mr, mt, mb) = (640.0, 440.0, 80.0, 20.0, 40.0, 60.0);
+    let keep = |x: f64, y: f64| {
+        x.is_finite() && y.is_finite() && (axes == Axes::Linear || (x > 0.0 && y > 0.0))
+    };
+    let tr = |v: f64| if axes == Axes::LogLog { v.log10() } else { v };
     let pts: Vec<(f64, f64)> = series
         .iter()
         .flat_map(|s| s.points.iter().copied())
-        .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+        .filter(|(x, y)| keep(*x, *y))
         .collect();
     let (xmin, xmax) = pts
         .iter()
@@ -27,18 +92,14 @@ pub fn loglog_svg(title: &str, xlabel: &str, ylabel: &str, series: &[Series]) ->
     let (ymin, ymax) = pts
         .iter()
         .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
-    let (x0, x1) = if pts.is_empty() {
-        (0.0, 1.0)
-    } else {
-        nice_decades(xmin, xmax)
-    };
-    let (y0, y1) = if pts.is_empty() {
-        (0.0, 1.0)
-    } else {
-        nice_decades(ymin, ymax)
-    };
-    let sx = |x: f64| ml + (x.log10() - x0) / (x1 - x0) * (w - ml - mr);
-    let sy = |y: f64| h - mb - (y.log10() - y0) / (y1 - y0) * (h - mt - mb);
+    let (x0, x1, xticks) = axis(xmin, xmax, axes, pts.is_empty());
+    let (y0, y1, yticks) = axis(ymin, ymax, axes, pts.is_empty());
+    let sx = |x: f64| ml + (tr(x) - x0) / (x1 - x0) * (w - ml - mr);
+    let sy = |y: f64| h - mb - (tr(y) - y0) / (y1 - y0) * (h - mt - mb);
+    let (px, py) = (
+        |t: f64| ml + (t - x0) / (x1 - x0) * (w - ml - mr),
+        |t: f64| h - mb - (t - y0) / (y1 - y0) * (h - mt - mb),
+    );
     let mut s = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n");
     s.push_str(&format!(
         "<rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n"
@@ -47,25 +108,25 @@ pub fn loglog_svg(title: &str, xlabel: &str, ylabel: &str, series: &[Series]) ->
         "<text x=\"{}\" y=\"24\" text-anchor=\"middle\" font-size=\"14\">{title}</text>\n",
         w / 2.0
     ));
-    for d in (x0 as i64)..=(x1 as i64) {
-        let x = sx(10f64.powi(d as i32));
+    for (t, label) in &xticks {
+        let x = px(*t);
         s.push_str(&format!(
             "<line x1=\"{x}\" y1=\"{mt}\" x2=\"{x}\" y2=\"{}\" stroke=\"#ddd\"/>\n",
             h - mb
         ));
         s.push_str(&format!(
-            "<text x=\"{x}\" y=\"{}\" text-anchor=\"middle\">1e{d}</text>\n",
+            "<text x=\"{x}\" y=\"{}\" text-anchor=\"middle\">{label}</text>\n",
             h - mb + 16.0
         ));
     }
-    for d in (y0 as i64)..=(y1 as i64) {
-        let y = sy(10f64.powi(d as i32));
+    for (t, label) in &yticks {
+        let y = py(*t);
         s.push_str(&format!(
             "<line x1=\"{ml}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\" stroke=\"#ddd\"/>\n",
             w - mr
         ));
         s.push_str(&format!(
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">1e{d}</text>\n",
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{label}</text>\n",
             ml - 6.0,
             y + 4.0
         ));
@@ -87,7 +148,7 @@ pub fn loglog_svg(title: &str, xlabel: &str, ylabel: &str, series: &[Series]) ->
         let p: Vec<String> = se
             .points
             .iter()
-            .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+            .filter(|(x, y)| keep(*x, *y))
             .map(|(x, y)| format!("{:.2},{:.2}", sx(*x), sy(*y)))
             .collect();
         s.push_str(&format!(
@@ -109,4 +170,32 @@ pub fn loglog_svg(title: &str, xlabel: &str, ylabel: &str, series: &[Series]) ->
     }
     s.push_str("</svg>\n");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn linear_ticks_are_one_two_five_steps_covering_the_data() {
+        assert_eq!(nice_step(0.0, 7.0), 1.0);
+        assert_eq!(nice_step(0.0, 15.0), 2.0);
+        assert_eq!(nice_step(-3e4, 1.7e4), 1e4);
+        let (a, b, ticks) = axis(-0.3, 16.6e3, Axes::Linear, false);
+        assert!(a <= -0.3 && b >= 16.6e3, "{a} {b}");
+        assert_eq!(ticks.first().map(|t| t.0), Some(a));
+        assert_eq!(ticks.last().map(|t| t.0), Some(b));
+    }
+
+    #[test]
+    fn linear_plot_keeps_zero_and_negative_points_log_plot_drops_them() {
+        let series = [Series {
+            label: "s".into(),
+            points: vec![(0.0, 0.0), (1.0, -2.0), (2.0, 3.0), (3.0, f64::NAN)],
+        }];
+        let lin = linear_svg("t", "x", "y", &series);
+        let log = loglog_svg("t", "x", "y", &series);
+        assert_eq!(lin.matches("<circle").count(), 3);
+        assert_eq!(log.matches("<circle").count(), 1);
+    }
 }

@@ -274,15 +274,14 @@ pub fn gem_impact_checks(run: &Path, t0: Instant) -> Result<Vec<CheckLine>, Stri
     ])
 }
 
-/// The thesis' impact figures from a `gem_impact_2d` run file, as SVGs in `dir` (log-log, the
-/// house plot, `crate::plot`): `gem_impact_fig3_9.svg`, the intruder's vertical force against
-/// time since GEM's start (1.1 s), inferred (eq. 3.18) and DEM, like Fig. 3.9 (zero force before
-/// the impact is off the log axis); `gem_impact_fig3_10.svg`, the maximum contact force so far
-/// against distance from the intruder centre (2 cm bins, bin centres), inferred and DEM, like
-/// Fig. 3.10.
+/// The thesis' impact figures from a `gem_impact_2d` run file, as SVGs in `dir` (`crate::plot`):
+/// `gem_impact_fig3_9.svg`, the intruder's vertical force against time since GEM's start
+/// (1.1 s), inferred (eq. 3.18) and DEM, on linear axes like Fig. 3.9;
+/// `gem_impact_fig3_10.svg`, the maximum contact force so far against distance from the intruder
+/// centre (2 cm bins, bin centres), inferred and DEM, on log-log axes, like Fig. 3.10.
 #[cfg(all(feature = "gem", feature = "dem"))]
 pub fn gem_impact_plots(run: &Path, dir: &Path) -> Result<(), String> {
-    use crate::plot::{loglog_svg, Series};
+    use crate::plot::{linear_svg, loglog_svg, Series};
     let status = run_series(run, "gem/status")?;
     let inferred = run_series(run, "gem/tracked_force")?;
     let truth = run_series(run, "measure/truth_tracked_force")?;
@@ -298,7 +297,7 @@ pub fn gem_impact_plots(run: &Path, dir: &Path) -> Result<(), String> {
             dem.push((t, truth[k - 1].1[1]));
         }
     }
-    let fig9 = loglog_svg(
+    let fig9 = linear_svg(
         "gem_impact_2d: intruder vertical force (Fig. 3.9)",
         "time since 1.1 s (s)",
         "force on the intruder, vertical (N/m)",

@@ -22,8 +22,9 @@ use serde::Deserialize;
 /// Conservation diagnostics, relative to the values at the first exchange (kept in the
 /// snapshot, so rollback and resume keep them): `sand_mass_change` = |M − M₀| / M₀ of the
 /// grains; with the optional gas inputs bound, `gas_mass_residual` =
-/// |(M_g − M_g0) − (M_in − M_out)| / M_g0, the gas mass not accounted for by the nozzle and the
-/// outlets (0 when unbound).
+/// |(M_g − M_g0) − (M_in − M_out)| / (M_g0 + M_in + M_out), the gas mass not accounted for by the
+/// nozzle and the outlets (0 when unbound), relative to all the gas mass the running sums have
+/// handled (their round-off grows with the throughput, not with the mass held).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CraterParams {
@@ -130,7 +131,7 @@ fn crater_ports() -> Ports {
             s(
                 "gas_mass_residual",
                 "1",
-                "|(M_g − M_g0) − (M_in − M_out)| / M_g0 (0 without gas inputs)",
+                "|(M_g − M_g0) − (M_in − M_out)| / (M_g0 + M_in + M_out) (0 without gas inputs)",
             ),
         ],
     }
@@ -162,21 +163,23 @@ impl Coupler for Crater {
                 scalar_input(inputs, "gas_mass_in")?,
                 scalar_input(inputs, "gas_mass_out")?,
             ) {
-                (Some(held), Some(i), Some(o)) => Some(held - (i - o)),
+                (Some(held), Some(i), Some(o)) => Some((held - (i - o), i + o)),
                 (None, None, None) => None,
                 _ => return Err(ActorError::Fatal(
                     "crater: bind all three of gas_total_mass, gas_mass_in, gas_mass_out, or none"
                         .into(),
                 )),
             };
-        let m0 = *self.initial.get_or_insert([total, gas.unwrap_or(0.0)]);
+        let m0 = *self
+            .initial
+            .get_or_insert([total, gas.map_or(0.0, |g| g.0)]);
         let sand_change = if m0[0] > 0.0 {
             (total - m0[0]).abs() / m0[0]
         } else {
             0.0
         };
         let gas_residual = match gas {
-            Some(g) if m0[1] > 0.0 => (g - m0[1]).abs() / m0[1],
+            Some((g, through)) if m0[1] > 0.0 => (g - m0[1]).abs() / (m0[1] + through),
             _ => 0.0,
         };
         let p = &self.p;
