@@ -1739,9 +1739,14 @@ mod tests {
         p.kappa = f64::NAN;
         assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("kappa"));
         let mut p = small();
+        // A period of 5 dx is below twice the search radius (2 × 2.65 dx); 6 dx is enough.
+        p.box_hi = [0.05, 0.08, 0.08];
+        p.block_hi = [0.05, 0.08, 0.04];
+        assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("periodic"));
+        let mut p = small();
         p.box_hi = [0.06, 0.08, 0.08];
         p.block_hi = [0.06, 0.08, 0.04];
-        assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("periodic"));
+        assert!(SphGranular::new(p).is_ok());
         let mut p = small();
         p.dx = 1e-5;
         assert_eq!(SphGranular::new(p).err().map(|e| e.field), Some("dx"));
