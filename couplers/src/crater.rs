@@ -271,3 +271,125 @@ pub fn register(reg: &mut Registry) {
         build: build_crater,
     });
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use grainflow_runtime::field::ParticleSet;
+    use std::sync::Arc;
+
+    /// A bed 0.1 m deep on [0, 0.4] × [0, 0.1]: 4 columns of 10 × 10 × 10 grains at 1 cm,
+    /// each grain of the fill's mass per cell (1600 kg/m³ × 1e-6 m³).
+    fn bed() -> (Vec<[f64; 3]>, f64) {
+        let mut x = Vec::new();
+        for i in 0..40 {
+            for j in 0..10 {
+                for k in 0..10 {
+                    x.push([
+                        0.005 + 0.01 * i as f64,
+                        0.005 + 0.01 * j as f64,
+                        0.005 + 0.01 * k as f64,
+                    ]);
+                }
+            }
+        }
+        (x, 1600.0 * 1e-6)
+    }
+
+    fn crater() -> Crater {
+        Crater {
+            p: CraterParams {
+                surface: 0.1,
+                base: 0.0,
+                x_lo: 0.0,
+                x_hi: 0.4,
+                y_len: 0.1,
+                bins: 4,
+                fill_density: 1600.0,
+                cutoff: 0.02,
+                depth_threshold: 0.005,
+                grain_particle_mass: None,
+            },
+            initial: None,
+        }
+    }
+
+    fn inputs(x: &[[f64; 3]], m: f64, gas: Option<[f64; 3]>) -> Inputs {
+        let mut inp = Inputs::default();
+        let set = ParticleSet {
+            dim: 3,
+            ids: (0..x.len() as u64).collect(),
+            positions: x.to_vec(),
+            radii: vec![0.005; x.len()],
+            velocities: vec![[0.0; 3]; x.len()],
+        };
+        inp.set(
+            "grains",
+            Arc::new(Field::new("m", FieldData::Particles(set))),
+        );
+        inp.set(
+            "grain_mass",
+            Arc::new(Field::new(
+                "kg",
+                FieldData::ScalarOnParticles(vec![m; x.len()]),
+            )),
+        );
+        if let Some([held, i, o]) = gas {
+            inp.set("gas_total_mass", Arc::new(Field::scalar("kg", held)));
+            inp.set("gas_mass_in", Arc::new(Field::scalar("kg", i)));
+            inp.set("gas_mass_out", Arc::new(Field::scalar("kg", o)));
+        }
+        inp
+    }
+
+    fn value(out: &[(String, Field)], name: &str) -> f64 {
+        out.iter()
+            .find(|(n, _)| n == name)
+            .and_then(|(_, f)| f.as_scalar())
+            .unwrap_or(f64::NAN)
+    }
+
+    /// An untouched bed has no crater; lifting the top 3 layers of one 10 cm column above
+    /// surface + cutoff leaves a crater 3 cm deep and one column wide, and the lifted mass is
+    /// the eroded mass; the sand mass is unchanged throughout.
+    #[test]
+    fn crater_depth_width_and_eroded_mass_of_a_lifted_column() {
+        let (mut x, m) = bed();
+        let mut c = crater();
+        let out = c.couple(&inputs(&x, m, None), Time::ZERO).unwrap();
+        assert!(value(&out, "crater_depth") < 1e-12);
+        assert_eq!(value(&out, "crater_width"), 0.0);
+        assert_eq!(value(&out, "eroded_mass"), 0.0);
+        let mut lifted = 0;
+        for p in x.iter_mut() {
+            if p[0] > 0.2 && p[0] < 0.3 && p[2] > 0.07 {
+                p[2] += 0.2;
+                lifted += 1;
+            }
+        }
+        assert_eq!(lifted, 300);
+        let out = c.couple(&inputs(&x, m, None), Time::ZERO).unwrap();
+        assert!((value(&out, "crater_depth") - 0.03).abs() < 1e-12);
+        assert!((value(&out, "crater_width") - 0.1).abs() < 1e-12);
+        // 300 summed masses: round-off, not physics, sets the tolerance.
+        let eroded = value(&out, "eroded_mass");
+        assert!((eroded - 300.0 * m).abs() < 1e-12 * 300.0 * m, "{eroded}");
+        assert!(value(&out, "sand_mass_change") < 1e-15);
+    }
+
+    /// The gas residual is |(M − M0) − (in − out)| / (M0 + in + out): zero for a balanced
+    /// account, and a 1 g discrepancy on 10 + 3 + 1 kg handled reads 1e-3 / 14.
+    #[test]
+    fn gas_mass_residual_is_relative_to_the_mass_handled() {
+        let (x, m) = bed();
+        let mut c = crater();
+        let r = |c: &mut Crater, g: [f64; 3]| {
+            let out = c.couple(&inputs(&x, m, Some(g)), Time::ZERO).unwrap();
+            value(&out, "gas_mass_residual")
+        };
+        assert_eq!(r(&mut c, [10.0, 0.0, 0.0]), 0.0);
+        assert!(r(&mut c, [12.0, 3.0, 1.0]) < 1e-15);
+        let off = r(&mut c, [12.001, 3.0, 1.0]);
+        assert!((off - 1e-3 / 14.0).abs() < 1e-12, "{off}");
+    }
+}
