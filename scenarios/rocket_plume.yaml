@@ -21,9 +21,13 @@
 #   reaction handed back as an impulse: momentum is exchanged exactly whatever the window).
 #   A jet particle moves 2 cm (2 gas dx) in a window.
 #
-# Cost, measured (2 shared cores): 10 ms in 169 s wall at load ~8 (94 s CPU), 22.2 gas and 2.9
-# sand sub-steps per window, drag coupler 8 % of the wall time; 5 ms in 277 s at load ~15 (45 s
-# CPU). 75 ms extrapolates to about 21 min at load ~8 and 6-8 min idle (the budget is 30 min).
+# Cost, measured (2 cores, nearly idle, 2026-12-13, `grainflow run rocket_plume`): 75 ms in
+# 788 s wall (1466 s CPU), within the 30-minute budget; 42.4 gas and 3.7 sand sub-steps per
+# window, gas 94 % of the wall time, drag coupler 4.7 %. Results (jet at 10x ambient density):
+# pressure 1 cm under the impingement point 2.3-2.9 kPa from 5 ms, mid-depth probe 600 -> 1000 Pa
+# by 75 ms; crater 5 mm deep at 15 ms, 14 mm at 30 ms, 25 mm at 55 ms, 30.7 mm deep at 75 ms;
+# eroded mass 0.22 kg by 75 ms. Against the coarse scene (121 s): crater depth at 75 ms 36.1 mm
+# (+18 %), eroded mass 0.12 kg (-47 %): the coarse run is a picture, not a measurement.
 # Outputs every 5 ms: crater depth and width, eroded mass, gas pressure under the impingement
 # zone (probe 1 cm below the initial surface on the jet axis) and at mid-depth, gas mass in/out/
 # held, the conservation residuals, both particle sets; PNG side views of sand and gas at
