@@ -836,41 +836,39 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Coupler>, ConfigError> {
         }
     }
     if let AccelerationSource::FiniteDifference(f) = p.acceleration {
-        if f.order % 2 != 0 {
-            return Err(ctx.error_at(
+        let err = |key: &'static str, msg: String| {
+            Err(ctx.error_at(
                 &[
                     Seg::K("acceleration"),
                     Seg::K("finite_difference"),
-                    Seg::K("order"),
+                    Seg::K(key),
                 ],
+                msg,
+            ))
+        };
+        if f.order % 2 != 0 {
+            return err(
+                "order",
                 format!(
                     "the filter order must be even (a linear-phase FIR with a centre tap); got {}",
                     f.order
                 ),
-            ));
+            );
         }
         if !(f.position_noise.is_finite() && f.position_noise >= 0.0) {
-            return Err(ctx.error_at(
-                &[
-                    Seg::K("acceleration"),
-                    Seg::K("finite_difference"),
-                    Seg::K("position_noise"),
-                ],
+            return err(
+                "position_noise",
                 format!("a standard deviation in m, ≥ 0; got {}", f.position_noise),
-            ));
+            );
         }
         if !(f.cutoff > 0.0 && f.cutoff <= 1.0) {
-            return Err(ctx.error_at(
-                &[
-                    Seg::K("acceleration"),
-                    Seg::K("finite_difference"),
-                    Seg::K("cutoff"),
-                ],
+            return err(
+                "cutoff",
                 format!(
                     "the cutoff is a fraction of the Nyquist frequency in (0, 1]; got {}",
                     f.cutoff
                 ),
-            ));
+            );
         }
     }
     if let Some(t) = &p.track {

@@ -189,20 +189,51 @@ fn strain_of(dim: Dim, e: f64, nu: f64, s: &[f64; 9]) -> [f64; 9] {
     eps
 }
 
+/// The disordered static packing both strain tests write (2D 8 × 6, 3D 4 × 4 × 3).
+fn strain_case(dim: Dim) -> scenes::Case {
+    let top = [(3u32, [false, true, false])];
+    let n = if dim == Dim::Two {
+        [8, 6, 1]
+    } else {
+        [4, 4, 3]
+    };
+    scenes::disordered_static(dim, n, 2e-3, 0.3, 100.0, 1, &top).unwrap()
+}
+
+/// A frame read back from its strain form holds the original stresses to 1e-12 of the largest
+/// and infers as the stress frame does (eq. 2.15 against the truth ≤ 1e-6).
+fn assert_same_stress_and_inference(dim: Dim, back: &Measurement, case: &scenes::Case) {
+    let smax = case
+        .measurement
+        .particles
+        .iter()
+        .flat_map(|p| p.stress)
+        .fold(0.0f64, |a, x| a.max(x.abs()));
+    let worst = back
+        .particles
+        .iter()
+        .zip(&case.measurement.particles)
+        .flat_map(|(a, b)| a.stress.iter().zip(b.stress).map(|(x, y)| (x - y).abs()))
+        .fold(0.0f64, f64::max);
+    println!(
+        "{dim:?}: worst stress difference {:.2e} of max",
+        worst / smax
+    );
+    assert!(worst <= 1e-12 * smax, "{worst} of {smax}");
+    let inf = infer(back, &Options::new(Formulation::Static, case.friction)).unwrap();
+    assert_eq!(inf.status, Status::Solved);
+    let err = relative_error(&inf.forces, &case.truth);
+    assert!(err <= 1e-6, "eq. 2.15 error {err}");
+}
+
 /// A file that gives strain and elastic constants instead of stress (an X-ray diffraction
 /// measurement) yields the stresses by isotropic elasticity (to 1e-12 of the largest) and the
 /// same inference (eq. 2.15 against the truth ≤ 1e-6); missing constants are located errors.
 #[test]
 fn hdf5_strain_with_elastic_constants_gives_the_stress() {
-    let top = [(3u32, [false, true, false])];
     let (e, nu) = (70e9, 0.22);
     for dim in [Dim::Two, Dim::Three] {
-        let n = if dim == Dim::Two {
-            [8, 6, 1]
-        } else {
-            [4, 4, 3]
-        };
-        let case = scenes::disordered_static(dim, n, 2e-3, 0.3, 100.0, 1, &top).unwrap();
+        let case = strain_case(dim);
         let dir = scratch("strain");
         let path = dir.join("frame.h5");
         let frame = h5::Frame {
@@ -242,28 +273,7 @@ fn hdf5_strain_with_elastic_constants_gives_the_stress() {
             }
         }
         let back = h5::read_h5(&path).unwrap().measurement;
-        let smax = case
-            .measurement
-            .particles
-            .iter()
-            .flat_map(|p| p.stress)
-            .fold(0.0f64, |a, x| a.max(x.abs()));
-        let worst = back
-            .particles
-            .iter()
-            .zip(&case.measurement.particles)
-            .flat_map(|(a, b)| a.stress.iter().zip(b.stress).map(|(x, y)| (x - y).abs()))
-            .fold(0.0f64, f64::max);
-        println!(
-            "{dim:?}: worst stress difference {:.2e} of max",
-            worst / smax
-        );
-        assert!(worst <= 1e-12 * smax, "{worst} of {smax}");
-        let opts = Options::new(Formulation::Static, case.friction);
-        let inf = infer(&back, &opts).unwrap();
-        assert_eq!(inf.status, Status::Solved);
-        let err = relative_error(&inf.forces, &case.truth);
-        assert!(err <= 1e-6, "eq. 2.15 error {err}");
+        assert_same_stress_and_inference(dim, &back, &case);
         std::fs::remove_dir_all(&dir).ok();
     }
 }
@@ -274,15 +284,9 @@ fn hdf5_strain_with_elastic_constants_gives_the_stress() {
 /// error at its line naming the constant.
 #[test]
 fn csv_strain_with_elastic_constants_gives_the_stress() {
-    let top = [(3u32, [false, true, false])];
     let (e, nu) = (70e9, 0.22);
     for dim in [Dim::Two, Dim::Three] {
-        let n = if dim == Dim::Two {
-            [8, 6, 1]
-        } else {
-            [4, 4, 3]
-        };
-        let case = scenes::disordered_static(dim, n, 2e-3, 0.3, 100.0, 1, &top).unwrap();
+        let case = strain_case(dim);
         let m = &case.measurement;
         let dir = scratch("csv_strain");
         let (pp, cp) = (dir.join("particles.csv"), dir.join("contacts.csv"));
@@ -305,26 +309,7 @@ fn csv_strain_with_elastic_constants_gives_the_stress() {
         }
         std::fs::write(&pp, &text).unwrap();
         let back = read_csv(dim, &pp, &cp, None).unwrap();
-        let smax = m
-            .particles
-            .iter()
-            .flat_map(|p| p.stress)
-            .fold(0.0f64, |a, x| a.max(x.abs()));
-        let worst = back
-            .particles
-            .iter()
-            .zip(&m.particles)
-            .flat_map(|(a, b)| a.stress.iter().zip(b.stress).map(|(x, y)| (x - y).abs()))
-            .fold(0.0f64, f64::max);
-        println!(
-            "{dim:?}: worst stress difference {:.2e} of max",
-            worst / smax
-        );
-        assert!(worst <= 1e-12 * smax, "{worst} of {smax}");
-        let inf = infer(&back, &Options::new(Formulation::Static, case.friction)).unwrap();
-        assert_eq!(inf.status, Status::Solved);
-        let err = relative_error(&inf.forces, &case.truth);
-        assert!(err <= 1e-6, "eq. 2.15 error {err}");
+        assert_same_stress_and_inference(dim, &back, &case);
         // ν = 0.5 on the second data row (line 3): located, naming the constant.
         let mut lines: Vec<String> = text.lines().map(String::from).collect();
         lines[2] = lines[2].replace(&format!(",{nu},"), ",0.5,");
