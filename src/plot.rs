@@ -94,12 +94,11 @@ fn svg(title: &str, xlabel: &str, ylabel: &str, series: &[Series], axes: Axes) -
         .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let (x0, x1, xticks) = axis(xmin, xmax, axes, pts.is_empty());
     let (y0, y1, yticks) = axis(ymin, ymax, axes, pts.is_empty());
-    let sx = |x: f64| ml + (tr(x) - x0) / (x1 - x0) * (w - ml - mr);
-    let sy = |y: f64| h - mb - (tr(y) - y0) / (y1 - y0) * (h - mt - mb);
-    let (px, py) = (
-        |t: f64| ml + (t - x0) / (x1 - x0) * (w - ml - mr),
-        |t: f64| h - mb - (t - y0) / (y1 - y0) * (h - mt - mb),
-    );
+    // Plot coordinates (log10 values on log axes) to pixels, and data values to pixels.
+    let px = |t: f64| ml + (t - x0) / (x1 - x0) * (w - ml - mr);
+    let py = |t: f64| h - mb - (t - y0) / (y1 - y0) * (h - mt - mb);
+    let sx = |x: f64| px(tr(x));
+    let sy = |y: f64| py(tr(y));
     let mut s = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n");
     s.push_str(&format!(
         "<rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n"
