@@ -7,10 +7,11 @@
 # state the pressure gradient inside the bed is -dp/dz = mu_g q / k with the superficial
 # velocity q = (rho_j v_in) / rho_gas: 500 Pa/m here. `grainflow validate gas` fits the probe
 # pressures inside the bed every window and compares their mean over 0.1-0.2 s (tol 2 %).
-# Measured: 21 % low. The bed's local Darcy balance holds (its measured mass flux gives the
-# slope to 2 %), but only ~77 % of the inlet flux crosses the bed: the fixed outlet lattice lets
-# gas out only in bursts (none for 0.1 s, then 2.6 x the inflow). An open issue (see
-# tests/gas_validation.rs).
+# Measured (session 4, moving outlet buffer): 420 Pa/m, 16 % low. The outlet holds its pressure
+# (free gas below the bed within 0.6 Pa of ambient) and carries what reaches it; the bed's local
+# Darcy balance holds (its own probe mass flux gives the slope to +2.7 %), but only ~82 % of the
+# inlet flux reaches the bed. Probes 4 and 5 (free gas below and above the bed) report the mass
+# flux there. An open issue (see tests/gas_validation.rs).
 name: gas_darcy
 schedule:
   end_time: 0.2          # s
@@ -18,7 +19,7 @@ schedule:
   window: fixed
 output:
   interval: 1.0e-3       # s
-  fields: [gas.probe_pressure, gas.mass_in, gas.mass_out, drag.min_porosity]
+  fields: [gas.probe_pressure, gas.probe_mass_flux, gas.mass_in, gas.mass_out, drag.min_porosity]
 actors:
   - name: gas
     kind: sph_gas
@@ -33,7 +34,7 @@ actors:
       pressure: 2494.3387854
       porous: [{ lo: [0, 0, 0.02], hi: [0.045, 0.045, 0.07], porosity: 0.36 }]
       nozzle: { width: 0.045, depth: 0.045, velocity: 0.01, density: 1.0, buffer_pressure: extrapolated }
-      probes: [[0.0225, 0.0225, 0.035], [0.0225, 0.0225, 0.045], [0.0225, 0.0225, 0.055]]
+      probes: [[0.0225, 0.0225, 0.035], [0.0225, 0.0225, 0.045], [0.0225, 0.0225, 0.055], [0.0225, 0.0225, 0.01], [0.0225, 0.0225, 0.08]]
     inputs: { drag_coefficient: drag.drag_coefficient, partner_velocity: drag.partner_velocity, partner_density: drag.partner_density, porosity: drag.porosity, force: drag.gas_force }
   - name: grains
     kind: grain_lattice

@@ -890,7 +890,7 @@ pub mod gas {
     /// the bed swings by ±100 Pa/m around its mean within a few ms (the SPH gas's acoustic
     /// noise drives the Darcy flow directly, v = k ∇p/(μ ε) with no inertia), so one frame —
     /// the old reading at 0.2 s — is one sample of that noise.
-    pub fn darcy(end: f64) -> Result<(f64, f64), String> {
+    pub fn darcy(end: f64) -> Result<Darcy, String> {
         let out = out_file("darcy");
         run_text(
             DARCY,
@@ -905,6 +905,7 @@ pub mod gas {
         let szz = z.iter().map(|z| (z - zm).powi(2)).sum::<f64>();
         let (mut slope, mut pmean, mut n) = (0.0, 0.0, 0.0);
         for (t, p) in t.iter().zip(&pr) {
+            let p = &p[..3];
             let pm = p.iter().sum::<f64>() / 3.0;
             let s = z
                 .iter()
@@ -932,8 +933,38 @@ pub mod gas {
         let c2 = 8.314_462_618 * 300.0 / 1.0;
         let rho_i = pm / c2;
         let q = 1.0 * 0.01 / rho_i;
+        // The gas mass flux −F_z at the probes (Shepard means of ρv), averaged over the
+        // steady frames: inside the bed (mean of the three), in the free gas below and above it.
+        let fl = read_rows(&out, "gas/probe_mass_flux")?;
+        let steady: Vec<usize> = (0..t.len())
+            .filter(|&i| t[i][0] >= DARCY_STEADY_FROM - 1e-12)
+            .collect();
+        let mean_flux = |cols: &[usize]| {
+            steady
+                .iter()
+                .map(|&i| -cols.iter().map(|&c| fl[i][c]).sum::<f64>() / cols.len() as f64)
+                .sum::<f64>()
+                / steady.len() as f64
+        };
+        let inlet = 1.0 * 0.01;
+        let flux = [mean_flux(&[11]), mean_flux(&[2, 5, 8]), mean_flux(&[14])].map(|f| f / inlet);
         // The flow is downward (−z): Darcy's law gives dp/dz = +μ q/k.
-        Ok((slope, 1e-5 * q / 2e-10))
+        Ok(Darcy {
+            slope,
+            darcy: 1e-5 * q / 2e-10,
+            flux_over_inlet: flux,
+        })
+    }
+
+    /// Darcy result: the measured slope (Pa/m, mean over the steady frames), Darcy's `μ q/k`
+    /// with `q` from the inlet's mass flux `ρ_j v_in` (decision: the reference; the
+    /// bed's own flux is reported beside it), and the gas mass flux over the inlet's, averaged
+    /// over the same frames, in the free gas below the bed, inside it, and above it.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Darcy {
+        pub slope: f64,
+        pub darcy: f64,
+        pub flux_over_inlet: [f64; 3],
     }
 
     /// Simulated time of the fluidisation check (s).
@@ -1234,11 +1265,15 @@ pub mod gas {
         ));
         if !quick {
             let t0 = Instant::now();
-            let (m, r) = darcy(0.2)?;
+            let d = darcy(0.2)?;
+            tracing::info!(
+                "darcy: {d:?}; Darcy with the bed's own flux {:.1} Pa/m",
+                d.darcy * d.flux_over_inlet[1]
+            );
             v.push(line(
                 "gas_darcy_pressure_gradient",
-                m,
-                r,
+                d.slope,
+                d.darcy,
                 0.02,
                 ErrorKind::Relative,
                 t0,

@@ -28,23 +28,23 @@ fn closed_box_conserves_total_momentum() {
 }
 
 /// Darcy: pressure gradient in a fixed bed against μ q / k within 2 %, averaged over every
-/// window from 0.1 s to 0.2 s. Does not pass: measured 405 Pa/m against 498 (−19 %). Cause as
-/// far as measured (diagnostic runs, per-window particle output): the bed's local Darcy balance
-/// is right — its time-averaged superficial mass flux, 0.0077 kg m⁻² s⁻¹, times μ/(k ρ) gives
-/// 385 Pa/m against the 393 Pa/m slope of the same run (2 %) — but only about 77 % of the
-/// inlet's ρ_j v_in crosses the bed, and the run is not steady: over 20 ms blocks the slope was
-/// 60–215 Pa/m up to 0.1 s, 423 at 0.10–0.12 s, 342 at 0.18–0.20 s, while the fixed outlet let
-/// no gas out until 0.1 s and then 2.6 × ρ_j v_in (a particle leaves only when it crosses the
-/// face, and it must close in on the full-density outlet lattice to do so). An outlet buffer
-/// advected with the outflow was tried and ran away (40 % of the gas left within 20 ms).
+/// window from 0.1 s to 0.2 s, q from the inlet's mass flux. Does not pass. With the moving
+/// outlet buffer (session 4) measured 420 Pa/m against 498 (−16 %; 405 with the old fixed
+/// outlet). The outlet is no longer what limits it: the free gas under the bed stays within
+/// 0.6 Pa of the prescribed 2494.34 Pa and carries what the bed delivers (probe mass flux
+/// 0.0085 kg m⁻² s⁻¹ below the bed, 0.0082 inside it). The bed's local Darcy law holds to
+/// +2.7 % of its own flux (0.0082 · μ/(k ρ) = 409 Pa/m), but only 82 % of the inlet's
+/// ρ_j v_in = 0.01 reaches the bed, while the pressures are flat from 0.04 s to 0.1 s (no
+/// storage): the missing flux is lost between the inlet and the bed's top, where the probe mass
+/// flux in the upper free gas swings between −0.006 and −0.061 (an acoustic slosh of the
+/// lattice layers). After 0.11 s the slope grows erratic (300–820 Pa/m): lattice disturbances
+/// grow, as in the open-channel test of the outlet. Not solved.
 #[test]
-#[ignore = "about 4 min under load; fails: 405 Pa/m (mean 0.1-0.2 s) vs Darcy 498 Pa/m; ~77 % of the inlet flux crosses the bed (fixed outlet releases gas in bursts)"]
+#[ignore = "about 2 min under load; fails: 420 Pa/m (mean 0.1-0.2 s) vs Darcy 498 Pa/m; the bed carries 82 % of the inlet flux (local Darcy +2.7 % of its own flux); the outlet holds its pressure"]
 fn darcy_pressure_gradient() {
-    let (m, r) = gas::darcy(0.2).unwrap();
-    assert!(
-        (m / r - 1.0).abs() < 0.02,
-        "measured {m} Pa/m, Darcy {r} Pa/m"
-    );
+    let d = gas::darcy(0.2).unwrap();
+    println!("{d:?}");
+    assert!((d.slope / d.darcy - 1.0).abs() < 0.02, "{d:?}");
 }
 
 /// Fluidisation: once the bed has left its floor (lift above 0.02 Δx from then on), the mean

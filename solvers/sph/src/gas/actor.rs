@@ -4,11 +4,28 @@
 //! Particles carry a kind: fluid (integrated), wall (fixed, Adami et al. 2012 pressure
 //! `p_w = (Σ_f p_f W_wf + g·Σ_f ρ_f (x_w − x_f) W_wf)/Σ_f W_wf` with intrinsic ρ_f, density
 //! from the inverse equation of state times the Shepard-mean porosity of its fluid neighbours,
-//! no-slip velocity `−Σ_f v_f W_wf/Σ_f W_wf` in the viscous term), outlet (fixed lattice behind an
-//! outflow face at the ambient pressure and density, velocity the Shepard average of the fluid;
-//! fluid that crosses the face is removed) and inlet buffer
-//! (layers above the nozzle exit moving at the jet velocity with the jet density and temperature;
-//! a buffer particle that crosses the exit plane becomes fluid and a new one enters at the top).
+//! no-slip velocity `−Σ_f v_f W_wf/Σ_f W_wf` in the viscous term), outlet buffer (below) and
+//! inlet buffer (layers above the nozzle exit moving at the jet velocity with the jet density
+//! and temperature; a buffer particle that crosses the exit plane becomes fluid and a new one
+//! enters at the top).
+//!
+//! Outlet (open pressure boundary, in the manner of the buffer layers of Tafuni et al. 2018 /
+//! Vacondio's open boundaries): `boundary_layers` layers of buffer particles behind each outflow
+//! face, starting on the lattice at the ambient state. A buffer particle carries the prescribed
+//! (ambient) pressure and density and *moves* with a velocity extrapolated from the interior:
+//! every evaluation it takes the kernel-weighted mean of its fluid and buffer neighbours'
+//! velocities (itself excluded, so the fluid's velocity propagates through the layers within a
+//! few steps: a zero normal gradient), with the outward normal component clamped at ≥ 0. A fluid
+//! particle that crosses the face becomes a buffer particle (its mass is counted as having left,
+//! `mass_out`); a buffer particle more than `boundary_layers · Δx` behind the face is deleted.
+//! Why (issue 6): the previous outlet was a fixed lattice at the ambient state from which fluid
+//! was removed only once it crossed the face. Fluid approaching it compressed against the fixed
+//! particles (the summation density counts them), was pushed back, and left in bursts — nothing
+//! for 0.1 s, then 2.6× the inflow in the Darcy scene, where only 77 % of the inlet flux crossed
+//! the bed. A buffer that moves with the fluid keeps the particle spacing across the face
+//! continuous, so the gas leaves at the rate it arrives, at the prescribed pressure. Backflow
+//! (inward normal velocity) is not supported: the clamp makes the buffer a fixed ambient lattice
+//! then, as before (no new buffer particles are created at its outer edge).
 //!
 //! Per step, on fluid particles:
 //! - density by summation `ρ_a = Σ_b m_b W_ab` (self included; walls count with mass
@@ -93,7 +110,7 @@ struct State {
     /// Drag impulse on each particle over the last window (N s).
     impulse: Vec<[f64; 3]>,
     dt_stable: f64,
-    /// Fluid particles removed through outflow faces.
+    /// Fluid particles that left through outflow faces (became outlet buffer particles).
     removed: u64,
     /// Fluid particles injected by the nozzle.
     injected: u64,
@@ -196,6 +213,15 @@ fn fill_porosity(prm: &SphGasParams, x: &[f64; 3]) -> f64 {
         .iter()
         .find(|r| (0..3).all(|a| x[a] >= r.lo[a] && x[a] < r.hi[a]))
         .map_or(1.0, |r| r.porosity)
+}
+
+/// Whether `x` lies more than `by` behind the outflow face `(axis, upper, plane)`.
+fn beyond(&(a, up, plane): &(usize, bool, f64), x: &[f64; 3], by: f64) -> bool {
+    if up {
+        x[a] >= plane + by
+    } else {
+        x[a] < plane - by
+    }
 }
 
 fn retain_by<T>(v: &mut Vec<T>, keep: &[bool]) {
@@ -518,6 +544,14 @@ impl SphGas {
         (self.s.mass_out, self.s.mass_in)
     }
     /// Sound speed squared of particle `i` with respect to the gas density per mixture volume.
+    /// Sound speed of the ambient gas (m/s).
+    fn sound_amb(&self) -> f64 {
+        match self.prm.energy {
+            EnergyModel::Isothermal => self.c2_iso.sqrt(),
+            EnergyModel::Adiabatic => (self.prm.gamma * self.p_amb / self.rho_amb).sqrt(),
+        }
+    }
+
     fn sound2(&self, i: usize) -> f64 {
         match self.prm.energy {
             EnergyModel::Isothermal => {
@@ -690,6 +724,37 @@ impl SphGas {
             let eps = &self.eps_eos;
             let jet = self.jet;
             let inlet_extrapolated = jet.is_some_and(|j| j.extrapolated);
+            let outflow = &self.outflow;
+            // Outlet buffer velocity (see the module doc): kernel-weighted mean of the fluid's
+            // outgoing characteristic velocity `v_f + n (p_f − p_amb)/(ρ c)` and the buffer
+            // neighbours' velocities (self excluded).
+            let z_amb = self.rho_amb * self.sound_amb();
+            let outlet_velocity = |b: usize| {
+                let Some(&(a, up, _)) = outflow.iter().find(|f| beyond(f, &x[b], 0.0)) else {
+                    return v[b];
+                };
+                let sign = if up { 1.0 } else { -1.0 };
+                let (mut sw, mut sv) = (0.0, [0.0; 3]);
+                for en in list.range(b) {
+                    let w = pk.w[en];
+                    let f = list.indices[en] as usize;
+                    if w == 0.0 || !(kind[f] == FLUID || kind[f] == OUTLET) {
+                        continue;
+                    }
+                    sw += w;
+                    let mut vf = v[f];
+                    if kind[f] == FLUID {
+                        vf[a] += sign * (p[f] - p_amb) / z_amb;
+                    }
+                    for c in 0..3 {
+                        sv[c] += vf[c] * w;
+                    }
+                }
+                if sw == 0.0 {
+                    return v[b];
+                }
+                sv.map(|c| c / sw)
+            };
             // (superficial density, pressure, viscous velocity, energy, mean fluid porosity)
             let states: Vec<(f64, f64, [f64; 3], f64, f64)> = (0..n)
                 .into_par_iter()
@@ -734,14 +799,14 @@ impl SphGas {
                         };
                         return (rb, pb, v[b], j.e, 1.0);
                     }
+                    if k == OUTLET {
+                        return (rho_amb, p_amb, outlet_velocity(b), e_amb, 1.0);
+                    }
                     if sw == 0.0 {
                         return (rho_amb, p_amb, [0.0; 3], e_amb, 1.0);
                     }
                     let vs = sv.map(|c| c / sw);
                     let eb = sh / sw;
-                    if k == OUTLET {
-                        return (rho_amb, p_amb, vs, e_amb, eb);
-                    }
                     let pw = (sp + sg) / sw;
                     let ew = se / sw;
                     let rw = match model {
@@ -753,6 +818,9 @@ impl SphGas {
                 .collect();
             for (b, (r, pr, vv, ee, _)) in states.into_iter().enumerate() {
                 self.vvis[b] = vv;
+                if self.s.kind[b] == OUTLET {
+                    self.s.v[b] = vv;
+                }
                 if self.s.kind[b] == INLET {
                     self.s.rho[b] = r;
                     self.s.p[b] = pr;
@@ -957,7 +1025,7 @@ impl SphGas {
                 .zip(s.kind.par_iter())
                 .with_min_len(4096)
                 .for_each(|((x, v), &k)| {
-                    if k == FLUID {
+                    if k == FLUID || k == OUTLET {
                         for c in 0..3 {
                             x[c] += dt * v[c];
                         }
@@ -982,7 +1050,8 @@ impl SphGas {
     }
 
     /// Inlet buffer particles below the exit become fluid (a new buffer particle enters `depth`
-    /// above); fluid past an outflow face is removed. Returns whether the set changed.
+    /// above); fluid past an outflow face joins the outlet buffer, and buffer particles past its
+    /// outer face are deleted. Returns whether the set changed.
     fn inflow_outflow(&mut self) -> bool {
         let mut changed = false;
         if let Some(j) = self.jet {
@@ -1001,27 +1070,30 @@ impl SphGas {
             }
         }
         if !self.outflow.is_empty() {
+            // Fluid past a face joins the outlet buffer (its mass has left the domain); buffer
+            // particles past the buffer's outer face are deleted.
+            let depth = self.prm.boundary_layers as f64 * self.dx;
+            // A buffer particle carried back across the face (backflow) is fluid again.
+            for i in 0..self.s.x.len() {
+                let out = self.outflow.iter().any(|f| beyond(f, &self.s.x[i], 0.0));
+                if self.s.kind[i] == FLUID && out {
+                    self.s.kind[i] = OUTLET;
+                    self.s.rho[i] = self.rho_amb;
+                    self.s.p[i] = self.p_amb;
+                    self.s.e[i] = self.e_amb;
+                    self.s.mass_out += self.s.m[i];
+                    self.s.removed += 1;
+                } else if self.s.kind[i] == OUTLET && !out {
+                    self.s.kind[i] = FLUID;
+                    self.s.mass_out -= self.s.m[i];
+                    self.s.removed -= 1;
+                }
+            }
             let (kind, x) = (&self.s.kind, &self.s.x);
             let keep: Vec<bool> = (0..x.len())
-                .map(|i| {
-                    kind[i] != FLUID
-                        || !self.outflow.iter().any(|&(a, up, plane)| {
-                            if up {
-                                x[i][a] >= plane
-                            } else {
-                                x[i][a] < plane
-                            }
-                        })
-                })
+                .map(|i| kind[i] != OUTLET || !self.outflow.iter().any(|f| beyond(f, &x[i], depth)))
                 .collect();
-            let gone = keep.iter().filter(|k| !**k).count();
-            if gone > 0 {
-                let out: f64 = (0..keep.len())
-                    .filter(|&i| !keep[i])
-                    .map(|i| self.s.m[i])
-                    .sum();
-                self.s.mass_out += out;
-                self.s.removed += gone as u64;
+            if keep.iter().any(|k| !*k) {
                 self.compact(&keep);
                 changed = true;
             }
@@ -1180,10 +1252,11 @@ impl SphGas {
         Ok(n)
     }
 
-    /// Shepard-interpolated fluid pressure at a point (Pa); 0 where no fluid is within 2h.
-    pub fn pressure_at(&self, x: &[f64; 3]) -> f64 {
+    /// Shepard interpolation `Σ_f V_f q_f W / Σ_f V_f W` of a fluid quantity `q` (three
+    /// components) at a point; zero where no fluid is within 2h.
+    fn shepard_at(&self, x: &[f64; 3], q: impl Fn(usize) -> [f64; 3]) -> [f64; 3] {
         let s = &self.s;
-        let (mut num, mut den) = (0.0, 0.0);
+        let (mut num, mut den) = ([0.0; 3], 0.0);
         for i in 0..s.x.len() {
             if s.kind[i] != FLUID {
                 continue;
@@ -1194,15 +1267,30 @@ impl SphGas {
                 .w((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
             if w > 0.0 {
                 let vol = s.m[i] / s.rho[i];
-                num += vol * s.p[i] * w;
+                let qi = q(i);
+                for c in 0..3 {
+                    num[c] += vol * qi[c] * w;
+                }
                 den += vol * w;
             }
         }
         if den > 0.0 {
-            num / den
+            num.map(|n| n / den)
         } else {
-            0.0
+            [0.0; 3]
         }
+    }
+
+    /// Shepard-interpolated fluid pressure at a point (Pa); 0 where no fluid is within 2h.
+    pub fn pressure_at(&self, x: &[f64; 3]) -> f64 {
+        self.shepard_at(x, |i| [self.s.p[i]; 3])[0]
+    }
+
+    /// Shepard-interpolated gas mass flux per mixture area `ρ v` at a point (kg m⁻² s⁻¹, the
+    /// superficial density times the velocity); zero where no fluid is within 2h.
+    pub fn mass_flux_at(&self, x: &[f64; 3]) -> [f64; 3] {
+        let s = &self.s;
+        self.shepard_at(x, |i| s.v[i].map(|c| c * s.rho[i]))
     }
 
     pub(crate) fn ports_spec() -> Ports {
@@ -1236,6 +1324,12 @@ impl SphGas {
                     FieldKind::Vector,
                     "Pa",
                     "pressure at the `probes` points (0 where no gas is within 2h)",
+                ),
+                PortSpec::new(
+                    "probe_mass_flux",
+                    FieldKind::Vector,
+                    "kg/(m^2 s)",
+                    "gas mass flux ρv per mixture area at the `probes` points (x, y, z of each)",
                 ),
                 PortSpec::new(
                     "momentum",
@@ -1355,6 +1449,16 @@ impl grainflow_runtime::Actor for SphGas {
                         .probes
                         .iter()
                         .map(|x| self.pressure_at(x))
+                        .collect(),
+                ),
+            ),
+            "probe_mass_flux" => Field::new(
+                "kg/(m^2 s)",
+                FieldData::Vector(
+                    self.prm
+                        .probes
+                        .iter()
+                        .flat_map(|x| self.mass_flux_at(x))
                         .collect(),
                 ),
             ),

@@ -304,3 +304,74 @@ fn gas_profile() {
         a.rebuilds()
     );
 }
+
+/// Open channel (inlet → outlet, no bed): gas enters over the whole top at v = 0.2 m/s with the
+/// ambient density (prescribed inlet state) and leaves through the outlet buffer at the bottom.
+/// After a start-up of 0.03 s, over 0.15 s (six lattice layers leave): the time-averaged outlet
+/// mass flux — the least-squares slope of the cumulative mass out, sampled every 1 ms
+/// (particles cross in whole lattice layers, so both counts are staircases) — matches the
+/// inlet's (the slope of the cumulative mass in) to within 1 %, and the pressure 1.5 Δx inside
+/// the outlet face, averaged over the same samples, is the prescribed ambient one to within
+/// 2e-4 (0.5 Pa of 2494 Pa: 2 % of the Darcy scene's pressure drop). Measured: ratio 1
+/// (in and out step together), 2494.53 Pa (7.7e-5). The old fixed outlet lattice released gas
+/// in bursts here (measured at 0.5 m/s: 2.1× the inflow over the first 0.1 s, 60 % of the gas
+/// gone by 0.09 s, then nothing out for 0.08 s).
+///
+/// Limitation, measured: the layered flow does not stay laminar indefinitely. Pressure
+/// fluctuations at the inlet and outlet conversions (one lattice layer every Δx/v) grow, and
+/// the lattice breaks up — at 0.2 m/s after about 0.24 s (ratio 1.022 over 0.05–0.3 s, p within
+/// 4e-5), at 0.5 m/s after about 0.11 s (ratio 1.47 over 0.05–0.2 s, voids open in the
+/// channel). The cubic-spline lattice instability under pressure deviations
+/// ([`super::actor::GAS_H_OVER_DX`]) is the likely driver; not solved here.
+#[test]
+fn outlet_lets_the_inflow_out_at_the_prescribed_pressure() {
+    let dx = 0.005;
+    let mut p = slow_gas(dx, [0.03, 0.03, 0.09]);
+    p.periodic = [true, true, false];
+    p.walls = Some(vec![]);
+    p.outflow = vec!["z_lo".into()];
+    let v = 0.2;
+    p.velocity = [0.0, 0.0, -v];
+    p.nozzle = Some(Nozzle {
+        buffer_pressure: Default::default(),
+        center: None,
+        width: 0.03,
+        depth: None,
+        height: None,
+        velocity: v,
+        density: None,
+        temperature: None,
+        start: 0.0,
+    });
+    let p_amb = p.pressure;
+    let mut a = SphGas::new(p).unwrap();
+    let none = Inputs::default();
+    let w = 1e-3;
+    let (t_on, t_end) = (0.03, 0.18);
+    let mut t = 0.0;
+    let (mut ts, mut outs, mut ins, mut ps) = (vec![], vec![], vec![], vec![]);
+    while t < t_end - 1e-12 {
+        advance(&mut a, t, t + w, &none);
+        t += w;
+        if t > t_on - 1e-12 {
+            let (o, i) = a.mass_flux();
+            ts.push(t);
+            outs.push(o);
+            ins.push(i);
+            ps.push(a.pressure_at(&[0.015, 0.015, 1.5 * dx]));
+        }
+    }
+    let slope = |y: &[f64]| crate::diagnostics::fit_line(&ts, y).unwrap().slope;
+    let (q_out, q_in) = (slope(&outs), slope(&ins));
+    let p_out = ps.iter().sum::<f64>() / ps.len() as f64;
+    println!(
+        "outlet flux {q_out:e} kg/s, inlet {q_in:e} kg/s (ρ v A = {:e}), ratio {}; p {p_out} Pa (ambient {p_amb})",
+        v * 0.03 * 0.03,
+        q_out / q_in
+    );
+    assert!((q_out / q_in - 1.0).abs() < 0.01, "out {q_out} in {q_in}");
+    assert!(
+        (p_out / p_amb - 1.0).abs() < 2e-4,
+        "p_out {p_out} vs {p_amb}"
+    );
+}
