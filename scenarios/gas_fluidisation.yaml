@@ -7,10 +7,9 @@
 # is 1.25 x the Darcy prediction of the threshold (q* = k dp*/(mu H) = 0.032 m/s), so the
 # pressure builds up through the threshold; `grainflow validate gas` averages the drop between
 # the probes above and below the bed over the frames after the bed has left its floor for good
-# (lift above 0.02 dx) and compares it with the weight (tol 5 %). Measured: the drop saturates
-# near 33 Pa at 0.02 s and sinks to 22 Pa (only ~40 % of the inlet flux crosses the bed, the
-# outlet problem of gas_darcy); a pressure burst at 0.06 s lifts the bed, which then drifts
-# under a force of about 48 Pa and settles back.
+# (lift above 0.02 dx) and compares it with the weight (tol 5 %). Measured (session 4, moving
+# outlet buffer): plateau 44.7 Pa (-30 %), largest drop while resting 52.4 Pa, lift-off at
+# 0.077 s; as in gas_darcy only part of the inlet flux reaches the bed. An open issue.
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s

@@ -50,12 +50,13 @@ fn darcy_pressure_gradient() {
 /// Fluidisation: once the bed has left its floor (lift above 0.02 Δx from then on), the mean
 /// pressure drop across it (its plateau) against the bed weight per area within 5 %; while it
 /// rests, the drop stays below the weight (within the same 5 %: the packed phase). Does not
-/// pass: the drop saturates near 33 Pa at 0.02 s and sinks to 22 Pa by 0.05 s (the inlet's
-/// 1.25 × threshold flux would give 80 Pa: only ~40 % of it crosses the bed, the outlet problem
-/// of the Darcy check); a burst to 191 Pa at 0.06 s lifts the bed, which then drifts under a
-/// grain force of about 48 Pa and settles back; plateau 40.7 Pa, largest resting drop 76.5 Pa.
+/// pass. With the moving outlet buffer (session 4): plateau 44.7 Pa against 64.2 Pa (−30 %;
+/// 40.7 with the old fixed outlet), largest resting drop 52.4 Pa (76.5 before: the outlet's
+/// burst is gone), lift-off at 0.077 s, 74 frames lifted. The inlet's 1.25 × threshold flux
+/// would give 80 Pa; as in the Darcy check only part of the inlet flux reaches the bed (not
+/// the outlet's doing any more, see `darcy_pressure_gradient`).
 #[test]
-#[ignore = "about 4 min under load; fails: plateau 40.7 Pa vs weight 64.2 Pa, resting max 76.5 Pa (burst); only ~40 % of the inlet flux crosses the bed"]
+#[ignore = "about 2 min under load; fails: plateau 44.7 Pa vs weight 64.2 Pa, resting max 52.4 Pa; part of the inlet flux does not reach the bed (as in the Darcy check)"]
 fn fluidisation_threshold() {
     let f = gas::fluidisation(gas::FLUIDISATION_END).unwrap();
     assert!((f.plateau_dp / f.weight - 1.0).abs() < 0.05, "{f:?}");
