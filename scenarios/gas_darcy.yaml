@@ -8,10 +8,10 @@
 # velocity q = (rho_j v_in) / rho_gas: 500 Pa/m here. `grainflow validate gas` fits the probe
 # pressures inside the bed every window and compares their mean over 0.1-0.2 s (tol 2 %).
 # Measured (session 4, moving outlet buffer): 420 Pa/m, 16 % low. The outlet holds its pressure
-# (free gas below the bed within 0.6 Pa of ambient) and carries what reaches it; the bed's local
-# Darcy balance holds (its own probe mass flux gives the slope to +2.7 %), but only ~82 % of the
-# inlet flux reaches the bed. Probes 4 and 5 (free gas below and above the bed) report the mass
-# flux there. An open issue (see tests/gas_validation.rs).
+# (free gas below the bed within 0.9 Pa of ambient); the in-bed probe mass flux (0.82 of the
+# inlet's) gives the slope to +2.7 %, but the probe fluxes below and above the bed disagree with
+# it (0.85, ~2.7), so where the inlet flux goes is not settled. Probes 4 and 5 (free gas below
+# and above the bed) report the mass flux there. An open issue (see tests/gas_validation.rs).
 name: gas_darcy
 schedule:
   end_time: 0.2          # s

@@ -9,7 +9,7 @@
 # the probes above and below the bed over the frames after the bed has left its floor for good
 # (lift above 0.02 dx) and compares it with the weight (tol 5 %). Measured (session 4, moving
 # outlet buffer): plateau 44.7 Pa (-30 %), largest drop while resting 52.4 Pa, lift-off at
-# 0.077 s; as in gas_darcy only part of the inlet flux reaches the bed. An open issue.
+# 0.077 s; as in gas_darcy the bed sees less than the inlet flux would give. An open issue.
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s

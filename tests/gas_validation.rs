@@ -30,17 +30,17 @@ fn closed_box_conserves_total_momentum() {
 /// Darcy: pressure gradient in a fixed bed against μ q / k within 2 %, averaged over every
 /// window from 0.1 s to 0.2 s, q from the inlet's mass flux. Does not pass. With the moving
 /// outlet buffer (session 4) measured 420 Pa/m against 498 (−16 %; 405 with the old fixed
-/// outlet). The outlet is no longer what limits it: the free gas under the bed stays within
-/// 0.6 Pa of the prescribed 2494.34 Pa and carries what the bed delivers (probe mass flux
-/// 0.0085 kg m⁻² s⁻¹ below the bed, 0.0082 inside it). The bed's local Darcy law holds to
-/// +2.7 % of its own flux (0.0082 · μ/(k ρ) = 409 Pa/m), but only 82 % of the inlet's
-/// ρ_j v_in = 0.01 reaches the bed, while the pressures are flat from 0.04 s to 0.1 s (no
-/// storage): the missing flux is lost between the inlet and the bed's top, where the probe mass
-/// flux in the upper free gas swings between −0.006 and −0.061 (an acoustic slosh of the
-/// lattice layers). After 0.11 s the slope grows erratic (300–820 Pa/m): lattice disturbances
-/// grow, as in the open-channel test of the outlet. Not solved.
+/// outlet). The outlet holds its pressure: the free gas under the bed stays within 0.9 Pa of
+/// the prescribed 2494.34 Pa from 0.04 s on. The probe mass fluxes (Shepard means of ρv,
+/// `probe_mass_flux`) average 0.82 of the inlet's inside the bed — with it the bed's local
+/// Darcy law holds to +2.7 % (409 Pa/m) — but they are not a reliable flux measure here: below
+/// and above the bed they read 0.85 and ~2.7 over 0.04–0.1 s (swinging between 0.6 and 6 in
+/// the upper free gas: an acoustic slosh of the lattice layers), which a steady flow forbids.
+/// After 0.11 s the slope grows erratic (300–820 Pa/m): lattice disturbances grow, as in the
+/// open-channel test of the outlet. With Monaghan viscosity α = 0.5 (tried): 373 Pa/m. Where
+/// the inlet flux goes is not settled.
 #[test]
-#[ignore = "about 2 min under load; fails: 420 Pa/m (mean 0.1-0.2 s) vs Darcy 498 Pa/m; the bed carries 82 % of the inlet flux (local Darcy +2.7 % of its own flux); the outlet holds its pressure"]
+#[ignore = "about 2 min under load; fails: 420 Pa/m (mean 0.1-0.2 s) vs Darcy 498 Pa/m; the outlet holds its pressure (0.9 Pa); in-bed probe flux 0.82 of the inlet (local Darcy +2.7 %)"]
 fn darcy_pressure_gradient() {
     let d = gas::darcy(0.2).unwrap();
     println!("{d:?}");
@@ -53,10 +53,10 @@ fn darcy_pressure_gradient() {
 /// pass. With the moving outlet buffer (session 4): plateau 44.7 Pa against 64.2 Pa (−30 %;
 /// 40.7 with the old fixed outlet), largest resting drop 52.4 Pa (76.5 before: the outlet's
 /// burst is gone), lift-off at 0.077 s, 74 frames lifted. The inlet's 1.25 × threshold flux
-/// would give 80 Pa; as in the Darcy check only part of the inlet flux reaches the bed (not
-/// the outlet's doing any more, see `darcy_pressure_gradient`).
+/// would give 80 Pa; as in the Darcy check the bed sees less than the inlet flux would give
+/// (see `darcy_pressure_gradient`).
 #[test]
-#[ignore = "about 2 min under load; fails: plateau 44.7 Pa vs weight 64.2 Pa, resting max 52.4 Pa; part of the inlet flux does not reach the bed (as in the Darcy check)"]
+#[ignore = "about 2 min under load; fails: plateau 44.7 Pa vs weight 64.2 Pa, resting max 52.4 Pa; as in the Darcy check"]
 fn fluidisation_threshold() {
     let f = gas::fluidisation(gas::FLUIDISATION_END).unwrap();
     assert!((f.plateau_dp / f.weight - 1.0).abs() < 0.05, "{f:?}");
