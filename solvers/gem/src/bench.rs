@@ -52,8 +52,10 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
 
 /// The single-solve figures (no sweep) for 3D simple-cubic-connectivity packings of about `n`
 /// spheres each, eq. 2.13 with the friction cones of eq. 3.19 (second-order cones). Each line
-/// carries `kkt_nnz` and `l_nnz`, the non-zeros of the direct path's KKT matrix and of its
-/// `L` factor (AMD ordering): the fill-in sets the growth with N in 3D.
+/// carries `kkt_nnz` and `l_nnz`, the non-zeros of the factored matrix (in 3D with cones the
+/// normal matrix of [`crate::normal`], which is both the rank test and the equality solve) and of
+/// its `L` factor (AMD ordering): the fill-in sets the growth with N in 3D. `rank_check_s` is the
+/// time of that factorisation (part of `assembly`).
 pub fn bench_3d(particles: &[usize]) -> Vec<BenchLine> {
     let mut out = Vec::new();
     for &np in particles {
@@ -103,6 +105,10 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
                 ("method".to_string(), format!("{:?}", inf.method)),
                 ("kkt_nnz".to_string(), nnz_kkt.to_string()),
                 ("l_nnz".to_string(), nnz_l.to_string()),
+                (
+                    "rank_check_s".to_string(),
+                    format!("{:.3}", inf.rank_check_s),
+                ),
             ]
         };
         let st = format!("{:?}", inf.status).replace(' ', "");

@@ -81,9 +81,11 @@ pub struct SolverSettings {
     /// once ([`crate::direct`]) and keep it when it satisfies `B f ≥ 0` (then it is the exact
     /// optimum); otherwise, or if it fails, run the interior-point method. Default on.
     pub direct_first: bool,
-    /// Before solving the static and dynamic forms, estimate the rank of `[K_s; K_m]` (one
-    /// sparse LDLᵀ of its column-scaled normal matrix; a pivot below `1e-12` of the unit diagonal
-    /// counts as a null direction) and report [`IllPosedReason::TooFewIndependentRows`] when it is
+    /// Before solving the static and dynamic forms, estimate the rank of `[K_s / L₀; W K_m]`
+    /// (`W`: 1 on force rows, `1/L₀` on moment rows; one sparse LDLᵀ of its column-scaled normal
+    /// matrix, a pivot below `1e-12` of the unit diagonal counts as a null direction, see
+    /// [`crate::normal`]; in 3D with friction cones the same factorisation solves the static
+    /// problem) and report [`IllPosedReason::TooFewIndependentRows`] when it is
     /// below the number of unknowns. Default on. (Tikhonov is unique for `λ > 0` and skips it.)
     pub rank_check: bool,
     /// Relative constraint margin at which the direct (equality-KKT) solution is accepted:
@@ -261,6 +263,9 @@ pub struct Inference {
     pub iterations: u32,
     /// Validation and assembly of `K_s, K_m, B` and of the conic problem (s).
     pub assembly_s: f64,
+    /// Of `assembly_s`, the counting, geometry and rank checks before solving (s).
+    #[serde(default)]
+    pub rank_check_s: f64,
     /// Setup (s): the equality-KKT factorisation and, when the interior-point method ran,
     /// clarabel's setup (equilibration, KKT symbolic factorisation).
     pub setup_s: f64,
@@ -579,70 +584,8 @@ fn build_conic(v: &Validated, ops: &Operators, form: Formulation, lift: bool) ->
     }
 }
 
-/// Pivot threshold of the rank test, relative to the unit diagonal of the scaled normal matrix:
-/// a direction whose residual norm is below `1e-6` of its column norms counts as a null direction.
-const RANK_PIVOT_TOL: f64 = 1e-12;
-
-/// Numerical rank of `[K_s / L₀; K_m]` restricted to the free columns (`free[j]`): the number of
-/// free columns minus the pivots of the LDLᵀ of `ÂᵀÂ` (columns scaled to unit norm) that fall
-/// below [`RANK_PIVOT_TOL`]. For a positive semi-definite matrix a zero pivot in exact arithmetic
-/// comes with a zero Schur-complement column, so each small pivot is one null direction
-/// (QDLDL's dynamic regularisation replaces it by 1 and counts it). `None` if the factorisation
-/// fails (then no verdict).
-fn numerical_rank(ops: &Operators, free: &[bool], l0: f64) -> Option<usize> {
-    let nf = ops.ks.n;
-    let ns = ops.ks.m;
-    let nfree = free.iter().filter(|x| **x).count();
-    let mut col_of = vec![usize::MAX; nf];
-    let mut k = 0;
-    for j in 0..nf {
-        if free[j] {
-            col_of[j] = k;
-            k += 1;
-        }
-    }
-    let mut a = CscBuild::new(
-        ns + ops.km.m,
-        nfree,
-        ops.ks.nzval.len() + ops.km.nzval.len(),
-    );
-    for j in (0..nf).filter(|&j| free[j]) {
-        let entries = (ops.ks.colptr[j]..ops.ks.colptr[j + 1])
-            .map(|p| (ops.ks.rowval[p], ops.ks.nzval[p] / l0))
-            .chain(
-                (ops.km.colptr[j]..ops.km.colptr[j + 1])
-                    .map(|p| (ns + ops.km.rowval[p], ops.km.nzval[p])),
-            );
-        let entries: Vec<(usize, f64)> = entries.collect();
-        let norm = entries.iter().map(|e| e.1 * e.1).sum::<f64>().sqrt();
-        if norm == 0.0 {
-            a.end_col(); // an empty column: a null direction (its pivot is 0)
-            continue;
-        }
-        for (r, v) in entries {
-            a.push(r, v / norm);
-        }
-        a.end_col();
-    }
-    let n = crate::assembly::ata_upper(&a.finish());
-    let settings = clarabel::qdldl::QDLDLSettingsBuilder::default()
-        .Dsigns(vec![1i8; nfree])
-        .regularize_eps(RANK_PIVOT_TOL)
-        .regularize_delta(1.0)
-        .build()
-        .ok()?;
-    let fact = clarabel::qdldl::QDLDLFactorisation::new(&n, Some(settings)).ok()?;
-    Some(nfree - fact.regularize_count())
-}
-
 /// Counting, geometry and rank checks done before solving (see [`IllPosedReason`]).
-fn precheck(
-    v: &Validated,
-    ops: &Operators,
-    form: Formulation,
-    mu: Option<&[f64]>,
-    rank_check: bool,
-) -> Option<IllPosedReason> {
+fn precheck(v: &Validated, ops: &Operators, form: Formulation) -> Option<IllPosedReason> {
     let m = v.m;
     for (c, ct) in m.contacts.iter().enumerate() {
         for p in [v.ia[c], v.ib[c]].into_iter().flatten() {
@@ -672,23 +615,27 @@ fn precheck(
             unknowns: ops.ks.n,
         });
     }
-    if rank_check {
-        let d = m.dim.d();
-        let free: Vec<bool> = (0..ops.ks.n)
-            .map(|j| j % d == 0 || mu.is_none_or(|mu| mu[j / d] > 0.0))
-            .collect();
-        let unknowns = free.iter().filter(|x| **x).count();
-        let (_, l0) = scales(v, ops);
-        if let Some(rank) = numerical_rank(ops, &free, l0) {
-            if rank < unknowns {
-                return Some(IllPosedReason::TooFewIndependentRows {
-                    rows: rank,
-                    unknowns,
-                });
-            }
-        }
-    }
     None
+}
+
+/// The factorisation of the rank test of [`SolverSettings::rank_check`] (the uniqueness
+/// condition `N(K_s) ∩ N(K_m) = {0}` of ch. 2.3.1 on the free columns, see [`crate::normal`]),
+/// run after the counting test of [`precheck`] passed, and the number of free unknowns.
+/// Tangential unknowns of frictionless (`μ = 0`) contacts are fixed at zero by `B` and are not
+/// free.
+fn normal_eq(
+    v: &Validated,
+    ops: &Operators,
+    mu: Option<&[f64]>,
+) -> (Option<crate::normal::NormalEq>, usize) {
+    let d = v.m.dim.d();
+    let free: Vec<bool> = (0..ops.ks.n)
+        .map(|j| j % d == 0 || mu.is_none_or(|mu| mu[j / d] > 0.0))
+        .collect();
+    let unknowns = free.iter().filter(|x| **x).count();
+    let (_, l0) = scales(v, ops);
+    let ne = crate::normal::NormalEq::new(ops, &free, l0, v.m.dim.rows_per_particle(), d);
+    (ne, unknowns)
 }
 
 fn map_status(s: SolverStatus) -> Status {
@@ -714,9 +661,12 @@ pub struct Session<'a> {
     clarabel_settings: DefaultSettings<f64>,
     solver: Option<DefaultSolver<f64>>,
     assembly_s: f64,
+    rank_check_s: f64,
     setup_s: f64,
     precheck: Option<IllPosedReason>,
     direct: Option<crate::direct::DirectKkt>,
+    /// 3D static with cones: the rank test's factorisation, which solves the equality problem.
+    normal: Option<crate::normal::NormalEq>,
     /// Active rows of `B` at the last active-set solution (a warm start for the next `λ`).
     last_active: Vec<usize>,
     /// The smallest `λ` at which the active-set rounds failed (see [`Session::solve`]).
@@ -824,13 +774,9 @@ impl<'a> Session<'a> {
                 what: "an assembled coefficient (input values overflow f64)".into(),
             }));
         }
-        let precheck = precheck(
-            &v,
-            &ops,
-            opts.formulation,
-            mu.as_deref(),
-            opts.settings.rank_check,
-        );
+        let tr = Instant::now();
+        let mut precheck = precheck(&v, &ops, opts.formulation);
+        let mut rank_check_s = tr.elapsed().as_secs_f64();
         let conic = build_conic(
             &v,
             &ops,
@@ -839,7 +785,6 @@ impl<'a> Session<'a> {
         );
         let assembly_s = t0.elapsed().as_secs_f64();
         let clarabel_settings = opts.settings.clarabel()?;
-        let t1 = Instant::now();
         let lifted = opts.settings.lift_stress_residual;
         let eligible = opts.settings.direct_first
             && !lifted
@@ -859,8 +804,39 @@ impl<'a> Session<'a> {
                     ..
                 }
             );
+        // The rank test's factorisation; in 3D with friction cones it also solves the static
+        // problem (see [`crate::normal`]), in place of the equality-KKT factorisation.
+        let tr = Instant::now();
+        let wants_rank = opts.settings.rank_check
+            && precheck.is_none()
+            && !matches!(opts.formulation, Formulation::Tikhonov { .. });
+        let normal_eligible = eligible
+            && ops.b_soc.is_some()
+            && matches!(opts.formulation, Formulation::Static)
+            && precheck.is_none();
+        let mut normal = None;
+        if wants_rank || normal_eligible {
+            let (ne, unknowns) = normal_eq(&v, &ops, mu.as_deref());
+            if let Some(ne) = ne {
+                if wants_rank && ne.rank < unknowns {
+                    precheck = Some(IllPosedReason::TooFewIndependentRows {
+                        rows: ne.rank,
+                        unknowns,
+                    });
+                }
+                if normal_eligible {
+                    normal = Some(ne);
+                }
+            }
+        }
+        let rank_s = tr.elapsed().as_secs_f64();
+        rank_check_s += rank_s;
+        let assembly_s = assembly_s + rank_s;
+        let t1 = Instant::now();
         let mut dyn_parts = None;
-        let direct = if eligible {
+        let direct = if normal.is_some() {
+            None
+        } else if eligible {
             // Non-lifted layout: A's f columns hold K̂_m in rows [0, nm).
             let nm = ops.km.m;
             let nf = ops.km.n;
@@ -909,9 +885,11 @@ impl<'a> Session<'a> {
             clarabel_settings,
             solver: None,
             assembly_s,
+            rank_check_s,
             setup_s,
             precheck,
             direct,
+            normal,
             dyn_parts,
             last_active: Vec::new(),
             active_set_failed_at: None,
@@ -928,10 +906,13 @@ impl<'a> Session<'a> {
         }
     }
 
-    /// Non-zeros of the direct path's `L` factor and of its KKT matrix (`None` without a direct
-    /// path), for the bench.
+    /// Non-zeros of the direct path's `L` factor and of its KKT matrix (of the normal matrix of
+    /// [`crate::normal`] in 3D with cones; `None` without a direct path), for the bench.
     pub(crate) fn direct_fill(&self) -> Option<(usize, usize)> {
-        self.direct.as_ref().map(|d| (d.nnz_l(), d.nnz_kkt()))
+        match &self.normal {
+            Some(ne) => Some(ne.fill()),
+            None => self.direct.as_ref().map(|d| (d.nnz_l(), d.nnz_kkt())),
+        }
     }
 
     /// The current `λ` (0 for the static formulation).
@@ -1016,6 +997,20 @@ impl<'a> Session<'a> {
             );
         }
         let t = Instant::now();
+        if let Some(ne) = &mut self.normal {
+            if let Some(f) = ne.solve_equality() {
+                let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+                tracing::debug!(
+                    "normal-equation solve {:.3} s, {} CG steps",
+                    t.elapsed().as_secs_f64(),
+                    ne.cg_steps
+                );
+                if self.ops.constraint_violation(&f) >= -self.opts.settings.direct_margin * fmax {
+                    let solve_s = t.elapsed().as_secs_f64();
+                    return self.result(Status::Solved, f, Method::EqualityKkt, 0, solve_s);
+                }
+            }
+        }
         // In a λ sweep the previous solve's active rows are the best first guess: start the
         // active-set rounds from them directly (saves the factorisation with no row active).
         if self.direct.is_some()
@@ -1081,6 +1076,11 @@ impl<'a> Session<'a> {
             }
         };
         solver.solve();
+        tracing::debug!(
+            "interior point: setup {lazy_setup:.3} s, {} iterations in {:.3} s",
+            solver.info.iterations,
+            solver.info.solve_time
+        );
         let solve_s = t.elapsed().as_secs_f64() - lazy_setup;
         let sol = &solver.solution;
         let mut status = map_status(sol.status);
@@ -1231,6 +1231,7 @@ impl<'a> Session<'a> {
             method,
             iterations,
             assembly_s: self.assembly_s,
+            rank_check_s: self.rank_check_s,
             setup_s: self.setup_s,
             solve_s,
         }

@@ -39,6 +39,7 @@ pub mod bench;
 pub mod direct;
 pub mod formulation;
 pub mod noise;
+pub(crate) mod normal;
 pub mod scenes;
 pub mod sweep;
 pub mod validation;

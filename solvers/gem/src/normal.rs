@@ -1,0 +1,308 @@
+//! One sparse LDLᵀ of the column-scaled normal matrix of `[K_s; K_m]` that serves both as the
+//! rank test of ch. 2.3.1 (uniqueness: `N(K_s) ∩ N(K_m) = {0}`) and, for the 3D static problem
+//! with friction cones, as the solver of the equality-constrained optimum of eq. 2.13.
+//!
+//! With `Â = [K_s / L₀; W K_m]` (`W` = 1 on force rows, `1/L₀` on moment rows, so that every row
+//! is in units of force) restricted to the free columns and scaled to unit column norms
+//! (`Â = A D⁻¹`), `N = ÂᵀÂ` is positive semi-definite, and each pivot of its LDLᵀ below
+//! [`RANK_PIVOT_TOL`] is one null direction (for a positive semi-definite matrix a zero pivot in
+//! exact arithmetic comes with a zero Schur-complement column; QDLDL's dynamic regularisation
+//! replaces it by 1 and counts it). When no pivot is replaced, `N` is numerically positive
+//! definite, and `G = AᵀA = D N D` is the matrix of the augmented Lagrangian of
+//! `min ½‖A_s f − b_s‖² s.t. A_m f = b_m` with penalty weight 1:
+//!
+//! ```text
+//! f(y) = G⁻¹ (A_sᵀ b_s + A_mᵀ (b_m − y)),     S y = A_m G⁻¹ (A_sᵀ b_s + A_mᵀ b_m) − b_m,
+//! S = A_m G⁻¹ A_mᵀ
+//! ```
+//!
+//! `S` is symmetric positive semi-definite with eigenvalues in `[0, 1)`, so conjugate gradients
+//! on `S y = r` (one solve with the factorisation per step) give the multipliers `y`, and `f(y)`
+//! then satisfies the KKT conditions (`y` is the multiplier of `A_m f = b_m`). Dependent momentum
+//! rows (`A_mᵀ w = 0`) make `S` singular but leave a consistent right-hand side, which CG solves.
+//!
+//! Decision: this replaces, in 3D, the quasi-definite KKT factorisation of [`crate::direct`]
+//! (whose fill on the same graph is larger: 42.9 M non-zeros in `L` at 10,164 spheres) and the
+//! separate rank-test factorisation it needed before, so one factorisation does both.
+
+use crate::assembly::{CscBuild, Operators};
+use clarabel::algebra::CscMatrix;
+use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
+
+/// Pivot threshold of the rank test, relative to the unit diagonal of the scaled normal matrix:
+/// a direction whose residual norm is below `1e-6` of its column norms counts as a null direction.
+pub(crate) const RANK_PIVOT_TOL: f64 = 1e-12;
+
+pub(crate) struct NormalEq {
+    fact: QDLDLFactorisation<f64>,
+    /// Free columns (indices into `f`); the others are fixed at 0.
+    free: Vec<usize>,
+    /// Column norms `D` of `A` (free columns).
+    colnorm: Vec<f64>,
+    /// `A_s`, `A_m` on the free columns, and the weighted right-hand sides.
+    a_s: CscMatrix<f64>,
+    a_m: CscMatrix<f64>,
+    b_s: Vec<f64>,
+    b_m: Vec<f64>,
+    nf: usize,
+    /// Free columns minus the regularised pivots.
+    pub(crate) rank: usize,
+    /// Conjugate-gradient steps of the last solve.
+    pub(crate) cg_steps: usize,
+    nnz_n: usize,
+}
+
+fn spmv_t(a: &CscMatrix<f64>, y: &[f64]) -> Vec<f64> {
+    (0..a.n)
+        .map(|j| {
+            (a.colptr[j]..a.colptr[j + 1])
+                .map(|p| a.nzval[p] * y[a.rowval[p]])
+                .sum()
+        })
+        .collect()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl NormalEq {
+    /// Builds `A` on the free columns (`free[j]`), factors `N`; `None` if QDLDL fails.
+    /// `l0`: the length scale (mean branch length); `rows_per_particle`, `d`: the row layout of
+    /// `K_m` (rows `p r + i`, force rows `i < d`, moment rows `i ≥ d`).
+    pub(crate) fn new(
+        ops: &Operators,
+        free: &[bool],
+        l0: f64,
+        rows_per_particle: usize,
+        d: usize,
+    ) -> Option<NormalEq> {
+        let nf = ops.ks.n;
+        let free_idx: Vec<usize> = (0..nf).filter(|&j| free[j]).collect();
+        let nfree = free_idx.len();
+        let wm = |r: usize| {
+            if r % rows_per_particle < d {
+                1.0
+            } else {
+                1.0 / l0
+            }
+        };
+        let (ns, nm) = (ops.ks.m, ops.km.m);
+        let mut a_s = CscBuild::new(ns, nfree, ops.ks.nzval.len());
+        let mut a_m = CscBuild::new(nm, nfree, ops.km.nzval.len());
+        let mut stacked = CscBuild::new(ns + nm, nfree, ops.ks.nzval.len() + ops.km.nzval.len());
+        let mut colnorm = Vec::with_capacity(nfree);
+        for &j in &free_idx {
+            let s: Vec<(usize, f64)> = (ops.ks.colptr[j]..ops.ks.colptr[j + 1])
+                .map(|p| (ops.ks.rowval[p], ops.ks.nzval[p] / l0))
+                .collect();
+            let m: Vec<(usize, f64)> = (ops.km.colptr[j]..ops.km.colptr[j + 1])
+                .map(|p| (ops.km.rowval[p], ops.km.nzval[p] * wm(ops.km.rowval[p])))
+                .collect();
+            let norm = s.iter().chain(&m).map(|e| e.1 * e.1).sum::<f64>().sqrt();
+            for &(r, v) in &s {
+                a_s.push(r, v);
+            }
+            for &(r, v) in &m {
+                a_m.push(r, v);
+            }
+            // An empty column is a null direction (its pivot is 0).
+            if norm > 0.0 {
+                for &(r, v) in &s {
+                    stacked.push(r, v / norm);
+                }
+                for &(r, v) in &m {
+                    stacked.push(ns + r, v / norm);
+                }
+            }
+            colnorm.push(if norm > 0.0 { norm } else { 1.0 });
+            a_s.end_col();
+            a_m.end_col();
+            stacked.end_col();
+        }
+        let n = crate::assembly::ata_upper(&stacked.finish());
+        let settings = QDLDLSettingsBuilder::default()
+            .Dsigns(vec![1i8; nfree])
+            .regularize_eps(RANK_PIVOT_TOL)
+            .regularize_delta(1.0)
+            .build()
+            .ok()?;
+        let nnz_n = n.nzval.len();
+        let fact = QDLDLFactorisation::new(&n, Some(settings)).ok()?;
+        let rank = nfree - fact.regularize_count();
+        let b_s = ops.bs.iter().map(|b| b / l0).collect();
+        let b_m = ops.bm.iter().enumerate().map(|(r, b)| b * wm(r)).collect();
+        Some(NormalEq {
+            fact,
+            free: free_idx,
+            colnorm,
+            a_s: a_s.finish(),
+            a_m: a_m.finish(),
+            b_s,
+            b_m,
+            nf,
+            rank,
+            cg_steps: 0,
+            nnz_n,
+        })
+    }
+
+    /// Non-zeros of the `L` factor and of the upper triangle of `N`.
+    pub(crate) fn fill(&self) -> (usize, usize) {
+        (self.fact.nnzL(), self.nnz_n)
+    }
+
+    /// `G⁻¹ v = D⁻¹ N⁻¹ D⁻¹ v` in place.
+    fn ginv(&mut self, v: &mut [f64]) {
+        v.iter_mut().zip(&self.colnorm).for_each(|(x, c)| *x /= c);
+        self.fact.solve(v);
+        v.iter_mut().zip(&self.colnorm).for_each(|(x, c)| *x /= c);
+    }
+
+    /// `G v = A_sᵀ A_s v + A_mᵀ A_m v`.
+    fn g(&self, v: &[f64]) -> Vec<f64> {
+        let s = spmv_t(&self.a_s, &crate::assembly::spmv(&self.a_s, v));
+        let m = spmv_t(&self.a_m, &crate::assembly::spmv(&self.a_m, v));
+        s.iter().zip(&m).map(|(a, b)| a + b).collect()
+    }
+
+    /// `G⁻¹ v` with one step of iterative refinement on `G`.
+    fn ginv_refined(&mut self, v: &[f64]) -> Vec<f64> {
+        let mut x = v.to_vec();
+        self.ginv(&mut x);
+        let gx = self.g(&x);
+        let mut r: Vec<f64> = v.iter().zip(&gx).map(|(a, b)| a - b).collect();
+        self.ginv(&mut r);
+        x.iter_mut().zip(&r).for_each(|(a, b)| *a += b);
+        x
+    }
+
+    /// The optimum of `min ‖K_s f − b_s‖₂` s.t. `K_m f = b_m` (eq. 2.13 without `B`), free
+    /// columns only (the others 0), in the units of the operators; `None` when the rank test
+    /// found a null direction or conjugate gradients did not reach a momentum residual of `1e-12`
+    /// of the size of the terms in the momentum rows, `‖b_m‖ + ‖ |A_m| |f| ‖` (then the
+    /// interior-point method answers).
+    pub(crate) fn solve_equality(&mut self) -> Option<Vec<f64>> {
+        const MAX_STEPS: usize = 2000;
+        if self.rank < self.free.len() {
+            return None;
+        }
+        let nm = self.a_m.m;
+        // c = A_sᵀ b_s + A_mᵀ b_m; r = A_m G⁻¹ c − b_m.
+        let c: Vec<f64> = spmv_t(&self.a_s, &self.b_s)
+            .iter()
+            .zip(spmv_t(&self.a_m, &self.b_m))
+            .map(|(a, b)| a + b)
+            .collect();
+        let f0 = self.ginv_refined(&c);
+        let am_f0 = crate::assembly::spmv(&self.a_m, &f0);
+        let rhs: Vec<f64> = am_f0.iter().zip(&self.b_m).map(|(a, b)| a - b).collect();
+        // The size of the terms that cancel in a momentum row: `‖b_m‖ + ‖ |A_m| |f| ‖`.
+        let mut abs_terms = vec![0.0; nm];
+        for (j, fj) in f0.iter().enumerate() {
+            for p in self.a_m.colptr[j]..self.a_m.colptr[j + 1] {
+                abs_terms[self.a_m.rowval[p]] += (self.a_m.nzval[p] * fj).abs();
+            }
+        }
+        let scale = (norm(&self.b_m) + norm(&abs_terms)).max(f64::MIN_POSITIVE);
+        let tol = 1e-12 * scale;
+        // CG on S y = rhs from y = 0.
+        let mut y = vec![0.0; nm];
+        let mut r = rhs.clone();
+        let mut p = r.clone();
+        let mut rr = dot(&r, &r);
+        let mut steps = 0;
+        while rr.sqrt() > tol && steps < MAX_STEPS {
+            let mut t = spmv_t(&self.a_m, &p);
+            self.ginv(&mut t);
+            let sp = crate::assembly::spmv(&self.a_m, &t);
+            let psp = dot(&p, &sp);
+            if !(psp.is_finite() && psp > 0.0) {
+                break;
+            }
+            let alpha = rr / psp;
+            y.iter_mut().zip(&p).for_each(|(a, b)| *a += alpha * b);
+            r.iter_mut().zip(&sp).for_each(|(a, b)| *a -= alpha * b);
+            let rr_new = dot(&r, &r);
+            let beta = rr_new / rr;
+            rr = rr_new;
+            p.iter_mut().zip(&r).for_each(|(a, b)| *a = b + beta * *a);
+            steps += 1;
+        }
+        self.cg_steps = steps;
+        // f = G⁻¹ (c − A_mᵀ y), then the true momentum residual decides.
+        let aty = spmv_t(&self.a_m, &y);
+        let rhs_f: Vec<f64> = c.iter().zip(&aty).map(|(a, b)| a - b).collect();
+        let f = self.ginv_refined(&rhs_f);
+        let res: Vec<f64> = crate::assembly::spmv(&self.a_m, &f)
+            .iter()
+            .zip(&self.b_m)
+            .map(|(a, b)| a - b)
+            .collect();
+        if norm(&res).is_nan() || norm(&res) > 10.0 * tol {
+            return None;
+        }
+        let mut full = vec![0.0; self.nf];
+        for (k, &j) in self.free.iter().enumerate() {
+            full[j] = f[k];
+        }
+        Some(full)
+    }
+}
+
+fn norm(v: &[f64]) -> f64 {
+    dot(v, v).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::input::Dim;
+
+    /// With noise the least-squares fit of `[K_s; K_m]` is not consistent, so the conjugate
+    /// gradients on the multipliers do the work: the result must equal the equality-constrained
+    /// optimum of the quasi-definite KKT system of [`crate::direct`] (same objective and
+    /// constraints, different factorisation), to 1e-9 relative, and satisfy `K_m f = b_m` to
+    /// 1e-10 of `‖b_m‖`-scale.
+    #[test]
+    fn equality_optimum_matches_the_kkt_solve_with_noise() {
+        let mut case =
+            crate::scenes::random_lattice(Dim::Three, [5, 4, 3], 2e-3, 1000.0, 100.0, 0.5, 3);
+        crate::noise::apply_stress_noise(&mut case.measurement, 0.15, 0.1, 3);
+        let v = case.measurement.validate().unwrap();
+        let ops = Operators::assemble(&v, crate::assembly::BranchOrigin::default(), None);
+        let l0 = 2e-3;
+        let free = vec![true; ops.ks.n];
+        let mut ne = NormalEq::new(&ops, &free, l0, Dim::Three.rows_per_particle(), 3).unwrap();
+        assert_eq!(ne.rank, ops.ks.n);
+        let f = ne.solve_equality().unwrap();
+        assert!(
+            ne.cg_steps > 0,
+            "the noisy fit must need the multiplier iteration"
+        );
+        // Reference: [H K_mᵀ; K_m 0] with H = K_sᵀK_s / l0², q = −K_sᵀ b_s / l0².
+        let mut ks = ops.ks.clone();
+        ks.nzval.iter_mut().for_each(|x| *x /= l0);
+        let h = crate::assembly::ata_upper(&ks);
+        let bs: Vec<f64> = ops.bs.iter().map(|b| b / l0).collect();
+        let q: Vec<f64> = spmv_t(&ks, &bs).iter().map(|x| -x).collect();
+        let mut d = crate::direct::DirectKkt::new(&h, &ops.km, &q, &ops.bm).unwrap();
+        let fr = d.solve().unwrap();
+        let diff = norm(&f.iter().zip(&fr).map(|(a, b)| a - b).collect::<Vec<_>>());
+        assert!(
+            diff <= 1e-9 * norm(&fr),
+            "relative difference {:.3e}",
+            diff / norm(&fr)
+        );
+        let res: Vec<f64> = crate::assembly::spmv(&ops.km, &f)
+            .iter()
+            .zip(&ops.bm)
+            .map(|(a, b)| a - b)
+            .collect();
+        assert!(
+            norm(&res) <= 1e-10 * norm(&ops.bm),
+            "momentum residual {:.3e}",
+            norm(&res)
+        );
+    }
+}
