@@ -634,9 +634,29 @@ fn normal_eq(
         .collect();
     let unknowns = free.iter().filter(|x| **x).count();
     let (_, l0) = scales(v, ops);
-    let ne = crate::normal::NormalEq::new(ops, &free, l0, v.m.dim.rows_per_particle(), d);
+    let order = (ops.ks.n > ND_MIN_COLUMNS).then(|| {
+        let ends: Vec<_> = v.ia.iter().zip(&v.ib).map(|(a, b)| (*a, *b)).collect();
+        let centre: Vec<[f64; 3]> = v.m.particles.iter().map(|p| p.centre).collect();
+        crate::ordering::nested_dissection(&ends, &centre, ND_LEAF)
+    });
+    let ne = crate::normal::NormalEq::new(
+        ops,
+        &free,
+        l0,
+        v.m.dim.rows_per_particle(),
+        d,
+        order.as_deref(),
+    );
     (ne, unknowns)
 }
+
+/// Nested dissection ([`crate::ordering`]) is tried above this many force columns (below, AMD
+/// on the whole normal matrix had the smaller fill in every measured case).
+const ND_MIN_COLUMNS: usize = 20_000;
+/// Contacts per nested-dissection leaf. Measured symbolic fill of `L` on the 3D bench lattices
+/// (AMD / leaves of 500, 2,000, 8,000 contacts): 3,150 spheres 7.7 / 9.7 / 9.5 / 8.8 M;
+/// 10,164 spheres 49.7 / 42.5 / 43.4 / 37.3 M; 31,744 spheres 231 / 160 / 166 / 184 M.
+const ND_LEAF: usize = 8_000;
 
 fn map_status(s: SolverStatus) -> Status {
     match s {

@@ -40,6 +40,7 @@ pub mod direct;
 pub mod formulation;
 pub mod noise;
 pub(crate) mod normal;
+pub(crate) mod ordering;
 pub mod scenes;
 pub mod sweep;
 pub mod validation;

@@ -69,13 +69,18 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 impl NormalEq {
     /// Builds `A` on the free columns (`free[j]`), factors `N`; `None` if QDLDL fails.
     /// `l0`: the length scale (mean branch length); `rows_per_particle`, `d`: the row layout of
-    /// `K_m` (rows `p r + i`, force rows `i < d`, moment rows `i ≥ d`).
+    /// `K_m` (rows `p r + i`, force rows `i < d`, moment rows `i ≥ d`). `contact_blocks`: blocks
+    /// of contacts in elimination order ([`crate::ordering`]; contact `c` owns columns
+    /// `d c .. d c + d`), each ordered inside by AMD on its diagonal block; the factorisation
+    /// takes that order or AMD on the whole matrix (QDLDL's default), whichever has the smaller
+    /// symbolic fill.
     pub(crate) fn new(
         ops: &Operators,
         free: &[bool],
         l0: f64,
         rows_per_particle: usize,
         d: usize,
+        contact_blocks: Option<&[Vec<usize>]>,
     ) -> Option<NormalEq> {
         let nf = ops.ks.n;
         let free_idx: Vec<usize> = (0..nf).filter(|&j| free[j]).collect();
@@ -121,14 +126,32 @@ impl NormalEq {
             stacked.end_col();
         }
         let n = crate::assembly::ata_upper(&stacked.finish());
-        let settings = QDLDLSettingsBuilder::default()
-            .Dsigns(vec![1i8; nfree])
-            .regularize_eps(RANK_PIVOT_TOL)
-            .regularize_delta(1.0)
-            .build()
-            .ok()?;
+        let settings = |perm: Option<Vec<usize>>| {
+            let mut builder = QDLDLSettingsBuilder::default();
+            if let Some(p) = perm {
+                builder.perm(p);
+            }
+            builder
+                .logical(true)
+                .Dsigns(vec![1i8; nfree])
+                .regularize_eps(RANK_PIVOT_TOL)
+                .regularize_delta(1.0)
+                .build()
+                .ok()
+        };
+        // Symbolic factorisations with AMD and, when given, with the nested-dissection blocks;
+        // the numeric factorisation uses the one with less fill.
+        let mut fact = QDLDLFactorisation::new(&n, Some(settings(None)?)).ok()?;
+        if let Some(perm) =
+            contact_blocks.and_then(|blocks| block_amd_order(&n, blocks, &free_idx, nf, d))
+        {
+            let nd = QDLDLFactorisation::new(&n, Some(settings(Some(perm))?)).ok()?;
+            if nd.nnzL() < fact.nnzL() {
+                fact = nd;
+            }
+        }
+        fact.refactor().ok()?;
         let nnz_n = n.nzval.len();
-        let fact = QDLDLFactorisation::new(&n, Some(settings)).ok()?;
         let rank = nfree - fact.regularize_count();
         let b_s = ops.bs.iter().map(|b| b / l0).collect();
         let b_m = ops.bm.iter().enumerate().map(|(r, b)| b * wm(r)).collect();
@@ -250,6 +273,59 @@ impl NormalEq {
     }
 }
 
+/// The permutation (position → free column) that takes `blocks` in order and orders each block's
+/// columns by AMD on its diagonal block of `n` (upper triangle); `None` unless it covers every
+/// free column exactly once.
+fn block_amd_order(
+    n: &CscMatrix<f64>,
+    blocks: &[Vec<usize>],
+    free_idx: &[usize],
+    nf: usize,
+    d: usize,
+) -> Option<Vec<usize>> {
+    let mut pos = vec![usize::MAX; nf];
+    for (k, &j) in free_idx.iter().enumerate() {
+        pos[j] = k;
+    }
+    let mut local = vec![usize::MAX; free_idx.len()];
+    let mut perm = Vec::with_capacity(free_idx.len());
+    for block in blocks {
+        let cols: Vec<usize> = block
+            .iter()
+            .flat_map(|&c| d * c..d * c + d)
+            .filter_map(|j| pos.get(j).copied().filter(|&k| k != usize::MAX))
+            .collect();
+        for (i, &k) in cols.iter().enumerate() {
+            local[k] = i;
+        }
+        let mut colptr = vec![0usize];
+        let mut rowval = Vec::new();
+        for &k in &cols {
+            for p in n.colptr[k]..n.colptr[k + 1] {
+                let l = local[n.rowval[p]];
+                if l != usize::MAX {
+                    rowval.push(l);
+                }
+            }
+            colptr.push(rowval.len());
+        }
+        let order = amd::order(cols.len(), &colptr, &rowval, &amd::Control::default())
+            .ok()?
+            .0;
+        perm.extend(order.iter().map(|&i| cols[i]));
+        for &k in &cols {
+            local[k] = usize::MAX;
+        }
+    }
+    let mut seen = vec![false; free_idx.len()];
+    for &k in &perm {
+        if std::mem::replace(&mut seen[k], true) {
+            return None;
+        }
+    }
+    (perm.len() == free_idx.len()).then_some(perm)
+}
+
 fn norm(v: &[f64]) -> f64 {
     dot(v, v).sqrt()
 }
@@ -273,7 +349,8 @@ mod tests {
         let ops = Operators::assemble(&v, crate::assembly::BranchOrigin::default(), None);
         let l0 = 2e-3;
         let free = vec![true; ops.ks.n];
-        let mut ne = NormalEq::new(&ops, &free, l0, Dim::Three.rows_per_particle(), 3).unwrap();
+        let mut ne =
+            NormalEq::new(&ops, &free, l0, Dim::Three.rows_per_particle(), 3, None).unwrap();
         assert_eq!(ne.rank, ops.ks.n);
         let f = ne.solve_equality().unwrap();
         assert!(
