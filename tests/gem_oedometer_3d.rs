@@ -8,8 +8,9 @@
 use grainflow::suites;
 use grainflow_runtime::scheduler::RunOptions;
 
-/// Measured (2-core shared machine): eq. 2.15 error 2.0e-10, reaction 70.000000 N (relative
-/// 1.3e-11), 229 contacts (162 particle-particle, 67 wall), about 5 s for the run.
+/// Measured (2-core shared machine): eq. 2.15 error 7.8e-16 (2.0e-10 before the 3D static solve
+/// moved to the normal-matrix factorisation of `solvers/gem/src/normal.rs`), reaction
+/// 70.000000 N (relative 1.3e-9), 229 contacts (162 particle-particle, 67 wall), about 5 s for the run.
 #[test]
 fn gem_infers_the_3d_oedometer_forces() {
     let s = suites::run_embedded("gem_oedometer_3d", &[], &RunOptions::default()).unwrap();

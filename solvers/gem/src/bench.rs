@@ -55,7 +55,8 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
 /// carries `kkt_nnz` and `l_nnz`, the non-zeros of the factored matrix (in 3D with cones the
 /// normal matrix of [`crate::normal`], which is both the rank test and the equality solve) and of
 /// its `L` factor (AMD ordering): the fill-in sets the growth with N in 3D. `rank_check_s` is the
-/// time of that factorisation (part of `assembly`).
+/// time of that factorisation (part of `assembly`). The `total` line also carries `cpu_s`, the
+/// calling thread's CPU time (on a loaded machine the wall time mostly measures the others).
 pub fn bench_3d(particles: &[usize]) -> Vec<BenchLine> {
     let mut out = Vec::new();
     for &np in particles {
@@ -84,6 +85,7 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         let nparticles = m.particles.len();
         let nc = m.contacts.len();
         let t0 = Instant::now();
+        let c0 = thread_cpu_s();
         let opts = Options::new(Formulation::Static, case.friction);
         let mut s = match Session::new(m, &opts) {
             Ok(s) => s,
@@ -94,6 +96,7 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         };
         let inf = s.solve();
         let total = t0.elapsed().as_secs_f64();
+        let cpu = thread_cpu_s().zip(c0).map_or(f64::NAN, |(b, a)| b - a);
         let err = relative_error(&inf.forces, &case.truth);
         let (nnz_l, nnz_kkt) = s.direct_fill().unwrap_or((0, 0));
         let extra = |st: &str| {
@@ -121,7 +124,9 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         ));
         out.push(line(&name("setup"), nparticles, inf.setup_s, extra(&st)));
         out.push(line(&name("solve"), nparticles, inf.solve_s, extra(&st)));
-        out.push(line(&name("total"), nparticles, total, extra(&st)));
+        let mut total_extra = extra(&st);
+        total_extra.push(("cpu_s".to_string(), format!("{cpu:.4}")));
+        out.push(line(&name("total"), nparticles, total, total_extra));
         // The same problem forced through the interior-point method (no equality-KKT path);
         // skipped for 3D packings above 3,000 spheres: its second-order-cone KKT system fills in
         // like the direct one (L grows as N^1.4, a factorisation as N^2.3 from 1,000 to 3,150
