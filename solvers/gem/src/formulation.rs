@@ -645,7 +645,9 @@ fn normal_eq(
         l0,
         v.m.dim.rows_per_particle(),
         d,
-        order.as_deref(),
+        order
+            .as_deref()
+            .map_or(crate::normal::Order::Amd, crate::normal::Order::SmallerFill),
     );
     (ne, unknowns)
 }

@@ -33,6 +33,19 @@ use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 /// a direction whose residual norm is below `1e-6` of its column norms counts as a null direction.
 pub(crate) const RANK_PIVOT_TOL: f64 = 1e-12;
 
+/// The elimination order of the factorisation.
+#[derive(Clone, Copy)]
+pub(crate) enum Order<'a> {
+    /// AMD on the whole matrix (QDLDL's default).
+    Amd,
+    /// Blocks of contacts in elimination order ([`crate::ordering`]; contact `c` owns columns
+    /// `d c .. d c + d`), each ordered inside by AMD on its diagonal block (forced: for tests).
+    #[cfg_attr(not(test), allow(dead_code))]
+    Blocks(&'a [Vec<usize>]),
+    /// [`Order::Blocks`] or [`Order::Amd`], whichever has the smaller symbolic fill.
+    SmallerFill(&'a [Vec<usize>]),
+}
+
 pub(crate) struct NormalEq {
     fact: QDLDLFactorisation<f64>,
     /// Free columns (indices into `f`); the others are fixed at 0.
@@ -69,18 +82,14 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 impl NormalEq {
     /// Builds `A` on the free columns (`free[j]`), factors `N`; `None` if QDLDL fails.
     /// `l0`: the length scale (mean branch length); `rows_per_particle`, `d`: the row layout of
-    /// `K_m` (rows `p r + i`, force rows `i < d`, moment rows `i ≥ d`). `contact_blocks`: blocks
-    /// of contacts in elimination order ([`crate::ordering`]; contact `c` owns columns
-    /// `d c .. d c + d`), each ordered inside by AMD on its diagonal block; the factorisation
-    /// takes that order or AMD on the whole matrix (QDLDL's default), whichever has the smaller
-    /// symbolic fill.
+    /// `K_m` (rows `p r + i`, force rows `i < d`, moment rows `i ≥ d`). `order`: see [`Order`].
     pub(crate) fn new(
         ops: &Operators,
         free: &[bool],
         l0: f64,
         rows_per_particle: usize,
         d: usize,
-        contact_blocks: Option<&[Vec<usize>]>,
+        order: Order,
     ) -> Option<NormalEq> {
         let nf = ops.ks.n;
         let free_idx: Vec<usize> = (0..nf).filter(|&j| free[j]).collect();
@@ -141,13 +150,21 @@ impl NormalEq {
         };
         // Symbolic factorisations with AMD and, when given, with the nested-dissection blocks;
         // the numeric factorisation uses the one with less fill.
-        let mut fact = QDLDLFactorisation::new(&n, Some(settings(None)?)).ok()?;
-        if let Some(perm) =
-            contact_blocks.and_then(|blocks| block_amd_order(&n, blocks, &free_idx, nf, d))
-        {
-            let nd = QDLDLFactorisation::new(&n, Some(settings(Some(perm))?)).ok()?;
-            if nd.nnzL() < fact.nnzL() {
-                fact = nd;
+        let blocks_perm = |blocks: &[Vec<usize>]| block_amd_order(&n, blocks, &free_idx, nf, d);
+        let mut fact = match order {
+            Order::Blocks(blocks) => {
+                QDLDLFactorisation::new(&n, Some(settings(Some(blocks_perm(blocks)?))?)).ok()?
+            }
+            Order::Amd | Order::SmallerFill(_) => {
+                QDLDLFactorisation::new(&n, Some(settings(None)?)).ok()?
+            }
+        };
+        if let Order::SmallerFill(blocks) = order {
+            if let Some(perm) = blocks_perm(blocks) {
+                let nd = QDLDLFactorisation::new(&n, Some(settings(Some(perm))?)).ok()?;
+                if nd.nnzL() < fact.nnzL() {
+                    fact = nd;
+                }
             }
         }
         fact.refactor().ok()?;
@@ -335,6 +352,34 @@ mod tests {
     use super::*;
     use crate::input::Dim;
 
+    /// The nested-dissection order (forced here by building the factorisation from it alone)
+    /// gives the same rank and the same optimum as AMD, to 1e-10 relative.
+    #[test]
+    fn nested_dissection_order_gives_the_same_solution() {
+        let mut case =
+            crate::scenes::random_lattice(Dim::Three, [6, 5, 4], 2e-3, 1000.0, 100.0, 0.5, 5);
+        crate::noise::apply_stress_noise(&mut case.measurement, 0.15, 0.1, 5);
+        let v = case.measurement.validate().unwrap();
+        let ops = Operators::assemble(&v, crate::assembly::BranchOrigin::default(), None);
+        let free = vec![true; ops.ks.n];
+        let ends: Vec<_> = v.ia.iter().zip(&v.ib).map(|(a, b)| (*a, *b)).collect();
+        let centre: Vec<[f64; 3]> = v.m.particles.iter().map(|p| p.centre).collect();
+        let blocks = crate::ordering::nested_dissection(&ends, &centre, 16);
+        assert!(blocks.len() > 8, "the packing must be split");
+        let mut a = NormalEq::new(&ops, &free, 2e-3, 6, 3, Order::Amd).unwrap();
+        let mut b = NormalEq::new(&ops, &free, 2e-3, 6, 3, Order::Blocks(&blocks)).unwrap();
+        assert_ne!(a.fact.perm, b.fact.perm, "a different elimination order");
+        assert_eq!(a.rank, b.rank);
+        let fa = a.solve_equality().unwrap();
+        let fb = b.solve_equality().unwrap();
+        let diff = norm(&fa.iter().zip(&fb).map(|(x, y)| x - y).collect::<Vec<_>>());
+        assert!(
+            diff <= 1e-10 * norm(&fa),
+            "relative difference {:.3e}",
+            diff / norm(&fa)
+        );
+    }
+
     /// With noise the least-squares fit of `[K_s; K_m]` is not consistent, so the conjugate
     /// gradients on the multipliers do the work: the result must equal the equality-constrained
     /// optimum of the quasi-definite KKT system of [`crate::direct`] (same objective and
@@ -349,8 +394,15 @@ mod tests {
         let ops = Operators::assemble(&v, crate::assembly::BranchOrigin::default(), None);
         let l0 = 2e-3;
         let free = vec![true; ops.ks.n];
-        let mut ne =
-            NormalEq::new(&ops, &free, l0, Dim::Three.rows_per_particle(), 3, None).unwrap();
+        let mut ne = NormalEq::new(
+            &ops,
+            &free,
+            l0,
+            Dim::Three.rows_per_particle(),
+            3,
+            Order::Amd,
+        )
+        .unwrap();
         assert_eq!(ne.rank, ops.ks.n);
         let f = ne.solve_equality().unwrap();
         assert!(
