@@ -39,6 +39,8 @@ pub mod bench;
 pub mod direct;
 pub mod formulation;
 pub mod noise;
+pub(crate) mod normal;
+pub(crate) mod ordering;
 pub mod scenes;
 pub mod sweep;
 pub mod validation;
