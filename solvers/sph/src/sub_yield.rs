@@ -47,6 +47,10 @@ pub fn stress_norm(t: &Sym) -> f64 {
 }
 
 /// One Jaumann-rate elastic update `τ + Δt (G D' + W τ − τ W)` from the velocity gradient `l`.
+// Inlined into the strain-rate loop of `granular.rs`: called out of line, `&l` makes the
+// compiler keep that loop's nine velocity-gradient sums in memory (the whole step −15 %,
+// measured against 7fb0f9b).
+#[inline(always)]
 pub fn elastic_update(tau: &Sym, l: &Mat, g: f64, dt: f64) -> Sym {
     let d = crate::kinematics::strain_rate(l);
     let tr3 = (d[0] + d[1] + d[2]) / 3.0;
