@@ -45,7 +45,14 @@ pub fn validate(suite: &str, quick: bool) -> Result<Vec<CheckLine>, String> {
             Ok(v)
         }
         #[cfg(feature = "sph")]
-        "sph" => Ok(grainflow_sph::validation(quick)),
+        "sph" => {
+            let mut v = grainflow_sph::validation(quick);
+            if quick {
+                // Check 3 --quick (the full sweep is in the full suite).
+                v.extend(grainflow_sph::inclined_plane::quick_checks());
+            }
+            Ok(v)
+        }
         #[cfg(feature = "sph")]
         "gas" => gas::suite(quick),
         other => Err(format!(

@@ -105,17 +105,32 @@ pub struct Incline {
     pub wall_s: f64,
 }
 
-/// Runs one inclined plane of depth `depth`: settle 0.2 s, tilt, flow for `t_flow` s.
+/// Settling time before the tilt (s).
+pub const INCLINE_SETTLE: f64 = 0.2;
+
+/// Runs one inclined plane of depth `depth` (the thesis's rigid-viscoplastic model): settle
+/// [`INCLINE_SETTLE`], tilt, flow for `t_flow` s.
 pub fn run_incline(
     theta_deg: f64,
     dilation: bool,
     depth: f64,
     t_flow: f64,
 ) -> Result<Incline, String> {
+    run_incline_with(
+        incline_params(theta_deg, dilation, INCLINE_SETTLE, depth),
+        t_flow,
+    )
+}
+
+/// Runs the inclined plane `p` (from [`incline_params`], possibly modified: the sub-yield
+/// model) for `t_flow` s after its tilt.
+pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, String> {
     let t0 = Instant::now();
-    let settle = 0.2;
-    let mut a = SphGranular::new(incline_params(theta_deg, dilation, settle, depth))
-        .map_err(|e| e.to_string())?;
+    let dilation = p.dilation;
+    let (settle, theta_deg) = p.tilt.as_ref().map_or((INCLINE_SETTLE, 0.0), |t| {
+        (t.time, t.gravity[0].atan2(-t.gravity[2]).to_degrees())
+    });
+    let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
     a.run_to(Time::from_secs(settle))
         .map_err(|e| e.to_string())?;
     let n_out = (t_flow / 0.01).round() as usize;
@@ -181,6 +196,25 @@ pub fn bagnold_fit(profile: &[(f64, f64, usize)], h: f64) -> Option<(f64, f64, f
     fit_line(&x, &y).map(|f| (f.intercept, f.slope, f.r2))
 }
 
+/// The quick inclined plane (check 3 `--quick`): a 5 cm layer on a 6 × 6 cm periodic patch
+/// (a periodic axis needs more than 5.3 Δx), the thesis's Table 5.2 material without β, with
+/// the [`crate::validation::elastic_model`] (elastic below the yield stress of eq. 5.4, α = 1):
+/// with the rigid-viscoplastic model the viscous step makes 1 s of flow cost about 2.5 min
+/// here, with the elastic model the sound step sets it.
+pub fn quick_incline_params(theta_deg: f64) -> SphGranularParams {
+    let mut p = incline_params(theta_deg, false, INCLINE_SETTLE, QUICK_DEPTH);
+    p.box_hi = [0.06, 0.06, 2.0 * QUICK_DEPTH];
+    p.block_hi = [0.06, 0.06, QUICK_DEPTH];
+    crate::validation::elastic_model(&mut p);
+    p
+}
+
+/// Depth of the quick layer (m).
+pub const QUICK_DEPTH: f64 = 0.05;
+
+/// Flow time after the tilt of the quick check (s).
+pub const QUICK_FLOW_TIME: f64 = 1.0;
+
 /// Flow time after the tilt of the full check (s). The approach to the steady state is slow:
 /// measured at 21° without β, 15 cm (before the deep-boundary step change of this session, so
 /// with a slightly shorter step): after 4 s of flow the bulk velocity is 0.897 m/s and still
@@ -211,80 +245,128 @@ pub fn checks(d_min: f64) -> Vec<CheckLine> {
                 "sph_incline_{theta:.0}deg_{}",
                 if dilation { "beta" } else { "nobeta" }
             );
-            let r = match run_incline(theta, dilation, 0.15, FULL_FLOW_TIME) {
-                Ok(r) => r,
-                Err(e) => {
-                    tracing::error!("{tag}: {e}");
-                    out.push(CheckLine::new(
-                        &tag,
-                        f64::NAN,
-                        0.0,
-                        0.0,
-                        ErrorKind::Absolute,
-                        0.0,
-                    ));
-                    continue;
-                }
-            };
-            let w = r.wall_s;
-            let b = r.fit.map_or(f64::NAN, |f| f.1);
-            let gs = 9.81 * theta.to_radians().sin();
-            tracing::info!(
-                "{tag}: bulk velocity {:.4} m/s, fit (a, b, c) = {:?}, Bagnold (v_s, A, R²) = {:?}, slip {:.4} m/s, bulk ‖D‖ {:.3} 1/s, {w:.0} s",
-                r.bulk_velocity.last().map_or(f64::NAN, |v| v.1),
-                r.fit,
-                r.bagnold,
-                r.slip,
-                r.bulk_shear_rate
-            );
-            if theta == 15.0 {
-                out.push(CheckLine::new(
-                    &format!("{tag}_creep_rate"),
-                    r.bulk_shear_rate,
-                    d_min,
+            let r = run_incline(theta, dilation, 0.15, FULL_FLOW_TIME);
+            out.extend(run_lines(&tag, theta, r, Some(d_min), !dilation));
+        }
+    }
+    out
+}
+
+/// Check 3 `--quick` ([`quick_incline_params`], [`QUICK_FLOW_TIME`] of flow): 15° stops (the
+/// elastic model holds a layer below the yield stress, so the bulk speed falls below a tenth of
+/// its peak after the tilt), 21° reaches a steady state whose profile fits eq. (5.30), 33° keeps
+/// accelerating; the criteria of [`checks`] otherwise. Measured under load: 11-13 s a run.
+pub fn quick_checks() -> Vec<CheckLine> {
+    let mut out = Vec::new();
+    for theta in [15.0f64, 21.0, 33.0] {
+        let tag = format!("sph_incline_quick_{theta:.0}deg");
+        let r = run_incline_with(quick_incline_params(theta), QUICK_FLOW_TIME);
+        out.extend(run_lines(&tag, theta, r, None, false));
+    }
+    out
+}
+
+/// The check lines of one run at `theta` (see [`checks`]): at 15° the creep rate against
+/// `creep_bound` or, without one, the stop; at 33° the late acceleration; between, the late
+/// acceleration, the Bagnold R² and, with `rate_law`, the bulk shear rate against
+/// [`steady_shear_rate`]. The slip velocity is logged.
+fn run_lines(
+    tag: &str,
+    theta: f64,
+    r: Result<Incline, String>,
+    creep_bound: Option<f64>,
+    rate_law: bool,
+) -> Vec<CheckLine> {
+    let r = match r {
+        Ok(r) => r,
+        Err(e) => {
+            tracing::error!("{tag}: {e}");
+            return vec![CheckLine::new(
+                tag,
+                f64::NAN,
+                0.0,
+                0.0,
+                ErrorKind::Absolute,
+                0.0,
+            )];
+        }
+    };
+    let w = r.wall_s;
+    let b = r.fit.map_or(f64::NAN, |f| f.1);
+    let gs = 9.81 * theta.to_radians().sin();
+    tracing::info!(
+        "{tag}: bulk velocity {:.4} m/s, fit (a, b, c) = {:?}, Bagnold (v_s, A, R²) = {:?}, slip {:.4} m/s, bulk ‖D‖ {:.3} 1/s, {w:.0} s",
+        r.bulk_velocity.last().map_or(f64::NAN, |v| v.1),
+        r.fit,
+        r.bagnold,
+        r.slip,
+        r.bulk_shear_rate
+    );
+    let mut out = Vec::new();
+    if theta == 15.0 {
+        out.push(match creep_bound {
+            Some(d_min) => CheckLine::new(
+                &format!("{tag}_creep_rate"),
+                r.bulk_shear_rate,
+                d_min,
+                0.0,
+                ErrorKind::AtMost,
+                w,
+            ),
+            None => {
+                let peak = r
+                    .bulk_velocity
+                    .iter()
+                    .map(|v| v.1.abs())
+                    .fold(0.0, f64::max);
+                let last = r.bulk_velocity.last().map_or(f64::NAN, |v| v.1.abs());
+                CheckLine::new(
+                    &format!("{tag}_final_over_peak_speed"),
+                    last / peak,
+                    0.1,
                     0.0,
                     ErrorKind::AtMost,
                     w,
-                ));
-            } else if theta == 33.0 {
-                let bound = 9.81 * (theta.to_radians().sin() - 0.577 * theta.to_radians().cos());
+                )
+            }
+        });
+    } else if theta == 33.0 {
+        let bound = 9.81 * (theta.to_radians().sin() - 0.577 * theta.to_radians().cos());
+        out.push(CheckLine::new(
+            &format!("{tag}_late_acceleration"),
+            b,
+            0.1 * bound,
+            0.0,
+            ErrorKind::AtLeast,
+            w,
+        ));
+    } else {
+        out.push(CheckLine::new(
+            &format!("{tag}_late_acceleration"),
+            b,
+            0.0,
+            0.01 * gs,
+            ErrorKind::Absolute,
+            w,
+        ));
+        out.push(CheckLine::new(
+            &format!("{tag}_bagnold_r2"),
+            r.bagnold.map_or(f64::NAN, |f| f.2),
+            0.95,
+            0.0,
+            ErrorKind::AtLeast,
+            w,
+        ));
+        if rate_law {
+            if let Some(d) = steady_shear_rate(theta, 0.268, 0.577, 20.0) {
                 out.push(CheckLine::new(
-                    &format!("{tag}_late_acceleration"),
-                    b,
-                    0.1 * bound,
-                    0.0,
-                    ErrorKind::AtLeast,
+                    &format!("{tag}_steady_shear_rate"),
+                    r.bulk_shear_rate,
+                    d,
+                    0.05,
+                    ErrorKind::Relative,
                     w,
                 ));
-            } else {
-                out.push(CheckLine::new(
-                    &format!("{tag}_late_acceleration"),
-                    b,
-                    0.0,
-                    0.01 * gs,
-                    ErrorKind::Absolute,
-                    w,
-                ));
-                out.push(CheckLine::new(
-                    &format!("{tag}_bagnold_r2"),
-                    r.bagnold.map_or(f64::NAN, |f| f.2),
-                    0.95,
-                    0.0,
-                    ErrorKind::AtLeast,
-                    w,
-                ));
-                if !dilation {
-                    if let Some(d) = steady_shear_rate(theta, 0.268, 0.577, 20.0) {
-                        out.push(CheckLine::new(
-                            &format!("{tag}_steady_shear_rate"),
-                            r.bulk_shear_rate,
-                            d,
-                            0.05,
-                            ErrorKind::Relative,
-                            w,
-                        ));
-                    }
-                }
             }
         }
     }
@@ -317,6 +399,23 @@ mod tests {
             .collect();
         let (vs, a, r2) = bagnold_fit(&p, h).unwrap();
         assert!((vs - 0.1).abs() < 1e-12 && (a - 20.0).abs() < 1e-9 && r2 > 1.0 - 1e-12);
+    }
+    /// Check 3 `--quick`: 3 runs of 11-27 s each here under load (72 s in all beside another
+    /// job). Measured: 15° final bulk speed 0.046 of its peak after the tilt (≤ 0.1); 21°
+    /// b = −0.0037 m/s² (|b| ≤ 0.035), Bagnold R² 0.979 (≥ 0.95), slip 0.109 m/s, bulk ‖D‖
+    /// 5.4 1/s (the rate law's steady 12.0 1/s is not a check of this model: α = 1 dissipates
+    /// and the elastic stress need not be aligned with D); 33° b = 0.50 m/s² (≥ 0.060; below
+    /// the β-free bound 0.596 itself, the artificial viscosity dissipates).
+    #[test]
+    fn quick_inclined_plane() {
+        let lines = quick_checks();
+        for c in &lines {
+            eprintln!("{c}");
+        }
+        assert_eq!(lines.len(), 4);
+        for c in &lines {
+            assert!(c.pass, "{c}");
+        }
     }
 }
 
@@ -363,7 +462,15 @@ mod explore {
             .ok()
             .and_then(|t| t.parse().ok())
             .unwrap_or(0.15);
-        let r = super::run_incline(th, beta, depth, tf).unwrap();
+        let mut p = if std::env::var("SPH_QUICK").is_ok() {
+            super::quick_incline_params(th)
+        } else {
+            super::incline_params(th, beta, super::INCLINE_SETTLE, depth)
+        };
+        if std::env::var("SPH_ELASTIC").is_ok() {
+            crate::validation::elastic_model(&mut p);
+        }
+        let r = super::run_incline_with(p, tf).unwrap();
         for (t, v) in r.bulk_velocity.iter().step_by(10) {
             eprintln!("t {t:.2} v {v:.4}");
         }
