@@ -620,7 +620,7 @@ impl SphGranular {
                     let va = vh[a];
                     let mut l = [[0.0; 3]; 3];
                     for e in list.range(a) {
-                        if pk.w[e] == 0.0 {
+                        if !pk.inside(e) {
                             continue;
                         }
                         let b = list.indices[e] as usize;
@@ -694,7 +694,7 @@ impl SphGranular {
                     };
                     let mut f = [0.0; 3];
                     for e in list.range(a) {
-                        if pk.w[e] == 0.0 {
+                        if !pk.inside(e) {
                             continue;
                         }
                         let b = list.indices[e] as usize;

@@ -50,6 +50,15 @@ impl PairKernel {
             });
     }
 
+    /// Whether entry `e` lies inside the support. Read from `F` (`F ≠ 0` exactly where `W ≠ 0`
+    /// for the cubic spline: both vanish only from `q = 2` on), so that the gradient sums, which
+    /// read `F` anyway, never stream the `W` array: 8 bytes per pair less in each (bit-identical
+    /// results, measured with the `step_ab` example's checksum).
+    #[inline]
+    pub fn inside(&self, e: usize) -> bool {
+        self.f[e] != 0.0
+    }
+
     /// `∇_a W_ab` of entry `e` (pair `a`, `b`), from the positions.
     #[inline]
     pub fn grad(&self, e: usize, xa: &[f64; 3], xb: &[f64; 3], bx: &DomainBox) -> [f64; 3] {
