@@ -548,10 +548,16 @@ impl SphGranular {
     /// then the stable step.
     fn evaluate(&mut self) {
         let _s = tracing::trace_span!("sph_evaluate").entered();
-        self.pk
-            .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
-        // (a) density, eqs. (5.17)-(5.18)
-        density::summation(&self.list, &self.pk, &self.m, self.w0, &mut self.rho_t);
+        // (a) density, eqs. (5.17)-(5.18); the pair kernel values in the same pass
+        self.pk.compute_with_density(
+            &self.list,
+            &self.s.x,
+            &self.bx,
+            &self.kernel,
+            &self.m,
+            self.w0,
+            &mut self.rho_t,
+        );
         self.mark_active();
         density::shepard(
             &self.list,

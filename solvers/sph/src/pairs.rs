@@ -50,6 +50,61 @@ impl PairKernel {
             });
     }
 
+    /// [`PairKernel::compute`] and, in the same pass over each row, the summation density of
+    /// eq. (5.17), `ρ̃_a = m_a W(0) + Σ_b m_b W_ab`, summed in the row's order exactly as
+    /// [`crate::density::summation`] does (bit-identical). One stream over the list instead of
+    /// two, and no `owner` array read (parallel over blocks of rows).
+    #[allow(clippy::too_many_arguments)]
+    pub fn compute_with_density(
+        &mut self,
+        list: &NeighborList,
+        x: &[[f64; 3]],
+        bx: &DomainBox,
+        k: &CubicSpline,
+        m: &[f64],
+        w0: f64,
+        rho_tilde: &mut [f64],
+    ) {
+        const ROWS: usize = 256;
+        let m_pairs = list.pairs();
+        self.w.resize(m_pairs, 0.0);
+        self.f.resize(m_pairs, 0.0);
+        let support2 = k.support() * k.support();
+        let n = rho_tilde.len();
+        let mut blocks = Vec::with_capacity(n / ROWS + 1);
+        let (mut w, mut f, mut rho) = (&mut self.w[..], &mut self.f[..], &mut rho_tilde[..]);
+        let mut r0 = 0;
+        while r0 < n {
+            let r1 = (r0 + ROWS).min(n);
+            let len = list.offsets[r1] - list.offsets[r0];
+            let (wb, wr) = std::mem::take(&mut w).split_at_mut(len);
+            let (fb, fr) = std::mem::take(&mut f).split_at_mut(len);
+            let (rb, rr) = std::mem::take(&mut rho).split_at_mut(r1 - r0);
+            (w, f, rho) = (wr, fr, rr);
+            blocks.push((r0, wb, fb, rb));
+            r0 = r1;
+        }
+        blocks.into_par_iter().for_each(|(r0, w, f, rho)| {
+            let base = list.offsets[r0];
+            for (i, out) in rho.iter_mut().enumerate() {
+                let a = r0 + i;
+                let mut s = m[a] * w0;
+                for e in list.range(a) {
+                    let j = list.indices[e] as usize;
+                    let d = bx.separation(&x[a], &x[j]);
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    let (wv, fv) = if r2 < support2 { k.w_f(r2) } else { (0.0, 0.0) };
+                    w[e - base] = wv;
+                    f[e - base] = fv;
+                    if wv != 0.0 {
+                        s += m[j] * wv;
+                    }
+                }
+                *out = s;
+            }
+        });
+    }
+
     /// Whether entry `e` lies inside the support. Read from `F` (`F ≠ 0` exactly where `W ≠ 0`
     /// for the cubic spline: both vanish only from `q = 2` on), so that the gradient sums, which
     /// read `F` anyway, never stream the `W` array: 8 bytes per pair less in each (bit-identical
@@ -65,5 +120,70 @@ impl PairKernel {
         let d = bx.separation(xa, xb);
         let f = self.f[e];
         [d[0] * f, d[1] * f, d[2] * f]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::neighbors::CellList;
+
+    /// The fused pass gives bit for bit the arrays of `compute` and the density of
+    /// `density::summation` (a jittered lattice, periodic in x, list with a skin so that some
+    /// entries lie beyond the support).
+    #[test]
+    fn fused_density_pass_is_bit_identical() {
+        let bx = DomainBox {
+            lo: [0.0; 3],
+            hi: [0.1, 0.08, 0.06],
+            periodic: [true, false, false],
+        };
+        let dx = 0.01;
+        let k = CubicSpline::new(1.2 * dx);
+        let mut s = 11u64;
+        let mut jitter = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.3 * dx
+        };
+        let mut x = Vec::new();
+        for i in 0..10 {
+            for j in 0..8 {
+                for l in 0..6 {
+                    let mut p = [
+                        (i as f64 + 0.5) * dx + jitter(),
+                        (j as f64 + 0.5) * dx + jitter(),
+                        (l as f64 + 0.5) * dx + jitter(),
+                    ];
+                    bx.wrap(&mut p);
+                    x.push(p);
+                }
+            }
+        }
+        let m: Vec<f64> = (0..x.len()).map(|i| 1.0 + 0.01 * (i % 7) as f64).collect();
+        let radius = k.support() + 0.3 * dx;
+        let mut cells = CellList::new(bx, radius).unwrap();
+        cells.bin(&x);
+        let list = NeighborList::build(&cells, &x, radius);
+        let w0 = k.w(0.0);
+        let mut a = PairKernel::default();
+        a.compute(&list, &x, &bx, &k);
+        let mut rho_a = vec![0.0; x.len()];
+        crate::density::summation(&list, &a, &m, w0, &mut rho_a);
+        let mut b = PairKernel::default();
+        let mut rho_b = vec![0.0; x.len()];
+        b.compute_with_density(&list, &x, &bx, &k, &m, w0, &mut rho_b);
+        assert!(a.w.contains(&0.0), "some entries beyond the support");
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.w), bits(&b.w));
+        assert_eq!(bits(&a.f), bits(&b.f));
+        assert_eq!(bits(&rho_a), bits(&rho_b));
+        // F vanishes exactly where W does (`inside`).
+        assert!(a
+            .w
+            .iter()
+            .zip(&a.f)
+            .all(|(w, f)| (*w == 0.0) == (*f == 0.0)));
     }
 }
