@@ -625,11 +625,7 @@ impl SphGranular {
                     }
                     let va = vh[a];
                     let mut l = [[0.0; 3]; 3];
-                    for e in list.range(a) {
-                        if !pk.inside(e) {
-                            continue;
-                        }
-                        let b = list.indices[e] as usize;
+                    for (b, fab) in pk.row(list, a) {
                         let vol = vol[b];
                         let vb = if interior && b >= n_int {
                             let w = &walls[wall_of[b] as usize];
@@ -643,7 +639,7 @@ impl SphGranular {
                             &mut l,
                             vol,
                             [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]],
-                            pk.grad(e, &x[a], &x[b], &bx),
+                            PairKernel::grad_of(fab, &x[a], &x[b], &bx),
                         );
                     }
                     let d = strain_rate(&l);
@@ -699,11 +695,7 @@ impl SphGranular {
                         0.0
                     };
                     let mut f = [0.0; 3];
-                    for e in list.range(a) {
-                        if !pk.inside(e) {
-                            continue;
-                        }
-                        let b = list.indices[e] as usize;
+                    for (b, fab) in pk.row(list, a) {
                         let cb = &coef[b];
                         let sa = if b >= n_int { &sdb[a] } else { &ca.sd };
                         let s: Sym = [
@@ -714,7 +706,7 @@ impl SphGranular {
                             sa[4] + cb.sd[4],
                             sa[5] + cb.sd[5],
                         ];
-                        let gw = pk.grad(e, &x[a], &x[b], &bx);
+                        let gw = PairKernel::grad_of(fab, &x[a], &x[b], &bx);
                         let t = sym_dot(&s, gw);
                         let mut pp = ca.pr + cb.pr;
                         if alpha > 0.0 {

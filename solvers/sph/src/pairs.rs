@@ -105,21 +105,35 @@ impl PairKernel {
         });
     }
 
-    /// Whether entry `e` lies inside the support. Read from `F` (`F ≠ 0` exactly where `W ≠ 0`
-    /// for the cubic spline: both vanish only from `q = 2` on), so that the gradient sums, which
-    /// read `F` anyway, never stream the `W` array: 8 bytes per pair less in each (bit-identical
-    /// results, measured with the `step_ab` example's checksum).
+    /// The entries of row `a` inside the support as `(b, F_ab)`, in the row's order (slices
+    /// zipped: no bounds check per entry). The support is read from `F` (`F ≠ 0` exactly where
+    /// `W ≠ 0` for the cubic spline: both vanish only from `q = 2` on), so that the gradient
+    /// sums, which need `F` anyway, never stream the `W` array.
     #[inline]
-    pub fn inside(&self, e: usize) -> bool {
-        self.f[e] != 0.0
+    pub fn row<'a>(
+        &'a self,
+        list: &'a NeighborList,
+        a: usize,
+    ) -> impl Iterator<Item = (usize, f64)> + 'a {
+        let r = list.range(a);
+        list.indices[r.clone()]
+            .iter()
+            .zip(&self.f[r])
+            .filter(|(_, &f)| f != 0.0)
+            .map(|(&b, &f)| (b as usize, f))
+    }
+
+    /// `∇_a W_ab = (x_a − x_b) F_ab` from `F_ab` and the positions.
+    #[inline]
+    pub fn grad_of(f: f64, xa: &[f64; 3], xb: &[f64; 3], bx: &DomainBox) -> [f64; 3] {
+        let d = bx.separation(xa, xb);
+        [d[0] * f, d[1] * f, d[2] * f]
     }
 
     /// `∇_a W_ab` of entry `e` (pair `a`, `b`), from the positions.
     #[inline]
     pub fn grad(&self, e: usize, xa: &[f64; 3], xb: &[f64; 3], bx: &DomainBox) -> [f64; 3] {
-        let d = bx.separation(xa, xb);
-        let f = self.f[e];
-        [d[0] * f, d[1] * f, d[2] * f]
+        Self::grad_of(self.f[e], xa, xb, bx)
     }
 }
 
@@ -179,7 +193,7 @@ mod tests {
         assert_eq!(bits(&a.w), bits(&b.w));
         assert_eq!(bits(&a.f), bits(&b.f));
         assert_eq!(bits(&rho_a), bits(&rho_b));
-        // F vanishes exactly where W does (`inside`).
+        // F vanishes exactly where W does (what `row` relies on).
         assert!(a
             .w
             .iter()
