@@ -118,9 +118,9 @@ fn bench_case(
 /// 6.97e5 and 6.93e5. Against PySPH's 1.4e5 per thread (dam_break_3d) that is 5.0-5.7× per
 /// thread; the 2-thread speed-up on an idle machine was not measurable in this session.
 ///
-/// Session 4 (loaded, per CPU second, `step_ab` example, 100k): 6.64e5 at the start, 8.15e5
-/// (1 thread) and 8.18e5 (2 threads) after the regression fix (`elastic_update` inlined), the
-/// support test on F and the fused W/F/density pass, all bit-identical.
+/// Session 4 (loaded, per CPU second, `step_ab` example, 100k): 6.64e5 at the start, 9.40e5
+/// on 1 and on 2 threads after the regression fix (`elastic_update` inlined), the support test
+/// on F, the fused W/F/density pass and the zipped row walk, all bit-identical.
 pub fn bench(quick: bool) -> Vec<BenchLine> {
     if quick {
         let threads = grainflow_runtime::par::threads();

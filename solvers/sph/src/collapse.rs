@@ -389,7 +389,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s)"]
+    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s), grit without β α1 0.515, α2 0.802 (reported, 806 s); glass without β not run"]
     fn collapse_scaling_matches_balmforth_kerswell() {
         let lines = super::scaling_checks(4.0);
         for c in &lines {
