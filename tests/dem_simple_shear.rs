@@ -28,6 +28,24 @@ fn report(quick: bool) {
     for l in &lines {
         text += &format!("{l}\n");
     }
+    if !quick {
+        let [(pn, sn), (ps, ss), (pa, sa)] = grainflow_dem::validation::gamma_exponents(&pts);
+        text += &format!(
+            "power-law exponents over I >= {}: Gamma_n/Gamma~ {pn:.3} ± {sn:.3}, Gamma_s/Gamma~ (sliding contacts) {ps:.3} ± {ss:.3}, Gamma_s/Gamma~ (all contacts) {pa:.3} ± {sa:.3}\n",
+            grainflow_dem::validation::EXPONENT_FIT_MIN_I
+        );
+    }
+    if !quick {
+        let i: Vec<f64> = pts.iter().map(|p| p.avg.inertial.0).collect();
+        let z: Vec<f64> = pts.iter().map(|p| p.avg.z.0).collect();
+        let phi: Vec<f64> = pts.iter().map(|p| p.avg.phi.0).collect();
+        let (z1, z2, b, zr) = grainflow_dem::shear::fit_eq_4_10(&i, &z);
+        let (pm, m, pr) = grainflow_dem::shear::fit_line(&i, &phi);
+        text += &format!(
+            "eq. 4.10: Z = {z1:.3} + {z2:.4} / ({b:.4} + I), rms {zr:.3}; eq. 4.11: phi = {pm:.4} - {:.4} I, rms {pr:.4}\n",
+            -m
+        );
+    }
     text += &format!("total wall time {:.0} s\n", t0.elapsed().as_secs_f64());
     println!("{text}");
     let dir = out_dir();

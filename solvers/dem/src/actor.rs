@@ -4,6 +4,7 @@ use crate::config::{setup, DemParams};
 use crate::geom::{dot, pad3, scale, sub};
 use crate::solver::{Dem, DemState};
 use grainflow_runtime::actor::{decode_state, encode_state};
+use grainflow_runtime::Seg::K;
 use grainflow_runtime::{
     Actor, ActorEntry, ActorError, AdvanceReport, Body, BuildCtx, ConfigError, ContactSet, Field,
     FieldData, FieldKind, ParamDoc, ParticleSet, PortSpec, Ports, Registry, SubSteps, Time, Window,
@@ -322,7 +323,7 @@ pub static PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "material.restitution", unit: "1", default: "none", doc: "linear: restitution e in (0,1], sets zeta = -ln e / sqrt(pi^2 + ln^2 e)" },
     ParamDoc { name: "material.gamma_n", unit: "1/(m s)", default: "0", doc: "hertz: viscous coefficient gamma_n" },
     ParamDoc { name: "material.mu", unit: "1", default: "0", doc: "particle-particle friction coefficient mu_p" },
-    ParamDoc { name: "particles", unit: "", default: "required", doc: "`explicit: {positions, radii, velocities?, angular_velocities?, materials?}` or `random: {count, radius_min, radius_max, sizes?: uniform | bidisperse, lo?, hi?, seed?, material?, speed?}` (seeded loose packing)" },
+    ParamDoc { name: "particles", unit: "", default: "required", doc: "`explicit: {positions, radii, velocities?, angular_velocities?, materials?}` or `random: {count, radius_min, radius_max, sizes?: uniform | bidisperse, lo?, hi?, seed?, material?, speed?, compress_to?: {stress (Pa), wall (index into walls), tolerance? (0.005), damping? (1/s), max_steps? (2e6)}}` (seeded loose packing, optionally compressed to a wall stress before the start)" },
     ParamDoc { name: "domain", unit: "m", default: "required", doc: "box {lo, hi, periodic?: [bool per axis]}" },
     ParamDoc { name: "walls", unit: "", default: "[]", doc: "flat walls [{axis: x|y|z, side: lower|upper, position? (m), mu?, motion?: fixed | {velocity: m/s} | {servo: {stress: Pa, gain?: m/(N s)}}, tangential_velocity? (m/s), material? (index; default the particle's)} | {axis, cylinder: {centre (m), radius (m)}, mu?, material?} (fixed, 3D, particles inside)]" },
     ParamDoc { name: "intruder", unit: "", default: "none", doc: "rigid intruder (ch. 3.4), appended as the last particle: {radius (m), position (m), material: {...}, velocity? (m/s at release), release_time? (s, held fixed before), impact_speed? (m/s: placed at release to hit the first grain below at this speed)}" },
@@ -353,12 +354,17 @@ pub fn build_dim<const D: usize>(
     p: &DemParams,
 ) -> Result<DemActor<D>, ConfigError> {
     let s = setup::<D>(ctx, p)?;
-    let dem = Dem::new(s).map_err(|m| {
+    let compression = crate::config::compression(ctx, p, &s)?;
+    let mut dem = Dem::new(s).map_err(|m| {
         ctx.error(
             "particles",
             format!("initial state is not valid: {m}; separate overlapping particles or raise `max_overlap`"),
         )
     })?;
+    if let Some(c) = compression {
+        crate::packing::compress_with_wall(&mut dem, &c)
+            .map_err(|m| ctx.error_at(&[K("particles"), K("random"), K("compress_to")], m))?;
+    }
     Ok(DemActor { dem })
 }
 
@@ -498,6 +504,36 @@ gravity: [0, -9.81, 0]
                 "model: hertz\nlimit_damping: 1",
                 "limit_damping",
             ),
+            (
+                "speed: 0.05",
+                "speed: 0.05, compress_to: {stress: 1.0e3, wall: 5}",
+                "particles.random.compress_to.wall",
+            ),
+            (
+                "speed: 0.05",
+                "speed: 0.05, compress_to: {stress: -1.0, wall: 1}",
+                "particles.random.compress_to.stress",
+            ),
+            (
+                "speed: 0.05",
+                "speed: 0.05, compress_to: {stress: 1.0e3, wall: 1, tolerance: 0.7}",
+                "particles.random.compress_to.tolerance",
+            ),
+            (
+                "speed: 0.05",
+                "speed: 0.05, compress_to: {stress: 1.0e3, wall: 1, max_steps: 10}",
+                "particles.random.compress_to.max_steps",
+            ),
+            (
+                "speed: 0.05",
+                "speed: 0.05, compress_to: {stress: 1.0e3, wall: 1, damping: -2.0}",
+                "particles.random.compress_to.damping",
+            ),
+            (
+                "speed: 0.05",
+                "speed: 0.05, compress_to: {stress: 1.0e3}",
+                "wall",
+            ),
         ];
         for (from, to, field) in cases {
             let text = PILE.replacen(from, to, 1);
@@ -557,5 +593,65 @@ domain: {lo: [-1, -1, -1], hi: [1, 1, 1]}
         let inputs = Inputs::default();
         let r = a.advance(&window(0.0, 1e-3, &inputs));
         assert!(matches!(r, Err(ActorError::Unstable(_))), "{r:?}");
+    }
+
+    /// The ch. 2.4 oedometer's 58 disks (`scenarios/dem_oedometer_2d.yaml`'s params) as a seeded
+    /// random loose packing compressed to 30 kPa by the top wall (`compress_to`): the same seed
+    /// gives the same packing bit for bit (positions, velocities, radii, wall position), and the
+    /// top wall carries 30 kPa x 0.04 m within the requested tolerance (0.005; measured
+    /// -3.4e-3). About 10 s per build (some 2e5 steps of 58 disks).
+    #[test]
+    fn compress_to_is_reproducible_and_reaches_the_stress() {
+        let text = |seed: u64| {
+            format!(
+                r#"
+dimension: 2
+model: linear
+material: {{ density: 2650, kn: 67.5e6, kt: 67.5e6, damping_ratio: 0.3, mu: 0.5 }}
+particles:
+  random:
+    count: 58
+    radius_min: 2.5e-3
+    radius_max: 4.0e-3
+    seed: {seed}
+    compress_to: {{ stress: 30.0e3, wall: 3, tolerance: 0.005, damping: 200.0 }}
+domain: {{ lo: [0, 0], hi: [0.04, 0.16] }}
+walls:
+  - {{ axis: "x", side: lower }}
+  - {{ axis: "x", side: upper }}
+  - {{ axis: "y", side: lower }}
+  - {{ axis: "y", side: upper, motion: {{ servo: {{ stress: 30.0e3 }} }} }}
+"#
+            )
+        };
+        let build = |seed: u64| {
+            let t = text(seed);
+            let node = Node::parse(&t, "test.yaml").unwrap();
+            let ctx = test_ctx(&node);
+            let p: DemParams = ctx.parse().unwrap();
+            build_dim::<2>(&ctx, &p).unwrap().dem
+        };
+        let (a, b) = (build(2015), build(2015));
+        let bits = |d: &Dem<2>| -> Vec<u64> {
+            d.x.iter()
+                .flatten()
+                .chain(d.v.iter().flatten())
+                .chain(d.r.iter())
+                .map(|v| v.to_bits())
+                .collect()
+        };
+        assert_eq!(bits(&a), bits(&b));
+        assert_eq!(a.walls[3].pos.to_bits(), b.walls[3].pos.to_bits());
+        {
+            let w = &a.walls[3];
+            let push = -dot(&w.force, &w.normal());
+            let rel = push / (30.0e3 * 0.04) - 1.0;
+            println!(
+                "top wall {push:.2} N/m, relative error {rel:.2e}, at y = {:.4} m",
+                w.pos
+            );
+            assert!(rel.abs() < 0.005, "{rel}");
+            assert!(w.pos < 0.16, "the wall moved in");
+        }
     }
 }

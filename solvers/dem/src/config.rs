@@ -186,6 +186,119 @@ pub struct RandomParticles {
     /// (radius_min or radius_max with equal probability).
     #[serde(default)]
     pub sizes: Option<String>,
+    /// Compress the loose packing to a target stress before the scene starts
+    /// ([`crate::packing`]).
+    #[serde(default)]
+    pub compress_to: Option<CompressParams>,
+}
+
+/// `particles.random.compress_to`: one wall of `walls` pushes as a servo until it carries
+/// `stress` within `tolerance` and the packing is at rest ([`crate::packing`]).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompressParams {
+    /// Target normal stress on the wall (Pa).
+    pub stress: f64,
+    /// Index into `walls` of the flat wall that compresses.
+    pub wall: usize,
+    /// Relative tolerance on the wall force; default 0.005.
+    #[serde(default = "default_compress_tolerance")]
+    pub tolerance: f64,
+    /// Background damping rate while compressing (1/s); default `0.05 sqrt(stress/density)/d`.
+    #[serde(default)]
+    pub damping: Option<f64>,
+    /// Step limit; default 2,000,000.
+    #[serde(default = "default_compress_steps")]
+    pub max_steps: usize,
+}
+
+fn default_compress_tolerance() -> f64 {
+    0.005
+}
+
+fn default_compress_steps() -> usize {
+    2_000_000
+}
+
+/// The compression a `dem` actor's `particles.random.compress_to` asks for, validated against
+/// the built setup (the wall must be a flat wall of `walls`; the servo gain is the wall's own if
+/// it is a servo, else [`default_gain`]).
+pub fn compression<const D: usize>(
+    ctx: &BuildCtx<'_>,
+    p: &DemParams,
+    s: &Setup<D>,
+) -> Result<Option<crate::packing::Compression>, ConfigError> {
+    let ParticlesParams::Random(r) = &p.particles else {
+        return Ok(None);
+    };
+    let Some(c) = &r.compress_to else {
+        return Ok(None);
+    };
+    let at = |f: &'static str| vec![K("particles"), K("random"), K("compress_to"), K(f)];
+    check_pos(ctx, &at("stress"), c.stress, "Pa")?;
+    if !(c.tolerance > 0.0 && c.tolerance < 0.5) {
+        return Err(ctx.error_at(
+            &at("tolerance"),
+            format!(
+                "must be a relative tolerance in (0, 0.5); got {}",
+                c.tolerance
+            ),
+        ));
+    }
+    let min_steps = crate::packing::CHECK_EVERY * crate::packing::CHECKS_IN_A_ROW;
+    if c.max_steps < min_steps {
+        return Err(ctx.error_at(
+            &at("max_steps"),
+            format!(
+                "must be at least {min_steps} (equilibrium is checked every {} steps, {} times in a row); got {}",
+                crate::packing::CHECK_EVERY,
+                crate::packing::CHECKS_IN_A_ROW,
+                c.max_steps
+            ),
+        ));
+    }
+    let Some(w) = s.walls.get(c.wall) else {
+        return Err(ctx.error_at(
+            &at("wall"),
+            format!(
+                "wall index {} out of range: {} wall(s) in `walls`",
+                c.wall,
+                s.walls.len()
+            ),
+        ));
+    };
+    if w.cylinder.is_some() {
+        return Err(ctx.error_at(
+            &at("wall"),
+            format!(
+                "walls[{}] is a cylinder (fixed); compress with a flat wall",
+                c.wall
+            ),
+        ));
+    }
+    let gain = match w.motion {
+        WallMotion::Servo { gain, .. } => gain,
+        _ => default_gain::<D>(p.model, &s.materials, &s.particles),
+    };
+    let density = s.materials[r.material as usize].density;
+    let n = s.particles.len().max(1) as f64;
+    let d = 2.0 * s.particles.iter().map(|q| q.r).sum::<f64>() / n;
+    let damping = match c.damping {
+        Some(v) => {
+            check_nonneg(ctx, &at("damping"), v, "1/s")?;
+            v
+        }
+        None => crate::packing::default_damping(c.stress, density, d),
+    };
+    Ok(Some(crate::packing::Compression {
+        wall: c.wall,
+        stress: c.stress,
+        tolerance: c.tolerance,
+        gain,
+        damping,
+        max_steps: c.max_steps,
+        density,
+    }))
 }
 
 #[derive(Clone, Debug, Deserialize)]

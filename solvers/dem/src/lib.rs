@@ -7,6 +7,7 @@
 //! - [`model`]: contact laws, one module each, chosen by name;
 //! - [`cells`]: generic cell lists with a Verlet skin (no DEM specifics);
 //! - [`config`]: YAML params with located errors, the random packing generator;
+//! - [`packing`]: compression of a packing to a target stress (`particles.random.compress_to`);
 //! - [`shear`]: the simple-shear cell of ch. 4.3.1 and the friction-law diagnostics (eqs. 4.6-4.11);
 //! - [`shear_actor`]: the `dem_shear` actor (the shear cell in a scene);
 //! - [`actor`]: the runtime [`grainflow_runtime::Actor`] and [`register`];
@@ -21,6 +22,7 @@ pub mod cells;
 pub mod config;
 pub mod geom;
 pub mod model;
+pub mod packing;
 pub mod shear;
 pub mod shear_actor;
 pub mod solver;

@@ -26,6 +26,28 @@
 //! - `Γ̃ = π d² σ_yy^{3/2} / (3 sqrt ρ)`; `Γ_n`, `Γ_s` by [`Dem::contact_budget`];
 //! - eq. 4.6 `μ = (Z φ / I) ⟨Γ_c⟩ / Γ̃` and eq. 4.9 `μ_n`, `μ_s`.
 //!
+//! What enters eq. 4.6, from its derivation (eqs. 4.1-4.5), each a decision:
+//! - `N_c` counts every contact that involves a free grain, wall-grain contacts included, and
+//!   `N_p` the free grains only: with `Z = 2 N_c / N_p` and `φ = N_p π d³ / (6 V)`, eq. 4.6 is
+//!   algebraically `μ = Σ_c Γ_c / (σ_yy γ̇ V)` (eq. 4.4), and the walls' work is dissipated at
+//!   the wall-grain contacts too. `γ̇ V = V_wall L_x L_z` whatever `H` is, so the choice of `H`
+//!   cancels between `φ`, `I` and `V` except inside `σ_yy` (eq. 4.7's `V`).
+//! - `σ_yy` is the cell's stress by eq. 4.7 (plus the kinetic part), not the piston's load: the
+//!   energy balance 4.2 is in terms of the stress the walls' work is done against, and `I` and
+//!   `Γ̃` are the thesis' functions of `σ_yy`. `d` is the volume-equivalent mean diameter of
+//!   the free grains (ch. 4.2 (2); `d̃` only sets the wall speed).
+//! - `⟨Γ_c⟩` is the *net* dissipation rate at contacts, `Γ_n + Γ_s − P_k`. The Hertz history
+//!   law's tangential stiffness `sqrt(δ) R* k_t` grows with the overlap while `Δs` is held, so
+//!   a loaded spring gains energy `P_k = U_t (d ln k_t / dδ) dδ/dt` that no force does work for
+//!   ([`crate::solver::ContactBudget::spring_power`]); measured at I = 0.05 it is 1 % of the
+//!   walls' work and always positive on average, so eq. 4.6 with `Γ_n + Γ_s` alone sits above
+//!   eq. 4.7 by that much. The thesis' eq. 4.8 omits this term (its contact law is the same);
+//!   we report `μ_k = Z φ ⟨P_k⟩ / (I Γ̃)` beside `μ_n` and `μ_s` and `μ = μ_n + μ_s − μ_k`.
+//! - `Γ_n` is the viscous part `−F_n^v · v_n` only: the thesis writes `⟨F_n · v_n⟩`, whose
+//!   elastic part is the rate of change of stored energy, zero on a steady time average.
+//! - The window's energy drift `μ_drift` ([`Averages::mu_drift`]) closes the balance of a
+//!   window that is not exactly steady: `μ(4.7) = μ(4.6) + μ_drift`.
+//!
 //! Decision on eq. 4.8/4.9: the thesis averages `Γ_s` "only over sliding contacts", but eqs.
 //! 4.3-4.6 need `N_c ⟨Γ_c⟩`, the total dissipation rate. We report `⟨Γ_s⟩` over sliding
 //! contacts (its Fig. 4.7c quantity) and build `μ_s` (and `μ` by eq. 4.6) from the total
@@ -273,52 +295,37 @@ pub fn set_inertial_number(dem: &mut Dem<3>, spec: &ShearSpec, i: f64) {
 }
 
 /// Compresses the cell to `P` without shear, with background damping at 5 % of the confinement rate
-/// `sqrt(P/ρ)/d̃` (removed at the end): steps until the top-wall force is within 1 % of `P A`,
+/// `sqrt(P/ρ)/d̃` (removed at the end; [`crate::packing::settle`], the loop the YAML option
+/// `particles.random.compress_to` uses): steps until the top-wall force is within 1 % of `P A`,
 /// its speed below `1e-3 sqrt(P/ρ)` and the free grains' kinetic energy below `1e-5 P V`, for
 /// four consecutive checks (every 500 steps). Returns the steps taken.
 ///
 /// The top wall is the velocity servo while compressing (it brings a loose packing to `P`
 /// without overshoot) and the piston of [`ShearSpec::wall_mass`] again at the end, at rest.
 pub fn compress(dem: &mut Dem<3>, spec: &ShearSpec, max_steps: usize) -> Result<usize, String> {
-    let c0 = dem.global_damping;
-    dem.global_damping = 0.05 * spec.vp() / spec.d;
     let piston = dem.drives[TOP].servo.as_mut().and_then(|s| s.mass.take());
-    let r = compress_damped(dem, spec, max_steps);
-    dem.global_damping = c0;
+    let area = dem.domain.length(0) * dem.domain.length(2);
+    let damping = crate::packing::default_damping(spec.pressure, spec.density, spec.d);
+    let r = crate::packing::settle(dem, damping, max_steps, |dem| {
+        (dem.drives[TOP].force[1] / (spec.pressure * area) - 1.0).abs() < 0.01
+            && dem.drives[TOP].velocity[1].abs() < 1e-3 * spec.vp()
+            && dem.free_kinetic_energy() < 1e-5 * spec.pressure * area * gap(dem)
+    });
+    let out = match r {
+        Ok(steps) => Ok(steps),
+        Err(Err(e)) => Err(e),
+        Err(Ok(_)) => Err(format!(
+            "compression did not reach equilibrium in {max_steps} steps: wall force / P A = {:.4}, wall speed {:.3e} m/s, kinetic energy / P V = {:.3e}",
+            dem.drives[TOP].force[1] / (spec.pressure * area),
+            dem.drives[TOP].velocity[1],
+            dem.free_kinetic_energy() / (spec.pressure * area * gap(dem))
+        )),
+    };
     if let Some(sv) = dem.drives[TOP].servo.as_mut() {
         sv.mass = piston;
     }
     dem.drives[TOP].velocity[1] = 0.0;
-    r
-}
-
-fn compress_damped(dem: &mut Dem<3>, spec: &ShearSpec, max_steps: usize) -> Result<usize, String> {
-    let area = dem.domain.length(0) * dem.domain.length(2);
-    let mut steps = 0;
-    let mut ok = 0;
-    while steps < max_steps {
-        let dt = dem.stable_step();
-        for _ in 0..500 {
-            dem.step(dt)?;
-        }
-        steps += 500;
-        let f = dem.drives[TOP].force[1];
-        let vy = dem.drives[TOP].velocity[1];
-        let ke = dem.free_kinetic_energy();
-        let good = (f / (spec.pressure * area) - 1.0).abs() < 0.01
-            && vy.abs() < 1e-3 * spec.vp()
-            && ke < 1e-5 * spec.pressure * area * gap(dem);
-        ok = if good { ok + 1 } else { 0 };
-        if ok >= 4 {
-            return Ok(steps);
-        }
-    }
-    Err(format!(
-        "compression did not reach equilibrium in {max_steps} steps: wall force / P A = {:.4}, wall speed {:.3e} m/s, kinetic energy / P V = {:.3e}",
-        dem.drives[TOP].force[1] / (spec.pressure * area),
-        dem.drives[TOP].velocity[1],
-        dem.free_kinetic_energy() / (spec.pressure * area * gap(dem))
-    ))
+    out
 }
 
 /// Kinetic part of the stress, `(1/V) Σ m δv_y δv_{y,x}` over the free grains, `δv` the velocity
@@ -371,6 +378,10 @@ pub struct Sample {
     /// `Γ̃ = π d² σ_yy^{3/2} / (3 sqrt ρ)` (W).
     pub gamma_tilde: f64,
     pub sliding_fraction: f64,
+    /// The tangential springs' stiffening power over all contacts, `Σ P_k / N_c` (W;
+    /// [`crate::solver::ContactBudget::spring_power`]): energy the Hertz history law creates
+    /// without work, subtracted from the dissipation in eq. 4.6 (module doc).
+    pub spring_power: f64,
 }
 
 /// Samples the diagnostics at the current state.
@@ -424,6 +435,7 @@ pub fn sample(dem: &Dem<3>, spec: &ShearSpec, dt: f64) -> Sample {
         },
         gamma_tilde: std::f64::consts::PI * d * d * p.powf(1.5) / (3.0 * spec.density.sqrt()),
         sliding_fraction: b.sliding as f64 / nc,
+        spring_power: b.spring_power / nc,
     }
 }
 
@@ -458,8 +470,22 @@ pub struct Averages {
     pub mu_energy: f64,
     pub mu_n: f64,
     pub mu_s: f64,
+    /// `Z φ ⟨P_k⟩ / (I Γ̃)`: the springs' stiffening power in units of eq. 4.6, subtracted from
+    /// `μ_n + μ_s` in [`Averages::mu_law`] (module doc).
+    pub mu_spring: f64,
+    /// The window's energy drift in units of eq. 4.6: `(ΔKE + ΔU + P A ΔH) / (σ̄_yy V γ)` over
+    /// the window's strain `γ` (kinetic energy with rotation, contacts' elastic energy, the
+    /// piston's work against the load; set by [`run`], 0 from [`Averages::from_samples`]). The
+    /// walls' shear work then splits as `μ(4.7) = μ(4.6) + μ_drift` up to sampling noise.
+    pub mu_drift: f64,
+    /// Standard error of `μ(4.6)/μ(4.7)`: the spread of the ratio over [`BLOCKS`] blocks of the
+    /// window, over `sqrt(BLOCKS)`.
+    pub gap_se: f64,
     pub gamma_n_over_tilde: (f64, f64),
+    /// `⟨Γ_s⟩/Γ̃` averaged over sliding contacts only (eq. 4.8's definition, Fig. 4.7c).
     pub gamma_s_over_tilde: (f64, f64),
+    /// `⟨Γ_s⟩/Γ̃` averaged over all contacts (the quantity eq. 4.9's `μ_s` is built on).
+    pub gamma_s_all_over_tilde: (f64, f64),
     pub sliding_fraction: f64,
     /// Means of μ (eq. 4.7) over the first and second halves of the window.
     pub halves: (f64, f64),
@@ -480,23 +506,22 @@ impl Averages {
     pub fn from_samples(s: &[Sample], strain: f64, rho: f64) -> Averages {
         let col = |f: &dyn Fn(&Sample) -> f64| s.iter().map(f).collect::<Vec<f64>>();
         let syy = mean_std(&col(&|x| x.sigma_yy));
-        let syx = mean_std(&col(&|x| x.sigma_yx));
         let ratio = col(&|x| x.sigma_yx / x.sigma_yy);
         let z = mean_std(&col(&|x| x.z));
         let phi = mean_std(&col(&|x| x.phi));
-        let gd = mean_std(&col(&|x| x.gamma_dot)).0;
-        let d = mean_std(&col(&|x| x.d)).0;
         let inertial = mean_std(&col(&|x| x.inertial));
-        // I of the means: γ̇ d / sqrt(σ̄_yy / ρ)
-        let i_bar = gd * d / (syy.0 / rho).sqrt();
-        let gt = std::f64::consts::PI * d * d * syy.0.powf(1.5) / (3.0 * rho.sqrt());
-        let gn = mean_std(&col(&|x| x.gamma_n)).0;
-        let gs = mean_std(&col(&|x| x.gamma_s_all)).0;
-        let k = z.0 * phi.0 / i_bar / gt;
+        let law = FrictionLaw::of(s, rho);
         // halves and their standard error from block means: successive samples are correlated
         let nb = BLOCKS.min(s.len()).max(1);
+        let block = |b: usize| &s[b * s.len() / nb..(b + 1) * s.len() / nb];
         let blocks: Vec<f64> = (0..nb)
             .map(|b| mean_std(&ratio[b * s.len() / nb..(b + 1) * s.len() / nb]).0)
+            .collect();
+        let gaps: Vec<f64> = (0..nb)
+            .map(|b| {
+                let l = FrictionLaw::of(block(b), rho);
+                l.mu_law() / l.mu_stress
+            })
             .collect();
         let hb = nb / 2;
         let hm = |v: &[f64]| mean_std(v).0;
@@ -508,19 +533,60 @@ impl Averages {
             z,
             phi,
             sigma_yy: syy,
-            mu_stress: (syx.0 / syy.0, ratio_std),
+            mu_stress: (law.mu_stress, ratio_std),
             mu_contact: mean_std(&col(&|x| x.contact_yx)).0 / mean_std(&col(&|x| x.contact_yy)).0,
-            mu_law: k * (gn + gs),
-            mu_energy: phi.0 / i_bar / gt
-                * mean_std(&col(&|x| x.z * (x.gamma_n + x.gamma_s_all))).0,
-            mu_n: k * gn,
-            mu_s: k * gs,
+            mu_law: law.mu_law(),
+            mu_energy: law.k
+                * mean_std(&col(&|x| {
+                    x.z * (x.gamma_n + x.gamma_s_all - x.spring_power)
+                }))
+                .0
+                / z.0,
+            mu_n: law.mu_n,
+            mu_s: law.mu_s,
+            mu_spring: law.mu_spring,
+            mu_drift: 0.0,
+            gap_se: mean_std(&gaps).1 / (nb as f64).sqrt(),
             gamma_n_over_tilde: mean_std(&col(&|x| x.gamma_n / x.gamma_tilde)),
             gamma_s_over_tilde: mean_std(&col(&|x| x.gamma_s_sliding / x.gamma_tilde)),
+            gamma_s_all_over_tilde: mean_std(&col(&|x| x.gamma_s_all / x.gamma_tilde)),
             sliding_fraction: mean_std(&col(&|x| x.sliding_fraction)).0,
             halves: (hm(&blocks[..hb.max(1)]), hm(&blocks[hb..])),
             half_se: mean_std(&blocks).1 / (hb.max(1) as f64).sqrt(),
         }
+    }
+}
+
+/// μ by eq. 4.7 and the terms of eq. 4.6 from a run of samples, with the thesis' products of
+/// means: `μ_x = k ⟨Γ_x⟩` with `k = Z̄ φ̄ / (Ī Γ̃(σ̄_yy))`, `Ī = γ̇̄ d̄ / sqrt(σ̄_yy / ρ)`.
+struct FrictionLaw {
+    mu_stress: f64,
+    k: f64,
+    mu_n: f64,
+    mu_s: f64,
+    mu_spring: f64,
+}
+
+impl FrictionLaw {
+    fn of(s: &[Sample], rho: f64) -> FrictionLaw {
+        let m = |f: &dyn Fn(&Sample) -> f64| s.iter().map(f).sum::<f64>() / s.len().max(1) as f64;
+        let syy = m(&|x| x.sigma_yy);
+        let i_bar = m(&|x| x.gamma_dot) * m(&|x| x.d) / (syy / rho).sqrt();
+        let d = m(&|x| x.d);
+        let gt = std::f64::consts::PI * d * d * syy.powf(1.5) / (3.0 * rho.sqrt());
+        let k = m(&|x| x.z) * m(&|x| x.phi) / i_bar / gt;
+        FrictionLaw {
+            mu_stress: m(&|x| x.sigma_yx) / syy,
+            k,
+            mu_n: k * m(&|x| x.gamma_n),
+            mu_s: k * m(&|x| x.gamma_s_all),
+            mu_spring: k * m(&|x| x.spring_power),
+        }
+    }
+
+    /// Eq. 4.6 with the net contact dissipation `Γ_n + Γ_s - P_k` (module doc).
+    fn mu_law(&self) -> f64 {
+        self.mu_n + self.mu_s - self.mu_spring
     }
 }
 
@@ -548,6 +614,12 @@ pub fn run(
     let per = window / samples as f64;
     let mut out = Vec::with_capacity(samples);
     let mut done = 0.0;
+    let energy = |dem: &Dem<3>| {
+        let free: Vec<bool> = (0..dem.len()).map(|k| !dem.is_driven(k)).collect();
+        let u = dem.contact_budget(0.0, |p, q| free[p] || free[q]).elastic;
+        (dem.free_kinetic_energy() + u, gap(dem))
+    };
+    let (e0, h0) = energy(dem);
     for _ in 0..samples {
         let mut s = 0.0;
         let mut dt = 0.0;
@@ -559,7 +631,12 @@ pub fn run(
         done += s;
         out.push(sample(dem, spec, dt));
     }
-    Ok(Averages::from_samples(&out, done, spec.density))
+    let (e1, h1) = energy(dem);
+    let mut a = Averages::from_samples(&out, done, spec.density);
+    let area = dem.domain.length(0) * dem.domain.length(2);
+    a.mu_drift = (e1 - e0 + spec.pressure * area * (h1 - h0))
+        / (a.sigma_yy.0 * area * 0.5 * (h0 + h1) * done);
+    Ok(a)
 }
 
 /// Power the driven walls deliver to the grains, `-Σ_driven F_i · v_i` (their spin is zero).
@@ -723,41 +800,58 @@ pub fn fit_eq_4_10(i: &[f64], z: &[f64]) -> (f64, f64, f64, f64) {
     best
 }
 
-/// Power-law exponent of `y ∝ x^p` by a line fit in log-log space (positive values only).
-pub fn power_exponent(x: &[f64], y: &[f64]) -> f64 {
+/// Power-law exponent of `y ∝ x^p` by a line fit in log-log space (positive values only), with
+/// its standard error `rms sqrt(n / (n - 2)) / sqrt(Σ (ln x - mean)²)` (0 with fewer than three
+/// points). Returns `(p, standard error)`.
+pub fn power_exponent(x: &[f64], y: &[f64]) -> (f64, f64) {
     let (lx, ly): (Vec<f64>, Vec<f64>) = x
         .iter()
         .zip(y)
         .filter(|(a, b)| **a > 0.0 && **b > 0.0)
         .map(|(a, b)| (a.ln(), b.ln()))
         .unzip();
-    fit_line(&lx, &ly).1
+    let (_, p, rms) = fit_line(&lx, &ly);
+    let n = lx.len() as f64;
+    let m = lx.iter().sum::<f64>() / n;
+    let sxx: f64 = lx.iter().map(|a| (a - m) * (a - m)).sum();
+    let se = if lx.len() > 2 && sxx > 0.0 {
+        rms * (n / (n - 2.0)).sqrt() / sxx.sqrt()
+    } else {
+        0.0
+    };
+    (p, se)
 }
 
-/// The sweep's table (one row per inertial number, means ± standard deviations).
+/// The sweep's table (one row per inertial number, means ± standard deviations; the ratio
+/// `μ(4.6)/μ(4.7)` ± its block standard error [`Averages::gap_se`]).
 pub fn table(points: &[ShearPoint]) -> String {
     let mut t = String::from(
-        "I_target  I            mu(4.7)        mu(4.6)  mu_c    mu_n    mu_s    phi            Z            Gn/G~      Gs/G~      sliding  steady strain  wall_s\n",
+        "I_target  I            mu(4.7)        mu(4.6)  ratio          mu_c    mu_n    mu_s    mu_k    mu_dr    phi            Z            Gn/G~      Gs/G~(sl)  Gs/G~(all) sliding  steady strain  wall_s\n",
     );
     for p in points {
         let a = &p.avg;
         t += &format!(
-            "{:<9.0e} {:.3e}±{:.0e} {:.4}±{:.3} {:.4}   {:.4}  {:.4}  {:.4}  {:.4}±{:.4} {:.3}±{:.2} {:.3e}  {:.3e}  {:.3}    {:<6} {:.2}   {:.0}\n",
+            "{:<9.0e} {:.3e}±{:.0e} {:.4}±{:.3} {:.4}   {:.4}±{:.4}  {:.4}  {:.4}  {:.4}  {:.4}  {:+.4}  {:.4}±{:.4} {:.3}±{:.2} {:.3e}  {:.3e}  {:.3e}  {:.3}    {:<6} {:.2}   {:.0}\n",
             p.target,
             a.inertial.0,
             a.inertial.1,
             a.mu_stress.0,
             a.mu_stress.1,
             a.mu_law,
+            a.mu_law / a.mu_stress.0,
+            a.gap_se,
             a.mu_contact,
             a.mu_n,
             a.mu_s,
+            a.mu_spring,
+            a.mu_drift,
             a.phi.0,
             a.phi.1,
             a.z.0,
             a.z.1,
             a.gamma_n_over_tilde.0,
             a.gamma_s_over_tilde.0,
+            a.gamma_s_all_over_tilde.0,
             a.sliding_fraction,
             a.steady(),
             a.strain,
@@ -782,6 +876,10 @@ mod tests {
         let spec = ShearSpec::quick();
         let mut d = build(&spec).unwrap();
         compress(&mut d, &spec, 400_000).unwrap();
+        // the compressed packing carries P A within the compression's 1 %
+        let area = d.domain.length(0) * d.domain.length(2);
+        let rel = d.drives[TOP].force[1] / (spec.pressure * area) - 1.0;
+        assert!(rel.abs() < 0.01, "{rel}");
         set_inertial_number(&mut d, &spec, 0.05);
         let dt = d.stable_step();
         for _ in 0..20_000 {
@@ -904,7 +1002,7 @@ mod tests {
         let (m7, m6) = (a.mu_stress.0, a.mu_law);
         assert!(m7 > 0.1 && m7 < 1.0, "{m7}");
         assert!((m6 - m7).abs() < 0.05 * m7, "eq. 4.6 {m6} vs eq. 4.7 {m7}");
-        assert!((a.mu_n + a.mu_s - m6).abs() < 1e-12 * m6);
+        assert!((a.mu_n + a.mu_s - a.mu_spring - m6).abs() < 1e-12 * m6);
         assert!((a.inertial.0 - 0.05).abs() < 0.2 * 0.05, "{:?}", a.inertial);
     }
 }

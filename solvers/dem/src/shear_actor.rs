@@ -154,7 +154,7 @@ fn sample_vec(s: &Sample) -> Vec<f64> {
     vec![
         s.inertial,
         s.sigma_yx / s.sigma_yy,
-        k * (s.gamma_n + s.gamma_s_all),
+        k * (s.gamma_n + s.gamma_s_all - s.spring_power),
         k * s.gamma_n,
         k * s.gamma_s_all,
         s.phi,
@@ -261,12 +261,12 @@ impl Actor for ShearActor {
 
     fn snapshot(&self) -> Result<Vec<u8>, ActorError> {
         let inner = self.inner.snapshot()?;
-        let samples: Vec<[f64; 14]> = self.samples.iter().chain([&self.last]).map(pack).collect();
+        let samples: Vec<[f64; 15]> = self.samples.iter().chain([&self.last]).map(pack).collect();
         encode_state(&(inner, self.strain, samples))
     }
 
     fn restore(&mut self, snapshot: &[u8]) -> Result<(), ActorError> {
-        let (inner, strain, mut samples): (Vec<u8>, f64, Vec<[f64; 14]>) = decode_state(snapshot)?;
+        let (inner, strain, mut samples): (Vec<u8>, f64, Vec<[f64; 15]>) = decode_state(snapshot)?;
         self.inner.restore(&inner)?;
         self.strain = strain;
         let last = samples
@@ -278,7 +278,7 @@ impl Actor for ShearActor {
     }
 }
 
-fn pack(s: &Sample) -> [f64; 14] {
+fn pack(s: &Sample) -> [f64; 15] {
     [
         s.sigma_yy,
         s.sigma_yx,
@@ -294,10 +294,11 @@ fn pack(s: &Sample) -> [f64; 14] {
         s.gamma_s_sliding,
         s.gamma_tilde,
         s.sliding_fraction,
+        s.spring_power,
     ]
 }
 
-fn unpack(a: &[f64; 14]) -> Sample {
+fn unpack(a: &[f64; 15]) -> Sample {
     Sample {
         sigma_yy: a[0],
         sigma_yx: a[1],
@@ -313,6 +314,7 @@ fn unpack(a: &[f64; 14]) -> Sample {
         gamma_s_sliding: a[11],
         gamma_tilde: a[12],
         sliding_fraction: a[13],
+        spring_power: a[14],
     }
 }
 

@@ -64,6 +64,28 @@ pub const EXPONENT_FIT_MIN_I: f64 = 1e-2;
 /// the power-law exponents of ⟨Γ_n⟩/Γ̃ and ⟨Γ_s⟩/Γ̃ against the thesis' 2.4 and 1.87 within
 /// 15 %, fitted over `I ≥` [`EXPONENT_FIT_MIN_I`]. Returns the lines and the sweep (for the
 /// table and plot).
+/// Power-law exponents (each with its standard error, [`shear::power_exponent`]) of
+/// `⟨Γ_n⟩/Γ̃`, `⟨Γ_s⟩/Γ̃` over sliding contacts (eq. 4.8, the thesis' 1.87) and `⟨Γ_s⟩/Γ̃` over
+/// all contacts, fitted over `I ≥` [`EXPONENT_FIT_MIN_I`]: the power laws of Fig. 4.7c hold
+/// "throughout the inertial flow regime", and near 1e-3 both rates bend to the quasi-static
+/// `∝ I` (Fig. 4.8), so the fit starts above that transition.
+pub fn gamma_exponents(points: &[shear::ShearPoint]) -> [(f64, f64); 3] {
+    let pts: Vec<&shear::ShearPoint> = points
+        .iter()
+        .filter(|p| p.avg.inertial.0 >= EXPONENT_FIT_MIN_I)
+        .collect();
+    let i: Vec<f64> = pts.iter().map(|p| p.avg.inertial.0).collect();
+    let fit = |f: &dyn Fn(&shear::Averages) -> f64| {
+        let y: Vec<f64> = pts.iter().map(|p| f(&p.avg)).collect();
+        shear::power_exponent(&i, &y)
+    };
+    [
+        fit(&|a| a.gamma_n_over_tilde.0),
+        fit(&|a| a.gamma_s_over_tilde.0),
+        fit(&|a| a.gamma_s_all_over_tilde.0),
+    ]
+}
+
 pub fn simple_shear(quick: bool) -> (Vec<CheckLine>, Vec<shear::ShearPoint>) {
     let t0 = Instant::now();
     let plan = if quick {
@@ -109,8 +131,6 @@ pub fn simple_shear(quick: bool) -> (Vec<CheckLine>, Vec<shear::ShearPoint>) {
     let mu: Vec<f64> = pts.iter().map(|p| p.avg.mu_stress.0).collect();
     let phi: Vec<f64> = pts.iter().map(|p| p.avg.phi.0).collect();
     let z: Vec<f64> = pts.iter().map(|p| p.avg.z.0).collect();
-    let gn: Vec<f64> = pts.iter().map(|p| p.avg.gamma_n_over_tilde.0).collect();
-    let gs: Vec<f64> = pts.iter().map(|p| p.avg.gamma_s_over_tilde.0).collect();
     let min_dmu = mu
         .windows(2)
         .map(|v| v[1] - v[0])
@@ -171,26 +191,11 @@ pub fn simple_shear(quick: bool) -> (Vec<CheckLine>, Vec<shear::ShearPoint>) {
         0.03,
         ErrorKind::Relative,
     ));
-    // the power laws of Fig. 4.7c hold "throughout the inertial flow regime"; near 1e-3 both
-    // rates bend to the quasi-static ∝ I (Fig. 4.8), so the fit starts above that transition
-    let inertial = |v: &[f64]| -> (Vec<f64>, Vec<f64>) {
-        i.iter()
-            .zip(v)
-            .filter(|(a, _)| **a >= EXPONENT_FIT_MIN_I)
-            .map(|(a, b)| (*a, *b))
-            .unzip()
-    };
-    let ((ix, gn), (_, gs)) = (inertial(&gn), inertial(&gs));
-    out.push(line(
-        "exponent_Gamma_n",
-        shear::power_exponent(&ix, &gn),
-        2.4,
-        0.15,
-        ErrorKind::Relative,
-    ));
+    let [(pn, _), (ps, _), _] = gamma_exponents(&points);
+    out.push(line("exponent_Gamma_n", pn, 2.4, 0.15, ErrorKind::Relative));
     out.push(line(
         "exponent_Gamma_s",
-        shear::power_exponent(&ix, &gs),
+        ps,
         1.87,
         0.15,
         ErrorKind::Relative,
