@@ -29,9 +29,10 @@ fn report(quick: bool) {
         text += &format!("{l}\n");
     }
     if !quick {
-        let [(pn, sn), (ps, ss), (pa, sa)] = grainflow_dem::validation::gamma_exponents(&pts);
+        let [(pn, sn), (pb, sb), (ps, ss), (pa, sa)] =
+            grainflow_dem::validation::gamma_exponents(&pts);
         text += &format!(
-            "power-law exponents over I >= {}: Gamma_n/Gamma~ {pn:.3} ± {sn:.3}, Gamma_s/Gamma~ (sliding contacts) {ps:.3} ± {ss:.3}, Gamma_s/Gamma~ (all contacts) {pa:.3} ± {sa:.3}\n",
+            "power-law exponents over I >= {}: Gamma_n/Gamma~ {pn:.3} ± {sn:.3}; Gamma_s/Gamma~ as eq. 4.8 (|F_t||v_t|, sliding contacts) {pb:.3} ± {sb:.3}, (-F_t.v_t, sliding contacts) {ps:.3} ± {ss:.3}, (-F_t.v_t, all contacts) {pa:.3} ± {sa:.3}\n",
             grainflow_dem::validation::EXPONENT_FIT_MIN_I
         );
     }
@@ -74,9 +75,11 @@ fn report(quick: bool) {
         "<Gamma>/Gamma~",
         &[
             series("<Gamma_n>/Gamma~", &pts, |p| p.avg.gamma_n_over_tilde.0),
-            series("<Gamma_s>/Gamma~ (sliding contacts)", &pts, |p| {
-                p.avg.gamma_s_over_tilde.0
-            }),
+            series(
+                "<|F_t||v_t|>/Gamma~ (sliding contacts, eq. 4.8)",
+                &pts,
+                |p| p.avg.gamma_s_abs_over_tilde.0,
+            ),
         ],
     );
     std::fs::write(dir.join(format!("{tag}_gamma.svg")), g).unwrap();

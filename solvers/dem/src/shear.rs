@@ -52,6 +52,13 @@
 //! 4.3-4.6 need `N_c ⟨Γ_c⟩`, the total dissipation rate. We report `⟨Γ_s⟩` over sliding
 //! contacts (its Fig. 4.7c quantity) and build `μ_s` (and `μ` by eq. 4.6) from the total
 //! sliding dissipation over all `N_c` contacts, so that `μ_n + μ_s` is the energy balance 4.2.
+//! The thesis writes `Γ_s = |F_t| |v_t|`; the power the slider dissipates is `−F_t · v_t`, the
+//! same only when the capped force is antiparallel to the slip (the held history need not be).
+//! The energy balance uses `−F_t · v_t`; the exponent of Fig. 4.7c is checked on eq. 4.8's
+//! `⟨|F_t| |v_t|⟩` over sliding contacts, and the other two averages are reported beside it.
+//! A contact slides when `|F_t| ≥ μ_p |F_n| (1 − 1e-9)` (the slider caps `|F_t|` at exactly
+//! `μ_p |F_n|`, so the tolerance only absorbs the round-off of recomputing `F_n` from the
+//! pair force).
 //!
 //! Time averages ([`Averages`]): samples at a fixed step interval after a transient strain;
 //! means and sample standard deviations; `μ` by eq. 4.7 is `mean σ_yx / mean σ_yy` as in the
@@ -373,8 +380,10 @@ pub struct Sample {
     pub gamma_n: f64,
     /// Total sliding dissipation over all contacts, `Σ Γ_s / N_c` (W).
     pub gamma_s_all: f64,
-    /// `⟨Γ_s⟩` over sliding contacts only (W).
+    /// `⟨Γ_s⟩ = ⟨−F_t · v_t⟩` over sliding contacts only (W).
     pub gamma_s_sliding: f64,
+    /// `⟨|F_t| |v_t|⟩` over sliding contacts only (W): eq. 4.8's expression for `Γ_s`.
+    pub gamma_s_abs_sliding: f64,
     /// `Γ̃ = π d² σ_yy^{3/2} / (3 sqrt ρ)` (W).
     pub gamma_tilde: f64,
     pub sliding_fraction: f64,
@@ -433,6 +442,11 @@ pub fn sample(dem: &Dem<3>, spec: &ShearSpec, dt: f64) -> Sample {
         } else {
             0.0
         },
+        gamma_s_abs_sliding: if b.sliding > 0 {
+            b.gamma_s_abs / b.sliding as f64
+        } else {
+            0.0
+        },
         gamma_tilde: std::f64::consts::PI * d * d * p.powf(1.5) / (3.0 * spec.density.sqrt()),
         sliding_fraction: b.sliding as f64 / nc,
         spring_power: b.spring_power / nc,
@@ -478,6 +492,13 @@ pub struct Averages {
     /// piston's work against the load; set by [`run`], 0 from [`Averages::from_samples`]). The
     /// walls' shear work then splits as `μ(4.7) = μ(4.6) + μ_drift` up to sampling noise.
     pub mu_drift: f64,
+    /// The top wall's traction at the sample instants (set by [`run`]): mean normal force over
+    /// `L_x L_z` (Pa; the piston's load is `P`) and the ratio of the mean shear to the mean
+    /// normal force. The walls' work is `V_wall` times the mean shear force, so eq. 4.6 balances
+    /// `μ_wall σ_wall / σ_yy`; eq. 4.7's `μ` differs from it by the kinetic stress's and the
+    /// rough walls' (jittered centres) share of the virial.
+    pub wall_sigma_yy: f64,
+    pub mu_wall: f64,
     /// Standard error of `μ(4.6)/μ(4.7)`: the spread of the ratio over [`BLOCKS`] blocks of the
     /// window, over `sqrt(BLOCKS)`.
     pub gap_se: f64,
@@ -486,6 +507,9 @@ pub struct Averages {
     pub gamma_s_over_tilde: (f64, f64),
     /// `⟨Γ_s⟩/Γ̃` averaged over all contacts (the quantity eq. 4.9's `μ_s` is built on).
     pub gamma_s_all_over_tilde: (f64, f64),
+    /// `⟨|F_t| |v_t|⟩/Γ̃` over sliding contacts: eq. 4.8's definition of `⟨Γ_s⟩` word for word,
+    /// the quantity of Fig. 4.7c and its exponent 1.87.
+    pub gamma_s_abs_over_tilde: (f64, f64),
     pub sliding_fraction: f64,
     /// Means of μ (eq. 4.7) over the first and second halves of the window.
     pub halves: (f64, f64),
@@ -546,10 +570,13 @@ impl Averages {
             mu_s: law.mu_s,
             mu_spring: law.mu_spring,
             mu_drift: 0.0,
+            wall_sigma_yy: 0.0,
+            mu_wall: 0.0,
             gap_se: mean_std(&gaps).1 / (nb as f64).sqrt(),
             gamma_n_over_tilde: mean_std(&col(&|x| x.gamma_n / x.gamma_tilde)),
             gamma_s_over_tilde: mean_std(&col(&|x| x.gamma_s_sliding / x.gamma_tilde)),
             gamma_s_all_over_tilde: mean_std(&col(&|x| x.gamma_s_all / x.gamma_tilde)),
+            gamma_s_abs_over_tilde: mean_std(&col(&|x| x.gamma_s_abs_sliding / x.gamma_tilde)),
             sliding_fraction: mean_std(&col(&|x| x.sliding_fraction)).0,
             halves: (hm(&blocks[..hb.max(1)]), hm(&blocks[hb..])),
             half_se: mean_std(&blocks).1 / (hb.max(1) as f64).sqrt(),
@@ -620,6 +647,7 @@ pub fn run(
         (dem.free_kinetic_energy() + u, gap(dem))
     };
     let (e0, h0) = energy(dem);
+    let mut wall = [0.0f64; 2];
     for _ in 0..samples {
         let mut s = 0.0;
         let mut dt = 0.0;
@@ -630,10 +658,14 @@ pub fn run(
         }
         done += s;
         out.push(sample(dem, spec, dt));
+        wall[0] += dem.drives[TOP].force[0];
+        wall[1] += dem.drives[TOP].force[1];
     }
     let (e1, h1) = energy(dem);
     let mut a = Averages::from_samples(&out, done, spec.density);
     let area = dem.domain.length(0) * dem.domain.length(2);
+    a.wall_sigma_yy = wall[1] / (samples.max(1) as f64 * area);
+    a.mu_wall = (wall[0] / wall[1]).abs();
     a.mu_drift = (e1 - e0 + spec.pressure * area * (h1 - h0))
         / (a.sigma_yy.0 * area * 0.5 * (h0 + h1) * done);
     Ok(a)
@@ -826,12 +858,12 @@ pub fn power_exponent(x: &[f64], y: &[f64]) -> (f64, f64) {
 /// `μ(4.6)/μ(4.7)` ± its block standard error [`Averages::gap_se`]).
 pub fn table(points: &[ShearPoint]) -> String {
     let mut t = String::from(
-        "I_target  I            mu(4.7)        mu(4.6)  ratio          mu_c    mu_n    mu_s    mu_k    mu_dr    phi            Z            Gn/G~      Gs/G~(sl)  Gs/G~(all) sliding  steady strain  wall_s\n",
+        "I_target  I            mu(4.7)        mu(4.6)  ratio          mu_c    mu_n    mu_s    mu_k    mu_dr    phi            Z            Gn/G~      Gs|.|/G~   Gs/G~(sl)  Gs/G~(all) sliding  s_wall  mu_wall steady strain  wall_s\n",
     );
     for p in points {
         let a = &p.avg;
         t += &format!(
-            "{:<9.0e} {:.3e}±{:.0e} {:.4}±{:.3} {:.4}   {:.4}±{:.4}  {:.4}  {:.4}  {:.4}  {:.4}  {:+.4}  {:.4}±{:.4} {:.3}±{:.2} {:.3e}  {:.3e}  {:.3e}  {:.3}    {:<6} {:.2}   {:.0}\n",
+            "{:<9.0e} {:.3e}±{:.0e} {:.4}±{:.3} {:.4}   {:.4}±{:.4}  {:.4}  {:.4}  {:.4}  {:.4}  {:+.4}  {:.4}±{:.4} {:.3}±{:.2} {:.3e}  {:.3e}  {:.3e}  {:.3e}  {:.3}    {:.1}  {:.4}  {:<6} {:.2}   {:.0}\n",
             p.target,
             a.inertial.0,
             a.inertial.1,
@@ -850,9 +882,12 @@ pub fn table(points: &[ShearPoint]) -> String {
             a.z.0,
             a.z.1,
             a.gamma_n_over_tilde.0,
+            a.gamma_s_abs_over_tilde.0,
             a.gamma_s_over_tilde.0,
             a.gamma_s_all_over_tilde.0,
             a.sliding_fraction,
+            a.wall_sigma_yy,
+            a.mu_wall,
             a.steady(),
             a.strain,
             p.wall_s

@@ -1763,6 +1763,7 @@ impl<const D: usize> Dem<D> {
             if c.mu > 0.0 && ft >= c.mu * fnm.abs() * (1.0 - 1e-9) && ft > 0.0 {
                 b.sliding += 1;
                 b.gamma_s += -dot(&ftv, &vt);
+                b.gamma_s_abs += ft * crate::geom::norm(&vt);
             }
             b.elastic += law.normal_energy(c, delta, reff);
             if kt > 0.0 {
@@ -1786,6 +1787,9 @@ pub struct ContactBudget {
     pub gamma_n: f64,
     /// Σ Γ_s over sliding contacts.
     pub gamma_s: f64,
+    /// `Σ |F_t| |v_t|` over sliding contacts, the thesis' eq. 4.8 expression for `Γ_s`; at
+    /// least [`ContactBudget::gamma_s`], equal when `F_t` is antiparallel to `v_t`.
+    pub gamma_s_abs: f64,
     /// Stored elastic energy (J).
     pub elastic: f64,
     /// Power that enters the tangential springs through the overlap dependence of their

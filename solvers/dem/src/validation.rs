@@ -64,12 +64,13 @@ pub const EXPONENT_FIT_MIN_I: f64 = 1e-2;
 /// the power-law exponents of ⟨Γ_n⟩/Γ̃ and ⟨Γ_s⟩/Γ̃ against the thesis' 2.4 and 1.87 within
 /// 15 %, fitted over `I ≥` [`EXPONENT_FIT_MIN_I`]. Returns the lines and the sweep (for the
 /// table and plot).
-/// Power-law exponents (each with its standard error, [`shear::power_exponent`]) of
-/// `⟨Γ_n⟩/Γ̃`, `⟨Γ_s⟩/Γ̃` over sliding contacts (eq. 4.8, the thesis' 1.87) and `⟨Γ_s⟩/Γ̃` over
-/// all contacts, fitted over `I ≥` [`EXPONENT_FIT_MIN_I`]: the power laws of Fig. 4.7c hold
-/// "throughout the inertial flow regime", and near 1e-3 both rates bend to the quasi-static
-/// `∝ I` (Fig. 4.8), so the fit starts above that transition.
-pub fn gamma_exponents(points: &[shear::ShearPoint]) -> [(f64, f64); 3] {
+/// Power-law exponents (each with its standard error, [`shear::power_exponent`]) of, in order,
+/// `⟨Γ_n⟩/Γ̃`; `⟨Γ_s⟩/Γ̃` as eq. 4.8 defines it, `⟨|F_t| |v_t|⟩` over sliding contacts (the
+/// thesis' 1.87, the one checked); `⟨−F_t · v_t⟩` over sliding contacts (the dissipation);
+/// and `⟨−F_t · v_t⟩` over all contacts. Fitted over `I ≥` [`EXPONENT_FIT_MIN_I`]: the power
+/// laws of Fig. 4.7c hold "throughout the inertial flow regime", and near 1e-3 both rates bend
+/// to the quasi-static `∝ I` (Fig. 4.8), so the fit starts above that transition.
+pub fn gamma_exponents(points: &[shear::ShearPoint]) -> [(f64, f64); 4] {
     let pts: Vec<&shear::ShearPoint> = points
         .iter()
         .filter(|p| p.avg.inertial.0 >= EXPONENT_FIT_MIN_I)
@@ -81,6 +82,7 @@ pub fn gamma_exponents(points: &[shear::ShearPoint]) -> [(f64, f64); 3] {
     };
     [
         fit(&|a| a.gamma_n_over_tilde.0),
+        fit(&|a| a.gamma_s_abs_over_tilde.0),
         fit(&|a| a.gamma_s_over_tilde.0),
         fit(&|a| a.gamma_s_all_over_tilde.0),
     ]
@@ -191,7 +193,7 @@ pub fn simple_shear(quick: bool) -> (Vec<CheckLine>, Vec<shear::ShearPoint>) {
         0.03,
         ErrorKind::Relative,
     ));
-    let [(pn, _), (ps, _), _] = gamma_exponents(&points);
+    let [(pn, _), (ps, _), _, _] = gamma_exponents(&points);
     out.push(line("exponent_Gamma_n", pn, 2.4, 0.15, ErrorKind::Relative));
     out.push(line(
         "exponent_Gamma_s",
