@@ -391,6 +391,10 @@ pub struct Sample {
     /// [`crate::solver::ContactBudget::spring_power`]): energy the Hertz history law creates
     /// without work, subtracted from the dissipation in eq. 4.6 (module doc).
     pub spring_power: f64,
+    /// Kinetic energy of the free grains (with rotation) plus the contacts' elastic energy (J).
+    pub energy: f64,
+    /// `H` (m).
+    pub gap: f64,
 }
 
 /// Samples the diagnostics at the current state.
@@ -450,6 +454,8 @@ pub fn sample(dem: &Dem<3>, spec: &ShearSpec, dt: f64) -> Sample {
         gamma_tilde: std::f64::consts::PI * d * d * p.powf(1.5) / (3.0 * spec.density.sqrt()),
         sliding_fraction: b.sliding as f64 / nc,
         spring_power: b.spring_power / nc,
+        energy: dem.free_kinetic_energy() + b.elastic,
+        gap: h,
     }
 }
 
@@ -488,8 +494,9 @@ pub struct Averages {
     /// `μ_n + μ_s` in [`Averages::mu_law`] (module doc).
     pub mu_spring: f64,
     /// The window's energy drift in units of eq. 4.6: `(ΔKE + ΔU + P A ΔH) / (σ̄_yy V γ)` over
-    /// the window's strain `γ` (kinetic energy with rotation, contacts' elastic energy, the
-    /// piston's work against the load; set by [`run`], 0 from [`Averages::from_samples`]). The
+    /// the strain `γ` between the centres of the window's first and last blocks, from those
+    /// blocks' means (kinetic energy with rotation, contacts' elastic energy, the piston's work
+    /// against the load; set by [`run`], 0 from [`Averages::from_samples`]). The
     /// walls' shear work then splits as `μ(4.7) = μ(4.6) + μ_drift` up to sampling noise.
     pub mu_drift: f64,
     /// The top wall's traction at the sample instants (set by [`run`]): mean normal force over
@@ -641,12 +648,6 @@ pub fn run(
     let per = window / samples as f64;
     let mut out = Vec::with_capacity(samples);
     let mut done = 0.0;
-    let energy = |dem: &Dem<3>| {
-        let free: Vec<bool> = (0..dem.len()).map(|k| !dem.is_driven(k)).collect();
-        let u = dem.contact_budget(0.0, |p, q| free[p] || free[q]).elastic;
-        (dem.free_kinetic_energy() + u, gap(dem))
-    };
-    let (e0, h0) = energy(dem);
     let mut wall = [0.0f64; 2];
     for _ in 0..samples {
         let mut s = 0.0;
@@ -661,13 +662,22 @@ pub fn run(
         wall[0] += dem.drives[TOP].force[0];
         wall[1] += dem.drives[TOP].force[1];
     }
-    let (e1, h1) = energy(dem);
     let mut a = Averages::from_samples(&out, done, spec.density);
     let area = dem.domain.length(0) * dem.domain.length(2);
     a.wall_sigma_yy = wall[1] / (samples.max(1) as f64 * area);
     a.mu_wall = (wall[0] / wall[1]).abs();
-    a.mu_drift = (e1 - e0 + spec.pressure * area * (h1 - h0))
-        / (a.sigma_yy.0 * area * 0.5 * (h0 + h1) * done);
+    // drift between the first and the last block's means (single snapshots carry the
+    // kinetic energy's fluctuation: at I = 0.5 the mean flow alone holds ~2 σ V)
+    let nb = BLOCKS.min(out.len()).max(1);
+    let k = (out.len() / nb).max(1);
+    let m =
+        |v: &[Sample], f: &dyn Fn(&Sample) -> f64| v.iter().map(f).sum::<f64>() / v.len() as f64;
+    let (first, last) = (&out[..k], &out[out.len() - k..]);
+    let de = m(last, &|x| x.energy) - m(first, &|x| x.energy);
+    let dh = m(last, &|x| x.gap) - m(first, &|x| x.gap);
+    let h = m(&out, &|x| x.gap);
+    a.mu_drift = (de + spec.pressure * area * dh)
+        / (a.sigma_yy.0 * area * h * done * (1.0 - k as f64 / out.len() as f64));
     Ok(a)
 }
 
@@ -730,6 +740,9 @@ pub struct SweepPlan {
     pub spec: ShearSpec,
     pub points: Vec<(f64, f64, f64)>,
     pub samples: usize,
+    /// Shear at `(I, strain)` after the compression and before the first point (none: the
+    /// first point starts from the isotropically compressed packing).
+    pub preshear: Option<(f64, f64)>,
 }
 
 impl SweepPlan {
@@ -738,7 +751,11 @@ impl SweepPlan {
     /// shared two-core machine). Run from low to high `I`, each from the previous state; the
     /// strains (transient + averaged) grow with `I`, where the piston wall breathes slowly
     /// (windows of 2 strain at 0.5 left μ(4.6)/μ(4.7) off by 7 %) and the cost (`∝ 1/I`) is
-    /// small: 0.2 + 0.4 at 1e-3, 0.3 + 0.8 at 2e-3, 0.3 + 1 at 5e-3, 0.5 + 1.5 at 0.01, 0.5 + 2
+    /// small. Before the first point the cell is sheared for 1 strain at I = 1e-2 (`preshear`):
+    /// started straight from the isotropic compression, the window at 1e-3 was still compacting
+    /// (the piston's descent fed the grains 4 % of the walls' shear work, `μ_drift = −0.015`,
+    /// and μ(4.6)/μ(4.7) = 1.044 with μ(4.6) + μ_drift within 0.1 % of μ(4.7)). Strains
+    /// (transient + averaged): 0.2 + 0.4 at 1e-3, 0.3 + 0.8 at 2e-3, 0.3 + 1 at 5e-3, 0.5 + 1.5 at 0.01, 0.5 + 2
     /// at 0.02, 1 + 3 at 0.05, 2 + 6 at 0.1, 3 + 8 at 0.2, 6 + 10 at 0.5; 4000 samples each.
     pub fn full() -> SweepPlan {
         let points = vec![
@@ -760,6 +777,7 @@ impl SweepPlan {
             },
             points,
             samples: 4000,
+            preshear: Some((1e-2, 1.0)),
         }
     }
 
@@ -770,6 +788,7 @@ impl SweepPlan {
             spec: ShearSpec::quick(),
             points: vec![(0.2, 3.0, 4.0), (0.05, 0.5, 1.0)],
             samples: 1000,
+            preshear: None,
         }
     }
 }
@@ -778,6 +797,9 @@ impl SweepPlan {
 pub fn sweep(plan: &SweepPlan) -> Result<Vec<ShearPoint>, String> {
     let mut d = build(&plan.spec)?;
     compress(&mut d, &plan.spec, 2_000_000)?;
+    if let Some((i, strain)) = plan.preshear {
+        run(&mut d, &plan.spec, i, strain, 0.0, 1)?;
+    }
     let mut out = Vec::new();
     for &(i, transient, window) in &plan.points {
         let t0 = std::time::Instant::now();

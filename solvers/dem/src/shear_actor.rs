@@ -261,12 +261,12 @@ impl Actor for ShearActor {
 
     fn snapshot(&self) -> Result<Vec<u8>, ActorError> {
         let inner = self.inner.snapshot()?;
-        let samples: Vec<[f64; 16]> = self.samples.iter().chain([&self.last]).map(pack).collect();
+        let samples: Vec<[f64; 18]> = self.samples.iter().chain([&self.last]).map(pack).collect();
         encode_state(&(inner, self.strain, samples))
     }
 
     fn restore(&mut self, snapshot: &[u8]) -> Result<(), ActorError> {
-        let (inner, strain, mut samples): (Vec<u8>, f64, Vec<[f64; 16]>) = decode_state(snapshot)?;
+        let (inner, strain, mut samples): (Vec<u8>, f64, Vec<[f64; 18]>) = decode_state(snapshot)?;
         self.inner.restore(&inner)?;
         self.strain = strain;
         let last = samples
@@ -278,7 +278,7 @@ impl Actor for ShearActor {
     }
 }
 
-fn pack(s: &Sample) -> [f64; 16] {
+fn pack(s: &Sample) -> [f64; 18] {
     [
         s.sigma_yy,
         s.sigma_yx,
@@ -296,10 +296,12 @@ fn pack(s: &Sample) -> [f64; 16] {
         s.sliding_fraction,
         s.spring_power,
         s.gamma_s_abs_sliding,
+        s.energy,
+        s.gap,
     ]
 }
 
-fn unpack(a: &[f64; 16]) -> Sample {
+fn unpack(a: &[f64; 18]) -> Sample {
     Sample {
         sigma_yy: a[0],
         sigma_yx: a[1],
@@ -317,6 +319,8 @@ fn unpack(a: &[f64; 16]) -> Sample {
         sliding_fraction: a[13],
         spring_power: a[14],
         gamma_s_abs_sliding: a[15],
+        energy: a[16],
+        gap: a[17],
     }
 }
 
