@@ -89,7 +89,7 @@ fn report(quick: bool) {
 }
 
 #[test]
-#[ignore = "validation 6, full sweep: 1801 s on the shared 2-core machine (loaded). Measured 20:41 UTC 2026-12-13 (piston top wall, 4000 samples per window): mu(4.6)/mu(4.7) within 3 % at 6 of 9 I (off 4.4, 3.5, 4.6 % at 1e-3, 5e-3, 0.5); mu(I) not monotone below 5e-3 (dips 0.019 from 1e-3 to 5e-3, within its 0.05-0.06 std); phi not monotone below 5e-3 (+0.004); phi_qs 0.575 (thesis 0.59, 2.6 %); Gamma exponents over I >= 1e-2: 2.26 (thesis 2.4, passes) and 1.28 (thesis 1.87). Table and analysis: solvers/dem/README.md"]
+#[ignore = "validation 6, full sweep: 1822 s on the shared 2-core machine (loaded). Measured 23:35 UTC 2026-12-13 (net dissipation Γ_n + Γ_s − P_k, 1 strain pre-shear at 1e-2): mu(4.6)/mu(4.7) within 3 % at 8 of 9 I (1e-3: 1.061 ± 0.056 s.e., window still compacting, mu_drift -0.032); mu(I) not monotone below 1e-2 (dips 0.025, within its 0.04-0.05 std); phi not monotone below 2e-3 (+0.002); phi_qs 0.577 (thesis 0.59, 2.2 %); exponents over I >= 1e-2: Gamma_n 2.26 ± 0.08 (thesis 2.4, passes), Gamma_s (eq. 4.8, |F_t||v_t| over sliding contacts) 1.31 ± 0.08 (thesis 1.87). Table and analysis: solvers/dem/README.md"]
 fn simple_shear_full() {
     report(false);
 }

@@ -754,7 +754,9 @@ impl SweepPlan {
     /// small. Before the first point the cell is sheared for 1 strain at I = 1e-2 (`preshear`):
     /// started straight from the isotropic compression, the window at 1e-3 was still compacting
     /// (the piston's descent fed the grains 4 % of the walls' shear work, `μ_drift = −0.015`,
-    /// and μ(4.6)/μ(4.7) = 1.044 with μ(4.6) + μ_drift within 0.1 % of μ(4.7)). Strains
+    /// and μ(4.6)/μ(4.7) = 1.044 with μ(4.6) + μ_drift within 0.1 % of μ(4.7)). Measured with
+    /// it (1822 s, loaded): 8 of 9 within 3 % (5e-3: 1.034 → 1.017), but 1e-3 still compacts
+    /// from the looser pre-sheared packing (μ_drift −0.032, ratio 1.061 ± 0.056). Strains
     /// (transient + averaged): 0.2 + 0.4 at 1e-3, 0.3 + 0.8 at 2e-3, 0.3 + 1 at 5e-3, 0.5 + 1.5 at 0.01, 0.5 + 2
     /// at 0.02, 1 + 3 at 0.05, 2 + 6 at 0.1, 3 + 8 at 0.2, 6 + 10 at 0.5; 4000 samples each.
     pub fn full() -> SweepPlan {
