@@ -6,6 +6,10 @@
 //! to the wall it lies deepest behind; its depth `d_b` is its distance behind that wall's plane,
 //! and an interior particle's `d_a` is its distance in front of the same plane (Fig. 5.1b).
 
+use crate::eos::JammingEos;
+use crate::neighbors::{DomainBox, NeighborList};
+use crate::pairs::PairKernel;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// β_max of eq. (5.24) (ch. 5.3.5, "consistent with past work").
@@ -81,6 +85,78 @@ pub fn artificial_velocity(v_a: [f64; 3], v_w: [f64; 3], beta: f64) -> [f64; 3] 
         (1.0 - beta) * v_a[1] + beta * v_w[1],
         (1.0 - beta) * v_a[2] + beta * v_w[2],
     ]
+}
+
+/// How a boundary particle gets its pressure and density (`boundary_pressure`).
+///
+/// The default is the thesis's prescription (ch. 5.3.5): the project keeps every departure from
+/// the thesis selectable and off in the actor, on in the scenes that need it. `extrapolated` is
+/// what a settled layer needs to carry `ρ g z` (check 1, measured in [`crate::validation`]).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum BoundaryPressure {
+    /// Ch. 5.3.5: summation density (eqs. 5.17-5.18) and eq. (5.5) with the boundary's own ρ0,
+    /// `boundary_rho0_factor` (about 3 %) below the interior's, which pushes interior particles
+    /// away from the wall.
+    #[default]
+    Thesis,
+    /// Adami, Hu & Adams (2012, J. Comput. Phys. 231, eq. 27): the pressure of a boundary
+    /// particle `w` is extrapolated from its interior neighbours `f`,
+    /// `p_w = (Σ_f p_f W_wf + (g − a_w)·Σ_f ρ_f (x_w − x_f) W_wf) / Σ_f W_wf`, clamped at 0
+    /// (the jamming law carries no tension), and its density is eq. (5.5) inverted at the
+    /// interior's ρ0 ([`JammingEos::density`]); `boundary_rho0_factor` is then not used. The
+    /// walls here move at constant velocities, so `a_w = 0` (a motion's start is an impulse
+    /// the extrapolation does not see).
+    Extrapolated,
+}
+
+/// [`BoundaryPressure::Extrapolated`] for every boundary particle `w ≥ n_int` with
+/// `active[w]` (those that are neighbours of interior particles; the others keep their
+/// summation values, which nothing uses in a momentum sum): overwrites `p[w]` and `rho[w]` from
+/// the interior values `p[..n_int]`, `rho[..n_int]`. A boundary particle without interior
+/// neighbours gets `p = 0`, `ρ = ρ0`.
+#[allow(clippy::too_many_arguments)]
+pub fn extrapolate_pressure(
+    list: &NeighborList,
+    pk: &PairKernel,
+    x: &[[f64; 3]],
+    bx: &DomainBox,
+    n_int: usize,
+    gravity: [f64; 3],
+    active: &[bool],
+    eos: &JammingEos,
+    rho0: f64,
+    p: &mut [f64],
+    rho: &mut [f64],
+) {
+    let (p_int, p_bnd) = p.split_at_mut(n_int);
+    let (rho_int, rho_bnd) = rho.split_at_mut(n_int);
+    let (p_int, rho_int) = (&*p_int, &*rho_int);
+    p_bnd
+        .par_iter_mut()
+        .zip(rho_bnd.par_iter_mut())
+        .enumerate()
+        .with_min_len(256)
+        .for_each(|(i, (pw, rw))| {
+            let w = n_int + i;
+            if !active[w] {
+                return;
+            }
+            let (mut sw, mut sp) = (0.0, 0.0);
+            for e in list.range(w) {
+                let f = list.indices[e] as usize;
+                let k = pk.w[e];
+                if f >= n_int || k == 0.0 {
+                    continue;
+                }
+                let d = bx.separation(&x[w], &x[f]);
+                let gd = gravity[0] * d[0] + gravity[1] * d[1] + gravity[2] * d[2];
+                sw += k;
+                sp += (p_int[f] + rho_int[f] * gd) * k;
+            }
+            *pw = if sw > 0.0 { (sp / sw).max(0.0) } else { 0.0 };
+            *rw = eos.density(*pw, rho0);
+        });
 }
 
 /// Boundary particles: positions, owning wall and depth behind it.

@@ -73,6 +73,29 @@ pub fn surface_profile(
         .collect()
 }
 
+/// Kinetic energy per loosest-packing volume (J/m³), `Σ ½ m v² / (N m/ρ0)`, of the particles
+/// (equal masses `m`) whose position satisfies `inside`; 0 when none does. With every particle
+/// inside it is the rest criterion's quantity (ch. 5.4.1, [`crate::SphGranular::ke_density`]).
+pub fn ke_density_where(
+    x: &[[f64; 3]],
+    v: &[[f64; 3]],
+    m: f64,
+    rho0: f64,
+    inside: impl Fn(&[f64; 3]) -> bool,
+) -> f64 {
+    let (mut n, mut v2) = (0usize, 0.0);
+    for (x, v) in x.iter().zip(v) {
+        if inside(x) {
+            n += 1;
+            v2 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        }
+    }
+    if n == 0 {
+        return 0.0;
+    }
+    0.5 * m * v2 / (n as f64 * m / rho0)
+}
+
 /// Angle of repose (degrees) of a pile between a wall at `x_wall` and an orifice edge at
 /// `x_orifice`: the least-squares slope of the surface profile over the middle 75 % of that
 /// interval (ch. 5.4.1), as `atan |slope|`.

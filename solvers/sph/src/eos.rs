@@ -38,6 +38,17 @@ impl JammingEos {
         }
     }
 
+    /// Eq. (5.5) inverted on its jammed branch: the density `ρ0 (1 + p/κ)^{1/γ}` that carries
+    /// the pressure `p ≥ 0` (`ρ0` for `p ≤ 0`).
+    #[inline]
+    pub fn density(&self, p: f64, rho0: f64) -> f64 {
+        if p > 0.0 {
+            rho0 * (1.0 + p / self.kappa).powf(1.0 / self.gamma)
+        } else {
+            rho0
+        }
+    }
+
     /// Bulk sound speed `c = (K/ρ)^½` of the jammed state, evaluated at `max(ρ, ρ0)`: a particle
     /// below ρ0 carries no pressure but can jam within one step, so its step is bounded by the
     /// sound speed it will have on contact (a decision; eq. 5.28 leaves `c_a` undefined there).
@@ -78,5 +89,9 @@ mod tests {
         assert!((k_fd - k).abs() < 1e-7 * k, "{k_fd} vs {k}");
         // Eq. (5.6) literally: 3/2 κ (ρ/ρ0)^{3/2}.
         assert!((k - 1.5 * 1e5 * 1.02f64.powf(1.5)).abs() < 1e-9 * k);
+        // The inverse: density(pressure(ρ)) = ρ on the jammed branch, ρ0 at p = 0.
+        let p = eos.pressure(rho, rho0);
+        assert!((eos.density(p, rho0) - rho).abs() < 1e-12 * rho);
+        assert_eq!(eos.density(0.0, rho0), rho0);
     }
 }

@@ -1,5 +1,6 @@
 //! Parameters of the `sph_granular` actor (SI units), their documentation and validation.
 
+pub use crate::boundary::BoundaryPressure;
 use crate::boundary::{parse_face, BETA_MAX_DEFAULT};
 use crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR;
 use grainflow_runtime::ParamDoc;
@@ -136,9 +137,13 @@ pub struct SphGranularParams {
     /// Basal friction μ_b for interior–boundary pairs; default: the bulk rate law (Table 5.2).
     #[serde(default)]
     pub basal_friction: Option<f64>,
-    /// Boundary ρ0 as a fraction of ρ0 (ch. 5.3.5: about 3 % below).
+    /// Boundary ρ0 as a fraction of ρ0 (ch. 5.3.5: about 3 % below); `boundary_pressure:
+    /// thesis` only.
     #[serde(default = "d_bfac")]
     pub boundary_rho0_factor: f64,
+    /// How boundary particles get their pressure (see [`BoundaryPressure`]).
+    #[serde(default)]
+    pub boundary_pressure: BoundaryPressure,
     /// β_max of eq. (5.24).
     #[serde(default = "d_betamax")]
     pub beta_max: f64,
@@ -251,6 +256,7 @@ impl SphGranularParams {
             cohesion: 0.0,
             basal_friction: None,
             boundary_rho0_factor: d_bfac(),
+            boundary_pressure: BoundaryPressure::Thesis,
             beta_max: d_betamax(),
             gravity: d_gravity(),
             cfl: d_cfl(),
@@ -288,6 +294,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "cohesion", unit: "Pa", default: "0", doc: "cohesion c of eq. 5.3" },
     ParamDoc { name: "basal_friction", unit: "1", default: "bulk law", doc: "μ_b in place of the rate part of eq. 5.7 for interior–boundary pairs" },
     ParamDoc { name: "boundary_rho0_factor", unit: "1", default: "0.97", doc: "boundary particles' ρ0 over ρ0 (ch. 5.3.5, prevents penetration)" },
+    ParamDoc { name: "boundary_pressure", unit: "", default: "thesis", doc: "boundary particles' pressure: thesis (summation density with the reduced ρ0, ch. 5.3.5) or extrapolated (from the interior neighbours with gravity, Adami et al. 2012; density from eq. 5.5 inverted)" },
     ParamDoc { name: "beta_max", unit: "1", default: "1.5", doc: "β_max of the artificial boundary velocity (eq. 5.24)" },
     ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, -9.81]", doc: "body force b of eq. 5.20" },
     ParamDoc { name: "cfl", unit: "1", default: "0.25", doc: "step factor: Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, (cfl/2) ρh²‖D‖_reg/(μp+c)) (eq. 5.28, corrected)" },

@@ -2,9 +2,12 @@
 //!
 //! Hydrostatics and rest (issue 4, checks 1 and 6): a layer of 10 × 10 × 10 particles
 //! (Δx = 1 cm, ρ0 = 1550 kg/m³, κ = 1e5 Pa, μ = 0.5, β off), periodic in x and y, on three
-//! boundary layers with the thesis's boundary ρ0 = 0.97 ρ0, settles under gravity from the
-//! lattice, once with the thesis's model (`viscous`, 0.3 s) and once with the
-//! [`elastic_model`] (elastic sub-yield stress, artificial viscosity α = 1; 1 s). Then:
+//! boundary layers, settles under gravity from the lattice, once with the thesis's model
+//! (`viscous`, 0.3 s) on boundary particles whose pressure is extrapolated from the interior
+//! (`boundary_pressure: extrapolated`, Adami et al. 2012, see [`BoundaryPressure`]) and once
+//! with the [`elastic_model`] (elastic sub-yield stress, artificial viscosity α = 1; 1 s) on the
+//! thesis's boundary (ρ0 = 0.97 ρ0: with the extrapolated boundary this layer is not at rest at
+//! 1 s, KE density 3.0e-4 J/m³, measured). Then:
 //!
 //! - `sph_hydrostatic_pressure` (thesis model): the largest relative error, over the layers
 //!   below the first (free-surface) layer, of the layer-mean pressure against `ρ g z`. The
@@ -49,9 +52,31 @@
 //! model stays the actor's default and is still checked where it can be (and with α = 1 in the
 //! full suite).
 //!
-//! ## What still fails (check 1), measured
+//! ## Check 1 with the extrapolated boundary pressure, measured
 //!
-//! Neither model meets 2 %: the layer values alternate from layer to layer (below). The
+//! `SPH_EXTRAP=1 SPH_T=0.3 cargo test --release -p grainflow-sph --lib explore_settling --
+//! --ignored --nocapture` (25 s under load), thesis model, layer means against `ρ g z`
+//! (layers 1 to 10 from the top):
+//!
+//! | layer | 2 | 3 | 4 | 5 | 6 | 7 | 8 | 9 | 10 |
+//! |---|---|---|---|---|---|---|---|---|---|
+//! | raw p | +14.9 % | +7.0 % | −4.7 % | +7.3 % | −1.6 % | +4.3 % | +0.5 % | +2.8 % | +1.7 % |
+//! | smoothed p | −9.9 % | +5.7 % | −0.0 % | +3.1 % | +1.4 % | +2.3 % | +1.8 % | +2.0 % | −1.0 % |
+//! | thesis boundary, smoothed | −10 % | | | | | | | | −22.5 % |
+//!
+//! The extrapolated boundary removes the bottom layer's artefact (−22.5 % → −1.0 %) and the
+//! odd-even pattern is now driven from the free surface: the top layer's Shepard density is
+//! 4.3 % below ρ0, so it carries no pressure (eq. 5.5 has no tension) and sags to 7.8 mm above
+//! the second layer, whose pressure must then carry it alone (+15 % raw). Two causes remain,
+//! neither of the boundary: (i) that free-surface layer (layers 2 and 3 outside 2 %); (ii) the
+//! lattice quadrature of the kernel gradient, `Σ_b V_b (z_b − z_a) ∂W/∂z_a = 0.981` instead of 1
+//! at h = 1.2 Δx, so the symmetric eq. (5.20) balances gravity with a pressure gradient 1.9 %
+//! steeper than `ρ g` (the deep layers' +1.4 to +2.3 %). Check 1 therefore still fails
+//! (measured 9.9e-2, layer 2), with every layer from the 4th down within 3.1 %.
+//!
+//! ## Before: the thesis's boundary (check 1), measured
+//!
+//! With the thesis's boundary neither model meets 2 %: the layer values alternate from layer to layer (below). The
 //! elastic model's settled layer (α = 1) has raw vertical stresses +15 %, +4 %, −2 %, +8 %,
 //! −5 %, +13 %, −12 %, +24 %, −26 % about ρ g z (layers 2 to 10), so the odd-even mode is not a
 //! property of the viscous law; with the boundary at `boundary_rho0_factor = 1` the pattern
@@ -91,7 +116,7 @@
 //!   s⁻¹, i.e. a viscous step (eq. 5.28 corrected) near 1e-8 s.
 
 use crate::granular::SphGranular;
-use crate::params::SphGranularParams;
+use crate::params::{BoundaryPressure, SphGranularParams};
 use grainflow_runtime::{CheckLine, ErrorKind, Time};
 use std::time::Instant;
 
@@ -270,7 +295,7 @@ pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
             LayerModel::Elastic => "_elastic",
         };
         let tweak = |p: &mut SphGranularParams| match model {
-            LayerModel::Thesis => {}
+            LayerModel::Thesis => p.boundary_pressure = BoundaryPressure::Extrapolated,
             LayerModel::ThesisViscosity => p.artificial_viscosity = RESTING_ALPHA,
             LayerModel::Elastic => elastic_model(p),
         };
@@ -473,28 +498,54 @@ fn repose_slab(phi_deg: f64, dilation: bool, nx: usize, nz: usize) -> SphGranula
 pub struct Repose {
     /// Fitted surface angle (degrees).
     pub angle: f64,
-    /// Kinetic energy density at the end (J/m³).
+    /// Kinetic energy density of the pile at the end (J/m³, see [`run_repose`]).
     pub ke_density: f64,
+    /// Kinetic energy density of all interior particles at the end, the draining ones included
+    /// (J/m³; reported).
+    pub ke_density_all: f64,
     /// Simulated time at the end (s): the first 0.01 s window end after 0.2 s at which the
     /// rest criterion holds, or `t_max`.
     pub t_end: f64,
+    /// Interior particles removed through the orifice by the end.
+    pub drained: u64,
     pub wall_s: f64,
 }
 
-/// Runs a slab with an orifice in the floor in 0.01 s windows until it is at rest (kinetic
-/// energy density below `rest_ke_density`, checked from 0.2 s on) or `t_max`; then fits the
-/// surface angle between the left wall (x = 0) and the orifice's left edge.
+/// Runs a slab with an orifice in the floor in 0.01 s windows until the pile is at rest or
+/// `t_max`; then fits the surface angle between the left wall (x = 0) and the orifice's left
+/// edge.
+///
+/// ## Decision: what "at rest" means while the orifice still drains
+///
+/// Ch. 5.4.1 ends a run when the kinetic energy density falls below 1e-5 J/m³. With an
+/// orifice the last grains keep trickling out of the opening long after the pile has stopped
+/// (measured: 1.47 J/m³ at 4 s over all particles, each falling particle adds ~0.2 J/m³ in the
+/// quick slab), so the criterion is applied to the *pile*: the interior particles left of the
+/// orifice's left edge and above the floor plane, i.e. the material whose surface is fitted.
+/// Particles above the opening or below the floor are draining, not part of the pile, and leave
+/// the domain `boundary_layers + 1` spacings below it. The rest criterion holds when the pile's
+/// kinetic energy density is below `rest_ke_density`, checked from 0.2 s on.
 pub fn run_repose(p: SphGranularParams, t_max: f64) -> Result<Repose, String> {
     let t0 = Instant::now();
-    let rest = p.rest_ke_density;
+    let (rest, rho0, floor) = (p.rest_ke_density, p.rho0, p.box_lo[2]);
     let x_orifice = p.orifice.as_ref().map_or(p.box_hi[0], |o| o.lo[0]);
     let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
+    let pile_ke = |a: &SphGranular| {
+        let n = a.n_interior();
+        crate::diagnostics::ke_density_where(
+            &a.positions()[..n],
+            &a.velocities()[..n],
+            a.mass(),
+            rho0,
+            |x| x[0] < x_orifice && x[2] > floor,
+        )
+    };
     let windows = (t_max / 0.01).ceil() as usize;
     let mut t_end = t_max;
     for w in 1..=windows {
         let t = t_max * w as f64 / windows as f64;
         a.run_to(Time::from_secs(t)).map_err(|e| e.to_string())?;
-        if t >= 0.2 && a.ke_density() < rest {
+        if t >= 0.2 && pile_ke(&a) < rest {
             t_end = t;
             break;
         }
@@ -505,8 +556,10 @@ pub fn run_repose(p: SphGranularParams, t_max: f64) -> Result<Repose, String> {
             .ok_or("no surface to fit")?;
     Ok(Repose {
         angle,
-        ke_density: a.ke_density(),
+        ke_density: pile_ke(&a),
+        ke_density_all: a.ke_density(),
         t_end,
+        drained: a.removed(),
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -550,10 +603,12 @@ pub fn repose_checks(phis: &[f64], with_beta: &[bool], quick: bool) -> Vec<Check
             match run_repose(p, 4.0) {
                 Ok(r) => {
                     tracing::info!(
-                        "sph_repose {tag}: θ = {:.2}° at t = {:.2} s, KE density {:.2e}, {:.0} s",
+                        "sph_repose {tag}: θ = {:.2}° at t = {:.2} s, pile KE density {:.2e} (all {:.2e}), {} drained, {:.0} s",
                         r.angle,
                         r.t_end,
                         r.ke_density,
+                        r.ke_density_all,
+                        r.drained,
                         r.wall_s
                     );
                     if beta {
@@ -655,7 +710,7 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails (odd-even equilibrium mode of the collocated scheme, see the module docs): the settled lattice layer's smoothed pressure deviates from ρgz by up to 22.5 % (bottom layer, boundary ρ0 = 0.97 ρ0) and 10 % (second layer); measured 2.248e-1"]
+    #[ignore = "fails (the free-surface layer carries no pressure and the kernel gradient's lattice moment is 0.981, see the module docs): thesis model on the extrapolated boundary (Adami 2012), worst smoothed layer −9.9 % (second layer), +5.7 % (third), layers 4-10 within 3.1 % (bottom −1.0 %, was −22.5 % on the thesis's boundary); measured 9.937e-2 (52 s under load)"]
     fn hydrostatic_pressure_matches_rho_g_z() {
         let c = line("sph_hydrostatic_pressure");
         assert!(c.pass, "{c}");
@@ -774,8 +829,77 @@ mod repose {
             .unwrap_or(30.0);
         let beta = std::env::var("SPH_BETA").map_or(true, |b| b != "0");
         let quick = std::env::var("SPH_QUICK").is_ok();
-        for c in super::repose_checks(&[phi], &[beta], quick) {
-            eprintln!("{c}");
+        let mut p = if quick {
+            super::quick_repose_params(phi, beta)
+        } else {
+            super::repose_params(phi, beta)
+        };
+        super::elastic_model(&mut p);
+        if std::env::var("SPH_EXTRAP").is_ok() {
+            p.boundary_pressure = super::BoundaryPressure::Extrapolated;
+        }
+        let t_max = std::env::var("SPH_T")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(4.0);
+        eprintln!("{:?}", super::run_repose(p, t_max));
+    }
+}
+
+#[cfg(test)]
+mod repose_motion {
+    use crate::SphGranular;
+    use grainflow_runtime::Time;
+
+    /// Where the quick slab's pile moves at `SPH_T`: kinetic energy split between particles with
+    /// p = 0 and p > 0 (left of the orifice, above the floor), and the fastest particles.
+    #[test]
+    #[ignore = "diagnostic: SPH_T, SPH_PHI"]
+    fn explore_repose_motion() {
+        let env = |k: &str, d: f64| {
+            std::env::var(k)
+                .ok()
+                .and_then(|t| t.parse().ok())
+                .unwrap_or(d)
+        };
+        let mut p = super::quick_repose_params(env("SPH_PHI", 30.0), true);
+        super::elastic_model(&mut p);
+        let xo = p.orifice.as_ref().unwrap().lo[0];
+        let mut a = SphGranular::new(p).unwrap();
+        let t_end = env("SPH_T", 2.0);
+        for w in 1..=(t_end / 0.5).round() as usize {
+            a.run_to(Time::from_secs(0.5 * w as f64)).unwrap();
+            let n = a.n_interior();
+            let (x, v, pr) = (a.positions(), a.velocities(), a.pressures());
+            let (mut k0, mut k1, mut n0, mut n1) = (0.0, 0.0, 0, 0);
+            let mut fast: Vec<(f64, usize)> = Vec::new();
+            for i in 0..n {
+                if x[i][0] >= xo || x[i][2] <= 0.0 {
+                    continue;
+                }
+                let v2 = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2];
+                if pr[i] > 0.0 {
+                    k1 += v2;
+                    n1 += 1;
+                } else {
+                    k0 += v2;
+                    n0 += 1;
+                }
+                fast.push((v2.sqrt(), i));
+            }
+            fast.sort_by(|a, b| b.0.total_cmp(&a.0));
+            eprintln!(
+                "t {:.1}: pile p=0: {n0} particles, {:.1} % of KE; p>0: {n1}, {:.1} %",
+                0.5 * w as f64,
+                100.0 * k0 / (k0 + k1),
+                100.0 * k1 / (k0 + k1)
+            );
+            for &(s, i) in fast.iter().take(6) {
+                eprintln!(
+                    "  |v| {s:.3e} x {:.3} z {:.3} p {:.1} v {:?}",
+                    x[i][0], x[i][2], pr[i], v[i]
+                );
+            }
         }
     }
 }
@@ -835,6 +959,9 @@ mod explore {
         }
         if let Ok(f) = std::env::var("SPH_MU") {
             p.mu_l = f.parse().unwrap();
+        }
+        if std::env::var("SPH_EXTRAP").is_ok() {
+            p.boundary_pressure = crate::params::BoundaryPressure::Extrapolated;
         }
         if let Ok(f) = std::env::var("SPH_BF") {
             p.boundary_rho0_factor = f.parse().unwrap();
@@ -907,6 +1034,47 @@ mod explore {
                 a.stable_dt(),
                 a.ke_density()
             );
+        }
+    }
+}
+
+#[cfg(test)]
+mod stiffness {
+    use crate::collapse::{gated_column, Material};
+    use crate::SphGranular;
+    use grainflow_runtime::Time;
+
+    /// Check 5's column (grit, a = 2, β, elastic model) at `SPH_KAPPA`, run to `SPH_T` s (or
+    /// rest), printing runout, height and KE density every 0.25 s.
+    #[test]
+    #[ignore = "diagnostic: SPH_KAPPA, SPH_T"]
+    fn explore_stiffness_to_rest() {
+        let env = |k: &str, d: f64| {
+            std::env::var(k)
+                .ok()
+                .and_then(|t| t.parse().ok())
+                .unwrap_or(d)
+        };
+        let (kappa, t_max) = (env("SPH_KAPPA", 1e5), env("SPH_T", 6.0));
+        let mut p = gated_column(Material::Grit, 2.0, true, 6);
+        p.kappa = kappa;
+        let (half, rest) = (0.5 * p.dx, p.rest_ke_density);
+        let t0 = std::time::Instant::now();
+        let mut a = SphGranular::new(p).unwrap();
+        for w in 1..=(t_max / 0.25).round() as usize {
+            let t = 0.25 * w as f64;
+            a.run_to(Time::from_secs(t)).unwrap();
+            eprintln!(
+                "kappa {kappa:.0e} t {t:.2} L {:.4} H {:.4} ke {:.3e} steps {} wall {:.0}",
+                a.max_coordinate(0, 1.0) + half,
+                a.max_coordinate(2, 1.0) + half,
+                a.ke_density(),
+                a.steps(),
+                t0.elapsed().as_secs_f64()
+            );
+            if t > 0.4 && a.ke_density() < rest {
+                break;
+            }
         }
     }
 }
