@@ -50,7 +50,7 @@ use crate::kernel::{CubicSpline, H_OVER_DX};
 use crate::kinematics::{add_gradient_term, strain_rate, sym_dot, Sym};
 use crate::neighbors::{CellList, DomainBox, NeighborList};
 use crate::pairs::PairKernel;
-use crate::params::{validate, ParamError, SphGranularParams, SubYield};
+use crate::params::{validate, BoundaryPressure, ParamError, SphGranularParams, SubYield};
 use crate::sub_yield::{cap, elastic_update, shear_modulus};
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
@@ -165,8 +165,13 @@ pub struct SphGranular {
     s: State,
 }
 
-/// ρ0 of each particle: interior `rho0`, boundary `rho0 · factor` (ch. 5.3.5).
-fn reference_densities(wall_of: &[u16], rho0: f64, factor: f64) -> Vec<f64> {
+/// ρ0 of each particle: interior `rho0`, boundary `rho0 · factor` (ch. 5.3.5; factor 1 with
+/// `boundary_pressure: extrapolated`).
+fn reference_densities(wall_of: &[u16], prm: &SphGranularParams) -> Vec<f64> {
+    let (rho0, factor) = match prm.boundary_pressure {
+        BoundaryPressure::Thesis => (prm.rho0, prm.boundary_rho0_factor),
+        BoundaryPressure::Extrapolated => (prm.rho0, 1.0),
+    };
     wall_of
         .iter()
         .map(|&w| if w == NO_WALL { rho0 } else { rho0 * factor })
@@ -293,7 +298,7 @@ impl SphGranular {
         wall_of.extend_from_slice(&bl.wall);
         let mut depth = vec![0.0; n_int];
         depth.extend_from_slice(&bl.depth);
-        let rho0 = reference_densities(&wall_of, prm.rho0, prm.boundary_rho0_factor);
+        let rho0 = reference_densities(&wall_of, &prm);
         // Search domain: the box plus the boundary layers; periodic axes exactly the period.
         let mut lo = prm.box_lo;
         let mut hi = prm.box_hi;
@@ -570,6 +575,21 @@ impl SphGranular {
             .zip(self.s.rho.par_iter().zip(self.rho0.par_iter()))
             .with_min_len(4096)
             .for_each(|(p, (&r, &r0))| *p = eos.pressure(r, r0));
+        if self.prm.boundary_pressure == BoundaryPressure::Extrapolated {
+            crate::boundary::extrapolate_pressure(
+                &self.list,
+                &self.pk,
+                &self.s.x,
+                &self.bx,
+                self.n_int,
+                self.s.gravity,
+                &self.needs_stress,
+                &eos,
+                self.prm.rho0,
+                &mut self.s.p,
+                &mut self.s.rho,
+            );
+        }
         self.vol
             .par_iter_mut()
             .zip(self.m.par_iter().zip(self.s.rho.par_iter()))
@@ -1019,11 +1039,7 @@ impl SphGranular {
             .copied()
             .unwrap_or(self.prm.rho0 / self.kernel.lattice_sum(self.dx));
         self.m = vec![mass; n];
-        self.rho0 = reference_densities(
-            &self.s.wall_of,
-            self.prm.rho0,
-            self.prm.boundary_rho0_factor,
-        );
+        self.rho0 = reference_densities(&self.s.wall_of, &self.prm);
         self.rho_t.resize(n, 0.0);
         self.vh.resize(n, [0.0; 3]);
         self.coef.resize(n, Coef::default());
