@@ -469,26 +469,34 @@ pub fn creep_checks() -> Vec<CheckLine> {
 /// surface between the left wall and the orifice is fitted over the middle 75 % (ch. 5.4.1).
 /// Table 5.1 material (ρ0 = 1550, κ = 1e5, μ_b = μ_l, rate independent) at Δx = 1 cm.
 pub fn repose_params(phi_deg: f64, dilation: bool) -> SphGranularParams {
-    repose_slab(phi_deg, dilation, 30, 20)
+    repose_slab(phi_deg, dilation, 0.01, [30, 8, 20], 5)
 }
 
-/// The quick slab of check 2: 20 cm wide, 12 cm high, otherwise as [`repose_params`].
+/// The quick slab of check 2: the same 30 × 20 cm slab at Δx = 2 cm, 12 cm (6 Δx, the least a
+/// periodic axis takes) deep, with a 6 cm (3 Δx) orifice: 900 particles and twice the step.
 pub fn quick_repose_params(phi_deg: f64, dilation: bool) -> SphGranularParams {
-    repose_slab(phi_deg, dilation, 20, 12)
+    repose_slab(phi_deg, dilation, 0.02, [15, 6, 10], 3)
 }
 
-/// A slab `nx` Δx wide and `nz` Δx high (Δx = 1 cm) with a 5 cm orifice at the right end.
-fn repose_slab(phi_deg: f64, dilation: bool, nx: usize, nz: usize) -> SphGranularParams {
-    let (w, h) = (nx as f64 * 0.01, nz as f64 * 0.01);
-    let mut p = SphGranularParams::new(0.01, [w, 0.08, 1.5 * h], [w, 0.08, h]);
+/// A slab of `n` Δx (x, periodic y, z) with an orifice `orifice` Δx wide at the right end of
+/// the floor.
+fn repose_slab(
+    phi_deg: f64,
+    dilation: bool,
+    dx: f64,
+    n: [usize; 3],
+    orifice: usize,
+) -> SphGranularParams {
+    let [w, d, h] = n.map(|k| k as f64 * dx);
+    let mut p = SphGranularParams::new(dx, [w, d, 1.5 * h], [w, d, h]);
     p.periodic = [false, true, false];
     p.mu_l = phi_deg.to_radians().tan();
     p.basal_friction = Some(p.mu_l);
     p.dilation = dilation;
     p.orifice = Some(crate::params::Orifice {
         face: "z_lo".into(),
-        lo: [w - 0.05, 0.0, 0.0],
-        hi: [w, 0.08, 0.0],
+        lo: [w - orifice as f64 * dx, 0.0, 0.0],
+        hi: [w, d, 0.0],
     });
     p
 }
@@ -527,7 +535,7 @@ pub struct Repose {
 /// kinetic energy density is below `rest_ke_density`, checked from 0.2 s on.
 pub fn run_repose(p: SphGranularParams, t_max: f64) -> Result<Repose, String> {
     let t0 = Instant::now();
-    let (rest, rho0, floor) = (p.rest_ke_density, p.rho0, p.box_lo[2]);
+    let (rest, rho0, floor, dx) = (p.rest_ke_density, p.rho0, p.box_lo[2], p.dx);
     let x_orifice = p.orifice.as_ref().map_or(p.box_hi[0], |o| o.lo[0]);
     let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
     let pile_ke = |a: &SphGranular| {
@@ -551,9 +559,16 @@ pub fn run_repose(p: SphGranularParams, t_max: f64) -> Result<Repose, String> {
         }
     }
     let n = a.n_interior();
-    let (angle, _) =
-        crate::diagnostics::repose_angle(&a.positions()[..n], 0, 2, 0.0, x_orifice, 0.02, 0.005)
-            .ok_or("no surface to fit")?;
+    let (angle, _) = crate::diagnostics::repose_angle(
+        &a.positions()[..n],
+        0,
+        2,
+        0.0,
+        x_orifice,
+        2.0 * dx,
+        0.5 * dx,
+    )
+    .ok_or("no surface to fit")?;
     Ok(Repose {
         angle,
         ke_density: pile_ke(&a),
@@ -576,15 +591,28 @@ pub fn elastic_model(p: &mut SphGranularParams) {
 /// α of the artificial viscosity of [`elastic_model`].
 pub const RESTING_ALPHA: f64 = 1.0;
 
-/// Measured (`explore_repose`, 30 × 20 cm slab, elastic model, under load): φ = 30° with β
-/// 29.46° but not at rest at 4 s (KE density 1.47 J/m³: particles still trickle into the
-/// orifice), 1228 s; without β 28.88° (within φ − 5° ≤ θ ≤ φ), KE density 2.3e-3 J/m³ at 4 s,
-/// 1239 s. The other angles were not run.
+/// Measured (`SPH_PHI=30 SPH_BETA=1|0 [SPH_QUICK=1] cargo test --release -p grainflow-sph --lib
+/// --exact validation::repose::explore_repose -- --ignored --nocapture`, elastic model, under
+/// load), angle and the pile's KE density (see [`run_repose`]) at 4 s:
+///
+/// | slab | φ = 30°, β | φ = 30°, no β |
+/// |---|---|---|
+/// | 30 × 20 cm, Δx = 1 cm (before the pile criterion) | 29.46°, all 1.47 J/m³, 1228 s | 28.88°, all 2.3e-3 J/m³, 1239 s |
+/// | 20 × 12 cm, Δx = 1 cm | 28.06°, pile 1.23e-2 J/m³ (all 1.39e-2), 327 s | — |
+/// | quick: 30 × 20 cm, Δx = 2 cm | 25.44°, pile 1.76e-2 J/m³, 64 s | 26.20°, pile 1.57e-2 J/m³, 65 s |
+///
+/// None reaches the rest criterion, and not because of the draining grains: in the 20 × 12 cm
+/// slab 72 % of the pile's kinetic energy at 2 s (80-90 % at 0.5-1.5 s; 99.5 % in the 2 cm slab at
+/// 1 s) is carried by particles with p = 0, the free-surface layer, whose Shepard density is
+/// below ρ0: eq. (5.4)'s yield stress μp + c is zero there, so that layer slides down the lower
+/// slope into the orifice at 0.1-0.2 m/s (`explore_repose_motion`). It is the same layer that
+/// breaks check 1. The coarse quick slab's angle is 4° low with β (resolution: its surface layer
+/// is 2 cm thick).
 ///
 /// Check lines of the angle of repose (check 2) at the friction angles `phis`, with β
 /// (`|θ − φ| ≤ 2°`) and without (`φ − 5° ≤ θ ≤ φ`), each run to rest (at most 4 s), with the
-/// [`elastic_model`]; plus the kinetic energy density at the end against the rest criterion.
-/// `quick`: the smaller slab of [`quick_repose_params`].
+/// [`elastic_model`]; plus the pile's kinetic energy density at the end (see [`run_repose`])
+/// against the rest criterion. `quick`: the 2 cm slab of [`quick_repose_params`].
 pub fn repose_checks(phis: &[f64], with_beta: &[bool], quick: bool) -> Vec<CheckLine> {
     let mut out = Vec::new();
     for &phi in phis {
@@ -664,14 +692,17 @@ pub fn repose_checks(phis: &[f64], with_beta: &[bool], quick: bool) -> Vec<Check
     out
 }
 
-/// All validation checks; `quick` fits the test budget (hydrostatics and the sub-yield creep);
-/// the full suite adds the 2 s creep check, the inclined plane (check 3, about 11 h here, see
-/// [`crate::inclined_plane::checks`]) and the angle of repose at φ = 30° with β (slow: 34 min
-/// here; measured at 1.5 s, not yet at rest: 25.45°).
+/// All validation checks; `quick` fits the test budget (hydrostatics, the sub-yield creep and
+/// the angle of repose at φ = 30° on the 2 cm slab, with and without β: about 65 s each under
+/// load); the full suite adds the 2 s creep checks, the inclined plane (check 3, about 11 h here,
+/// see [`crate::inclined_plane::checks`]), the stiffness and scaling collapses (checks 5 and 4)
+/// and the angle of repose at φ = 20, 25, 30, 35° with and without β (about 20 min each here).
 pub fn validation(quick: bool) -> Vec<CheckLine> {
     let mut out = hydrostatic_checks(quick);
     out.extend(creep_checks());
-    if !quick {
+    if quick {
+        out.extend(repose_checks(&[30.0], &[true, false], true));
+    } else {
         out.extend(crate::inclined_plane::checks(
             crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR,
         ));
@@ -811,9 +842,9 @@ mod creep {
 #[cfg(test)]
 mod repose {
     #[test]
-    #[ignore = "fails and is slow (276 s here under load): the quick slab (20 × 12 cm, φ = 30°, β, elastic model) is not at rest after 4 s: KE density 1.39e-2 J/m³ (> 1e-5; a few particles still trickle into the orifice, each falling one adds ~0.2 J/m³); the angle then is 28.06° (|θ − φ| ≤ 2°: passes by 0.06°)"]
-    fn quick_repose_angle_at_rest_matches_phi_with_beta() {
-        let lines = super::repose_checks(&[30.0], &[true], true);
+    #[ignore = "fails (the free-surface layer slides, see repose_checks) and is slow (130 s here under load): the quick 2 cm slab at φ = 30° after 4 s, with β 25.44° (|θ − φ| ≤ 2° fails), without β 26.20° (passes); neither at rest, the pile's KE density 1.76e-2 and 1.57e-2 J/m³ (rest 1e-5)"]
+    fn quick_repose_angle_at_rest_matches_phi() {
+        let lines = super::repose_checks(&[30.0], &[true, false], true);
         for c in &lines {
             eprintln!("{c}");
         }
