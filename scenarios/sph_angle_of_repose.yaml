@@ -11,7 +11,12 @@
 # friction angle; `sub_yield: viscous, artificial_viscosity: 0` is the thesis's regularised law,
 # whose slopes creep at D_min τ/(μp) instead of resting (`grainflow validate sph`,
 # sph_sub_yield_creep_rate) and never meet the rest criterion. `grainflow validate sph` runs a
-# smaller slab (30 × 20 cm).
+# smaller slab (30 × 20 cm) and judges rest on the pile only (left of the orifice, above the
+# floor: solvers/sph/src/validation.rs, run_repose); this scene's stop_when sees every interior
+# particle, the draining ones too. Measured there: the pile's free-surface layer (p = 0, so no
+# friction under eq. 5.4) keeps sliding into the orifice, so neither criterion is met in 4 s.
+# `boundary_pressure: extrapolated` (Adami 2012) is the option against the bottom layer's
+# pressure drop (ch. 5.4.1); not measured in this scene, so the thesis's boundary is kept.
 name: sph_angle_of_repose
 schedule:
   end_time: 10.0         # s

@@ -90,8 +90,10 @@ pub fn artificial_velocity(v_a: [f64; 3], v_w: [f64; 3], beta: f64) -> [f64; 3] 
 /// How a boundary particle gets its pressure and density (`boundary_pressure`).
 ///
 /// The default is the thesis's prescription (ch. 5.3.5): the project keeps every departure from
-/// the thesis selectable and off in the actor, on in the scenes that need it. `extrapolated` is
-/// what a settled layer needs to carry `ρ g z` (check 1, measured in [`crate::validation`]).
+/// the thesis selectable and off in the actor, on in the scenes that need it. `extrapolated`
+/// removes the thesis boundary's pressure drop in the bottom-most layer (ch. 5.4.1): in the
+/// settled layer of check 1 the bottom layer goes from −22.5 % to −1.0 % of `ρ g z` (measured,
+/// see [`crate::validation`]), and no interior particle crosses the wall there.
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum BoundaryPressure {

@@ -706,7 +706,9 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         out.extend(crate::inclined_plane::checks(
             crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR,
         ));
-        out.extend(crate::collapse::stiffness_checks(3.0));
+        // Check 5 at 8 s: no κ reaches the rest criterion (see `stiffness` below); κ = 1e5's
+        // runout is converged from 5.25 s on.
+        out.extend(crate::collapse::stiffness_checks(8.0));
         out.extend(crate::collapse::scaling_checks(4.0));
         out.extend(repose_checks(
             &[20.0, 25.0, 30.0, 35.0],
@@ -1077,6 +1079,12 @@ mod stiffness {
 
     /// Check 5's column (grit, a = 2, β, elastic model) at `SPH_KAPPA`, run to `SPH_T` s (or
     /// rest), printing runout, height and KE density every 0.25 s.
+    ///
+    /// Measured under load (2026-12-13): κ = 1e5 to 8 s (990 s): L 0.2977 / 0.3188 / 0.3189 m
+    /// at 3 / 6 / 8 s (constant from 5.25 s), H 0.1094 / 0.1035 / 0.1013 m, KE density
+    /// 5–7e-2 J/m³ throughout (never at rest); κ = 1e6 to 3.5 s (1222 s): L 0.3450 m at 1 s,
+    /// 0.3495 m at 3.5 s (+9.6 % on κ = 1e5's converged runout), H 0.1055 m (+4.1 %), KE
+    /// density 5.4e-3 J/m³. Check 5's < 5 % fails on the runout; κ = 1e7 not run.
     #[test]
     #[ignore = "diagnostic: SPH_KAPPA, SPH_T"]
     fn explore_stiffness_to_rest() {
