@@ -600,6 +600,17 @@ pub const RESTING_ALPHA: f64 = 1.0;
 /// | 30 × 20 cm, Δx = 1 cm (before the pile criterion) | 29.46°, all 1.47 J/m³, 1228 s | 28.88°, all 2.3e-3 J/m³, 1239 s |
 /// | 20 × 12 cm, Δx = 1 cm | 28.06°, pile 1.23e-2 J/m³ (all 1.39e-2), 327 s | — |
 /// | quick: 30 × 20 cm, Δx = 2 cm | 25.44°, pile 1.76e-2 J/m³, 64 s | 26.20°, pile 1.57e-2 J/m³, 65 s |
+/// | quick, `boundary_pressure: extrapolated` (`SPH_EXTRAP=1`) | 25.92°, pile 0.29 J/m³, 77 s | — |
+///
+/// The sweep on the 30 × 20 cm slab (Δx = 1 cm, at 4 s, none at rest by the pile criterion;
+/// two to four runs in parallel, heavily loaded, 945-1212 s each), angle (pile KE density):
+///
+/// | φ | with β (\|θ − φ\| ≤ 2°) | without β (φ − 5° ≤ θ ≤ φ) |
+/// |---|---|---|
+/// | 20° | 20.62° (0.20 J/m³) pass | 18.98° (0.28 J/m³) pass |
+/// | 25° | 25.20° (2.7e-2 J/m³) pass | 23.37° (0.11 J/m³) pass |
+/// | 30° | 29.46° (old criterion, all 1.47 J/m³) pass | 28.88° (all 2.3e-3 J/m³) pass |
+/// | 35° | **31.23°** (0.47 J/m³) fail by 1.8° | 31.63° (2.1e-2 J/m³) pass |
 ///
 /// None reaches the rest criterion, and not because of the draining grains: in the 20 × 12 cm
 /// slab 72 % of the pile's kinetic energy at 2 s (80-90 % at 0.5-1.5 s; 99.5 % in the 2 cm slab at
