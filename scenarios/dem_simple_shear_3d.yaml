@@ -13,7 +13,9 @@
 name: dem_simple_shear_3d
 seed: 43
 schedule:
-  end_time: 0.025        # s: strain about 1.8 at I = 0.1 (t_p = d sqrt(rho/P) = 1.58 ms)
+  end_time: 0.1          # s: strain about 7 at I = 0.1 (t_p = d sqrt(rho/P) = 1.58 ms). With eq. 4.6
+                         # on the net dissipation (session 4) the ratio was 0.950 at 0.025 s, 0.965 at
+                         # 0.05 s and 0.974 at 0.1 s: a short window's average is not yet steady.
   max_window: 1.0e-4     # s: a diagnostics sample per window
 output:
   interval: 1.0e-3       # s

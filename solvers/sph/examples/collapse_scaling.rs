@@ -3,7 +3,7 @@
 //! aspect ratio, the periodic width (y) set to `width` Δx (the check's 8, or down to 6: a
 //! periodic axis needs more than 5.3 Δx), to rest (or `t_max`), prints `L`, `H`, the kinetic energy density and the wall time of each, then
 //! the eq. (5.32) fits `H0/H = λ1 a^α1`, `(L − L0)/L0 = λ2 a^α2` over the series.
-use grainflow_sph::collapse::{gated_column, power_law, run_collapse, Material};
+use grainflow_sph::collapse::{run_series, Material};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -14,37 +14,28 @@ fn main() {
     let beta = args.get(1).is_some_and(|b| b == "1");
     let t_max: f64 = args.get(2).and_then(|t| t.parse().ok()).unwrap_or(3.0);
     let width: usize = args.get(3).and_then(|t| t.parse().ok()).unwrap_or(8);
-    let l0 = material.l0();
-    let (mut av, mut hr, mut lr) = (Vec::new(), Vec::new(), Vec::new());
-    for a in args.iter().skip(4).filter_map(|a| a.parse::<usize>().ok()) {
-        let mut p = gated_column(material, a as f64, beta, 3 + 2 * a);
-        let w = p.box_lo[1] + width as f64 * p.dx;
-        p.box_hi[1] = w;
-        p.block_hi[1] = w;
-        let h0 = p.block_hi[2];
-        match run_collapse(p, t_max) {
-            Ok(c) => {
-                println!(
-                    "{material:?} beta {beta} a {a}: H0 {h0:.3} L {:.4} H {:.4} (L-L0)/L0 {:.3} H0/H {:.3} KE {:.2e} J/m3 steps {} wall {:.0} s",
-                    c.runout,
-                    c.height,
-                    (c.runout - l0) / l0,
-                    h0 / c.height,
-                    c.ke_density,
-                    c.steps,
-                    c.wall_s
-                );
-                av.push(h0 / l0);
-                hr.push(h0 / c.height);
-                lr.push((c.runout - l0) / l0);
-            }
+    let ratios: Vec<usize> = args.iter().skip(4).filter_map(|a| a.parse().ok()).collect();
+    let series = run_series(
+        material,
+        beta,
+        t_max,
+        &ratios,
+        Some(width),
+        |a, r| match r {
+            Ok(c) => println!(
+            "{material:?} beta {beta} a {a}: L {:.4} H {:.4} KE {:.2e} J/m3 steps {} wall {:.0} s",
+            c.runout, c.height, c.ke_density, c.steps, c.wall_s
+        ),
             Err(e) => println!("{material:?} beta {beta} a {a}: error {e}"),
-        }
+        },
+    );
+    for ((a, h), l) in series.a.iter().zip(&series.h_ratio).zip(&series.l_ratio) {
+        println!("{material:?} beta {beta} a {a:.2}: (L-L0)/L0 {l:.3} H0/H {h:.3}");
     }
-    if let (Some(h), Some(l)) = (power_law(&av, &hr), power_law(&av, &lr)) {
+    if let Some((h, l)) = series.fit() {
         println!(
-            "{material:?} beta {beta}: lambda1 {:.3} alpha1 {:.3}, lambda2 {:.3} alpha2 {:.3} over a = {av:?}",
-            h.0, h.1, l.0, l.1
+            "{material:?} beta {beta}: lambda1 {:.3} alpha1 {:.3}, lambda2 {:.3} alpha2 {:.3} over a = {:?}",
+            h.0, h.1, l.0, l.1, series.a
         );
     }
 }

@@ -173,6 +173,63 @@ pub fn power_law(a: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     crate::diagnostics::fit_line(&la, &ly).map(|f| (f.intercept.exp(), f.slope))
 }
 
+/// One eq. (5.32) series: the gated columns ([`gated_column`]) of the aspect ratios `ratios`,
+/// each run to rest (at most `t_max` s), with the periodic width (y) set to `width` Δx when
+/// given; `report` sees each run's outcome. Failed runs are left out of the series.
+pub fn run_series(
+    material: Material,
+    beta: bool,
+    t_max: f64,
+    ratios: &[usize],
+    width: Option<usize>,
+    mut report: impl FnMut(usize, &Result<Collapse, String>),
+) -> Series {
+    let l0 = material.l0();
+    let mut s = Series::default();
+    for &a in ratios {
+        // Floor long enough for (L − L0)/L0 ≈ 2 a^0.72 (Table 5.4, β = 0) plus margin.
+        let mut p = gated_column(material, a as f64, beta, 3 + 2 * a);
+        if let Some(w) = width {
+            let w = p.box_lo[1] + w as f64 * p.dx;
+            p.box_hi[1] = w;
+            p.block_hi[1] = w;
+        }
+        let h0 = p.block_hi[2];
+        let r = run_collapse(p, t_max);
+        report(a, &r);
+        if let Ok(c) = r {
+            s.a.push(h0 / l0);
+            s.h_ratio.push(h0 / c.height);
+            s.l_ratio.push((c.runout - l0) / l0);
+            s.wall_s += c.wall_s;
+        }
+    }
+    s
+}
+
+/// The measured points of one eq. (5.32) series ([`run_series`]).
+#[derive(Debug, Clone, Default)]
+pub struct Series {
+    /// Aspect ratios a = H0/L0.
+    pub a: Vec<f64>,
+    /// H0/H.
+    pub h_ratio: Vec<f64>,
+    /// (L − L0)/L0.
+    pub l_ratio: Vec<f64>,
+    /// Wall time of the runs (s).
+    pub wall_s: f64,
+}
+
+impl Series {
+    /// Eq. (5.32) fits `((λ1, α1), (λ2, α2))` of `H0/H = λ1 a^α1` and `(L − L0)/L0 = λ2 a^α2`.
+    pub fn fit(&self) -> Option<((f64, f64), (f64, f64))> {
+        Some((
+            power_law(&self.a, &self.h_ratio)?,
+            power_law(&self.a, &self.l_ratio)?,
+        ))
+    }
+}
+
 /// Check 4: gated columns of Table 5.3 grit and glass ([`gated_column`]) of aspect ratios 2,
 /// 3, 4, 6 (> 1.7), each run to rest (at most `t_max` s); eq. (5.32) fitted: with β, α1 in
 /// [0.5, 0.75] and α2 in [0.8, 1.1] for both materials (Balmforth & Kerswell 2005: α1 ≈ 0.6,
@@ -180,34 +237,24 @@ pub fn power_law(a: &[f64], y: &[f64]) -> Option<(f64, f64)> {
 pub fn scaling_checks(t_max: f64) -> Vec<CheckLine> {
     let mut out = Vec::new();
     for material in [Material::Grit, Material::Glass] {
-        let l0 = material.l0();
         let name = format!("{material:?}").to_lowercase();
         for dilation in [true, false] {
-            let (mut av, mut hr, mut lr, mut wall) = (Vec::new(), Vec::new(), Vec::new(), 0.0);
-            for a in [2usize, 3, 4, 6] {
-                // Floor long enough for (L − L0)/L0 ≈ 2 a^0.72 (Table 5.4, β = 0) plus margin.
-                let p = gated_column(material, a as f64, dilation, 3 + 2 * a);
-                let h0 = p.block_hi[2];
-                match run_collapse(p, t_max) {
-                    Ok(c) => {
-                        tracing::info!(
-                            "{name} a = {a}, β {dilation}: L {:.4} m, H {:.4} m, KE density {:.2e}, {:.0} s",
-                            c.runout,
-                            c.height,
-                            c.ke_density,
-                            c.wall_s
-                        );
-                        av.push(h0 / l0);
-                        hr.push(h0 / c.height);
-                        lr.push((c.runout - l0) / l0);
-                        wall += c.wall_s;
-                    }
-                    Err(e) => tracing::error!("{name} a = {a}: {e}"),
-                }
+            let series = run_series(material, dilation, t_max, &[2, 3, 4, 6], None, |a, r| {
+                match r {
+                Ok(c) => tracing::info!(
+                    "{name} a = {a}, β {dilation}: L {:.4} m, H {:.4} m, KE density {:.2e}, {:.0} s",
+                    c.runout,
+                    c.height,
+                    c.ke_density,
+                    c.wall_s
+                ),
+                Err(e) => tracing::error!("{name} a = {a}: {e}"),
             }
+            });
+            let wall = series.wall_s;
             let tag = if dilation { "beta" } else { "nobeta" };
-            let (a1, a2) = match (power_law(&av, &hr), power_law(&av, &lr)) {
-                (Some(h), Some(l)) if av.len() == 4 => {
+            let (a1, a2) = match series.fit() {
+                Some((h, l)) if series.a.len() == 4 => {
                     tracing::info!(
                         "{name} β {dilation}: λ1 {:.3} α1 {:.3}, λ2 {:.3} α2 {:.3}",
                         h.0,
