@@ -12,6 +12,10 @@
 # inlet's) gives the slope to +2.7 %, but the probe fluxes below and above the bed disagree with
 # it (0.85, ~2.7), so where the inlet flux goes is not settled. Probes 4 and 5 (free gas below
 # and above the bed) report the mass flux there. An open issue (see tests/gas_validation.rs).
+# Lead's diagnostic (idle machine, mean slope over 0.1-0.2 s, every 10th frame): the ratio to
+# Darcy is a constant factor, not a transient — k = 1e-10: 841 vs 1000 Pa/m (0.84), k = 2e-10:
+# 430 vs 500 (0.86); at k = 4e-10 the scene breaks down (8 Pa/m). The pressure is steady from
+# about 0.05 s (pressure diffusion time L^2 eps mu/(k p) = 0.02 s).
 name: gas_darcy
 schedule:
   end_time: 0.2          # s
