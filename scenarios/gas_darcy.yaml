@@ -16,6 +16,11 @@
 # Darcy is a constant factor, not a transient — k = 1e-10: 841 vs 1000 Pa/m (0.84), k = 2e-10:
 # 430 vs 500 (0.86); at k = 4e-10 the scene breaks down (8 Pa/m). The pressure is steady from
 # about 0.05 s (pressure diffusion time L^2 eps mu/(k p) = 0.02 s).
+# The factor depends on the inlet: with nozzle.buffer_pressure = prescribed it is 0.72 (361 Pa/m;
+# probe fluxes 0.75 / 0.80 / 0.61 of the inlet's below / in / above the bed). At 0.01 m/s the inlet
+# buffer moves 2 mm (0.4 dx) in 0.2 s, so no particle crosses the exit plane (mass_in stays 0) and
+# the flux the inlet delivers is set by how the buffer pushes the fluid, not by rho_j v_in: the
+# next step is an inlet whose delivered flux is controlled (or a faster inlet with a lower k).
 name: gas_darcy
 schedule:
   end_time: 0.2          # s
