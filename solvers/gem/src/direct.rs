@@ -81,7 +81,8 @@ fn sym_upper_mv(a: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
     }
 }
 
-fn norm(v: &[f64]) -> f64 {
+/// Euclidean norm.
+pub(crate) fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 

@@ -26,6 +26,7 @@
 //! separate rank-test factorisation it needed before, so one factorisation does both.
 
 use crate::assembly::{CscBuild, Operators};
+use crate::direct::norm;
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
@@ -341,10 +342,6 @@ fn block_amd_order(
         }
     }
     (perm.len() == free_idx.len()).then_some(perm)
-}
-
-fn norm(v: &[f64]) -> f64 {
-    dot(v, v).sqrt()
 }
 
 #[cfg(test)]

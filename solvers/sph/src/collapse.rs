@@ -448,10 +448,7 @@ mod slow {
     #[test]
     #[ignore = "check 7, one case (SPH_THETA, SPH_SIDEWALLS=1, SPH_BETA=0): profiles at 0.1, 0.2, 0.4 s after the lift and the runout at rest"]
     fn explore_incline() {
-        let theta: f64 = std::env::var("SPH_THETA")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(10.0);
+        let theta: f64 = crate::env_or("SPH_THETA", 10.0);
         let side = std::env::var("SPH_SIDEWALLS").is_ok_and(|s| s == "1");
         let beta = std::env::var("SPH_BETA").map_or(true, |b| b != "0");
         let r = super::run_incline(theta, side, beta, &[0.1, 0.2, 0.4], 2.5).expect("run");
@@ -471,14 +468,8 @@ mod slow {
     #[test]
     #[ignore = "diagnostic"]
     fn explore_collapse() {
-        let kappa: f64 = std::env::var("SPH_KAPPA")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(1e5);
-        let t: f64 = std::env::var("SPH_T")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(1.0);
+        let kappa: f64 = crate::env_or("SPH_KAPPA", 1e5);
+        let t: f64 = crate::env_or("SPH_T", 1.0);
         let mut p = super::gated_column(super::Material::Grit, 2.0, true, 6);
         p.kappa = kappa;
         let c = super::run_collapse(p, t);

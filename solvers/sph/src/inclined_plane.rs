@@ -449,19 +449,10 @@ mod explore {
     #[test]
     #[ignore = "diagnostic"]
     fn explore_incline() {
-        let th: f64 = std::env::var("SPH_TH")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(21.0);
+        let th: f64 = crate::env_or("SPH_TH", 21.0);
         let beta = std::env::var("SPH_BETA").is_ok();
-        let tf: f64 = std::env::var("SPH_T")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(1.0);
-        let depth: f64 = std::env::var("SPH_H")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(0.15);
+        let tf: f64 = crate::env_or("SPH_T", 1.0);
+        let depth: f64 = crate::env_or("SPH_H", 0.15);
         let mut p = if std::env::var("SPH_QUICK").is_ok() {
             super::quick_incline_params(th)
         } else {

@@ -65,6 +65,16 @@ pub fn register(reg: &mut Registry) {
     gas::register(reg);
 }
 
+/// The diagnostic tests' settings from the environment: `key` parsed as `T`, or `default` when
+/// it is unset or does not parse.
+#[cfg(test)]
+pub(crate) fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
+    std::env::var(key)
+        .ok()
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(default)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

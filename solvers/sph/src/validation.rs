@@ -867,10 +867,7 @@ mod repose {
     #[test]
     #[ignore = "diagnostic: SPH_PHI, SPH_BETA=0/1"]
     fn explore_repose() {
-        let phi: f64 = std::env::var("SPH_PHI")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(30.0);
+        let phi: f64 = crate::env_or("SPH_PHI", 30.0);
         let beta = std::env::var("SPH_BETA").map_or(true, |b| b != "0");
         let quick = std::env::var("SPH_QUICK").is_ok();
         let mut p = if quick {
@@ -882,10 +879,7 @@ mod repose {
         if std::env::var("SPH_EXTRAP").is_ok() {
             p.boundary_pressure = super::BoundaryPressure::Extrapolated;
         }
-        let t_max = std::env::var("SPH_T")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(4.0);
+        let t_max = crate::env_or("SPH_T", 4.0);
         eprintln!("{:?}", super::run_repose(p, t_max));
     }
 }
@@ -900,12 +894,7 @@ mod repose_motion {
     #[test]
     #[ignore = "diagnostic: SPH_T, SPH_PHI"]
     fn explore_repose_motion() {
-        let env = |k: &str, d: f64| {
-            std::env::var(k)
-                .ok()
-                .and_then(|t| t.parse().ok())
-                .unwrap_or(d)
-        };
+        let env = |k: &str, d: f64| crate::env_or(k, d);
         let mut p = super::quick_repose_params(env("SPH_PHI", 30.0), true);
         super::elastic_model(&mut p);
         let xo = p.orifice.as_ref().unwrap().lo[0];
@@ -954,14 +943,8 @@ mod explore {
     #[test]
     #[ignore = "diagnostic"]
     fn explore_creep() {
-        let th: f64 = std::env::var("SPH_TH")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(15.0);
-        let d: f64 = std::env::var("SPH_FLOOR")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(1.0);
+        let th: f64 = crate::env_or("SPH_TH", 15.0);
+        let d: f64 = crate::env_or("SPH_FLOOR", 1.0);
         for t in [0.2, 0.3, 0.4] {
             let r = run_incline_creep(th, d, 10, t);
             eprintln!("t {t} {r:?}");
@@ -987,10 +970,7 @@ mod explore {
     #[test]
     #[ignore = "diagnostic"]
     fn explore_settling() {
-        let nz: usize = std::env::var("SPH_NZ")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(10);
+        let nz: usize = crate::env_or("SPH_NZ", 10);
         let mut p = hydrostatic_params(10, nz);
         if let Ok(f) = std::env::var("SPH_FLOOR") {
             p.strain_rate_floor = f.parse().unwrap();
@@ -1017,10 +997,7 @@ mod explore {
             p.sub_yield = crate::params::SubYield::Elastic;
         }
         let mut a = SphGranular::new(p).unwrap();
-        let tend: f64 = std::env::var("SPH_T")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(1.0);
+        let tend: f64 = crate::env_or("SPH_T", 1.0);
         for w in 1..=400 {
             if 0.025 * w as f64 > tend + 1e-9 {
                 let h = a.smoothed_pressure();
@@ -1099,12 +1076,7 @@ mod stiffness {
     #[test]
     #[ignore = "diagnostic: SPH_KAPPA, SPH_T"]
     fn explore_stiffness_to_rest() {
-        let env = |k: &str, d: f64| {
-            std::env::var(k)
-                .ok()
-                .and_then(|t| t.parse().ok())
-                .unwrap_or(d)
-        };
+        let env = |k: &str, d: f64| crate::env_or(k, d);
         let (kappa, t_max) = (env("SPH_KAPPA", 1e5), env("SPH_T", 6.0));
         let mut p = gated_column(Material::Grit, 2.0, true, 6);
         p.kappa = kappa;

@@ -181,23 +181,28 @@ fn dustybox_in_the_actor_is_exact_for_any_stopping_time() {
     }
 }
 
+/// A centred nozzle of `width` at the top at `velocity`, every other setting at its default.
+fn nozzle(width: f64, velocity: f64) -> Nozzle {
+    Nozzle {
+        buffer_pressure: Default::default(),
+        center: None,
+        width,
+        depth: None,
+        height: None,
+        velocity,
+        density: None,
+        temperature: None,
+        start: 0.0,
+    }
+}
+
 /// Snapshot and restore continue bit for bit (jet, outflow, walls).
 #[test]
 fn restore_continues_bit_for_bit() {
     let mut p = slow_gas(0.01, [0.09, 0.09, 0.08]);
     p.periodic = [true, true, false];
     p.outflow = vec!["z_hi".into()];
-    p.nozzle = Some(Nozzle {
-        buffer_pressure: Default::default(),
-        center: None,
-        width: 0.03,
-        depth: None,
-        height: None,
-        velocity: 20.0,
-        density: None,
-        temperature: None,
-        start: 0.0,
-    });
+    p.nozzle = Some(nozzle(0.03, 20.0));
     let mut a = SphGas::new(p.clone()).unwrap();
     let dt = a.stable_dt();
     let none = Inputs::default();
@@ -221,15 +226,8 @@ fn nozzle_injects_the_prescribed_mass_flux() {
     p.outflow = vec!["z_hi".into()];
     let (w, v) = (0.04, 10.0);
     p.nozzle = Some(Nozzle {
-        buffer_pressure: Default::default(),
-        center: None,
-        width: w,
-        depth: None,
-        height: None,
-        velocity: v,
         density: Some(2.0),
-        temperature: None,
-        start: 0.0,
+        ..nozzle(w, v)
     });
     let mut a = SphGas::new(p).unwrap();
     let t = 0.01;
@@ -258,17 +256,7 @@ fn bad_parameters_are_named() {
     p.viscosity = -1.0;
     assert_eq!(SphGas::new(p.clone()).err().unwrap().field, "viscosity");
     p.viscosity = 1e-5;
-    p.nozzle = Some(Nozzle {
-        buffer_pressure: Default::default(),
-        center: None,
-        width: 0.01,
-        depth: None,
-        height: None,
-        velocity: 10.0,
-        density: None,
-        temperature: None,
-        start: 0.0,
-    });
+    p.nozzle = Some(nozzle(0.01, 10.0));
     // The top is a wall by default: the nozzle cannot exit through it.
     assert_eq!(SphGas::new(p).err().unwrap().field, "nozzle");
 }
@@ -282,17 +270,7 @@ fn gas_profile() {
     p.periodic = [true, true, false];
     p.walls = Some(vec!["z_lo".into()]);
     p.outflow = vec!["z_hi".into()];
-    p.nozzle = Some(Nozzle {
-        buffer_pressure: Default::default(),
-        center: None,
-        width: 0.04,
-        depth: None,
-        height: None,
-        velocity: 100.0,
-        density: None,
-        temperature: None,
-        start: 0.0,
-    });
+    p.nozzle = Some(nozzle(0.04, 100.0));
     let mut a = SphGas::new(p).unwrap();
     let t0 = std::time::Instant::now();
     let n = advance(&mut a, 0.0, 5e-4, &Inputs::default());
@@ -332,17 +310,7 @@ fn outlet_lets_the_inflow_out_at_the_prescribed_pressure() {
     p.outflow = vec!["z_lo".into()];
     let v = 0.2;
     p.velocity = [0.0, 0.0, -v];
-    p.nozzle = Some(Nozzle {
-        buffer_pressure: Default::default(),
-        center: None,
-        width: 0.03,
-        depth: None,
-        height: None,
-        velocity: v,
-        density: None,
-        temperature: None,
-        start: 0.0,
-    });
+    p.nozzle = Some(nozzle(0.03, v));
     let p_amb = p.pressure;
     let mut a = SphGas::new(p).unwrap();
     let none = Inputs::default();
