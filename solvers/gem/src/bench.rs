@@ -126,6 +126,9 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         out.push(line(&name("solve"), nparticles, inf.solve_s, extra(&st)));
         let mut total_extra = extra(&st);
         total_extra.push(("cpu_s".to_string(), format!("{cpu:.4}")));
+        for (what, secs) in &s.phases {
+            total_extra.push((format!("t_{what}"), format!("{secs:.4}")));
+        }
         out.push(line(&name("total"), nparticles, total, total_extra));
         // The same problem forced through the interior-point method (no equality-KKT path);
         // skipped for 3D packings above 3,000 spheres: its second-order-cone KKT system fills in

@@ -26,6 +26,7 @@
 //! not solve) and, after a round without progress, change only the worst half (see
 //! `Session::active_set`). Failing that, the interior-point method runs as usual.
 
+use crate::krylov::sym_upper_mv;
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
@@ -65,20 +66,6 @@ struct GRows {
     /// Per `G` row: position of its diagonal in `kkt.nzval`.
     diag: Vec<usize>,
     active: Vec<bool>,
-}
-
-fn sym_upper_mv(a: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
-    y.iter_mut().for_each(|v| *v = 0.0);
-    for j in 0..a.n {
-        for p in a.colptr[j]..a.colptr[j + 1] {
-            let i = a.rowval[p];
-            let v = a.nzval[p];
-            y[i] += v * x[j];
-            if i != j {
-                y[j] += v * x[i];
-            }
-        }
-    }
 }
 
 /// Euclidean norm.

@@ -634,12 +634,14 @@ fn normal_eq(
         .collect();
     let unknowns = free.iter().filter(|x| **x).count();
     let (_, l0) = scales(v, ops);
+    let t = Instant::now();
     let order = (ops.ks.n > ND_MIN_COLUMNS).then(|| {
         let ends: Vec<_> = v.ia.iter().zip(&v.ib).map(|(a, b)| (*a, *b)).collect();
         let centre: Vec<[f64; 3]> = v.m.particles.iter().map(|p| p.centre).collect();
         crate::ordering::nested_dissection(&ends, &centre, ND_LEAF)
     });
-    let ne = crate::normal::NormalEq::new(
+    let nd_s = t.elapsed().as_secs_f64();
+    let mut ne = crate::normal::NormalEq::new(
         ops,
         &free,
         l0,
@@ -648,9 +650,24 @@ fn normal_eq(
         order
             .as_deref()
             .map_or(crate::normal::Order::Amd, crate::normal::Order::SmallerFill),
+        unknowns >= iterative_min_columns(),
     );
+    if let Some(ne) = &mut ne {
+        ne.phases.insert(0, ("nested_dissection", nd_s));
+    }
     (ne, unknowns)
 }
+
+/// From this many free force columns on, the normal equations are solved by PCG with IC(0)
+/// ([`crate::krylov`]) instead of the LDLᵀ factorisation (`GEM_ITERATIVE_MIN` overrides it, for
+/// the bench).
+fn iterative_min_columns() -> usize {
+    std::env::var("GEM_ITERATIVE_MIN")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(ITERATIVE_MIN_COLUMNS)
+}
+const ITERATIVE_MIN_COLUMNS: usize = usize::MAX;
 
 /// Nested dissection ([`crate::ordering`]) is tried above this many force columns (below, AMD
 /// on the whole normal matrix had the smaller fill in every measured case).
@@ -699,6 +716,8 @@ pub struct Session<'a> {
     pub(crate) legacy_active_set: bool,
     /// Dynamic squared form on the direct path: the two parts of `H` and `q`.
     dyn_parts: Option<DynParts>,
+    /// Wall time of each phase of [`Session::new`] and of the last solve (s), for the bench.
+    pub(crate) phases: Vec<(&'static str, f64)>,
 }
 
 /// `H(w) = H_s + w H_m`, `q(w) = q_s + w q_m` of the dynamic squared objective
@@ -790,6 +809,7 @@ impl<'a> Session<'a> {
         let v = m.validate()?;
         let mu = opts.friction.per_contact(&v);
         let ops = Operators::assemble(&v, opts.origin, mu.as_deref());
+        let mut phases = vec![("validate_assemble", t0.elapsed().as_secs_f64())];
         let finite = |x: &[f64]| x.iter().all(|v| v.is_finite());
         if !(finite(&ops.ks.nzval) && finite(&ops.km.nzval) && finite(&ops.bs) && finite(&ops.bm)) {
             return Err(GemError::Input(InputError::NonFinite {
@@ -806,6 +826,7 @@ impl<'a> Session<'a> {
             opts.settings.lift_stress_residual,
         );
         let assembly_s = t0.elapsed().as_secs_f64();
+        phases.push(("precheck_conic", assembly_s - phases[0].1));
         let clarabel_settings = opts.settings.clarabel()?;
         let lifted = opts.settings.lift_stress_residual;
         let eligible = opts.settings.direct_first
@@ -840,6 +861,7 @@ impl<'a> Session<'a> {
         if wants_rank || normal_eligible {
             let (ne, unknowns) = normal_eq(&v, &ops, mu.as_deref());
             if let Some(ne) = ne {
+                phases.extend(ne.phases.iter().copied());
                 if wants_rank && ne.rank < unknowns {
                     precheck = Some(IllPosedReason::TooFewIndependentRows {
                         rows: ne.rank,
@@ -913,6 +935,7 @@ impl<'a> Session<'a> {
             direct,
             normal,
             dyn_parts,
+            phases,
             last_active: Vec::new(),
             active_set_failed_at: None,
             legacy_active_set: false,
@@ -1020,7 +1043,14 @@ impl<'a> Session<'a> {
         }
         let t = Instant::now();
         if let Some(ne) = &mut self.normal {
-            if let Some(f) = ne.solve_equality() {
+            let f = ne.solve_equality();
+            self.phases
+                .push(("normal_solve", t.elapsed().as_secs_f64()));
+            self.phases.push(("normal_cg_steps", ne.cg_steps as f64));
+            if let Some(steps) = ne.pcg_steps() {
+                self.phases.push(("inner_pcg_steps", steps as f64));
+            }
+            if let Some(f) = f {
                 let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
                 tracing::debug!(
                     "normal-equation solve {:.3} s, {} CG steps",

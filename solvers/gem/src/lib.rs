@@ -38,6 +38,7 @@ pub mod assembly;
 pub mod bench;
 pub mod direct;
 pub mod formulation;
+pub(crate) mod krylov;
 pub mod noise;
 pub(crate) mod normal;
 pub(crate) mod ordering;

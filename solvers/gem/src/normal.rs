@@ -27,8 +27,10 @@
 
 use crate::assembly::{CscBuild, Operators};
 use crate::direct::norm;
+use crate::krylov::Ic0;
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
+use std::time::Instant;
 
 /// Pivot threshold of the rank test, relative to the unit diagonal of the scaled normal matrix:
 /// a direction whose residual norm is below `1e-6` of its column norms counts as a null direction.
@@ -47,8 +49,28 @@ pub(crate) enum Order<'a> {
     SmallerFill(&'a [Vec<usize>]),
 }
 
+/// The inner solver of `N x = v`.
+enum Inner {
+    /// LDLᵀ (QDLDL), which is also the rank test.
+    Ldl(Box<QDLDLFactorisation<f64>>),
+    /// PCG with IC(0) on `N` ([`crate::krylov`]).
+    Pcg {
+        n: CscMatrix<f64>,
+        pre: Ic0,
+        /// PCG steps of all inner solves of the last [`NormalEq::solve_equality`].
+        steps: usize,
+    },
+}
+
+/// Energy-norm tolerance of the inner PCG solves (see [`crate::krylov`]).
+const PCG_TOL: f64 = 1e-11;
+/// Step limit of one inner PCG solve; more means the iteration stalled.
+const PCG_MAX_STEPS: usize = 3000;
+/// Energy-norm tolerance of the rank probe (a PCG solve of `N x = r` with a pseudo-random `r`).
+const PROBE_TOL: f64 = 1e-8;
+
 pub(crate) struct NormalEq {
-    fact: QDLDLFactorisation<f64>,
+    inner: Inner,
     /// Free columns (indices into `f`); the others are fixed at 0.
     free: Vec<usize>,
     /// Column norms `D` of `A` (free columns).
@@ -64,6 +86,8 @@ pub(crate) struct NormalEq {
     /// Conjugate-gradient steps of the last solve.
     pub(crate) cg_steps: usize,
     nnz_n: usize,
+    /// Wall time of each phase of [`NormalEq::new`] and of the last solve (s), for the bench.
+    pub(crate) phases: Vec<(&'static str, f64)>,
 }
 
 fn spmv_t(a: &CscMatrix<f64>, y: &[f64]) -> Vec<f64> {
@@ -91,7 +115,12 @@ impl NormalEq {
         rows_per_particle: usize,
         d: usize,
         order: Order,
+        iterative: bool,
     ) -> Option<NormalEq> {
+        let mut laps = Laps {
+            clock: Instant::now(),
+            phases: Vec::new(),
+        };
         let nf = ops.ks.n;
         let free_idx: Vec<usize> = (0..nf).filter(|&j| free[j]).collect();
         let nfree = free_idx.len();
@@ -135,7 +164,41 @@ impl NormalEq {
             a_m.end_col();
             stacked.end_col();
         }
-        let n = crate::assembly::ata_upper(&stacked.finish());
+        let stacked = stacked.finish();
+        laps.lap("build_a");
+        let n = crate::assembly::ata_upper(&stacked);
+        laps.lap("normal_matrix");
+        let nnz_n = n.nzval.len();
+        let b_s: Vec<f64> = ops.bs.iter().map(|b| b / l0).collect();
+        let b_m: Vec<f64> = ops.bm.iter().enumerate().map(|(r, b)| b * wm(r)).collect();
+        let (a_s, a_m) = (a_s.finish(), a_m.finish());
+        if iterative {
+            if let Some(pre) = Ic0::new(&n) {
+                laps.lap("ic0");
+                let probe = probe_rhs(nfree);
+                let mut x = vec![0.0; nfree];
+                let out = crate::krylov::pcg(&n, &pre, &probe, &mut x, PROBE_TOL, PCG_MAX_STEPS);
+                laps.lap("rank_probe");
+                laps.phases.push(("rank_probe_steps", out.steps as f64));
+                laps.phases.push(("rank_probe_kappa", out.kappa));
+                if out.converged {
+                    return Some(NormalEq {
+                        inner: Inner::Pcg { n, pre, steps: 0 },
+                        free: free_idx,
+                        colnorm,
+                        a_s,
+                        a_m,
+                        b_s,
+                        b_m,
+                        nf,
+                        rank: nfree,
+                        cg_steps: 0,
+                        nnz_n,
+                        phases: laps.phases,
+                    });
+                }
+            }
+        }
         let settings = |perm: Option<Vec<usize>>| {
             let mut builder = QDLDLSettingsBuilder::default();
             if let Some(p) = perm {
@@ -154,50 +217,80 @@ impl NormalEq {
         let blocks_perm = |blocks: &[Vec<usize>]| block_amd_order(&n, blocks, &free_idx, nf, d);
         let mut fact = match order {
             Order::Blocks(blocks) => {
-                QDLDLFactorisation::new(&n, Some(settings(Some(blocks_perm(blocks)?))?)).ok()?
+                let perm = blocks_perm(blocks)?;
+                laps.lap("block_amd");
+                QDLDLFactorisation::new(&n, Some(settings(Some(perm))?)).ok()?
             }
             Order::Amd | Order::SmallerFill(_) => {
                 QDLDLFactorisation::new(&n, Some(settings(None)?)).ok()?
             }
         };
+        laps.lap("symbolic_first");
         if let Order::SmallerFill(blocks) = order {
             if let Some(perm) = blocks_perm(blocks) {
+                laps.lap("block_amd");
                 let nd = QDLDLFactorisation::new(&n, Some(settings(Some(perm))?)).ok()?;
                 if nd.nnzL() < fact.nnzL() {
                     fact = nd;
                 }
+                laps.lap("symbolic_nd");
             }
         }
         fact.refactor().ok()?;
-        let nnz_n = n.nzval.len();
+        laps.lap("numeric");
         let rank = nfree - fact.regularize_count();
-        let b_s = ops.bs.iter().map(|b| b / l0).collect();
-        let b_m = ops.bm.iter().enumerate().map(|(r, b)| b * wm(r)).collect();
         Some(NormalEq {
-            fact,
+            inner: Inner::Ldl(Box::new(fact)),
             free: free_idx,
             colnorm,
-            a_s: a_s.finish(),
-            a_m: a_m.finish(),
+            a_s,
+            a_m,
             b_s,
             b_m,
             nf,
             rank,
             cg_steps: 0,
             nnz_n,
+            phases: laps.phases,
         })
     }
 
     /// Non-zeros of the `L` factor and of the upper triangle of `N`.
+    /// (For the iterative path: of the IC(0) factor, the strict lower triangle of `N` plus
+    /// its diagonal.)
     pub(crate) fn fill(&self) -> (usize, usize) {
-        (self.fact.nnzL(), self.nnz_n)
+        match &self.inner {
+            Inner::Ldl(fact) => (fact.nnzL(), self.nnz_n),
+            Inner::Pcg { .. } => (self.nnz_n, self.nnz_n),
+        }
     }
 
-    /// `G⁻¹ v = D⁻¹ N⁻¹ D⁻¹ v` in place.
-    fn ginv(&mut self, v: &mut [f64]) {
+    /// Whether the inner solve is PCG, and its steps in the last solve.
+    pub(crate) fn pcg_steps(&self) -> Option<usize> {
+        match &self.inner {
+            Inner::Ldl(_) => None,
+            Inner::Pcg { steps, .. } => Some(*steps),
+        }
+    }
+
+    /// `G⁻¹ v = D⁻¹ N⁻¹ D⁻¹ v` in place; `false` if the inner PCG did not converge.
+    fn ginv(&mut self, v: &mut [f64]) -> bool {
         v.iter_mut().zip(&self.colnorm).for_each(|(x, c)| *x /= c);
-        self.fact.solve(v);
+        let ok = match &mut self.inner {
+            Inner::Ldl(fact) => {
+                fact.solve(v);
+                true
+            }
+            Inner::Pcg { n, pre, steps } => {
+                let mut x = vec![0.0; v.len()];
+                let out = crate::krylov::pcg(n, pre, v, &mut x, PCG_TOL, PCG_MAX_STEPS);
+                *steps += out.steps;
+                v.copy_from_slice(&x);
+                out.converged
+            }
+        };
         v.iter_mut().zip(&self.colnorm).for_each(|(x, c)| *x /= c);
+        ok
     }
 
     /// `G v = A_sᵀ A_s v + A_mᵀ A_m v`.
@@ -207,15 +300,20 @@ impl NormalEq {
         s.iter().zip(&m).map(|(a, b)| a + b).collect()
     }
 
-    /// `G⁻¹ v` with one step of iterative refinement on `G`.
-    fn ginv_refined(&mut self, v: &[f64]) -> Vec<f64> {
+    /// `G⁻¹ v` with one step of iterative refinement on `G` (for the factorisation; PCG
+    /// already iterates on `N` itself); `None` if the inner PCG did not converge.
+    fn ginv_refined(&mut self, v: &[f64]) -> Option<Vec<f64>> {
         let mut x = v.to_vec();
-        self.ginv(&mut x);
-        let gx = self.g(&x);
-        let mut r: Vec<f64> = v.iter().zip(&gx).map(|(a, b)| a - b).collect();
-        self.ginv(&mut r);
-        x.iter_mut().zip(&r).for_each(|(a, b)| *a += b);
-        x
+        if !self.ginv(&mut x) {
+            return None;
+        }
+        if let Inner::Ldl(_) = self.inner {
+            let gx = self.g(&x);
+            let mut r: Vec<f64> = v.iter().zip(&gx).map(|(a, b)| a - b).collect();
+            self.ginv(&mut r);
+            x.iter_mut().zip(&r).for_each(|(a, b)| *a += b);
+        }
+        Some(x)
     }
 
     /// The optimum of `min ‖K_s f − b_s‖₂` s.t. `K_m f = b_m` (eq. 2.13 without `B`), free
@@ -229,13 +327,16 @@ impl NormalEq {
             return None;
         }
         let nm = self.a_m.m;
+        if let Inner::Pcg { steps, .. } = &mut self.inner {
+            *steps = 0;
+        }
         // c = A_sᵀ b_s + A_mᵀ b_m; r = A_m G⁻¹ c − b_m.
         let c: Vec<f64> = spmv_t(&self.a_s, &self.b_s)
             .iter()
             .zip(spmv_t(&self.a_m, &self.b_m))
             .map(|(a, b)| a + b)
             .collect();
-        let f0 = self.ginv_refined(&c);
+        let f0 = self.ginv_refined(&c)?;
         let am_f0 = crate::assembly::spmv(&self.a_m, &f0);
         let rhs: Vec<f64> = am_f0.iter().zip(&self.b_m).map(|(a, b)| a - b).collect();
         // The size of the terms that cancel in a momentum row: `‖b_m‖ + ‖ |A_m| |f| ‖`.
@@ -255,7 +356,9 @@ impl NormalEq {
         let mut steps = 0;
         while rr.sqrt() > tol && steps < MAX_STEPS {
             let mut t = spmv_t(&self.a_m, &p);
-            self.ginv(&mut t);
+            if !self.ginv(&mut t) {
+                return None;
+            }
             let sp = crate::assembly::spmv(&self.a_m, &t);
             let psp = dot(&p, &sp);
             if !(psp.is_finite() && psp > 0.0) {
@@ -272,9 +375,14 @@ impl NormalEq {
         }
         self.cg_steps = steps;
         // f = G⁻¹ (c − A_mᵀ y), then the true momentum residual decides.
-        let aty = spmv_t(&self.a_m, &y);
-        let rhs_f: Vec<f64> = c.iter().zip(&aty).map(|(a, b)| a - b).collect();
-        let f = self.ginv_refined(&rhs_f);
+        // (With no CG step `y = 0` and `f = f0`.)
+        let f = if steps == 0 {
+            f0
+        } else {
+            let aty = spmv_t(&self.a_m, &y);
+            let rhs_f: Vec<f64> = c.iter().zip(&aty).map(|(a, b)| a - b).collect();
+            self.ginv_refined(&rhs_f)?
+        };
         let res: Vec<f64> = crate::assembly::spmv(&self.a_m, &f)
             .iter()
             .zip(&self.b_m)
@@ -289,6 +397,35 @@ impl NormalEq {
         }
         Some(full)
     }
+}
+
+/// Wall times of consecutive phases.
+struct Laps {
+    clock: Instant,
+    phases: Vec<(&'static str, f64)>,
+}
+
+impl Laps {
+    fn lap(&mut self, name: &'static str) {
+        self.phases.push((name, self.clock.elapsed().as_secs_f64()));
+        self.clock = Instant::now();
+    }
+}
+
+/// The right-hand side of the rank probe: a fixed pseudo-random vector (SplitMix64) with entries
+/// in `[-1, 1)`, so that a null direction of `N` has a non-zero component in it.
+fn probe_rhs(n: usize) -> Vec<f64> {
+    let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+    (0..n)
+        .map(|_| {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        })
+        .collect()
 }
 
 /// The permutation (position → free column) that takes `blocks` in order and orders each block's
@@ -363,9 +500,13 @@ mod tests {
         let centre: Vec<[f64; 3]> = v.m.particles.iter().map(|p| p.centre).collect();
         let blocks = crate::ordering::nested_dissection(&ends, &centre, 16);
         assert!(blocks.len() > 8, "the packing must be split");
-        let mut a = NormalEq::new(&ops, &free, 2e-3, 6, 3, Order::Amd).unwrap();
-        let mut b = NormalEq::new(&ops, &free, 2e-3, 6, 3, Order::Blocks(&blocks)).unwrap();
-        assert_ne!(a.fact.perm, b.fact.perm, "a different elimination order");
+        let mut a = NormalEq::new(&ops, &free, 2e-3, 6, 3, Order::Amd, false).unwrap();
+        let mut b = NormalEq::new(&ops, &free, 2e-3, 6, 3, Order::Blocks(&blocks), false).unwrap();
+        let perm = |ne: &NormalEq| match &ne.inner {
+            Inner::Ldl(f) => f.perm.clone(),
+            Inner::Pcg { .. } => vec![],
+        };
+        assert_ne!(perm(&a), perm(&b), "a different elimination order");
         assert_eq!(a.rank, b.rank);
         let fa = a.solve_equality().unwrap();
         let fb = b.solve_equality().unwrap();
@@ -398,6 +539,7 @@ mod tests {
             Dim::Three.rows_per_particle(),
             3,
             Order::Amd,
+            false,
         )
         .unwrap();
         assert_eq!(ne.rank, ops.ks.n);
