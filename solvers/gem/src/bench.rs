@@ -42,11 +42,14 @@ fn line(name: &str, n: usize, wall_s: f64, extra: Vec<(String, String)>) -> Benc
 /// violated row at once, no backtracking, each solve from no active row). Each
 /// single-solve figure carries `contacts`, `iterations` and the eq. 2.15 error against the
 /// generating forces.
+/// `GEM_BENCH_NO_SWEEP` set: the single-solve figures only.
 pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
     let mut out = Vec::new();
+    let sweep = std::env::var_os("GEM_BENCH_NO_SWEEP").is_none();
     for &np in particles {
-        out.extend(bench_one(Dim::Two, np, true));
+        out.extend(bench_one(Dim::Two, np, sweep));
     }
+    out.extend(growth("2d", &out));
     out
 }
 
@@ -54,15 +57,57 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
 /// spheres each, eq. 2.13 with the friction cones of eq. 3.19 (second-order cones). Each line
 /// carries `kkt_nnz` and `l_nnz`, the non-zeros of the factored matrix (in 3D with cones the
 /// normal matrix of [`crate::normal`], which is both the rank test and the equality solve) and of
-/// its `L` factor (AMD ordering): the fill-in sets the growth with N in 3D. `rank_check_s` is the
-/// time of that factorisation (part of `assembly`). The `total` line also carries `cpu_s`, the
+/// its `L` factor (AMD ordering; for the iterative inner solve, `inner=pcg_ic0`, the IC(0)
+/// factor, with the pattern of `N`). `rank_check_s` is the time of that factorisation or of the
+/// PCG rank probe (part of `assembly`). `t_*` are the phases of the solve (s; `*_steps`: PCG
+/// steps, `rank_probe_kappa`: the Lanczos estimate of the preconditioned condition number).
+/// `GEM_ITERATIVE_MIN` overrides [`crate::formulation::SolverSettings::iterative_min_columns`]. The `total` line also carries `cpu_s`, the
 /// calling thread's CPU time (on a loaded machine the wall time mostly measures the others).
 pub fn bench_3d(particles: &[usize]) -> Vec<BenchLine> {
     let mut out = Vec::new();
     for &np in particles {
         out.extend(bench_one(Dim::Three, np, false));
     }
+    out.extend(growth("3d", &out));
     out
+}
+
+/// The growth exponents of one static solve's time between consecutive sizes,
+/// `ln(t₂/t₁) / ln(N₂/N₁)`, of the wall time and of the thread's CPU time (on a loaded machine
+/// the CPU time is the figure to read), from the `gem_static_{tag}_total` lines; `None` with
+/// fewer than two sizes.
+fn growth(tag: &str, lines: &[BenchLine]) -> Option<BenchLine> {
+    let name = format!("gem_static_{tag}_total");
+    let totals: Vec<(u64, f64, f64)> = lines
+        .iter()
+        .filter(|l| l.name == name)
+        .map(|l| {
+            let cpu = l
+                .extra
+                .iter()
+                .find(|e| e.0 == "cpu_s")
+                .and_then(|e| e.1.parse().ok())
+                .unwrap_or(f64::NAN);
+            (l.n, l.wall_s, cpu)
+        })
+        .collect();
+    if totals.len() < 2 {
+        return None;
+    }
+    let mut extra = Vec::new();
+    for w in totals.windows(2) {
+        let ((n1, w1, c1), (n2, w2, c2)) = (w[0], w[1]);
+        let e = |a: f64, b: f64| (b / a).ln() / (n2 as f64 / n1 as f64).ln();
+        extra.push((format!("wall_exp_{n1}_{n2}"), format!("{:.2}", e(w1, w2))));
+        extra.push((format!("cpu_exp_{n1}_{n2}"), format!("{:.2}", e(c1, c2))));
+    }
+    let (n_last, wall_last) = totals.last().map(|t| (t.0, t.1))?;
+    Some(line(
+        &format!("gem_static_{tag}_growth"),
+        n_last as usize,
+        wall_last,
+        extra,
+    ))
 }
 
 fn grid_3d(n: usize) -> [usize; 3] {
@@ -86,7 +131,13 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         let nc = m.contacts.len();
         let t0 = Instant::now();
         let c0 = thread_cpu_s();
-        let opts = Options::new(Formulation::Static, case.friction);
+        let mut opts = Options::new(Formulation::Static, case.friction);
+        if let Some(k) = std::env::var("GEM_ITERATIVE_MIN")
+            .ok()
+            .and_then(|s| s.parse().ok())
+        {
+            opts.settings.iterative_min_columns = k;
+        }
         let mut s = match Session::new(m, &opts) {
             Ok(s) => s,
             Err(e) => {
@@ -99,6 +150,11 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         let cpu = thread_cpu_s().zip(c0).map_or(f64::NAN, |(b, a)| b - a);
         let err = relative_error(&inf.forces, &case.truth);
         let (nnz_l, nnz_kkt) = s.direct_fill().unwrap_or((0, 0));
+        let inner = if s.phases.iter().any(|p| p.0 == "rank_probe") {
+            "pcg_ic0"
+        } else {
+            "ldl"
+        };
         let extra = |st: &str| {
             vec![
                 ("contacts".to_string(), nc.to_string()),
@@ -107,6 +163,7 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
                 ("status".to_string(), st.to_string()),
                 ("method".to_string(), format!("{:?}", inf.method)),
                 ("kkt_nnz".to_string(), nnz_kkt.to_string()),
+                ("inner".to_string(), inner.to_string()),
                 ("l_nnz".to_string(), nnz_l.to_string()),
                 (
                     "rank_check_s".to_string(),

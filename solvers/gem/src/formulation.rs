@@ -87,6 +87,10 @@ pub struct SolverSettings {
     /// [`crate::normal`]; in 3D with friction cones the same factorisation solves the static
     /// problem) and report [`IllPosedReason::TooFewIndependentRows`] when it is
     /// below the number of unknowns. Default on. (Tikhonov is unique for `λ > 0` and skips it.)
+    /// From [`SolverSettings::iterative_min_columns`] on, the test is a PCG probe instead: `N x
+    /// = r` with a fixed pseudo-random `r` must converge (a null direction leaves a residual
+    /// component PCG cannot remove, and the Lanczos estimate of the condition number passes
+    /// 1e12); if it does not, the factorisation runs and gives the rank and the reason.
     pub rank_check: bool,
     /// Relative constraint margin at which the direct (equality-KKT) solution is accepted:
     /// kept when `B f ≥ −direct_margin · max|f|` and the cones hold to the same bound. Default
@@ -97,6 +101,14 @@ pub struct SolverSettings {
     /// such a solution was sent to the interior-point method, which in 3D stops about
     /// `sqrt(tol)` short of those cone boundaries (eq. 2.15 error 8.7e-6 on 3 of 6 packings).
     pub direct_margin: f64,
+    /// From this many free force columns on, the normal equations of the rank test and of the
+    /// 3D static solve ([`crate::normal`]) are solved by PCG with an IC(0) preconditioner
+    /// ([`crate::krylov`]) instead of an LDLᵀ factorisation, and the rank test becomes a PCG
+    /// probe (a stalled probe hands over to the factorisation, which reports the rank). Default
+    /// 10,000. Measured (3D bench lattices, CPU time of one static solve, loaded machine, same
+    /// minutes): 1,000 spheres (9,900 columns) factorisation 0.210 s, PCG 0.232 s; 2,000 spheres
+    /// 1.054 s against 0.436 s.
+    pub iterative_min_columns: usize,
 }
 
 impl Default for SolverSettings {
@@ -119,6 +131,7 @@ impl Default for SolverSettings {
             direct_first: true,
             rank_check: true,
             direct_margin: 1e-8,
+            iterative_min_columns: 10_000,
         }
     }
 }
@@ -584,6 +597,56 @@ fn build_conic(v: &Validated, ops: &Operators, form: Formulation, lift: bool) ->
     }
 }
 
+/// The direct (equality-KKT, [`crate::direct`]) path of a session and, for the dynamic squared
+/// form, the two parts of its objective.
+fn build_direct(
+    ops: &Operators,
+    conic: &Conic,
+    opts: &Options,
+    eligible: bool,
+    dynamic_eligible: bool,
+) -> (Option<crate::direct::DirectKkt>, Option<DynParts>) {
+    if eligible {
+        // Non-lifted layout: A's f columns hold K̂_m in rows [0, nm).
+        let nm = ops.km.m;
+        let nf = ops.km.n;
+        let mut km = CscBuild::new(nm, nf, ops.km.nzval.len());
+        for j in 0..nf {
+            for p in conic.a.colptr[j]..conic.a.colptr[j + 1] {
+                if conic.a.rowval[p] < nm {
+                    km.push(conic.a.rowval[p], conic.a.nzval[p]);
+                }
+            }
+            km.end_col();
+        }
+        let d = if ops.b_soc.is_none() {
+            crate::direct::DirectKkt::with_inequalities(
+                &conic.p,
+                &km.finish(),
+                &ops.b_lin,
+                &conic.q,
+                &conic.b[..nm],
+            )
+        } else {
+            crate::direct::DirectKkt::new(&conic.p, &km.finish(), &conic.q, &conic.b[..nm])
+        };
+        (d, None)
+    } else if dynamic_eligible {
+        let parts = DynParts::new(conic, ops.ks.m, ops.km.m, ops.ks.n);
+        let w = lambda_weight(opts.formulation, &conic.lay);
+        let (h, q) = parts.at(w);
+        let empty = CscMatrix::new(0, ops.ks.n, vec![0; ops.ks.n + 1], vec![], vec![]);
+        let d = if ops.b_soc.is_none() {
+            crate::direct::DirectKkt::with_inequalities(&h, &empty, &ops.b_lin, &q, &[])
+        } else {
+            crate::direct::DirectKkt::new(&h, &empty, &q, &[])
+        };
+        (d, Some(parts))
+    } else {
+        (None, None)
+    }
+}
+
 /// Counting, geometry and rank checks done before solving (see [`IllPosedReason`]).
 fn precheck(v: &Validated, ops: &Operators, form: Formulation) -> Option<IllPosedReason> {
     let m = v.m;
@@ -627,6 +690,7 @@ fn normal_eq(
     v: &Validated,
     ops: &Operators,
     mu: Option<&[f64]>,
+    iterative_min_columns: usize,
 ) -> (Option<crate::normal::NormalEq>, usize) {
     let d = v.m.dim.d();
     let free: Vec<bool> = (0..ops.ks.n)
@@ -650,24 +714,13 @@ fn normal_eq(
         order
             .as_deref()
             .map_or(crate::normal::Order::Amd, crate::normal::Order::SmallerFill),
-        unknowns >= iterative_min_columns(),
+        unknowns >= iterative_min_columns,
     );
     if let Some(ne) = &mut ne {
         ne.phases.insert(0, ("nested_dissection", nd_s));
     }
     (ne, unknowns)
 }
-
-/// From this many free force columns on, the normal equations are solved by PCG with IC(0)
-/// ([`crate::krylov`]) instead of the LDLᵀ factorisation (`GEM_ITERATIVE_MIN` overrides it, for
-/// the bench).
-fn iterative_min_columns() -> usize {
-    std::env::var("GEM_ITERATIVE_MIN")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(ITERATIVE_MIN_COLUMNS)
-}
-const ITERATIVE_MIN_COLUMNS: usize = usize::MAX;
 
 /// Nested dissection ([`crate::ordering`]) is tried above this many force columns (below, AMD
 /// on the whole normal matrix had the smaller fill in every measured case).
@@ -704,8 +757,12 @@ pub struct Session<'a> {
     setup_s: f64,
     precheck: Option<IllPosedReason>,
     direct: Option<crate::direct::DirectKkt>,
-    /// 3D static with cones: the rank test's factorisation, which solves the equality problem.
+    /// Static with cones, or with linear constraints when iterative: the rank test's normal
+    /// equations, which solve the equality problem.
     normal: Option<crate::normal::NormalEq>,
+    /// The direct path is built on the first solve that needs it (after the normal-equation
+    /// solution violated `B f ≥ 0`).
+    direct_deferred: bool,
     /// Active rows of `B` at the last active-set solution (a warm start for the next `λ`).
     last_active: Vec<usize>,
     /// The smallest `λ` at which the active-set rounds failed (see [`Session::solve`]).
@@ -853,13 +910,18 @@ impl<'a> Session<'a> {
         let wants_rank = opts.settings.rank_check
             && precheck.is_none()
             && !matches!(opts.formulation, Formulation::Tikhonov { .. });
-        let normal_eligible = eligible
-            && ops.b_soc.is_some()
-            && matches!(opts.formulation, Formulation::Static)
-            && precheck.is_none();
+        let static_eligible =
+            eligible && matches!(opts.formulation, Formulation::Static) && precheck.is_none();
+        // With cones always; with linear constraints (2D, or normal-only) when the inner solve
+        // is iterative (for small problems the direct active-set KKT path is as fast and keeps
+        // its warm starts).
+        let cones = ops.b_soc.is_some();
         let mut normal = None;
-        if wants_rank || normal_eligible {
-            let (ne, unknowns) = normal_eq(&v, &ops, mu.as_deref());
+        if wants_rank
+            || (static_eligible && (cones || ops.ks.n >= opts.settings.iterative_min_columns))
+        {
+            let (ne, unknowns) =
+                normal_eq(&v, &ops, mu.as_deref(), opts.settings.iterative_min_columns);
             if let Some(ne) = ne {
                 phases.extend(ne.phases.iter().copied());
                 if wants_rank && ne.rank < unknowns {
@@ -868,7 +930,7 @@ impl<'a> Session<'a> {
                         unknowns,
                     });
                 }
-                if normal_eligible {
+                if static_eligible && (cones || ne.pcg_steps().is_some()) {
                     normal = Some(ne);
                 }
             }
@@ -877,49 +939,16 @@ impl<'a> Session<'a> {
         rank_check_s += rank_s;
         let assembly_s = assembly_s + rank_s;
         let t1 = Instant::now();
-        let mut dyn_parts = None;
-        let direct = if normal.is_some() {
-            None
-        } else if eligible {
-            // Non-lifted layout: A's f columns hold K̂_m in rows [0, nm).
-            let nm = ops.km.m;
-            let nf = ops.km.n;
-            let mut km = CscBuild::new(nm, nf, ops.km.nzval.len());
-            for j in 0..nf {
-                for p in conic.a.colptr[j]..conic.a.colptr[j + 1] {
-                    if conic.a.rowval[p] < nm {
-                        km.push(conic.a.rowval[p], conic.a.nzval[p]);
-                    }
-                }
-                km.end_col();
-            }
-            if ops.b_soc.is_none() {
-                crate::direct::DirectKkt::with_inequalities(
-                    &conic.p,
-                    &km.finish(),
-                    &ops.b_lin,
-                    &conic.q,
-                    &conic.b[..nm],
-                )
-            } else {
-                crate::direct::DirectKkt::new(&conic.p, &km.finish(), &conic.q, &conic.b[..nm])
-            }
-        } else if dynamic_eligible {
-            let parts = DynParts::new(&conic, ops.ks.m, ops.km.m, ops.ks.n);
-            let w = lambda_weight(opts.formulation, &conic.lay);
-            let (h, q) = parts.at(w);
-            let empty = CscMatrix::new(0, ops.ks.n, vec![0; ops.ks.n + 1], vec![], vec![]);
-            let d = if ops.b_soc.is_none() {
-                crate::direct::DirectKkt::with_inequalities(&h, &empty, &ops.b_lin, &q, &[])
-            } else {
-                crate::direct::DirectKkt::new(&h, &empty, &q, &[])
-            };
-            dyn_parts = Some(parts);
-            d
+        // With linear constraints the normal-equation path has the direct active-set path behind
+        // it, built only when the equality optimum violates `B f ≥ 0` (see [`Session::solve`]).
+        let direct_deferred = normal.is_some() && ops.b_soc.is_none();
+        let (direct, dyn_parts) = if normal.is_some() {
+            (None, None)
         } else {
-            None
+            build_direct(&ops, &conic, opts, eligible, dynamic_eligible)
         };
         let setup_s = t1.elapsed().as_secs_f64();
+        phases.push(("direct_setup", setup_s));
         Ok(Session {
             v,
             ops,
@@ -934,6 +963,7 @@ impl<'a> Session<'a> {
             precheck,
             direct,
             normal,
+            direct_deferred,
             dyn_parts,
             phases,
             last_active: Vec::new(),
@@ -1063,6 +1093,14 @@ impl<'a> Session<'a> {
                 }
             }
         }
+        if std::mem::take(&mut self.direct_deferred) {
+            let td = Instant::now();
+            // Deferred only for the static form with the normal path (eligible).
+            let (d, _) = build_direct(&self.ops, &self.conic, &self.opts, true, false);
+            self.direct = d;
+            self.phases
+                .push(("direct_setup", td.elapsed().as_secs_f64()));
+        }
         // In a λ sweep the previous solve's active rows are the best first guess: start the
         // active-set rounds from them directly (saves the factorisation with no row active).
         if self.direct.is_some()
@@ -1081,7 +1119,10 @@ impl<'a> Session<'a> {
         }
         if let Some(d) = &mut self.direct {
             d.activate(&[]);
-            if let Some(fh) = d.solve() {
+            let fh = d.solve();
+            self.phases
+                .push(("direct_solve", t.elapsed().as_secs_f64()));
+            if let Some(fh) = fh {
                 let f: Vec<f64> = fh.iter().map(|x| x * self.lay.force_scale).collect();
                 let fmax = f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
                 if self.ops.constraint_violation(&f) >= -self.opts.settings.direct_margin * fmax {

@@ -22,6 +22,11 @@ use clarabel::algebra::CscMatrix;
 /// bound of the true condition number).
 const KAPPA_SAFETY: f64 = 10.0;
 
+/// A Lanczos estimate of `κ(M)` at or above this stops PCG as not converged: the matrix is
+/// numerically singular at the level of the rank test's pivot threshold
+/// (`1 / crate::normal::RANK_PIVOT_TOL`).
+const KAPPA_MAX: f64 = 1.0 / crate::normal::RANK_PIVOT_TOL;
+
 /// `y = A x` for a symmetric `A` stored as its upper triangle (CSC).
 pub(crate) fn sym_upper_mv(a: &CscMatrix<f64>, x: &[f64], y: &mut [f64]) {
     y.iter_mut().for_each(|v| *v = 0.0);
@@ -198,7 +203,8 @@ fn tridiag_extremes(diag: &[f64], off: &[f64]) -> (f64, f64) {
 }
 
 /// PCG on `A x = b` (`A` the upper triangle of an SPD matrix) from `x` (in/out), until the
-/// energy-norm bound of the module doc is at most `tol` or `max_steps` steps.
+/// energy-norm bound of the module doc is at most `tol`, or `max_steps` steps, or the Lanczos
+/// estimate of `κ(M)` reaches [`KAPPA_MAX`] (numerically singular: not converged).
 pub(crate) fn pcg(
     a: &CscMatrix<f64>,
     pre: &Ic0,
@@ -276,6 +282,9 @@ pub(crate) fn pcg(
         if steps >= next_estimate {
             kappa = kappa.max(kappa_of(&diag, &off));
             next_estimate = steps + steps / 4 + 4;
+            if kappa >= KAPPA_MAX {
+                break;
+            }
         }
     }
     PcgOutcome {

@@ -67,7 +67,7 @@ const PCG_TOL: f64 = 1e-11;
 /// Step limit of one inner PCG solve; more means the iteration stalled.
 const PCG_MAX_STEPS: usize = 3000;
 /// Energy-norm tolerance of the rank probe (a PCG solve of `N x = r` with a pseudo-random `r`).
-const PROBE_TOL: f64 = 1e-8;
+const PROBE_TOL: f64 = 1e-6;
 
 pub(crate) struct NormalEq {
     inner: Inner,
@@ -572,5 +572,116 @@ mod tests {
             "momentum residual {:.3e}",
             norm(&res)
         );
+    }
+
+    /// The iterative inner solve (PCG with IC(0)) against the factorisation on one noisy 3D
+    /// lattice (eq. 2.16 noise): the same rank, and the equality optimum within 1e-8 relative
+    /// (the PCG energy-norm tolerance is 1e-11, the multiplier iteration's momentum tolerance
+    /// 1e-12 of the row scale); noiseless, both reproduce the generating forces to 1e-9 (eq.
+    /// 2.15).
+    #[test]
+    fn pcg_inner_solve_matches_the_factorisation() {
+        for noisy in [false, true] {
+            let mut case =
+                crate::scenes::random_lattice(Dim::Three, [8, 6, 5], 2e-3, 1000.0, 100.0, 0.5, 7);
+            if noisy {
+                crate::noise::apply_stress_noise(&mut case.measurement, 0.15, 0.1, 7);
+            }
+            let v = case.measurement.validate().unwrap();
+            let ops = Operators::assemble(&v, crate::assembly::BranchOrigin::default(), None);
+            let free = vec![true; ops.ks.n];
+            let solve = |iterative| {
+                let mut ne = NormalEq::new(&ops, &free, 2e-3, 6, 3, Order::Amd, iterative).unwrap();
+                assert_eq!(ne.rank, ops.ks.n);
+                let f = ne.solve_equality().unwrap();
+                (f, ne.pcg_steps(), ne.cg_steps)
+            };
+            let (fd, none, _) = solve(false);
+            let (fi, steps, outer) = solve(true);
+            assert!(none.is_none() && steps.is_some_and(|s| s > 0));
+            assert_eq!(outer > 0, noisy, "multiplier steps only with noise");
+            let diff = norm(&fd.iter().zip(&fi).map(|(a, b)| a - b).collect::<Vec<_>>());
+            assert!(
+                diff <= 1e-8 * norm(&fd),
+                "noisy {noisy}: relative difference {:.3e}",
+                diff / norm(&fd)
+            );
+            if !noisy {
+                let err = crate::formulation::relative_error(&fi, &case.truth);
+                assert!(err <= 1e-9, "eq. 2.15 error {err:.3e}");
+            }
+        }
+    }
+
+    /// The rank probe of the iterative path: with the tangential column of one contact made a
+    /// copy of its normal column (a null direction `e_n − e_t` of `N` with a non-zero diagonal,
+    /// so IC(0) succeeds), the probe's PCG cannot converge, so the factorisation runs and
+    /// reports the rank one short.
+    #[test]
+    fn rank_probe_falls_back_to_the_factorisation_on_a_null_direction() {
+        let case =
+            crate::scenes::random_lattice(Dim::Three, [6, 5, 4], 2e-3, 1000.0, 100.0, 0.5, 2);
+        let v = case.measurement.validate().unwrap();
+        let mut ops = Operators::assemble(&v, crate::assembly::BranchOrigin::default(), None);
+        for mat in [&mut ops.ks, &mut ops.km] {
+            let (a, b) = (
+                mat.colptr[30]..mat.colptr[31],
+                mat.colptr[31]..mat.colptr[32],
+            );
+            assert_eq!(mat.rowval[a.clone()], mat.rowval[b.clone()], "same pattern");
+            let col: Vec<f64> = mat.nzval[a].to_vec();
+            mat.nzval[b].copy_from_slice(&col);
+        }
+        let free = vec![true; ops.ks.n];
+        let ne = NormalEq::new(&ops, &free, 2e-3, 6, 3, Order::Amd, true).unwrap();
+        assert!(ne.pcg_steps().is_none(), "the factorisation must answer");
+        assert_eq!(ne.rank, ops.ks.n - 1);
+        let phase = |what: &str| ne.phases.iter().find(|p| p.0 == what).unwrap().1;
+        assert!(phase("rank_probe_kappa") >= 1e12, "{:?}", ne.phases);
+        assert!(phase("rank_probe_steps") < PCG_MAX_STEPS as f64);
+    }
+
+    /// Noisy static inferences through the session, once with the factorisation and once with
+    /// PCG forced (`iterative_min_columns = 0`): the same status and method, and forces within
+    /// 1e-8 relative. In 3D with friction cones (eq. 3.19) the noise (eq. 2.16 with a 2 % bias
+    /// and N(0, 0.01)) is small enough that the equality optimum satisfies the cones, so the
+    /// normal-equation path answers (with 15 % / 0.1 the cones fail and both go to the
+    /// interior-point method). In 2D with the 15 % / 0.1 noise the equality optimum violates
+    /// `B f ≥ 0`, so the PCG session builds the deferred direct path and both end in the
+    /// active-set rounds.
+    #[test]
+    fn session_with_pcg_matches_the_factorisation_with_noise() {
+        use crate::formulation::{Formulation, Method, Options, Session};
+        for (dim, n, bias, sd, method) in [
+            (Dim::Three, [8, 6, 5], 0.02, 0.01, Method::EqualityKkt),
+            (Dim::Two, [30, 30, 1], 0.15, 0.1, Method::ActiveSet),
+        ] {
+            let mut case = crate::scenes::random_lattice(dim, n, 2e-3, 1000.0, 100.0, 0.5, 11);
+            crate::noise::apply_stress_noise(&mut case.measurement, bias, sd, 11);
+            let run = |k: usize| {
+                let mut opts = Options::new(Formulation::Static, case.friction);
+                opts.settings.iterative_min_columns = k;
+                let mut s = Session::new(&case.measurement, &opts).unwrap();
+                let pcg = s.phases.iter().any(|p| p.0 == "rank_probe");
+                (s.solve(), pcg)
+            };
+            let (d, pcg_d) = run(usize::MAX);
+            let (i, pcg_i) = run(0);
+            assert!(!pcg_d && pcg_i);
+            assert!(d.status.is_solved() && i.status.is_solved());
+            assert_eq!((d.method, i.method), (method, method), "{dim:?}");
+            let diff = norm(
+                &d.forces
+                    .iter()
+                    .zip(&i.forces)
+                    .map(|(a, b)| a - b)
+                    .collect::<Vec<_>>(),
+            );
+            assert!(
+                diff <= 1e-8 * norm(&d.forces),
+                "{dim:?}: relative difference {:.3e}",
+                diff / norm(&d.forces)
+            );
+        }
     }
 }
