@@ -131,7 +131,13 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         let nc = m.contacts.len();
         let t0 = Instant::now();
         let c0 = thread_cpu_s();
-        let mut opts = Options::new(Formulation::Static, case.friction);
+        // `GEM_BENCH_NORMAL_ONLY` set: normal-only friction (ch. 2.3.1; only `f_n ≥ 0`).
+        let friction = if std::env::var_os("GEM_BENCH_NORMAL_ONLY").is_some() {
+            crate::assembly::Friction::NormalOnly
+        } else {
+            case.friction
+        };
+        let mut opts = Options::new(Formulation::Static, friction);
         if let Some(k) = std::env::var("GEM_ITERATIVE_MIN")
             .ok()
             .and_then(|s| s.parse().ok())

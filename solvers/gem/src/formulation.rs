@@ -84,7 +84,7 @@ pub struct SolverSettings {
     /// Before solving the static and dynamic forms, estimate the rank of `[K_s / L₀; W K_m]`
     /// (`W`: 1 on force rows, `1/L₀` on moment rows; one sparse LDLᵀ of its column-scaled normal
     /// matrix, a pivot below `1e-12` of the unit diagonal counts as a null direction, see
-    /// [`crate::normal`]; in 3D with friction cones the same factorisation solves the static
+    /// [`crate::normal`]; for the static form the same factorisation solves the static
     /// problem) and report [`IllPosedReason::TooFewIndependentRows`] when it is
     /// below the number of unknowns. Default on. (Tikhonov is unique for `λ > 0` and skips it.)
     /// From [`SolverSettings::iterative_min_columns`] on, the test is a PCG probe instead: `N x
@@ -757,8 +757,7 @@ pub struct Session<'a> {
     setup_s: f64,
     precheck: Option<IllPosedReason>,
     direct: Option<crate::direct::DirectKkt>,
-    /// Static with cones, or with linear constraints when iterative: the rank test's normal
-    /// equations, which solve the equality problem.
+    /// Static form: the rank test's normal equations, which solve the equality problem.
     normal: Option<crate::normal::NormalEq>,
     /// The direct path is built on the first solve that needs it (after the normal-equation
     /// solution violated `B f ≥ 0`).
@@ -912,14 +911,11 @@ impl<'a> Session<'a> {
             && !matches!(opts.formulation, Formulation::Tikhonov { .. });
         let static_eligible =
             eligible && matches!(opts.formulation, Formulation::Static) && precheck.is_none();
-        // With cones always; with linear constraints (2D, or normal-only) when the inner solve
-        // is iterative (for small problems the direct active-set KKT path is as fast and keeps
-        // its warm starts).
-        let cones = ops.b_soc.is_some();
+        // The static form always takes the normal-equation path (with cones, and with linear
+        // constraints — 2D, or normal-only — where the direct active-set KKT path is built only
+        // if the equality optimum violates `B f ≥ 0`).
         let mut normal = None;
-        if wants_rank
-            || (static_eligible && (cones || ops.ks.n >= opts.settings.iterative_min_columns))
-        {
+        if wants_rank || static_eligible {
             let (ne, unknowns) =
                 normal_eq(&v, &ops, mu.as_deref(), opts.settings.iterative_min_columns);
             if let Some(ne) = ne {
@@ -930,7 +926,7 @@ impl<'a> Session<'a> {
                         unknowns,
                     });
                 }
-                if static_eligible && (cones || ne.pcg_steps().is_some()) {
+                if static_eligible {
                     normal = Some(ne);
                 }
             }
@@ -982,7 +978,7 @@ impl<'a> Session<'a> {
     }
 
     /// Non-zeros of the direct path's `L` factor and of its KKT matrix (of the normal matrix of
-    /// [`crate::normal`] in 3D with cones; `None` without a direct path), for the bench.
+    /// [`crate::normal`] for the static form; `None` without a direct path), for the bench.
     pub(crate) fn direct_fill(&self) -> Option<(usize, usize)> {
         match &self.normal {
             Some(ne) => Some(ne.fill()),

@@ -1,6 +1,7 @@
 //! One sparse LDLᵀ of the column-scaled normal matrix of `[K_s; K_m]` that serves both as the
-//! rank test of ch. 2.3.1 (uniqueness: `N(K_s) ∩ N(K_m) = {0}`) and, for the 3D static problem
-//! with friction cones, as the solver of the equality-constrained optimum of eq. 2.13.
+//! rank test of ch. 2.3.1 (uniqueness: `N(K_s) ∩ N(K_m) = {0}`) and, for the static problem
+//! (eq. 2.13; in 3D with the friction cones of eq. 3.19), as the solver of its
+//! equality-constrained optimum. For large problems the LDLᵀ is replaced by PCG ([`Inner::Pcg`]).
 //!
 //! With `Â = [K_s / L₀; W K_m]` (`W` = 1 on force rows, `1/L₀` on moment rows, so that every row
 //! is in units of force) restricted to the free columns and scaled to unit column norms
@@ -23,7 +24,23 @@
 //!
 //! Decision: this replaces, in 3D, the quasi-definite KKT factorisation of [`crate::direct`]
 //! (whose fill on the same graph is larger: 42.9 M non-zeros in `L` at 10,164 spheres) and the
-//! separate rank-test factorisation it needed before, so one factorisation does both.
+//! separate rank-test factorisation it needed before, so one factorisation does both. With
+//! linear constraints (2D, normal-only) the KKT factorisation of [`crate::direct`] is built
+//! only when the equality optimum violates `B f ≥ 0` (its active-set rounds follow).
+//!
+//! Iterative inner solve (from [`crate::formulation::SolverSettings::iterative_min_columns`]
+//! free columns on): a direct factorisation of a 3D contact graph costs O(N²) flops whatever the
+//! order (its separators have N^{2/3} contacts), so `N x = v` is solved by PCG with IC(0)
+//! ([`crate::krylov`]) to an energy-norm relative error of [`PCG_TOL`] (1e-11). Measured on the
+//! bench lattices the IC(0)-preconditioned condition number stays near 400 (527 at 1,000
+//! spheres, 361 at 10,164) and a solve takes about 220 steps at every size, so the time grows
+//! as the non-zeros of `N`, linearly in N. The factorisation's rank test becomes a probe: PCG on
+//! `N x = r` with a fixed pseudo-random `r` ([`PROBE_TOL`]); a null direction of `N` leaves a
+//! component of `r` that no iterate removes, and the probe stops unconverged (the Lanczos
+//! estimate of the condition number passes `1 / RANK_PIVOT_TOL`, or the step limit); then the
+//! factorisation runs and answers the rank and the reason. The multiplier iteration's momentum
+//! tolerance (1e-12 of the row scale) is unchanged; noiseless eq. 2.15 errors are 5e-12 to
+//! 7e-12 (against 1e-15 with the factorisation).
 
 use crate::assembly::{CscBuild, Operators};
 use crate::direct::norm;
@@ -646,20 +663,36 @@ mod tests {
     /// 1e-8 relative. In 3D with friction cones (eq. 3.19) the noise (eq. 2.16 with a 2 % bias
     /// and N(0, 0.01)) is small enough that the equality optimum satisfies the cones, so the
     /// normal-equation path answers (with 15 % / 0.1 the cones fail and both go to the
-    /// interior-point method). In 2D with the 15 % / 0.1 noise the equality optimum violates
+    /// interior-point method); the same with normal-only friction (ch. 2.3.1), where the direct
+    /// path is the equality KKT with `B`'s rows in its structure. In 2D with the 15 % / 0.1
+    /// noise the equality optimum violates
     /// `B f ≥ 0`, so the PCG session builds the deferred direct path and both end in the
     /// active-set rounds.
     #[test]
     fn session_with_pcg_matches_the_factorisation_with_noise() {
+        use crate::assembly::Friction;
         use crate::formulation::{Formulation, Method, Options, Session};
-        for (dim, n, bias, sd, method) in [
-            (Dim::Three, [8, 6, 5], 0.02, 0.01, Method::EqualityKkt),
-            (Dim::Two, [30, 30, 1], 0.15, 0.1, Method::ActiveSet),
+        for (dim, n, bias, sd, normal_only, method) in [
+            (
+                Dim::Three,
+                [8, 6, 5],
+                0.02,
+                0.01,
+                false,
+                Method::EqualityKkt,
+            ),
+            (Dim::Three, [8, 6, 5], 0.02, 0.01, true, Method::EqualityKkt),
+            (Dim::Two, [30, 30, 1], 0.15, 0.1, false, Method::ActiveSet),
         ] {
             let mut case = crate::scenes::random_lattice(dim, n, 2e-3, 1000.0, 100.0, 0.5, 11);
             crate::noise::apply_stress_noise(&mut case.measurement, bias, sd, 11);
+            let friction = if normal_only {
+                Friction::NormalOnly
+            } else {
+                case.friction
+            };
             let run = |k: usize| {
-                let mut opts = Options::new(Formulation::Static, case.friction);
+                let mut opts = Options::new(Formulation::Static, friction);
                 opts.settings.iterative_min_columns = k;
                 let mut s = Session::new(&case.measurement, &opts).unwrap();
                 let pcg = s.phases.iter().any(|p| p.0 == "rank_probe");
@@ -669,7 +702,11 @@ mod tests {
             let (i, pcg_i) = run(0);
             assert!(!pcg_d && pcg_i);
             assert!(d.status.is_solved() && i.status.is_solved());
-            assert_eq!((d.method, i.method), (method, method), "{dim:?}");
+            assert_eq!(
+                (d.method, i.method),
+                (method, method),
+                "{dim:?} {normal_only}"
+            );
             let diff = norm(
                 &d.forces
                     .iter()
