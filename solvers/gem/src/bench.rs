@@ -61,7 +61,8 @@ pub fn bench(particles: &[usize]) -> Vec<BenchLine> {
 /// factor, with the pattern of `N`). `rank_check_s` is the time of that factorisation or of the
 /// PCG rank probe (part of `assembly`). `t_*` are the phases of the solve (s; `*_steps`: PCG
 /// steps, `rank_probe_kappa`: the Lanczos estimate of the preconditioned condition number).
-/// `GEM_ITERATIVE_MIN` overrides [`crate::formulation::SolverSettings::iterative_min_columns`]. The `total` line also carries `cpu_s`, the
+/// `GEM_ITERATIVE_MIN` overrides [`crate::formulation::SolverSettings::iterative_min_columns`]
+/// and `iterative_min_columns_2d`. The `total` line also carries `cpu_s`, the
 /// calling thread's CPU time (on a loaded machine the wall time mostly measures the others).
 pub fn bench_3d(particles: &[usize]) -> Vec<BenchLine> {
     let mut out = Vec::new();
@@ -143,6 +144,7 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
             .and_then(|s| s.parse().ok())
         {
             opts.settings.iterative_min_columns = k;
+            opts.settings.iterative_min_columns_2d = k;
         }
         let mut s = match Session::new(m, &opts) {
             Ok(s) => s,
@@ -188,7 +190,7 @@ fn bench_one(dim: Dim, np: usize, sweep: bool) -> Vec<BenchLine> {
         out.push(line(&name("setup"), nparticles, inf.setup_s, extra(&st)));
         out.push(line(&name("solve"), nparticles, inf.solve_s, extra(&st)));
         let mut total_extra = extra(&st);
-        total_extra.push(("cpu_s".to_string(), format!("{cpu:.4}")));
+        total_extra.push(("cpu_s".to_string(), format!("{cpu:.6}")));
         for (what, secs) in &s.phases {
             total_extra.push((format!("t_{what}"), format!("{secs:.4}")));
         }

@@ -87,7 +87,8 @@ pub struct SolverSettings {
     /// [`crate::normal`]; for the static form the same factorisation solves the static
     /// problem) and report [`IllPosedReason::TooFewIndependentRows`] when it is
     /// below the number of unknowns. Default on. (Tikhonov is unique for `λ > 0` and skips it.)
-    /// From [`SolverSettings::iterative_min_columns`] on, the test is a PCG probe instead: `N x
+    /// From [`SolverSettings::iterative_min_columns`] (3D) / `iterative_min_columns_2d` on, the
+    /// test is a PCG probe instead: `N x
     /// = r` with a fixed pseudo-random `r` must converge (a null direction leaves a residual
     /// component PCG cannot remove, and the Lanczos estimate of the condition number passes
     /// 1e12); if it does not, the factorisation runs and gives the rank and the reason.
@@ -101,14 +102,20 @@ pub struct SolverSettings {
     /// such a solution was sent to the interior-point method, which in 3D stops about
     /// `sqrt(tol)` short of those cone boundaries (eq. 2.15 error 8.7e-6 on 3 of 6 packings).
     pub direct_margin: f64,
-    /// From this many free force columns on, the normal equations of the rank test and of the
-    /// 3D static solve ([`crate::normal`]) are solved by PCG with an IC(0) preconditioner
+    /// In 3D, from this many free force columns on, the normal equations of the rank test and of
+    /// the static solve ([`crate::normal`]) are solved by PCG with an IC(0) preconditioner
     /// ([`crate::krylov`]) instead of an LDLᵀ factorisation, and the rank test becomes a PCG
     /// probe (a stalled probe hands over to the factorisation, which reports the rank). Default
     /// 10,000. Measured (3D bench lattices, CPU time of one static solve, loaded machine, same
     /// minutes): 1,000 spheres (9,900 columns) factorisation 0.210 s, PCG 0.232 s; 2,000 spheres
     /// 1.054 s against 0.436 s.
     pub iterative_min_columns: usize,
+    /// The same switch in 2D. Default 1,000,000. A 2D contact graph is planar, so the
+    /// factorisation's fill grows as N log N and it stays ahead: measured (2D bench packings,
+    /// CPU of one static solve, loaded machine) 10,000 disks 0.174 s against PCG 0.306 s, 50,176
+    /// disks 1.35 s against 1.92 s (time N^1.27 against N^1.13), so the crossing extrapolates to
+    /// about 600,000 disks (1.2 M columns).
+    pub iterative_min_columns_2d: usize,
 }
 
 impl Default for SolverSettings {
@@ -132,6 +139,7 @@ impl Default for SolverSettings {
             rank_check: true,
             direct_margin: 1e-8,
             iterative_min_columns: 10_000,
+            iterative_min_columns_2d: 1_000_000,
         }
     }
 }
@@ -288,6 +296,14 @@ pub struct Inference {
 }
 
 impl SolverSettings {
+    /// [`SolverSettings::iterative_min_columns`] in 3D, `iterative_min_columns_2d` in 2D.
+    pub fn iterative_min(&self, dim: crate::input::Dim) -> usize {
+        match dim {
+            crate::input::Dim::Two => self.iterative_min_columns_2d,
+            crate::input::Dim::Three => self.iterative_min_columns,
+        }
+    }
+
     /// Rejects non-positive or non-finite tolerances and a zero iteration limit.
     pub fn validate(&self) -> Result<(), GemError> {
         for (name, v) in [
@@ -916,8 +932,12 @@ impl<'a> Session<'a> {
         // if the equality optimum violates `B f ≥ 0`).
         let mut normal = None;
         if wants_rank || static_eligible {
-            let (ne, unknowns) =
-                normal_eq(&v, &ops, mu.as_deref(), opts.settings.iterative_min_columns);
+            let (ne, unknowns) = normal_eq(
+                &v,
+                &ops,
+                mu.as_deref(),
+                opts.settings.iterative_min(v.m.dim),
+            );
             if let Some(ne) = ne {
                 phases.extend(ne.phases.iter().copied());
                 if wants_rank && ne.rank < unknowns {

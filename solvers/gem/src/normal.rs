@@ -28,8 +28,8 @@
 //! linear constraints (2D, normal-only) the KKT factorisation of [`crate::direct`] is built
 //! only when the equality optimum violates `B f ≥ 0` (its active-set rounds follow).
 //!
-//! Iterative inner solve (from [`crate::formulation::SolverSettings::iterative_min_columns`]
-//! free columns on): a direct factorisation of a 3D contact graph costs O(N²) flops whatever the
+//! Iterative inner solve (from [`crate::formulation::SolverSettings::iterative_min`] free
+//! columns on, 10,000 in 3D; in 2D the factorisation stays faster up to about 600,000 disks): a direct factorisation of a 3D contact graph costs O(N²) flops whatever the
 //! order (its separators have N^{2/3} contacts), so `N x = v` is solved by PCG with IC(0)
 //! ([`crate::krylov`]) to an energy-norm relative error of [`PCG_TOL`] (1e-11). Measured on the
 //! bench lattices the IC(0)-preconditioned condition number stays near 400 (527 at 1,000
@@ -659,7 +659,7 @@ mod tests {
     }
 
     /// Noisy static inferences through the session, once with the factorisation and once with
-    /// PCG forced (`iterative_min_columns = 0`): the same status and method, and forces within
+    /// PCG forced (`iterative_min_columns{,_2d} = 0`): the same status and method, and forces within
     /// 1e-8 relative. In 3D with friction cones (eq. 3.19) the noise (eq. 2.16 with a 2 % bias
     /// and N(0, 0.01)) is small enough that the equality optimum satisfies the cones, so the
     /// normal-equation path answers (with 15 % / 0.1 the cones fail and both go to the
@@ -694,6 +694,7 @@ mod tests {
             let run = |k: usize| {
                 let mut opts = Options::new(Formulation::Static, friction);
                 opts.settings.iterative_min_columns = k;
+                opts.settings.iterative_min_columns_2d = k;
                 let mut s = Session::new(&case.measurement, &opts).unwrap();
                 let pcg = s.phases.iter().any(|p| p.0 == "rank_probe");
                 (s.solve(), pcg)
