@@ -76,6 +76,9 @@ enum Inner {
         pre: Ic0,
         /// PCG steps of all inner solves of the last [`NormalEq::solve_equality`].
         steps: usize,
+        /// `G⁻¹ c` from the rank probe's lockstep solve, used by the first
+        /// [`NormalEq::solve_equality`].
+        f0: Option<Vec<f64>>,
     },
 }
 
@@ -192,15 +195,36 @@ impl NormalEq {
         if iterative {
             if let Some(pre) = Ic0::new(&n) {
                 laps.lap("ic0");
+                // The probe and the first solve of the equality problem (`G f0 = c`, see
+                // [`NormalEq::solve_equality`]) in one lockstep pass.
+                let c = rhs_c(&a_s, &a_m, &b_s, &b_m);
+                let chat: Vec<f64> = c.iter().zip(&colnorm).map(|(x, d)| x / d).collect();
                 let probe = probe_rhs(nfree);
-                let mut x = vec![0.0; nfree];
-                let out = crate::krylov::pcg(&n, &pre, &probe, &mut x, PROBE_TOL, PCG_MAX_STEPS);
+                let (mut xp, mut xc) = (vec![0.0; nfree], vec![0.0; nfree]);
+                let [out, out_c] = crate::krylov::pcg_pair(
+                    &n,
+                    &pre,
+                    [&probe, &chat],
+                    [&mut xp, &mut xc],
+                    [PROBE_TOL, PCG_TOL],
+                    PCG_MAX_STEPS,
+                );
                 laps.lap("rank_probe");
                 laps.phases.push(("rank_probe_steps", out.steps as f64));
                 laps.phases.push(("rank_probe_kappa", out.kappa));
+                laps.phases.push(("first_solve_steps", out_c.steps as f64));
                 if out.converged {
+                    let f0 = out_c.converged.then(|| {
+                        xc.iter_mut().zip(&colnorm).for_each(|(x, d)| *x /= d);
+                        xc
+                    });
                     return Some(NormalEq {
-                        inner: Inner::Pcg { n, pre, steps: 0 },
+                        inner: Inner::Pcg {
+                            n,
+                            pre,
+                            steps: 0,
+                            f0,
+                        },
                         free: free_idx,
                         colnorm,
                         a_s,
@@ -298,7 +322,7 @@ impl NormalEq {
                 fact.solve(v);
                 true
             }
-            Inner::Pcg { n, pre, steps } => {
+            Inner::Pcg { n, pre, steps, .. } => {
                 let mut x = vec![0.0; v.len()];
                 let out = crate::krylov::pcg(n, pre, v, &mut x, PCG_TOL, PCG_MAX_STEPS);
                 *steps += out.steps;
@@ -348,12 +372,15 @@ impl NormalEq {
             *steps = 0;
         }
         // c = A_sᵀ b_s + A_mᵀ b_m; r = A_m G⁻¹ c − b_m.
-        let c: Vec<f64> = spmv_t(&self.a_s, &self.b_s)
-            .iter()
-            .zip(spmv_t(&self.a_m, &self.b_m))
-            .map(|(a, b)| a + b)
-            .collect();
-        let f0 = self.ginv_refined(&c)?;
+        let c = rhs_c(&self.a_s, &self.a_m, &self.b_s, &self.b_m);
+        let cached = match &mut self.inner {
+            Inner::Pcg { f0, .. } => f0.take(),
+            Inner::Ldl(_) => None,
+        };
+        let f0 = match cached {
+            Some(f0) => f0,
+            None => self.ginv_refined(&c)?,
+        };
         let am_f0 = crate::assembly::spmv(&self.a_m, &f0);
         let rhs: Vec<f64> = am_f0.iter().zip(&self.b_m).map(|(a, b)| a - b).collect();
         // The size of the terms that cancel in a momentum row: `‖b_m‖ + ‖ |A_m| |f| ‖`.
@@ -414,6 +441,15 @@ impl NormalEq {
         }
         Some(full)
     }
+}
+
+/// `c = A_sᵀ b_s + A_mᵀ b_m`, the right-hand side of the unconstrained normal equations.
+fn rhs_c(a_s: &CscMatrix<f64>, a_m: &CscMatrix<f64>, b_s: &[f64], b_m: &[f64]) -> Vec<f64> {
+    spmv_t(a_s, b_s)
+        .iter()
+        .zip(spmv_t(a_m, b_m))
+        .map(|(a, b)| a + b)
+        .collect()
 }
 
 /// Wall times of consecutive phases.
@@ -615,7 +651,8 @@ mod tests {
             };
             let (fd, none, _) = solve(false);
             let (fi, steps, outer) = solve(true);
-            assert!(none.is_none() && steps.is_some_and(|s| s > 0));
+            // (Noiseless, the only solve ran in lockstep with the rank probe: 0 steps here.)
+            assert!(none.is_none() && steps.is_some_and(|s| noisy == (s > 0)));
             assert_eq!(outer > 0, noisy, "multiplier steps only with noise");
             let diff = norm(&fd.iter().zip(&fi).map(|(a, b)| a - b).collect::<Vec<_>>());
             assert!(
