@@ -110,11 +110,12 @@ pub struct SolverSettings {
     /// minutes): 1,000 spheres (9,900 columns) factorisation 0.210 s, PCG 0.232 s; 2,000 spheres
     /// 1.054 s against 0.436 s.
     pub iterative_min_columns: usize,
-    /// The same switch in 2D. Default 1,000,000. A 2D contact graph is planar, so the
-    /// factorisation's fill grows as N log N and it stays ahead: measured (2D bench packings,
-    /// CPU of one static solve, loaded machine) 10,000 disks 0.174 s against PCG 0.306 s, 50,176
-    /// disks 1.35 s against 1.92 s (time N^1.27 against N^1.13), so the crossing extrapolates to
-    /// about 600,000 disks (1.2 M columns).
+    /// The same switch in 2D. Default 75,000 (about 37,000 disks). A 2D contact graph is
+    /// planar, so the factorisation's fill grows as N log N and it stays ahead longer: measured
+    /// (2D bench packings, CPU of one static solve, loaded machine, same minutes, with the
+    /// lockstep probe and the f32 factor) 10,000 disks (20,000 columns) LDLᵀ 0.169 s against
+    /// PCG 0.247 s, 50,176 disks 1.42 s against 1.30 s (PCG's steps are flat, 142–144, its time
+    /// N^1.03); the log-linear crossing is at about 37,000 disks.
     pub iterative_min_columns_2d: usize,
 }
 
@@ -139,7 +140,7 @@ impl Default for SolverSettings {
             rank_check: true,
             direct_margin: 1e-8,
             iterative_min_columns: 10_000,
-            iterative_min_columns_2d: 1_000_000,
+            iterative_min_columns_2d: 75_000,
         }
     }
 }
