@@ -40,7 +40,11 @@
 //! estimate of the condition number passes `1 / RANK_PIVOT_TOL`, or the step limit); then the
 //! factorisation runs and answers the rank and the reason. The multiplier iteration's momentum
 //! tolerance (1e-12 of the row scale) is unchanged; noiseless eq. 2.15 errors are 5e-12 to
-//! 7e-12 (against 1e-15 with the factorisation).
+//! 7e-12 (against 1e-15 with the factorisation). Known cost: with noise every multiplier CG
+//! step is a full inner PCG solve (measured 52–73 outer steps, about 265 inner steps each, on
+//! 3D lattices with 2 % / 0.01 noise: 3,136 spheres 63 s against 8.2 s factorised, wall, loaded
+//! machine). Weighting the momentum rows up to cut the outer steps does not work: the momentum
+//! block is Laplacian-like, and `κ̂` rises from 618 to 8.3e4 at weight 100.
 
 use crate::assembly::{CscBuild, Operators};
 use crate::direct::norm;
