@@ -21,6 +21,16 @@
 # buffer moves 2 mm (0.4 dx) in 0.2 s, so no particle crosses the exit plane (mass_in stays 0) and
 # the flux the inlet delivers is set by how the buffer pushes the fluid, not by rho_j v_in: the
 # next step is an inlet whose delivered flux is controlled (or a faster inlet with a lower k).
+# Session 5 (from the particles of the run; `grainflow validate gas` logs these numbers): the
+# mass budget closes to round-off; the bed's own superficial flux (momentum density of the gas
+# between the outer probes, mean over 0.1-0.2 s) is 0.83 of the inlet's, and the slope is 1.015
+# of mu q_bed / k with it (Darcy's law holds locally; the drag alone is right to 0.8 % in
+# gas_darcy_periodic). The bed does not get the inlet flux because the flow is not steady:
+# particles keep their masses (0.36 m0 in the bed, m0 outside, one lattice), so the pore
+# velocity q/eps cannot keep the particle number flux continuous across the bed's surfaces; the
+# free gas piles up on the bed (top 5 mm: superficial density 0.41 -> 0.58 from 0.1 to 0.2 s)
+# and the band flux swings between 0.2 and 2.4 of the inlet's. The probe fluxes disagree because
+# the free gas's layers oscillate at 3-11 x the mean flow, which 1 ms frames do not average.
 name: gas_darcy
 schedule:
   end_time: 0.2          # s
@@ -28,7 +38,7 @@ schedule:
   window: fixed
 output:
   interval: 1.0e-3       # s
-  fields: [gas.probe_pressure, gas.probe_mass_flux, gas.mass_in, gas.mass_out, drag.min_porosity]
+  fields: [gas.probe_pressure, gas.probe_mass_flux, gas.mass_in, gas.mass_out, gas.particles, gas.mass, drag.min_porosity]
 actors:
   - name: gas
     kind: sph_gas

@@ -792,6 +792,39 @@ pub mod gas {
         Ok(data.chunks(cols.max(1)).map(|c| c.to_vec()).collect())
     }
 
+    /// One gas particle of a frame: position, velocity, mass.
+    pub type GasParticle = ([f64; 3], [f64; 3], f64);
+
+    /// Per-frame gas particle data of a run file (`gas.particles` and `gas.mass` written).
+    pub struct GasFrames {
+        pub t: Vec<f64>,
+        /// Per frame: (position, velocity, mass) of every fluid particle.
+        pub parts: Vec<Vec<GasParticle>>,
+    }
+
+    /// Reads the gas particles and masses of every frame of `path`.
+    pub fn gas_frames(path: &Path) -> Result<GasFrames, String> {
+        let t = read_rows(path, "time")?.into_iter().map(|r| r[0]).collect();
+        let off = read_rows(path, "gas/particles/offset")?;
+        let cnt = read_rows(path, "gas/particles/count")?;
+        let x = read_rows(path, "gas/particles/position")?;
+        let v = read_rows(path, "gas/particles/velocity")?;
+        let m = read_rows(path, "gas/mass/value")?;
+        let moff = read_rows(path, "gas/mass/offset")?;
+        let parts = (0..off.len())
+            .map(|f| {
+                let (o, n, mo) = (off[f][0] as usize, cnt[f][0] as usize, moff[f][0] as usize);
+                (0..n)
+                    .map(|j| {
+                        let (a, b) = (&x[o + j], &v[o + j]);
+                        ([a[0], a[1], a[2]], [b[0], b[1], b[2]], m[mo + j][0])
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(GasFrames { t, parts })
+    }
+
     fn out_file(tag: &str) -> PathBuf {
         scratch_dir("gas").join(format!("{tag}.h5"))
     }
@@ -886,6 +919,84 @@ pub mod gas {
         Ok((worst, grains))
     }
 
+    pub const DARCY_PERIODIC: &str = include_str!("../scenarios/gas_darcy_periodic.yaml");
+
+    /// Mean of a per-particle scalar field of every frame.
+    fn frame_means(path: &Path, name: &str) -> Result<Vec<f64>, String> {
+        let v = read_rows(path, &format!("{name}/value"))?;
+        let o = read_rows(path, &format!("{name}/offset"))?;
+        let c = read_rows(path, &format!("{name}/count"))?;
+        Ok((0..o.len())
+            .map(|f| {
+                let (a, n) = (o[f][0] as usize, c[f][0] as usize);
+                (a..a + n).map(|i| v[i][0]).sum::<f64>() / n.max(1) as f64
+            })
+            .collect())
+    }
+
+    /// The periodic Darcy column (`gas_darcy_periodic`): the measured superficial velocity
+    /// `q = ε v̄` and the reference `k ρ_i g_b / μ` of the frame with the largest relative
+    /// deviation from 5 ms on, and that deviation.
+    #[derive(Clone, Copy, Debug)]
+    pub struct DarcyPeriodic {
+        pub q: f64,
+        pub reference: f64,
+        pub worst: f64,
+    }
+
+    /// Start of the compared frames of the periodic column (s): many drag stopping times.
+    pub const DARCY_PERIODIC_FROM: f64 = 5e-3;
+
+    /// Runs the periodic Darcy column for `end` seconds (see the scene's header).
+    pub fn darcy_periodic(end: f64) -> Result<DarcyPeriodic, String> {
+        let out = out_file("darcy_periodic");
+        run_text(
+            DARCY_PERIODIC,
+            "gas_darcy_periodic",
+            &[format!("schedule.end_time={end}")],
+            Some(&out),
+        )?;
+        let t = read_rows(&out, "time")?;
+        let p = read_rows(&out, "gas/momentum")?;
+        let m = read_rows(&out, "gas/total_mass")?;
+        let pr = frame_means(&out, "gas/pressure")?;
+        let eps = frame_means(&out, "drag/porosity")?;
+        // Scene values: g_b = 500 m/s² along −z, k = 2e-10 m², μ = 1e-5 Pa s, c² = R T/M.
+        let (g, k, mu) = (500.0, 2e-10, 1e-5);
+        let c2 = 8.314_462_618 * 300.0 / 1.0;
+        let mut r = DarcyPeriodic {
+            q: f64::NAN,
+            reference: f64::NAN,
+            worst: -1.0,
+        };
+        for f in 0..t.len() {
+            if t[f][0] < DARCY_PERIODIC_FROM - 1e-12 {
+                continue;
+            }
+            let q = -eps[f] * p[f][2] / m[f][0];
+            let reference = k * (pr[f] / c2) * g / mu;
+            let dev = (q / reference - 1.0).abs();
+            tracing::info!(
+                "darcy periodic: t = {:.3} s, q = {q:.6e} m/s, k rho_i g/mu = {reference:.6e}, eps = {:.5}",
+                t[f][0],
+                eps[f]
+            );
+            if dev > r.worst {
+                r = DarcyPeriodic {
+                    q,
+                    reference,
+                    worst: dev,
+                };
+            }
+        }
+        if r.worst < 0.0 {
+            return Err(format!(
+                "darcy periodic: no frame after {DARCY_PERIODIC_FROM} s"
+            ));
+        }
+        Ok(r)
+    }
+
     /// Start of the steady part of the Darcy run (s): the pressure field's relaxation time is
     /// about 0.025 s (the upper free gas's compliance times the bed's resistance).
     pub const DARCY_STEADY_FROM: f64 = 0.1;
@@ -955,23 +1066,55 @@ pub mod gas {
         };
         let inlet = 1.0 * 0.01;
         let flux = [mean_flux(&[11]), mean_flux(&[2, 5, 8]), mean_flux(&[14])].map(|f| f / inlet);
+        // The bed's own superficial mass flux, exact for particle data: the momentum density
+        // `Σ m v_z / (A Δz)` of the gas in the band between the outer probes (no interpolation;
+        // in a steady 1D flow it is the flux through every plane), averaged over the steady
+        // frames; and the mass budget `M(t) − M(0) − in + out` over every frame.
+        let fr = gas_frames(&out)?;
+        let (z0, z1, area) = (0.03, 0.06, 0.045 * 0.045);
+        let band = |f: usize| {
+            -fr.parts[f]
+                .iter()
+                .filter(|p| p.0[2] >= z0 && p.0[2] < z1)
+                .map(|p| p.2 * p.1[2])
+                .sum::<f64>()
+                / (area * (z1 - z0))
+        };
+        let bed_flux = steady.iter().map(|&i| band(i)).sum::<f64>() / steady.len() as f64;
+        let (mi, mo) = (
+            read_rows(&out, "gas/mass_in")?,
+            read_rows(&out, "gas/mass_out")?,
+        );
+        let mass = |f: usize| fr.parts[f].iter().map(|p| p.2).sum::<f64>();
+        let budget = (0..fr.t.len())
+            .map(|f| (mass(f) - mass(0) - mi[f][0] + mo[f][0]).abs() / mass(0))
+            .fold(0.0, f64::max);
         // The flow is downward (−z): Darcy's law gives dp/dz = +μ q/k.
         Ok(Darcy {
             slope,
             darcy: 1e-5 * q / 2e-10,
             flux_over_inlet: flux,
+            bed_flux_over_inlet: bed_flux / inlet,
+            darcy_bed: 1e-5 * (bed_flux / rho_i) / 2e-10,
+            mass_budget: budget,
         })
     }
 
     /// Darcy result: the measured slope (Pa/m, mean over the steady frames), Darcy's `μ q/k`
     /// with `q` from the inlet's mass flux `ρ_j v_in` (decision: the reference; the
-    /// bed's own flux is reported beside it), and the gas mass flux over the inlet's, averaged
-    /// over the same frames, in the free gas below the bed, inside it, and above it.
+    /// bed's own flux is reported beside it), and the probes' gas mass flux over the inlet's,
+    /// averaged over the same frames, in the free gas below the bed, inside it, and above it;
+    /// the bed's own superficial mass flux over the inlet's (the momentum density of the gas in
+    /// the bed between the outer probes, same frames) and Darcy's `μ q/k` with it; the largest
+    /// mass-budget residual `|M(t) − M(0) − in + out| / M(0)` over the frames.
     #[derive(Clone, Copy, Debug)]
     pub struct Darcy {
         pub slope: f64,
         pub darcy: f64,
         pub flux_over_inlet: [f64; 3],
+        pub bed_flux_over_inlet: f64,
+        pub darcy_bed: f64,
+        pub mass_budget: f64,
     }
 
     /// Simulated time of the fluidisation check (s).
@@ -1270,12 +1413,24 @@ pub mod gas {
             ErrorKind::AtMost,
             t0,
         ));
+        let t0 = Instant::now();
+        let dp = darcy_periodic(0.02)?;
+        tracing::info!("darcy periodic: {dp:?}");
+        v.push(line(
+            "gas_darcy_periodic_velocity",
+            dp.q,
+            dp.reference,
+            0.02,
+            ErrorKind::Relative,
+            t0,
+        ));
         if !quick {
             let t0 = Instant::now();
             let d = darcy(0.2)?;
             tracing::info!(
-                "darcy: {d:?}; Darcy with the bed's own flux {:.1} Pa/m",
-                d.darcy * d.flux_over_inlet[1]
+                "darcy: {d:?}; Darcy with the bed's own flux (momentum density between the probes) {:.1} Pa/m, slope / that {:.4}",
+                d.darcy_bed,
+                d.slope / d.darcy_bed
             );
             v.push(line(
                 "gas_darcy_pressure_gradient",

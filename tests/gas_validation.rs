@@ -27,20 +27,34 @@ fn closed_box_conserves_total_momentum() {
     assert!(took > 1e-3, "the grains must take momentum: {took}");
 }
 
-/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 %, averaged over every
-/// window from 0.1 s to 0.2 s, q from the inlet's mass flux. Does not pass. With the moving
-/// outlet buffer (session 4) measured 420 Pa/m against 498 (−16 %; 405 with the old fixed
-/// outlet). The outlet holds its pressure: the free gas under the bed stays within 0.9 Pa of
-/// the prescribed 2494.34 Pa from 0.04 s on. The probe mass fluxes (Shepard means of ρv,
-/// `probe_mass_flux`) average 0.82 of the inlet's inside the bed — with it the bed's local
-/// Darcy law holds to +2.7 % (409 Pa/m) — but they are not a reliable flux measure here: below
-/// and above the bed they read 0.85 and ~2.7 over 0.04–0.1 s (swinging between 0.6 and 6 in
-/// the upper free gas: an acoustic slosh of the lattice layers), which a steady flow forbids.
-/// After 0.11 s the slope grows erratic (300–820 Pa/m): lattice disturbances grow, as in the
-/// open-channel test of the outlet. With Monaghan viscosity α = 0.5 (tried): 373 Pa/m. Where
-/// the inlet flux goes is not settled.
+/// Darcy without an inlet: the periodic column driven by a body force on the gas
+/// (`gas_darcy_periodic`) carries the superficial velocity `q = k ρ_i g_b/μ` within 2 % at every
+/// frame from 5 ms to 20 ms. Measured: +0.79 % (q = 1.0079e-2 m/s against 1.0000e-2); the excess
+/// is the fixed bed's in-flight drag impulse, which the coupler counts in the partner velocity
+/// (about 1e-4 m/s) as if the grains could take it.
 #[test]
-#[ignore = "about 2 min under load; fails: 420 Pa/m (mean 0.1-0.2 s) vs Darcy 498 Pa/m; the outlet holds its pressure (0.9 Pa); in-bed probe flux 0.82 of the inlet (local Darcy +2.7 %)"]
+fn periodic_column_carries_the_darcy_velocity() {
+    let d = gas::darcy_periodic(0.02).unwrap();
+    println!("{d:?}");
+    assert!(d.worst < 0.02, "{d:?}");
+}
+
+/// Darcy: pressure gradient in a fixed bed against μ q / k within 2 %, averaged over every
+/// window from 0.1 s to 0.2 s, q from the inlet's mass flux. Does not pass: 420 Pa/m against
+/// 498 (−16 %). Diagnosis (session 5), from the particles of the run:
+/// - the mass budget closes to round-off (particles keep their masses; `mass_budget` 0);
+/// - Darcy's law holds locally: with the bed's own superficial flux (the momentum density of
+///   the gas between the outer probes, mean over 0.1–0.2 s: 0.83 of the inlet's) the slope is
+///   1.015 of μ q_bed/k; the drag alone is right to 0.8 % (`periodic_column_...`);
+/// - the bed does not receive the inlet flux, because the flow is not steady: a gas particle
+///   keeps its mass, so at the bed's surfaces (0.36 m₀ inside, m₀ outside, on one lattice) the
+///   pore velocity 1/ε times the free one cannot keep the particle number flux continuous; the
+///   heavy free gas piles up over the bed (superficial density 0.41 → 0.58 in the top 5 mm
+///   from 0.1 s to 0.2 s) and the bed's band flux swings between 0.2 and 2.4 of the inlet's;
+/// - the probe fluxes disagree because the free gas's layers oscillate at 3–11 × the mean flow
+///   (slab-mean v_z −0.04 to −0.11 m/s against 0.01), which 1 ms frames do not average out.
+#[test]
+#[ignore = "about 1.5 min under load; fails: 420 Pa/m (mean 0.1-0.2 s) vs Darcy 498 Pa/m; the bed gets 0.83 of the inlet flux (local Darcy with it: 1.015); the flow across the porosity interfaces is not steady"]
 fn darcy_pressure_gradient() {
     let d = gas::darcy(0.2).unwrap();
     println!("{d:?}");

@@ -27,6 +27,19 @@
 //! (inward normal velocity) is not supported: the clamp makes the buffer a fixed ambient lattice
 //! then, as before (no new buffer particles are created at its outer edge).
 //!
+//! Buffers in a bed: where an outflow face or the nozzle's exit plane borders a `porous` fill,
+//! the buffer holds the pores' gas — its particles carry the fill's porosity ε times the mass
+//! and the density of the open-gas buffer (gas per mixture volume, as the fluid there), the
+//! jet's `velocity` is then the interstitial speed (superficial mass flux `ε ρ_j v`), and the
+//! buffers count as gas, not solid, in the porosity of the equation of state (see
+//! [`SphGas::evaluate`]). A bed filling the column from inlet to outlet then starts exactly at the
+//! ambient pressure and has no porosity interface for the through-flow to cross (session 5:
+//! fixed-mass particles cannot carry a steady flow across one, see `scenarios/gas_darcy.yaml`).
+//! Measured (session 5, a 5 cm bed filling the column, `q` = 0.01 m/s): the local Darcy ratio
+//! (slope over `μ q_bed/k`) is 1.004–1.010 over 0.03–0.05 s, but the inlet region breaks down
+//! after about 0.07 s (a compression at the top that grows into an odd–even layer pattern), so
+//! no check uses it yet.
+//!
 //! Per step, on fluid particles:
 //! - density by summation `ρ_a = Σ_b m_b W_ab` (self included; walls count with mass
 //!   `ρ_w V₀`), the gas density per mixture volume; the equation of state uses the intrinsic
@@ -163,6 +176,10 @@ struct Jet {
     depth: f64,
     /// Buffer pressure from the fluid next to it (zero gradient) instead of the jet's own.
     extrapolated: bool,
+    /// Porosity of the `porous` fill just inside the exit plane (1 in the open): the buffer
+    /// feeds the pores there, so its particles carry `porosity` times the jet's mass and
+    /// density (gas mass per mixture volume), and `velocity` is the interstitial speed.
+    porosity: f64,
 }
 
 /// The SPH gas actor.
@@ -215,6 +232,12 @@ fn fill_porosity(prm: &SphGasParams, x: &[f64; 3]) -> f64 {
         .map_or(1.0, |r| r.porosity)
 }
 
+/// The point of the box nearest to `x` among the lattice sites' extent (a boundary particle's
+/// interior neighbour, for the porosity of the fill next to it).
+fn inside_point(prm: &SphGasParams, x: &[f64; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|a| x[a].clamp(prm.box_lo[a] + 0.5 * prm.dx, prm.box_hi[a] - 0.5 * prm.dx))
+}
+
 /// Whether `x` lies more than `by` behind the outflow face `(axis, upper, plane)`.
 fn beyond(&(a, up, plane): &(usize, bool, f64), x: &[f64; 3], by: f64) -> bool {
     if up {
@@ -254,22 +277,25 @@ impl SphGas {
             let rho = n.density.unwrap_or(rho_amb);
             let t = n.temperature.unwrap_or(prm.temperature);
             let e = e_of_t(t);
+            let exit_z = n.height.unwrap_or(prm.box_hi[2]);
+            let porosity = fill_porosity(&prm, &[c[0], c[1], exit_z - 0.5 * dx]);
             let p = match prm.energy {
                 EnergyModel::Isothermal => rho * GAS_CONSTANT * t / prm.molar_mass,
                 EnergyModel::Adiabatic => (prm.gamma - 1.0) * rho * e,
             };
             Jet {
-                exit_z: n.height.unwrap_or(prm.box_hi[2]),
+                exit_z,
                 lo: [c[0] - 0.5 * n.width, c[1] - 0.5 * depth_y],
                 hi: [c[0] + 0.5 * n.width, c[1] + 0.5 * depth_y],
                 velocity: n.velocity,
                 rho,
                 e,
                 p,
-                mass: m0 * rho / rho_amb,
+                mass: m0 * rho / rho_amb * porosity,
                 start: n.start,
                 depth: layers as f64 * dx,
                 extrapolated: n.buffer_pressure == BufferPressure::Extrapolated,
+                porosity,
             }
         });
         let in_jet_xy = |x: &[f64; 3], j: &Jet| {
@@ -324,16 +350,12 @@ impl SphGas {
             x.push(*p);
             let k = face_kind[bl.wall[i] as usize];
             kind.push(k);
-            // A wall under (or beside) a porous fill carries the fill's porosity, as the
-            // evaluation rescales it later (`m = m0 ρ_w/ρ_amb` times the fluid's porosity):
-            // the pores' gas next to it starts at the ambient intrinsic density.
-            let inside =
-                [0, 1, 2].map(|a| p[a].clamp(prm.box_lo[a] + 0.5 * dx, prm.box_hi[a] - 0.5 * dx));
-            m.push(if k == WALL {
-                m0 * fill_porosity(&prm, &inside)
-            } else {
-                m0
-            });
+            // A wall or an outlet under (or beside) a porous fill carries the fill's porosity
+            // (for a wall the evaluation rescales it later, `m = m0 ρ_w/ρ_amb` times the fluid's
+            // porosity): the pores' gas next to it starts at the ambient intrinsic density, and
+            // an outlet under a bed holds the pores' gas, not full-density gas (which raised the
+            // pores' summation density and blocked the outflow).
+            m.push(m0 * fill_porosity(&prm, &inside_point(&prm, p)));
         }
         // Inlet buffer layers above the exit plane, on the lattice's x-y sites.
         if let Some(jt) = &jet {
@@ -400,7 +422,18 @@ impl SphGas {
             x,
             v,
             a: vec![[0.0; 3]; n],
-            rho: vec![rho_amb; n],
+            // The ambient density; outlet buffers carry it per mixture volume of the fill next
+            // to them (superficial, as their masses), the initial inlet buffer that of the pores
+            // it feeds until it converts (fluid and walls are evaluated before the first step).
+            rho: m
+                .iter()
+                .zip(&kind)
+                .map(|(mi, &k)| match (k, &jet) {
+                    (INLET, Some(j)) => rho_amb * j.porosity,
+                    (OUTLET, _) => rho_amb * mi / m0,
+                    _ => rho_amb,
+                })
+                .collect(),
             p: vec![prm.pressure; n],
             e,
             de: vec![0.0; n],
@@ -452,7 +485,8 @@ impl SphGas {
         // put the gas just inside a bed's surface at 1.14 × ambient: 686 Pa for 600 Pa in the
         // plume scene).
         me.pk.compute(&me.list, &me.s.x, &me.bx, &me.kernel);
-        let jet_mass = me.jet.map_or(me.m0, |j| j.mass);
+        // (The inlet buffer's mass without grains: the jet's, before its porosity.)
+        let jet_mass = me.jet.map_or(me.m0, |j| j.mass / j.porosity);
         let m_ref = |b: usize| {
             if me.s.kind[b] == INLET {
                 jet_mass
@@ -475,7 +509,7 @@ impl SphGas {
                 num += me.s.m[b] * w;
                 den += m_ref(b) * w;
                 wa += w;
-                if me.s.kind[b] == FLUID {
+                if me.s.kind[b] != WALL {
                     wf += w;
                 }
             }
@@ -636,11 +670,14 @@ impl SphGas {
         // interpolated at the particle by the coupler, which sees only the published fluid and
         // the grains) is truncated where the fluid's kernel reaches past a wall, an outlet or an
         // inlet, while the density sum includes those particles (walls at the pores' porosity).
-        // Decision (issue 6): the solid fraction is divided by the fluid coverage
-        // `θ_a = Σ_fluid V_b W_ab / Σ_all V_b W_ab` (self included, `V = m/ρ` of the last
-        // evaluation), `ε_eos = 1 − (1 − ε)/θ`. In the open θ = 1 exactly (every neighbour is
-        // fluid), so nothing changes there; at a bed's substrate the uncorrected ε was about
-        // 0.6 for a 0.36 bed and the pores' gas read 0.67 × ambient.
+        // Decision (issue 6): the solid fraction is divided by the gas coverage
+        // `θ_a = Σ_gas V_b W_ab / Σ_all V_b W_ab` (self included, `V = m/ρ` of the last
+        // evaluation; gas is fluid and the inlet and outlet buffers, which carry the pores' gas
+        // of the fill next to them: only walls are solid), `ε_eos = 1 − (1 − ε)/θ`. In the open
+        // θ = 1 exactly, so nothing changes there; at a bed's substrate the uncorrected ε was
+        // about 0.6 for a 0.36 bed and the pores' gas read 0.67 × ambient. A bed that reaches an
+        // open boundary must continue through the buffer (its grains past the face by the
+        // buffer depth plus 2h), so that the coupler's ε is not truncated there either.
         self.eps_eos = {
             let (list, pk, m, kind, rho, w0) = (
                 &self.list,
@@ -668,7 +705,7 @@ impl SphGas {
                         let b = list.indices[en] as usize;
                         let vb = m[b] / rho[b] * w;
                         sa += vb;
-                        if kind[b] == FLUID {
+                        if kind[b] != WALL {
                             sf += vb;
                         }
                     }
@@ -722,6 +759,7 @@ impl SphGas {
                 self.e_amb,
             );
             let eps = &self.eps_eos;
+            let prm = &self.prm;
             let jet = self.jet;
             let inlet_extrapolated = jet.is_some_and(|j| j.extrapolated);
             let outflow = &self.outflow;
@@ -790,17 +828,19 @@ impl SphGas {
                             return (rho[b], p[b], v[b], e[b], 1.0);
                         };
                         if sw == 0.0 {
-                            return (j.rho, j.p, v[b], j.e, 1.0);
+                            return (j.porosity * j.rho, j.p, v[b], j.e, j.porosity);
                         }
                         let pb = sp / sw;
                         let rb = match model {
                             EnergyModel::Isothermal => pb / c2,
                             EnergyModel::Adiabatic => pb / ((gamma - 1.0) * j.e),
                         };
-                        return (rb, pb, v[b], j.e, 1.0);
+                        return (j.porosity * rb, pb, v[b], j.e, j.porosity);
                     }
                     if k == OUTLET {
-                        return (rho_amb, p_amb, outlet_velocity(b), e_amb, 1.0);
+                        // The ambient gas in the pores of the fill next to it (superficial).
+                        let eb = fill_porosity(prm, &inside_point(prm, &x[b]));
+                        return (eb * rho_amb, p_amb, outlet_velocity(b), e_amb, eb);
                     }
                     if sw == 0.0 {
                         return (rho_amb, p_amb, [0.0; 3], e_amb, 1.0);
@@ -1064,7 +1104,8 @@ impl SphGas {
                     self.s.mass_in += self.s.m[i];
                     let mut xn = self.s.x[i];
                     xn[2] += j.depth;
-                    self.push_particle(xn, INLET, j.mass, j.rho, j.p, j.e, [0.0, 0.0, -j.velocity]);
+                    let rho = j.porosity * j.rho;
+                    self.push_particle(xn, INLET, j.mass, rho, j.p, j.e, [0.0, 0.0, -j.velocity]);
                     changed = true;
                 }
             }
@@ -1078,7 +1119,8 @@ impl SphGas {
                 let out = self.outflow.iter().any(|f| beyond(f, &self.s.x[i], 0.0));
                 if self.s.kind[i] == FLUID && out {
                     self.s.kind[i] = OUTLET;
-                    self.s.rho[i] = self.rho_amb;
+                    self.s.rho[i] = self.rho_amb
+                        * fill_porosity(&self.prm, &inside_point(&self.prm, &self.s.x[i]));
                     self.s.p[i] = self.p_amb;
                     self.s.e[i] = self.e_amb;
                     self.s.mass_out += self.s.m[i];

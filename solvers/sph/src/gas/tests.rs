@@ -343,3 +343,98 @@ fn outlet_lets_the_inflow_out_at_the_prescribed_pressure() {
         "p_out {p_out} vs {p_amb}"
     );
 }
+
+/// The probe mass flux (`probe_mass_flux`, [`SphGas::mass_flux_at`]) is the superficial one:
+/// mass per unit mixture area and time, `ρ v` with `ρ` the gas mass per mixture volume (the
+/// summation density) and `v` the particles' (interstitial) velocity. A uniform gas moving at
+/// `v` in a periodic box reads `ρ_amb v`; the same gas in the pores of a bed of porosity 0.36
+/// filling the box (particles of mass 0.36 m₀, density 0.36 ρ_amb) reads `0.36 ρ_amb v`, i.e.
+/// `ρ_intrinsic q` with the superficial velocity `q = ε v`. Exact on the lattice (a Shepard mean
+/// of a uniform field), at lattice sites and between them; tol 1e-12.
+#[test]
+fn probe_mass_flux_is_the_superficial_flux() {
+    let v = [0.3, -0.2, 0.05];
+    let probes = vec![
+        [0.0225, 0.0225, 0.0225],
+        [0.011, 0.0307, 0.0413],
+        [0.0, 0.044, 0.02],
+    ];
+    for eps in [1.0, 0.36] {
+        let mut p = slow_gas(0.005, [0.045, 0.045, 0.045]);
+        p.periodic = [true; 3];
+        p.velocity = v;
+        p.probes = probes.clone();
+        if eps < 1.0 {
+            p.porous = vec![super::params::PorousRegion {
+                lo: [0.0; 3],
+                hi: [0.045; 3],
+                porosity: eps,
+            }];
+        }
+        let mut a = SphGas::new(p).unwrap();
+        let rho_amb = a.ambient_density();
+        let f = a.publish("probe_mass_flux", Time::ZERO).unwrap();
+        let FieldData::Vector(f) = f.data else {
+            panic!("probe_mass_flux is a vector")
+        };
+        for (k, x) in probes.iter().enumerate() {
+            for c in 0..3 {
+                let want = eps * rho_amb * v[c];
+                assert!(
+                    (f[3 * k + c] - want).abs() < 1e-12 * rho_amb,
+                    "ε = {eps}, probe {x:?}, component {c}: {} vs {want}",
+                    f[3 * k + c]
+                );
+            }
+        }
+    }
+}
+
+/// Buffers in a bed: a porous fill (ε = 0.36) filling the column from the nozzle's exit plane
+/// down to an outflow face. The inlet and outlet buffer particles carry ε times the open-gas
+/// mass, and the initial gas is at the ambient pressure everywhere to 1e-9, also next to the
+/// buffers (before the fix of the inlet's reference mass the top layer read 367 Pa low).
+#[test]
+fn buffers_in_a_bed_hold_the_pores_gas() {
+    let eps = 0.36;
+    let mut p = slow_gas(0.005, [0.03, 0.03, 0.04]);
+    p.periodic = [true, true, false];
+    p.walls = Some(Vec::new());
+    p.outflow = vec!["z_lo".into()];
+    p.porous = vec![super::params::PorousRegion {
+        lo: [0.0; 3],
+        hi: [0.03, 0.03, 0.04],
+        porosity: eps,
+    }];
+    let mut nz = nozzle(0.03, 0.01);
+    nz.depth = Some(0.03);
+    nz.density = Some(1.0);
+    nz.buffer_pressure = super::params::BufferPressure::Extrapolated;
+    p.nozzle = Some(nz);
+    let a = SphGas::new(p).unwrap();
+    let fluid_m = a
+        .masses()
+        .iter()
+        .zip(a.kinds())
+        .find(|(_, &k)| k == FLUID)
+        .map(|(m, _)| *m)
+        .unwrap();
+    for (i, &k) in a.kinds().iter().enumerate() {
+        if k != FLUID {
+            assert!(
+                (a.masses()[i] / fluid_m - 1.0).abs() < 1e-12,
+                "kind {k}: mass {} vs the pores' {fluid_m}",
+                a.masses()[i]
+            );
+        }
+    }
+    let p_amb = GAS_CONSTANT * 300.0;
+    let worst = a
+        .pressures()
+        .iter()
+        .zip(a.kinds())
+        .filter(|(_, &k)| k == FLUID)
+        .map(|(p, _)| (p / p_amb - 1.0).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "{worst:e}");
+}
