@@ -35,10 +35,10 @@
 //! [`SphGas::evaluate`]). A bed filling the column from inlet to outlet then starts exactly at the
 //! ambient pressure and has no porosity interface for the through-flow to cross (session 5:
 //! fixed-mass particles cannot carry a steady flow across one, see `scenarios/gas_darcy.yaml`).
-//! Measured (session 5, a 5 cm bed filling the column, `q` = 0.01 m/s): the local Darcy ratio
-//! (slope over `μ q_bed/k`) is 1.004–1.010 over 0.03–0.05 s, but the inlet region breaks down
-//! after about 0.07 s (a compression at the top that grows into an odd–even layer pattern), so
-//! no check uses it yet.
+//! Measured (session 5, `scenarios/gas_darcy_bed.yaml`: a 5 cm bed filling the column,
+//! `q` = 0.01 m/s): the bed's flux is the inlet's to 0–1.3 % from 0.05 s to 0.12 s, but the
+//! slope is 4–11 % above Darcy and the flow breaks up after 0.13 s, so no check uses it yet
+//! (see that scene's header).
 //!
 //! Per step, on fluid particles:
 //! - density by summation `ρ_a = Σ_b m_b W_ab` (self included; walls count with mass
@@ -1100,6 +1100,9 @@ impl SphGas {
                 if self.s.kind[i] == INLET && self.s.x[i][2] < j.exit_z {
                     self.s.kind[i] = FLUID;
                     self.s.v[i] = [0.0, 0.0, -j.velocity];
+                    if j.porosity < 1.0 {
+                        self.inherit_coupling(i);
+                    }
                     self.s.injected += 1;
                     self.s.mass_in += self.s.m[i];
                     let mut xn = self.s.x[i];
@@ -1141,6 +1144,36 @@ impl SphGas {
             }
         }
         changed
+    }
+
+    /// A buffer particle that joins the fluid in the pores of a bed mid-window takes the
+    /// coupling inputs (drag coefficient, partner velocity and density, porosity, external
+    /// force) of its nearest fluid neighbour until the next exchange hands it its own. Without
+    /// them it would feel no drag and the equation of state would read ε = 1 for up to a window:
+    /// in `gas_darcy_bed` the pressure force alone accelerates it at about 1400 m/s², and its
+    /// pressure drops by (1 − ε) of the ambient (session 5: the top of the bed broke down at the
+    /// first conversion). In the open (no grains) the inputs are zero anyway.
+    fn inherit_coupling(&mut self, i: usize) {
+        let mut best: Option<(f64, usize)> = None;
+        for en in self.list.range(i) {
+            let b = self.list.indices[en] as usize;
+            if self.s.kind[b] != FLUID {
+                continue;
+            }
+            let d = self.bx.separation(&self.s.x[i], &self.s.x[b]);
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            if best.is_none_or(|(r, _)| r2 < r) {
+                best = Some((r2, b));
+            }
+        }
+        if let Some((_, b)) = best {
+            let cp = &mut self.cp;
+            cp.k[i] = cp.k[b];
+            cp.partner_u[i] = cp.partner_u[b];
+            cp.partner_rho[i] = cp.partner_rho[b];
+            cp.eps[i] = cp.eps[b];
+            cp.force[i] = cp.force[b];
+        }
     }
 
     #[allow(clippy::too_many_arguments)]
