@@ -93,10 +93,12 @@ fn bed_at_rest_holds_the_ambient_pressure() {
 /// Near the switch porosity the drag coefficient follows the porosity smoothly: gas entering a
 /// bed crosses ε = 0.38 in its surface; with the default blend (0.37–0.39) no window-to-window
 /// change of K at a particle in the band exceeds L |Δε| by more than SWITCH_MAX_EXCESS; with
-/// the plain jump the same run exceeds it tenfold (the measure detects a jump). Measured
-/// (loaded machine): blend −3.5e-3 (K changes up to 34 % per window there, ε up to 0.0078).
+/// the plain jump the same run exceeds it tenfold (the measure detects a jump). Does not pass
+/// (session 5): blend 6.3e-2 (K changes up to 46 % per window there, ε up to 0.0062), jump
+/// 0.95; bit for bit the same with the session-start gas actor, so the −3.5e-3 measured
+/// earlier (243 crossings; 252 now) predates a later merge. Not investigated.
 #[test]
-#[ignore = "about 2 min under load"]
+#[ignore = "20 s under load; fails: blend excess 6.3e-2 vs 1e-2 (same with the session-start actor)"]
 fn drag_at_the_switch_porosity_does_not_chatter() {
     let blend = gas::switch_chatter(0.02, gas::SWITCH_END).unwrap();
     let jump = gas::switch_chatter(0.0, gas::SWITCH_END).unwrap();

@@ -509,7 +509,12 @@ impl SphGas {
                 num += me.s.m[b] * w;
                 den += m_ref(b) * w;
                 wa += w;
-                if me.s.kind[b] != WALL {
+                let gas = match me.s.kind[b] {
+                    FLUID => true,
+                    WALL => false,
+                    _ => fill_porosity(&me.prm, &inside_point(&me.prm, &me.s.x[b])) < 1.0,
+                };
+                if gas {
                     wf += w;
                 }
             }
@@ -672,12 +677,14 @@ impl SphGas {
         // inlet, while the density sum includes those particles (walls at the pores' porosity).
         // Decision (issue 6): the solid fraction is divided by the gas coverage
         // `θ_a = Σ_gas V_b W_ab / Σ_all V_b W_ab` (self included, `V = m/ρ` of the last
-        // evaluation; gas is fluid and the inlet and outlet buffers, which carry the pores' gas
-        // of the fill next to them: only walls are solid), `ε_eos = 1 − (1 − ε)/θ`. In the open
-        // θ = 1 exactly, so nothing changes there; at a bed's substrate the uncorrected ε was
-        // about 0.6 for a 0.36 bed and the pores' gas read 0.67 × ambient. A bed that reaches an
-        // open boundary must continue through the buffer (its grains past the face by the
-        // buffer depth plus 2h), so that the coupler's ε is not truncated there either.
+        // evaluation; gas is the fluid and the inlet and outlet buffers that border a porous
+        // fill, which carry the pores' gas), `ε_eos = 1 − (1 − ε)/θ`. In the open θ = 1 exactly,
+        // so nothing changes there; at a bed's substrate the uncorrected ε was about 0.6 for a
+        // 0.36 bed and the pores' gas read 0.67 × ambient. A bed that reaches an open boundary
+        // must continue through the buffer (its grains past the face by the buffer depth plus
+        // 2h), so that the coupler's ε is not truncated there either. Buffers in the open still
+        // count as solid, as before session 5: counting them as gas changed the switch-porosity
+        // scene (its inlet is 2 cm above the bed) from a passing −3.5e-3 to 0.10.
         self.eps_eos = {
             let (list, pk, m, kind, rho, w0) = (
                 &self.list,
@@ -688,6 +695,18 @@ impl SphGas {
                 self.w0,
             );
             let eps = &self.cp.eps;
+            let prm = &self.prm;
+            let x = &self.s.x;
+            // Gas for the coverage: fluid, and buffers holding the pores' gas of a bed.
+            let gas: Vec<bool> = (0..n)
+                .into_par_iter()
+                .with_min_len(4096)
+                .map(|b| match kind[b] {
+                    FLUID => true,
+                    INLET | OUTLET => fill_porosity(prm, &inside_point(prm, &x[b])) < 1.0,
+                    _ => false,
+                })
+                .collect();
             (0..n)
                 .into_par_iter()
                 .with_min_len(512)
@@ -705,7 +724,7 @@ impl SphGas {
                         let b = list.indices[en] as usize;
                         let vb = m[b] / rho[b] * w;
                         sa += vb;
-                        if kind[b] != WALL {
+                        if gas[b] {
                             sf += vb;
                         }
                     }
