@@ -35,6 +35,30 @@ fn report(quick: bool) {
             "power-law exponents over I >= {}: Gamma_n/Gamma~ {pn:.3} ± {sn:.3}; Gamma_s/Gamma~ as eq. 4.8 (|F_t||v_t|, sliding contacts) {pb:.3} ± {sb:.3}, (-F_t.v_t, sliding contacts) {ps:.3} ± {ss:.3}, (-F_t.v_t, all contacts) {pa:.3} ± {sa:.3}\n",
             grainflow_dem::validation::EXPONENT_FIT_MIN_I
         );
+        // the same fits over other ranges of I (the thesis does not state its range)
+        for (lo, hi) in [(0.0, 1.0), (2e-2, 1.0), (5e-2, 1.0), (1e-2, 0.25)] {
+            let [(pn, sn), (pb, sb), _, _] =
+                grainflow_dem::validation::gamma_exponents_over(&pts, lo, hi);
+            text += &format!(
+                "  fit over {lo:.0e} <= I <= {hi}: Gamma_n/Gamma~ {pn:.3} ± {sn:.3}, Gamma_s/Gamma~ (eq. 4.8) {pb:.3} ± {sb:.3}\n"
+            );
+        }
+        // raw increments beside the checked ones (increment over its standard error)
+        let mut sorted: Vec<&ShearPoint> = pts.iter().collect();
+        sorted.sort_by(|a, b| a.avg.inertial.0.total_cmp(&b.avg.inertial.0));
+        for w in sorted.windows(2) {
+            let (a, b) = (&w[0].avg, &w[1].avg);
+            let s = |x: f64, y: f64| (x * x + y * y).sqrt();
+            text += &format!(
+                "  I {:.1e} -> {:.1e}: d mu {:+.4} ({:+.2} se), d phi {:+.4} ({:+.2} se)\n",
+                a.inertial.0,
+                b.inertial.0,
+                b.mu_stress.0 - a.mu_stress.0,
+                (b.mu_stress.0 - a.mu_stress.0) / s(a.mu_se, b.mu_se),
+                b.phi.0 - a.phi.0,
+                (b.phi.0 - a.phi.0) / s(a.phi_se, b.phi_se)
+            );
+        }
     }
     if !quick {
         let i: Vec<f64> = pts.iter().map(|p| p.avg.inertial.0).collect();

@@ -32,7 +32,9 @@
 //!   algebraically `μ = Σ_c Γ_c / (σ_yy γ̇ V)` (eq. 4.4), and the walls' work is dissipated at
 //!   the wall-grain contacts too. `γ̇ V = V_wall L_x L_z` whatever `H` is, so the choice of `H`
 //!   cancels between `φ`, `I` and `V` except inside `σ_yy` (eq. 4.7's `V`).
-//! - `σ_yy` is the cell's stress by eq. 4.7 (plus the kinetic part), not the piston's load: the
+//! - `σ_yy` is the cell's stress by eq. 4.7 (plus the kinetic part), not the piston's load (the
+//!   thesis' `I` is written with "the confining pressure P", its `Γ̃` with `σ_yy`; the two are
+//!   equal in a steady state, see below): the
 //!   energy balance 4.2 is in terms of the stress the walls' work is done against, and `I` and
 //!   `Γ̃` are the thesis' functions of `σ_yy`. `d` is the volume-equivalent mean diameter of
 //!   the free grains (ch. 4.2 (2); `d̃` only sets the wall speed).
@@ -47,6 +49,29 @@
 //!   elastic part is the rate of change of stored energy, zero on a steady time average.
 //! - The window's energy drift `μ_drift` ([`Averages::mu_drift`]) closes the balance of a
 //!   window that is not exactly steady: `μ(4.7) = μ(4.6) + μ_drift`.
+//!
+//! The cell's σ_yy and the walls' traction ([`virial_yy`], the `probe_stress_profile`
+//! diagnostic). Without gravity the free grains' `y` virial is exact:
+//! `⟨Σ_c l_y f_y + Σ m v_y²⟩ = ⟨Σ_w y_w F_w,y⟩`, the wall grains' force moment, which is the
+//! walls' mean force times the distance `H_eff` of their load-weighted planes; in steady shear
+//! eq. 4.7 plus the kinetic part is uniform across the cell and equals the walls' traction
+//! times `H_eff / H`. Measured at I = 0.5 over 10 + 120 strain: σ_yy = 990.9 Pa (contact
+//! 970.7: 894.2 between free grains, 75.3 at the walls; kinetic 20.2), the bottom wall
+//! 998.4 Pa, the piston 994.6 Pa; the identity closes to 0.14 %; the walls' load-weighted planes
+//! lie 0.17 d̃ (top) and 0.03 d̃ (bottom) inside their centre planes (`H_eff / H = 0.990`);
+//! in 10 bins across the cell the total is 964-996 Pa, uniform within 1 % away from the two
+//! wall bins. So no term is missing and the definition stands (thesis ch. 4.3.1: `σ_ij =
+//! (1/V) Σ l_i f_j`, "V is volume"; decision: `V = L_x L_z H` with `H` between the wall grains'
+//! centre planes, about 1 % above `H_eff` in our cells). What made 1101 Pa against the piston's
+//! 1000 was the window: the bed oscillates vertically between the fixed bottom wall and the
+//! piston with period `T ≈ 13 d̃/sqrt(P/ρ)` (autocorrelation of σ_yy over 0.5-strain blocks,
+//! peaks at 5.8 and 11.5 strain at I = 0.5), the bottom wall's traction swings by ±35 %
+//! (block std 353 Pa against the light piston's 138), and a step in the wall speed excites it
+//! (±50 % over the first periods). The old 6 + 10 strain at I = 0.5 were 1.2 periods of that
+//! ringing. The thesis' `I` and `Γ̃` are functions of `σ_yy` (eq. 4.5), so the bias entered `I`
+//! (−5 %) and `Γ̃` (+15 %), but not the check: `μ(4.6)/μ(4.7) = N_c⟨Γ_c⟩/(σ_yx γ̇ V)` does not
+//! contain `σ_yy`. Remedy: windows of 10 periods after a ring-down of 4 ([`SweepPlan::full`]),
+//! and validation 6 checks the cell's σ_yy against the mean of the two walls' tractions.
 //!
 //! Decision on eq. 4.8/4.9: the thesis averages `Γ_s` "only over sliding contacts", but eqs.
 //! 4.3-4.6 need `N_c ⟨Γ_c⟩`, the total dissipation rate. We report `⟨Γ_s⟩` over sliding
@@ -360,6 +385,112 @@ pub fn kinetic_stress(dem: &Dem<3>, free: &[bool], d: f64, vol: f64) -> (f64, f6
     (yy / vol, yx / vol)
 }
 
+/// The `yy` virial of the free grains at one instant, term by term (diagnostic of the
+/// cell's stress against the walls' traction; see [`Sample::sigma_yy`]).
+///
+/// For the free grains `Σ_i y_i F_i,y = C_ff + C_fw − Σ_w y_w F_w,y`, with `C` the eq. 4.7 sums
+/// `Σ l_y f_y` over free-free and free-wall contacts and `F_w` the force on wall grain `w`; its
+/// time average is `−⟨Σ m v_y²⟩` (`Σ m y v_y` is bounded). So in a steady state
+/// `⟨C_ff + C_fw + Σ m v_y²⟩ = ⟨Σ_w y_w F_w,y⟩`, which is `F H_eff` with `F` the mean wall force
+/// and `H_eff` the load-weighted distance of the walls' grains.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VirialYy {
+    /// `Σ l_y f_y` over free-free contacts.
+    pub contact_ff: f64,
+    /// `Σ l_y f_y` over contacts of a free grain with the bottom, top wall.
+    pub contact_fw: [f64; 2],
+    /// `Σ_w y_w F_w,y` over the bottom, top wall's grains (`F_w` the force on the wall grain).
+    pub wall_moment: [f64; 2],
+    /// Total `y` force on the bottom, top wall.
+    pub wall_force: [f64; 2],
+    /// `Σ_i y_i F_i,y` over the free grains.
+    pub free_moment: f64,
+    /// `Σ m v_y²` over the free grains (full velocity).
+    pub kinetic: f64,
+    /// Per bin of height `H / bins` between the walls' centre planes: the contact part of
+    /// `σ_yy V_bin` (each contact's `l_y f_y` split over the bins by the length of its branch
+    /// segment inside each), and `Σ m δv_y²` of the grains whose centres lie in the bin, `δv`
+    /// relative to the bin's mass-weighted mean.
+    pub bins_contact: Vec<f64>,
+    pub bins_kinetic: Vec<f64>,
+    /// The contact part of branch segments outside the walls' centre planes.
+    pub contact_outside: f64,
+}
+
+/// Measures [`VirialYy`] at the current state with `bins` bins.
+pub fn virial_yy(dem: &Dem<3>, bins: usize) -> VirialYy {
+    let (yb, yt) = (wall_height(dem, BOTTOM), wall_height(dem, TOP));
+    let hb = (yt - yb) / bins as f64;
+    let wall_of = |i: usize| match dem.group[i] as usize {
+        g if g == BOTTOM + 1 => Some(0),
+        g if g == TOP + 1 => Some(1),
+        _ => None,
+    };
+    let mut v = VirialYy {
+        bins_contact: vec![0.0; bins],
+        bins_kinetic: vec![0.0; bins],
+        ..VirialYy::default()
+    };
+    for p in 0..dem.pairs.len() {
+        let (i, j) = (dem.pairs.i[p] as usize, dem.pairs.j[p] as usize);
+        let f = dem.fpair[p];
+        let (wi, wj) = (wall_of(i), wall_of(j));
+        if (wi.is_some() && wj.is_some()) || f.iter().all(|a| *a == 0.0) {
+            continue;
+        }
+        let l = dem.separation(i, j);
+        let c = l[1] * f[1];
+        match wi.or(wj) {
+            Some(w) => v.contact_fw[w] += c,
+            None => v.contact_ff += c,
+        }
+        // the branch from x_j to x_j + l; split c by the length inside each bin
+        let (y0, y1) = (dem.x[j][1], dem.x[j][1] + l[1]);
+        let (lo, hi) = (y0.min(y1), y0.max(y1));
+        if hi - lo <= 0.0 {
+            let k = ((lo - yb) / hb).floor();
+            if k >= 0.0 && (k as usize) < bins {
+                v.bins_contact[k as usize] += c;
+            } else {
+                v.contact_outside += c;
+            }
+            continue;
+        }
+        let mut inside = 0.0;
+        for (k, b) in v.bins_contact.iter_mut().enumerate() {
+            let (a, z) = (yb + k as f64 * hb, yb + (k + 1) as f64 * hb);
+            let frac = (hi.min(z) - lo.max(a)).max(0.0) / (hi - lo);
+            *b += c * frac;
+            inside += frac;
+        }
+        v.contact_outside += c * (1.0 - inside);
+    }
+    let mut acc = vec![[0.0f64; 2]; bins];
+    let bin = |y: f64| (((y - yb) / hb).floor().max(0.0) as usize).min(bins - 1);
+    for i in 0..dem.len() {
+        let fc = dem.contact_force(i);
+        match wall_of(i) {
+            Some(w) => {
+                v.wall_moment[w] += dem.x[i][1] * fc[1];
+                v.wall_force[w] += fc[1];
+            }
+            None => {
+                v.free_moment += dem.x[i][1] * fc[1];
+                v.kinetic += dem.m[i] * dem.v[i][1] * dem.v[i][1];
+                let a = &mut acc[bin(dem.x[i][1])];
+                a[0] += dem.m[i];
+                a[1] += dem.m[i] * dem.v[i][1];
+            }
+        }
+    }
+    for i in (0..dem.len()).filter(|&i| wall_of(i).is_none()) {
+        let k = bin(dem.x[i][1]);
+        let dv = dem.v[i][1] - acc[k][1] / acc[k][0];
+        v.bins_kinetic[k] += dem.m[i] * dv * dv;
+    }
+    v
+}
+
 /// One diagnostics sample (SI units).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Sample {
@@ -506,6 +637,14 @@ pub struct Averages {
     /// rough walls' (jittered centres) share of the virial.
     pub wall_sigma_yy: f64,
     pub mu_wall: f64,
+    /// The bottom wall's mean normal traction at the sample instants (Pa, set by [`run`]). The
+    /// bottom wall is fixed in `y`, so it sees the bed's slow vertical oscillation that the
+    /// piston's inertia filters out (module doc, "The cell's σ_yy and the walls' traction").
+    pub bottom_sigma_yy: f64,
+    /// Standard errors of the window's `μ` (eq. 4.7) and `φ`: the spread of their [`BLOCKS`]
+    /// block values over `sqrt(BLOCKS)` (a compacting window's trend counts in the spread).
+    pub mu_se: f64,
+    pub phi_se: f64,
     /// Standard error of `μ(4.6)/μ(4.7)`: the spread of the ratio over [`BLOCKS`] blocks of the
     /// window, over `sqrt(BLOCKS)`.
     pub gap_se: f64,
@@ -548,6 +687,13 @@ impl Averages {
         let blocks: Vec<f64> = (0..nb)
             .map(|b| mean_std(&ratio[b * s.len() / nb..(b + 1) * s.len() / nb]).0)
             .collect();
+        let block_mu: Vec<f64> = (0..nb)
+            .map(|b| FrictionLaw::of(block(b), rho).mu_stress)
+            .collect();
+        let block_phi: Vec<f64> = (0..nb)
+            .map(|b| mean_std(&block(b).iter().map(|x| x.phi).collect::<Vec<_>>()).0)
+            .collect();
+        let se = |v: &[f64]| mean_std(v).1 / (nb as f64).sqrt();
         let gaps: Vec<f64> = (0..nb)
             .map(|b| {
                 let l = FrictionLaw::of(block(b), rho);
@@ -579,7 +725,10 @@ impl Averages {
             mu_drift: 0.0,
             wall_sigma_yy: 0.0,
             mu_wall: 0.0,
-            gap_se: mean_std(&gaps).1 / (nb as f64).sqrt(),
+            bottom_sigma_yy: 0.0,
+            mu_se: se(&block_mu),
+            phi_se: se(&block_phi),
+            gap_se: se(&gaps),
             gamma_n_over_tilde: mean_std(&col(&|x| x.gamma_n / x.gamma_tilde)),
             gamma_s_over_tilde: mean_std(&col(&|x| x.gamma_s_sliding / x.gamma_tilde)),
             gamma_s_all_over_tilde: mean_std(&col(&|x| x.gamma_s_all / x.gamma_tilde)),
@@ -648,7 +797,7 @@ pub fn run(
     let per = window / samples as f64;
     let mut out = Vec::with_capacity(samples);
     let mut done = 0.0;
-    let mut wall = [0.0f64; 2];
+    let mut wall = [0.0f64; 3];
     for _ in 0..samples {
         let mut s = 0.0;
         let mut dt = 0.0;
@@ -661,11 +810,13 @@ pub fn run(
         out.push(sample(dem, spec, dt));
         wall[0] += dem.drives[TOP].force[0];
         wall[1] += dem.drives[TOP].force[1];
+        wall[2] -= dem.drives[BOTTOM].force[1];
     }
     let mut a = Averages::from_samples(&out, done, spec.density);
     let area = dem.domain.length(0) * dem.domain.length(2);
     a.wall_sigma_yy = wall[1] / (samples.max(1) as f64 * area);
     a.mu_wall = (wall[0] / wall[1]).abs();
+    a.bottom_sigma_yy = wall[2] / (samples.max(1) as f64 * area);
     // drift between the first and the last block's means (single snapshots carry the
     // kinetic energy's fluctuation: at I = 0.5 the mean flow alone holds ~2 σ V)
     let nb = BLOCKS.min(out.len()).max(1);
@@ -748,29 +899,31 @@ pub struct SweepPlan {
 impl SweepPlan {
     /// Validation 6: nine inertial numbers from 1e-3 to 0.5 in a cell of 600 free spheres in a
     /// `5 d̃` box (`H ≈ 19-21 d̃`; the thesis' ~10,000 spheres do not fit the time budget of the
-    /// shared two-core machine). Run from low to high `I`, each from the previous state; the
-    /// strains (transient + averaged) grow with `I`, where the piston wall breathes slowly
-    /// (windows of 2 strain at 0.5 left μ(4.6)/μ(4.7) off by 7 %) and the cost (`∝ 1/I`) is
-    /// small. Before the first point the cell is sheared for 1 strain at I = 1e-2 (`preshear`):
-    /// started straight from the isotropic compression, the window at 1e-3 was still compacting
-    /// (the piston's descent fed the grains 4 % of the walls' shear work, `μ_drift = −0.015`,
-    /// and μ(4.6)/μ(4.7) = 1.044 with μ(4.6) + μ_drift within 0.1 % of μ(4.7)). Measured with
-    /// it (1822 s, loaded): 8 of 9 within 3 % (5e-3: 1.034 → 1.017), but 1e-3 still compacts
-    /// from the looser pre-sheared packing (μ_drift −0.032, ratio 1.061 ± 0.056). Strains
-    /// (transient + averaged): 0.2 + 0.4 at 1e-3, 0.3 + 0.8 at 2e-3, 0.3 + 1 at 5e-3, 0.5 + 1.5 at 0.01, 0.5 + 2
-    /// at 0.02, 1 + 3 at 0.05, 2 + 6 at 0.1, 3 + 8 at 0.2, 6 + 10 at 0.5; 4000 samples each.
+    /// shared two-core machine). Run from low to high `I`, each from the previous state.
+    ///
+    /// Strains (transient + averaged): 0.2 + 0.4 at 1e-3, 0.3 + 0.8 at 2e-3, 0.3 + 1 at 5e-3,
+    /// 0.5 + 1.5 at 0.01, then `50 I + 130 I` from 0.02 up (1 + 2.6, 2.5 + 6.5, 5 + 13, 10 + 26,
+    /// 25 + 65 at 0.02, 0.05, 0.1, 0.2, 0.5); 4000 samples each. The rule at high `I`: the bed
+    /// has a slow vertical oscillation between the fixed bottom wall and the piston, period
+    /// `T ≈ 13 d̃ / sqrt(P/ρ)` (`≈ 13 I` strain), excited by each change of the wall speed; the
+    /// transient lets it ring down for about 4 periods and the window averages over 10 (module
+    /// doc, "The cell's σ_yy and the walls' traction"; with 6 + 10 strain at 0.5, 1.2 periods,
+    /// the window read σ_yy = 1101 Pa against the piston's 1000). The cost is about the same
+    /// simulated time, `180 d̃ / sqrt(P/ρ)`, at every `I ≥ 0.02`.
+    ///
+    /// Before the first point the cell is sheared for 1 strain at I = 2e-3 (`preshear`).
+    /// Started from the isotropic compression, the window at 1e-3 was still compacting
+    /// (`μ_drift = −0.015`, μ(4.6)/μ(4.7) = 1.044); pre-sheared at 1e-2 (φ = 0.575, looser than
+    /// the quasi-static 0.579) it compacted more (`μ_drift = −0.032`, 1.061 ± 0.056; 1822 s,
+    /// loaded). Pre-shearing at 2e-3 starts 1e-3 from a packing near its own φ.
     pub fn full() -> SweepPlan {
-        let points = vec![
+        let mut points = vec![
             (1e-3, 0.2, 0.4),
             (2e-3, 0.3, 0.8),
             (5e-3, 0.3, 1.0),
             (0.01, 0.5, 1.5),
-            (0.02, 0.5, 2.0),
-            (0.05, 1.0, 3.0),
-            (0.1, 2.0, 6.0),
-            (0.2, 3.0, 8.0),
-            (0.5, 6.0, 10.0),
         ];
+        points.extend([0.02, 0.05, 0.1, 0.2, 0.5].map(|i| (i, 50.0 * i, 130.0 * i)));
         SweepPlan {
             spec: ShearSpec {
                 free: 600,
@@ -779,7 +932,7 @@ impl SweepPlan {
             },
             points,
             samples: 4000,
-            preshear: Some((1e-2, 1.0)),
+            preshear: Some((2e-3, 1.0)),
         }
     }
 
@@ -878,21 +1031,22 @@ pub fn power_exponent(x: &[f64], y: &[f64]) -> (f64, f64) {
     (p, se)
 }
 
-/// The sweep's table (one row per inertial number, means ± standard deviations; the ratio
-/// `μ(4.6)/μ(4.7)` ± its block standard error [`Averages::gap_se`]).
+/// The sweep's table, one row per inertial number: `I` ± its standard deviation, `μ` (eq. 4.7),
+/// `φ` and the ratio `μ(4.6)/μ(4.7)` ± their block standard errors ([`Averages::mu_se`],
+/// [`Averages::phi_se`], [`Averages::gap_se`]), `Z` ± its standard deviation.
 pub fn table(points: &[ShearPoint]) -> String {
     let mut t = String::from(
-        "I_target  I            mu(4.7)        mu(4.6)  ratio          mu_c    mu_n    mu_s    mu_k    mu_dr    phi            Z            Gn/G~      Gs|.|/G~   Gs/G~(sl)  Gs/G~(all) sliding  s_wall  mu_wall steady strain  wall_s\n",
+        "I_target  I            mu(4.7)        mu(4.6)  ratio          mu_c    mu_n    mu_s    mu_k    mu_dr    phi            Z            Gn/G~      Gs|.|/G~   Gs/G~(sl)  Gs/G~(all) sliding  s_wall  s_bot   mu_wall steady strain  wall_s\n",
     );
     for p in points {
         let a = &p.avg;
         t += &format!(
-            "{:<9.0e} {:.3e}±{:.0e} {:.4}±{:.3} {:.4}   {:.4}±{:.4}  {:.4}  {:.4}  {:.4}  {:.4}  {:+.4}  {:.4}±{:.4} {:.3}±{:.2} {:.3e}  {:.3e}  {:.3e}  {:.3e}  {:.3}    {:.1}  {:.4}  {:<6} {:.2}   {:.0}\n",
+            "{:<9.0e} {:.3e}±{:.0e} {:.4}±{:.4} {:.4}   {:.4}±{:.4}  {:.4}  {:.4}  {:.4}  {:.4}  {:+.4}  {:.4}±{:.5} {:.3}±{:.2} {:.3e}  {:.3e}  {:.3e}  {:.3e}  {:.3}    {:.1}  {:.1}  {:.4}  {:<6} {:.2}   {:.0}\n",
             p.target,
             a.inertial.0,
             a.inertial.1,
             a.mu_stress.0,
-            a.mu_stress.1,
+            a.mu_se,
             a.mu_law,
             a.mu_law / a.mu_stress.0,
             a.gap_se,
@@ -902,7 +1056,7 @@ pub fn table(points: &[ShearPoint]) -> String {
             a.mu_spring,
             a.mu_drift,
             a.phi.0,
-            a.phi.1,
+            a.phi_se,
             a.z.0,
             a.z.1,
             a.gamma_n_over_tilde.0,
@@ -911,6 +1065,7 @@ pub fn table(points: &[ShearPoint]) -> String {
             a.gamma_s_all_over_tilde.0,
             a.sliding_fraction,
             a.wall_sigma_yy,
+            a.bottom_sigma_yy,
             a.mu_wall,
             a.steady(),
             a.strain,
@@ -1045,6 +1200,133 @@ mod tests {
                 out.len(),
                 &out[..out.len().min(5)],
                 (yt - yb) / plan.spec.d
+            );
+        }
+    }
+
+    /// Diagnostic of the cell's σ_yy against the walls' traction (`PROBE_I`, default 0.5;
+    /// `PROBE_TRANSIENT`, `PROBE_WINDOW` strains, `PROBE_SAMPLES`, `PROBE_BINS`): the full cell
+    /// is compressed, sheared for the transient, then [`virial_yy`] is averaged over the window
+    /// and printed term by term with the profile across the cell.
+    #[test]
+    #[ignore = "diagnostic, about 1-2 min; findings in the module doc"]
+    fn probe_stress_profile() {
+        let env = |k: &str, v: f64| std::env::var(k).map_or(v, |x| x.parse().unwrap());
+        let plan = SweepPlan::full();
+        let spec = &plan.spec;
+        let mut d = build(spec).unwrap();
+        compress(&mut d, spec, 2_000_000).unwrap();
+        let i = env("PROBE_I", 0.5);
+        let bins = env("PROBE_BINS", 10.0) as usize;
+        let a = run(&mut d, spec, i, env("PROBE_TRANSIENT", 3.0), 0.0, 1).unwrap();
+        let _ = a;
+        let window = env("PROBE_WINDOW", 4.0);
+        let n = env("PROBE_SAMPLES", 2000.0) as usize;
+        let rate = |d: &Dem<3>| (d.drives[BOTTOM].velocity[0] - d.drives[TOP].velocity[0]) / gap(d);
+        let area = d.domain.length(0) * d.domain.length(2);
+        let mut sum = VirialYy {
+            bins_contact: vec![0.0; bins],
+            bins_kinetic: vec![0.0; bins],
+            ..VirialYy::default()
+        };
+        let (mut h, mut syy, mut kyy, mut syy_c) = (0.0, 0.0, 0.0, 0.0);
+        let blocks = env("PROBE_BLOCKS", 20.0) as usize;
+        let mut blk = [0.0f64; 6];
+        let t_start = d.time;
+        for step in 0..n {
+            let mut s = 0.0;
+            let mut dt = 0.0;
+            while s < window / n as f64 {
+                dt = d.stable_step();
+                d.step(dt).unwrap();
+                s += dt * rate(&d);
+            }
+            let v = virial_yy(&d, bins);
+            let smp = sample(&d, spec, dt);
+            syy += smp.sigma_yy;
+            syy_c += smp.contact_yy;
+            kyy += smp.sigma_yy - smp.contact_yy;
+            h += gap(&d);
+            let (mut mass, mut my, mut mv) = (0.0, 0.0, 0.0);
+            for k in (0..d.len()).filter(|&k| !d.is_driven(k)) {
+                mass += d.m[k];
+                my += d.m[k] * d.x[k][1];
+                mv += d.m[k] * d.v[k][1];
+            }
+            let yb = wall_height(&d, BOTTOM);
+            for (b, x) in blk.iter_mut().zip([
+                -v.wall_force[0] / area,
+                v.wall_force[1] / area,
+                smp.sigma_yy,
+                (my / mass - yb) / gap(&d),
+                mv / mass,
+                gap(&d) / spec.d,
+            ]) {
+                *b += x;
+            }
+            if (step + 1) % (n / blocks).max(1) == 0 {
+                let k = (n / blocks).max(1) as f64;
+                println!(
+                    "t {:.4} s: F_bot/A {:.1} F_top/A {:.1} sigma_yy {:.1} com/H {:.4} v_com {:+.4} H/d {:.3}",
+                    d.time - t_start,
+                    blk[0] / k,
+                    blk[1] / k,
+                    blk[2] / k,
+                    blk[3] / k,
+                    blk[4] / k,
+                    blk[5] / k
+                );
+                blk = [0.0; 6];
+            }
+            sum.contact_ff += v.contact_ff;
+            sum.free_moment += v.free_moment;
+            sum.kinetic += v.kinetic;
+            sum.contact_outside += v.contact_outside;
+            for w in 0..2 {
+                sum.contact_fw[w] += v.contact_fw[w];
+                sum.wall_moment[w] += v.wall_moment[w];
+                sum.wall_force[w] += v.wall_force[w];
+            }
+            for k in 0..bins {
+                sum.bins_contact[k] += v.bins_contact[k];
+                sum.bins_kinetic[k] += v.bins_kinetic[k];
+            }
+        }
+        let nf = n as f64;
+        let h = h / nf;
+        let vol = area * h;
+        let m = |x: f64| x / nf / vol;
+        println!(
+            "I {i}: H/d {:.3}, sample(): sigma_yy {:.1} Pa (contact {:.1}, kinetic {:.1})",
+            h / spec.d,
+            syy / nf,
+            syy_c / nf,
+            kyy / nf
+        );
+        println!(
+            "virial/V (Pa): C_ff {:.1}, C_fw bottom {:.1} top {:.1}, Σ m v_y² {:.1}, outside the planes {:.1}",
+            m(sum.contact_ff), m(sum.contact_fw[0]), m(sum.contact_fw[1]), m(sum.kinetic), m(sum.contact_outside)
+        );
+        let (fb, ft) = (sum.wall_force[0] / nf, sum.wall_force[1] / nf);
+        println!(
+            "wall force / A: bottom {:.1} top {:.1} Pa; H_eff = (M_top + M_bot)/F: top at {:.4} d, bottom at {:.4} d from their mean planes",
+            fb / area, ft / area,
+            (sum.wall_moment[1] / sum.wall_force[1] - (wall_height(&d, TOP))) / spec.d,
+            (sum.wall_moment[0] / sum.wall_force[0] - (wall_height(&d, BOTTOM))) / spec.d,
+        );
+        println!(
+            "identity: Σ y F (free) {:.4e} vs -Σ m v_y² {:.4e}; C + K {:.4e} vs Σ_w y_w F_w {:.4e}",
+            sum.free_moment / nf,
+            -sum.kinetic / nf,
+            (sum.contact_ff + sum.contact_fw[0] + sum.contact_fw[1] + sum.kinetic) / nf,
+            (sum.wall_moment[0] + sum.wall_moment[1]) / nf
+        );
+        let vb = vol / bins as f64;
+        for k in 0..bins {
+            let (c, kk) = (sum.bins_contact[k] / nf / vb, sum.bins_kinetic[k] / nf / vb);
+            println!(
+                "bin {k}: contact {c:.1} kinetic {kk:.1} total {:.1}",
+                c + kk
             );
         }
     }
