@@ -2,6 +2,14 @@
 //! writing its table and SVG plots to `solvers/dem/docs/` (or `$DEM_SHEAR_OUT`). Expensive:
 //! `cargo test --release --test dem_simple_shear -- --ignored --nocapture` (run time in the
 //! table's `wall_s` column and in the crate's README).
+//!
+//! Statistic of the monotonicity checks (a stated loosening of the issue's "μ(I) rises
+//! monotonically; φ falls with I"): an increment between neighbouring inertial numbers counts
+//! as a decrease of μ (an increase of φ) only beyond 2 `σ_diff`, `σ_diff = sqrt(se_k² +
+//! se_{k+1}²)` from the windows' block standard errors
+//! (`grainflow_dem::validation::MONOTONE_SE`); the raw increments are printed beside them. The
+//! cell's σ_yy is checked against the mean traction of the two walls within 2 % at every I
+//! (`validation::SIGMA_WALL_TOL`, the `y` virial identity).
 
 use grainflow::plot::{loglog_svg, Series};
 use grainflow_dem::shear::ShearPoint;
