@@ -72,6 +72,11 @@
 //! (−5 %) and `Γ̃` (+15 %), but not the check: `μ(4.6)/μ(4.7) = N_c⟨Γ_c⟩/(σ_yx γ̇ V)` does not
 //! contain `σ_yy`. Remedy: windows of 10 periods after a ring-down of 4 ([`SweepPlan::full`]),
 //! and validation 6 checks the cell's σ_yy against the mean of the two walls' tractions.
+//! Measured with those windows (`probe_sweep`, from the compression, loaded, 302 s): I = 0.2
+//! (10 + 26 strain) σ_yy 1002.3 Pa, walls 997.4 (piston) / 1001.2, cell over their mean
+//! 1.0030, μ(4.6)/μ(4.7) 0.983 ± 0.004; I = 0.5 (25 + 65) σ_yy 992.5 Pa, walls 980.6 / 1016.9,
+//! 0.9937, ratio 0.990 ± 0.005, and the bias is gone from what depends on σ_yy: μ(4.7)
+//! 0.544 ± 0.001 (0.527 with the old window), ⟨Γ_s⟩/Γ̃ 0.519 (0.437), ⟨Γ_n⟩/Γ̃ 0.313 (0.278).
 //!
 //! Decision on eq. 4.8/4.9: the thesis averages `Γ_s` "only over sliding contacts", but eqs.
 //! 4.3-4.6 need `N_c ⟨Γ_c⟩`, the total dissipation rate. We report `⟨Γ_s⟩` over sliding
@@ -1327,6 +1332,39 @@ mod tests {
             println!(
                 "bin {k}: contact {c:.1} kinetic {kk:.1} total {:.1}",
                 c + kk
+            );
+        }
+    }
+
+    /// A part of validation 6's sweep (`PROBE_POINTS=I:transient:window,...`, default the full
+    /// plan's 0.2 and 0.5 points; no pre-shear): the full cell compressed, then the points in
+    /// order, printed as [`table`] with the cell's σ_yy over the mean of the two walls'
+    /// tractions. Measured in the module doc ("The cell's σ_yy and the walls' traction").
+    #[test]
+    #[ignore = "diagnostic, about 2 min of CPU for the default points"]
+    fn probe_sweep() {
+        let mut plan = SweepPlan::full();
+        plan.preshear = None;
+        plan.points = std::env::var("PROBE_POINTS")
+            .unwrap_or("0.2:10:26,0.5:25:65".into())
+            .split(',')
+            .map(|p| {
+                let v: Vec<f64> = p.split(':').map(|x| x.parse().unwrap()).collect();
+                (v[0], v[1], v[2])
+            })
+            .collect();
+        let pts = sweep(&plan).unwrap();
+        println!("{}", table(&pts));
+        for p in &pts {
+            let a = &p.avg;
+            println!(
+                "I {:.0e}: sigma_yy {:.1} ± {:.1} (std) Pa, walls: top {:.1} bottom {:.1}, cell / mean {:.4}",
+                p.target,
+                a.sigma_yy.0,
+                a.sigma_yy.1,
+                a.wall_sigma_yy,
+                a.bottom_sigma_yy,
+                a.sigma_yy.0 / (0.5 * (a.wall_sigma_yy + a.bottom_sigma_yy))
             );
         }
     }
