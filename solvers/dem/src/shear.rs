@@ -914,7 +914,9 @@ impl SweepPlan {
     /// transient lets it ring down for about 4 periods and the window averages over 10 (module
     /// doc, "The cell's σ_yy and the walls' traction"; with 6 + 10 strain at 0.5, 1.2 periods,
     /// the window read σ_yy = 1101 Pa against the piston's 1000). The cost is about the same
-    /// simulated time, `180 d̃ / sqrt(P/ρ)`, at every `I ≥ 0.02`.
+    /// simulated time, `180 d̃ / sqrt(P/ρ)`, at every `I ≥ 0.02`. Measured for those five
+    /// (`probe_sweep` from the compression, loaded, 611 s in all): μ(4.6)/μ(4.7) 0.983-1.006,
+    /// the cell's σ_yy over the walls' mean traction 0.994-1.003.
     ///
     /// Before the first point the cell is sheared for 1 strain at I = 2e-3 (`preshear`).
     /// Started from the isotropic compression, the window at 1e-3 was still compacting

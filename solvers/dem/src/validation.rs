@@ -61,12 +61,15 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
 /// same. The thesis gives no fit range beyond "throughout the inertial flow regime" (Fig. 4.7c;
 /// its inertial regime is 1e-3..1, and Fig. 4.8 has both rates bending to `∝ I` near 1e-3).
 /// At equal ranges (sweep B, 2026-12-13) our exponent is 1.01 ± 0.06 over all nine I
-/// (9.6e-4..0.47), 1.31 ± 0.08 over I ≥ 1e-2, 1.44 ± 0.06 over I ≥ 2e-2, 1.52 ± 0.01 over
-/// I ≥ 5e-2: no range gives 1.87 (Γ_n over the same ranges: 2.01, 2.26, 2.39, 2.44 against
-/// 2.4). The energy balance ties the two: `⟨Γ_s⟩_sliding / Γ̃ = μ_s I / (Z φ f_sl)` with
-/// `f_sl` the sliding fraction; fitted over I ≥ 1e-2, our μ_s goes as `I^-0.04`, `Z φ / I` as
-/// `I^-1.43 ± 0.06` (`I^-1.59` above 0.1; the thesis: `I^-2` above 0.1, Fig. 4.7d) and
-/// `f_sl` as `I^0.15` (0.40 → 0.80), which leaves 1.24 for Γ_s; so the Γ_s gap is the same as a slower fall of our `Z(I)` at
+/// (9.6e-4..0.47), 1.31 ± 0.08 over the five with I ≥ 1e-2 (0.020..0.47, the checked fit),
+/// 1.44 ± 0.06 over 0.049..0.47, 1.52 ± 0.01 over 0.099..0.47: no range gives 1.87 (Γ_n
+/// over the same ranges: 2.01, 2.26, 2.39, 2.44 against 2.4). With the five points from 0.02
+/// up re-measured with the longer windows of [`shear::SweepPlan::full`] (`probe_sweep`):
+/// 1.34 ± 0.10, 1.51 ± 0.08, 1.63 ± 0.07 (Γ_n 2.28, 2.46, 2.52). The energy balance ties the two: `⟨Γ_s⟩_sliding / Γ̃ = μ_s I / (Z φ f_sl)` with
+/// `f_sl` the sliding fraction; fitted over I ≥ 1e-2 (sweep B), our μ_s goes as `I^-0.04`,
+/// `Z φ / I` as `I^-1.43 ± 0.06` (`I^-1.59` over 0.099..0.47, `I^-1.72` with the re-measured
+/// points; the thesis: `I^-2` above 0.1, Fig. 4.7d) and `f_sl` as `I^0.15` (0.50 → 0.80),
+/// which leaves 1.24 for Γ_s; so the Γ_s gap is the same as a slower fall of our `Z(I)` at
 /// high `I` (Z = 1.0 at 0.47), a property of the cell (600 spheres in a 5 d̃ box against the
 /// thesis' ~10,000; our e = 0.5 at sqrt(P/ρ) against its e(v) of Fig. 4.3b, not given
 /// numerically), not of the definition. The check stays against 1.87 and fails.
