@@ -1005,6 +1005,22 @@ pub fn oedometer_state() -> Result<([f64; 4], Dem<2>), String> {
 mod tests {
     use super::*;
 
+    /// [`monotonicity`] on a hand-computed sequence: increments +0.02 and −0.01 with
+    /// `σ_diff = 0.01 √2` give `[−0.01, +0.02] / (0.01 √2)`; a step within 2 σ_diff passes the
+    /// check of [`MONOTONE_SE`], one beyond it fails.
+    #[test]
+    fn monotonicity_is_the_increment_over_its_standard_error() {
+        let [lo, hi] = monotonicity(&[0.30, 0.32, 0.31], &[0.01; 3]);
+        let s = 0.01 * std::f64::consts::SQRT_2;
+        assert!(
+            (lo + 0.01 / s).abs() < 1e-12 && (hi - 0.02 / s).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+        assert!(lo >= -MONOTONE_SE);
+        let [lo, _] = monotonicity(&[0.30, 0.26], &[0.01; 2]);
+        assert!(lo < -MONOTONE_SE, "{lo}");
+    }
+
     fn assert_pass(lines: &[CheckLine]) {
         for l in lines {
             println!("{l}");
