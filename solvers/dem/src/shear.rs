@@ -922,7 +922,9 @@ impl SweepPlan {
     /// Started from the isotropic compression, the window at 1e-3 was still compacting
     /// (`μ_drift = −0.015`, μ(4.6)/μ(4.7) = 1.044); pre-sheared at 1e-2 (φ = 0.575, looser than
     /// the quasi-static 0.579) it compacted more (`μ_drift = −0.032`, 1.061 ± 0.056; 1822 s,
-    /// loaded). Pre-shearing at 2e-3 starts 1e-3 from a packing near its own φ.
+    /// loaded). Pre-shearing at 2e-3 starts 1e-3 from a packing near its own φ: measured
+    /// (`probe_sweep`, `PROBE_PRESHEAR=2e-3:1 PROBE_POINTS=1e-3:0.2:0.4`, 370 s) φ = 0.5788 ±
+    /// 0.0003, `μ_drift = +0.009`, μ(4.6)/μ(4.7) = 0.998 ± 0.042, σ_yy over the walls 0.996.
     pub fn full() -> SweepPlan {
         let mut points = vec![
             (1e-3, 0.2, 0.4),
@@ -1339,14 +1341,18 @@ mod tests {
     }
 
     /// A part of validation 6's sweep (`PROBE_POINTS=I:transient:window,...`, default the full
-    /// plan's 0.2 and 0.5 points; no pre-shear): the full cell compressed, then the points in
+    /// plan's 0.2 and 0.5 points; `PROBE_PRESHEAR=I:strain`, default none): the full cell
+    /// compressed, then the points in
     /// order, printed as [`table`] with the cell's σ_yy over the mean of the two walls'
     /// tractions. Measured in the module doc ("The cell's σ_yy and the walls' traction").
     #[test]
     #[ignore = "diagnostic, about 2 min of CPU for the default points"]
     fn probe_sweep() {
         let mut plan = SweepPlan::full();
-        plan.preshear = None;
+        plan.preshear = std::env::var("PROBE_PRESHEAR").ok().map(|p| {
+            let v: Vec<f64> = p.split(':').map(|x| x.parse().unwrap()).collect();
+            (v[0], v[1])
+        });
         plan.points = std::env::var("PROBE_POINTS")
             .unwrap_or("0.2:10:26,0.5:25:65".into())
             .split(',')
