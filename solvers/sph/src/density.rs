@@ -1,9 +1,100 @@
-//! Summation density with the Shepard filter, eqs. (5.17)-(5.18). Sums include the particle
-//! itself (`W(0)`), as the summation interpolant (5.15) does.
+//! Density: the summation density with the Shepard filter, eqs. (5.17)-(5.18) (sums include the
+//! particle itself, `W(0)`, as the summation interpolant (5.15) does), or the continuity
+//! equation of Monaghan (1994), and the lattice quadrature of the kernel gradient.
+//!
+//! ## `density: shepard | continuity`
+//!
+//! The thesis (ch. 5.3.2) computes ρ by eq. (5.18), and says after eq. (5.19) that it also ran
+//! "the more common and efficient free surface density formulation proposed by [124]" with
+//! similar results in many cases. [124] is Monaghan (1994, J. Comput. Phys. 110, "Simulating
+//! free surface flows with SPH"): the density is integrated from the continuity equation,
+//! `dρ_a/dt = Σ_b m_b (v_a − v_b)·∇_a W_ab`, instead of summed. The default stays eq. (5.18),
+//! the thesis's choice. Its drawback is the free surface: a particle there lacks the kernel mass
+//! outside, the filter restores only part of it (4.3 % below ρ0 on the settled layer, measured),
+//! so eq. (5.5) gives it p = 0 and it carries no friction (`μp = 0`); a summation density cannot
+//! tell a compressed surface particle from a loose one. With `continuity` a particle keeps the
+//! density it was compressed to wherever it is, and ρ starts at ρ0 on the lattice (the mass
+//! is chosen so that a full lattice sums to ρ0, ch. 5.4.1).
+//!
+//! Decisions (see [`continuity_update`]): in Algorithm 1 the density is advanced in step 3(a),
+//! after the drift `x^{n+1} = x^n + Δt v^{n+1/2}`, by `ρ^{n+1} = ρ^n + Δt (dρ/dt)(x^{n+1},
+//! v^{n+1/2})`: the same velocity that moved the particles, with the kernel gradients of the
+//! new positions (the ones every other sum of the step uses; first order in the positions'
+//! change over a step, as the eq. (5.21) velocity gradient of step 3(c) is). Boundary
+//! neighbours enter at their own (wall) velocity, so a fixed wall compresses the particles that
+//! approach it. Boundary particles keep the thesis's eq. (5.18) density (with their reduced ρ0,
+//! or the extrapolated values of [`crate::boundary::BoundaryPressure::Extrapolated`], which
+//! overwrite it): they do not move, and a wall's density is what the penetration barrier of
+//! ch. 5.3.5 is built on. No periodic Shepard re-initialisation: it would bring back the
+//! free-surface deficit that this option removes.
 
-use crate::neighbors::NeighborList;
+use crate::kernel::CubicSpline;
+use crate::neighbors::{DomainBox, NeighborList};
 use crate::pairs::PairKernel;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// How interior particles get their density (module docs).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum DensityModel {
+    /// Eq. (5.18), the thesis's choice.
+    #[default]
+    Shepard,
+    /// The continuity equation of Monaghan (1994), the thesis's ref. [124].
+    Continuity,
+}
+
+/// Normalisation of the kernel gradient in the gradient sums (eqs. 5.20, 5.21 and the continuity
+/// equation).
+///
+/// On the simple cubic lattice the cubic spline at h = 1.2 Δx has the gradient moment
+/// `−Σ_b V_b (z_b − z_a)² F_ab = 0.981` instead of 1 ([`lattice_gradient_moment`]), so a linear
+/// field's gradient reads 1.9 % low and the symmetric eq. (5.20) balances gravity with a
+/// pressure gradient 1.9 % steeper than `ρ g`. `lattice` divides every kernel gradient by that
+/// moment: the first-order correction of Bonet & Lok (1999, Comput. Methods Appl. Mech. Eng.
+/// 180), `∇̃W = M_a⁻¹ ∇W` with `M_a = Σ_b V_b (x_b − x_a) ⊗ ∇_a W_ab`, evaluated once on the
+/// reference lattice (where `M_a` is the scalar 0.981 times −I) and held constant. A constant
+/// factor keeps the pair forces antisymmetric, so momentum stays conserved pairwise, which the
+/// per-particle matrix does not; it is exact for linear fields on the lattice's full-support
+/// particles and leaves near-surface rows as uncorrected as before.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelGradient {
+    /// The kernel's own gradient (the thesis).
+    #[default]
+    Thesis,
+    /// Divided by [`lattice_gradient_moment`].
+    Lattice,
+}
+
+impl KernelGradient {
+    /// The factor every kernel gradient is multiplied by.
+    pub fn scale(self, k: &CubicSpline, dx: f64) -> f64 {
+        match self {
+            KernelGradient::Thesis => 1.0,
+            KernelGradient::Lattice => 1.0 / lattice_gradient_moment(k, dx),
+        }
+    }
+}
+
+/// `−Σ_b V_b z_b² F(|x_b|)` over an infinite simple cubic lattice of spacing `dx` with
+/// `V_b = 1/Σ_b W` (the particle volume at which the lattice sums to ρ0): the `zz` entry of the
+/// gradient moment `−Σ_b V_b x_b ⊗ ∇W(x_b)`, 1 for an exact quadrature (0.981 at h = 1.2 Δx).
+pub fn lattice_gradient_moment(k: &CubicSpline, dx: f64) -> f64 {
+    let n = (k.support() / dx).ceil() as i64 + 1;
+    let mut s = 0.0;
+    for i in -n..=n {
+        for j in -n..=n {
+            for l in -n..=n {
+                let z = l as f64 * dx;
+                let r = (((i * i + j * j + l * l) as f64) * dx * dx).sqrt();
+                s += z * z * k.f(r);
+            }
+        }
+    }
+    -s / k.lattice_sum(dx)
+}
 
 /// Eq. (5.17): `ρ̃_a = Σ_b m_b W_ab`.
 pub fn summation(list: &NeighborList, pk: &PairKernel, m: &[f64], w0: f64, out: &mut [f64]) {
@@ -36,6 +127,21 @@ pub fn shepard(
     need: Option<&[bool]>,
     out: &mut [f64],
 ) {
+    shepard_rows(list, pk, m, rho_tilde, w0, need, 0, out);
+}
+
+/// [`shepard`] for the rows `first..first + out.len()` (`out[i]` is row `first + i`).
+#[allow(clippy::too_many_arguments)]
+fn shepard_rows(
+    list: &NeighborList,
+    pk: &PairKernel,
+    m: &[f64],
+    rho_tilde: &[f64],
+    w0: f64,
+    need: Option<&[bool]>,
+    first: usize,
+    out: &mut [f64],
+) {
     // V_b = m_b/ρ̃_b once per particle, not once per pair.
     let vol: Vec<f64> = m
         .par_iter()
@@ -46,7 +152,8 @@ pub fn shepard(
     out.par_iter_mut()
         .enumerate()
         .with_min_len(512)
-        .for_each(|(a, o)| {
+        .for_each(|(i, o)| {
+            let a = first + i;
             if need.is_some_and(|n| !n[a]) {
                 *o = rho_tilde[a];
                 return;
@@ -63,4 +170,176 @@ pub fn shepard(
             }
             *o = num / den;
         });
+}
+
+/// `dρ_a/dt = Σ_b m_b (v_a − v_b)·∇_a W_ab` (Monaghan 1994) for the rows `0..out.len()`, every
+/// gradient multiplied by `grad_scale` ([`KernelGradient::scale`]).
+#[allow(clippy::too_many_arguments)]
+pub fn continuity_rate(
+    list: &NeighborList,
+    pk: &PairKernel,
+    x: &[[f64; 3]],
+    bx: &DomainBox,
+    v: &[[f64; 3]],
+    m: &[f64],
+    grad_scale: f64,
+    out: &mut [f64],
+) {
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(512)
+        .for_each(|(a, o)| {
+            let (xa, va) = (&x[a], v[a]);
+            let mut s = 0.0;
+            for (b, f) in pk.row(list, a) {
+                let g = PairKernel::grad_of(f, xa, &x[b], bx);
+                let vb = v[b];
+                s += m[b]
+                    * ((va[0] - vb[0]) * g[0] + (va[1] - vb[1]) * g[1] + (va[2] - vb[2]) * g[2]);
+            }
+            *o = grad_scale * s;
+        });
+}
+
+/// Step 3(a) of Algorithm 1 with `density: continuity` (module docs): the interior densities
+/// `rho[..n_int]` advance by `dt · dρ/dt` ([`continuity_rate`] with the velocities `v`, at the
+/// current positions), the boundary rows `n_int..` get eq. (5.18) ([`shepard`] with its `need`
+/// mask).
+#[allow(clippy::too_many_arguments)]
+pub fn continuity_update(
+    list: &NeighborList,
+    pk: &PairKernel,
+    x: &[[f64; 3]],
+    bx: &DomainBox,
+    v: &[[f64; 3]],
+    m: &[f64],
+    rho_tilde: &[f64],
+    w0: f64,
+    need: Option<&[bool]>,
+    grad_scale: f64,
+    dt: f64,
+    n_int: usize,
+    rho: &mut [f64],
+) {
+    let (int, bnd) = rho.split_at_mut(n_int);
+    let mut rate = vec![0.0; n_int];
+    continuity_rate(list, pk, x, bx, v, m, grad_scale, &mut rate);
+    int.par_iter_mut()
+        .zip(rate.par_iter())
+        .with_min_len(4096)
+        .for_each(|(r, d)| *r += dt * d);
+    shepard_rows(list, pk, m, rho_tilde, w0, need, n_int, bnd);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::neighbors::CellList;
+
+    /// A 12³ lattice (Δx = 1 cm, ρ0 = 1550, the actor's mass `ρ0/Σ W`), not periodic, its list and
+    /// kernel values, and the indices of the particles with a full kernel support (3 spacings
+    /// or more from every face).
+    /// Positions, masses, list, kernel values, box, kernel, full-support rows.
+    type Lattice = (
+        Vec<[f64; 3]>,
+        Vec<f64>,
+        NeighborList,
+        PairKernel,
+        DomainBox,
+        CubicSpline,
+        Vec<usize>,
+    );
+
+    fn lattice() -> Lattice {
+        let (n, dx) = (12usize, 0.01);
+        let k = CubicSpline::new(1.2 * dx);
+        let bx = DomainBox {
+            lo: [0.0; 3],
+            hi: [n as f64 * dx; 3],
+            periodic: [false; 3],
+        };
+        let (mut x, mut inner) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            for j in 0..n {
+                for l in 0..n {
+                    if [i, j, l].iter().all(|&c| (3..n - 3).contains(&c)) {
+                        inner.push(x.len());
+                    }
+                    x.push([
+                        (i as f64 + 0.5) * dx,
+                        (j as f64 + 0.5) * dx,
+                        (l as f64 + 0.5) * dx,
+                    ]);
+                }
+            }
+        }
+        let m = vec![1550.0 / k.lattice_sum(dx); x.len()];
+        let mut cells = CellList::new(bx, k.support()).unwrap();
+        cells.bin(&x);
+        let list = NeighborList::build(&cells, &x, k.support());
+        let mut pk = PairKernel::default();
+        pk.compute(&list, &x, &bx, &k);
+        (x, m, list, pk, bx, k, inner)
+    }
+
+    /// Uniform compression `v = −ε (x − x_c)`: `dρ/dt = −ρ ∇·v = 3 ε ρ0` exactly. With the
+    /// kernel's own gradient the lattice quadrature gives `3 ε ρ0 M` (M the lattice moment,
+    /// 0.981); with `kernel_gradient: lattice` the analytic rate to round-off (1e-12). A uniform
+    /// flow `v = U` gives `dρ/dt = 0` (Galilean invariance) on every particle, surface included.
+    #[test]
+    fn continuity_rate_of_uniform_compression_and_uniform_flow() {
+        let (x, m, list, pk, bx, k, inner) = lattice();
+        let (eps, xc) = (2.0, 0.06);
+        let v: Vec<[f64; 3]> = x.iter().map(|p| p.map(|c| -eps * (c - xc))).collect();
+        let moment = lattice_gradient_moment(&k, 0.01);
+        assert!((moment - 0.981).abs() < 5e-4, "lattice moment {moment}");
+        let exact = 3.0 * eps * 1550.0;
+        for (kg, want) in [
+            (KernelGradient::Thesis, exact * moment),
+            (KernelGradient::Lattice, exact),
+        ] {
+            let mut rate = vec![0.0; x.len()];
+            continuity_rate(&list, &pk, &x, &bx, &v, &m, kg.scale(&k, 0.01), &mut rate);
+            for &a in &inner {
+                assert!(
+                    (rate[a] / want - 1.0).abs() < 1e-12,
+                    "{kg:?}: particle {a} rate {} against {want}",
+                    rate[a]
+                );
+            }
+        }
+        let u = vec![[0.3, -0.2, 0.7]; x.len()];
+        let mut rate = vec![1.0; x.len()];
+        continuity_rate(&list, &pk, &x, &bx, &u, &m, 1.0, &mut rate);
+        assert!(rate.iter().all(|r| r.abs() < 1e-9 * exact), "uniform flow");
+    }
+
+    /// [`continuity_update`] advances the interior rows by `Δt dρ/dt` and gives the other rows
+    /// the Shepard density of [`shepard`].
+    #[test]
+    fn continuity_update_advances_interior_and_filters_the_rest() {
+        let (x, m, list, pk, bx, k, _) = lattice();
+        let v: Vec<[f64; 3]> = x.iter().map(|p| [-p[0], 0.5 * p[1], 0.0]).collect();
+        let w0 = k.w(0.0);
+        let mut rt = vec![0.0; x.len()];
+        summation(&list, &pk, &m, w0, &mut rt);
+        let mut sh = vec![0.0; x.len()];
+        shepard(&list, &pk, &m, &rt, w0, None, &mut sh);
+        let mut rate = vec![0.0; x.len()];
+        continuity_rate(&list, &pk, &x, &bx, &v, &m, 1.0, &mut rate);
+        let n_int = x.len() / 2;
+        let mut rho = vec![1600.0; x.len()];
+        let dt = 1e-3;
+        continuity_update(
+            &list, &pk, &x, &bx, &v, &m, &rt, w0, None, 1.0, dt, n_int, &mut rho,
+        );
+        for a in 0..x.len() {
+            let want = if a < n_int {
+                1600.0 + dt * rate[a]
+            } else {
+                sh[a]
+            };
+            assert_eq!(rho[a].to_bits(), want.to_bits(), "row {a}");
+        }
+    }
 }

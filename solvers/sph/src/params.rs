@@ -2,6 +2,7 @@
 
 pub use crate::boundary::BoundaryPressure;
 use crate::boundary::{parse_face, BETA_MAX_DEFAULT};
+pub use crate::density::{DensityModel, KernelGradient};
 use crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR;
 use grainflow_runtime::ParamDoc;
 use serde::{Deserialize, Serialize};
@@ -144,6 +145,13 @@ pub struct SphGranularParams {
     /// How boundary particles get their pressure (see [`BoundaryPressure`]).
     #[serde(default)]
     pub boundary_pressure: BoundaryPressure,
+    /// Interior density: eq. (5.18) (`shepard`) or the continuity equation (see
+    /// [`DensityModel`]).
+    #[serde(default)]
+    pub density: DensityModel,
+    /// Kernel gradient normalisation (see [`KernelGradient`]).
+    #[serde(default)]
+    pub kernel_gradient: KernelGradient,
     /// β_max of eq. (5.24).
     #[serde(default = "d_betamax")]
     pub beta_max: f64,
@@ -257,6 +265,8 @@ impl SphGranularParams {
             basal_friction: None,
             boundary_rho0_factor: d_bfac(),
             boundary_pressure: BoundaryPressure::Thesis,
+            density: DensityModel::Shepard,
+            kernel_gradient: KernelGradient::Thesis,
             beta_max: d_betamax(),
             gravity: d_gravity(),
             cfl: d_cfl(),
@@ -295,6 +305,8 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "basal_friction", unit: "1", default: "bulk law", doc: "μ_b in place of the rate part of eq. 5.7 for interior–boundary pairs" },
     ParamDoc { name: "boundary_rho0_factor", unit: "1", default: "0.97", doc: "boundary particles' ρ0 over ρ0 (ch. 5.3.5, prevents penetration)" },
     ParamDoc { name: "boundary_pressure", unit: "", default: "thesis", doc: "boundary particles' pressure: thesis (summation density with the reduced ρ0, ch. 5.3.5) or extrapolated (from the interior neighbours with gravity, Adami et al. 2012; density from eq. 5.5 inverted)" },
+    ParamDoc { name: "density", unit: "", default: "shepard", doc: "interior density: shepard (summation with the Shepard filter, eq. 5.18, the thesis) or continuity (dρ/dt = Σ m_b v_ab·∇W, Monaghan 1994, the thesis's ref. 124: free-surface particles keep their compressed density)" },
+    ParamDoc { name: "kernel_gradient", unit: "", default: "thesis", doc: "kernel gradient in eqs. 5.20, 5.21 and continuity: thesis, or lattice (divided by its cubic-lattice moment 0.981 at h = 1.2 Δx: Bonet & Lok 1999's correction on the reference lattice)" },
     ParamDoc { name: "beta_max", unit: "1", default: "1.5", doc: "β_max of the artificial boundary velocity (eq. 5.24)" },
     ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, -9.81]", doc: "body force b of eq. 5.20" },
     ParamDoc { name: "cfl", unit: "1", default: "0.25", doc: "step factor: Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, (cfl/2) ρh²‖D‖_reg/(μp+c)) (eq. 5.28, corrected)" },

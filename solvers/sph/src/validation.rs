@@ -996,6 +996,12 @@ mod explore {
         if std::env::var("SPH_ELASTIC").is_ok() {
             p.sub_yield = crate::params::SubYield::Elastic;
         }
+        if std::env::var("SPH_CONTINUITY").is_ok() {
+            p.density = crate::params::DensityModel::Continuity;
+        }
+        if std::env::var("SPH_GRADLAT").is_ok() {
+            p.kernel_gradient = crate::params::KernelGradient::Lattice;
+        }
         let mut a = SphGranular::new(p).unwrap();
         let tend: f64 = crate::env_or("SPH_T", 1.0);
         for w in 1..=400 {
