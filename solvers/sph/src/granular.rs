@@ -29,6 +29,10 @@
 //!   `cfl h/(c (1 + 0.6 α) + |v|)`. It damps the pairwise (odd-even) motions eq. (5.21) does not
 //!   see; see [`crate::validation`] for what it is needed for.
 //! - `gates`: internal walls that vanish or move (ch. 5.4.3, 5.4.4).
+//! - `density: continuity` ([`crate::density`]): the interior density integrated in step 3(a)
+//!   from the continuity equation of Monaghan (1994, the thesis's ref. 124) in place of
+//!   eq. (5.18); `kernel_gradient: lattice` ([`crate::density::KernelGradient`]): every kernel
+//!   gradient divided by its cubic-lattice moment (0.981).
 //!
 //! ## Coupling ports
 //!
@@ -50,7 +54,9 @@ use crate::kernel::{CubicSpline, H_OVER_DX};
 use crate::kinematics::{add_gradient_term, strain_rate, sym_dot, Sym};
 use crate::neighbors::{CellList, DomainBox, NeighborList};
 use crate::pairs::PairKernel;
-use crate::params::{validate, BoundaryPressure, ParamError, SphGranularParams, SubYield};
+use crate::params::{
+    validate, BoundaryPressure, DensityModel, ParamError, SphGranularParams, SubYield,
+};
 use crate::sub_yield::{cap, elastic_update, shear_modulus};
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
@@ -162,6 +168,8 @@ pub struct SphGranular {
     removals: Vec<(usize, f64)>,
     /// The wall with the orifice.
     orifice: Option<usize>,
+    /// Factor of every kernel gradient ([`crate::density::KernelGradient`]).
+    grad_scale: f64,
     s: State,
 }
 
@@ -381,6 +389,7 @@ impl SphGranular {
             motions: lay.motions.clone(),
             removals: lay.removals.clone(),
             orifice: lay.orifice.map(|o| o.0),
+            grad_scale: prm.kernel_gradient.scale(&kernel, dx),
             prm,
             s,
         };
@@ -564,15 +573,33 @@ impl SphGranular {
             &mut self.rho_t,
         );
         self.mark_active();
-        density::shepard(
-            &self.list,
-            &self.pk,
-            &self.m,
-            &self.rho_t,
-            self.w0,
-            Some(&self.needs_density),
-            &mut self.s.rho,
-        );
+        if self.prm.density == DensityModel::Continuity {
+            density::continuity_update(
+                &self.list,
+                &self.pk,
+                &self.s.x,
+                &self.bx,
+                &self.vh,
+                &self.m,
+                &self.rho_t,
+                self.w0,
+                Some(&self.needs_density),
+                self.grad_scale,
+                self.s.dt_eval,
+                self.n_int,
+                &mut self.s.rho,
+            );
+        } else {
+            density::shepard(
+                &self.list,
+                &self.pk,
+                &self.m,
+                &self.rho_t,
+                self.w0,
+                Some(&self.needs_density),
+                &mut self.s.rho,
+            );
+        }
         // (b) pressure, eq. (5.5)
         let eos = self.eos;
         self.s
@@ -608,6 +635,7 @@ impl SphGranular {
             let (x, vh, vol, rho, p) = (&self.s.x, &self.vh, &self.vol, &self.s.rho, &self.s.p);
             let (walls, wall_of, depth) = (&self.s.walls, &self.s.wall_of, &self.s.depth);
             let beta_max = self.prm.beta_max;
+            let grad_scale = self.grad_scale;
             let friction = self.friction;
             let cohesion = self.prm.cohesion;
             let basal = self.prm.basal_friction;
@@ -662,6 +690,7 @@ impl SphGranular {
                             PairKernel::grad_of(fab, &x[a], &x[b], &bx),
                         );
                     }
+                    l.iter_mut().flatten().for_each(|c| *c *= grad_scale);
                     let d = strain_rate(&l);
                     let fs = friction.state(&d);
                     let mu_bulk = fs.mu_rate + fs.beta;
@@ -701,7 +730,7 @@ impl SphGranular {
             let (list, pk, m, coef, sdb) = (&self.list, &self.pk, &self.m, &self.coef, &self.sdb);
             let (x, bx, vh, rho, rho0) = (&self.s.x, self.bx, &self.vh, &self.s.rho, &self.rho0);
             let (alpha, eos, h) = (self.prm.artificial_viscosity, self.eos, self.h);
-            let g = self.s.gravity;
+            let (g, grad_scale) = (self.s.gravity, self.grad_scale);
             let (force, inv_m) = (&self.s.force, 1.0 / self.m.first().copied().unwrap_or(1.0));
             self.s.a[..n_int]
                 .par_iter_mut()
@@ -750,9 +779,9 @@ impl SphGranular {
                     }
                     let fe = force.get(a).copied().unwrap_or([0.0; 3]);
                     *acc = [
-                        f[0] + g[0] + fe[0] * inv_m,
-                        f[1] + g[1] + fe[1] * inv_m,
-                        f[2] + g[2] + fe[2] * inv_m,
+                        grad_scale * f[0] + g[0] + fe[0] * inv_m,
+                        grad_scale * f[1] + g[1] + fe[1] * inv_m,
+                        grad_scale * f[2] + g[2] + fe[2] * inv_m,
                     ];
                 });
         }
