@@ -74,6 +74,38 @@
 //! steeper than `ρ g` (the deep layers' +1.4 to +2.3 %). Check 1 therefore still fails
 //! (measured 9.9e-2, layer 2), with every layer from the 4th down within 3.1 %.
 //!
+//! ## Check 1 with the continuity density (Monaghan 1994), measured
+//!
+//! `SPH_EXTRAP=1 SPH_CONTINUITY=1 [SPH_GRADLAT=1] SPH_T=0.3 cargo test --release -p
+//! grainflow-sph --lib explore_settling -- --ignored --nocapture` (21 s, loaded), the thesis's
+//! model with `density: continuity` ([`crate::density`]) on the extrapolated boundary. The layer
+//! settles by 0.2 s (KE density 1e-17 J/m³ at 0.3 s) with no odd-even pattern: the free-surface
+//! layer keeps its compressed density (ρ = 1550.85, p = 82 Pa ≈ 1.08 ρ g Δx/2), so it carries
+//! its own weight. Layer means against `ρ g z` (layers 1 to 10 from the top):
+//!
+//! | kernel gradient | | 2 | 3 | 4 | 5 | 6 | 7 | 8 | 9 | 10 |
+//! |---|---|---|---|---|---|---|---|---|---|---|
+//! | thesis | raw p | +3.0 % | +1.4 % | +2.5 % | +1.6 % | +2.4 % | +1.6 % | +2.4 % | +1.6 % | +2.3 % |
+//! | thesis | smoothed | +3.1 % | +1.9 % | +2.1 % | +1.9 % | +2.1 % | +1.9 % | +2.0 % | +1.8 % | −0.8 % |
+//! | `lattice` | raw p | +0.8 % | −0.4 % | +0.5 % | −0.2 % | +0.4 % | −0.2 % | +0.3 % | −0.2 % | +0.3 % |
+//! | `lattice` | smoothed | +1.1 % | −0.0 % | +0.2 % | +0.0 % | +0.1 % | +0.0 % | +0.1 % | −0.1 % | −2.7 % |
+//!
+//! What remains with the kernel's own gradient is the lattice quadrature (the uniform +1.9 %);
+//! `kernel_gradient: lattice` ([`crate::density::KernelGradient`]) removes it. The check line
+//! `sph_hydrostatic_pressure_continuity_lattice_gradient` (quick suite) passes at 0.81 %;
+//! `…_continuity` (thesis gradient, full suite) fails at 3.0 %.
+//!
+//! Decision, the read-out: the continuity layers are checked on the particle pressure `p_a`
+//! (eq. 5.5 of the particle's density: the SPH solution at the particle's position), the
+//! Shepard-density layers on the smoothed interpolant as before. The smoothing was introduced to
+//! filter the odd-even layer mode of the Shepard runs (raw ±15 %), which the continuity runs do
+//! not have; and the interpolant over interior neighbours is one-sided next to the wall, where
+//! for a linear field it returns the value at the neighbourhood's centroid, above the particle:
+//! the bottom layer's −2.7 % (and −0.8 % with the thesis gradient, on top of +2.3 %) is that
+//! read-out's bias, not the field's. The reference is unchanged: the weight per unit area above
+//! the layer's centre, `m g N_layer (k − ½)/A`, i.e. depth measured in layers of the column's
+//! mass (the mass-equivalent depth), independent of where the particles sit.
+//!
 //! ## Before: the thesis's boundary (check 1), measured
 //!
 //! With the thesis's boundary neither model meets 2 %: the layer values alternate from layer to layer (below). The
@@ -251,12 +283,26 @@ pub fn hydrostatic_times(quick: bool, elastic: bool) -> (f64, f64) {
 
 /// The models of the hydrostatic layer: the thesis's; the thesis's with artificial viscosity
 /// α = [`RESTING_ALPHA`] (full suite only: its viscous step makes the 2 s window take 15 min
-/// here); the [`elastic_model`].
+/// here); the [`elastic_model`]; the thesis's with `density: continuity` (Monaghan 1994, the
+/// thesis's ref. 124, see [`crate::density`]) on the extrapolated boundary, with the kernel's own
+/// gradient (full suite) and with `kernel_gradient: lattice`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum LayerModel {
     Thesis,
     ThesisViscosity,
     Elastic,
+    Continuity,
+    ContinuityLattice,
+}
+
+/// The continuity-density layer of check 1: the thesis's model with `density: continuity`, the
+/// extrapolated boundary and, with `lattice`, `kernel_gradient: lattice`.
+pub fn continuity_model(p: &mut SphGranularParams, lattice: bool) {
+    p.density = crate::params::DensityModel::Continuity;
+    p.boundary_pressure = BoundaryPressure::Extrapolated;
+    if lattice {
+        p.kernel_gradient = crate::params::KernelGradient::Lattice;
+    }
 }
 
 /// Largest relative deviation from `reference` over the layers below the first (the
@@ -278,12 +324,18 @@ fn worst_below_first(values: &[f64], reference: &[f64]) -> f64 {
 pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
     let mut out = Vec::new();
     let models: &[LayerModel] = if quick {
-        &[LayerModel::Thesis, LayerModel::Elastic]
+        &[
+            LayerModel::Thesis,
+            LayerModel::Elastic,
+            LayerModel::ContinuityLattice,
+        ]
     } else {
         &[
             LayerModel::Thesis,
             LayerModel::ThesisViscosity,
             LayerModel::Elastic,
+            LayerModel::Continuity,
+            LayerModel::ContinuityLattice,
         ]
     };
     for &model in models {
@@ -293,17 +345,41 @@ pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
             LayerModel::Thesis => "",
             LayerModel::ThesisViscosity => "_artificial_viscosity",
             LayerModel::Elastic => "_elastic",
+            LayerModel::Continuity => "_continuity",
+            LayerModel::ContinuityLattice => "_continuity_lattice_gradient",
         };
+        let continuity = matches!(
+            model,
+            LayerModel::Continuity | LayerModel::ContinuityLattice
+        );
         let tweak = |p: &mut SphGranularParams| match model {
             LayerModel::Thesis => p.boundary_pressure = BoundaryPressure::Extrapolated,
             LayerModel::ThesisViscosity => p.artificial_viscosity = RESTING_ALPHA,
             LayerModel::Elastic => elastic_model(p),
+            LayerModel::Continuity => continuity_model(p, false),
+            LayerModel::ContinuityLattice => continuity_model(p, true),
         };
         match run_hydrostatic(10, settle, creep, tweak) {
             Ok(h) => {
                 let w = h.settle_wall_s;
+                let pct = |v: &[f64]| {
+                    v.iter()
+                        .zip(&h.layer_reference)
+                        .map(|(p, r)| format!("{:+.2}", 100.0 * (p / r - 1.0)))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                };
+                tracing::info!(
+                    "sph_hydrostatic{sfx}: layers from the top, raw p against ρgz (%): {}; smoothed: {}",
+                    pct(&h.layer_raw_pressure),
+                    pct(&h.layer_pressure)
+                );
+                // Decision (module docs): the continuity layers are read at the particles, the
+                // Shepard-density ones through the smoothed interpolant.
                 let (name, values) = if elastic {
                     ("sph_hydrostatic_vertical_stress", &h.layer_vertical_stress)
+                } else if continuity {
+                    ("sph_hydrostatic_pressure", &h.layer_raw_pressure)
                 } else {
                     ("sph_hydrostatic_pressure", &h.layer_pressure)
                 };
@@ -768,10 +844,20 @@ mod tests {
     }
 
     #[test]
+    fn continuity_density_hydrostatic_pressure_matches_rho_g_z() {
+        // Check 1 with `density: continuity`, the extrapolated boundary and the lattice-normalised
+        // kernel gradient: every layer below the first within 2 % of ρ g z (measured: see the
+        // module docs).
+        let c = line("sph_hydrostatic_pressure_continuity_lattice_gradient");
+        assert!(c.pass, "{c}");
+    }
+
+    #[test]
     fn no_interior_particle_crosses_the_boundary() {
         for name in [
             "sph_hydrostatic_min_height",
             "sph_hydrostatic_min_height_elastic",
+            "sph_hydrostatic_min_height_continuity_lattice_gradient",
         ] {
             let c = line(name);
             assert!(c.pass, "{c}");
@@ -783,6 +869,7 @@ mod tests {
         for name in [
             "sph_hydrostatic_rest_ke_density",
             "sph_hydrostatic_rest_ke_density_elastic",
+            "sph_hydrostatic_rest_ke_density_continuity_lattice_gradient",
         ] {
             let c = line(name);
             assert!(c.pass, "{c}");
@@ -879,6 +966,12 @@ mod repose {
         if std::env::var("SPH_EXTRAP").is_ok() {
             p.boundary_pressure = super::BoundaryPressure::Extrapolated;
         }
+        if std::env::var("SPH_CONTINUITY").is_ok() {
+            p.density = crate::params::DensityModel::Continuity;
+        }
+        if std::env::var("SPH_GRADLAT").is_ok() {
+            p.kernel_gradient = crate::params::KernelGradient::Lattice;
+        }
         let t_max = crate::env_or("SPH_T", 4.0);
         eprintln!("{:?}", super::run_repose(p, t_max));
     }
@@ -897,6 +990,15 @@ mod repose_motion {
         let env = |k: &str, d: f64| crate::env_or(k, d);
         let mut p = super::quick_repose_params(env("SPH_PHI", 30.0), true);
         super::elastic_model(&mut p);
+        if std::env::var("SPH_CONTINUITY").is_ok() {
+            p.density = crate::params::DensityModel::Continuity;
+        }
+        if std::env::var("SPH_GRADLAT").is_ok() {
+            p.kernel_gradient = crate::params::KernelGradient::Lattice;
+        }
+        if std::env::var("SPH_EXTRAP").is_ok() {
+            p.boundary_pressure = crate::params::BoundaryPressure::Extrapolated;
+        }
         let xo = p.orifice.as_ref().unwrap().lo[0];
         let mut a = SphGranular::new(p).unwrap();
         let t_end = env("SPH_T", 2.0);
