@@ -696,6 +696,26 @@ pub const RESTING_ALPHA: f64 = 1.0;
 /// breaks check 1. The coarse quick slab's angle is 4° low with β (resolution: its surface layer
 /// is 2 cm thick).
 ///
+/// With `density: continuity` (Monaghan 1994, which keeps a surface particle at its compressed
+/// density, see [`crate::density`]) the piles still do not rest. Measured (`SPH_CONTINUITY=1
+/// SPH_EXTRAP=1 SPH_GRADLAT=1 … explore_repose`, elastic model, loaded), angle (pile KE density):
+///
+/// | slab | φ = 30°, β | φ = 30°, no β |
+/// |---|---|---|
+/// | 30 × 20 cm, Δx = 1 cm, 4 s | 29.23° (0.114 J/m³; still draining, all 1.67 J/m³), 449 s | — |
+/// | quick, 4 s | 25.79° (3.6e-5 J/m³), 46 s | 24.72° (1.9e-3 J/m³), 55 s |
+/// | quick, 8 s | 25.27° (1.5e-3 J/m³), 120 s | — |
+/// | quick, continuity + extrapolated only (thesis gradient), 4 s | 25.60° (3.7e-5 J/m³), 68 s | — |
+/// | quick, continuity only (thesis boundary and gradient), 4 s | 27.04° (4.3e-2 J/m³), 37 s | — |
+///
+/// In the quick pile at 0.5-4 s, 63-94 % of the pile's kinetic energy is still in p = 0
+/// particles (`SPH_CONTINUITY=1 … explore_repose_motion`): a surface particle that dilated while
+/// flowing keeps its density below ρ0 under the continuity equation (the jamming law of eq. 5.5
+/// carries no tension, so it has p = 0 and no yield stress until it is recompressed by its
+/// dilation), and it keeps sliding along the surface. So the zero-pressure layer is not only the
+/// summation density's deficit; it is also the model's loose (unjammed) state. The repose checks
+/// keep the Shepard density.
+///
 /// Check lines of the angle of repose (check 2) at the friction angles `phis`, with β
 /// (`|θ − φ| ≤ 2°`) and without (`φ − 5° ≤ θ ≤ φ`), each run to rest (at most 4 s), with the
 /// [`elastic_model`]; plus the pile's kinetic energy density at the end (see [`run_repose`])
@@ -830,7 +850,7 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails (the free-surface layer carries no pressure and the kernel gradient's lattice moment is 0.981, see the module docs): thesis model on the extrapolated boundary (Adami 2012), worst smoothed layer −9.9 % (second layer), +5.7 % (third), layers 4-10 within 3.1 % (bottom −1.0 %, was −22.5 % on the thesis's boundary); measured 9.937e-2 (52 s under load)"]
+    #[ignore = "fails (the free-surface layer carries no pressure and the kernel gradient's lattice moment is 0.981, see the module docs): thesis model on the extrapolated boundary (Adami 2012), worst smoothed layer −9.9 % (second layer), +5.7 % (third), layers 4-10 within 3.1 % (bottom −1.0 %, was −22.5 % on the thesis's boundary); measured 9.937e-2 (52 s under load). With density: continuity it passes (continuity_density_hydrostatic_pressure_matches_rho_g_z, 0.81 %)"]
     fn hydrostatic_pressure_matches_rho_g_z() {
         let c = line("sph_hydrostatic_pressure");
         assert!(c.pass, "{c}");
@@ -942,7 +962,7 @@ mod creep {
 #[cfg(test)]
 mod repose {
     #[test]
-    #[ignore = "fails (the free-surface layer slides, see repose_checks) and is slow (130 s here under load): the quick 2 cm slab at φ = 30° after 4 s, with β 25.44° (|θ − φ| ≤ 2° fails), without β 26.20° (passes); neither at rest, the pile's KE density 1.76e-2 and 1.57e-2 J/m³ (rest 1e-5)"]
+    #[ignore = "fails (the free-surface layer slides, see repose_checks) and is slow (130 s here under load): the quick 2 cm slab at φ = 30° after 4 s, with β 25.44° (|θ − φ| ≤ 2° fails), without β 26.20° (passes); neither at rest, the pile's KE density 1.76e-2 and 1.57e-2 J/m³ (rest 1e-5). With density: continuity, the extrapolated boundary and kernel_gradient: lattice (SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 explore_repose, 45-55 s each, loaded) no better: with β 25.79° (KE 3.6e-5 at 4 s, 1.5e-3 at 8 s: not at rest), without β 24.72° (below φ − 5°, KE 1.9e-3)"]
     fn quick_repose_angle_at_rest_matches_phi() {
         let lines = super::repose_checks(&[30.0], &[true, false], true);
         for c in &lines {
@@ -1188,6 +1208,15 @@ mod stiffness {
         let (kappa, t_max) = (env("SPH_KAPPA", 1e5), env("SPH_T", 6.0));
         let mut p = gated_column(Material::Grit, 2.0, true, 6);
         p.kappa = kappa;
+        if std::env::var("SPH_CONTINUITY").is_ok() {
+            p.density = crate::params::DensityModel::Continuity;
+        }
+        if std::env::var("SPH_GRADLAT").is_ok() {
+            p.kernel_gradient = crate::params::KernelGradient::Lattice;
+        }
+        if std::env::var("SPH_EXTRAP").is_ok() {
+            p.boundary_pressure = crate::params::BoundaryPressure::Extrapolated;
+        }
         let (half, rest) = (0.5 * p.dx, p.rest_ke_density);
         let t0 = std::time::Instant::now();
         let mut a = SphGranular::new(p).unwrap();
