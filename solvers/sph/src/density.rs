@@ -342,4 +342,45 @@ mod tests {
             assert_eq!(rho[a].to_bits(), want.to_bits(), "row {a}");
         }
     }
+
+    /// The continuity density is state: a snapshot restores it and the run repeats bit for bit;
+    /// a layer falling onto its floor compresses (ρ > ρ0 at its bottom) and every interior density
+    /// stays finite.
+    #[test]
+    fn continuity_density_is_restored_by_a_snapshot() {
+        use crate::{SphGranular, SphGranularParams};
+        use grainflow_runtime::{Actor, Time};
+        let mut p = SphGranularParams::new(0.01, [0.08, 0.08, 0.08], [0.08, 0.08, 0.04]);
+        p.periodic = [true, true, false];
+        p.strain_rate_floor = 5.0;
+        p.density = DensityModel::Continuity;
+        let mut a = SphGranular::new(p).unwrap();
+        let n = a.n_interior();
+        assert!(
+            a.densities()[..n].iter().all(|&r| r == 1550.0),
+            "ρ starts at ρ0"
+        );
+        a.run_to(Time::from_secs(0.01)).unwrap();
+        let snap = a.snapshot().unwrap();
+        a.run_to(Time::from_secs(0.03)).unwrap();
+        let bits = |a: &SphGranular| {
+            let r: Vec<u64> = a.densities().iter().map(|x| x.to_bits()).collect();
+            let x: Vec<u64> = a
+                .positions()
+                .iter()
+                .flatten()
+                .map(|x| x.to_bits())
+                .collect();
+            (r, x)
+        };
+        let first = bits(&a);
+        let rho_max = a.densities()[..n].iter().cloned().fold(0.0, f64::max);
+        assert!(
+            rho_max > 1550.0 && rho_max.is_finite(),
+            "compressed: {rho_max}"
+        );
+        a.restore(&snap).unwrap();
+        a.run_to(Time::from_secs(0.03)).unwrap();
+        assert_eq!(first, bits(&a));
+    }
 }
