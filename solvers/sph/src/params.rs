@@ -679,6 +679,29 @@ mod scene_files {
             .unwrap()
     }
 
+    /// A misspelt `density` or `kernel_gradient` is one error that names the field and the
+    /// accepted values.
+    #[test]
+    fn bad_density_and_kernel_gradient_name_the_field_and_the_choices() {
+        for (field, choices) in [
+            ("density", ["shepard", "continuity"]),
+            ("kernel_gradient", ["thesis", "lattice"]),
+        ] {
+            let text = format!(
+                "dx: 0.01\nbox_hi: [0.08, 0.08, 0.08]\nblock_hi: [0.08, 0.08, 0.04]\n{field}: summed\n"
+            );
+            let node = Node::parse(&text, "scene.yaml").unwrap();
+            let e = node
+                .deserialize::<SphGranularParams>("params")
+                .expect_err("a bad value must be an error")
+                .to_string();
+            assert!(e.contains(field), "{e}");
+            for c in choices {
+                assert!(e.contains(c), "{e}");
+            }
+        }
+    }
+
     #[test]
     fn shipped_scenes_build_with_the_table_geometry() {
         // Interior particle counts: the block's lattice, (block / Δx) per axis.
