@@ -937,6 +937,23 @@ mod tests {
     }
 
     #[test]
+    #[ignore = "fails and is slow (284 s here under load): the thesis's model with density: continuity, the extrapolated boundary and kernel_gradient: lattice settles (KE density 1.2e-17 J/m³ at 0.3 s) but then creeps 1.11e-2 m = 1.11 Δx over 2 s (reference 0.1 Δx; Shepard density 1.45 Δx): the lattice mode grows although the free-surface layer now carries its weight, so that layer is not its (only) cause"]
+    fn continuity_layer_does_not_creep_for_2_s() {
+        // Check 6 for the thesis's model with `density: continuity` (no artificial viscosity): the
+        // same line the full suite computes, run alone.
+        let h = run_hydrostatic(10, 0.3, 2.0, |p| continuity_model(p, true)).unwrap();
+        eprintln!(
+            "creep {:.3e} m = {:.4} dx, KE density at settling {:.2e}, {:.0} + {:.0} s",
+            h.creep,
+            h.creep / h.dx,
+            h.ke_density,
+            h.settle_wall_s,
+            h.creep_wall_s
+        );
+        assert!(h.creep <= 0.1 * h.dx, "creep {:.3e} m", h.creep);
+    }
+
+    #[test]
     #[ignore = "slow (the full hydrostatic suite, ~20 min here under load, this model 2.5 min): the elastic model over the full 2 s; measured 1.375e-4 m = 0.014 Δx (reference 0.1 Δx)"]
     fn elastic_layer_does_not_creep_for_2_s() {
         let c = full_line("sph_static_layer_creep_2s_elastic");
@@ -1231,6 +1248,24 @@ mod stiffness {
                 a.steps(),
                 t0.elapsed().as_secs_f64()
             );
+            if std::env::var("SPH_FRONT").is_ok() {
+                // The front: the 99th and 99.9th percentile of x, and how many of the
+                // particles beyond the 99th carry no pressure.
+                let n = a.n_interior();
+                let mut xs: Vec<(f64, f64)> = (0..n)
+                    .map(|i| (a.positions()[i][0], a.pressures()[i]))
+                    .collect();
+                xs.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let q = |f: f64| xs[((n - 1) as f64 * f) as usize].0 + half;
+                let front = &xs[(0.99 * n as f64) as usize..];
+                let zero = front.iter().filter(|e| e.1 == 0.0).count();
+                eprintln!(
+                    "  x99 {:.4} x99.9 {:.4}; beyond x99: {} particles, {zero} with p = 0",
+                    q(0.99),
+                    q(0.999),
+                    front.len()
+                );
+            }
             if t > 0.4 && a.ke_density() < rest {
                 break;
             }
