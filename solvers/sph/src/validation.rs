@@ -18,6 +18,10 @@
 //!   that the symmetric gradient (5.20) cannot see on a lattice. Tol 2 %.
 //!   `sph_hydrostatic_vertical_stress_elastic`: the same for the vertical normal stress
 //!   `p − τ_zz` of the elastic model (its pressure is the mean stress, not the vertical one).
+//!   `sph_hydrostatic_pressure_continuity[_lattice_gradient]`: the thesis's model with
+//!   `density: continuity` on the extrapolated boundary ([`continuity_model`]; `_lattice_gradient`
+//!   with `kernel_gradient: lattice`, in the quick suite; the other in the full suite), read at
+//!   the particles (see "Check 1 with the continuity density" below).
 //! - `sph_hydrostatic_min_height[_elastic]`: the lowest interior particle stays above the wall
 //!   plane.
 //! - `sph_hydrostatic_rest_ke_density[_elastic]`: kinetic energy density at the end of settling
@@ -1218,8 +1222,14 @@ mod stiffness {
     /// 5–7e-2 J/m³ throughout (never at rest); κ = 1e6 to 3.5 s (1222 s): L 0.3450 m at 1 s,
     /// 0.3495 m at 3.5 s (+9.6 % on κ = 1e5's converged runout), H 0.1055 m (+4.1 %), KE
     /// density 5.4e-3 J/m³. Check 5's < 5 % fails on the runout; κ = 1e7 not run.
+    ///
+    /// With `SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1` (2026-12-14, loaded), to 2 s: κ = 1e5
+    /// L 0.2905 m, H 0.1083 m, KE 6.4e-2 J/m³ (180 s; Shepard at 2 s: 0.2907 / 0.1102 m);
+    /// κ = 1e6 L 0.3885 m (+33.7 %; Shepard at 2 s +18.7 %), H 0.1114 m, KE 9.7e-3 J/m³ (419 s).
+    /// `SPH_FRONT=1` prints the front: at 1 s the 99th-percentile x is 0.2743 against 0.3585 m
+    /// (+30.7 %, so not one outlier), and all of the front 1 % has p = 0.
     #[test]
-    #[ignore = "diagnostic: SPH_KAPPA, SPH_T"]
+    #[ignore = "diagnostic: SPH_KAPPA, SPH_T, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_FRONT"]
     fn explore_stiffness_to_rest() {
         let env = |k: &str, d: f64| crate::env_or(k, d);
         let (kappa, t_max) = (env("SPH_KAPPA", 1e5), env("SPH_T", 6.0));
