@@ -668,6 +668,22 @@ pub fn elastic_model(p: &mut SphGranularParams) {
     p.artificial_viscosity = RESTING_ALPHA;
 }
 
+/// The free-surface options of the diagnostic (`explore_*`) tests, from the environment:
+/// `SPH_EXTRAP` (`boundary_pressure: extrapolated`), `SPH_CONTINUITY` (`density: continuity`),
+/// `SPH_GRADLAT` (`kernel_gradient: lattice`).
+#[cfg(test)]
+pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
+    if std::env::var("SPH_EXTRAP").is_ok() {
+        p.boundary_pressure = BoundaryPressure::Extrapolated;
+    }
+    if std::env::var("SPH_CONTINUITY").is_ok() {
+        p.density = crate::params::DensityModel::Continuity;
+    }
+    if std::env::var("SPH_GRADLAT").is_ok() {
+        p.kernel_gradient = crate::params::KernelGradient::Lattice;
+    }
+}
+
 /// α of the artificial viscosity of [`elastic_model`].
 pub const RESTING_ALPHA: f64 = 1.0;
 
@@ -1004,15 +1020,7 @@ mod repose {
             super::repose_params(phi, beta)
         };
         super::elastic_model(&mut p);
-        if std::env::var("SPH_EXTRAP").is_ok() {
-            p.boundary_pressure = super::BoundaryPressure::Extrapolated;
-        }
-        if std::env::var("SPH_CONTINUITY").is_ok() {
-            p.density = crate::params::DensityModel::Continuity;
-        }
-        if std::env::var("SPH_GRADLAT").is_ok() {
-            p.kernel_gradient = crate::params::KernelGradient::Lattice;
-        }
+        crate::validation::env_free_surface_options(&mut p);
         let t_max = crate::env_or("SPH_T", 4.0);
         eprintln!("{:?}", super::run_repose(p, t_max));
     }
@@ -1031,15 +1039,7 @@ mod repose_motion {
         let env = |k: &str, d: f64| crate::env_or(k, d);
         let mut p = super::quick_repose_params(env("SPH_PHI", 30.0), true);
         super::elastic_model(&mut p);
-        if std::env::var("SPH_CONTINUITY").is_ok() {
-            p.density = crate::params::DensityModel::Continuity;
-        }
-        if std::env::var("SPH_GRADLAT").is_ok() {
-            p.kernel_gradient = crate::params::KernelGradient::Lattice;
-        }
-        if std::env::var("SPH_EXTRAP").is_ok() {
-            p.boundary_pressure = crate::params::BoundaryPressure::Extrapolated;
-        }
+        crate::validation::env_free_surface_options(&mut p);
         let xo = p.orifice.as_ref().unwrap().lo[0];
         let mut a = SphGranular::new(p).unwrap();
         let t_end = env("SPH_T", 2.0);
@@ -1127,9 +1127,6 @@ mod explore {
         if let Ok(f) = std::env::var("SPH_MU") {
             p.mu_l = f.parse().unwrap();
         }
-        if std::env::var("SPH_EXTRAP").is_ok() {
-            p.boundary_pressure = crate::params::BoundaryPressure::Extrapolated;
-        }
         if let Ok(f) = std::env::var("SPH_BF") {
             p.boundary_rho0_factor = f.parse().unwrap();
         }
@@ -1139,12 +1136,7 @@ mod explore {
         if std::env::var("SPH_ELASTIC").is_ok() {
             p.sub_yield = crate::params::SubYield::Elastic;
         }
-        if std::env::var("SPH_CONTINUITY").is_ok() {
-            p.density = crate::params::DensityModel::Continuity;
-        }
-        if std::env::var("SPH_GRADLAT").is_ok() {
-            p.kernel_gradient = crate::params::KernelGradient::Lattice;
-        }
+        crate::validation::env_free_surface_options(&mut p);
         let mut a = SphGranular::new(p).unwrap();
         let tend: f64 = crate::env_or("SPH_T", 1.0);
         for w in 1..=400 {
@@ -1235,15 +1227,7 @@ mod stiffness {
         let (kappa, t_max) = (env("SPH_KAPPA", 1e5), env("SPH_T", 6.0));
         let mut p = gated_column(Material::Grit, 2.0, true, 6);
         p.kappa = kappa;
-        if std::env::var("SPH_CONTINUITY").is_ok() {
-            p.density = crate::params::DensityModel::Continuity;
-        }
-        if std::env::var("SPH_GRADLAT").is_ok() {
-            p.kernel_gradient = crate::params::KernelGradient::Lattice;
-        }
-        if std::env::var("SPH_EXTRAP").is_ok() {
-            p.boundary_pressure = crate::params::BoundaryPressure::Extrapolated;
-        }
+        crate::validation::env_free_surface_options(&mut p);
         let (half, rest) = (0.5 * p.dx, p.rest_ke_density);
         let t0 = std::time::Instant::now();
         let mut a = SphGranular::new(p).unwrap();
