@@ -17,6 +17,11 @@
 # friction under eq. 5.4) keeps sliding into the orifice, so neither criterion is met in 4 s.
 # `boundary_pressure: extrapolated` (Adami 2012) is the option against the bottom layer's
 # pressure drop (ch. 5.4.1); not measured in this scene, so the thesis's boundary is kept.
+# `density: continuity` (Monaghan 1994, the thesis's ref. 124) keeps surface particles at their
+# compressed density and passes check 1, but measured on the 30 × 20 cm slab (φ = 30°, β, with
+# `boundary_pressure: extrapolated`, `kernel_gradient: lattice`) the pile still does not rest
+# (0.114 J/m^3 at 4 s; a particle that dilated while flowing keeps ρ < ρ0, p = 0), so the
+# thesis's Shepard density is kept here too.
 name: sph_angle_of_repose
 schedule:
   end_time: 10.0         # s
