@@ -722,8 +722,8 @@ pub const RESTING_ALPHA: f64 = 1.0;
 ///
 /// | slab | φ = 30°, β | φ = 30°, no β |
 /// |---|---|---|
-/// | 30 × 20 cm, Δx = 1 cm, 4 s | 29.23° (0.114 J/m³; still draining, all 1.67 J/m³), 449 s | — |
-/// | the same, φ = 35° | **35.52°** (8.8e-4 J/m³; drained 2696, none draining), 458 s (Shepard: 31.23°, 0.47 J/m³) | — |
+/// | 30 × 20 cm, Δx = 1 cm, 4 s | 29.23° (0.114 J/m³; still draining, all 1.67 J/m³), 449 s | 28.73° (0.100 J/m³), 222 s |
+/// | the same, φ = 35° | **35.52°** (8.8e-4 J/m³; drained 2696, none draining), 458 s (Shepard: 31.23°, 0.47 J/m³) | 33.31° (9.4e-4 J/m³), 199 s |
 /// | the same, φ = 25° | 25.29° (9.3e-2 J/m³; still draining), 217 s | — |
 /// | the same, φ = 20° | 19.52° (0.23 J/m³; still draining), 226 s | — |
 /// | quick, 4 s | 25.79° (3.6e-5 J/m³), 46 s | 24.72° (1.9e-3 J/m³), 55 s |
