@@ -18,6 +18,10 @@
 //!   that the symmetric gradient (5.20) cannot see on a lattice. Tol 2 %.
 //!   `sph_hydrostatic_vertical_stress_elastic`: the same for the vertical normal stress
 //!   `p − τ_zz` of the elastic model (its pressure is the mean stress, not the vertical one).
+//!   `sph_hydrostatic_pressure_continuity[_lattice_gradient]`: the thesis's model with
+//!   `density: continuity` on the extrapolated boundary ([`continuity_model`]; `_lattice_gradient`
+//!   with `kernel_gradient: lattice`, in the quick suite; the other in the full suite), read at
+//!   the particles (see "Check 1 with the continuity density" below).
 //! - `sph_hydrostatic_min_height[_elastic]`: the lowest interior particle stays above the wall
 //!   plane.
 //! - `sph_hydrostatic_rest_ke_density[_elastic]`: kinetic energy density at the end of settling
@@ -73,6 +77,38 @@
 //! at h = 1.2 Δx, so the symmetric eq. (5.20) balances gravity with a pressure gradient 1.9 %
 //! steeper than `ρ g` (the deep layers' +1.4 to +2.3 %). Check 1 therefore still fails
 //! (measured 9.9e-2, layer 2), with every layer from the 4th down within 3.1 %.
+//!
+//! ## Check 1 with the continuity density (Monaghan 1994), measured
+//!
+//! `SPH_EXTRAP=1 SPH_CONTINUITY=1 [SPH_GRADLAT=1] SPH_T=0.3 cargo test --release -p
+//! grainflow-sph --lib explore_settling -- --ignored --nocapture` (21 s, loaded), the thesis's
+//! model with `density: continuity` ([`crate::density`]) on the extrapolated boundary. The layer
+//! settles by 0.2 s (KE density 1e-17 J/m³ at 0.3 s) with no odd-even pattern: the free-surface
+//! layer keeps its compressed density (ρ = 1550.85, p = 82 Pa ≈ 1.08 ρ g Δx/2), so it carries
+//! its own weight. Layer means against `ρ g z` (layers 1 to 10 from the top):
+//!
+//! | kernel gradient | | 2 | 3 | 4 | 5 | 6 | 7 | 8 | 9 | 10 |
+//! |---|---|---|---|---|---|---|---|---|---|---|
+//! | thesis | raw p | +3.0 % | +1.4 % | +2.5 % | +1.6 % | +2.4 % | +1.6 % | +2.4 % | +1.6 % | +2.3 % |
+//! | thesis | smoothed | +3.1 % | +1.9 % | +2.1 % | +1.9 % | +2.1 % | +1.9 % | +2.0 % | +1.8 % | −0.8 % |
+//! | `lattice` | raw p | +0.8 % | −0.4 % | +0.5 % | −0.2 % | +0.4 % | −0.2 % | +0.3 % | −0.2 % | +0.3 % |
+//! | `lattice` | smoothed | +1.1 % | −0.0 % | +0.2 % | +0.0 % | +0.1 % | +0.0 % | +0.1 % | −0.1 % | −2.7 % |
+//!
+//! What remains with the kernel's own gradient is the lattice quadrature (the uniform +1.9 %);
+//! `kernel_gradient: lattice` ([`crate::density::KernelGradient`]) removes it. The check line
+//! `sph_hydrostatic_pressure_continuity_lattice_gradient` (quick suite) passes at 0.81 %;
+//! `…_continuity` (thesis gradient, full suite) fails at 3.0 %.
+//!
+//! Decision, the read-out: the continuity layers are checked on the particle pressure `p_a`
+//! (eq. 5.5 of the particle's density: the SPH solution at the particle's position), the
+//! Shepard-density layers on the smoothed interpolant as before. The smoothing was introduced to
+//! filter the odd-even layer mode of the Shepard runs (raw ±15 %), which the continuity runs do
+//! not have; and the interpolant over interior neighbours is one-sided next to the wall, where
+//! for a linear field it returns the value at the neighbourhood's centroid, above the particle:
+//! the bottom layer's −2.7 % (and −0.8 % with the thesis gradient, on top of +2.3 %) is that
+//! read-out's bias, not the field's. The reference is unchanged: the weight per unit area above
+//! the layer's centre, `m g N_layer (k − ½)/A`, i.e. depth measured in layers of the column's
+//! mass (the mass-equivalent depth), independent of where the particles sit.
 //!
 //! ## Before: the thesis's boundary (check 1), measured
 //!
@@ -251,12 +287,26 @@ pub fn hydrostatic_times(quick: bool, elastic: bool) -> (f64, f64) {
 
 /// The models of the hydrostatic layer: the thesis's; the thesis's with artificial viscosity
 /// α = [`RESTING_ALPHA`] (full suite only: its viscous step makes the 2 s window take 15 min
-/// here); the [`elastic_model`].
+/// here); the [`elastic_model`]; the thesis's with `density: continuity` (Monaghan 1994, the
+/// thesis's ref. 124, see [`crate::density`]) on the extrapolated boundary, with the kernel's own
+/// gradient (full suite) and with `kernel_gradient: lattice`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum LayerModel {
     Thesis,
     ThesisViscosity,
     Elastic,
+    Continuity,
+    ContinuityLattice,
+}
+
+/// The continuity-density layer of check 1: the thesis's model with `density: continuity`, the
+/// extrapolated boundary and, with `lattice`, `kernel_gradient: lattice`.
+pub fn continuity_model(p: &mut SphGranularParams, lattice: bool) {
+    p.density = crate::params::DensityModel::Continuity;
+    p.boundary_pressure = BoundaryPressure::Extrapolated;
+    if lattice {
+        p.kernel_gradient = crate::params::KernelGradient::Lattice;
+    }
 }
 
 /// Largest relative deviation from `reference` over the layers below the first (the
@@ -278,12 +328,18 @@ fn worst_below_first(values: &[f64], reference: &[f64]) -> f64 {
 pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
     let mut out = Vec::new();
     let models: &[LayerModel] = if quick {
-        &[LayerModel::Thesis, LayerModel::Elastic]
+        &[
+            LayerModel::Thesis,
+            LayerModel::Elastic,
+            LayerModel::ContinuityLattice,
+        ]
     } else {
         &[
             LayerModel::Thesis,
             LayerModel::ThesisViscosity,
             LayerModel::Elastic,
+            LayerModel::Continuity,
+            LayerModel::ContinuityLattice,
         ]
     };
     for &model in models {
@@ -293,17 +349,41 @@ pub fn hydrostatic_checks(quick: bool) -> Vec<CheckLine> {
             LayerModel::Thesis => "",
             LayerModel::ThesisViscosity => "_artificial_viscosity",
             LayerModel::Elastic => "_elastic",
+            LayerModel::Continuity => "_continuity",
+            LayerModel::ContinuityLattice => "_continuity_lattice_gradient",
         };
+        let continuity = matches!(
+            model,
+            LayerModel::Continuity | LayerModel::ContinuityLattice
+        );
         let tweak = |p: &mut SphGranularParams| match model {
             LayerModel::Thesis => p.boundary_pressure = BoundaryPressure::Extrapolated,
             LayerModel::ThesisViscosity => p.artificial_viscosity = RESTING_ALPHA,
             LayerModel::Elastic => elastic_model(p),
+            LayerModel::Continuity => continuity_model(p, false),
+            LayerModel::ContinuityLattice => continuity_model(p, true),
         };
         match run_hydrostatic(10, settle, creep, tweak) {
             Ok(h) => {
                 let w = h.settle_wall_s;
+                let pct = |v: &[f64]| {
+                    v.iter()
+                        .zip(&h.layer_reference)
+                        .map(|(p, r)| format!("{:+.2}", 100.0 * (p / r - 1.0)))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                };
+                tracing::info!(
+                    "sph_hydrostatic{sfx}: layers from the top, raw p against ρgz (%): {}; smoothed: {}",
+                    pct(&h.layer_raw_pressure),
+                    pct(&h.layer_pressure)
+                );
+                // Decision (module docs): the continuity layers are read at the particles, the
+                // Shepard-density ones through the smoothed interpolant.
                 let (name, values) = if elastic {
                     ("sph_hydrostatic_vertical_stress", &h.layer_vertical_stress)
+                } else if continuity {
+                    ("sph_hydrostatic_pressure", &h.layer_raw_pressure)
                 } else {
                     ("sph_hydrostatic_pressure", &h.layer_pressure)
                 };
@@ -588,6 +668,22 @@ pub fn elastic_model(p: &mut SphGranularParams) {
     p.artificial_viscosity = RESTING_ALPHA;
 }
 
+/// The free-surface options of the diagnostic (`explore_*`) tests, from the environment:
+/// `SPH_EXTRAP` (`boundary_pressure: extrapolated`), `SPH_CONTINUITY` (`density: continuity`),
+/// `SPH_GRADLAT` (`kernel_gradient: lattice`).
+#[cfg(test)]
+pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
+    if std::env::var("SPH_EXTRAP").is_ok() {
+        p.boundary_pressure = BoundaryPressure::Extrapolated;
+    }
+    if std::env::var("SPH_CONTINUITY").is_ok() {
+        p.density = crate::params::DensityModel::Continuity;
+    }
+    if std::env::var("SPH_GRADLAT").is_ok() {
+        p.kernel_gradient = crate::params::KernelGradient::Lattice;
+    }
+}
+
 /// α of the artificial viscosity of [`elastic_model`].
 pub const RESTING_ALPHA: f64 = 1.0;
 
@@ -619,6 +715,29 @@ pub const RESTING_ALPHA: f64 = 1.0;
 /// slope into the orifice at 0.1-0.2 m/s (`explore_repose_motion`). It is the same layer that
 /// breaks check 1. The coarse quick slab's angle is 4° low with β (resolution: its surface layer
 /// is 2 cm thick).
+///
+/// With `density: continuity` (Monaghan 1994, which keeps a surface particle at its compressed
+/// density, see [`crate::density`]) the piles still do not rest. Measured (`SPH_CONTINUITY=1
+/// SPH_EXTRAP=1 SPH_GRADLAT=1 … explore_repose`, elastic model, loaded), angle (pile KE density):
+///
+/// | slab | φ = 30°, β | φ = 30°, no β |
+/// |---|---|---|
+/// | 30 × 20 cm, Δx = 1 cm, 4 s | 29.23° (0.114 J/m³; still draining, all 1.67 J/m³), 449 s | 28.73° (0.100 J/m³), 222 s |
+/// | the same, φ = 35° | **35.52°** (8.8e-4 J/m³; drained 2696, none draining), 458 s (Shepard: 31.23°, 0.47 J/m³) | 33.31° (9.4e-4 J/m³), 199 s |
+/// | the same, φ = 25° | 25.29° (9.3e-2 J/m³; still draining), 217 s | — |
+/// | the same, φ = 20° | 19.52° (0.23 J/m³; still draining), 226 s | — |
+/// | quick, 4 s | 25.79° (3.6e-5 J/m³), 46 s | 24.72° (1.9e-3 J/m³), 55 s |
+/// | quick, 8 s | 25.27° (1.5e-3 J/m³), 120 s | — |
+/// | quick, continuity + extrapolated only (thesis gradient), 4 s | 25.60° (3.7e-5 J/m³), 68 s | — |
+/// | quick, continuity only (thesis boundary and gradient), 4 s | 27.04° (4.3e-2 J/m³), 37 s | — |
+///
+/// In the quick pile at 0.5-4 s, 63-94 % of the pile's kinetic energy is still in p = 0
+/// particles (`SPH_CONTINUITY=1 … explore_repose_motion`): a surface particle that dilated while
+/// flowing keeps its density below ρ0 under the continuity equation (the jamming law of eq. 5.5
+/// carries no tension, so it has p = 0 and no yield stress until it is recompressed by its
+/// dilation), and it keeps sliding along the surface. So the zero-pressure layer is not only the
+/// summation density's deficit; it is also the model's loose (unjammed) state. The repose checks
+/// keep the Shepard density.
 ///
 /// Check lines of the angle of repose (check 2) at the friction angles `phis`, with β
 /// (`|θ − φ| ≤ 2°`) and without (`φ − 5° ≤ θ ≤ φ`), each run to rest (at most 4 s), with the
@@ -754,7 +873,7 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "fails (the free-surface layer carries no pressure and the kernel gradient's lattice moment is 0.981, see the module docs): thesis model on the extrapolated boundary (Adami 2012), worst smoothed layer −9.9 % (second layer), +5.7 % (third), layers 4-10 within 3.1 % (bottom −1.0 %, was −22.5 % on the thesis's boundary); measured 9.937e-2 (52 s under load)"]
+    #[ignore = "fails (the free-surface layer carries no pressure and the kernel gradient's lattice moment is 0.981, see the module docs): thesis model on the extrapolated boundary (Adami 2012), worst smoothed layer −9.9 % (second layer), +5.7 % (third), layers 4-10 within 3.1 % (bottom −1.0 %, was −22.5 % on the thesis's boundary); measured 9.937e-2 (52 s under load). With density: continuity it passes (continuity_density_hydrostatic_pressure_matches_rho_g_z, 0.81 %)"]
     fn hydrostatic_pressure_matches_rho_g_z() {
         let c = line("sph_hydrostatic_pressure");
         assert!(c.pass, "{c}");
@@ -768,10 +887,20 @@ mod tests {
     }
 
     #[test]
+    fn continuity_density_hydrostatic_pressure_matches_rho_g_z() {
+        // Check 1 with `density: continuity`, the extrapolated boundary and the lattice-normalised
+        // kernel gradient: every layer below the first within 2 % of ρ g z (measured: see the
+        // module docs).
+        let c = line("sph_hydrostatic_pressure_continuity_lattice_gradient");
+        assert!(c.pass, "{c}");
+    }
+
+    #[test]
     fn no_interior_particle_crosses_the_boundary() {
         for name in [
             "sph_hydrostatic_min_height",
             "sph_hydrostatic_min_height_elastic",
+            "sph_hydrostatic_min_height_continuity_lattice_gradient",
         ] {
             let c = line(name);
             assert!(c.pass, "{c}");
@@ -783,6 +912,7 @@ mod tests {
         for name in [
             "sph_hydrostatic_rest_ke_density",
             "sph_hydrostatic_rest_ke_density_elastic",
+            "sph_hydrostatic_rest_ke_density_continuity_lattice_gradient",
         ] {
             let c = line(name);
             assert!(c.pass, "{c}");
@@ -830,6 +960,23 @@ mod tests {
     }
 
     #[test]
+    #[ignore = "fails and is slow (284 s here under load): the thesis's model with density: continuity, the extrapolated boundary and kernel_gradient: lattice settles (KE density 1.2e-17 J/m³ at 0.3 s) but then creeps 1.11e-2 m = 1.11 Δx over 2 s (reference 0.1 Δx; Shepard density 1.45 Δx): the lattice mode grows although the free-surface layer now carries its weight, so that layer is not its (only) cause"]
+    fn continuity_layer_does_not_creep_for_2_s() {
+        // Check 6 for the thesis's model with `density: continuity` (no artificial viscosity): the
+        // same line the full suite computes, run alone.
+        let h = run_hydrostatic(10, 0.3, 2.0, |p| continuity_model(p, true)).unwrap();
+        eprintln!(
+            "creep {:.3e} m = {:.4} dx, KE density at settling {:.2e}, {:.0} + {:.0} s",
+            h.creep,
+            h.creep / h.dx,
+            h.ke_density,
+            h.settle_wall_s,
+            h.creep_wall_s
+        );
+        assert!(h.creep <= 0.1 * h.dx, "creep {:.3e} m", h.creep);
+    }
+
+    #[test]
     #[ignore = "slow (the full hydrostatic suite, ~20 min here under load, this model 2.5 min): the elastic model over the full 2 s; measured 1.375e-4 m = 0.014 Δx (reference 0.1 Δx)"]
     fn elastic_layer_does_not_creep_for_2_s() {
         let c = full_line("sph_static_layer_creep_2s_elastic");
@@ -855,7 +1002,7 @@ mod creep {
 #[cfg(test)]
 mod repose {
     #[test]
-    #[ignore = "fails (the free-surface layer slides, see repose_checks) and is slow (130 s here under load): the quick 2 cm slab at φ = 30° after 4 s, with β 25.44° (|θ − φ| ≤ 2° fails), without β 26.20° (passes); neither at rest, the pile's KE density 1.76e-2 and 1.57e-2 J/m³ (rest 1e-5)"]
+    #[ignore = "fails (the free-surface layer slides, see repose_checks) and is slow (130 s here under load): the quick 2 cm slab at φ = 30° after 4 s, with β 25.44° (|θ − φ| ≤ 2° fails), without β 26.20° (passes); neither at rest, the pile's KE density 1.76e-2 and 1.57e-2 J/m³ (rest 1e-5). With density: continuity, the extrapolated boundary and kernel_gradient: lattice (SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 explore_repose, 45-55 s each, loaded) no better: with β 25.79° (KE 3.6e-5 at 4 s, 1.5e-3 at 8 s: not at rest), without β 24.72° (below φ − 5°, KE 1.9e-3)"]
     fn quick_repose_angle_at_rest_matches_phi() {
         let lines = super::repose_checks(&[30.0], &[true, false], true);
         for c in &lines {
@@ -876,9 +1023,7 @@ mod repose {
             super::repose_params(phi, beta)
         };
         super::elastic_model(&mut p);
-        if std::env::var("SPH_EXTRAP").is_ok() {
-            p.boundary_pressure = super::BoundaryPressure::Extrapolated;
-        }
+        crate::validation::env_free_surface_options(&mut p);
         let t_max = crate::env_or("SPH_T", 4.0);
         eprintln!("{:?}", super::run_repose(p, t_max));
     }
@@ -897,6 +1042,7 @@ mod repose_motion {
         let env = |k: &str, d: f64| crate::env_or(k, d);
         let mut p = super::quick_repose_params(env("SPH_PHI", 30.0), true);
         super::elastic_model(&mut p);
+        crate::validation::env_free_surface_options(&mut p);
         let xo = p.orifice.as_ref().unwrap().lo[0];
         let mut a = SphGranular::new(p).unwrap();
         let t_end = env("SPH_T", 2.0);
@@ -984,9 +1130,6 @@ mod explore {
         if let Ok(f) = std::env::var("SPH_MU") {
             p.mu_l = f.parse().unwrap();
         }
-        if std::env::var("SPH_EXTRAP").is_ok() {
-            p.boundary_pressure = crate::params::BoundaryPressure::Extrapolated;
-        }
         if let Ok(f) = std::env::var("SPH_BF") {
             p.boundary_rho0_factor = f.parse().unwrap();
         }
@@ -996,6 +1139,7 @@ mod explore {
         if std::env::var("SPH_ELASTIC").is_ok() {
             p.sub_yield = crate::params::SubYield::Elastic;
         }
+        crate::validation::env_free_surface_options(&mut p);
         let mut a = SphGranular::new(p).unwrap();
         let tend: f64 = crate::env_or("SPH_T", 1.0);
         for w in 1..=400 {
@@ -1073,13 +1217,20 @@ mod stiffness {
     /// 5–7e-2 J/m³ throughout (never at rest); κ = 1e6 to 3.5 s (1222 s): L 0.3450 m at 1 s,
     /// 0.3495 m at 3.5 s (+9.6 % on κ = 1e5's converged runout), H 0.1055 m (+4.1 %), KE
     /// density 5.4e-3 J/m³. Check 5's < 5 % fails on the runout; κ = 1e7 not run.
+    ///
+    /// With `SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1` (2026-12-14, loaded), to 2 s: κ = 1e5
+    /// L 0.2905 m, H 0.1083 m, KE 6.4e-2 J/m³ (180 s; Shepard at 2 s: 0.2907 / 0.1102 m);
+    /// κ = 1e6 L 0.3885 m (+33.7 %; Shepard at 2 s +18.7 %), H 0.1114 m, KE 9.7e-3 J/m³ (419 s).
+    /// `SPH_FRONT=1` prints the front: at 1 s the 99th-percentile x is 0.2743 against 0.3585 m
+    /// (+30.7 %, so not one outlier), and all of the front 1 % has p = 0.
     #[test]
-    #[ignore = "diagnostic: SPH_KAPPA, SPH_T"]
+    #[ignore = "diagnostic: SPH_KAPPA, SPH_T, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_FRONT"]
     fn explore_stiffness_to_rest() {
         let env = |k: &str, d: f64| crate::env_or(k, d);
         let (kappa, t_max) = (env("SPH_KAPPA", 1e5), env("SPH_T", 6.0));
         let mut p = gated_column(Material::Grit, 2.0, true, 6);
         p.kappa = kappa;
+        crate::validation::env_free_surface_options(&mut p);
         let (half, rest) = (0.5 * p.dx, p.rest_ke_density);
         let t0 = std::time::Instant::now();
         let mut a = SphGranular::new(p).unwrap();
@@ -1094,6 +1245,24 @@ mod stiffness {
                 a.steps(),
                 t0.elapsed().as_secs_f64()
             );
+            if std::env::var("SPH_FRONT").is_ok() {
+                // The front: the 99th and 99.9th percentile of x, and how many of the
+                // particles beyond the 99th carry no pressure.
+                let n = a.n_interior();
+                let mut xs: Vec<(f64, f64)> = (0..n)
+                    .map(|i| (a.positions()[i][0], a.pressures()[i]))
+                    .collect();
+                xs.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let q = |f: f64| xs[((n - 1) as f64 * f) as usize].0 + half;
+                let front = &xs[(0.99 * n as f64) as usize..];
+                let zero = front.iter().filter(|e| e.1 == 0.0).count();
+                eprintln!(
+                    "  x99 {:.4} x99.9 {:.4}; beyond x99: {} particles, {zero} with p = 0",
+                    q(0.99),
+                    q(0.999),
+                    front.len()
+                );
+            }
             if t > 0.4 && a.ke_density() < rest {
                 break;
             }
