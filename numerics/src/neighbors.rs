@@ -303,6 +303,38 @@ impl CellList {
         }
     }
 
+    /// A memory order of `positions[range]` that keeps neighbours close: cell by cell in the
+    /// grid's row-major cell order (x fastest, z slowest; cells of `radius / subdivision`),
+    /// by index within a cell. `order[k]` is the index within `range` of the particle that
+    /// goes to place `range.start + k`. Deterministic, and the identity on a lattice built
+    /// x fastest (as the SPH blocks are).
+    ///
+    /// Measured on the 100k SPH column collapse (131,950 particles, 1 thread, `step_ab`, per
+    /// CPU second): a random order 3.1e5 particle-steps/s, this order 9.0e5 (the lattice's
+    /// 9.3e5); a Morton (Z-order) key 5.8e5 and x-tiles of 8 or 24 cells 9.0-9.2e5, so the
+    /// contiguous x-runs of this order matter more than a compact block in 3D.
+    pub fn cell_order(&self, positions: &[[f64; 3]], range: std::ops::Range<usize>) -> Vec<u32> {
+        let keys: Vec<u32> = positions[range]
+            .par_iter()
+            .with_min_len(4096)
+            .map(|x| self.index(self.coord(x)) as u32)
+            .collect();
+        // Counting sort by cell: stable, so ties keep their index order.
+        let mut start = vec![0u32; self.start.len()];
+        for &c in &keys {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..start.len() - 1 {
+            start[c + 1] += start[c];
+        }
+        let mut order = vec![0u32; keys.len()];
+        for (k, &c) in keys.iter().enumerate() {
+            order[start[c as usize] as usize] = k as u32;
+            start[c as usize] += 1;
+        }
+        order
+    }
+
     /// Volume of the stencil (m³): the cells searched around a particle away from closed faces.
     pub fn stencil_volume(&self) -> f64 {
         let cell: f64 = self.inv_cell.iter().map(|v| 1.0 / v).product();
@@ -528,6 +560,46 @@ mod tests {
             (ratio / expected - 1.0).abs() < 0.05,
             "{c1} / {c3} = {ratio}, expected {expected}"
         );
+    }
+
+    /// The cell order is a stable permutation sorted by cell (row-major), and the identity on
+    /// a lattice built x fastest.
+    #[test]
+    fn cell_order_sorts_by_cell_and_is_stable() {
+        let bx = DomainBox {
+            lo: [0.0; 3],
+            hi: [0.8, 0.8, 0.8],
+            periodic: [false, true, false],
+        };
+        let cells = CellList::new(bx, 0.3).unwrap();
+        let mut lat = Vec::new();
+        for k in 0..8 {
+            for j in 0..8 {
+                for i in 0..8 {
+                    lat.push([
+                        0.1 * i as f64 + 0.05,
+                        0.1 * j as f64 + 0.05,
+                        0.1 * k as f64 + 0.05,
+                    ]);
+                }
+            }
+        }
+        assert_eq!(
+            cells.cell_order(&lat, 0..512),
+            (0..512).collect::<Vec<u32>>()
+        );
+        // Random points after 5 skipped ones: a permutation, cells non-decreasing, indices
+        // increasing within a cell.
+        let pos = random_positions(&bx, 700, 9);
+        let order = cells.cell_order(&pos, 5..700);
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..695).collect::<Vec<u32>>());
+        let cell = |o: u32| cells.index(cells.coord(&pos[5 + o as usize]));
+        for w in order.windows(2) {
+            let (a, b) = (cell(w[0]), cell(w[1]));
+            assert!(a < b || (a == b && w[0] < w[1]), "{w:?}: cells {a} {b}");
+        }
     }
 
     #[test]

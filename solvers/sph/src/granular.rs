@@ -162,6 +162,8 @@ pub struct SphGranular {
     removals: Vec<(usize, f64)>,
     /// The wall with the orifice.
     orifice: Option<usize>,
+    /// Reorder the particles every this many steps ([`SphGranular::set_sort_every`]; 0: never).
+    sort_every: u64,
     s: State,
 }
 
@@ -381,6 +383,7 @@ impl SphGranular {
             motions: lay.motions.clone(),
             removals: lay.removals.clone(),
             orifice: lay.orifice.map(|o| o.0),
+            sort_every: 0,
             prm,
             s,
         };
@@ -418,6 +421,12 @@ impl SphGranular {
     }
     pub fn rebuilds(&self) -> u64 {
         self.rebuilds
+    }
+    /// The stable id of each particle, in the current array order (interior ids `0..` in
+    /// lattice order, boundary ids after them; they do not change when particles are sorted or
+    /// removed).
+    pub fn ids(&self) -> &[u64] {
+        &self.s.ids
     }
     pub fn positions(&self) -> &[[f64; 3]] {
         &self.s.x
@@ -516,9 +525,97 @@ impl SphGranular {
         self.rebuilds += 1;
     }
 
+    /// Reorders the particles for memory locality every `steps` steps (0, the default: never),
+    /// at the start of the step's neighbour refresh; see [`SphGranular::sort_particles`]. The
+    /// trigger is the step count, which snapshots hold, so a restored run sorts at the same
+    /// steps and replays bit for bit.
+    pub fn set_sort_every(&mut self, steps: u64) {
+        self.sort_every = steps;
+    }
+
+    /// Sorts the interior particles `0..n_int` and, separately, the boundary particles cell by
+    /// cell in the neighbour grid's order ([`CellList::cell_order`]), permuting every
+    /// per-particle array consistently (state, τ, external force, wall ids and depths, ids,
+    /// reference densities), then rebuilds the list. The split between interior and boundary
+    /// is kept. Array indices change; `ids` (the `particles` port) keep each particle's
+    /// identity, and every per-particle port is published in the same (current) order.
+    /// Results change at round-off only: the sums of eqs. (5.17)-(5.21) run over the rows in
+    /// index order, which the permutation changes.
+    pub fn sort_particles(&mut self) {
+        let _s = tracing::trace_span!("sph_sort").entered();
+        let (n, n_int) = (self.n_total(), self.n_int);
+        let mut order = self.cells.cell_order(&self.s.x, 0..n_int);
+        let boundary = self.cells.cell_order(&self.s.x, n_int..n);
+        order.extend(boundary.iter().map(|&k| k + n_int as u32));
+        self.permute(&order);
+        self.refresh_neighbors();
+        // Outside a step the per-pair kernel values must follow the new list (as in `restore`);
+        // inside one, the evaluation that follows recomputes them.
+        self.pk
+            .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
+    }
+
+    /// Scrambles the interior particles' order (a SplitMix64 shuffle of `0..n_int`) and
+    /// rebuilds the list: the memory order of a thoroughly mixed flow, to measure what
+    /// [`SphGranular::sort_particles`] recovers (`step_ab`). Results change at round-off only.
+    #[doc(hidden)]
+    pub fn scramble_particles(&mut self, seed: u64) {
+        let (n, n_int) = (self.n_total(), self.n_int);
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        let mut state = seed;
+        for i in (1..n_int).rev() {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            order.swap(i, ((z ^ (z >> 31)) % (i as u64 + 1)) as usize);
+        }
+        self.permute(&order);
+        self.refresh_neighbors();
+        self.pk
+            .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
+    }
+
+    /// Applies `order` (new index `k` holds old particle `order[k]`) to every per-particle
+    /// array. Caches recomputed by each evaluation (`rho_t`, `coef`, `sdb`, `vol`) are permuted
+    /// too, so that the state between steps stays consistent.
+    fn permute(&mut self, order: &[u32]) {
+        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
+            if v.len() == order.len() {
+                let old = std::mem::take(v);
+                *v = order.par_iter().map(|&o| old[o as usize]).collect();
+            }
+        }
+        let s = &mut self.s;
+        apply(&mut s.x, order);
+        apply(&mut s.v, order);
+        apply(&mut s.a, order);
+        apply(&mut s.rho, order);
+        apply(&mut s.p, order);
+        apply(&mut s.kin, order);
+        apply(&mut s.ids, order);
+        apply(&mut s.wall_of, order);
+        apply(&mut s.depth, order);
+        apply(&mut s.tau, order);
+        apply(&mut s.force, &order[..s.n_int]);
+        apply(&mut self.m, order);
+        apply(&mut self.rho0, order);
+        apply(&mut self.vh, order);
+        apply(&mut self.rho_t, order);
+        apply(&mut self.coef, order);
+        apply(&mut self.sdb, order);
+        apply(&mut self.vol, order);
+        apply(&mut self.needs_stress, order);
+        apply(&mut self.needs_density, order);
+    }
+
     /// Rebuilds the list when some particle has moved more than half the skin since the last
     /// build (then no pair inside the support can be missing).
     fn maybe_refresh(&mut self) {
+        if self.sort_every > 0 && self.s.steps > 0 && self.s.steps % self.sort_every == 0 {
+            self.sort_particles();
+            return;
+        }
         if self.list_valid {
             let bx = self.bx;
             // All particles: boundary particles of moving walls move too.
@@ -2016,5 +2113,62 @@ mod tests {
         // Settling from the lattice under gravity: far from the rest criterion.
         assert_eq!(sc(&mut a, "at_rest"), 0.0);
         assert!(sc(&mut a, "ke_density") > 1e-3);
+    }
+
+    /// Sorting particles by cell (and the scrambled order it repairs) changes results at
+    /// round-off only: a small column collapse, scrambled and sorted every 7 steps, against
+    /// the unsorted run over 40 steps of the same Δt, compared particle by particle through the
+    /// ids. A snapshot taken between sorts replays bit for bit (the trigger is the step count).
+    #[test]
+    fn sorting_changes_results_at_round_off_only_and_replays() {
+        let p = crate::bench::column_collapse(10, 6, 10, 3);
+        let mut a = SphGranular::new(p.clone()).unwrap();
+        let mut b = SphGranular::new(p).unwrap();
+        b.scramble_particles(3);
+        assert_ne!(b.ids()[..a.n_int], a.ids()[..a.n_int], "scrambled");
+        b.set_sort_every(7);
+        let dt = a.stable_dt();
+        let mut snap = Vec::new();
+        for k in 0..40 {
+            if k == 17 {
+                snap = b.snapshot().unwrap();
+            }
+            a.step(dt).unwrap();
+            b.step(dt).unwrap();
+        }
+        // Particle by particle through the ids (a is unsorted: index = id).
+        let (mut dx, mut dv, mut vmax) = (0.0f64, 0.0f64, 0.0f64);
+        for (i, &id) in b.ids().iter().enumerate() {
+            let j = id as usize;
+            for k in 0..3 {
+                dx = dx.max((b.positions()[i][k] - a.positions()[j][k]).abs());
+                dv = dv.max((b.velocities()[i][k] - a.velocities()[j][k]).abs());
+                vmax = vmax.max(a.velocities()[j][k].abs());
+            }
+        }
+        eprintln!("max |Δx| {dx:.3e} m, max |Δv| {dv:.3e} m/s (max |v| {vmax:.3e})");
+        assert!(vmax > 1e-3, "the column must be moving: {vmax}");
+        // Round-off: 1e-12 of Δx in position, 1e-9 of the largest speed.
+        assert!(dx < 1e-14, "positions differ by {dx}");
+        assert!(dv < 1e-9 * vmax, "velocities differ by {dv}");
+        let rel = (b.kinetic_energy() / a.kinetic_energy() - 1.0).abs();
+        assert!(rel < 1e-9, "kinetic energy differs by {rel}");
+        // Replay from the snapshot at step 17 (sorts at 21, 28, 35).
+        let mut c = SphGranular::new(crate::bench::column_collapse(10, 6, 10, 3)).unwrap();
+        c.set_sort_every(7);
+        c.restore(&snap).unwrap();
+        for _ in 17..40 {
+            c.step(dt).unwrap();
+        }
+        assert_eq!(c.ids(), b.ids());
+        let bits = |s: &SphGranular| {
+            s.positions()
+                .iter()
+                .chain(s.velocities())
+                .flatten()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert!(bits(&c) == bits(&b), "restored run replays bit for bit");
     }
 }
