@@ -331,11 +331,16 @@ pub fn incline_params(theta_deg: f64, sidewalls: bool, beta: bool) -> SphGranula
 pub const INCLINE_SETTLE: f64 = 0.5;
 
 /// Outcome of [`run_incline`]: surface profiles `h(x)` (2 cm bins, top of the highest particle
-/// in each) at the requested times after the lift, the runout (largest x plus Δx/2) at the end.
+/// in each) at the requested times after the lift and at the end (the deposit), the runout
+/// (largest x plus Δx/2) and the height `H` (largest z plus Δx/2, normal to the plane: the box is
+/// not tilted, gravity is) at the end.
 #[derive(Clone, Debug)]
 pub struct InclineCollapse {
     pub profiles: Vec<(f64, Vec<(f64, f64)>)>,
+    /// `h(x)` at `t_end` (the deposit when at rest).
+    pub deposit: Vec<(f64, f64)>,
     pub runout: f64,
+    pub height: f64,
     pub t_end: f64,
     pub ke_density: f64,
     pub wall_s: f64,
@@ -363,15 +368,16 @@ pub fn run_incline(
     let mut next = 0;
     let windows = ((INCLINE_SETTLE + t_max) / 0.01).round() as usize;
     let mut t_end = t_max;
+    let profile = |a: &SphGranular| {
+        let n = a.n_interior();
+        crate::diagnostics::surface_profile(&a.positions()[..n], 0, 2, 0.0, 1.2, 60, half)
+    };
     for w in 1..=windows {
         let t = 0.01 * w as f64;
         a.run_to(Time::from_secs(t)).map_err(|e| e.to_string())?;
         let after = t - INCLINE_SETTLE;
         if next < times.len() && after >= times[next] - 1e-9 {
-            let n = a.n_interior();
-            let prof =
-                crate::diagnostics::surface_profile(&a.positions()[..n], 0, 2, 0.0, 1.2, 60, half);
-            profiles.push((times[next], prof));
+            profiles.push((times[next], profile(&a)));
             next += 1;
         }
         if next == times.len() && after > 0.1 && a.ke_density() < rest {
@@ -381,7 +387,9 @@ pub fn run_incline(
     }
     Ok(InclineCollapse {
         profiles,
+        deposit: profile(&a),
         runout: a.max_coordinate(0, 1.0) + half,
+        height: a.max_coordinate(2, 1.0) + half,
         t_end,
         ke_density: a.ke_density(),
         wall_s: t0.elapsed().as_secs_f64(),
@@ -460,9 +468,36 @@ mod slow {
             );
         }
         eprintln!(
-            "theta {theta} side {side} beta {beta}: runout {:.4} m at t = {:.2} s after the lift, KE density {:.2e}, {:.0} s wall",
-            r.runout, r.t_end, r.ke_density, r.wall_s
+            "theta {theta} side {side} beta {beta}: runout {:.4} m, H {:.4} m at t = {:.2} s after the lift, KE density {:.2e}, {:.0} s wall",
+            r.runout, r.height, r.t_end, r.ke_density, r.wall_s
         );
+        // SPH_OUT=path: append one line per case (the input of the check-7 table and plot):
+        // `theta sidewalls beta runout H t_end ke_density wall_s | x:h ...` (the deposit).
+        if let Ok(path) = std::env::var("SPH_OUT") {
+            use std::io::Write;
+            let prof: Vec<String> = r
+                .deposit
+                .iter()
+                .map(|(x, h)| format!("{x:.3}:{h:.4}"))
+                .collect();
+            let line = format!(
+                "{theta} {} {} {:.4} {:.4} {:.2} {:.3e} {:.0} | {}\n",
+                u8::from(side),
+                u8::from(beta),
+                r.runout,
+                r.height,
+                r.t_end,
+                r.ke_density,
+                r.wall_s,
+                prof.join(" ")
+            );
+            let mut f = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&path)
+                .expect("SPH_OUT file");
+            f.write_all(line.as_bytes()).expect("write SPH_OUT");
+        }
     }
 
     #[test]
