@@ -121,6 +121,19 @@ fn bench_case(
 /// Session 4 (loaded, per CPU second, `step_ab` example, 100k): 6.64e5 at the start, 9.40e5
 /// on 1 and on 2 threads after the regression fix (`elastic_update` inlined), the support test
 /// on F, the fused W/F/density pass and the zipped row walk, all bit-identical.
+///
+/// Session 5 (loaded, load average 5-7, 1 thread, per CPU second, `step_ab`, 100k, 3 alternating
+/// runs each): the 30 timed steps do no list rebuild, and every phase of the step is parallel
+/// (CPU seconds over 30 steps: W/F/ρ̃ pass 1.34, momentum 1.09, gradient 0.92, Shepard 0.59,
+/// active marks 0.14, stable step 0.11, kicks and the rebuild test 0.05; no serial section
+/// measurable), so Amdahl does not explain the 2-thread loss. The lattice's id order is already
+/// the neighbour grid's cell order (sorting by cell is the identity: same checksum). Sorting
+/// recovers a mixed order (a random order 3.1e5, sorted 9.0e5, the lattice 9.3e5); a Morton
+/// order is slower (5.8e5), x-tiles no better (9.0-9.2e5). A list rebuild with a sort costs
+/// about 1.6 steps (0.23 s). Rows partitioned inside | outside the support (so the gradient
+/// sums skip the 26 % of entries in the skin) were bit-identical but 3 % slower per CPU second
+/// (9.13e5 against 9.42e5) and were not kept. No hardware counters in this VM (`perf stat`
+/// reports cache events as not supported).
 pub fn bench(quick: bool) -> Vec<BenchLine> {
     if quick {
         let threads = grainflow_runtime::par::threads();
