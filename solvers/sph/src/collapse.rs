@@ -351,8 +351,15 @@ pub struct InclineCollapse {
 /// Measured (`explore_incline`, θ = 10°, no sidewalls, β, under load, 1194 s): the front at
 /// x ≈ 0.21, 0.27, 0.45 m at 0.1, 0.2, 0.4 s after the lift (2 cm bins), the top of the column
 /// 0.133, 0.128, 0.111 m at the back wall, material dragged up to 0.165 m beside the rising gate
-/// at 0.1 s; runout 0.578 m at 2.5 s, not yet at rest (KE density 7.3e-4 J/m³). The other 15
-/// cases of Fig. 5.9 were not run and no plot is drawn yet.
+/// at 0.1 s; runout 0.578 m at 2.5 s, not yet at rest (KE density 7.3e-4 J/m³).
+///
+/// Session 5, no sidewalls, β, 2.5 s after the lift, one thread each, loaded (the data, table and
+/// plot: `solvers/sph/docs/check7/`): runout L / height H = 0.380 / 0.135 m at θ = 0° (521 s),
+/// 0.578 / 0.099 m at 10° (700 s; the same runout as above), 1.135 / 0.071 m at 16° (699 s),
+/// 1.201 / 0.036 m at 22° (890 s: the material reaches the far wall of the 1.2 m floor and
+/// piles against it). None is at rest by the 1e-5 J/m³ criterion (KE density 7e-4 to 2e-2
+/// J/m³). With sidewalls the box gains two wall lattices along the whole floor; θ = 22° with
+/// sidewalls had not finished after 12 min and was stopped.
 pub fn run_incline(
     theta_deg: f64,
     sidewalls: bool,
@@ -454,7 +461,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 7, one case (SPH_THETA, SPH_SIDEWALLS=1, SPH_BETA=0): profiles at 0.1, 0.2, 0.4 s after the lift and the runout at rest"]
+    #[ignore = "check 7, one case (SPH_THETA, SPH_SIDEWALLS=1, SPH_BETA=0, SPH_OUT=file): profiles at 0.1, 0.2, 0.4 s after the lift, runout and H at rest or 2.5 s; 9-15 min per case without sidewalls (one thread, loaded), see run_incline"]
     fn explore_incline() {
         let theta: f64 = crate::env_or("SPH_THETA", 10.0);
         let side = std::env::var("SPH_SIDEWALLS").is_ok_and(|s| s == "1");
