@@ -358,8 +358,9 @@ pub struct InclineCollapse {
 /// 0.578 / 0.099 m at 10° (700 s; the same runout as above), 1.135 / 0.071 m at 16° (699 s),
 /// 1.201 / 0.036 m at 22° (890 s: the material reaches the far wall of the 1.2 m floor and
 /// piles against it). None is at rest by the 1e-5 J/m³ criterion (KE density 7e-4 to 2e-2
-/// J/m³). Without β: 0.389 / 0.134 m at 0° (258 s), 0.579 / 0.091 m at 10° (394 s): β lowers
-/// the runout a little (2 % at 0°) and keeps the deposit higher at 10° (+9 % in H). With
+/// J/m³). Without β: 0.389 / 0.134 m at 0° (258 s), 0.579 / 0.091 m at 10° (394 s), 1.193 /
+/// 0.065 m at 16° (320 s): β lowers the runout (2 %, 0.05 %, 5 %) and keeps the deposit higher
+/// (H +1 %, +9 %, +8 %). With
 /// sidewalls the box gains two wall lattices along the whole floor; θ = 22° with sidewalls had
 /// not finished after 12 min and was stopped.
 pub fn run_incline(
