@@ -331,11 +331,16 @@ pub fn incline_params(theta_deg: f64, sidewalls: bool, beta: bool) -> SphGranula
 pub const INCLINE_SETTLE: f64 = 0.5;
 
 /// Outcome of [`run_incline`]: surface profiles `h(x)` (2 cm bins, top of the highest particle
-/// in each) at the requested times after the lift, the runout (largest x plus Δx/2) at the end.
+/// in each) at the requested times after the lift and at the end (the deposit), the runout
+/// (largest x plus Δx/2) and the height `H` (largest z plus Δx/2, normal to the plane: the box is
+/// not tilted, gravity is) at the end.
 #[derive(Clone, Debug)]
 pub struct InclineCollapse {
     pub profiles: Vec<(f64, Vec<(f64, f64)>)>,
+    /// `h(x)` at `t_end` (the deposit when at rest).
+    pub deposit: Vec<(f64, f64)>,
     pub runout: f64,
+    pub height: f64,
     pub t_end: f64,
     pub ke_density: f64,
     pub wall_s: f64,
@@ -346,8 +351,18 @@ pub struct InclineCollapse {
 /// Measured (`explore_incline`, θ = 10°, no sidewalls, β, under load, 1194 s): the front at
 /// x ≈ 0.21, 0.27, 0.45 m at 0.1, 0.2, 0.4 s after the lift (2 cm bins), the top of the column
 /// 0.133, 0.128, 0.111 m at the back wall, material dragged up to 0.165 m beside the rising gate
-/// at 0.1 s; runout 0.578 m at 2.5 s, not yet at rest (KE density 7.3e-4 J/m³). The other 15
-/// cases of Fig. 5.9 were not run and no plot is drawn yet.
+/// at 0.1 s; runout 0.578 m at 2.5 s, not yet at rest (KE density 7.3e-4 J/m³).
+///
+/// Session 5, no sidewalls, β, 2.5 s after the lift, one thread each, loaded (the data, table and
+/// plot: `solvers/sph/docs/check7/`): runout L / height H = 0.380 / 0.135 m at θ = 0° (521 s),
+/// 0.578 / 0.099 m at 10° (700 s; the same runout as above), 1.135 / 0.071 m at 16° (699 s),
+/// 1.201 / 0.036 m at 22° (890 s: the material reaches the far wall of the 1.2 m floor and
+/// piles against it). None is at rest by the 1e-5 J/m³ criterion (KE density 7e-4 to 2e-2
+/// J/m³). Without β: 0.389 / 0.134 m at 0° (258 s), 0.579 / 0.091 m at 10° (394 s), 1.193 /
+/// 0.065 m at 16° (320 s): β lowers the runout (2 %, 0.05 %, 5 %) and keeps the deposit higher
+/// (H +1 %, +9 %, +8 %). With
+/// sidewalls the box gains two wall lattices along the whole floor; θ = 22° with sidewalls had
+/// not finished after 12 min and was stopped.
 pub fn run_incline(
     theta_deg: f64,
     sidewalls: bool,
@@ -363,15 +378,16 @@ pub fn run_incline(
     let mut next = 0;
     let windows = ((INCLINE_SETTLE + t_max) / 0.01).round() as usize;
     let mut t_end = t_max;
+    let profile = |a: &SphGranular| {
+        let n = a.n_interior();
+        crate::diagnostics::surface_profile(&a.positions()[..n], 0, 2, 0.0, 1.2, 60, half)
+    };
     for w in 1..=windows {
         let t = 0.01 * w as f64;
         a.run_to(Time::from_secs(t)).map_err(|e| e.to_string())?;
         let after = t - INCLINE_SETTLE;
         if next < times.len() && after >= times[next] - 1e-9 {
-            let n = a.n_interior();
-            let prof =
-                crate::diagnostics::surface_profile(&a.positions()[..n], 0, 2, 0.0, 1.2, 60, half);
-            profiles.push((times[next], prof));
+            profiles.push((times[next], profile(&a)));
             next += 1;
         }
         if next == times.len() && after > 0.1 && a.ke_density() < rest {
@@ -381,7 +397,9 @@ pub fn run_incline(
     }
     Ok(InclineCollapse {
         profiles,
+        deposit: profile(&a),
         runout: a.max_coordinate(0, 1.0) + half,
+        height: a.max_coordinate(2, 1.0) + half,
         t_end,
         ke_density: a.ke_density(),
         wall_s: t0.elapsed().as_secs_f64(),
@@ -446,7 +464,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 7, one case (SPH_THETA, SPH_SIDEWALLS=1, SPH_BETA=0): profiles at 0.1, 0.2, 0.4 s after the lift and the runout at rest"]
+    #[ignore = "check 7, one case (SPH_THETA, SPH_SIDEWALLS=1, SPH_BETA=0, SPH_OUT=file): profiles at 0.1, 0.2, 0.4 s after the lift, runout and H at rest or 2.5 s; 9-15 min per case without sidewalls (one thread, loaded), see run_incline"]
     fn explore_incline() {
         let theta: f64 = crate::env_or("SPH_THETA", 10.0);
         let side = std::env::var("SPH_SIDEWALLS").is_ok_and(|s| s == "1");
@@ -460,9 +478,36 @@ mod slow {
             );
         }
         eprintln!(
-            "theta {theta} side {side} beta {beta}: runout {:.4} m at t = {:.2} s after the lift, KE density {:.2e}, {:.0} s wall",
-            r.runout, r.t_end, r.ke_density, r.wall_s
+            "theta {theta} side {side} beta {beta}: runout {:.4} m, H {:.4} m at t = {:.2} s after the lift, KE density {:.2e}, {:.0} s wall",
+            r.runout, r.height, r.t_end, r.ke_density, r.wall_s
         );
+        // SPH_OUT=path: append one line per case (the input of the check-7 table and plot):
+        // `theta sidewalls beta runout H t_end ke_density wall_s | x:h ...` (the deposit).
+        if let Ok(path) = std::env::var("SPH_OUT") {
+            use std::io::Write;
+            let prof: Vec<String> = r
+                .deposit
+                .iter()
+                .map(|(x, h)| format!("{x:.3}:{h:.4}"))
+                .collect();
+            let line = format!(
+                "{theta} {} {} {:.4} {:.4} {:.2} {:.3e} {:.0} | {}\n",
+                u8::from(side),
+                u8::from(beta),
+                r.runout,
+                r.height,
+                r.t_end,
+                r.ke_density,
+                r.wall_s,
+                prof.join(" ")
+            );
+            let mut f = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&path)
+                .expect("SPH_OUT file");
+            f.write_all(line.as_bytes()).expect("write SPH_OUT");
+        }
     }
 
     #[test]
