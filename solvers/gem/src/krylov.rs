@@ -489,12 +489,8 @@ fn kappa_of(diag: &[f64], off: &[f64]) -> f64 {
 mod tests {
     use super::*;
 
-    /// The 1D Laplacian tridiag(−1, 2, −1) of size n: IC(0) is exact (no fill), so PCG converges
-    /// in one step, two with the factor's f32 storage (one step corrects its rounding); the eigenvalues `2 − 2cos(kπ/(n+1))` are known, and the Lanczos estimate of
-    /// an unpreconditioned run must approach `κ = λ_max/λ_min` within 1 %.
-    #[test]
-    fn laplacian_ic0_is_exact_and_lanczos_finds_kappa() {
-        let n = 50;
+    /// The upper triangle of tridiag(−1, `diag(j)`, −1) of size `n`, in CSC.
+    fn tridiagonal(n: usize, diag: impl Fn(usize) -> f64) -> CscMatrix<f64> {
         let mut colptr = vec![0];
         let (mut rowval, mut nzval) = (vec![], vec![]);
         for j in 0..n {
@@ -503,10 +499,19 @@ mod tests {
                 nzval.push(-1.0);
             }
             rowval.push(j);
-            nzval.push(2.0);
+            nzval.push(diag(j));
             colptr.push(rowval.len());
         }
-        let a = CscMatrix::new(n, n, colptr, rowval, nzval);
+        CscMatrix::new(n, n, colptr, rowval, nzval)
+    }
+
+    /// The 1D Laplacian tridiag(−1, 2, −1) of size n: IC(0) is exact (no fill), so PCG converges
+    /// in one step, two with the factor's f32 storage (one step corrects its rounding); the eigenvalues `2 − 2cos(kπ/(n+1))` are known, and the Lanczos estimate of
+    /// an unpreconditioned run must approach `κ = λ_max/λ_min` within 1 %.
+    #[test]
+    fn laplacian_ic0_is_exact_and_lanczos_finds_kappa() {
+        let n = 50;
+        let a = tridiagonal(n, |_| 2.0);
         let pre = Ic0::new(&a).unwrap();
         assert_eq!(pre.shift, 0.0);
         let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
@@ -538,18 +543,7 @@ mod tests {
     #[test]
     fn pair_equals_two_single_solves() {
         let n = 40;
-        let mut colptr = vec![0];
-        let (mut rowval, mut nzval) = (vec![], vec![]);
-        for j in 0..n {
-            if j > 0 {
-                rowval.push(j - 1);
-                nzval.push(-1.0);
-            }
-            rowval.push(j);
-            nzval.push(2.0 + 0.01 * j as f64);
-            colptr.push(rowval.len());
-        }
-        let a = CscMatrix::new(n, n, colptr, rowval, nzval);
+        let a = tridiagonal(n, |j| 2.0 + 0.01 * j as f64);
         let id = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), vec![1.0; n]);
         let pre = Ic0::new(&id).unwrap();
         let b0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
