@@ -95,10 +95,15 @@ fn bed_at_rest_holds_the_ambient_pressure() {
 /// change of K at a particle in the band exceeds L |Δε| by more than SWITCH_MAX_EXCESS; with
 /// the plain jump the same run exceeds it tenfold (the measure detects a jump). Does not pass
 /// (session 5): blend 6.3e-2 (K changes up to 46 % per window there, ε up to 0.0062), jump
-/// 0.95; bit for bit the same with the session-start gas actor, so the −3.5e-3 measured
-/// earlier (243 crossings; 252 now) predates a later merge. Not investigated.
+/// 0.95. Bisected (session 5, idle): −3.5e-3 at 0211973, 6.3e-2 from 439f396 (the outlet
+/// buffer that moves with the gas) on. From one to the other the largest ε change per window
+/// fell (0.0078 → 0.0062) while the largest K change rose (34 % → 46 %), so the extra change
+/// is not driven by ε: the likely source is the dusty law's slip dependence (Schiller–Naumann,
+/// for which the measure allows only 1 %) in this 0.1 m/s through-flow, which is less steady
+/// with the moving outlet (the layered flow breaks up). Not yet confirmed with the slip per
+/// particle.
 #[test]
-#[ignore = "20 s under load; fails: blend excess 6.3e-2 vs 1e-2 (same with the session-start actor)"]
+#[ignore = "20 s; fails: blend excess 6.3e-2 vs 1e-2 since 439f396 (moving outlet); -3.5e-3 before"]
 fn drag_at_the_switch_porosity_does_not_chatter() {
     let blend = gas::switch_chatter(0.02, gas::SWITCH_END).unwrap();
     let jump = gas::switch_chatter(0.0, gas::SWITCH_END).unwrap();
