@@ -237,7 +237,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "mu_wall", unit: "1", default: "0.5", doc: "particle-wall friction coefficient" },
     ParamDoc { name: "normal_only", unit: "", default: "false", doc: "only f_n >= 0 (Coulomb abandoned, ch. 2.3.1)" },
     ParamDoc { name: "origin", unit: "", default: "particle_centre", doc: "branch vectors from each centre, or global (eqs. 3.8-3.16 literally)" },
-    ParamDoc { name: "solver", unit: "", default: "tight", doc: "tol_gap_abs, tol_gap_rel, tol_feas, tol_ktratio, max_iter, time_limit_s, verbose, equilibrate, lift_stress_residual, direct_first, rank_check, direct_margin, iterative_min_columns, iterative_min_columns_2d" },
+    ParamDoc { name: "solver", unit: "", default: "tight", doc: "tol_gap_abs, tol_gap_rel, tol_feas, tol_ktratio, max_iter, time_limit_s, verbose, equilibrate, lift_stress_residual, direct_first, rank_check, direct_margin, iterative_min_columns, iterative_min_columns_2d, factor_noisy_max_columns" },
     ParamDoc { name: "known_walls", unit: "", default: "[]", doc: "walls whose force arrives on boundary_forces (eq. 2.17)" },
     ParamDoc { name: "interval", unit: "s", default: "inf", doc: "sampling interval, reported as the stable step (one inference per interval)" },
     ParamDoc { name: "start", unit: "s", default: "0", doc: "no inference in windows starting before this time" },

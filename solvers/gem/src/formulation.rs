@@ -117,6 +117,16 @@ pub struct SolverSettings {
     /// PCG 0.247 s, 50,176 disks 1.42 s against 1.30 s (PCG's steps are flat, 142–144, its time
     /// N^1.03); the log-linear crossing is at about 37,000 disks.
     pub iterative_min_columns_2d: usize,
+    /// On the PCG path (above), noisy input whose equality optimum needs the multiplier
+    /// iteration factorises the normal matrix once instead, up to this many free force columns
+    /// (0: never; then each multiplier step is a full inner PCG solve). Default 300,000.
+    /// Measured (idle machine, 3D `random_lattice` packings with 2 % / N(0, 0.01) noise, one
+    /// static solve including construction): 3,375 spheres 5.2 s factorised against 29.3 s
+    /// with the nested PCG; 10,648 spheres 39.0 s against 112.9 s. The factorised time grows
+    /// as N^1.75 and the nested iteration as N^1.17 between them, so they would cross near
+    /// 65,000 spheres; the default (about 33,000 spheres) keeps `L` near 2 GB (1.6e8 non-zeros
+    /// at 31,744 spheres).
+    pub factor_noisy_max_columns: usize,
 }
 
 impl Default for SolverSettings {
@@ -141,6 +151,7 @@ impl Default for SolverSettings {
             direct_margin: 1e-8,
             iterative_min_columns: 10_000,
             iterative_min_columns_2d: 75_000,
+            factor_noisy_max_columns: 300_000,
         }
     }
 }
@@ -939,7 +950,8 @@ impl<'a> Session<'a> {
                 mu.as_deref(),
                 opts.settings.iterative_min(v.m.dim),
             );
-            if let Some(ne) = ne {
+            if let Some(mut ne) = ne {
+                ne.factor_noisy_max = opts.settings.factor_noisy_max_columns;
                 phases.extend(ne.phases.iter().copied());
                 if wants_rank && ne.rank < unknowns {
                     precheck = Some(IllPosedReason::TooFewIndependentRows {
@@ -1094,6 +1106,9 @@ impl<'a> Session<'a> {
             self.phases
                 .push(("normal_solve", t.elapsed().as_secs_f64()));
             self.phases.push(("normal_cg_steps", ne.cg_steps as f64));
+            if let Some(t) = ne.noisy_factorisation_s.take() {
+                self.phases.push(("noisy_factorisation", t));
+            }
             if let Some(steps) = ne.pcg_steps() {
                 self.phases.push(("inner_pcg_steps", steps as f64));
             }

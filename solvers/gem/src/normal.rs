@@ -40,8 +40,11 @@
 //! estimate of the condition number passes `1 / RANK_PIVOT_TOL`, or the step limit); then the
 //! factorisation runs and answers the rank and the reason. The multiplier iteration's momentum
 //! tolerance (1e-12 of the row scale) is unchanged; noiseless eq. 2.15 errors are 5e-12 to
-//! 7e-12 (against 1e-15 with the factorisation). Known cost: with noise every multiplier CG
-//! step is a full inner PCG solve (measured 52–73 outer steps, about 265 inner steps each, on
+//! 7e-12 (against 1e-15 with the factorisation). With noise the multiplier iteration is
+//! needed, and then `N` is factorised once after all (up to
+//! [`crate::formulation::SolverSettings::factor_noisy_max_columns`] free columns; idle machine,
+//! 2 % noise: 3,375 spheres 5.2 s against 29.3 s nested, 10,648 spheres 39.0 s against
+//! 112.9 s), because without it every multiplier CG step is a full inner PCG solve (measured 52–73 outer steps, about 265 inner steps each, on
 //! 3D lattices with 2 % / 0.01 noise: 3,136 spheres 63 s against 8.2 s factorised, wall, loaded
 //! machine). Weighting the momentum rows up to cut the outer steps does not work: the momentum
 //! block is Laplacian-like, and `κ̂` rises from 618 to 8.3e4 at weight 100.
@@ -50,7 +53,7 @@ use crate::assembly::{CscBuild, Operators};
 use crate::direct::norm;
 use crate::krylov::Ic0;
 use clarabel::algebra::CscMatrix;
-use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
+use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettings, QDLDLSettingsBuilder};
 use std::time::Instant;
 
 /// Pivot threshold of the rank test, relative to the unit diagonal of the scaled normal matrix:
@@ -109,6 +112,12 @@ pub(crate) struct NormalEq {
     pub(crate) rank: usize,
     /// Conjugate-gradient steps of the last solve.
     pub(crate) cg_steps: usize,
+    /// On the PCG path, a solve whose equality optimum needs the multiplier iteration (noisy
+    /// input) factorises `N` first when there are at most this many free columns
+    /// ([`crate::formulation::SolverSettings::factor_noisy_max_columns`]; 0: never).
+    pub(crate) factor_noisy_max: usize,
+    /// Time of that factorisation (s), set by the solve that did it (for the session's phases).
+    pub(crate) noisy_factorisation_s: Option<f64>,
     nnz_n: usize,
     /// Wall time of each phase of [`NormalEq::new`] and of the last solve (s), for the bench.
     pub(crate) phases: Vec<(&'static str, f64)>,
@@ -238,25 +247,15 @@ impl NormalEq {
                         nf,
                         rank: nfree,
                         cg_steps: 0,
+                        factor_noisy_max: 0,
+                        noisy_factorisation_s: None,
                         nnz_n,
                         phases: laps.phases,
                     });
                 }
             }
         }
-        let settings = |perm: Option<Vec<usize>>| {
-            let mut builder = QDLDLSettingsBuilder::default();
-            if let Some(p) = perm {
-                builder.perm(p);
-            }
-            builder
-                .logical(true)
-                .Dsigns(vec![1i8; nfree])
-                .regularize_eps(RANK_PIVOT_TOL)
-                .regularize_delta(1.0)
-                .build()
-                .ok()
-        };
+        let settings = |perm: Option<Vec<usize>>| ldl_settings(nfree, perm);
         // Symbolic factorisations with AMD and, when given, with the nested-dissection blocks;
         // the numeric factorisation uses the one with less fill.
         let blocks_perm = |blocks: &[Vec<usize>]| block_amd_order(&n, blocks, &free_idx, nf, d);
@@ -295,6 +294,8 @@ impl NormalEq {
             nf,
             rank,
             cg_steps: 0,
+            factor_noisy_max: 0,
+            noisy_factorisation_s: None,
             nnz_n,
             phases: laps.phases,
         })
@@ -396,6 +397,21 @@ impl NormalEq {
         }
         let scale = (norm(&self.b_m) + norm(&abs_terms)).max(f64::MIN_POSITIVE);
         let tol = 1e-12 * scale;
+        // Noisy input on the PCG path: every multiplier step would be a full inner PCG solve
+        // (52–73 outer steps measured), so factorise `N` once instead (see `factor_noisy_max`).
+        if norm(&rhs) > tol && self.free.len() <= self.factor_noisy_max {
+            if let Inner::Pcg { n, .. } = &self.inner {
+                let t = Instant::now();
+                let mut fact = QDLDLFactorisation::new(n, Some(ldl_settings(n.n, None)?)).ok()?;
+                fact.refactor().ok()?;
+                self.rank = self.free.len() - fact.regularize_count();
+                self.inner = Inner::Ldl(Box::new(fact));
+                self.noisy_factorisation_s = Some(t.elapsed().as_secs_f64());
+                if self.rank < self.free.len() {
+                    return None;
+                }
+            }
+        }
         // CG on S y = rhs from y = 0.
         let mut y = vec![0.0; nm];
         let mut r = rhs.clone();
@@ -445,6 +461,22 @@ impl NormalEq {
         }
         Some(full)
     }
+}
+
+/// QDLDL settings of the rank-test factorisation of `N` (`nfree` columns, optional order):
+/// positive pivots expected, a pivot below [`RANK_PIVOT_TOL`] replaced by 1 and counted.
+fn ldl_settings(nfree: usize, perm: Option<Vec<usize>>) -> Option<QDLDLSettings<f64>> {
+    let mut builder = QDLDLSettingsBuilder::default();
+    if let Some(p) = perm {
+        builder.perm(p);
+    }
+    builder
+        .logical(true)
+        .Dsigns(vec![1i8; nfree])
+        .regularize_eps(RANK_PIVOT_TOL)
+        .regularize_delta(1.0)
+        .build()
+        .ok()
 }
 
 /// `c = A_sᵀ b_s + A_mᵀ b_m`, the right-hand side of the unconstrained normal equations.
@@ -732,17 +764,37 @@ mod tests {
             } else {
                 case.friction
             };
-            let run = |k: usize| {
+            // `factor_noisy`: whether noisy input on the PCG path may factorise (the default)
+            // or must run the nested PCG iteration.
+            let run = |k: usize, factor_noisy: bool| {
                 let mut opts = Options::new(Formulation::Static, friction);
                 opts.settings.iterative_min_columns = k;
                 opts.settings.iterative_min_columns_2d = k;
+                if !factor_noisy {
+                    opts.settings.factor_noisy_max_columns = 0;
+                }
                 let mut s = Session::new(&case.measurement, &opts).unwrap();
                 let pcg = s.phases.iter().any(|p| p.0 == "rank_probe");
-                (s.solve(), pcg)
+                let r = s.solve();
+                let factored = s.phases.iter().any(|p| p.0 == "noisy_factorisation");
+                (r, pcg, factored)
             };
-            let (d, pcg_d) = run(usize::MAX);
-            let (i, pcg_i) = run(0);
-            assert!(!pcg_d && pcg_i);
+            let (d, pcg_d, _) = run(usize::MAX, true);
+            let (i, pcg_i, fi) = run(0, false);
+            assert!(!pcg_d && pcg_i && !fi);
+            // With the default, the noisy PCG session factorises once (every case here needs the
+            // multiplier iteration) and gives the same forces and method.
+            let (h, pcg_h, fh) = run(0, true);
+            assert!(pcg_h && fh, "{dim:?} {normal_only}");
+            assert_eq!(h.method, method);
+            let diff_h = norm(
+                &d.forces
+                    .iter()
+                    .zip(&h.forces)
+                    .map(|(a, b)| a - b)
+                    .collect::<Vec<_>>(),
+            );
+            assert!(diff_h <= 1e-8 * norm(&d.forces), "{dim:?}: {diff_h:e}");
             assert!(d.status.is_solved() && i.status.is_solved());
             assert_eq!(
                 (d.method, i.method),
