@@ -786,33 +786,27 @@ mod tests {
             // multiplier iteration) and gives the same forces and method.
             let (h, pcg_h, fh) = run(0, true);
             assert!(pcg_h && fh, "{dim:?} {normal_only}");
-            assert_eq!(h.method, method);
-            let diff_h = norm(
-                &d.forces
-                    .iter()
-                    .zip(&h.forces)
-                    .map(|(a, b)| a - b)
-                    .collect::<Vec<_>>(),
-            );
-            assert!(diff_h <= 1e-8 * norm(&d.forces), "{dim:?}: {diff_h:e}");
-            assert!(d.status.is_solved() && i.status.is_solved());
+            assert!(d.status.is_solved() && i.status.is_solved() && h.status.is_solved());
             assert_eq!(
-                (d.method, i.method),
-                (method, method),
+                (d.method, i.method, h.method),
+                (method, method, method),
                 "{dim:?} {normal_only}"
             );
-            let diff = norm(
-                &d.forces
-                    .iter()
-                    .zip(&i.forces)
-                    .map(|(a, b)| a - b)
-                    .collect::<Vec<_>>(),
-            );
-            assert!(
-                diff <= 1e-8 * norm(&d.forces),
-                "{dim:?}: relative difference {:.3e}",
-                diff / norm(&d.forces)
-            );
+            // Both PCG sessions against the factorised one, relative to its forces.
+            for (name, other) in [("nested", &i), ("factorised when noisy", &h)] {
+                let diff = norm(
+                    &d.forces
+                        .iter()
+                        .zip(&other.forces)
+                        .map(|(a, b)| a - b)
+                        .collect::<Vec<_>>(),
+                );
+                assert!(
+                    diff <= 1e-8 * norm(&d.forces),
+                    "{dim:?} {name}: relative difference {:.3e}",
+                    diff / norm(&d.forces)
+                );
+            }
         }
     }
 }
