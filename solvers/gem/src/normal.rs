@@ -205,86 +205,78 @@ impl NormalEq {
         let b_s: Vec<f64> = ops.bs.iter().map(|b| b / l0).collect();
         let b_m: Vec<f64> = ops.bm.iter().enumerate().map(|(r, b)| b * wm(r)).collect();
         let (a_s, a_m) = (a_s.finish(), a_m.finish());
-        if iterative {
-            if let Some(pre) = Ic0::new(&n) {
-                laps.lap("ic0");
-                // The probe and the first solve of the equality problem (`G f0 = c`, see
-                // [`NormalEq::solve_equality`]) in one lockstep pass.
-                let c = rhs_c(&a_s, &a_m, &b_s, &b_m);
-                let chat: Vec<f64> = c.iter().zip(&colnorm).map(|(x, d)| x / d).collect();
-                let probe = probe_rhs(nfree);
-                let (mut xp, mut xc) = (vec![0.0; nfree], vec![0.0; nfree]);
-                let [out, out_c] = crate::krylov::pcg_pair(
-                    &n,
-                    &pre,
-                    [&probe, &chat],
-                    [&mut xp, &mut xc],
-                    [PROBE_TOL, PCG_TOL],
-                    PCG_MAX_STEPS,
-                );
-                laps.lap("rank_probe");
-                laps.phases.push(("rank_probe_steps", out.steps as f64));
-                laps.phases.push(("rank_probe_kappa", out.kappa));
-                laps.phases.push(("first_solve_steps", out_c.steps as f64));
-                if out.converged {
-                    let f0 = out_c.converged.then(|| {
-                        xc.iter_mut().zip(&colnorm).for_each(|(x, d)| *x /= d);
-                        xc
-                    });
-                    return Some(NormalEq {
-                        inner: Inner::Pcg {
-                            n,
-                            pre,
-                            steps: 0,
-                            f0,
-                        },
-                        free: free_idx,
-                        colnorm,
-                        a_s,
-                        a_m,
-                        b_s,
-                        b_m,
-                        nf,
-                        rank: nfree,
-                        cg_steps: 0,
-                        factor_noisy_max: 0,
-                        noisy_factorisation_s: None,
-                        nnz_n,
-                        phases: laps.phases,
-                    });
+        // The inner solver and the rank it found: PCG when the probe converges, else LDLᵀ.
+        let (inner, rank) = 'inner: {
+            if iterative {
+                if let Some(pre) = Ic0::new(&n) {
+                    laps.lap("ic0");
+                    // The probe and the first solve of the equality problem (`G f0 = c`, see
+                    // [`NormalEq::solve_equality`]) in one lockstep pass.
+                    let c = rhs_c(&a_s, &a_m, &b_s, &b_m);
+                    let chat: Vec<f64> = c.iter().zip(&colnorm).map(|(x, d)| x / d).collect();
+                    let probe = probe_rhs(nfree);
+                    let (mut xp, mut xc) = (vec![0.0; nfree], vec![0.0; nfree]);
+                    let [out, out_c] = crate::krylov::pcg_pair(
+                        &n,
+                        &pre,
+                        [&probe, &chat],
+                        [&mut xp, &mut xc],
+                        [PROBE_TOL, PCG_TOL],
+                        PCG_MAX_STEPS,
+                    );
+                    laps.lap("rank_probe");
+                    laps.phases.push(("rank_probe_steps", out.steps as f64));
+                    laps.phases.push(("rank_probe_kappa", out.kappa));
+                    laps.phases.push(("first_solve_steps", out_c.steps as f64));
+                    if out.converged {
+                        let f0 = out_c.converged.then(|| {
+                            xc.iter_mut().zip(&colnorm).for_each(|(x, d)| *x /= d);
+                            xc
+                        });
+                        break 'inner (
+                            Inner::Pcg {
+                                n,
+                                pre,
+                                steps: 0,
+                                f0,
+                            },
+                            nfree,
+                        );
+                    }
                 }
             }
-        }
-        let settings = |perm: Option<Vec<usize>>| ldl_settings(nfree, perm);
-        // Symbolic factorisations with AMD and, when given, with the nested-dissection blocks;
-        // the numeric factorisation uses the one with less fill.
-        let blocks_perm = |blocks: &[Vec<usize>]| block_amd_order(&n, blocks, &free_idx, nf, d);
-        let mut fact = match order {
-            Order::Blocks(blocks) => {
-                let perm = blocks_perm(blocks)?;
-                laps.lap("block_amd");
-                QDLDLFactorisation::new(&n, Some(settings(Some(perm))?)).ok()?
+            let settings = |perm: Option<Vec<usize>>| ldl_settings(nfree, perm);
+            // Symbolic factorisations with AMD and, when given, with the nested-dissection blocks;
+            // the numeric factorisation uses the one with less fill.
+            let blocks_perm = |blocks: &[Vec<usize>]| block_amd_order(&n, blocks, &free_idx, nf, d);
+            let mut fact = match order {
+                Order::Blocks(blocks) => {
+                    let perm = blocks_perm(blocks)?;
+                    laps.lap("block_amd");
+                    QDLDLFactorisation::new(&n, Some(settings(Some(perm))?)).ok()?
+                }
+                Order::Amd | Order::SmallerFill(_) => {
+                    QDLDLFactorisation::new(&n, Some(settings(None)?)).ok()?
+                }
+            };
+            laps.lap("symbolic_first");
+            if let Order::SmallerFill(blocks) = order {
+                if let Some(perm) = blocks_perm(blocks) {
+                    laps.lap("block_amd");
+                    let nd = QDLDLFactorisation::new(&n, Some(settings(Some(perm))?)).ok()?;
+                    if nd.nnzL() < fact.nnzL() {
+                        fact = nd;
+                    }
+                    laps.lap("symbolic_nd");
+                }
             }
-            Order::Amd | Order::SmallerFill(_) => {
-                QDLDLFactorisation::new(&n, Some(settings(None)?)).ok()?
-            }
+            fact.refactor().ok()?;
+            laps.lap("numeric");
+            let rank = nfree - fact.regularize_count();
+            (Inner::Ldl(Box::new(fact)), rank)
         };
-        laps.lap("symbolic_first");
-        if let Order::SmallerFill(blocks) = order {
-            if let Some(perm) = blocks_perm(blocks) {
-                laps.lap("block_amd");
-                let nd = QDLDLFactorisation::new(&n, Some(settings(Some(perm))?)).ok()?;
-                if nd.nnzL() < fact.nnzL() {
-                    fact = nd;
-                }
-                laps.lap("symbolic_nd");
-            }
-        }
-        fact.refactor().ok()?;
-        laps.lap("numeric");
-        let rank = nfree - fact.regularize_count();
         Some(NormalEq {
-            inner: Inner::Ldl(Box::new(fact)),
+            inner,
             free: free_idx,
             colnorm,
             a_s,
