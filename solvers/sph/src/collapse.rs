@@ -85,17 +85,19 @@ pub fn gated_column(
 }
 
 /// Runs `p` in 0.01 s windows until it is at rest after [`COLLAPSE_SETTLE`] + 0.1 s (kinetic
-/// energy density below `rest_ke_density`) or `t_max`.
+/// energy density below `rest_ke_density` over [`crate::diagnostics::REST_HOLD`], see
+/// [`crate::diagnostics::RestWindow`]) or `t_max`.
 pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String> {
     let t0 = Instant::now();
     let half = 0.5 * p.dx;
     let rest = p.rest_ke_density;
     let mut a = SphGranular::new(p).map_err(|e| e.to_string())?;
     let windows = (t_max / 0.01).round() as usize;
+    let mut rest_window = crate::diagnostics::RestWindow::default();
     for w in 1..=windows {
         let t = 0.01 * w as f64;
         a.run_to(Time::from_secs(t)).map_err(|e| e.to_string())?;
-        if t > COLLAPSE_SETTLE + 0.1 && a.ke_density() < rest {
+        if t > COLLAPSE_SETTLE + 0.1 && rest_window.at_rest(t, a.ke_density(), rest) {
             break;
         }
     }
@@ -378,6 +380,7 @@ pub fn run_incline(
     let mut next = 0;
     let windows = ((INCLINE_SETTLE + t_max) / 0.01).round() as usize;
     let mut t_end = t_max;
+    let mut rest_window = crate::diagnostics::RestWindow::default();
     let profile = |a: &SphGranular| {
         let n = a.n_interior();
         crate::diagnostics::surface_profile(&a.positions()[..n], 0, 2, 0.0, 1.2, 60, half)
@@ -390,7 +393,7 @@ pub fn run_incline(
             profiles.push((times[next], profile(&a)));
             next += 1;
         }
-        if next == times.len() && after > 0.1 && a.ke_density() < rest {
+        if next == times.len() && after > 0.1 && rest_window.at_rest(t, a.ke_density(), rest) {
             t_end = after;
             break;
         }

@@ -96,6 +96,39 @@ pub fn ke_density_where(
     0.5 * m * v2 / (n as f64 * m / rho0)
 }
 
+/// How long the rest criterion must hold before a run is at rest (s): [`RestWindow`].
+pub const REST_HOLD: f64 = 0.1;
+
+/// The rest criterion of ch. 5.4.1 held over a window.
+///
+/// ## Decision: rest over a window, not one sample
+///
+/// Ch. 5.4.1 ends a run when the kinetic energy density falls below 1e-5 J/m³. One sample
+/// below it can be the turning point of an elastic mode (measured on the quick repose pile:
+/// 5e-6 J/m³ then 7e-5 J/m³ again one window later), where the kinetic energy passes through
+/// zero twice a period. The criterion is held to apply at every sample (0.01 s windows in the
+/// checks) over [`REST_HOLD`] = 0.1 s: longer than the period of the slowest elastic mode of
+/// the piles and deposits here (a P wave over four heights of 20 cm at the jammed sound speed
+/// ≈ 10 m/s of κ = 1e5: 0.08 s), so a mode passing through zero is not taken for rest.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RestWindow {
+    since: Option<f64>,
+}
+
+impl RestWindow {
+    /// Feeds the sample `ke` (J/m³) at time `t` (s); true when it and every sample since
+    /// `t − REST_HOLD` were below `threshold`.
+    pub fn at_rest(&mut self, t: f64, ke: f64, threshold: f64) -> bool {
+        if ke < threshold {
+            let since = *self.since.get_or_insert(t);
+            t - since >= REST_HOLD - 1e-9
+        } else {
+            self.since = None;
+            false
+        }
+    }
+}
+
 /// Angle of repose (degrees) of a pile between a wall at `x_wall` and an orifice edge at
 /// `x_orifice`: the least-squares slope of the surface profile over the middle 75 % of that
 /// interval (ch. 5.4.1), as `atan |slope|`.
@@ -198,6 +231,20 @@ mod tests {
             assert!((angle - theta).abs() < 1.0, "θ = {theta}: fitted {angle}");
             assert!(fit.r2 > 0.99, "{fit:?}");
         }
+    }
+
+    #[test]
+    fn rest_holds_only_over_the_window() {
+        // A turning point (one sample below) is not rest; 0.1 s of samples below is.
+        let mut r = RestWindow::default();
+        let ke = [1e-4, 5e-6, 7e-5, 5e-6, 4e-6, 3e-6];
+        let t = [0.0, 0.01, 0.02, 0.03, 0.08, 0.13];
+        let out: Vec<bool> = t
+            .iter()
+            .zip(ke)
+            .map(|(&t, k)| r.at_rest(t, k, 1e-5))
+            .collect();
+        assert_eq!(out, [false, false, false, false, false, true]);
     }
 
     #[test]

@@ -33,6 +33,9 @@
 //!   from the continuity equation of Monaghan (1994, the thesis's ref. 124) in place of
 //!   eq. (5.18); `kernel_gradient: lattice` ([`crate::density::KernelGradient`]): every kernel
 //!   gradient divided by its cubic-lattice moment (0.981).
+//! - `surface_pressure: layer_weight` ([`crate::surface_pressure`]): the pressure in the yield
+//!   stress of eqs. (5.3)/(5.4) (not in eq. 5.20) floored at `ρ0 |g| Δx/2` for connected
+//!   interior particles, so the free-surface layer carries the friction of its own weight.
 //!
 //! ## Coupling ports
 //!
@@ -58,6 +61,7 @@ use crate::params::{
     validate, BoundaryPressure, DensityModel, ParamError, SphGranularParams, SubYield,
 };
 use crate::sub_yield::{cap, elastic_update, shear_modulus};
+use crate::surface_pressure::FrictionPressure;
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
     adaptive_substep, ActorError, AdvanceReport, Field, FieldData, FieldKind, ParticleSet,
@@ -745,6 +749,7 @@ impl SphGranular {
             let (list, pk) = (&self.list, &self.pk);
             let (x, vh, vol, rho, p) = (&self.s.x, &self.vh, &self.vol, &self.s.rho, &self.s.p);
             let (walls, wall_of, depth) = (&self.s.walls, &self.s.wall_of, &self.s.depth);
+            let (fp, rho_t) = (self.friction_pressure(), &self.rho_t);
             let beta_max = self.prm.beta_max;
             let grad_scale = self.grad_scale;
             let friction = self.friction;
@@ -807,19 +812,25 @@ impl SphGranular {
                     let mu_bulk = fs.mu_rate + fs.beta;
                     let mu_basal = basal.map_or(mu_bulk, |mb| mb + fs.beta);
                     let inv_r2 = 1.0 / (rho[a] * rho[a]);
+                    // The pressure in the yield stress (`surface_pressure`); p itself below.
+                    let pf = if interior {
+                        fp.of(p[a], rho_t[a])
+                    } else {
+                        p[a]
+                    };
                     let (sd_bulk, sdb) = if elastic {
                         // See `crate::sub_yield`: τ advanced over the step, returned to the
                         // eq. (5.4) yield surface.
                         let g = shear_modulus(eos.bulk_modulus(rho[a].max(rho0[a]), rho0[a]), nu);
-                        let t = cap(&elastic_update(tau_a, &l, g, dt), mu_bulk * p[a] + cohesion);
+                        let t = cap(&elastic_update(tau_a, &l, g, dt), mu_bulk * pf + cohesion);
                         *tau_a = t;
-                        let tb = cap(&t, mu_basal * p[a] + cohesion);
+                        let tb = cap(&t, mu_basal * pf + cohesion);
                         (t.map(|v| v * inv_r2), tb.map(|v| v * inv_r2))
                     } else {
                         let s_bulk =
-                            shear_coefficient(mu_bulk, p[a], cohesion, fs.dnorm_reg) * inv_r2;
+                            shear_coefficient(mu_bulk, pf, cohesion, fs.dnorm_reg) * inv_r2;
                         let s_basal =
-                            shear_coefficient(mu_basal, p[a], cohesion, fs.dnorm_reg) * inv_r2;
+                            shear_coefficient(mu_basal, pf, cohesion, fs.dnorm_reg) * inv_r2;
                         (d.map(|v| v * s_bulk), d.map(|v| v * s_basal))
                     };
                     *coef = Coef {
@@ -957,6 +968,7 @@ impl SphGranular {
             &self.rho0,
         );
         let (eos, friction, cohesion) = (self.eos, self.friction, self.prm.cohesion);
+        let (fp, rho_t) = (self.friction_pressure(), &self.rho_t);
         let needs_stress = &self.needs_stress;
         let elastic = self.prm.sub_yield == SubYield::Elastic;
         // Elastic: the P-wave speed (K + 4G/3)^½/ρ^½ = c (1 + 4G/(3K))^½; artificial viscosity:
@@ -1005,7 +1017,12 @@ impl SphGranular {
                 }
                 let dreg = kin[i].dnorm.max(friction.strain_rate_floor);
                 let mu = kin[i].mu.max(friction.rate_part(dreg) + kin[i].beta);
-                dt.min(cfl / 0.25 * viscous_step(rho[i], h, dreg, mu, p[i], cohesion))
+                let pf = if i < n_int {
+                    fp.of(p[i], rho_t[i])
+                } else {
+                    p[i]
+                };
+                dt.min(cfl / 0.25 * viscous_step(rho[i], h, dreg, mu, pf, cohesion))
             })
             .reduce(
                 || f64::INFINITY,
@@ -1017,6 +1034,17 @@ impl SphGranular {
                     }
                 },
             )
+    }
+
+    /// The pressure in the yield stress at the current gravity (`surface_pressure`, see
+    /// [`crate::surface_pressure`]).
+    fn friction_pressure(&self) -> FrictionPressure {
+        FrictionPressure::new(
+            self.prm.surface_pressure,
+            self.prm.rho0,
+            self.s.gravity,
+            self.dx,
+        )
     }
 
     /// One velocity-Verlet step of Algorithm 1.

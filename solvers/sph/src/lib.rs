@@ -32,6 +32,7 @@ pub mod pairs;
 pub mod params;
 pub mod stability;
 pub mod sub_yield;
+pub mod surface_pressure;
 pub mod validation;
 
 /// The shared kernel and neighbour search (crate `grainflow-numerics`), re-exported under the

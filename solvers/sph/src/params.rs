@@ -4,6 +4,7 @@ pub use crate::boundary::BoundaryPressure;
 use crate::boundary::{parse_face, BETA_MAX_DEFAULT};
 pub use crate::density::{DensityModel, DiffusionForm, KernelGradient};
 use crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR;
+pub use crate::surface_pressure::SurfacePressure;
 use grainflow_runtime::ParamDoc;
 use serde::{Deserialize, Serialize};
 
@@ -160,6 +161,10 @@ pub struct SphGranularParams {
     /// Which density diffusion term (see [`DiffusionForm`]).
     #[serde(default)]
     pub density_diffusion_form: DiffusionForm,
+    /// The pressure in the yield stress of eqs. (5.3)/(5.4): the thesis's `p`, or floored at the
+    /// weight of half a layer for connected particles (see [`SurfacePressure`]).
+    #[serde(default)]
+    pub surface_pressure: SurfacePressure,
     /// β_max of eq. (5.24).
     #[serde(default = "d_betamax")]
     pub beta_max: f64,
@@ -277,6 +282,7 @@ impl SphGranularParams {
             kernel_gradient: KernelGradient::Thesis,
             density_diffusion: 0.0,
             density_diffusion_form: DiffusionForm::Fourtakas,
+            surface_pressure: SurfacePressure::Thesis,
             beta_max: d_betamax(),
             gravity: d_gravity(),
             cfl: d_cfl(),
@@ -319,6 +325,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "kernel_gradient", unit: "", default: "thesis", doc: "kernel gradient in eqs. 5.20, 5.21 and continuity: thesis, or lattice (divided by its cubic-lattice moment 0.981 at h = 1.2 Δx: Bonet & Lok 1999's correction on the reference lattice)" },
     ParamDoc { name: "density_diffusion", unit: "1", default: "0", doc: "δ of the density diffusion term of the continuity equation, δ h c0 ∇²(ρ − ρ_hydrostatic) (Molteni & Colagrossi 2009; hydrostatic part subtracted as Fourtakas et al. 2019, DualSPHysics's default δ = 0.1): a dilated particle recovers the density its neighbours imply; 0 = off; density: continuity only" },
     ParamDoc { name: "density_diffusion_form", unit: "", default: "fourtakas", doc: "the density diffusion term: fourtakas (Molteni & Colagrossi 2009 less its hydrostatic part, Fourtakas et al. 2019) or antuono (Antuono et al. 2010's δ-SPH: renormalised density gradients subtracted, zero for any linear density field, free surface included)" },
+    ParamDoc { name: "surface_pressure", unit: "", default: "thesis", doc: "pressure in the yield stress μp + c of eqs. 5.3/5.4 (not in the momentum equation): thesis (eq. 5.5's p), or layer_weight (max(p, ρ0 |g| Δx/2) for interior particles with a raw kernel sum ≥ 0.45 ρ0: the free-surface layer, which the SPH density leaves at p = 0, carries the friction of its own weight; beyond the thesis)" },
     ParamDoc { name: "beta_max", unit: "1", default: "1.5", doc: "β_max of the artificial boundary velocity (eq. 5.24)" },
     ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, -9.81]", doc: "body force b of eq. 5.20" },
     ParamDoc { name: "cfl", unit: "1", default: "0.25", doc: "step factor: Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, (cfl/2) ρh²‖D‖_reg/(μp+c)) (eq. 5.28, corrected)" },

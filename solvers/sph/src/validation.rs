@@ -694,7 +694,9 @@ pub struct Repose {
 /// orifice's left edge and above the floor plane, i.e. the material whose surface is fitted.
 /// Particles above the opening or below the floor are draining, not part of the pile, and leave
 /// the domain `boundary_layers + 1` spacings below it. The rest criterion holds when the pile's
-/// kinetic energy density is below `rest_ke_density`, checked from 0.2 s on.
+/// kinetic energy density is below `rest_ke_density` at every 0.01 s window end over
+/// [`crate::diagnostics::REST_HOLD`] = 0.1 s ([`crate::diagnostics::RestWindow`]), checked from
+/// 0.2 s on.
 pub fn run_repose(p: SphGranularParams, t_max: f64) -> Result<Repose, String> {
     let t0 = Instant::now();
     let (rest, rho0, floor, dx) = (p.rest_ke_density, p.rho0, p.box_lo[2], p.dx);
@@ -713,13 +715,14 @@ pub fn run_repose(p: SphGranularParams, t_max: f64) -> Result<Repose, String> {
     let windows = (t_max / 0.01).ceil() as usize;
     let mut t_end = t_max;
     let mut ke_series = Vec::new();
+    let mut rest_window = crate::diagnostics::RestWindow::default();
     for w in 1..=windows {
         let t = t_max * w as f64 / windows as f64;
         a.run_to(Time::from_secs(t)).map_err(|e| e.to_string())?;
         if w % 25 == 0 {
             ke_series.push((t, pile_ke(&a)));
         }
-        if t >= 0.2 && pile_ke(&a) < rest {
+        if t >= 0.2 && rest_window.at_rest(t, pile_ke(&a), rest) {
             t_end = t;
             break;
         }
@@ -767,7 +770,8 @@ pub fn diffusive_model(p: &mut SphGranularParams) {
 
 /// The free-surface options of the diagnostic (`explore_*`) tests, from the environment:
 /// `SPH_EXTRAP` (`boundary_pressure: extrapolated`), `SPH_CONTINUITY` (`density: continuity`),
-/// `SPH_GRADLAT` (`kernel_gradient: lattice`).
+/// `SPH_GRADLAT` (`kernel_gradient: lattice`), `SPH_DIFF` (δ), `SPH_ANTUONO`, `SPH_LAYERW=1|0`
+/// (`surface_pressure: layer_weight | thesis`).
 #[cfg(test)]
 pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
     if std::env::var("SPH_EXTRAP").is_ok() {
@@ -784,6 +788,13 @@ pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
     }
     if std::env::var("SPH_ANTUONO").is_ok() {
         p.density_diffusion_form = crate::params::DiffusionForm::Antuono;
+    }
+    if let Ok(v) = std::env::var("SPH_LAYERW") {
+        p.surface_pressure = if v == "0" {
+            crate::params::SurfacePressure::Thesis
+        } else {
+            crate::params::SurfacePressure::LayerWeight
+        };
     }
 }
 
