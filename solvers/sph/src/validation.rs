@@ -768,6 +768,20 @@ pub fn diffusive_model(p: &mut SphGranularParams) {
     p.density_diffusion_form = crate::params::DiffusionForm::Antuono;
 }
 
+/// The model of the repose checks (check 2): the [`elastic_model`] on the continuity density
+/// ([`continuity_model`] with `kernel_gradient: lattice`) with the friction pressure floor,
+/// `surface_pressure: layer_weight` ([`crate::surface_pressure`]): the loose surface layer that
+/// eq. (5.5) leaves at p = 0 carries the friction of its own weight, so the piles come to rest
+/// (see [`repose_checks`] for what each model measured).
+pub fn layer_weight_model(p: &mut SphGranularParams) {
+    elastic_model(p);
+    continuity_model(p, true);
+    p.surface_pressure = crate::params::SurfacePressure::LayerWeight;
+}
+
+/// The longest a repose run goes before it is judged (s); it ends earlier at rest.
+pub const REPOSE_T_MAX: f64 = 6.0;
+
 /// The free-surface options of the diagnostic (`explore_*`) tests, from the environment:
 /// `SPH_EXTRAP` (`boundary_pressure: extrapolated`), `SPH_CONTINUITY` (`density: continuity`),
 /// `SPH_GRADLAT` (`kernel_gradient: lattice`), `SPH_DIFF` (δ), `SPH_ANTUONO`, `SPH_LAYERW=1|0`
@@ -864,10 +878,22 @@ pub const RESTING_ALPHA: f64 = 1.0;
 /// | `antuono`, the 1 cm slab, 6 s | 28.20° (pass), not at rest (0.088 J/m³, draining in avalanches: 0.030 at 3.5 s, 0.78 at 3.75 s), 593 s | — |
 /// | `antuono`, renormalisation threshold det M ≥ 1e-2 (before the change to 0.1) | 28.56° at 4 s (0.11 J/m³); at rest at 5.21 s (9.7e-6 J/m³) at 26.58°, 52 s | 25.19° at 8 s, not at rest (6e-4 J/m³; avalanches at 3–4 s and 5–5.75 s), 128 s |
 ///
+/// With the friction pressure floor (`surface_pressure: layer_weight`, see
+/// [`crate::surface_pressure`]; `SPH_LAYERW=1 … explore_repose`, elastic model, rest over 0.1 s
+/// ([`crate::diagnostics::RestWindow`]), 2026-12-21, loaded), φ = 30°, angle (pile KE density,
+/// end time):
+///
+/// | slab, model | with β | without β |
+/// |---|---|---|
+/// | quick, Shepard density (`SPH_LAYERW=1 SPH_QUICK=1 SPH_T=4`) | 25.43° (3.5e-3 J/m³ at 4 s, not at rest; avalanches: 0.22 at 3.5 s; 80 % of the KE in p = 0 particles, the fastest at the orifice lip), 74 s | 29.37° (6.5e-6 J/m³ at 4 s, decaying: 9.0e-5 at 3.5 s, 2.5e-5 at 3.75 s), 60 s |
+/// | quick, [`layer_weight_model`] (`SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_QUICK=1 SPH_T=6`) | 27.39° (fails by 0.61°), **at rest** at 2.98 s (4.9e-6 J/m³), 46 s | 24.45° (below φ − 5° by 0.55°), **at rest** at 5.96 s (8.7e-6 J/m³), 57 s |
+/// | 30 × 20 cm at 1 cm, [`layer_weight_model`] (`SPH_T=6`, no `SPH_QUICK`) | **29.90°** (pass), not at rest: drained (2976, nothing draining), pile KE 1.2e-4 J/m³ at 3.5 s rising to 2.1e-3 at 5.25 s and 1.5e-3 at 6 s (without the floor 0.114 J/m³ at 4 s, still draining), 806 s | — |
+///
 /// Check lines of the angle of repose (check 2) at the friction angles `phis`, with β
-/// (`|θ − φ| ≤ 2°`) and without (`φ − 5° ≤ θ ≤ φ`), each run to rest (at most 4 s), with the
-/// [`elastic_model`]; plus the pile's kinetic energy density at the end (see [`run_repose`])
-/// against the rest criterion. `quick`: the 2 cm slab of [`quick_repose_params`].
+/// (`|θ − φ| ≤ 2°`) and without (`φ − 5° ≤ θ ≤ φ`), each run to rest (at most
+/// [`REPOSE_T_MAX`]), with the [`layer_weight_model`]; plus the pile's kinetic energy density at
+/// the end (see [`run_repose`]) against the rest criterion. `quick`: the 2 cm slab of
+/// [`quick_repose_params`].
 pub fn repose_checks(phis: &[f64], with_beta: &[bool], quick: bool) -> Vec<CheckLine> {
     let mut out = Vec::new();
     for &phi in phis {
@@ -882,8 +908,8 @@ pub fn repose_checks(phis: &[f64], with_beta: &[bool], quick: bool) -> Vec<Check
             } else {
                 repose_params(phi, beta)
             };
-            elastic_model(&mut p);
-            match run_repose(p, 4.0) {
+            layer_weight_model(&mut p);
+            match run_repose(p, REPOSE_T_MAX) {
                 Ok(r) => {
                     tracing::info!(
                         "sph_repose {tag}: θ = {:.2}° at t = {:.2} s, pile KE density {:.2e} (all {:.2e}), {} drained, {:.0} s",
@@ -948,10 +974,10 @@ pub fn repose_checks(phis: &[f64], with_beta: &[bool], quick: bool) -> Vec<Check
 }
 
 /// All validation checks; `quick` fits the test budget (hydrostatics, the sub-yield creep and
-/// the angle of repose at φ = 30° on the 2 cm slab, with and without β: about 65 s each under
+/// the angle of repose at φ = 30° on the 2 cm slab, with and without β: 46 s and 57 s under
 /// load); the full suite adds the 2 s creep checks, the inclined plane (check 3, about 11 h here,
 /// see [`crate::inclined_plane::checks`]), the stiffness and scaling collapses (checks 5 and 4)
-/// and the angle of repose at φ = 20, 25, 30, 35° with and without β (about 20 min each here).
+/// and the angle of repose at φ = 20, 25, 30, 35° with and without β (about 13-20 min each here).
 pub fn validation(quick: bool) -> Vec<CheckLine> {
     let mut out = hydrostatic_checks(quick);
     out.extend(creep_checks());
@@ -1282,7 +1308,7 @@ mod creep {
 #[cfg(test)]
 mod repose {
     #[test]
-    #[ignore = "fails (the free-surface layer slides, see repose_checks) and is slow (130 s here under load): the quick 2 cm slab at φ = 30° after 4 s, with β 25.44° (|θ − φ| ≤ 2° fails), without β 26.20° (passes); neither at rest, the pile's KE density 1.76e-2 and 1.57e-2 J/m³ (rest 1e-5). With density: continuity, the extrapolated boundary and kernel_gradient: lattice (SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 explore_repose, 45-55 s each, loaded) no better: with β 25.79° (KE 3.6e-5 at 4 s, 1.5e-3 at 8 s: not at rest), without β 24.72° (below φ − 5°, KE 1.9e-3). Adding the δ-SPH density diffusion term (SPH_DIFF=0.1 SPH_ANTUONO=1 SPH_T=8 with the options above, i.e. validation::diffusive_model, loaded): with β 26.47° (fails), not at rest at 8 s (1.0e-3), 120 s (with the renormalisation threshold at 1e-2 instead of 0.1: at rest at 5.21 s, 9.7e-6, at 26.58°); without β (threshold 1e-2) 25.19° (passes) but not at rest at 8 s (6e-4, avalanching), 128 s; the fourtakas form liquefies the pile (26.68°, 0.23 J/m³ at 4 s)"]
+    #[ignore = "fails on the angle, both ways by about 0.6° (the 2 cm slab: its surface layer is 2 cm thick); both piles now reach rest: with the layer_weight_model (density: continuity, extrapolated boundary, kernel_gradient: lattice, surface_pressure: layer_weight; rest held 0.1 s) the quick slab at φ = 30° gives with β 27.39° (|θ − φ| ≤ 2° fails by 0.61°), at rest at 2.98 s (4.9e-6 J/m³), 46 s; without β 24.45° (below φ − 5° by 0.55°), at rest at 5.96 s, 57 s (loaded). Before the floor (elastic model, Shepard density) with β 25.44°, without β 26.20°, neither at rest (1.76e-2, 1.57e-2 J/m³); see repose_checks for the other models measured"]
     fn quick_repose_angle_at_rest_matches_phi() {
         let lines = super::repose_checks(&[30.0], &[true, false], true);
         for c in &lines {
@@ -1602,6 +1628,7 @@ mod stiffness {
         let (half, rest) = (0.5 * p.dx, p.rest_ke_density);
         let t0 = std::time::Instant::now();
         let mut a = SphGranular::new(p).unwrap();
+        let mut rest_window = crate::diagnostics::RestWindow::default();
         for w in 1..=(t_max / 0.25).round() as usize {
             let t = 0.25 * w as f64;
             a.run_to(Time::from_secs(t)).unwrap();
@@ -1631,7 +1658,7 @@ mod stiffness {
                     front.len()
                 );
             }
-            if t > 0.4 && a.ke_density() < rest {
+            if t > 0.4 && rest_window.at_rest(t, a.ke_density(), rest) {
                 break;
             }
         }
