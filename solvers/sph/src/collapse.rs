@@ -113,11 +113,18 @@ pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String
 /// Check 5, stiffness: the gated grit column of aspect ratio 2 (9 × 8 × 18 particles) with
 /// κ = 1e5, 1e6, 1e7 Pa runs stably with the negotiated step (eq. 5.28 corrected) and its runout
 /// and height at rest (or `t_max`) differ from κ = 1e5 by less than 5 %.
+///
+/// Since session 7 in the [`crate::validation::layer_weight_model`] (the friction pressure floor
+/// of [`crate::surface_pressure`] on the continuity density): without the floor the column's
+/// front is made of p = 0 particles that slide frictionlessly, and how far they go depends on κ
+/// (+33.7 % runout from κ = 1e5 to 1e6 at 2 s on the continuity density, +18.7 % on the Shepard
+/// density); with it +0.9 % (see `validation::stiffness::explore_stiffness_to_rest`).
 pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
     let mut out = Vec::new();
     let mut base: Option<Collapse> = None;
     for kappa in [1e5, 1e6, 1e7] {
         let mut p = gated_column(Material::Grit, 2.0, true, 6);
+        crate::validation::layer_weight_model(&mut p);
         p.kappa = kappa;
         let tag = format!("sph_collapse_kappa{kappa:.0e}");
         match run_collapse(p, t_max) {
@@ -447,7 +454,7 @@ mod tests {
 #[cfg(test)]
 mod slow {
     #[test]
-    #[ignore = "check 5 (stiffness), three gated collapse runs to rest (≤ 3 s, 1,300 particles, elastic model); measured under load (explore_collapse): κ = 1e5 L 0.3066 m, H 0.1067 m at 3 s, not at rest (KE density 0.071 J/m³), 417 s; κ = 1e6 L 0.3543 m (+15.6 %), H 0.1055 m (−1.1 %) at 3 s, not at rest (KE density 6.9e-3 J/m³), 1073 s; κ = 1e7 not run"]
+    #[ignore = "check 5 (stiffness), three gated collapse runs to rest (≤ 3 s, 1,300 particles), since session 7 in the layer_weight_model: not run as such (κ = 1e7 takes about 3× κ = 1e6's steps, over 30 min here); measured to 2 s (explore_stiffness_to_rest with SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_T=2, loaded): κ = 1e5 L 0.2534 m, H 0.1079 m (359 s), κ = 1e6 L 0.2557 m (+0.9 %), H 0.1116 m (+3.4 %) (555 s), neither at rest (KE density 8.4e-2, 1.1e-2 J/m³). Before, elastic model on the Shepard density (explore_collapse): κ = 1e5 L 0.3066 m, H 0.1067 m at 3 s, not at rest (KE density 0.071 J/m³), 417 s; κ = 1e6 L 0.3543 m (+15.6 %), H 0.1055 m (−1.1 %) at 3 s, not at rest (KE density 6.9e-3 J/m³), 1073 s; κ = 1e7 not run"]
     fn stiffness_does_not_change_the_deposit() {
         let lines = super::stiffness_checks(3.0);
         for c in &lines {

@@ -987,8 +987,8 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         out.extend(crate::inclined_plane::checks(
             crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR,
         ));
-        // Check 5 at 8 s: no κ reaches the rest criterion (see `stiffness` below); κ = 1e5's
-        // runout is converged from 5.25 s on.
+        // Check 5 at 8 s, in the layer-weight model: no κ reached the rest criterion in 2 s
+        // (see `stiffness` below).
         out.extend(crate::collapse::stiffness_checks(8.0));
         out.extend(crate::collapse::scaling_checks(4.0));
         out.extend(repose_checks(
@@ -1614,10 +1614,17 @@ mod stiffness {
     /// κ = 1e6 L 0.3885 m (+33.7 %; Shepard at 2 s +18.7 %), H 0.1114 m, KE 9.7e-3 J/m³ (419 s).
     /// `SPH_FRONT=1` prints the front: at 1 s the 99th-percentile x is 0.2743 against 0.3585 m
     /// (+30.7 %, so not one outlier), and all of the front 1 % has p = 0.
-    #[test]
     ///
     /// With the δ-SPH term added (`SPH_ANTUONO=1 SPH_DIFF=0.1`, loaded), at 2 s: κ = 1e5 L 0.2929
     /// m, H 0.1117 m (157 s); κ = 1e6 L 0.3605 m (+23.1 %), H 0.1056 m (−5.5 %) (594 s).
+    ///
+    /// With the friction pressure floor instead (`SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1
+    /// SPH_LAYERW=1 SPH_FRONT=1 SPH_T=2`, i.e. [`super::layer_weight_model`], 2026-12-21,
+    /// loaded), at 2 s: κ = 1e5 L 0.2534 m, H 0.1079 m, KE 8.4e-2 J/m³ (359 s); κ = 1e6 L 0.2557
+    /// m (**+0.9 %**), H 0.1116 m (+3.4 %), KE 1.1e-2 J/m³ (555 s); the 99th-percentile x 0.2451
+    /// against 0.2453 m. Neither at rest (κ = 1e5's front still advances 6 mm/s at 1-2 s); the
+    /// front 1 % still has p = 0 but now carries the friction of its own weight.
+    #[test]
     #[ignore = "diagnostic: SPH_KAPPA, SPH_T, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_DIFF, SPH_ANTUONO, SPH_FRONT"]
     fn explore_stiffness_to_rest() {
         let env = |k: &str, d: f64| crate::env_or(k, d);
