@@ -51,6 +51,20 @@
 //! The threshold 0.45 admits the surface layer (faces, edges, corners; a sheet on a floor) and
 //! not single particles, strings or a lone particle rolling on a surface. Boundary particles
 //! keep the thesis's pressure.
+//!
+//! ## Measured (2026-12-21, loaded; commands in `README.md` and the docs cited)
+//!
+//! - Check 2, quick slab, φ = 30°: on the Shepard density the floor alone does not bring the
+//!   pile with β to rest (25.43°, 3.5e-3 J/m³ at 4 s, the fastest particles at the orifice lip);
+//!   on the continuity density ([`crate::validation::layer_weight_model`]) both piles reach rest,
+//!   with β at 27.39° in 2.98 s, without β at 24.45° in 5.96 s (both about 0.6° outside the
+//!   tolerances; the slab's surface layer is 2 cm thick). The 1 cm slab with β: 29.90°, drained,
+//!   pile KE 1.2e-4 J/m³ at 3.5 s but rising again to 1.5–2e-3 J/m³ (not at rest by 6 s);
+//!   without the floor 0.114 J/m³ at 4 s ([`crate::validation::repose_checks`]).
+//! - Check 5: the column's runout from κ = 1e5 to 1e6 at 2 s changes by +0.9 % (+33.7 % without
+//!   the floor), the height by +3.4 % ([`crate::collapse::stiffness_checks`]).
+//! - Check 1: the settled layer's pressure table is unchanged (the floor is not in eq. 5.5);
+//!   check 6 in the same model: creep over 0.5 s 5.1e-7 m (6.0e-7 m without).
 
 use serde::{Deserialize, Serialize};
 
