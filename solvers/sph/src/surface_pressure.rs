@@ -60,7 +60,8 @@
 //!   with β at 27.39° in 2.98 s, without β at 24.45° in 5.96 s (both about 0.6° outside the
 //!   tolerances; the slab's surface layer is 2 cm thick). The 1 cm slab with β: 29.90°, drained,
 //!   pile KE 1.2e-4 J/m³ at 3.5 s but rising again to 1.5–2e-3 J/m³ (not at rest by 6 s);
-//!   without the floor 0.114 J/m³ at 4 s ([`crate::validation::repose_checks`]).
+//!   without the floor 0.114 J/m³ at 4 s; without β 27.55°, 2.1e-4 J/m³ at 6 s after an
+//!   avalanche at 4.5–5 s ([`crate::validation::repose_checks`]).
 //! - Check 5: the column's runout from κ = 1e5 to 1e6 at 2 s changes by +0.9 % (+33.7 % without
 //!   the floor), the height by +3.4 % ([`crate::collapse::stiffness_checks`]).
 //! - Check 1: the settled layer's pressure table is unchanged (the floor is not in eq. 5.5);

@@ -887,7 +887,7 @@ pub const RESTING_ALPHA: f64 = 1.0;
 /// |---|---|---|
 /// | quick, Shepard density (`SPH_LAYERW=1 SPH_QUICK=1 SPH_T=4`) | 25.43° (3.5e-3 J/m³ at 4 s, not at rest; avalanches: 0.22 at 3.5 s; 80 % of the KE in p = 0 particles, the fastest at the orifice lip), 74 s | 29.37° (6.5e-6 J/m³ at 4 s, decaying: 9.0e-5 at 3.5 s, 2.5e-5 at 3.75 s), 60 s |
 /// | quick, [`layer_weight_model`] (`SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_QUICK=1 SPH_T=6`) | 27.39° (fails by 0.61°), **at rest** at 2.98 s (4.9e-6 J/m³), 46 s | 24.45° (below φ − 5° by 0.55°), **at rest** at 5.96 s (8.7e-6 J/m³), 57 s |
-/// | 30 × 20 cm at 1 cm, [`layer_weight_model`] (`SPH_T=6`, no `SPH_QUICK`) | **29.90°** (pass), not at rest: drained (2976, nothing draining), pile KE 1.2e-4 J/m³ at 3.5 s rising to 2.1e-3 at 5.25 s and 1.5e-3 at 6 s (without the floor 0.114 J/m³ at 4 s, still draining), 806 s | — |
+/// | 30 × 20 cm at 1 cm, [`layer_weight_model`] (`SPH_T=6`, no `SPH_QUICK`) | **29.90°** (pass), not at rest: drained (2976, nothing draining), pile KE 1.2e-4 J/m³ at 3.5 s rising to 2.1e-3 at 5.25 s and 1.5e-3 at 6 s (without the floor 0.114 J/m³ at 4 s, still draining), 806 s | **27.55°** (pass; 28.73° without the floor), not at rest: an avalanche at 4.5–5 s (6.9e-2 J/m³), 2.1e-4 J/m³ at 6 s, 781 s |
 ///
 /// Check lines of the angle of repose (check 2) at the friction angles `phis`, with β
 /// (`|θ − φ| ≤ 2°`) and without (`φ − 5° ≤ θ ≤ φ`), each run to rest (at most
