@@ -1275,6 +1275,239 @@ pub mod gas {
         })
     }
 
+    /// One frame interval of [`momentum_budget`] (per cross-section area, z components, Pa for
+    /// forces; the flow is along −z).
+    #[derive(Clone, Debug)]
+    pub struct BudgetFrame {
+        /// End of the interval (s).
+        pub t: f64,
+        /// Probe pressure difference `p(top probe) − p(bottom probe)`, mean of the two frames.
+        pub dp_probe: f64,
+        /// The grains' force over the window (the coupler's `grain_force`, summed), −z positive.
+        pub f_bed: f64,
+        /// `dP/dt` of the gas between the probe planes, −z positive.
+        pub dpdt: f64,
+        /// Net −z momentum carried into the column by particles crossing its planes, per time.
+        pub j_in: f64,
+        /// Gravity on the gas in the column, −z positive.
+        pub weight_gas: f64,
+        /// The pressure difference the column's momentum balance implies:
+        /// `f_bed + dpdt − j_in − weight_gas` (the force the gas outside the planes exerts).
+        pub dp_budget: f64,
+        /// Exact mass flux (−z) through each plane of `planes`, from the particles that crossed it
+        /// between the frames (matched by id), over the inlet's `ρ_j v_in`.
+        pub flux: Vec<f64>,
+    }
+
+    /// Gas momentum budget between two probe planes and exact plane fluxes (issue 6, the
+    /// diagnostic of session 7). Runs scene `text` with `gas.particles`, `gas.mass`,
+    /// `gas.probe_pressure`, `grains.total_force` written every window; for the column of gas
+    /// between the probes `top` and `bottom` (their z) it balances, over every frame interval,
+    /// `Δp_budget A = F_bed + dP/dt − J_in − M g`: the force the gas outside must exert if the
+    /// grains' force, the column's momentum change, the momentum carried across its planes and
+    /// its weight are what the particles say. Crossings: a particle (by id) on the other side of a
+    /// plane than in the previous frame carried its mass (and the mean of its two momenta) across;
+    /// exact for the mass whatever the spacing, since no particle crosses a plane twice in a 1 ms
+    /// frame at these speeds (0.3 mm per frame at most against 5–7 mm spacings).
+    pub fn momentum_budget(
+        text: &str,
+        name: &str,
+        end: f64,
+        overrides: &[&str],
+        (top, bottom): (usize, usize),
+        planes: &[f64],
+    ) -> Result<Vec<BudgetFrame>, String> {
+        let fields = "output.fields=[gas.probe_pressure, gas.particles, gas.mass, gas.mass_in, gas.mass_out, grains.total_force, grains.lift]";
+        let mut ov: Vec<&str> = overrides.to_vec();
+        ov.push(fields);
+        let out = out_file_for(&format!("budget_{name}"), &ov);
+        let ov = end_and(end, &ov);
+        run_text(text, name, &ov, Some(&out))?;
+        let (gp, _) = scene_params(text, name, &ov)?;
+        let nz = gp.nozzle.as_ref().ok_or(format!("{name}: no nozzle"))?;
+        let inlet = nz.density.unwrap_or(gp.ambient_density()) * nz.velocity;
+        let area = (gp.box_hi[0] - gp.box_lo[0]) * (gp.box_hi[1] - gp.box_lo[1]);
+        let (zt, zb) = (gp.probes[top][2], gp.probes[bottom][2]);
+        let g = gp.gravity[2];
+        let pr = read_rows(&out, "gas/probe_pressure")?;
+        let force = read_rows(&out, "grains/total_force")?;
+        let fr = gas_frames(&out)?;
+        let off = read_rows(&out, "gas/particles/offset")?;
+        let cnt = read_rows(&out, "gas/particles/count")?;
+        let ids = read_rows(&out, "gas/particles/id")?;
+        let id_of = |f: usize| -> Vec<u64> {
+            let (o, n) = (off[f][0] as usize, cnt[f][0] as usize);
+            (0..n).map(|j| ids[o + j][0] as u64).collect()
+        };
+        let inside = |z: f64| z >= zb && z < zt;
+        let column = |f: usize| -> (f64, f64) {
+            fr.parts[f]
+                .iter()
+                .filter(|p| inside(p.0[2]))
+                .fold((0.0, 0.0), |(m, pz), p| (m + p.2, pz + p.2 * p.1[2]))
+        };
+        let mut rows = Vec::new();
+        let mut prev: std::collections::HashMap<u64, usize> = id_of(0)
+            .into_iter()
+            .enumerate()
+            .map(|(j, id)| (id, j))
+            .collect();
+        for f in 1..fr.t.len() {
+            let dt = fr.t[f] - fr.t[f - 1];
+            let ids_f = id_of(f);
+            let (mut flux, mut j_in) = (vec![0.0; planes.len()], 0.0);
+            for (j, id) in ids_f.iter().enumerate() {
+                let Some(&k) = prev.get(id) else { continue };
+                let (a, b) = (&fr.parts[f - 1][k], &fr.parts[f][j]);
+                let (z0, z1) = (a.0[2], b.0[2]);
+                for (q, &zp) in planes.iter().enumerate() {
+                    if z0 >= zp && z1 < zp {
+                        flux[q] += b.2;
+                    } else if z0 < zp && z1 >= zp {
+                        flux[q] -= b.2;
+                    }
+                }
+                // −z momentum carried in (entering) or out (leaving) of the column.
+                let pz = -0.5 * (a.2 * a.1[2] + b.2 * b.1[2]);
+                match (inside(z0), inside(z1)) {
+                    (false, true) => j_in += pz,
+                    (true, false) => j_in -= pz,
+                    _ => {}
+                }
+            }
+            let (m1, p1) = column(f);
+            let (_, p0) = column(f - 1);
+            let dpdt = -(p1 - p0) / dt / area;
+            let j_in = j_in / dt / area;
+            let f_bed = -force[f][2] / area;
+            let weight_gas = -m1 * g / area;
+            rows.push(BudgetFrame {
+                t: fr.t[f],
+                dp_probe: 0.5 * ((pr[f][top] - pr[f][bottom]) + (pr[f - 1][top] - pr[f - 1][bottom])),
+                f_bed,
+                dpdt,
+                j_in,
+                weight_gas,
+                dp_budget: f_bed + dpdt - j_in - weight_gas,
+                flux: flux.iter().map(|m| m / dt / area / inlet).collect(),
+            });
+            prev = ids_f.into_iter().enumerate().map(|(j, id)| (id, j)).collect();
+        }
+        Ok(rows)
+    }
+
+    /// Means of the [`momentum_budget`] rows with `t` in `[t0, t1]`:
+    /// (dp_probe, f_bed, dpdt, j_in, weight_gas, dp_budget, fluxes).
+    pub fn budget_means(rows: &[BudgetFrame], t0: f64, t1: f64) -> BudgetFrame {
+        let sel: Vec<&BudgetFrame> = rows.iter().filter(|r| r.t >= t0 && r.t <= t1).collect();
+        let n = sel.len().max(1) as f64;
+        let mean = |f: &dyn Fn(&BudgetFrame) -> f64| sel.iter().map(|r| f(r)).sum::<f64>() / n;
+        let nf = sel.first().map_or(0, |r| r.flux.len());
+        BudgetFrame {
+            t: t1,
+            dp_probe: mean(&|r| r.dp_probe),
+            f_bed: mean(&|r| r.f_bed),
+            dpdt: mean(&|r| r.dpdt),
+            j_in: mean(&|r| r.j_in),
+            weight_gas: mean(&|r| r.weight_gas),
+            dp_budget: mean(&|r| r.dp_budget),
+            flux: (0..nf).map(|q| mean(&|r| r.flux[q])).collect(),
+        }
+    }
+
+    /// One z bin of [`gas_profile`], averaged over the frames in its time span.
+    #[derive(Clone, Debug)]
+    pub struct ProfileBin {
+        /// Bin centre (m).
+        pub z: f64,
+        /// Fluid particles in the bin (mean per frame).
+        pub count: f64,
+        /// Gas mass per mixture volume in the bin `Σ m / (A Δz)` (kg/m³).
+        pub bulk_density: f64,
+        /// Mean particle pressure (Pa) and summation density over the coupler's porosity.
+        pub pressure: f64,
+        pub intrinsic: f64,
+        /// Mean porosity the coupler hands the particles.
+        pub porosity: f64,
+        /// Force per area the grains receive from the gas in the bin, −z positive (Pa): minus the
+        /// particles' drag impulse (drag and pore-pressure share) over the window.
+        pub grain_force: f64,
+    }
+
+    /// Time-averaged z profile of the gas (issue 6 diagnostic, session 7): per bin of height
+    /// `dz` from the box bottom, over the frames with `t` in `[t0, t1]`.
+    pub fn gas_profile(
+        text: &str,
+        name: &str,
+        end: f64,
+        overrides: &[&str],
+        (t0, t1): (f64, f64),
+        dz: f64,
+    ) -> Result<Vec<ProfileBin>, String> {
+        let fields = "output.fields=[gas.particles, gas.mass, gas.pressure, gas.density, gas.drag_impulse, drag.porosity]";
+        let mut ov: Vec<&str> = overrides.to_vec();
+        ov.push(fields);
+        let out = out_file_for(&format!("profile_{name}"), &ov);
+        let ov = end_and(end, &ov);
+        run_text(text, name, &ov, Some(&out))?;
+        let (gp, _) = scene_params(text, name, &ov)?;
+        let area = (gp.box_hi[0] - gp.box_lo[0]) * (gp.box_hi[1] - gp.box_lo[1]);
+        let nb = ((gp.box_hi[2] - gp.box_lo[2]) / dz).ceil() as usize;
+        let fr = gas_frames(&out)?;
+        let col = |ds: &str| -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>), String> {
+            Ok((
+                read_rows(&out, &format!("{ds}/value"))?,
+                read_rows(&out, &format!("{ds}/offset"))?,
+            ))
+        };
+        let (p, po) = col("gas/pressure")?;
+        let (rho, ro) = col("gas/density")?;
+        let (imp, io) = col("gas/drag_impulse")?;
+        let (eps, eo) = col("drag/porosity")?;
+        let mut acc = vec![[0.0f64; 7]; nb];
+        let mut frames = 0.0;
+        for f in 1..fr.t.len() {
+            if fr.t[f] < t0 - 1e-12 || fr.t[f] > t1 + 1e-12 {
+                continue;
+            }
+            frames += 1.0;
+            let dt = fr.t[f] - fr.t[f - 1];
+            let (pof, rof, iof, eof) = (
+                po[f][0] as usize,
+                ro[f][0] as usize,
+                io[f][0] as usize,
+                eo[f][0] as usize,
+            );
+            for (j, q) in fr.parts[f].iter().enumerate() {
+                let b = (((q.0[2] - gp.box_lo[2]) / dz).floor().max(0.0) as usize).min(nb - 1);
+                let e = eps[eof + j][0];
+                let a = &mut acc[b];
+                a[0] += 1.0;
+                a[1] += q.2;
+                a[2] += p[pof + j][0];
+                a[3] += rho[rof + j][0] / e;
+                a[4] += e;
+                a[5] += imp[iof + j][2] / dt;
+            }
+        }
+        Ok(acc
+            .iter()
+            .enumerate()
+            .map(|(b, a)| {
+                let n = a[0].max(1.0);
+                ProfileBin {
+                    z: gp.box_lo[2] + (b as f64 + 0.5) * dz,
+                    count: a[0] / frames,
+                    bulk_density: a[1] / frames / (area * dz),
+                    pressure: a[2] / n,
+                    intrinsic: a[3] / n,
+                    porosity: a[4] / n,
+                    grain_force: a[5] / frames / area,
+                }
+            })
+            .collect())
+    }
+
     /// Drag-coefficient time series at the switch porosity: the result of [`switch_chatter`].
     #[derive(Clone, Copy, Debug)]
     pub struct SwitchSeries {

@@ -265,3 +265,116 @@ fn plume_runs_and_pictures_show_the_bed() {
     );
     assert!(row(0.33).iter().all(|&b| b == 255), "gas-only row is white");
 }
+
+/// Diagnostic (session 7), not a check: the gas momentum budget between the fluidisation
+/// scene's probes and the exact mass flux through planes (particle crossings), every frame and
+/// averaged over 10 ms blocks. Prints only. About 1.5 min under load.
+#[test]
+#[ignore = "diagnostic, prints the budget; about 1.5 min under load"]
+fn fluidisation_momentum_budget() {
+    // Planes: below the bed (2.5 cm, the lower probe), the bed's lower face, its middle, its
+    // upper face, above it (9.5 cm).
+    let planes = [0.025, 0.04, 0.065, 0.09, 0.095];
+    let rows = gas::momentum_budget(
+        gas::FLUIDISATION,
+        "gas_fluidisation",
+        gas::FLUIDISATION_END,
+        &extra_overrides(),
+        (0, 1),
+        &planes,
+    )
+    .unwrap();
+    print_budget(&rows, &planes);
+}
+
+/// Diagnostic (session 7): the same budget in the Darcy scene between its free-gas probes
+/// (1 cm and 8 cm). About 1.5 min under load.
+#[test]
+#[ignore = "diagnostic, prints the budget; about 1.5 min under load"]
+fn darcy_momentum_budget() {
+    let planes = [0.01, 0.02, 0.045, 0.07, 0.08];
+    let rows = gas::momentum_budget(
+        gas::DARCY,
+        "gas_darcy",
+        0.3,
+        &extra_overrides(),
+        (4, 3),
+        &planes,
+    )
+    .unwrap();
+    print_budget(&rows, &planes);
+}
+
+/// Extra scene overrides for the diagnostics, `;`-separated in `GRAINFLOW_GAS_OVERRIDES`.
+fn extra_overrides() -> Vec<&'static str> {
+    let s = std::env::var("GRAINFLOW_GAS_OVERRIDES").unwrap_or_default();
+    let s: &'static str = Box::leak(s.into_boxed_str());
+    s.split(';').filter(|o| !o.trim().is_empty()).collect()
+}
+
+fn print_budget(rows: &[gas::BudgetFrame], planes: &[f64]) {
+    println!("planes {planes:?}");
+    println!("t  dp_probe  f_bed  dP/dt  j_in  gas_weight  dp_budget | flux/inlet");
+    for r in rows {
+        println!(
+            "{:.3} {:8.2} {:8.2} {:8.2} {:8.3} {:8.3} {:8.2} | {:?}",
+            r.t,
+            r.dp_probe,
+            r.f_bed,
+            r.dpdt,
+            r.j_in,
+            r.weight_gas,
+            r.dp_budget,
+            r.flux.iter().map(|f| (f * 100.0).round() / 100.0).collect::<Vec<_>>()
+        );
+    }
+    let end = rows.last().map_or(0.0, |r| r.t);
+    let mut t0 = 0.0;
+    while t0 < end - 1e-9 {
+        let m = gas::budget_means(rows, t0 + 1e-9, t0 + 0.01 + 1e-9);
+        println!(
+            "mean {:.3}-{:.3}: dp_probe {:.2} f_bed {:.2} dP/dt {:.2} j_in {:.3} gas_weight {:.3} dp_budget {:.2} | flux {:?}",
+            t0,
+            t0 + 0.01,
+            m.dp_probe,
+            m.f_bed,
+            m.dpdt,
+            m.j_in,
+            m.weight_gas,
+            m.dp_budget,
+            m.flux.iter().map(|f| (f * 1000.0).round() / 1000.0).collect::<Vec<_>>()
+        );
+        t0 += 0.01;
+    }
+}
+
+/// Diagnostic (session 7): time-averaged z profiles (2.5 mm bins) of the Darcy scene over
+/// 0.1–0.3 s and of the fluidisation scene over 0.05–0.12 s: particle count, bulk density,
+/// pressure, intrinsic density, porosity, and the force per area the grains receive from each
+/// bin. Prints only. About 3 min under load.
+#[test]
+#[ignore = "diagnostic, prints profiles; about 3 min under load"]
+fn gas_profiles() {
+    for (text, name, end, span) in [
+        (gas::DARCY, "gas_darcy", 0.3, (0.1, 0.3)),
+        (gas::FLUIDISATION, "gas_fluidisation", 0.12, (0.05, 0.12)),
+    ] {
+        let bins = gas::gas_profile(text, name, end, &extra_overrides(), span, 0.0025).unwrap();
+        println!("{name} {span:?}\n z(mm) count bulk_rho p intrinsic eps grain_force cumulative");
+        let mut cum = 0.0;
+        for b in &bins {
+            cum += b.grain_force;
+            println!(
+                "{:6.2} {:6.1} {:7.4} {:9.2} {:7.4} {:6.3} {:8.3} {:8.3}",
+                b.z * 1e3,
+                b.count,
+                b.bulk_density,
+                b.pressure,
+                b.intrinsic,
+                b.porosity,
+                b.grain_force,
+                cum
+            );
+        }
+    }
+}
