@@ -357,8 +357,12 @@ fn print_budget(rows: &[gas::BudgetFrame], planes: &[f64]) {
 fn gas_profiles() {
     for (text, name, end, span) in [
         (gas::DARCY, "gas_darcy", 0.3, (0.1, 0.3)),
-        (gas::FLUIDISATION, "gas_fluidisation", 0.12, (0.05, 0.12)),
+        (gas::FLUIDISATION, "gas_fluidisation", 0.12, (0.04, 0.12)),
     ] {
+        // `GRAINFLOW_GAS_PROFILE_SCENE` picks one of the two scenes by name.
+        if std::env::var("GRAINFLOW_GAS_PROFILE_SCENE").is_ok_and(|s| s != name) {
+            continue;
+        }
         let bins = gas::gas_profile(text, name, end, &extra_overrides(), span, 0.0025).unwrap();
         println!("{name} {span:?}\n z(mm) count bulk_rho p intrinsic eps grain_force cumulative");
         let mut cum = 0.0;

@@ -223,35 +223,6 @@ pub struct SphGas {
     s: State,
 }
 
-const IDENTITY3: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-
-fn mat_vec(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
-    [0, 1, 2].map(|i| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2])
-}
-
-/// Inverse of a 3×3 matrix, `None` when its determinant is below `tol` times the product of its
-/// diagonal magnitudes (ill conditioned). (The drag coupler has the same helper; the rooms keep
-/// the solver from using it: a candidate for `numerics`.)
-fn inverse3(m: &[[f64; 3]; 3], tol: f64) -> Option<[[f64; 3]; 3]> {
-    let c = |i: usize, j: usize| {
-        let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
-        let (j1, j2) = ((j + 1) % 3, (j + 2) % 3);
-        m[i1][j1] * m[i2][j2] - m[i1][j2] * m[i2][j1]
-    };
-    let det = m[0][0] * c(0, 0) + m[0][1] * c(0, 1) + m[0][2] * c(0, 2);
-    let scale = (m[0][0] * m[1][1] * m[2][2]).abs();
-    if !(det.is_finite() && scale > 0.0 && det.abs() > tol * scale) {
-        return None;
-    }
-    let mut inv = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            inv[i][j] = c(j, i) / det;
-        }
-    }
-    Some(inv)
-}
-
 fn eos_pressure(model: EnergyModel, c2: f64, gamma: f64, rho_intr: f64, e: f64) -> f64 {
     match model {
         EnergyModel::Isothermal => c2 * rho_intr,
@@ -824,6 +795,8 @@ impl SphGas {
         {
             let (list, pk, m, kind, w0) = (&self.list, &self.pk, &self.s.m, &self.s.kind, self.w0);
             let (eps, e) = (&self.eps_eos, &self.s.e);
+            // `shepard_density`: the sum over the particles' volumes of the last evaluation.
+            let old: Option<Vec<f64>> = self.prm.shepard_density.then(|| self.s.rho.clone());
             self.s
                 .rho
                 .par_iter_mut()
@@ -835,11 +808,19 @@ impl SphGas {
                         return;
                     }
                     let mut s = m[a] * w0;
+                    let mut sv = old.as_ref().map_or(0.0, |r| m[a] / r[a] * w0);
                     for en in list.range(a) {
                         let w = pk.w[en];
                         if w != 0.0 {
-                            s += m[list.indices[en] as usize] * w;
+                            let b = list.indices[en] as usize;
+                            s += m[b] * w;
+                            if let Some(r) = &old {
+                                sv += m[b] / r[b] * w;
+                            }
                         }
+                    }
+                    if old.is_some() && sv > 0.0 {
+                        s /= sv;
                     }
                     *rho = s;
                     *p = eos_pressure(model, c2, gamma, s / eps[a].max(MIN_POROSITY), e[a]);
@@ -1009,33 +990,6 @@ impl SphGas {
                 .map(|i| self.sound2(i).max(0.0).sqrt())
                 .collect();
             let adiabatic = model == EnergyModel::Adiabatic;
-            // Kernel-gradient correction matrices (`kernel_correction`; identity otherwise and
-            // for non-fluid particles).
-            let corr: Vec<[[f64; 3]; 3]> = (0..n)
-                .into_par_iter()
-                .with_min_len(512)
-                .map(|a| {
-                    if !self.prm.kernel_correction || kind[a] != FLUID {
-                        return IDENTITY3;
-                    }
-                    let mut mm = [[0.0; 3]; 3];
-                    for en in list.range(a) {
-                        let fab = pk.f[en];
-                        if pk.w[en] == 0.0 {
-                            continue;
-                        }
-                        let b = list.indices[en] as usize;
-                        let d = bx.separation(&x[a], &x[b]);
-                        let vb = m[b] / rho[b];
-                        for i in 0..3 {
-                            for j in 0..3 {
-                                mm[i][j] -= vb * fab * d[i] * d[j];
-                            }
-                        }
-                    }
-                    inverse3(&mm, 1e-3).unwrap_or(IDENTITY3)
-                })
-                .collect();
             let (pore, eps) = (self.prm.pore_pressure, &self.eps_eos);
             self.s.a_pore.resize(n, [0.0; 3]);
             self.s
@@ -1078,18 +1032,15 @@ impl SphGas {
                                 pi = (-av.alpha * cbar * muab + av.beta * muab * muab) / rbar;
                             }
                         }
-                        let pb = (p[b] - p_ref) / (rho[b] * rho[b]);
-                        let (ga, gb) = (mat_vec(&corr[a], &gw), mat_vec(&corr[b], &gw));
+                        let pp = pa + (p[b] - p_ref) / (rho[b] * rho[b]);
                         let visc = m[b] * 2.0 * mu * r2 * fab / (rho[a] * rho[b] * (r2 + eta2));
                         for c in 0..3 {
-                            fp[c] -= m[b] * (pa * ga[c] + pb * gb[c]);
+                            fp[c] -= m[b] * pp * gw[c];
                             f[c] += -m[b] * pi * gw[c] + visc * vab[c];
                         }
                         if adiabatic {
-                            // pdV work with the full pressure (the background cancels in momentum
-                            // only), with the corrected gradient `L_a ∇W` of the momentum term so
-                            // that the pressure's work and the internal energy still balance.
-                            let vg = vab[0] * ga[0] + vab[1] * ga[1] + vab[2] * ga[2];
+                            // pdV work with the full pressure (the background cancels in momentum only).
+                            let vg = vab[0] * gw[0] + vab[1] * gw[1] + vab[2] * gw[2];
                             work += m[b] * vg;
                             heat += 0.5 * m[b] * pi * vg;
                         }
