@@ -1383,7 +1383,8 @@ pub mod gas {
             let weight_gas = -m1 * g / area;
             rows.push(BudgetFrame {
                 t: fr.t[f],
-                dp_probe: 0.5 * ((pr[f][top] - pr[f][bottom]) + (pr[f - 1][top] - pr[f - 1][bottom])),
+                dp_probe: 0.5
+                    * ((pr[f][top] - pr[f][bottom]) + (pr[f - 1][top] - pr[f - 1][bottom])),
                 f_bed,
                 dpdt,
                 j_in,
@@ -1391,7 +1392,11 @@ pub mod gas {
                 dp_budget: f_bed + dpdt - j_in - weight_gas,
                 flux: flux.iter().map(|m| m / dt / area / inlet).collect(),
             });
-            prev = ids_f.into_iter().enumerate().map(|(j, id)| (id, j)).collect();
+            prev = ids_f
+                .into_iter()
+                .enumerate()
+                .map(|(j, id)| (id, j))
+                .collect();
         }
         Ok(rows)
     }

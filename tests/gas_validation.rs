@@ -325,7 +325,10 @@ fn print_budget(rows: &[gas::BudgetFrame], planes: &[f64]) {
             r.j_in,
             r.weight_gas,
             r.dp_budget,
-            r.flux.iter().map(|f| (f * 100.0).round() / 100.0).collect::<Vec<_>>()
+            r.flux
+                .iter()
+                .map(|f| (f * 100.0).round() / 100.0)
+                .collect::<Vec<_>>()
         );
     }
     let end = rows.last().map_or(0.0, |r| r.t);

@@ -795,8 +795,6 @@ impl SphGas {
         {
             let (list, pk, m, kind, w0) = (&self.list, &self.pk, &self.s.m, &self.s.kind, self.w0);
             let (eps, e) = (&self.eps_eos, &self.s.e);
-            // `shepard_density`: the sum over the particles' volumes of the last evaluation.
-            let old: Option<Vec<f64>> = self.prm.shepard_density.then(|| self.s.rho.clone());
             self.s
                 .rho
                 .par_iter_mut()
@@ -808,19 +806,11 @@ impl SphGas {
                         return;
                     }
                     let mut s = m[a] * w0;
-                    let mut sv = old.as_ref().map_or(0.0, |r| m[a] / r[a] * w0);
                     for en in list.range(a) {
                         let w = pk.w[en];
                         if w != 0.0 {
-                            let b = list.indices[en] as usize;
-                            s += m[b] * w;
-                            if let Some(r) = &old {
-                                sv += m[b] / r[b] * w;
-                            }
+                            s += m[list.indices[en] as usize] * w;
                         }
-                    }
-                    if old.is_some() && sv > 0.0 {
-                        s /= sv;
                     }
                     *rho = s;
                     *p = eos_pressure(model, c2, gamma, s / eps[a].max(MIN_POROSITY), e[a]);

@@ -184,11 +184,6 @@ pub struct SphGasParams {
     /// the grains receive their share one window late, as the drag reaction.
     #[serde(default)]
     pub pore_pressure: bool,
-    /// Shepard-normalised summation density `ρ_a = Σ_b m_b W_ab / Σ_b V_b W_ab` with the
-    /// volumes `V_b = m_b/ρ_b` of the last evaluation (the sum without the normalisation
-    /// otherwise). On the initial lattice `Σ V W = 1` exactly, so the rest state is unchanged.
-    #[serde(default)]
-    pub shepard_density: bool,
     #[serde(default)]
     pub nozzle: Option<Nozzle>,
     /// Points where the port `probe_pressure` samples the pressure (m).
@@ -249,7 +244,6 @@ impl SphGasParams {
             porous_fill: PorousFill::Light,
             smoothing_length_factor: None,
             pore_pressure: false,
-            shepard_density: false,
             nozzle: None,
             probes: Vec::new(),
         }
@@ -289,7 +283,6 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "porous", unit: "", default: "[]", doc: "[{lo, hi, porosity}]: fill blocks at porosity × the ambient mass (gas in a bed's pores)" },
     ParamDoc { name: "porous_fill", unit: "", default: "light", doc: "light: porous blocks on the lattice with particles of ε m0 | sparse: particles of m0, 1/ε sparser (number flux continuous across a bed's surface; needs smoothing_length_factor ≈ 1.7)" },
     ParamDoc { name: "smoothing_length_factor", unit: "1", default: "1.3", doc: "h / dx, in [1.2, 2.0]" },
-    ParamDoc { name: "shepard_density", unit: "", default: "false", doc: "true: summation density normalised by the Shepard sum Σ V_b W_ab of the last evaluation's volumes" },
     ParamDoc { name: "pore_pressure", unit: "", default: "false", doc: "true: the gas keeps ε of its own pressure force and hands (1−ε) to the grains in the drag impulse (set the drag coupler's pore_pressure: false)" },
     ParamDoc { name: "nozzle", unit: "", default: "none", doc: "{center [x,y], width 0.05, depth (y length), height (box top), velocity 100, density (ambient), temperature (ambient), start 0, buffer_pressure prescribed | extrapolated}: downward jet" },
     ParamDoc { name: "probes", unit: "m", default: "[]", doc: "points sampled by port probe_pressure" },
