@@ -45,6 +45,14 @@
 # Pa/m, a 100 Pa drop, 4 % of the ambient; two inlet layers join the fluid by 0.3 s): measured
 # 1973.3 Pa/m over 0.1-0.3 s, +0.13 %, PASS. The check averages 0.1-0.3 s
 # (tests/gas_validation.rs); the lines above about 0.01 m/s describe the older runs.
+# Session 7 (tests/gas_validation.rs `darcy_momentum_budget`, `gas_profiles`, 0.1-0.3 s): the
+# exact mass flux, counted from particles crossing a plane between frames (by id), is 0.93,
+# 0.83, 1.18, 1.08, 1.09 of rho_j v_in at z = 1, 2, 4.5, 7, 8 cm: the free gas carries the
+# inlet's flux (the probes' Shepard fluxes, 1.9 and 2.4, were wrong). The grains' total force is
+# 69.5 Pa against mu q H/k = 98.5 Pa: the 1 cm coupling kernel spreads the porosity over +-2 cm
+# of each face, and only 31-61 mm of the bed has eps < 0.39 (Darcy 1920 Pa/m per bin there; the
+# dusty law outside): an effective Darcy thickness of 3.5 cm. The free-gas probes at 1 and 8 cm
+# read 55.9 Pa (0.80 of that force). The check's in-bed slope is not affected.
 name: gas_darcy
 schedule:
   end_time: 0.2          # s

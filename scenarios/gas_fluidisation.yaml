@@ -20,6 +20,16 @@
 # now pushes at 0.08 m/s (2.5 x the threshold q* = 0.032 m/s): the bed lifts at 0.037 s and the
 # drop's plateau is 64.0 Pa against 80.2 (-20 %), largest resting drop 64.8 Pa: the bed lifts at
 # 80 % of its weight as the free-gas probes read it. An open issue.
+# Session 7 (tests/gas_validation.rs `fluidisation_momentum_budget`, `gas_profiles`): the gas
+# between the probe planes balances its momentum to 0.3 Pa: over 0.04-0.15 s the grains get
+# 82.3 Pa (the force-based lift holds the bed at its weight), d(momentum)/dt 0.015 Pa, the
+# momentum carried in by crossing particles 0.27 Pa, the gas's weight 0.04 Pa; the probes read
+# 63.2 Pa (0.77). The inlet's layers (b) do not make the mean gap; the particles' pressure at the
+# probes is not the pressure the pairs transmit: the time-averaged free gas shows steady
+# +-10-25 Pa structures (0.5-1 % of 2494 Pa) that no force balances, and reads 20 Pa below the
+# bed's top gas. With the bed at 6-11 cm in a 16 cm column and the probes 2.5-3 cm from it and
+# from the boundaries the probes read +16 % instead (106.7 Pa against 92.1). Kernel-corrected
+# pressure gradients and the (p_a + p_b)/(rho_a rho_b) pair form did not close it (see README).
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s

@@ -118,7 +118,9 @@ fn periodic_column_with_sparse_pores_gas_carries_the_darcy_velocity() {
 /// The drag side of the sparse formulation alone: `periodic_column_with_sparse_pores_gas_...`,
 /// +0.78 %. The flux diagnostics (the band's momentum density and the probes' flux, 0.92 of the
 /// inlet's here) read low on the sparse lattice by about the same 8 % at both speeds, so they
-/// are reported, not used.
+/// are reported, not used. Session 7: the exact flux from particle crossings
+/// (`darcy_momentum_budget`) is 0.93 / 0.83 / 1.18 / 1.08 / 1.09 of the inlet's at 1, 2, 4.5,
+/// 7, 8 cm over 0.1–0.3 s: the free gas carries the inlet's flux.
 #[test]
 #[ignore = "run time about 1.5 min under load; passes: 1973.3 Pa/m (mean 0.1-0.3 s) vs Darcy 1970.8 (+0.13 %)"]
 fn darcy_pressure_gradient() {
@@ -144,6 +146,9 @@ fn darcy_pressure_gradient() {
 /// across the bed's faces (seen in the Darcy scene: the free gas outside reads a smaller drop
 /// than the bed's gradient carries) is the next suspect.
 /// Session 4 (4 cm bed, light particles): plateau 44.7 Pa against 64.2 Pa.
+/// Session 7 (`fluidisation_momentum_budget`): the column between the probes balances its
+/// momentum to 0.3 Pa; the grains get 82.3 Pa over 0.04–0.15 s while the probes read 63.2 Pa,
+/// so the gap is in the particles' pressure at the probes, not in the flow (see README, gas 3).
 #[test]
 #[ignore = "run time about 1.5 min under load; fails: plateau 64.0 Pa vs weight 80.2 Pa (-20 %), lift-off at 0.037 s; at 0.04 m/s it never lifts (71.3 Pa at most)"]
 fn fluidisation_threshold() {
