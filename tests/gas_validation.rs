@@ -218,10 +218,12 @@ fn drag_at_the_switch_with_light_pore_particles() {
 }
 
 /// The extreme cases run or stop with an instability diagnostic; none fails otherwise.
+/// Session 7: all four (k = 1e-12, jet 300 m/s, bare substrate, switch porosity) ran to 3 ms.
 #[test]
-#[ignore = "about 4 min"]
+#[ignore = "about 7 min under load; passes: all four ran to 3 ms"]
 fn extreme_cases_never_fail_silently() {
-    for (name, r, _) in gas::extremes(3e-3) {
+    for (name, r, wall) in gas::extremes(3e-3) {
+        println!("{name}: {r:?} ({wall:.0} s)");
         if let Err(e) = &r {
             assert!(!e.starts_with("FAILED"), "{name}: {e}");
         }
@@ -273,9 +275,10 @@ fn plume_runs_and_pictures_show_the_bed() {
 
 /// Diagnostic (session 7), not a check: the gas momentum budget between the fluidisation
 /// scene's probes and the exact mass flux through planes (particle crossings), every frame and
-/// averaged over 10 ms blocks. Prints only. About 1.5 min under load.
+/// averaged over 10 ms blocks. Prints only. About 2.5 min under load (session 7: the two budgets
+/// 284 s together). Extra overrides (`;`-separated) from `GRAINFLOW_GAS_OVERRIDES`.
 #[test]
-#[ignore = "diagnostic, prints the budget; about 1.5 min under load"]
+#[ignore = "diagnostic, prints the budget; about 2.5 min under load"]
 fn fluidisation_momentum_budget() {
     // Planes: below the bed (2.5 cm, the lower probe), the bed's lower face, its middle, its
     // upper face, above it (9.5 cm).
@@ -293,9 +296,9 @@ fn fluidisation_momentum_budget() {
 }
 
 /// Diagnostic (session 7): the same budget in the Darcy scene between its free-gas probes
-/// (1 cm and 8 cm). About 1.5 min under load.
+/// (1 cm and 8 cm). About 2.5 min under load.
 #[test]
-#[ignore = "diagnostic, prints the budget; about 1.5 min under load"]
+#[ignore = "diagnostic, prints the budget; about 2.5 min under load"]
 fn darcy_momentum_budget() {
     let planes = [0.01, 0.02, 0.045, 0.07, 0.08];
     let rows = gas::momentum_budget(
@@ -357,11 +360,12 @@ fn print_budget(rows: &[gas::BudgetFrame], planes: &[f64]) {
 }
 
 /// Diagnostic (session 7): time-averaged z profiles (2.5 mm bins) of the Darcy scene over
-/// 0.1–0.3 s and of the fluidisation scene over 0.05–0.12 s: particle count, bulk density,
+/// 0.1–0.3 s and of the fluidisation scene over 0.04–0.12 s (one of them with
+/// `GRAINFLOW_GAS_PROFILE_SCENE`): particle count, bulk density,
 /// pressure, intrinsic density, porosity, and the force per area the grains receive from each
-/// bin. Prints only. About 3 min under load.
+/// bin. Prints only. About 5 min under load (session 7: 298 s for both).
 #[test]
-#[ignore = "diagnostic, prints profiles; about 3 min under load"]
+#[ignore = "diagnostic, prints profiles; about 5 min under load"]
 fn gas_profiles() {
     for (text, name, end, span) in [
         (gas::DARCY, "gas_darcy", 0.3, (0.1, 0.3)),
