@@ -1459,7 +1459,8 @@ pub mod gas {
         let area = (gp.box_hi[0] - gp.box_lo[0]) * (gp.box_hi[1] - gp.box_lo[1]);
         let nb = ((gp.box_hi[2] - gp.box_lo[2]) / dz).ceil() as usize;
         let fr = gas_frames(&out)?;
-        let col = |ds: &str| -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>), String> {
+        type Rows = Vec<Vec<f64>>;
+        let col = |ds: &str| -> Result<(Rows, Rows), String> {
             Ok((
                 read_rows(&out, &format!("{ds}/value"))?,
                 read_rows(&out, &format!("{ds}/offset"))?,
