@@ -30,6 +30,8 @@
 # bed's top gas. With the bed at 6-11 cm in a 16 cm column and the probes 2.5-3 cm from it and
 # from the boundaries the probes read +16 % instead (106.7 Pa against 92.1). Kernel-corrected
 # pressure gradients and the (p_a + p_b)/(rho_a rho_b) pair form did not close it (see README).
+# In gas_darcy at c = 100 m/s (4 x the ambient pressure) the bed force is the same (71.3 Pa) and
+# the probes' drop falls to 0.64 of it (0.80 at c = 50 m/s): the error follows the absolute pressure.
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s
