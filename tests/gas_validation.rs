@@ -66,6 +66,23 @@ fn pore_pressure_twice_is_refused() {
     );
 }
 
+/// The gas's `density` and `pressure_offset` options refuse unknown values with an error naming
+/// the field and the accepted values.
+#[test]
+fn unknown_density_and_pressure_offset_are_refused() {
+    for (o, bad, good) in [
+        ("actors[0].params.density=shepard", "density", "continuity"),
+        (
+            "actors[0].params.pressure_offset=zero",
+            "pressure_offset",
+            "ambient",
+        ),
+    ] {
+        let e = gas::momentum_drift(5e-3, &[o]).expect_err("refused");
+        assert!(e.contains(bad) && e.contains(good), "{o}: {e}");
+    }
+}
+
 /// Darcy without an inlet: the periodic column driven by a body force on the gas
 /// (`gas_darcy_periodic`) carries the superficial velocity `q = k ρ_i g_b/μ` within 2 % at every
 /// frame from 5 ms to 20 ms. Measured: +0.79 % (q = 1.0079e-2 m/s against 1.0000e-2); the excess

@@ -67,7 +67,8 @@
 //! opposite to the grains.
 
 use super::params::{
-    validate, BufferPressure, EnergyModel, PorousFill, SphGasParams, GAS_CONSTANT,
+    validate, BufferPressure, EnergyModel, GasDensity, PorousFill, PressureOffset, SphGasParams,
+    GAS_CONSTANT,
 };
 use super::relax::relax;
 use crate::boundary::{lattice, Wall};
@@ -136,6 +137,9 @@ struct State {
     /// Mass that left through outflow faces (kg) and entered through the nozzle.
     mass_out: f64,
     mass_in: f64,
+    /// `density: continuity`: the fluid densities have been started at `ε ρ_amb`.
+    #[serde(default)]
+    density_started: bool,
 }
 
 /// Per-particle coupling inputs of the current window.
@@ -220,6 +224,12 @@ pub struct SphGas {
     rebuilds: u64,
     /// Wall seconds in neighbour search and in evaluation (density, boundaries, forces).
     wall: [f64; 2],
+    /// `density: continuity`: the step of the pending density update (set by [`SphGas::step`]
+    /// after the drift, consumed by the next evaluation; 0 at a window start).
+    cont_dt: f64,
+    /// `density: continuity`: the first window's inputs have been read (see
+    /// [`SphGas::continuity_density`]).
+    cont_start: bool,
     s: State,
 }
 
@@ -500,6 +510,7 @@ impl SphGas {
             injected: 0,
             mass_out: 0.0,
             mass_in: 0.0,
+            density_started: false,
         };
         let mut me = SphGas {
             dx,
@@ -525,6 +536,8 @@ impl SphGas {
             vvis: vec![[0.0; 3]; n],
             rebuilds: 0,
             wall: [0.0; 2],
+            cont_dt: 0.0,
+            cont_start: false,
             prm,
             s,
         };
@@ -792,7 +805,22 @@ impl SphGas {
                 .collect()
         };
         // Density of fluid particles; inlets and outlets keep their prescribed state.
-        {
+        if self.prm.density == GasDensity::Continuity {
+            self.continuity_density();
+            let (model, e, eps) = (self.prm.energy, &self.s.e, &self.eps_eos);
+            let kind = &self.s.kind;
+            self.s
+                .p
+                .par_iter_mut()
+                .zip(self.s.rho.par_iter())
+                .enumerate()
+                .with_min_len(4096)
+                .for_each(|(a, (p, &r))| {
+                    if kind[a] == FLUID {
+                        *p = eos_pressure(model, c2, gamma, r / eps[a].max(MIN_POROSITY), e[a]);
+                    }
+                });
+        } else {
             let (list, pk, m, kind, w0) = (&self.list, &self.pk, &self.s.m, &self.s.kind, self.w0);
             let (eps, e) = (&self.eps_eos, &self.s.e);
             self.s
@@ -973,7 +1001,10 @@ impl SphGas {
             let av = self.prm.artificial_viscosity;
             let (h, bx, g) = (self.h, self.bx, self.prm.gravity);
             let eta2 = 0.01 * h * h;
-            let p_ref = self.p_amb;
+            let p_ref = match self.prm.pressure_offset {
+                PressureOffset::Ambient => self.p_amb,
+                PressureOffset::None => 0.0,
+            };
             let sound: Vec<f64> = (0..n)
                 .into_par_iter()
                 .with_min_len(4096)
@@ -1049,6 +1080,89 @@ impl SphGas {
                 });
         }
         self.wall[1] += t0.elapsed().as_secs_f64();
+    }
+
+    /// `density: continuity` (see [`GasDensity`]): advances the fluid densities by
+    /// `Δt Σ_b m_b (v_a − v_b)·∇_a W_ab` with the pending step [`SphGas::cont_dt`] (the
+    /// velocities that moved the particles, the kernel gradients at the new positions; walls,
+    /// outlet and inlet buffers enter at their own velocities), or starts them at `ε_a ρ_amb` at
+    /// the first evaluation with the coupler's porosity. The pressure follows in `evaluate`.
+    fn continuity_density(&mut self) {
+        let kind = &self.s.kind;
+        if !self.s.density_started {
+            if !self.cont_start {
+                // Before the first window's inputs (the constructor's evaluation): the
+                // summation density, consistent with the constructor's porosity.
+                self.summation_density();
+                return;
+            }
+            let (eps, rho_amb) = (&self.eps_eos, self.rho_amb);
+            self.s
+                .rho
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(4096)
+                .for_each(|(a, r)| {
+                    if kind[a] == FLUID {
+                        *r = eps[a] * rho_amb;
+                    }
+                });
+            self.s.density_started = true;
+            return;
+        }
+        let dt = self.cont_dt;
+        if dt == 0.0 {
+            return;
+        }
+        let (list, pk, x, v, m, bx) = (
+            &self.list, &self.pk, &self.s.x, &self.s.v, &self.s.m, &self.bx,
+        );
+        let rate: Vec<f64> = (0..x.len())
+            .into_par_iter()
+            .with_min_len(512)
+            .map(|a| {
+                if kind[a] != FLUID {
+                    return 0.0;
+                }
+                let mut s = 0.0;
+                for en in list.range(a) {
+                    if pk.w[en] == 0.0 {
+                        continue;
+                    }
+                    let b = list.indices[en] as usize;
+                    let d = bx.separation(&x[a], &x[b]);
+                    let vab = [v[a][0] - v[b][0], v[a][1] - v[b][1], v[a][2] - v[b][2]];
+                    s += m[b] * pk.f[en] * (vab[0] * d[0] + vab[1] * d[1] + vab[2] * d[2]);
+                }
+                s
+            })
+            .collect();
+        for (r, d) in self.s.rho.iter_mut().zip(rate) {
+            *r += dt * d;
+        }
+    }
+
+    /// Summation density `ρ_a = Σ_b m_b W_ab` (self included) of the fluid particles.
+    fn summation_density(&mut self) {
+        let (list, pk, m, kind, w0) = (&self.list, &self.pk, &self.s.m, &self.s.kind, self.w0);
+        self.s
+            .rho
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(512)
+            .for_each(|(a, rho)| {
+                if kind[a] != FLUID {
+                    return;
+                }
+                let mut s = m[a] * w0;
+                for en in list.range(a) {
+                    let w = pk.w[en];
+                    if w != 0.0 {
+                        s += m[list.indices[en] as usize] * w;
+                    }
+                }
+                *rho = s;
+            });
     }
 
     fn compute_stable_dt(&self) -> f64 {
@@ -1172,7 +1286,9 @@ impl SphGas {
             self.list_valid = false;
         }
         self.maybe_refresh();
+        self.cont_dt = dt;
         self.evaluate();
+        self.cont_dt = 0.0;
         self.half_kick(0.5 * dt);
         self.s.steps += 1;
         let dt_new = self.compute_stable_dt();
@@ -1407,6 +1523,7 @@ impl SphGas {
     pub fn run_to(&mut self, end: Time, inputs: &Inputs) -> Result<u64, ActorError> {
         self.read_inputs(inputs)?;
         // A new porosity changes the pressure: re-evaluate at the window start.
+        self.cont_start = true;
         self.evaluate();
         self.s.dt_stable = self.compute_stable_dt();
         self.s.impulse.iter_mut().for_each(|j| *j = [0.0; 3]);

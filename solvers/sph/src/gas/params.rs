@@ -63,6 +63,46 @@ pub enum PorousFill {
     Sparse,
 }
 
+/// How fluid gas particles get their density (`density`).
+///
+/// Decision (issue 6, session 7, under test): `summation` (the default, sessions 1–7) sums
+/// `ρ_a = Σ_b m_b W_ab` every step. `continuity` integrates `dρ_a/dt = Σ_b m_b (v_a − v_b)·∇_a W_ab`
+/// (Monaghan 1994) after each drift, with the velocities that moved the particles and the kernel
+/// gradients at the new positions, so that a particle's pressure follows its own volume history
+/// rather than its neighbours' arrangement. Why: in `gas_fluidisation` and `gas_darcy` the
+/// probes' pressure drop is 0.77–0.80 of the force the grains receive while the momentum budget
+/// closes on the pair forces (session 7), and the gap grows with the absolute pressure, which
+/// points at arrangement errors of the summation density times `c²`. Initial state: at the
+/// first window (once the coupler has handed in ε) every fluid particle starts at
+/// `ρ_a = ε_a ρ_amb` with ε_a the porosity of the equation of state (the exact bulk density:
+/// `ε ρ_amb` in a bed's pores, `ρ_amb` in the open), i.e. at the ambient pressure; an inlet
+/// particle that joins the fluid keeps its buffer density (the jet's, or the extrapolated one),
+/// an outlet particle carried back keeps the ambient one. No density diffusion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GasDensity {
+    #[default]
+    Summation,
+    Continuity,
+}
+
+/// Reference pressure subtracted in the pair pressure force (`pressure_offset`).
+///
+/// The momentum equation uses `(p_a − p_ref)/ρ_a² + (p_b − p_ref)/ρ_b²`; every pair term stays
+/// antisymmetric, so momentum is conserved exactly for any `p_ref`, and in the continuum a
+/// uniform `p_ref` exerts no force. In SPH its product with the arrangement-dependent kernel-sum
+/// errors does. `ambient` (the default since session 1: `p_ref` = `pressure`) keeps the ambient
+/// lattice an exact rest state; `none` (`p_ref = 0`, the full pressure) exists to measure how
+/// much the background pressure's coupling to those errors moves the result (issue 6,
+/// session 7). The energy equation always uses the full pressure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PressureOffset {
+    #[default]
+    Ambient,
+    None,
+}
+
 /// A downward (−z) jet: particles are injected through the rectangle `width × depth` centred at
 /// `center` in the plane `z = height`, at `velocity`, `density` and `temperature`.
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
@@ -184,6 +224,12 @@ pub struct SphGasParams {
     /// the grains receive their share one window late, as the drag reaction.
     #[serde(default)]
     pub pore_pressure: bool,
+    /// Density of fluid particles: summation (default) or the continuity equation.
+    #[serde(default)]
+    pub density: GasDensity,
+    /// Reference pressure of the pair pressure force: the ambient (default) or none.
+    #[serde(default)]
+    pub pressure_offset: PressureOffset,
     #[serde(default)]
     pub nozzle: Option<Nozzle>,
     /// Points where the port `probe_pressure` samples the pressure (m).
@@ -244,6 +290,8 @@ impl SphGasParams {
             porous_fill: PorousFill::Light,
             smoothing_length_factor: None,
             pore_pressure: false,
+            density: GasDensity::Summation,
+            pressure_offset: PressureOffset::Ambient,
             nozzle: None,
             probes: Vec::new(),
         }
@@ -284,6 +332,8 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "porous_fill", unit: "", default: "light", doc: "light: porous blocks on the lattice with particles of ε m0 | sparse: particles of m0, 1/ε sparser (number flux continuous across a bed's surface; needs smoothing_length_factor ≈ 1.7)" },
     ParamDoc { name: "smoothing_length_factor", unit: "1", default: "1.3", doc: "h / dx, in [1.2, 2.0]" },
     ParamDoc { name: "pore_pressure", unit: "", default: "false", doc: "true: the gas keeps ε of its own pressure force and hands (1−ε) to the grains in the drag impulse (set the drag coupler's pore_pressure: false)" },
+    ParamDoc { name: "density", unit: "", default: "summation", doc: "summation: ρ = Σ m W | continuity: dρ/dt = Σ m_b v_ab·∇W, started at ε ρ_amb (the ambient pressure) at the first window" },
+    ParamDoc { name: "pressure_offset", unit: "", default: "ambient", doc: "p_ref in the pair pressure force (p_a − p_ref)/ρ_a² + (p_b − p_ref)/ρ_b²: ambient (the `pressure`) | none (0, the full pressure)" },
     ParamDoc { name: "nozzle", unit: "", default: "none", doc: "{center [x,y], width 0.05, depth (y length), height (box top), velocity 100, density (ambient), temperature (ambient), start 0, buffer_pressure prescribed | extrapolated}: downward jet" },
     ParamDoc { name: "probes", unit: "m", default: "[]", doc: "points sampled by port probe_pressure" },
 ];

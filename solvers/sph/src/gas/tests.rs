@@ -492,3 +492,43 @@ fn sparse_fill_next_to_a_buffer_is_refused() {
     let e = SphGas::new(p).err().expect("refused");
     assert_eq!(e.field, "porous_fill", "{}", e.msg);
 }
+
+/// `density: continuity` integrates `dρ/dt = Σ m_b v_ab·∇W`, the time derivative of the
+/// summation density for fixed masses, so from the same state (a periodic box with a
+/// compressive wave `v_z = V sin(2π z/L)`, V = 1 m/s = 0.02 c, whose density rises by
+/// about 3e-4 in 0.3 ms) the two densities must agree to the step's first-order time error.
+/// Reference: the summation run; tolerance 3e-5 of ρ (a tenth of the change).
+#[test]
+fn continuity_density_follows_the_summation_density() {
+    let l = 0.05;
+    let run = |density| {
+        let mut p = slow_gas(0.005, [0.025, 0.025, l]);
+        p.periodic = [true; 3];
+        p.density = density;
+        let mut a = SphGas::new(p).unwrap();
+        let k = 2.0 * std::f64::consts::PI / l;
+        for (i, x) in a.positions().to_vec().iter().enumerate() {
+            a.velocities_mut()[i] = [0.0, 0.0, (k * x[2]).sin()];
+        }
+        advance(&mut a, 0.0, 3e-4, &Inputs::default());
+        a
+    };
+    let s = run(super::params::GasDensity::Summation);
+    let c = run(super::params::GasDensity::Continuity);
+    let rho = s.ambient_density();
+    let (mut change, mut diff) = (0.0f64, 0.0f64);
+    for i in 0..s.densities().len() {
+        if s.kinds()[i] == FLUID {
+            change = change.max((s.densities()[i] / rho - 1.0).abs());
+            diff = diff.max(((c.densities()[i] - s.densities()[i]) / rho).abs());
+        }
+    }
+    eprintln!(
+        "continuity vs summation: largest change {change:.3e}, largest difference {diff:.3e}"
+    );
+    assert!(change > 1e-4, "the wave must compress the gas: {change}");
+    assert!(
+        diff < 3e-5,
+        "continuity departs from summation by {diff} of ρ"
+    );
+}
