@@ -527,9 +527,9 @@ fn continuity_density_follows_the_summation_density() {
     eprintln!(
         "continuity vs summation: largest change {change:.3e}, largest difference {diff:.3e}"
     );
-    assert!(change > 1e-4, "the wave must compress the gas: {change}");
+    assert!(change > 1e-3, "the wave must compress the gas: {change}");
     assert!(
-        diff < 3e-5,
-        "continuity departs from summation by {diff} of ρ"
+        diff < 0.01 * change,
+        "continuity departs from summation by {diff} of ρ (change {change})"
     );
 }
