@@ -53,6 +53,10 @@
 # of each face, and only 31-61 mm of the bed has eps < 0.39 (Darcy 1920 Pa/m per bin there; the
 # dusty law outside): an effective Darcy thickness of 3.5 cm. The free-gas probes at 1 and 8 cm
 # read 55.9 Pa (0.80 of that force). The check's in-bed slope is not affected.
+# Session 7b (options of the gas actor, default off, not used here): `density: continuity`
+# gives the same gap (probes 51.7 Pa against a bed force of 67.8 over 0.1-0.19 s, 0.76) and
+# the bed force falls to ~27 Pa once inlet layers join after 0.19 s; `pressure_offset: none`
+# (full pressure in the pair force) wrecks the flow (bed force -28 to +14 Pa by 0.1 s).
 name: gas_darcy
 schedule:
   end_time: 0.2          # s

@@ -32,6 +32,11 @@
 # pressure gradients and the (p_a + p_b)/(rho_a rho_b) pair form did not close it (see README).
 # In gas_darcy at c = 100 m/s (4 x the ambient pressure) the bed force is the same (71.3 Pa) and
 # the probes' drop falls to 0.64 of it (0.80 at c = 50 m/s): the error follows the absolute pressure.
+# Session 7b: `density: continuity` (gas actor option, default off, not used here): probes 83.9 Pa
+# against a bed force of 116.5 over 0.04-0.09 s (0.72; the force overshoots the weight), then
+# the force falls to ~40 Pa once inlet layers join after 0.09 s;
+# `pressure_offset: none` wrecks the Darcy scene's flow (see gas_darcy.yaml); the scheme keeps
+# the summation density and p - p_amb in the pair force.
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s
