@@ -66,6 +66,23 @@ fn pore_pressure_twice_is_refused() {
     );
 }
 
+/// The gas's `density` and `pressure_offset` options refuse unknown values with an error naming
+/// the field and the accepted values.
+#[test]
+fn unknown_density_and_pressure_offset_are_refused() {
+    for (o, bad, good) in [
+        ("actors[0].params.density=shepard", "density", "continuity"),
+        (
+            "actors[0].params.pressure_offset=zero",
+            "pressure_offset",
+            "ambient",
+        ),
+    ] {
+        let e = gas::momentum_drift(5e-3, &[o]).expect_err("refused");
+        assert!(e.contains(bad) && e.contains(good), "{o}: {e}");
+    }
+}
+
 /// Darcy without an inlet: the periodic column driven by a body force on the gas
 /// (`gas_darcy_periodic`) carries the superficial velocity `q = k ρ_i g_b/μ` within 2 % at every
 /// frame from 5 ms to 20 ms. Measured: +0.79 % (q = 1.0079e-2 m/s against 1.0000e-2); the excess
@@ -118,7 +135,9 @@ fn periodic_column_with_sparse_pores_gas_carries_the_darcy_velocity() {
 /// The drag side of the sparse formulation alone: `periodic_column_with_sparse_pores_gas_...`,
 /// +0.78 %. The flux diagnostics (the band's momentum density and the probes' flux, 0.92 of the
 /// inlet's here) read low on the sparse lattice by about the same 8 % at both speeds, so they
-/// are reported, not used.
+/// are reported, not used. Session 7: the exact flux from particle crossings
+/// (`darcy_momentum_budget`) is 0.93 / 0.83 / 1.18 / 1.08 / 1.09 of the inlet's at 1, 2, 4.5,
+/// 7, 8 cm over 0.1–0.3 s: the free gas carries the inlet's flux.
 #[test]
 #[ignore = "run time about 1.5 min under load; passes: 1973.3 Pa/m (mean 0.1-0.3 s) vs Darcy 1970.8 (+0.13 %)"]
 fn darcy_pressure_gradient() {
@@ -144,6 +163,9 @@ fn darcy_pressure_gradient() {
 /// across the bed's faces (seen in the Darcy scene: the free gas outside reads a smaller drop
 /// than the bed's gradient carries) is the next suspect.
 /// Session 4 (4 cm bed, light particles): plateau 44.7 Pa against 64.2 Pa.
+/// Session 7 (`fluidisation_momentum_budget`): the column between the probes balances its
+/// momentum to 0.3 Pa; the grains get 82.3 Pa over 0.04–0.15 s while the probes read 63.2 Pa,
+/// so the gap is in the particles' pressure at the probes, not in the flow (see README, gas 3).
 #[test]
 #[ignore = "run time about 1.5 min under load; fails: plateau 64.0 Pa vs weight 80.2 Pa (-20 %), lift-off at 0.037 s; at 0.04 m/s it never lifts (71.3 Pa at most)"]
 fn fluidisation_threshold() {
@@ -213,10 +235,12 @@ fn drag_at_the_switch_with_light_pore_particles() {
 }
 
 /// The extreme cases run or stop with an instability diagnostic; none fails otherwise.
+/// Session 7: all four (k = 1e-12, jet 300 m/s, bare substrate, switch porosity) ran to 3 ms.
 #[test]
-#[ignore = "about 4 min"]
+#[ignore = "about 7 min under load; passes: all four ran to 3 ms"]
 fn extreme_cases_never_fail_silently() {
-    for (name, r, _) in gas::extremes(3e-3) {
+    for (name, r, wall) in gas::extremes(3e-3) {
+        println!("{name}: {r:?} ({wall:.0} s)");
         if let Err(e) = &r {
             assert!(!e.starts_with("FAILED"), "{name}: {e}");
         }
@@ -264,4 +288,126 @@ fn plume_runs_and_pictures_show_the_bed() {
         "mid-bed row is painted"
     );
     assert!(row(0.33).iter().all(|&b| b == 255), "gas-only row is white");
+}
+
+/// Diagnostic (session 7), not a check: the gas momentum budget between the fluidisation
+/// scene's probes and the exact mass flux through planes (particle crossings), every frame and
+/// averaged over 10 ms blocks. Prints only. About 2.5 min under load (session 7: the two budgets
+/// 284 s together). Extra overrides (`;`-separated) from `GRAINFLOW_GAS_OVERRIDES`.
+#[test]
+#[ignore = "diagnostic, prints the budget; about 2.5 min under load"]
+fn fluidisation_momentum_budget() {
+    // Planes: below the bed (2.5 cm, the lower probe), the bed's lower face, its middle, its
+    // upper face, above it (9.5 cm).
+    let planes = [0.025, 0.04, 0.065, 0.09, 0.095];
+    let rows = gas::momentum_budget(
+        gas::FLUIDISATION,
+        "gas_fluidisation",
+        gas::FLUIDISATION_END,
+        &extra_overrides(),
+        (0, 1),
+        &planes,
+    )
+    .unwrap();
+    print_budget(&rows, &planes);
+}
+
+/// Diagnostic (session 7): the same budget in the Darcy scene between its free-gas probes
+/// (1 cm and 8 cm). About 2.5 min under load.
+#[test]
+#[ignore = "diagnostic, prints the budget; about 2.5 min under load"]
+fn darcy_momentum_budget() {
+    let planes = [0.01, 0.02, 0.045, 0.07, 0.08];
+    let rows = gas::momentum_budget(
+        gas::DARCY,
+        "gas_darcy",
+        0.3,
+        &extra_overrides(),
+        (4, 3),
+        &planes,
+    )
+    .unwrap();
+    print_budget(&rows, &planes);
+}
+
+/// Extra scene overrides for the diagnostics, `;`-separated in `GRAINFLOW_GAS_OVERRIDES`.
+fn extra_overrides() -> Vec<&'static str> {
+    let s = std::env::var("GRAINFLOW_GAS_OVERRIDES").unwrap_or_default();
+    let s: &'static str = Box::leak(s.into_boxed_str());
+    s.split(';').filter(|o| !o.trim().is_empty()).collect()
+}
+
+fn print_budget(rows: &[gas::BudgetFrame], planes: &[f64]) {
+    println!("planes {planes:?}");
+    println!("t  dp_probe  f_bed  dP/dt  j_in  gas_weight  dp_budget | flux/inlet");
+    for r in rows {
+        println!(
+            "{:.3} {:8.2} {:8.2} {:8.2} {:8.3} {:8.3} {:8.2} | {:?}",
+            r.t,
+            r.dp_probe,
+            r.f_bed,
+            r.dpdt,
+            r.j_in,
+            r.weight_gas,
+            r.dp_budget,
+            r.flux
+                .iter()
+                .map(|f| (f * 100.0).round() / 100.0)
+                .collect::<Vec<_>>()
+        );
+    }
+    let end = rows.last().map_or(0.0, |r| r.t);
+    let mut t0 = 0.0;
+    while t0 < end - 1e-9 {
+        let m = gas::budget_means(rows, t0 + 1e-9, t0 + 0.01 + 1e-9);
+        println!(
+            "mean {:.3}-{:.3}: dp_probe {:.2} f_bed {:.2} dP/dt {:.2} j_in {:.3} gas_weight {:.3} dp_budget {:.2} | flux {:?}",
+            t0,
+            t0 + 0.01,
+            m.dp_probe,
+            m.f_bed,
+            m.dpdt,
+            m.j_in,
+            m.weight_gas,
+            m.dp_budget,
+            m.flux.iter().map(|f| (f * 1000.0).round() / 1000.0).collect::<Vec<_>>()
+        );
+        t0 += 0.01;
+    }
+}
+
+/// Diagnostic (session 7): time-averaged z profiles (2.5 mm bins) of the Darcy scene over
+/// 0.1–0.3 s and of the fluidisation scene over 0.04–0.12 s (one of them with
+/// `GRAINFLOW_GAS_PROFILE_SCENE`): particle count, bulk density,
+/// pressure, intrinsic density, porosity, and the force per area the grains receive from each
+/// bin. Prints only. About 5 min under load (session 7: 298 s for both).
+#[test]
+#[ignore = "diagnostic, prints profiles; about 5 min under load"]
+fn gas_profiles() {
+    for (text, name, end, span) in [
+        (gas::DARCY, "gas_darcy", 0.3, (0.1, 0.3)),
+        (gas::FLUIDISATION, "gas_fluidisation", 0.12, (0.04, 0.12)),
+    ] {
+        // `GRAINFLOW_GAS_PROFILE_SCENE` picks one of the two scenes by name.
+        if std::env::var("GRAINFLOW_GAS_PROFILE_SCENE").is_ok_and(|s| s != name) {
+            continue;
+        }
+        let bins = gas::gas_profile(text, name, end, &extra_overrides(), span, 0.0025).unwrap();
+        println!("{name} {span:?}\n z(mm) count bulk_rho p intrinsic eps grain_force cumulative");
+        let mut cum = 0.0;
+        for b in &bins {
+            cum += b.grain_force;
+            println!(
+                "{:6.2} {:6.1} {:7.4} {:9.2} {:7.4} {:6.3} {:8.3} {:8.3}",
+                b.z * 1e3,
+                b.count,
+                b.bulk_density,
+                b.pressure,
+                b.intrinsic,
+                b.porosity,
+                b.grain_force,
+                cum
+            );
+        }
+    }
 }
