@@ -2,8 +2,10 @@
 //! <t_max s> <width in dx> <a> [<a> ...]` runs the gated columns of [`gated_column`] of each
 //! aspect ratio, the periodic width (y) set to `width` Δx (the check's 8, or down to 6: a
 //! periodic axis needs more than 5.3 Δx), to rest (or `t_max`), prints `L`, `H`, the kinetic energy density and the wall time of each, then
-//! the eq. (5.32) fits `H0/H = λ1 a^α1`, `(L − L0)/L0 = λ2 a^α2` over the series.
-use grainflow_sph::collapse::{run_series, Material};
+//! the eq. (5.32) fits `H0/H = λ1 a^α1`, `(L − L0)/L0 = λ2 a^α2` over the series. The model:
+//! `SPH_MODEL=layer_weight` runs [`grainflow_sph::validation::layer_weight_model`] (as checks 2
+//! and 5), anything else or unset the elastic model of `gated_column` (Shepard density).
+use grainflow_sph::collapse::{run_series, CollapseModel, Material};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -15,9 +17,15 @@ fn main() {
     let t_max: f64 = args.get(2).and_then(|t| t.parse().ok()).unwrap_or(3.0);
     let width: usize = args.get(3).and_then(|t| t.parse().ok()).unwrap_or(8);
     let ratios: Vec<usize> = args.iter().skip(4).filter_map(|a| a.parse().ok()).collect();
+    let model = match std::env::var("SPH_MODEL").as_deref() {
+        Ok("layer_weight") => CollapseModel::LayerWeight,
+        _ => CollapseModel::Elastic,
+    };
+    println!("{material:?} beta {beta} model {model:?}");
     let series = run_series(
         material,
         beta,
+        model,
         t_max,
         &ratios,
         Some(width),

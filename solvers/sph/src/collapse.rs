@@ -182,12 +182,34 @@ pub fn power_law(a: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     crate::diagnostics::fit_line(&la, &ly).map(|f| (f.intercept.exp(), f.slope))
 }
 
-/// One eq. (5.32) series: the gated columns ([`gated_column`]) of the aspect ratios `ratios`,
-/// each run to rest (at most `t_max` s), with the periodic width (y) set to `width` Δx when
-/// given; `report` sees each run's outcome. Failed runs are left out of the series.
+/// The material model of a collapse series ([`run_series`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CollapseModel {
+    /// [`gated_column`]'s [`crate::validation::elastic_model`] (Shepard density).
+    Elastic,
+    /// [`crate::validation::layer_weight_model`] on top (continuity density, extrapolated
+    /// boundary, lattice gradient, the friction pressure floor), as checks 2 and 5.
+    LayerWeight,
+}
+
+impl CollapseModel {
+    /// Applies the model to a [`gated_column`].
+    pub fn apply(self, p: &mut SphGranularParams) {
+        if self == CollapseModel::LayerWeight {
+            crate::validation::layer_weight_model(p);
+        }
+    }
+}
+
+/// One eq. (5.32) series: the gated columns ([`gated_column`]) of the aspect ratios `ratios`
+/// in `model`, each run to rest (at most `t_max` s), with the periodic width (y) set to
+/// `width` Δx when given; `report` sees each run's outcome. Failed runs are left out of the
+/// series.
+#[allow(clippy::too_many_arguments)]
 pub fn run_series(
     material: Material,
     beta: bool,
+    model: CollapseModel,
     t_max: f64,
     ratios: &[usize],
     width: Option<usize>,
@@ -198,6 +220,7 @@ pub fn run_series(
     for &a in ratios {
         // Floor long enough for (L − L0)/L0 ≈ 2 a^0.72 (Table 5.4, β = 0) plus margin.
         let mut p = gated_column(material, a as f64, beta, 3 + 2 * a);
+        model.apply(&mut p);
         if let Some(w) = width {
             let w = p.box_lo[1] + w as f64 * p.dx;
             p.box_hi[1] = w;
@@ -248,8 +271,15 @@ pub fn scaling_checks(t_max: f64) -> Vec<CheckLine> {
     for material in [Material::Grit, Material::Glass] {
         let name = format!("{material:?}").to_lowercase();
         for dilation in [true, false] {
-            let series = run_series(material, dilation, t_max, &[2, 3, 4, 6], None, |a, r| {
-                match r {
+            let series = run_series(
+                material,
+                dilation,
+                CollapseModel::Elastic,
+                t_max,
+                &[2, 3, 4, 6],
+                None,
+                |a, r| {
+                    match r {
                 Ok(c) => tracing::info!(
                     "{name} a = {a}, β {dilation}: L {:.4} m, H {:.4} m, KE density {:.2e}, {:.0} s",
                     c.runout,
@@ -259,7 +289,8 @@ pub fn scaling_checks(t_max: f64) -> Vec<CheckLine> {
                 ),
                 Err(e) => tracing::error!("{name} a = {a}: {e}"),
             }
-            });
+                },
+            );
             let wall = series.wall_s;
             let tag = if dilation { "beta" } else { "nobeta" };
             let (a1, a2) = match series.fit() {
