@@ -205,7 +205,6 @@ impl CollapseModel {
 /// in `model`, each run to rest (at most `t_max` s), with the periodic width (y) set to
 /// `width` Δx when given; `report` sees each run's outcome. Failed runs are left out of the
 /// series.
-#[allow(clippy::too_many_arguments)]
 pub fn run_series(
     material: Material,
     beta: bool,
@@ -468,6 +467,26 @@ mod tests {
                 assert_eq!(lay.removals.len(), 1);
             }
         }
+    }
+
+    #[test]
+    fn collapse_model_layer_weight_is_the_validation_model() {
+        // CollapseModel::LayerWeight is validation::layer_weight_model on a gated column (no
+        // settings of its own); Elastic leaves gated_column's elastic model as it is.
+        let base = gated_column(Material::Glass, 2.0, true, 7);
+        let mut e = base.clone();
+        CollapseModel::Elastic.apply(&mut e);
+        assert_eq!(e, base);
+        let mut lw = base.clone();
+        CollapseModel::LayerWeight.apply(&mut lw);
+        let mut want = base.clone();
+        crate::validation::layer_weight_model(&mut want);
+        assert_eq!(lw, want);
+        assert_ne!(lw, base);
+        assert_eq!(
+            lw.surface_pressure,
+            crate::params::SurfacePressure::LayerWeight
+        );
     }
 
     #[test]
