@@ -265,6 +265,11 @@ impl Series {
 /// 3, 4, 6 (> 1.7), each run to rest (at most `t_max` s); eq. (5.32) fitted: with β, α1 in
 /// [0.5, 0.75] and α2 in [0.8, 1.1] for both materials (Balmforth & Kerswell 2005: α1 ≈ 0.6,
 /// α2 = 0.9 ± 0.1; thesis Table 5.4); without β reported.
+///
+/// Runs [`CollapseModel::Elastic`] (Shepard density). Session 7 measured the
+/// [`CollapseModel::LayerWeight`] of checks 2 and 5 with the `collapse_scaling` example (width
+/// 6 Δx, to 1.5 s, not at rest): with β α1 = 0.467 (grit), 0.494 (glass), both below 0.5;
+/// α2 = 0.940, 1.089 (pass); so check 4 was not moved to it.
 pub fn scaling_checks(t_max: f64) -> Vec<CheckLine> {
     let mut out = Vec::new();
     for material in [Material::Grit, Material::Glass] {
@@ -514,7 +519,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s), grit without β α1 0.515, α2 0.802 (reported, 806 s); glass without β not run"]
+    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s), grit without β α1 0.515, α2 0.802 (reported, 806 s); glass without β not run. layer_weight_model (SPH_MODEL=layer_weight): grit β α1 0.467 (fail), α2 0.940 (974 s), glass β α1 0.494 (fail), α2 1.089 (633 s)"]
     fn collapse_scaling_matches_balmforth_kerswell() {
         let lines = super::scaling_checks(4.0);
         for c in &lines {
