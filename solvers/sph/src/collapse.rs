@@ -519,7 +519,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s), grit without β α1 0.515, α2 0.802 (reported, 806 s); glass without β not run. layer_weight_model (SPH_MODEL=layer_weight): grit β α1 0.467 (fail), α2 0.940 (974 s), glass β α1 0.494 (fail), α2 1.089 (633 s)"]
+    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s), grit without β α1 0.515, α2 0.802 (reported, 806 s); glass without β not run. layer_weight_model (SPH_MODEL=layer_weight): grit β α1 0.467 (fail), α2 0.940 (974 s), glass β α1 0.494 (fail), α2 1.089 (633 s), glass without β α1 0.548, α2 0.991 (reported, 703 s)"]
     fn collapse_scaling_matches_balmforth_kerswell() {
         let lines = super::scaling_checks(4.0);
         for c in &lines {
