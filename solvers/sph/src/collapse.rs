@@ -182,12 +182,33 @@ pub fn power_law(a: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     crate::diagnostics::fit_line(&la, &ly).map(|f| (f.intercept.exp(), f.slope))
 }
 
-/// One eq. (5.32) series: the gated columns ([`gated_column`]) of the aspect ratios `ratios`,
-/// each run to rest (at most `t_max` s), with the periodic width (y) set to `width` Δx when
-/// given; `report` sees each run's outcome. Failed runs are left out of the series.
+/// The material model of a collapse series ([`run_series`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CollapseModel {
+    /// [`gated_column`]'s [`crate::validation::elastic_model`] (Shepard density).
+    Elastic,
+    /// [`crate::validation::layer_weight_model`] on top (continuity density, extrapolated
+    /// boundary, lattice gradient, the friction pressure floor), as checks 2 and 5.
+    LayerWeight,
+}
+
+impl CollapseModel {
+    /// Applies the model to a [`gated_column`].
+    pub fn apply(self, p: &mut SphGranularParams) {
+        if self == CollapseModel::LayerWeight {
+            crate::validation::layer_weight_model(p);
+        }
+    }
+}
+
+/// One eq. (5.32) series: the gated columns ([`gated_column`]) of the aspect ratios `ratios`
+/// in `model`, each run to rest (at most `t_max` s), with the periodic width (y) set to
+/// `width` Δx when given; `report` sees each run's outcome. Failed runs are left out of the
+/// series.
 pub fn run_series(
     material: Material,
     beta: bool,
+    model: CollapseModel,
     t_max: f64,
     ratios: &[usize],
     width: Option<usize>,
@@ -198,6 +219,7 @@ pub fn run_series(
     for &a in ratios {
         // Floor long enough for (L − L0)/L0 ≈ 2 a^0.72 (Table 5.4, β = 0) plus margin.
         let mut p = gated_column(material, a as f64, beta, 3 + 2 * a);
+        model.apply(&mut p);
         if let Some(w) = width {
             let w = p.box_lo[1] + w as f64 * p.dx;
             p.box_hi[1] = w;
@@ -243,13 +265,25 @@ impl Series {
 /// 3, 4, 6 (> 1.7), each run to rest (at most `t_max` s); eq. (5.32) fitted: with β, α1 in
 /// [0.5, 0.75] and α2 in [0.8, 1.1] for both materials (Balmforth & Kerswell 2005: α1 ≈ 0.6,
 /// α2 = 0.9 ± 0.1; thesis Table 5.4); without β reported.
+///
+/// Runs [`CollapseModel::Elastic`] (Shepard density). Session 7 measured the
+/// [`CollapseModel::LayerWeight`] of checks 2 and 5 with the `collapse_scaling` example (width
+/// 6 Δx, to 1.5 s, not at rest): with β α1 = 0.467 (grit), 0.494 (glass), both below 0.5;
+/// α2 = 0.940, 1.089 (pass); so check 4 was not moved to it.
 pub fn scaling_checks(t_max: f64) -> Vec<CheckLine> {
     let mut out = Vec::new();
     for material in [Material::Grit, Material::Glass] {
         let name = format!("{material:?}").to_lowercase();
         for dilation in [true, false] {
-            let series = run_series(material, dilation, t_max, &[2, 3, 4, 6], None, |a, r| {
-                match r {
+            let series = run_series(
+                material,
+                dilation,
+                CollapseModel::Elastic,
+                t_max,
+                &[2, 3, 4, 6],
+                None,
+                |a, r| {
+                    match r {
                 Ok(c) => tracing::info!(
                     "{name} a = {a}, β {dilation}: L {:.4} m, H {:.4} m, KE density {:.2e}, {:.0} s",
                     c.runout,
@@ -259,7 +293,8 @@ pub fn scaling_checks(t_max: f64) -> Vec<CheckLine> {
                 ),
                 Err(e) => tracing::error!("{name} a = {a}: {e}"),
             }
-            });
+                },
+            );
             let wall = series.wall_s;
             let tag = if dilation { "beta" } else { "nobeta" };
             let (a1, a2) = match series.fit() {
@@ -440,6 +475,26 @@ mod tests {
     }
 
     #[test]
+    fn collapse_model_layer_weight_is_the_validation_model() {
+        // CollapseModel::LayerWeight is validation::layer_weight_model on a gated column (no
+        // settings of its own); Elastic leaves gated_column's elastic model as it is.
+        let base = gated_column(Material::Glass, 2.0, true, 7);
+        let mut e = base.clone();
+        CollapseModel::Elastic.apply(&mut e);
+        assert_eq!(e, base);
+        let mut lw = base.clone();
+        CollapseModel::LayerWeight.apply(&mut lw);
+        let mut want = base.clone();
+        crate::validation::layer_weight_model(&mut want);
+        assert_eq!(lw, want);
+        assert_ne!(lw, base);
+        assert_eq!(
+            lw.surface_pressure,
+            crate::params::SurfacePressure::LayerWeight
+        );
+    }
+
+    #[test]
     fn power_law_fit_recovers_an_exact_law() {
         let a = [2.0, 3.0, 4.0, 6.0];
         let y: Vec<f64> = a.iter().map(|x: &f64| 1.3 * x.powf(0.6)).collect();
@@ -464,7 +519,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s), grit without β α1 0.515, α2 0.802 (reported, 806 s); glass without β not run"]
+    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s), grit without β α1 0.515, α2 0.802 (reported, 806 s); glass without β not run. layer_weight_model (SPH_MODEL=layer_weight): grit β α1 0.467 (fail), α2 0.940 (974 s), glass β α1 0.494 (fail), α2 1.089 (633 s), glass without β α1 0.548, α2 0.991 (reported, 703 s)"]
     fn collapse_scaling_matches_balmforth_kerswell() {
         let lines = super::scaling_checks(4.0);
         for c in &lines {
