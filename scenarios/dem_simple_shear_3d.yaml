@@ -5,7 +5,7 @@
 # Built, compressed to P and set to the wall speed at start.
 #
 # Default: 300 free spheres in a 4 d box (H = 14.6 d), I = 0.1, a small test case. The thesis
-# size (h/d >= 20, about 10,000 spheres; a 21 d box compresses to H = 17.2 d, a 19 d box to 20.85 d):
+# size (h/d >= 20, about 10,000 spheres; a 19 d box compresses to H = 27.86 d with half the grains large):
 #   grainflow run dem_simple_shear_3d --set actors[0].params.free=10000 --set actors[0].params.width=19
 # Outputs (every 1 ms): `shear` = [I, mu (eq. 4.7), mu (eq. 4.6), mu_n, mu_s, phi, Z,
 # Gamma_n/Gamma~, Gamma_s/Gamma~, sigma_yy, sliding fraction] (instantaneous) and `shear_mean`,

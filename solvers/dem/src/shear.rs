@@ -949,10 +949,12 @@ impl SweepPlan {
     }
 
     /// Validation 6 on the full-size cell of ch. 4.3.1: 10,000 free spheres in a `19 d̃ × 19 d̃`
-    /// periodic box (722 wall spheres), `H = 21.0 d̃` after the compression (measured with a
-    /// 21 d̃ box: 17.2 d̃, and `H` scales with the inverse area), so `h/d̃ ≥ 20` at every `I`
-    /// (the thesis: "approximately 10,000 bidisperse spheres", `h/d̃ ≥ 20`; decision: the widest
-    /// square box that keeps `h/d̃ ≥ 20` with the thesis' number of grains). The same nine
+    /// periodic box (722 wall spheres), `H = 27.86 d̃` after the compression (session 7, with
+    /// the generator that draws one radius per grain, so that half the grains are large; the
+    /// box was chosen in session 6 with the size-biased generator, 72 % small grains, which gave
+    /// 20.85 d̃ in this box and 17.2 d̃ in a 21 d̃ box), so `h/d̃ ≥ 20` at every `I` (the thesis:
+    /// "approximately 10,000 bidisperse spheres", `h/d̃ ≥ 20`; decision: keep the thesis' number
+    /// of grains in this box; the bed is taller than it needs to be, not too short). The same nine
     /// inertial numbers, strains, samples and pre-shear as [`SweepPlan::reduced_cell`]
     /// (`H = 18.6 d̃` compressed): the bed's vertical ringing that sets the windows from 0.02 up
     /// has a period set by `H`, about the same. Run point by point, each from the compressed
