@@ -833,13 +833,7 @@ impl SphGas {
                     if kind[a] != FLUID {
                         return;
                     }
-                    let mut s = m[a] * w0;
-                    for en in list.range(a) {
-                        let w = pk.w[en];
-                        if w != 0.0 {
-                            s += m[list.indices[en] as usize] * w;
-                        }
-                    }
+                    let s = kernel_sum(list, pk, m, w0, a);
                     *rho = s;
                     *p = eos_pressure(model, c2, gamma, s / eps[a].max(MIN_POROSITY), e[a]);
                 });
@@ -1154,13 +1148,7 @@ impl SphGas {
                 if kind[a] != FLUID {
                     return;
                 }
-                let mut s = m[a] * w0;
-                for en in list.range(a) {
-                    let w = pk.w[en];
-                    if w != 0.0 {
-                        s += m[list.indices[en] as usize] * w;
-                    }
-                }
+                let s = kernel_sum(list, pk, m, w0, a);
                 *rho = s;
             });
     }
@@ -1798,4 +1786,18 @@ impl grainflow_runtime::Actor for SphGas {
             .compute(&self.list, &self.s.x, &self.bx, &self.kernel);
         Ok(())
     }
+}
+
+/// `Σ_b m_b W_ab` over row `a`, self included (`m_a W(0)`): the summation density of one
+/// particle, from the pair kernel values of the current list.
+#[inline]
+fn kernel_sum(list: &NeighborList, pk: &PairKernel, m: &[f64], w0: f64, a: usize) -> f64 {
+    let mut s = m[a] * w0;
+    for en in list.range(a) {
+        let w = pk.w[en];
+        if w != 0.0 {
+            s += m[list.indices[en] as usize] * w;
+        }
+    }
+    s
 }
