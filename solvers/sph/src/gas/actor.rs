@@ -807,6 +807,10 @@ impl SphGas {
         // Density of fluid particles; inlets and outlets keep their prescribed state.
         if self.prm.density == GasDensity::Continuity {
             self.continuity_density();
+        } else {
+            self.summation_density();
+        }
+        {
             let (model, e, eps) = (self.prm.energy, &self.s.e, &self.eps_eos);
             let kind = &self.s.kind;
             self.s
@@ -819,23 +823,6 @@ impl SphGas {
                     if kind[a] == FLUID {
                         *p = eos_pressure(model, c2, gamma, r / eps[a].max(MIN_POROSITY), e[a]);
                     }
-                });
-        } else {
-            let (list, pk, m, kind, w0) = (&self.list, &self.pk, &self.s.m, &self.s.kind, self.w0);
-            let (eps, e) = (&self.eps_eos, &self.s.e);
-            self.s
-                .rho
-                .par_iter_mut()
-                .zip(self.s.p.par_iter_mut())
-                .enumerate()
-                .with_min_len(512)
-                .for_each(|(a, (rho, p))| {
-                    if kind[a] != FLUID {
-                        return;
-                    }
-                    let s = kernel_sum(list, pk, m, w0, a);
-                    *rho = s;
-                    *p = eos_pressure(model, c2, gamma, s / eps[a].max(MIN_POROSITY), e[a]);
                 });
         }
         // Walls (Adami) and outlets (ambient pressure, Shepard velocity); viscous velocities.
