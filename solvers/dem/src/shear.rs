@@ -791,8 +791,27 @@ pub fn run(
     samples: usize,
 ) -> Result<Averages, String> {
     set_inertial_number(dem, spec, i);
-    let strain_rate =
-        |dem: &Dem<3>| (dem.drives[BOTTOM].velocity[0] - dem.drives[TOP].velocity[0]) / gap(dem);
+    shear_transient(dem, transient)?;
+    average(dem, spec, window, samples)
+}
+
+/// The plan's pre-shear: `strain` at inertial number `i`, no sampling (a [`run`] without its
+/// window).
+pub fn preshear(dem: &mut Dem<3>, spec: &ShearSpec, i: f64, strain: f64) -> Result<(), String> {
+    set_inertial_number(dem, spec, i);
+    shear_transient(dem, strain)
+}
+
+/// The shear rate the walls impose, `(v_bottom − v_top)/H`.
+fn strain_rate(dem: &Dem<3>) -> f64 {
+    (dem.drives[BOTTOM].velocity[0] - dem.drives[TOP].velocity[0]) / gap(dem)
+}
+
+/// Shears at the walls' current speed for `transient` strain (in blocks of 100 steps), no
+/// sampling: the first part of [`run`], and the pre-shear. The state after it can be saved
+/// ([`Dem::state`]) and the point finished later with [`average`] (the wall speed is part of the
+/// state), bit for bit as one [`run`].
+pub fn shear_transient(dem: &mut Dem<3>, transient: f64) -> Result<(), String> {
     let mut strain = 0.0;
     while strain < transient {
         let dt = dem.stable_step();
@@ -801,6 +820,17 @@ pub fn run(
         }
         strain += 100.0 * dt * strain_rate(dem);
     }
+    Ok(())
+}
+
+/// Shears at the walls' current speed for `window` strain, taking `samples` evenly spaced samples,
+/// and averages them: the second part of [`run`].
+pub fn average(
+    dem: &mut Dem<3>,
+    spec: &ShearSpec,
+    window: f64,
+    samples: usize,
+) -> Result<Averages, String> {
     let per = window / samples as f64;
     let mut out = Vec::with_capacity(samples);
     let mut done = 0.0;
@@ -996,7 +1026,7 @@ pub fn sweep(plan: &SweepPlan) -> Result<Vec<ShearPoint>, String> {
     let mut d = build(&plan.spec)?;
     compress(&mut d, &plan.spec, 2_000_000)?;
     if let Some((i, strain)) = plan.preshear {
-        run(&mut d, &plan.spec, i, strain, 0.0, 1)?;
+        preshear(&mut d, &plan.spec, i, strain)?;
     }
     let mut out = Vec::new();
     for &(i, transient, window) in &plan.points {

@@ -12,6 +12,11 @@
 //! one at 0.02 in the reduced cell), and below it the pre-shear at 2e-3 (1 strain) brings the
 //! packing near its quasi-static φ (the reduced cell's measurement, [`SweepPlan::reduced_cell`]).
 //!
+//! Each stage's state is saved as it completes (`target/dem_shear_states/`, [`state_dir`]): the
+//! compressed packing, the pre-sheared packing and each point's state after its transient, so a
+//! run stopped at any time (a session's end) loses at most the stage it was in, and a later run
+//! resumes bit for bit.
+//!
 //! File format: `#` comment lines, then a header line of column names, then rows of
 //! whitespace-separated values; every number is written by Rust's shortest round-trip format,
 //! so [`read`] gives back the [`Averages`] that [`run_points`] measured bit for bit. The columns
@@ -265,13 +270,121 @@ pub fn same_target(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * b.abs()
 }
 
+/// Where [`run_points`] keeps the states it can resume from: `DEM_SHEAR_STATE_DIR`, default
+/// `target/dem_shear_states` in the workspace (not tracked; delete it, or set
+/// `DEM_SHEAR_FRESH=1`, to start over).
+pub fn state_dir() -> std::path::PathBuf {
+    std::env::var("DEM_SHEAR_STATE_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| {
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/dem_shear_states")
+        })
+}
+
+/// Version of the saved states' layout and of what they mean; bump it when a change to the
+/// solver or the plan makes a saved packing no longer the one this code would produce.
+const STATE_VERSION: u32 = 1;
+
+/// The saved states of one plan, keyed by an FNV-1a hash of the plan's cell, pre-shear and
+/// [`STATE_VERSION`], so that a state is only ever resumed by the plan that made it.
+///
+/// Why (issue 3, session 8): the four points below 0.02 and their shared pre-shear cost about
+/// 2,100 strain/I units of simulated time, about 3 hours on this machine's two cores, longer than
+/// a session; saved states let a session stop anywhere between stages and the next one go on
+/// from there. Stages: the compressed packing, the pre-sheared packing, and each point's state
+/// after its transient (with the transient's wall seconds, counted into the row's `wall_s`).
+/// A resumed point is bit for bit the point run in one go: the state is the solver's complete
+/// snapshot (validation 7 checks that resuming from it reproduces a run exactly) and the wall
+/// speed, set once per point from the gap, is part of it.
+struct StateCache {
+    dir: std::path::PathBuf,
+    key: String,
+    fresh: bool,
+}
+
+impl StateCache {
+    fn new(plan: &SweepPlan, dir: &Path) -> StateCache {
+        let text = format!("{STATE_VERSION} {:?} {:?}", plan.spec, plan.preshear);
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in text.bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        StateCache {
+            dir: dir.to_path_buf(),
+            key: format!("{h:016x}"),
+            fresh: std::env::var("DEM_SHEAR_FRESH").is_ok_and(|v| v == "1"),
+        }
+    }
+
+    fn path(&self, stage: &str) -> std::path::PathBuf {
+        self.dir.join(format!("{}_{stage}.bin", self.key))
+    }
+
+    /// The saved state of `stage` (and the wall seconds stored with it) restored into `dem`, or
+    /// `None` if there is none (or it cannot be read: it is then recomputed, with a warning).
+    fn load(&self, stage: &str, dem: &mut crate::solver::Dem<3>) -> Option<f64> {
+        if self.fresh {
+            return None;
+        }
+        let path = self.path(stage);
+        let bytes = std::fs::read(&path).ok()?;
+        let restored =
+            grainflow_runtime::actor::decode_state::<(crate::solver::DemState, f64)>(&bytes)
+                .map_err(|e| e.to_string())
+                .and_then(|(s, w)| dem.set_state(s).map(|_| w));
+        match restored {
+            Ok(w) => {
+                eprintln!("resumed `{stage}` from {}", path.display());
+                Some(w)
+            }
+            Err(e) => {
+                eprintln!(
+                    "warning: {} cannot be resumed ({e}); recomputing `{stage}`",
+                    path.display()
+                );
+                None
+            }
+        }
+    }
+
+    /// Saves `dem` as `stage` (written to a temporary file, then renamed, so that a run stopped
+    /// while writing leaves no half state).
+    fn save(&self, stage: &str, dem: &crate::solver::Dem<3>, wall_s: f64) -> Result<(), String> {
+        let bytes = grainflow_runtime::actor::encode_state(&(dem.state(), wall_s))
+            .map_err(|e| e.to_string())?;
+        let path = self.path(stage);
+        let tmp = path.with_extension("tmp");
+        let err = |e: std::io::Error| format!("{}: {e}", path.display());
+        std::fs::create_dir_all(&self.dir).map_err(err)?;
+        std::fs::write(&tmp, bytes).map_err(err)?;
+        std::fs::rename(&tmp, &path).map_err(err)
+    }
+
+    fn remove(&self, stage: &str) {
+        let _ = std::fs::remove_file(self.path(stage));
+    }
+}
+
 /// Runs the plan's points `targets` (each must be one of the plan's inertial numbers), each from
 /// the shared start (module doc), calling `done` with each row as it lands. `commit` and
-/// `threads` are recorded in the rows.
+/// `threads` are recorded in the rows. Each stage's state is saved as it completes and resumed
+/// by a later call ([`StateCache`]); a point's saved transient is removed once its row is done.
 pub fn run_points(
     plan: &SweepPlan,
     targets: &[f64],
     commit: &str,
+    done: impl FnMut(&Row) -> Result<(), String>,
+) -> Result<Vec<Row>, String> {
+    run_points_in(plan, targets, commit, &state_dir(), done)
+}
+
+/// [`run_points`] with the saved states in `dir`.
+pub fn run_points_in(
+    plan: &SweepPlan,
+    targets: &[f64],
+    commit: &str,
+    dir: &Path,
     mut done: impl FnMut(&Row) -> Result<(), String>,
 ) -> Result<Vec<Row>, String> {
     let mut chosen = Vec::new();
@@ -289,40 +402,56 @@ pub fn run_points(
     if chosen.is_empty() {
         return Ok(Vec::new());
     }
+    let cache = StateCache::new(plan, dir);
     let t0 = std::time::Instant::now();
     let mut start = shear::build(&plan.spec)?;
-    let steps = shear::compress(&mut start, &plan.spec, 4_000_000)?;
+    if cache.load("compressed", &mut start).is_none() {
+        let steps = shear::compress(&mut start, &plan.spec, 4_000_000)?;
+        let secs = t0.elapsed().as_secs_f64();
+        let msg = format!(
+            "shear cell: {} spheres compressed in {steps} steps, {secs:.0} s ({:.3e} particle-steps/s)",
+            start.len(),
+            steps as f64 * start.len() as f64 / secs
+        );
+        tracing::info!("{msg}");
+        eprintln!("{msg}");
+        cache.save("compressed", &start, secs)?;
+    }
     let free = (0..start.len()).filter(|&k| !start.is_driven(k)).count();
     let h_over_d = shear::gap(&start) / plan.spec.d;
-    let secs = t0.elapsed().as_secs_f64();
-    let msg = format!(
-        "full-size cell: {free} free spheres compressed in {steps} steps, {secs:.0} s ({:.3e} particle-steps/s), H/d = {h_over_d:.2}",
-        steps as f64 * start.len() as f64 / secs
-    );
-    tracing::info!("{msg}");
-    eprintln!("{msg}");
+    eprintln!("shear cell: {free} free spheres, H/d = {h_over_d:.2}");
     let mut presheared = None;
     let mut rows = Vec::new();
     for (i, transient, window) in chosen {
-        let preshear = plan.preshear.filter(|_| i < PRESHEAR_BELOW_I);
-        let mut d = if let Some((pi, strain)) = preshear {
-            if presheared.is_none() {
-                let mut p = start.clone();
-                let t = std::time::Instant::now();
-                shear::run(&mut p, &plan.spec, pi, strain, 0.0, 1)?;
-                eprintln!(
-                    "pre-shear {strain} strain at I = {pi}: {:.0} s",
-                    t.elapsed().as_secs_f64()
-                );
-                presheared = Some(p);
+        let stage = format!("transient_I{i:e}");
+        let mut d = start.clone();
+        let mut transient_s = cache.load(&stage, &mut d);
+        if transient_s.is_none() {
+            if let Some((pi, strain)) = plan.preshear.filter(|_| i < PRESHEAR_BELOW_I) {
+                if presheared.is_none() {
+                    let mut p = start.clone();
+                    if cache.load("presheared", &mut p).is_none() {
+                        let t = std::time::Instant::now();
+                        shear::preshear(&mut p, &plan.spec, pi, strain)?;
+                        let secs = t.elapsed().as_secs_f64();
+                        eprintln!("pre-shear {strain} strain at I = {pi}: {secs:.0} s");
+                        cache.save("presheared", &p, secs)?;
+                    }
+                    presheared = Some(p);
+                }
+                d = presheared.clone().unwrap();
             }
-            presheared.clone().unwrap()
-        } else {
-            start.clone()
-        };
+            let t = std::time::Instant::now();
+            shear::set_inertial_number(&mut d, &plan.spec, i);
+            shear::shear_transient(&mut d, transient)?;
+            let secs = t.elapsed().as_secs_f64();
+            eprintln!("I = {i}: transient {transient} strain, {secs:.0} s");
+            cache.save(&stage, &d, secs)?;
+            transient_s = Some(secs);
+        }
         let t = std::time::Instant::now();
-        let avg = shear::run(&mut d, &plan.spec, i, transient, window, plan.samples)?;
-        let wall_s = t.elapsed().as_secs_f64();
+        let avg = shear::average(&mut d, &plan.spec, window, plan.samples)?;
+        let wall_s = transient_s.unwrap_or(0.0) + t.elapsed().as_secs_f64();
         let row = Row {
             point: ShearPoint {
                 target: i,
@@ -338,6 +467,7 @@ pub fn run_points(
             },
         };
         done(&row)?;
+        cache.remove(&stage);
         rows.push(row);
     }
     Ok(rows)
@@ -346,6 +476,36 @@ pub fn run_points(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A sweep stopped after a point's transient (here: `done` fails before the row is kept) and
+    /// started again resumes from the saved states and gives the row of an uninterrupted run in a
+    /// fresh directory, bit for bit; the resumed point's transient state is then removed, the
+    /// shared compressed and pre-sheared states are kept. The quick cell (300 spheres), a
+    /// pre-shear and a point below [`PRESHEAR_BELOW_I`], short strains.
+    #[test]
+    fn a_stopped_sweep_resumes_bit_for_bit() {
+        let plan = SweepPlan {
+            spec: shear::ShearSpec::quick(),
+            points: vec![(0.01, 0.004, 0.004)],
+            samples: 8,
+            preshear: Some((0.02, 0.004)),
+        };
+        let base = std::env::temp_dir().join(format!("gf_dem_states_{}", std::process::id()));
+        let (a, b) = (base.join("a"), base.join("b"));
+        let _ = std::fs::remove_dir_all(&base);
+        let once = run_points_in(&plan, &[0.01], "t", &a, |_| Ok(())).unwrap();
+        let stopped = run_points_in(&plan, &[0.01], "t", &b, |_| Err("stopped".into()));
+        assert_eq!(stopped.unwrap_err(), "stopped");
+        let cache = StateCache::new(&plan, &b);
+        for stage in ["compressed", "presheared", "transient_I1e-2"] {
+            assert!(cache.path(stage).exists(), "{stage} was not saved");
+        }
+        let resumed = run_points_in(&plan, &[0.01], "t", &b, |_| Ok(())).unwrap();
+        assert_eq!(once[0].point.avg, resumed[0].point.avg);
+        assert!(!cache.path("transient_I1e-2").exists());
+        assert!(cache.path("presheared").exists());
+        std::fs::remove_dir_all(&base).unwrap();
+    }
 
     /// A row written and parsed back is the same row, bit for bit (the file is the sweep's
     /// only record between sessions).
