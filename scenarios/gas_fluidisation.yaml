@@ -40,7 +40,8 @@
 # Session 8: without the bed (porous: [], grains 1 kg/m^3) the column holds 2494.5 +- 0.5 Pa in every
 # 2.5 mm bin over 0.04-0.12 s: the free gas's structures come from the bed's lattice (7.5 x 7.5 x
 # 6.17 mm sites, h/s = 1.13) and its faces. Coupler h = gas h (8.5 mm): 0.70-0.72; a 250 Pa background
-# in the pair force: unsteady; particle shifting (experiment, not kept): at most 0.80-0.88 (README, gas 3).
+# in the pair force: unsteady; particle shifting (experiment, not kept): at most 0.80-0.88; h = 2.0 dx:
+# 0.79-0.84 (README, gas 3).
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s
