@@ -42,6 +42,10 @@
 # 6.17 mm sites, h/s = 1.13) and its faces. Coupler h = gas h (8.5 mm): 0.70-0.72; a 250 Pa background
 # in the pair force: unsteady; particle shifting (experiment, not kept): at most 0.80-0.88; h = 2.0 dx:
 # 0.79-0.84 (README, gas 3).
+# Session 8b: the gap is the symmetric pressure force inside the bed: with the gas option
+# pressure_gradient: corrected only where eps < 0.99 the probes' mean drop equals the bed force (0.99);
+# only in the free gas, 0.75-0.78. With corrected + shifting: 0.05 (steady) the probes follow the force
+# but the plateau is 95.5 Pa (+19 %) and gas_darcy fails (-11 %), so the scene keeps the defaults.
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s

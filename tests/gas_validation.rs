@@ -66,12 +66,18 @@ fn pore_pressure_twice_is_refused() {
     );
 }
 
-/// The gas's `density` and `pressure_offset` options refuse unknown values with an error naming
-/// the field and the accepted values.
+/// The gas's `density`, `pressure_offset`, `pressure_gradient` and `shifting` options refuse
+/// unknown or out-of-range values with an error naming the field and the accepted values.
 #[test]
 fn unknown_density_and_pressure_offset_are_refused() {
     for (o, bad, good) in [
         ("actors[0].params.density=shepard", "density", "continuity"),
+        (
+            "actors[0].params.pressure_gradient=consistent",
+            "pressure_gradient",
+            "corrected",
+        ),
+        ("actors[0].params.shifting=0.9", "shifting", "[0, 0.5]"),
         (
             "actors[0].params.pressure_offset=zero",
             "pressure_offset",
@@ -141,7 +147,7 @@ fn periodic_column_with_sparse_pores_gas_carries_the_darcy_velocity() {
 #[test]
 #[ignore = "run time about 1.5 min under load; passes: 1973.3 Pa/m (mean 0.1-0.3 s) vs Darcy 1970.8 (+0.13 %)"]
 fn darcy_pressure_gradient() {
-    let d = gas::darcy(0.3, &[]).unwrap();
+    let d = gas::darcy(0.3, &extra_overrides()).unwrap();
     println!("{d:?}");
     assert!((d.slope / d.darcy - 1.0).abs() < 0.02, "{d:?}");
 }
@@ -169,7 +175,7 @@ fn darcy_pressure_gradient() {
 #[test]
 #[ignore = "run time about 1.5 min under load; fails: plateau 64.0 Pa vs weight 80.2 Pa (-20 %), lift-off at 0.037 s; at 0.04 m/s it never lifts (71.3 Pa at most)"]
 fn fluidisation_threshold() {
-    let f = gas::fluidisation(gas::FLUIDISATION_END, &[]).unwrap();
+    let f = gas::fluidisation(gas::FLUIDISATION_END, &extra_overrides()).unwrap();
     assert!((f.plateau_dp / f.weight - 1.0).abs() < 0.05, "{f:?}");
     assert!(f.resting_max_dp < 1.05 * f.weight, "{f:?}");
     assert!(f.frames_lifted >= 20, "plateau too short: {f:?}");
@@ -330,7 +336,8 @@ fn darcy_momentum_budget() {
     print_budget(&rows, &planes);
 }
 
-/// Extra scene overrides for the diagnostics, `;`-separated in `GRAINFLOW_GAS_OVERRIDES`.
+/// Extra scene overrides for the diagnostics and the Darcy and fluidisation checks (to measure an
+/// option on them), `;`-separated in `GRAINFLOW_GAS_OVERRIDES`; empty by default.
 fn extra_overrides() -> Vec<&'static str> {
     let s = std::env::var("GRAINFLOW_GAS_OVERRIDES").unwrap_or_default();
     let s: &'static str = Box::leak(s.into_boxed_str());

@@ -53,6 +53,9 @@
 //!   gradient is zero, and every pair term stays antisymmetric) so that the ambient lattice is an
 //!   exact rest state and the lattice instability of SPH under pressure is driven by the
 //!   deviation only (see [`GAS_H_OVER_DX`]);
+//! - options (off by default; [`super::params::PressureGradient`], `shifting`): the pressure
+//!   part by the kernel-corrected difference form `−(1/ρ_a) L_a Σ_b V_b (p_b − p_a) ∇_a W_ab`
+//!   (exact for linear p, not pairwise antisymmetric), and particle shifting after each step;
 //! - adiabatic energy `du_a/dt = (p_a/ρ_a²) Σ_b m_b v_ab·∇_a W_ab + ½ Σ_b m_b Π_ab v_ab·∇_a W_ab`
 //!   (the Morris viscous heating is neglected: at μ_g = 10 µPa·s it is below 1e-4 of the pdV work
 //!   in the scenes here).
@@ -67,8 +70,8 @@
 //! opposite to the grains.
 
 use super::params::{
-    validate, BufferPressure, EnergyModel, GasDensity, PorousFill, PressureOffset, SphGasParams,
-    GAS_CONSTANT,
+    validate, BufferPressure, EnergyModel, GasDensity, PorousFill, PressureGradient,
+    PressureOffset, SphGasParams, GAS_CONSTANT,
 };
 use super::relax::relax;
 use crate::boundary::{lattice, Wall};
@@ -992,6 +995,7 @@ impl SphGas {
                 .map(|i| self.sound2(i).max(0.0).sqrt())
                 .collect();
             let adiabatic = model == EnergyModel::Adiabatic;
+            let corrected = self.prm.pressure_gradient == PressureGradient::Corrected;
             let (pore, eps) = (self.prm.pore_pressure, &self.eps_eos);
             self.s.a_pore.resize(n, [0.0; 3]);
             self.s
@@ -1013,6 +1017,9 @@ impl SphGas {
                     // Pressure part, and viscous (physical and artificial) part.
                     let (mut fp, mut f) = ([0.0; 3], [0.0; 3]);
                     let (mut work, mut heat) = (0.0, 0.0);
+                    // `pressure_gradient: corrected`: Σ_b V_b (p_b − p_a) ∇_a W_ab and its
+                    // moment matrix Σ_b V_b ∇_a W_ab ⊗ (x_b − x_a).
+                    let (mut graw, mut mm) = ([0.0; 3], [[0.0; 3]; 3]);
                     for en in list.range(a) {
                         if pk.w[en] == 0.0 {
                             continue;
@@ -1036,6 +1043,15 @@ impl SphGas {
                         }
                         let pp = pa + (p[b] - p_ref) / (rho[b] * rho[b]);
                         let visc = m[b] * 2.0 * mu * r2 * fab / (rho[a] * rho[b] * (r2 + eta2));
+                        if corrected {
+                            let vbol = m[b] / rho[b];
+                            for i in 0..3 {
+                                graw[i] += vbol * (p[b] - p[a]) * gw[i];
+                                for j in 0..3 {
+                                    mm[i][j] -= vbol * gw[i] * d[j];
+                                }
+                            }
+                        }
                         for c in 0..3 {
                             fp[c] -= m[b] * pp * gw[c];
                             f[c] += -m[b] * pi * gw[c] + visc * vab[c];
@@ -1046,6 +1062,9 @@ impl SphGas {
                             work += m[b] * vg;
                             heat += 0.5 * m[b] * pi * vg;
                         }
+                    }
+                    if corrected {
+                        fp = corrected_gradient(&mm, &graw).map(|c| -c / rho[a]);
                     }
                     // Model A with `pore_pressure`: the gas keeps ε of its own pressure force.
                     let keep = if pore { eps[a] } else { 1.0 };
@@ -1265,10 +1284,65 @@ impl SphGas {
         self.evaluate();
         self.cont_dt = 0.0;
         self.half_kick(0.5 * dt);
+        self.shift_particles();
         self.s.steps += 1;
         let dt_new = self.compute_stable_dt();
         self.s.dt_stable = dt_new;
         crate::stability::check_step(dt, dt_new, self.s.steps, "gas")
+    }
+
+    /// `shifting` (see [`SphGasParams::shifting`]): every fluid particle moves by `−A h² ∇C_a`,
+    /// `∇C_a = Σ_b V_b ∇_a W_ab` with the kernel values of the last evaluation (the positions the
+    /// step ended at), capped at 0.05 Δx; the neighbour list's displacement check sees the shift.
+    fn shift_particles(&mut self) {
+        let a_coef = self.prm.shifting;
+        if a_coef == 0.0 {
+            return;
+        }
+        let (list, pk, x, m, rho, kind, bx) = (
+            &self.list,
+            &self.pk,
+            &self.s.x,
+            &self.s.m,
+            &self.s.rho,
+            &self.s.kind,
+            &self.bx,
+        );
+        let d2 = a_coef * self.h * self.h;
+        let cap = 0.05 * self.dx;
+        let shift: Vec<[f64; 3]> = (0..x.len())
+            .into_par_iter()
+            .with_min_len(512)
+            .map(|a| {
+                if kind[a] != FLUID {
+                    return [0.0; 3];
+                }
+                let mut g = [0.0; 3];
+                for en in list.range(a) {
+                    if pk.w[en] == 0.0 {
+                        continue;
+                    }
+                    let b = list.indices[en] as usize;
+                    let d = bx.separation(&x[a], &x[b]);
+                    let vb = m[b] / rho[b] * pk.f[en];
+                    for c in 0..3 {
+                        g[c] += vb * d[c];
+                    }
+                }
+                let mut dr = g.map(|gc| -d2 * gc);
+                let n = (dr[0] * dr[0] + dr[1] * dr[1] + dr[2] * dr[2]).sqrt();
+                if n > cap {
+                    dr = dr.map(|c| c * cap / n);
+                }
+                dr
+            })
+            .collect();
+        for (xa, dr) in self.s.x.iter_mut().zip(shift) {
+            for c in 0..3 {
+                xa[c] += dr[c];
+            }
+            self.bx.wrap(xa);
+        }
     }
 
     /// Inlet buffer particles below the exit become fluid (a new buffer particle enters `depth`
@@ -1778,6 +1852,29 @@ impl grainflow_runtime::Actor for SphGas {
 /// `Σ_b m_b W_ab` over row `a`, self included (`m_a W(0)`): the summation density of one
 /// particle, from the pair kernel values of the current list.
 #[inline]
+/// The kernel-corrected gradient `g` with `M g = s` (`M = Σ_b V_b ∇_a W_ab ⊗ (x_b − x_a)`,
+/// `s = Σ_b V_b (p_b − p_a) ∇_a W_ab`; `pressure_gradient: corrected`), by Cramer's rule; the
+/// plain sum `s` where `|det M|` is below 0.1 (a particle with a one-sided or sparse
+/// neighbourhood, where `M` is ill conditioned; 1 on a full lattice).
+fn corrected_gradient(m: &[[f64; 3]; 3], s: &[f64; 3]) -> [f64; 3] {
+    let det3 = |t: &[[f64; 3]; 3]| {
+        t[0][0] * (t[1][1] * t[2][2] - t[1][2] * t[2][1])
+            - t[0][1] * (t[1][0] * t[2][2] - t[1][2] * t[2][0])
+            + t[0][2] * (t[1][0] * t[2][1] - t[1][1] * t[2][0])
+    };
+    let det = det3(m);
+    if det.abs() <= 0.1 {
+        return *s;
+    }
+    [0, 1, 2].map(|k| {
+        let mut t = *m;
+        for i in 0..3 {
+            t[i][k] = s[i];
+        }
+        det3(&t) / det
+    })
+}
+
 fn kernel_sum(list: &NeighborList, pk: &PairKernel, m: &[f64], w0: f64, a: usize) -> f64 {
     let mut s = m[a] * w0;
     for en in list.range(a) {
@@ -1787,4 +1884,70 @@ fn kernel_sum(list: &NeighborList, pk: &PairKernel, m: &[f64], w0: f64, a: usize
         }
     }
     s
+}
+
+#[cfg(test)]
+mod corrected_gradient_tests {
+    use super::corrected_gradient;
+    use crate::kernel::CubicSpline;
+
+    /// `pressure_gradient: corrected` recovers the gradient of a linear field exactly on a
+    /// disordered arrangement (a jittered lattice, ±0.3 Δx) and of the sparse bed's anisotropic
+    /// lattice, where the plain sum is off by the arrangement's moment: to 1e-10 relative.
+    #[test]
+    fn corrected_gradient_is_exact_for_a_linear_field() {
+        let dx = 5e-3;
+        let k = CubicSpline::new(1.7 * dx);
+        let grad = [120.0, -35.0, 800.0];
+        let p = |x: &[f64; 3]| 2494.0 + grad[0] * x[0] + grad[1] * x[1] + grad[2] * x[2];
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for (s, jitter) in [([dx; 3], 0.6), ([7.5e-3, 7.5e-3, 6.17e-3], 0.0)] {
+            let xa = [0.0; 3];
+            let (mut sum, mut m) = ([0.0; 3], [[0.0; 3]; 3]);
+            let mut plain_err: f64 = 0.0;
+            for i in -4i32..=4 {
+                for j in -4i32..=4 {
+                    for l in -4i32..=4 {
+                        if i == 0 && j == 0 && l == 0 {
+                            continue;
+                        }
+                        let xb = [
+                            (i as f64 + jitter * rnd()) * s[0],
+                            (j as f64 + jitter * rnd()) * s[1],
+                            (l as f64 + jitter * rnd()) * s[2],
+                        ];
+                        let d = [xa[0] - xb[0], xa[1] - xb[1], xa[2] - xb[2]];
+                        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                        let f = k.f(r);
+                        let vb = s[0] * s[1] * s[2];
+                        let gw = [d[0] * f, d[1] * f, d[2] * f];
+                        for a in 0..3 {
+                            sum[a] += vb * (p(&xb) - p(&xa)) * gw[a];
+                            for b in 0..3 {
+                                m[a][b] -= vb * gw[a] * d[b];
+                            }
+                        }
+                    }
+                }
+            }
+            let g = corrected_gradient(&m, &sum);
+            for a in 0..3 {
+                assert!(
+                    (g[a] - grad[a]).abs() <= 1e-10 * 800.0,
+                    "{s:?}: {g:?} against {grad:?}"
+                );
+                plain_err = plain_err.max((sum[a] - grad[a]).abs() / 800.0);
+            }
+            assert!(
+                plain_err > 1e-4,
+                "the arrangement should matter: {plain_err}"
+            );
+        }
+    }
 }

@@ -103,6 +103,37 @@ pub enum PressureOffset {
     None,
 }
 
+/// Discretisation of the pressure force (`pressure_gradient`).
+///
+/// `symmetric` (the default): the pairwise antisymmetric `−Σ_b m_b (p̂_a/ρ_a² + p̂_b/ρ_b²) ∇_a W_ab`
+/// (momentum conserved to round-off). `corrected`: the kernel-corrected difference form
+/// `−(1/ρ_a) L_a Σ_b V_b (p_b − p_a) ∇_a W_ab`, `V_b = m_b/ρ_b`, `L_a` the inverse of
+/// `Σ_b V_b ∇_a W_ab ⊗ (x_b − x_a)` (plain sum where its determinant is below 0.1): exact for a
+/// linear pressure on any arrangement, independent of any reference pressure, but not pairwise
+/// antisymmetric, so momentum is conserved only to the discretisation error. Use it with
+/// `shifting` (the difference form alone lets the arrangement drift: unsteady flow).
+///
+/// Why (issue 6, session 8): in `gas_fluidisation` the symmetric form inside the bed's pores
+/// (sparse equal-mass particles, h/s ≈ 1.13) transmits about 1.28× the pressure difference its
+/// particles read (probes 0.77 of the bed force): with `corrected` only where ε ≥ 0.99 (the free
+/// gas) the ratio stays 0.75–0.78, with `corrected` only inside the bed it is 0.99 on average,
+/// so the error is the symmetric form's on the bed's flowing arrangement, not the probes'. But
+/// the difference form alone is unsteady there (10 ms means of the bed force 20–186 Pa); with
+/// `shifting: 0.05` it is steady and the probes read 0.93–1.02 of the bed force per 10 ms, yet
+/// the check itself then fails the other way (plateau 95.5 Pa against the 80.2 Pa weight, the
+/// bed force above the weight while lifted) and `gas_darcy` fails (slope 1784 against 2003 Pa/m,
+/// the bed carrying 0.88 of the inlet's flux; against the bed's own flux +1.2 %). So both options
+/// stay off by default and in every scene (measured on the loaded machine, 3.5–6 min each:
+/// `fluidisation_threshold`, `darcy_pressure_gradient` and `fluidisation_momentum_budget` with
+/// `GRAINFLOW_GAS_OVERRIDES="actors[0].params.pressure_gradient=corrected;actors[0].params.shifting=0.05"`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PressureGradient {
+    #[default]
+    Symmetric,
+    Corrected,
+}
+
 /// A downward (−z) jet: particles are injected through the rectangle `width × depth` centred at
 /// `center` in the plane `z = height`, at `velocity`, `density` and `temperature`.
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
@@ -230,6 +261,16 @@ pub struct SphGasParams {
     /// Reference pressure of the pair pressure force: the ambient (default) or none.
     #[serde(default)]
     pub pressure_offset: PressureOffset,
+    /// Pressure force: symmetric (default) or the kernel-corrected difference form.
+    #[serde(default)]
+    pub pressure_gradient: PressureGradient,
+    /// Particle shifting coefficient `A` (0: off, the default): after every step each fluid
+    /// particle moves by `δr = −A h² ∇C_a`, `∇C_a = Σ_b V_b ∇_a W_ab` (the gradient of the
+    /// particle concentration, zero on a uniform arrangement; Lind et al. 2012's Fickian
+    /// shifting), capped at 0.05 Δx per step; velocities and masses are kept, so momentum is
+    /// unchanged, and the summation density follows the new positions. In [0, 0.5].
+    #[serde(default)]
+    pub shifting: f64,
     #[serde(default)]
     pub nozzle: Option<Nozzle>,
     /// Points where the port `probe_pressure` samples the pressure (m).
@@ -292,6 +333,8 @@ impl SphGasParams {
             pore_pressure: false,
             density: GasDensity::Summation,
             pressure_offset: PressureOffset::Ambient,
+            pressure_gradient: PressureGradient::Symmetric,
+            shifting: 0.0,
             nozzle: None,
             probes: Vec::new(),
         }
@@ -333,6 +376,8 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "smoothing_length_factor", unit: "1", default: "1.3", doc: "h / dx, in [1.2, 2.0]" },
     ParamDoc { name: "pore_pressure", unit: "", default: "false", doc: "true: the gas keeps ε of its own pressure force and hands (1−ε) to the grains in the drag impulse (set the drag coupler's pore_pressure: false)" },
     ParamDoc { name: "density", unit: "", default: "summation", doc: "summation: ρ = Σ m W | continuity: dρ/dt = Σ m_b v_ab·∇W, started at ε ρ_amb (the ambient pressure) at the first window" },
+    ParamDoc { name: "pressure_gradient", unit: "", default: "symmetric", doc: "pressure force: symmetric (pairwise antisymmetric, momentum to round-off) | corrected (kernel-corrected difference form, exact for linear p, momentum to the discretisation error; use with shifting)" },
+    ParamDoc { name: "shifting", unit: "1", default: "0", doc: "particle shifting A: each step δr = −A h² ∇C (capped at 0.05 dx), in [0, 0.5]; 0 is off" },
     ParamDoc { name: "pressure_offset", unit: "", default: "ambient", doc: "p_ref in the pair pressure force (p_a − p_ref)/ρ_a² + (p_b − p_ref)/ρ_b²: ambient (the `pressure`) | none (0, the full pressure)" },
     ParamDoc { name: "nozzle", unit: "", default: "none", doc: "{center [x,y], width 0.05, depth (y length), height (box top), velocity 100, density (ambient), temperature (ambient), start 0, buffer_pressure prescribed | extrapolated}: downward jet" },
     ParamDoc { name: "probes", unit: "m", default: "[]", doc: "points sampled by port probe_pressure" },
@@ -424,6 +469,15 @@ pub fn validate(p: &SphGasParams) -> Result<GasLayout, ParamError> {
     }
     if !(p.cfl.is_finite() && p.cfl > 0.0 && p.cfl <= 1.0) {
         return Err(err("cfl", format!("must lie in (0, 1]; got {}", p.cfl)));
+    }
+    if !(p.shifting.is_finite() && (0.0..=0.5).contains(&p.shifting)) {
+        return Err(err(
+            "shifting",
+            format!(
+                "must lie in [0, 0.5] (0 is off; 0.05 is typical); got {}",
+                p.shifting
+            ),
+        ));
     }
     let hf = p.h_over_dx();
     if !(hf.is_finite() && (1.2..=2.0).contains(&hf)) {
