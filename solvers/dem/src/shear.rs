@@ -790,14 +790,13 @@ pub fn run(
     window: f64,
     samples: usize,
 ) -> Result<Averages, String> {
-    set_inertial_number(dem, spec, i);
-    shear_transient(dem, transient)?;
+    shear_at(dem, spec, i, transient)?;
     average(dem, spec, window, samples)
 }
 
-/// The plan's pre-shear: `strain` at inertial number `i`, no sampling (a [`run`] without its
-/// window).
-pub fn preshear(dem: &mut Dem<3>, spec: &ShearSpec, i: f64, strain: f64) -> Result<(), String> {
+/// Sets the wall speed for inertial number `i` from the current gap and shears for `strain`, no
+/// sampling: a [`run`] without its window (a point's transient, and the plan's pre-shear).
+pub fn shear_at(dem: &mut Dem<3>, spec: &ShearSpec, i: f64, strain: f64) -> Result<(), String> {
     set_inertial_number(dem, spec, i);
     shear_transient(dem, strain)
 }
@@ -808,7 +807,7 @@ fn strain_rate(dem: &Dem<3>) -> f64 {
 }
 
 /// Shears at the walls' current speed for `transient` strain (in blocks of 100 steps), no
-/// sampling: the first part of [`run`], and the pre-shear. The state after it can be saved
+/// sampling (the second half of [`shear_at`]). The state after it can be saved
 /// ([`Dem::state`]) and the point finished later with [`average`] (the wall speed is part of the
 /// state), bit for bit as one [`run`].
 pub fn shear_transient(dem: &mut Dem<3>, transient: f64) -> Result<(), String> {
@@ -1026,7 +1025,7 @@ pub fn sweep(plan: &SweepPlan) -> Result<Vec<ShearPoint>, String> {
     let mut d = build(&plan.spec)?;
     compress(&mut d, &plan.spec, 2_000_000)?;
     if let Some((i, strain)) = plan.preshear {
-        preshear(&mut d, &plan.spec, i, strain)?;
+        shear_at(&mut d, &plan.spec, i, strain)?;
     }
     let mut out = Vec::new();
     for &(i, transient, window) in &plan.points {

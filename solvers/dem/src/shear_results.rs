@@ -425,33 +425,34 @@ pub fn run_points_in(
     for (i, transient, window) in chosen {
         let stage = format!("transient_I{i:e}");
         let mut d = start.clone();
-        let mut transient_s = cache.load(&stage, &mut d);
-        if transient_s.is_none() {
-            if let Some((pi, strain)) = plan.preshear.filter(|_| i < PRESHEAR_BELOW_I) {
-                if presheared.is_none() {
-                    let mut p = start.clone();
-                    if cache.load("presheared", &mut p).is_none() {
-                        let t = std::time::Instant::now();
-                        shear::preshear(&mut p, &plan.spec, pi, strain)?;
-                        let secs = t.elapsed().as_secs_f64();
-                        eprintln!("pre-shear {strain} strain at I = {pi}: {secs:.0} s");
-                        cache.save("presheared", &p, secs)?;
+        let transient_s = match cache.load(&stage, &mut d) {
+            Some(secs) => secs,
+            None => {
+                if let Some((pi, strain)) = plan.preshear.filter(|_| i < PRESHEAR_BELOW_I) {
+                    if presheared.is_none() {
+                        let mut p = start.clone();
+                        if cache.load("presheared", &mut p).is_none() {
+                            let t = std::time::Instant::now();
+                            shear::shear_at(&mut p, &plan.spec, pi, strain)?;
+                            let secs = t.elapsed().as_secs_f64();
+                            eprintln!("pre-shear {strain} strain at I = {pi}: {secs:.0} s");
+                            cache.save("presheared", &p, secs)?;
+                        }
+                        presheared = Some(p);
                     }
-                    presheared = Some(p);
+                    d = presheared.clone().unwrap();
                 }
-                d = presheared.clone().unwrap();
+                let t = std::time::Instant::now();
+                shear::shear_at(&mut d, &plan.spec, i, transient)?;
+                let secs = t.elapsed().as_secs_f64();
+                eprintln!("I = {i}: transient {transient} strain, {secs:.0} s");
+                cache.save(&stage, &d, secs)?;
+                secs
             }
-            let t = std::time::Instant::now();
-            shear::set_inertial_number(&mut d, &plan.spec, i);
-            shear::shear_transient(&mut d, transient)?;
-            let secs = t.elapsed().as_secs_f64();
-            eprintln!("I = {i}: transient {transient} strain, {secs:.0} s");
-            cache.save(&stage, &d, secs)?;
-            transient_s = Some(secs);
-        }
+        };
         let t = std::time::Instant::now();
         let avg = shear::average(&mut d, &plan.spec, window, plan.samples)?;
-        let wall_s = transient_s.unwrap_or(0.0) + t.elapsed().as_secs_f64();
+        let wall_s = transient_s + t.elapsed().as_secs_f64();
         let row = Row {
             point: ShearPoint {
                 target: i,

@@ -1041,7 +1041,6 @@ impl SphGas {
                                 pi = (-av.alpha * cbar * muab + av.beta * muab * muab) / rbar;
                             }
                         }
-                        let pp = pa + (p[b] - p_ref) / (rho[b] * rho[b]);
                         let visc = m[b] * 2.0 * mu * r2 * fab / (rho[a] * rho[b] * (r2 + eta2));
                         if corrected {
                             let vbol = m[b] / rho[b];
@@ -1051,9 +1050,13 @@ impl SphGas {
                                     mm[i][j] -= vbol * gw[i] * d[j];
                                 }
                             }
+                        } else {
+                            let pp = pa + (p[b] - p_ref) / (rho[b] * rho[b]);
+                            for c in 0..3 {
+                                fp[c] -= m[b] * pp * gw[c];
+                            }
                         }
                         for c in 0..3 {
-                            fp[c] -= m[b] * pp * gw[c];
                             f[c] += -m[b] * pi * gw[c] + visc * vab[c];
                         }
                         if adiabatic {
@@ -1849,9 +1852,6 @@ impl grainflow_runtime::Actor for SphGas {
     }
 }
 
-/// `Σ_b m_b W_ab` over row `a`, self included (`m_a W(0)`): the summation density of one
-/// particle, from the pair kernel values of the current list.
-#[inline]
 /// The kernel-corrected gradient `g` with `M g = s` (`M = Σ_b V_b ∇_a W_ab ⊗ (x_b − x_a)`,
 /// `s = Σ_b V_b (p_b − p_a) ∇_a W_ab`; `pressure_gradient: corrected`), by Cramer's rule; the
 /// plain sum `s` where `|det M|` is below 0.1 (a particle with a one-sided or sparse
@@ -1875,6 +1875,9 @@ fn corrected_gradient(m: &[[f64; 3]; 3], s: &[f64; 3]) -> [f64; 3] {
     })
 }
 
+/// `Σ_b m_b W_ab` over row `a`, self included (`m_a W(0)`): the summation density of one
+/// particle, from the pair kernel values of the current list.
+#[inline]
 fn kernel_sum(list: &NeighborList, pk: &PairKernel, m: &[f64], w0: f64, a: usize) -> f64 {
     let mut s = m[a] * w0;
     for en in list.range(a) {
