@@ -46,6 +46,15 @@
 # pressure_gradient: corrected only where eps < 0.99 the probes' mean drop equals the bed force (0.99);
 # only in the free gas, 0.75-0.78. With corrected + shifting: 0.05 (steady) the probes follow the force
 # but the plateau is 95.5 Pa (+19 %) and gas_darcy fails (-11 %), so the scene keeps the defaults.
+# Session 9 (new diagnostics: gas ports plane_stress, pressure_force, pressure_impulse; the budget's
+# dp_pairs, dp_particles, dp_impulse): most of the gap was the coupling's time discretisation. The
+# porosity is frozen at each window start while the gas moves through the bed's faces, so each
+# window starts with an equation-of-state pressure jump; the grains receive the window-mean pair
+# force (dp_impulse = f_bed to 1-2 Pa), 17-20 % above its value at the window ends that the probes
+# and dp_pairs sample. With 0.2 ms windows the gap closes (dp_pairs = f_bed within 1 Pa), the
+# probes read 0.90-0.91 of the bed force, and the check's plateau is 89.1 Pa (+11 %; the inlet's
+# 2.5x threshold flux keeps pushing the lifted bed); the gas option porosity_advection: true gives
+# 89.5 Pa at 1 ms. gas_darcy then fails (-10 to -15 %), so this scene keeps its defaults (README, gas 3).
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s

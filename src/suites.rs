@@ -776,6 +776,16 @@ pub mod gas {
 
     /// The parameters of a scene's gas actor (kind `sph_gas`) and drag coupler (kind `drag`),
     /// with overrides: the checks compute their references from these.
+    /// Index of the scene's `sph_gas` actor in its `actors` list (for an override path).
+    fn gas_actor_index(text: &str, name: &str) -> Result<usize, String> {
+        Scene::from_yaml(text, &format!("scenarios/{name}.yaml"), &[])
+            .map_err(|e| e.to_string())?
+            .actors
+            .iter()
+            .position(|a| a.kind == "sph_gas")
+            .ok_or(format!("{name}: no sph_gas actor"))
+    }
+
     pub fn scene_params(
         text: &str,
         name: &str,
@@ -1294,6 +1304,17 @@ pub mod gas {
         /// The pressure difference the column's momentum balance implies:
         /// `f_bed + dpdt − j_in − weight_gas` (the force the gas outside the planes exerts).
         pub dp_budget: f64,
+        /// The force per area the pair pressure forces put on the column's gas, measured at its
+        /// two planes (the gas port `plane_stress` at the probes' heights, top minus bottom,
+        /// mean of the frame's two ends): independent of `dp_budget`, equal to it where the
+        /// scheme conserves momentum and no other gas force acts.
+        pub dp_pairs: f64,
+        /// The same force summed over the column's particles from the gas port
+        /// `pressure_force` (−z positive, mean of the frame's two ends).
+        pub dp_particles: f64,
+        /// The window's impulse of that force on the column's particles over the window length
+        /// (the gas port `pressure_impulse`; −z positive): the window-mean of `dp_particles`.
+        pub dp_impulse: f64,
         /// Exact mass flux (−z) through each plane of `planes`, from the particles that crossed it
         /// between the frames (matched by id), over the inlet's `ρ_j v_in`.
         pub flux: Vec<f64>,
@@ -1317,13 +1338,20 @@ pub mod gas {
         (top, bottom): (usize, usize),
         planes: &[f64],
     ) -> Result<Vec<BudgetFrame>, String> {
-        let fields = "output.fields=[gas.probe_pressure, gas.particles, gas.mass, gas.mass_in, gas.mass_out, grains.total_force, grains.lift]";
+        let fields = "output.fields=[gas.probe_pressure, gas.particles, gas.mass, gas.mass_in, gas.mass_out, grains.total_force, grains.lift, gas.plane_stress, gas.pressure_force, gas.pressure_impulse]";
         let mut ov: Vec<&str> = overrides.to_vec();
         ov.push(fields);
+        let (gp, _) = scene_params(text, name, &end_and(end, &ov))?;
+        let planes_ov = format!(
+            "actors[{}].params.stress_planes=[{:e}, {:e}]",
+            gas_actor_index(text, name)?,
+            gp.probes[top][2],
+            gp.probes[bottom][2]
+        );
+        ov.push(&planes_ov);
         let out = out_file_for(&format!("budget_{name}"), &ov);
         let ov = end_and(end, &ov);
         run_text(text, name, &ov, Some(&out))?;
-        let (gp, _) = scene_params(text, name, &ov)?;
         let nz = gp.nozzle.as_ref().ok_or(format!("{name}: no nozzle"))?;
         let inlet = nz.density.unwrap_or(gp.ambient_density()) * nz.velocity;
         let area = (gp.box_hi[0] - gp.box_lo[0]) * (gp.box_hi[1] - gp.box_lo[1]);
@@ -1331,6 +1359,11 @@ pub mod gas {
         let g = gp.gravity[2];
         let pr = read_rows(&out, "gas/probe_pressure")?;
         let force = read_rows(&out, "grains/total_force")?;
+        let stress = read_rows(&out, "gas/plane_stress")?;
+        let pforce = read_rows(&out, "gas/pressure_force/value")?;
+        let pf_off = read_rows(&out, "gas/pressure_force/offset")?;
+        let pimp = read_rows(&out, "gas/pressure_impulse/value")?;
+        let pi_off = read_rows(&out, "gas/pressure_impulse/offset")?;
         let fr = gas_frames(&out)?;
         let off = read_rows(&out, "gas/particles/offset")?;
         let cnt = read_rows(&out, "gas/particles/count")?;
@@ -1345,6 +1378,17 @@ pub mod gas {
                 .iter()
                 .filter(|p| inside(p.0[2]))
                 .fold((0.0, 0.0), |(m, pz), p| (m + p.2, pz + p.2 * p.1[2]))
+        };
+        // −z component of a per-particle vector field summed over the column's particles, per area.
+        let column_sum = |vals: &[Vec<f64>], offs: &[Vec<f64>], f: usize| -> f64 {
+            let o = offs[f][0] as usize;
+            -fr.parts[f]
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| inside(p.0[2]))
+                .map(|(j, _)| vals[o + j][2])
+                .sum::<f64>()
+                / area
         };
         let mut rows = Vec::new();
         let mut prev: std::collections::HashMap<u64, usize> = id_of(0)
@@ -1390,6 +1434,11 @@ pub mod gas {
                 j_in,
                 weight_gas,
                 dp_budget: f_bed + dpdt - j_in - weight_gas,
+                dp_pairs: 0.5
+                    * ((stress[f][0] - stress[f][1]) + (stress[f - 1][0] - stress[f - 1][1])),
+                dp_particles: 0.5
+                    * (column_sum(&pforce, &pf_off, f) + column_sum(&pforce, &pf_off, f - 1)),
+                dp_impulse: column_sum(&pimp, &pi_off, f) / dt,
                 flux: flux.iter().map(|m| m / dt / area / inlet).collect(),
             });
             prev = ids_f
@@ -1416,6 +1465,9 @@ pub mod gas {
             j_in: mean(&|r| r.j_in),
             weight_gas: mean(&|r| r.weight_gas),
             dp_budget: mean(&|r| r.dp_budget),
+            dp_pairs: mean(&|r| r.dp_pairs),
+            dp_particles: mean(&|r| r.dp_particles),
+            dp_impulse: mean(&|r| r.dp_impulse),
             flux: (0..nf).map(|q| mean(&|r| r.flux[q])).collect(),
         }
     }
@@ -1437,6 +1489,9 @@ pub mod gas {
         /// Force per area the grains receive from the gas in the bin, −z positive (Pa): minus the
         /// particles' drag impulse (drag and pore-pressure share) over the window.
         pub grain_force: f64,
+        /// The pair pressure force's momentum flux across the plane at the bin centre (Pa;
+        /// the gas port `plane_stress`), relative to the ambient pressure as the pair force is.
+        pub stress: f64,
     }
 
     /// Time-averaged z profile of the gas (issue 6 diagnostic, session 7): per bin of height
@@ -1449,15 +1504,26 @@ pub mod gas {
         (t0, t1): (f64, f64),
         dz: f64,
     ) -> Result<Vec<ProfileBin>, String> {
-        let fields = "output.fields=[gas.particles, gas.mass, gas.pressure, gas.density, gas.drag_impulse, drag.porosity]";
+        let fields = "output.fields=[gas.particles, gas.mass, gas.pressure, gas.density, gas.drag_impulse, drag.porosity, gas.plane_stress]";
         let mut ov: Vec<&str> = overrides.to_vec();
         ov.push(fields);
+        // Stress planes at the bin centres (the gas actor's index in the scene).
+        let (gp, _) = scene_params(text, name, &end_and(end, &ov))?;
+        let nb = ((gp.box_hi[2] - gp.box_lo[2]) / dz).ceil() as usize;
+        let centre = |b: usize| gp.box_lo[2] + (b as f64 + 0.5) * dz;
+        let planes = format!(
+            "actors[{}].params.stress_planes=[{}]",
+            gas_actor_index(text, name)?,
+            (0..nb)
+                .map(|b| format!("{:e}", centre(b)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        ov.push(&planes);
         let out = out_file_for(&format!("profile_{name}"), &ov);
         let ov = end_and(end, &ov);
         run_text(text, name, &ov, Some(&out))?;
-        let (gp, _) = scene_params(text, name, &ov)?;
         let area = (gp.box_hi[0] - gp.box_lo[0]) * (gp.box_hi[1] - gp.box_lo[1]);
-        let nb = ((gp.box_hi[2] - gp.box_lo[2]) / dz).ceil() as usize;
         let fr = gas_frames(&out)?;
         type Rows = Vec<Vec<f64>>;
         let col = |ds: &str| -> Result<(Rows, Rows), String> {
@@ -1470,6 +1536,7 @@ pub mod gas {
         let (rho, ro) = col("gas/density")?;
         let (imp, io) = col("gas/drag_impulse")?;
         let (eps, eo) = col("drag/porosity")?;
+        let stress = read_rows(&out, "gas/plane_stress")?;
         let mut acc = vec![[0.0f64; 7]; nb];
         let mut frames = 0.0;
         for f in 1..fr.t.len() {
@@ -1495,6 +1562,9 @@ pub mod gas {
                 a[4] += e;
                 a[5] += imp[iof + j][2] / dt;
             }
+            for (a, t) in acc.iter_mut().zip(&stress[f]) {
+                a[6] += t;
+            }
         }
         Ok(acc
             .iter()
@@ -1502,13 +1572,14 @@ pub mod gas {
             .map(|(b, a)| {
                 let n = a[0].max(1.0);
                 ProfileBin {
-                    z: gp.box_lo[2] + (b as f64 + 0.5) * dz,
+                    z: centre(b),
                     count: a[0] / frames,
                     bulk_density: a[1] / frames / (area * dz),
                     pressure: a[2] / n,
                     intrinsic: a[3] / n,
                     porosity: a[4] / n,
                     grain_force: a[5] / frames / area,
+                    stress: a[6] / frames,
                 }
             })
             .collect())

@@ -172,6 +172,10 @@ fn darcy_pressure_gradient() {
 /// Session 7 (`fluidisation_momentum_budget`): the column between the probes balances its
 /// momentum to 0.3 Pa; the grains get 82.3 Pa over 0.04–0.15 s while the probes read 63.2 Pa,
 /// so the gap is in the particles' pressure at the probes, not in the flow (see README, gas 3).
+/// Session 9: the grains get the window-mean pair force, 17–20 % above its window-end value
+/// (the porosity is frozen at the window start); with `schedule.max_window=2.0e-4` the plateau
+/// is 89.1 Pa, with `GRAINFLOW_GAS_OVERRIDES="actors[0].params.porosity_advection=true"` 89.5 Pa
+/// (+11 %), but `darcy_pressure_gradient` then fails.
 #[test]
 #[ignore = "run time about 1.5 min under load; fails: plateau 64.0 Pa vs weight 80.2 Pa (-20 %), lift-off at 0.037 s; at 0.04 m/s it never lifts (71.3 Pa at most)"]
 fn fluidisation_threshold() {
@@ -299,7 +303,11 @@ fn plume_runs_and_pictures_show_the_bed() {
 /// Diagnostic (session 7), not a check: the gas momentum budget between the fluidisation
 /// scene's probes and the exact mass flux through planes (particle crossings), every frame and
 /// averaged over 10 ms blocks. Prints only. About 2.5 min under load (session 7: the two budgets
-/// 284 s together). Extra overrides (`;`-separated) from `GRAINFLOW_GAS_OVERRIDES`.
+/// 284 s together). Extra overrides (`;`-separated) from `GRAINFLOW_GAS_OVERRIDES`. Session 9
+/// columns: `dp_pairs` (the pair pressure force's momentum flux across the probe planes, top
+/// minus bottom, at the frames), `dp_particles` (the same force summed over the column's
+/// particles: equal to it) and `dp_impulse` (its window mean, from the impulse over the last
+/// window: equal to `f_bed` where the gas column is steady).
 #[test]
 #[ignore = "diagnostic, prints the budget; about 2.5 min under load"]
 fn fluidisation_momentum_budget() {
@@ -368,7 +376,7 @@ fn print_budget(rows: &[gas::BudgetFrame], planes: &[f64]) {
     while t0 < end - 1e-9 {
         let m = gas::budget_means(rows, t0 + 1e-9, t0 + 0.01 + 1e-9);
         println!(
-            "mean {:.3}-{:.3}: dp_probe {:.2} f_bed {:.2} dP/dt {:.2} j_in {:.3} gas_weight {:.3} dp_budget {:.2} | flux {:?}",
+            "mean {:.3}-{:.3}: dp_probe {:.2} f_bed {:.2} dP/dt {:.2} j_in {:.3} gas_weight {:.3} dp_budget {:.2} dp_pairs {:.2} dp_particles {:.2} dp_impulse {:.2} | flux {:?}",
             t0,
             t0 + 0.01,
             m.dp_probe,
@@ -377,6 +385,9 @@ fn print_budget(rows: &[gas::BudgetFrame], planes: &[f64]) {
             m.j_in,
             m.weight_gas,
             m.dp_budget,
+            m.dp_pairs,
+            m.dp_particles,
+            m.dp_impulse,
             m.flux.iter().map(|f| (f * 1000.0).round() / 1000.0).collect::<Vec<_>>()
         );
         t0 += 0.01;
@@ -400,12 +411,12 @@ fn gas_profiles() {
             continue;
         }
         let bins = gas::gas_profile(text, name, end, &extra_overrides(), span, 0.0025).unwrap();
-        println!("{name} {span:?}\n z(mm) count bulk_rho p intrinsic eps grain_force cumulative");
+        println!("{name} {span:?}\n z(mm) count bulk_rho p intrinsic eps grain_force cumulative pair_stress");
         let mut cum = 0.0;
         for b in &bins {
             cum += b.grain_force;
             println!(
-                "{:6.2} {:6.1} {:7.4} {:9.2} {:7.4} {:6.3} {:8.3} {:8.3}",
+                "{:6.2} {:6.1} {:7.4} {:9.2} {:7.4} {:6.3} {:8.3} {:8.3} {:8.2}",
                 b.z * 1e3,
                 b.count,
                 b.bulk_density,
@@ -413,7 +424,8 @@ fn gas_profiles() {
                 b.intrinsic,
                 b.porosity,
                 b.grain_force,
-                cum
+                cum,
+                b.stress
             );
         }
     }

@@ -9,7 +9,10 @@
 //!    weights `V_g W_sg / Σ_g V_g W_sg`, over the gas particle's volume `V_g = m_g/ρ_g`),
 //!    partner velocity `u_g = Σ_s w_gs (v_s + P_s/m_s)` where `P_s` is the drag impulse still in
 //!    flight to grain `s` (below), and the drag coefficient `K = K(ε, ρ_g/ε, |v_g − u_g|)` of
-//!    [`crate::drag_law`]. The gas actor integrates the two-body relaxation against this partner in
+//!    [`crate::drag_law`]; also `∇ε = −Σ_s m_s ∇_g W_gs / ρ_grain` (zero where ε is clamped),
+//!    published as `porosity_gradient` for a gas that moves its particles' porosity through the
+//!    frozen granular field over the window (the `sph_gas` input of that name; see there why
+//!    and what it changed). The gas actor integrates the two-body relaxation against this partner in
 //!    closed form inside its sub-steps and publishes the drag impulse `J_g` it received over the
 //!    window.
 //! 2. **Gas → grains, drag.** At `tₙ₊₁` the reaction `−J_g` is spread on the grains with the
@@ -50,6 +53,9 @@ use std::collections::HashMap;
 
 /// A grain's normalised gas weights `(gas index, V_g W_sg / Σ V W)` and its pore-pressure force.
 type GrainShare = (Vec<(u32, f64)>, [f64; 3]);
+
+/// A gas particle's grains `(grain index, m_s W_gs)` and `∇ρ_b = Σ_s m_s ∇_g W_gs`.
+type GasRow = (Vec<(u32, f64)>, [f64; 3]);
 
 /// Smallest porosity handed to the gas.
 pub const MIN_POROSITY: f64 = 0.05;
@@ -221,6 +227,11 @@ fn ports() -> Ports {
                 "grain bulk density at each gas particle",
             ),
             sc("porosity", "1", "ε at each gas particle"),
+            vc(
+                "porosity_gradient",
+                "1/m",
+                "∇ε = −∇ρ_b/ρ_grain at each gas particle (zero where ε is clamped)",
+            ),
             vc(
                 "gas_force",
                 "N",
@@ -451,7 +462,8 @@ impl Coupler for Drag {
             ))
         })?;
         cells.bin(&grains.positions);
-        let rows: Vec<Vec<(u32, f64)>> = (0..ng)
+        // Per gas particle: the grains in its support with `m_s W_gs`, and `∇ρ_b = Σ m_s ∇_g W_gs`.
+        let rows: Vec<GasRow> = (0..ng)
             .into_par_iter()
             .with_min_len(256)
             .map(|g| {
@@ -461,14 +473,20 @@ impl Coupler for Drag {
                     let d = bx.separation(xg, &grains.positions[s as usize]);
                     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                     if r2 < support * support {
-                        let w = kernel.w(r2.sqrt());
+                        let (w, f) = kernel.w_f(r2);
                         if w > 0.0 {
-                            row.push((s, m_s[s as usize] * w));
+                            row.push((s, m_s[s as usize] * w, d.map(|c| m_s[s as usize] * c * f)));
                         }
                     }
                 });
                 row.sort_unstable_by_key(|e| e.0);
-                row
+                let mut grad = [0.0; 3];
+                for e in &row {
+                    for c in 0..3 {
+                        grad[c] += e.2[c];
+                    }
+                }
+                (row.into_iter().map(|e| (e.0, e.1)).collect(), grad)
             })
             .collect();
         let mut weights = Weights {
@@ -485,7 +503,8 @@ impl Coupler for Drag {
             vec![0.0; ng],
             vec![1.0; ng],
         );
-        for (g, row) in rows.iter().enumerate() {
+        let mut eps_grad = vec![[0.0; 3]; ng];
+        for (g, (row, grad_rho)) in rows.iter().enumerate() {
             let rho_b: f64 = row.iter().map(|e| e.1).sum();
             if rho_b > 0.0 {
                 let mut u = [0.0; 3];
@@ -498,7 +517,11 @@ impl Coupler for Drag {
                     weights.grain.push(s);
                     weights.w.push(w);
                 }
-                let e = (1.0 - rho_b / self.p.grain_density).clamp(MIN_POROSITY, 1.0);
+                let raw = 1.0 - rho_b / self.p.grain_density;
+                let e = raw.clamp(MIN_POROSITY, 1.0);
+                if e == raw {
+                    eps_grad[g] = grad_rho.map(|c| -c / self.p.grain_density);
+                }
                 let vg = gas.velocities[g];
                 let dv = ((vg[0] - u[0]).powi(2) + (vg[1] - u[1]).powi(2) + (vg[2] - u[2]).powi(2))
                     .sqrt();
@@ -641,6 +664,7 @@ impl Coupler for Drag {
             ("partner_velocity".into(), vf("m/s", uu)),
             ("partner_density".into(), sf("kg/m^3", rb)),
             ("porosity".into(), sf("1", eps)),
+            ("porosity_gradient".into(), vf("1/m", eps_grad)),
             ("gas_force".into(), vf("N", f_gas)),
             ("grain_force".into(), vf("N", f_s)),
             ("grain_pressure_force".into(), vf("N", f_pp)),
@@ -728,4 +752,129 @@ pub fn register(reg: &mut Registry) {
         ports,
         build,
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    /// The published `porosity_gradient` is the derivative of the published `porosity`: against
+    /// central differences (step 1e-6 m) at gas points inside and at the edge of a jittered
+    /// grain block, to 1e-6 of the gradient's scale.
+    #[test]
+    fn porosity_gradient_is_the_derivative_of_the_porosity() {
+        let p = DragParams {
+            grain_density: 2500.0,
+            gas_viscosity: d_mu(),
+            grain_diameter: d_d(),
+            permeability: d_k(),
+            switch_porosity: d_switch(),
+            blend_width: d_blend(),
+            smoothing_length: Some(0.01),
+            box_lo: [0.0; 3],
+            box_hi: None,
+            periodic: [false; 3],
+            grain_particle_mass: Some(2e-4),
+            pore_pressure: false,
+            max_window: None,
+            constant_coefficient: None,
+        };
+        let law = DragLaw {
+            gas_viscosity: p.gas_viscosity,
+            grain_diameter: p.grain_diameter,
+            permeability: Permeability::Constant(2e-10),
+            switch_porosity: p.switch_porosity,
+            blend_width: p.blend_width,
+        };
+        let mut seed = 5u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let mut grains = Vec::new();
+        for i in 0..8 {
+            for j in 0..8 {
+                for k in 0..6 {
+                    let c = [i as f64, j as f64, k as f64].map(|c| 0.005 * c);
+                    grains.push([
+                        c[0] + 1e-3 * rnd(),
+                        c[1] + 1e-3 * rnd(),
+                        c[2] + 1e-3 * rnd(),
+                    ]);
+                }
+            }
+        }
+        let points = [
+            [0.017, 0.021, 0.012],
+            [0.02, 0.018, 0.03],
+            [0.041, 0.02, 0.013],
+        ];
+        let particles = |x: Vec<[f64; 3]>| {
+            let n = x.len();
+            Arc::new(Field::new(
+                "m",
+                FieldData::Particles(ParticleSet {
+                    dim: 3,
+                    ids: (0..n as u64).collect(),
+                    positions: x,
+                    radii: vec![0.0025; n],
+                    velocities: vec![[0.0; 3]; n],
+                }),
+            ))
+        };
+        let run = |gas: Vec<[f64; 3]>| -> (Vec<f64>, Vec<[f64; 3]>) {
+            let n = gas.len();
+            let mut inp = Inputs::default();
+            inp.set("gas_particles", particles(gas));
+            inp.set("grains", particles(grains.clone()));
+            let s = |v: f64| Arc::new(Field::new("1", FieldData::ScalarOnParticles(vec![v; n])));
+            inp.set("gas_density", s(1.0));
+            inp.set("gas_pressure", s(600.0));
+            inp.set("gas_mass", s(1e-7));
+            let mut d = Drag {
+                p: p.clone(),
+                law,
+                s: State::default(),
+            };
+            let out = d.couple(&inp, Time::ZERO).unwrap();
+            let get = |name: &str| out.iter().find(|(k, _)| k == name).unwrap().1.data.clone();
+            match (get("porosity"), get("porosity_gradient")) {
+                (FieldData::ScalarOnParticles(e), FieldData::VectorOnParticles(g)) => (e, g),
+                _ => panic!("unexpected field kinds"),
+            }
+        };
+        let (eps, grad) = run(points.to_vec());
+        let scale = grad.iter().flatten().fold(0.0f64, |m, g| m.max(g.abs()));
+        assert!(
+            scale > 1.0,
+            "the points must see a porosity gradient ({scale} 1/m)"
+        );
+        assert!(eps.iter().all(|&e| e < 1.0), "{eps:?}");
+        let h = 1e-6;
+        for k in 0..3 {
+            let shifted = |s: f64| {
+                points
+                    .iter()
+                    .map(|x| {
+                        let mut y = *x;
+                        y[k] += s;
+                        y
+                    })
+                    .collect::<Vec<_>>()
+            };
+            let (ep, _) = run(shifted(h));
+            let (em, _) = run(shifted(-h));
+            for g in 0..points.len() {
+                let fd = (ep[g] - em[g]) / (2.0 * h);
+                assert!(
+                    (fd - grad[g][k]).abs() < 1e-6 * scale,
+                    "point {g}, axis {k}: {fd} against {}",
+                    grad[g][k]
+                );
+            }
+        }
+    }
 }

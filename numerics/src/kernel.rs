@@ -5,6 +5,11 @@
 //! Gradients are returned in the factored form used below eq. (5.16): `∇_a W(r_ab, h) =
 //! (x_a − x_b) F(r_ab)` with `F = (1/r) dW/dr`, a scalar symmetric in `a` and `b`, so
 //! `∇_a W_ab = −∇_b W_ba` holds exactly. `F` is finite at `r → 0` (`−3/(π h⁵)`).
+//!
+//! [`WendlandC2`] is the alternative an actor may select (the SPH gas's `kernel` option): the
+//! C² Wendland function in three dimensions (Wendland 1995; Dehnen & Aly 2012), written on the
+//! same support `2h`. [`Kernel`] is what the pair sums need from either, and [`AnyKernel`] the
+//! choice made at run time.
 
 use std::f64::consts::PI;
 
@@ -84,11 +89,30 @@ impl CubicSpline {
         let f = self.f(r);
         [dx[0] * f, dx[1] * f, dx[2] * f]
     }
+}
 
+/// What the SPH sums need from a smoothing kernel with compact support: `W(r)`, the factored
+/// gradient `F(r) = (1/r) dW/dr` (so that `∇_a W = (x_a − x_b) F`, symmetric in `a` and `b`),
+/// and the support radius.
+pub trait Kernel: Sync {
+    /// The smoothing length.
+    fn h(&self) -> f64;
+    /// Radius of the compact support.
+    fn support(&self) -> f64;
+    /// `W(r, h)`.
+    fn w(&self, r: f64) -> f64;
+    /// `F(r) = (1/r) dW/dr` (non-positive).
+    fn f(&self, r: f64) -> f64;
+    /// `W` and `F` together from the squared distance (one square root).
+    #[inline]
+    fn w_f(&self, r2: f64) -> (f64, f64) {
+        let r = r2.sqrt();
+        (self.w(r), self.f(r))
+    }
     /// `Σ_b W(|x_b|)` over an infinite simple cubic lattice of spacing `dx` (self included). The
     /// particle mass that makes the summation density of the lattice equal `ρ0` is `ρ0 / sum`
     /// (ch. 5.4.1: "the SPH particle mass is chosen to produce the loosest packing density ρ0").
-    pub fn lattice_sum(&self, dx: f64) -> f64 {
+    fn lattice_sum(&self, dx: f64) -> f64 {
         let n = (self.support() / dx).ceil() as i64 + 1;
         let mut s = 0.0;
         for i in -n..=n {
@@ -103,12 +127,118 @@ impl CubicSpline {
     }
 }
 
+impl Kernel for CubicSpline {
+    fn h(&self) -> f64 {
+        CubicSpline::h(self)
+    }
+    fn support(&self) -> f64 {
+        CubicSpline::support(self)
+    }
+    #[inline]
+    fn w(&self, r: f64) -> f64 {
+        CubicSpline::w(self, r)
+    }
+    #[inline]
+    fn f(&self, r: f64) -> f64 {
+        CubicSpline::f(self, r)
+    }
+}
+
+/// The 3D Wendland C² kernel on the support `2h`: `W(r, h) = 21/(16π h³) · (1 − q/2)⁴ (1 + 2q)`
+/// for `q = r/h < 2`, 0 beyond; `F = (1/r) dW/dr = −105/(16π h⁵) · (1 − q/2)³`, finite at
+/// `r = 0`. Its Fourier transform is positive, so it has no pairing instability at any
+/// neighbour number (Dehnen & Aly 2012): the reason to take it over the cubic spline at large `h`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WendlandC2 {
+    h: f64,
+    inv_h: f64,
+    /// `21/(16π h³)`
+    norm_w: f64,
+    /// `105/(16π h⁵)`
+    norm_f: f64,
+}
+
+impl WendlandC2 {
+    /// `h` must be positive and finite (checked by the callers' parameter validation).
+    pub fn new(h: f64) -> WendlandC2 {
+        WendlandC2 {
+            h,
+            inv_h: 1.0 / h,
+            norm_w: 21.0 / (16.0 * PI * h * h * h),
+            norm_f: 105.0 / (16.0 * PI * h * h * h * h * h),
+        }
+    }
+}
+
+impl Kernel for WendlandC2 {
+    fn h(&self) -> f64 {
+        self.h
+    }
+    fn support(&self) -> f64 {
+        2.0 * self.h
+    }
+    #[inline]
+    fn w(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
+        if q < 2.0 {
+            let t = 1.0 - 0.5 * q;
+            let t2 = t * t;
+            self.norm_w * t2 * t2 * (1.0 + 2.0 * q)
+        } else {
+            0.0
+        }
+    }
+    #[inline]
+    fn f(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
+        if q < 2.0 {
+            let t = 1.0 - 0.5 * q;
+            -self.norm_f * t * t * t
+        } else {
+            0.0
+        }
+    }
+}
+
+/// A kernel chosen at run time (an actor's parameter), dispatched per call.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AnyKernel {
+    CubicSpline(CubicSpline),
+    WendlandC2(WendlandC2),
+}
+
+impl Kernel for AnyKernel {
+    fn h(&self) -> f64 {
+        match self {
+            AnyKernel::CubicSpline(k) => CubicSpline::h(k),
+            AnyKernel::WendlandC2(k) => k.h,
+        }
+    }
+    fn support(&self) -> f64 {
+        2.0 * self.h()
+    }
+    #[inline]
+    fn w(&self, r: f64) -> f64 {
+        match self {
+            AnyKernel::CubicSpline(k) => CubicSpline::w(k, r),
+            AnyKernel::WendlandC2(k) => Kernel::w(k, r),
+        }
+    }
+    #[inline]
+    fn f(&self, r: f64) -> f64 {
+        match self {
+            AnyKernel::CubicSpline(k) => CubicSpline::f(k, r),
+            AnyKernel::WendlandC2(k) => Kernel::f(k, r),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     /// Composite Simpson rule of `4π r² W(r)` over each smooth piece [0, h] and [h, 2h].
-    fn radial_integral(k: &CubicSpline, g: impl Fn(f64) -> f64) -> f64 {
+    fn radial_integral(k: &impl Kernel, g: impl Fn(f64) -> f64) -> f64 {
         let simpson = |a: f64, b: f64, n: usize| {
             let hh = (b - a) / n as f64;
             let mut s = g(a) + g(b);
@@ -168,5 +298,38 @@ mod tests {
         assert_eq!(k.f(2.0), 0.0);
         assert!((k.w(1.0 - 1e-12) - k.w(1.0 + 1e-12)).abs() < 1e-10);
         assert!((k.f(1.0 - 1e-12) - k.f(1.0 + 1e-12)).abs() < 1e-10);
+    }
+
+    /// The Wendland C² kernel: unit integral, unit first moment of the gradient, `F r` equal to
+    /// a central difference of `W`, zero at the support's edge.
+    #[test]
+    fn wendland_c2_is_normalised_and_consistent() {
+        for h in [0.012, 1.0, 3.7] {
+            let k = WendlandC2::new(h);
+            let total = radial_integral(&k, |r| 4.0 * PI * r * r * k.w(r));
+            assert!((total - 1.0).abs() < 1e-10, "h = {h}: ∫W dV = {total}");
+            let m = radial_integral(&k, |r| -4.0 * PI * r * r * k.f(r) * r * r / 3.0);
+            assert!((m - 1.0).abs() < 1e-10, "h = {h}: first moment {m}");
+            for q in [0.05, 0.7, 1.0, 1.6, 1.99] {
+                let (r, e) = (q * h, 1e-7 * h);
+                let fd = (k.w(r + e) - k.w(r - e)) / (2.0 * e);
+                let an = k.f(r) * r;
+                assert!((fd - an).abs() <= 1e-6 * an.abs(), "q = {q}: {fd} vs {an}");
+            }
+            // At the support's edge (up to the rounding of q = r/h) and beyond.
+            assert!(k.w(2.0 * h) <= 1e-12 * k.w(0.0));
+            assert!(k.f(2.0 * h).abs() <= 1e-12 * k.f(0.0).abs());
+            assert_eq!((k.w(2.0001 * h), k.f(2.0001 * h)), (0.0, 0.0));
+        }
+        // The run-time choice dispatches to the same values.
+        let w = WendlandC2::new(0.5);
+        assert_eq!(w.w_f(0.3), AnyKernel::WendlandC2(w).w_f(0.3));
+        let c = CubicSpline::new(0.5);
+        assert_eq!(c.w_f(0.3), AnyKernel::CubicSpline(c).w_f(0.3));
+        assert_eq!(
+            c.lattice_sum(0.4),
+            AnyKernel::CubicSpline(c).lattice_sum(0.4)
+        );
+        assert_eq!(Kernel::support(&AnyKernel::WendlandC2(w)), 1.0);
     }
 }

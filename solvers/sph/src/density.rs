@@ -52,7 +52,7 @@
 //!
 //! The default is off (δ = 0), the thesis's model.
 
-use crate::kernel::CubicSpline;
+use crate::kernel::{CubicSpline, Kernel};
 use crate::neighbors::{DomainBox, NeighborList};
 use crate::pairs::PairKernel;
 use rayon::prelude::*;

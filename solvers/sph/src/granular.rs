@@ -53,7 +53,7 @@ use crate::boundary::{artificial_beta, artificial_velocity, lattice, Wall};
 use crate::density;
 use crate::eos::{JammingEos, GAMMA_GRANULAR};
 use crate::hurley2015_friction::{shear_coefficient, viscous_step, FrictionLaw};
-use crate::kernel::{CubicSpline, H_OVER_DX};
+use crate::kernel::{CubicSpline, Kernel, H_OVER_DX};
 use crate::kinematics::{add_gradient_term, strain_rate, sym_dot, Sym};
 use crate::neighbors::{CellList, DomainBox, NeighborList};
 use crate::pairs::PairKernel;

@@ -5,7 +5,7 @@
 //! instead of 32, which is what these memory-bound sums pay for. Entries beyond the support `2h` (the list's skin) hold exact zeros and are skipped by
 //! the sums, so they never change a result.
 
-use crate::kernel::CubicSpline;
+use crate::kernel::Kernel;
 use crate::neighbors::{DomainBox, NeighborList};
 use rayon::prelude::*;
 
@@ -23,7 +23,7 @@ impl PairKernel {
         list: &NeighborList,
         x: &[[f64; 3]],
         bx: &DomainBox,
-        k: &CubicSpline,
+        k: &impl Kernel,
     ) {
         let m = list.pairs();
         self.w.resize(m, 0.0);
@@ -60,7 +60,7 @@ impl PairKernel {
         list: &NeighborList,
         x: &[[f64; 3]],
         bx: &DomainBox,
-        k: &CubicSpline,
+        k: &impl Kernel,
         m: &[f64],
         w0: f64,
         rho_tilde: &mut [f64],
@@ -107,7 +107,7 @@ impl PairKernel {
 
     /// The entries of row `a` inside the support as `(b, F_ab)`, in the row's order (slices
     /// zipped: no bounds check per entry). The support is read from `F` (`F ≠ 0` exactly where
-    /// `W ≠ 0` for the cubic spline: both vanish only from `q = 2` on), so that the gradient
+    /// `W ≠ 0` for the cubic spline and the Wendland C² kernel: both vanish only from `q = 2` on), so that the gradient
     /// sums, which need `F` anyway, never stream the `W` array.
     #[inline]
     pub fn row<'a>(
@@ -140,6 +140,7 @@ impl PairKernel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kernel::CubicSpline;
     use crate::neighbors::CellList;
 
     /// The fused pass gives bit for bit the arrays of `compute` and the density of

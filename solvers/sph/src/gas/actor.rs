@@ -68,14 +68,39 @@
 //! 0.125 ρ h²/μ)`, never by the drag stopping time. The drag impulse `m (Δv − a τ)` of every
 //! half kick is summed over the window and published (`drag_impulse`); the drag coupler hands the
 //! opposite to the grains.
+//!
+//! The porosity of the equation of state is frozen at the window start unless
+//! `porosity_advection: true` and the input `porosity_gradient` (the drag coupler's `∇ε`,
+//! matched by name) is there: then each particle carries
+//! `ε_a(t) = ε_a(t₀) + (x_a(t) − x_a(t₀))·∇ε_a(t₀)` through the window, the granular field
+//! being frozen but the particle moving through it. Why (issue 6, session 9): with ε frozen,
+//! a particle that moves into a bed keeps the porosity of where the window found it, so at
+//! every window start its equation-of-state pressure jumps by `p δε/ε` (δε = v Δt ∇ε; about
+//! 0.8 % of p at a face of `gas_fluidisation`, 20 Pa). The diagnostic ports showed it: the
+//! window-mean pair pressure force on the gas between the probes (`pressure_impulse`, 89–98 Pa
+//! over 0.11–0.15 s) exceeds its value at the window ends (`pressure_force`, 75–80 Pa) by
+//! 17–20 %, while the grains receive the window mean (`grains.total_force` 90–96 Pa); the
+//! probes sample the ends. Windows of 0.2 ms instead of 1 ms remove the gap (`dp_pairs` =
+//! `f_bed` within 1 Pa, probes 0.90–0.91 of the bed force) and move the fluidisation plateau
+//! from 64.0 to 89.1 Pa against the 80.2 Pa weight; `porosity_advection: true` at 1 ms gives
+//! 89.5 Pa. But `gas_darcy` then fails (slope 1780 against 1975 Pa/m with the advection, the bed
+//! carrying 0.81 of the inlet's flux; 1688 and 0.76 with 0.2 ms windows, 1707 and 0.76 with
+//! both), so it is off by default: the Darcy
+//! pass partly rested on this lag.
+//!
+//! Diagnostic ports (issue 6): `plane_stress` (the pair pressure force's momentum flux across
+//! the `stress_planes`), `pressure_force` (each particle's pair pressure force at the last
+//! evaluation) and `pressure_impulse` (its impulse over the window); by the pairs' antisymmetry
+//! the difference of two planes' stresses is the `pressure_force` of the particles between them
+//! (unit test `plane_stress_difference_is_the_pressure_force_between_the_planes`).
 
 use super::params::{
-    validate, BufferPressure, EnergyModel, GasDensity, PorousFill, PressureGradient,
+    validate, BufferPressure, EnergyModel, GasDensity, GasKernel, PorousFill, PressureGradient,
     PressureOffset, SphGasParams, GAS_CONSTANT,
 };
 use super::relax::relax;
 use crate::boundary::{lattice, Wall};
-use crate::kernel::CubicSpline;
+use crate::kernel::{AnyKernel, CubicSpline, Kernel, WendlandC2};
 use crate::neighbors::{CellList, DomainBox, NeighborList};
 use crate::pairs::PairKernel;
 use crate::params::ParamError;
@@ -132,6 +157,10 @@ struct State {
     next_id: u64,
     /// Drag impulse on each particle over the last window (N s).
     impulse: Vec<[f64; 3]>,
+    /// Impulse of the full pair pressure force on each particle over the last window (N s; the
+    /// port `pressure_impulse`, a diagnostic: before the `pore_pressure` split).
+    #[serde(default)]
+    p_impulse: Vec<[f64; 3]>,
     dt_stable: f64,
     /// Fluid particles that left through outflow faces (became outlet buffer particles).
     removed: u64,
@@ -152,6 +181,11 @@ struct Coupling {
     partner_u: Vec<[f64; 3]>,
     partner_rho: Vec<f64>,
     eps: Vec<f64>,
+    /// `∇ε` at the window start (input `porosity_gradient`; zero without it) and the positions
+    /// it was taken at: the porosity follows each particle through the frozen granular field,
+    /// `ε_a(t) = ε_a(t₀) + (x_a(t) − x_a(t₀))·∇ε_a(t₀)` (see [`SphGas::evaluate`]).
+    eps_grad: Vec<[f64; 3]>,
+    x0: Vec<[f64; 3]>,
     force: Vec<[f64; 3]>,
 }
 
@@ -161,6 +195,8 @@ impl Coupling {
         self.partner_u.resize(n, [0.0; 3]);
         self.partner_rho.resize(n, 0.0);
         self.eps.resize(n, 1.0);
+        self.eps_grad.resize(n, [0.0; 3]);
+        self.x0.resize(n, [0.0; 3]);
         self.force.resize(n, [0.0; 3]);
     }
     fn clear(&mut self, n: usize) {
@@ -168,6 +204,8 @@ impl Coupling {
         self.partner_u.clear();
         self.partner_rho.clear();
         self.eps.clear();
+        self.eps_grad.clear();
+        self.x0.clear();
         self.force.clear();
         self.resize(n);
     }
@@ -200,7 +238,7 @@ pub struct SphGas {
     prm: SphGasParams,
     dx: f64,
     h: f64,
-    kernel: CubicSpline,
+    kernel: AnyKernel,
     w0: f64,
     m0: f64,
     rho_amb: f64,
@@ -222,6 +260,9 @@ pub struct SphGas {
     /// Porosity of the equation of state, `1 − (1 − ε)/θ` with ε the input porosity and θ the
     /// fluid coverage of the particle's kernel (see [`SphGas::evaluate`]); 1 for non-fluid.
     eps_eos: Vec<f64>,
+    /// The full pair pressure force `m_a fp_a` of every particle at the last evaluation (before
+    /// the `pore_pressure` split; zero for non-fluid), for the port `pressure_force`.
+    pressure_force: Vec<[f64; 3]>,
     /// Velocity used for each neighbour in the viscous term (walls: no slip; outlets: Shepard).
     vvis: Vec<[f64; 3]>,
     rebuilds: u64,
@@ -313,7 +354,10 @@ impl SphGas {
         let lay = validate(&prm)?;
         let dx = prm.dx;
         let h = prm.h_over_dx() * dx;
-        let kernel = CubicSpline::new(h);
+        let kernel = match prm.kernel {
+            GasKernel::CubicSpline => AnyKernel::CubicSpline(CubicSpline::new(h)),
+            GasKernel::WendlandC2 => AnyKernel::WendlandC2(WendlandC2::new(h)),
+        };
         let rho_amb = prm.ambient_density();
         let m0 = rho_amb / kernel.lattice_sum(dx);
         let c2_iso = GAS_CONSTANT * prm.temperature / prm.molar_mass;
@@ -508,6 +552,7 @@ impl SphGas {
             ids: (0..n as u64).collect(),
             next_id: n as u64,
             impulse: vec![[0.0; 3]; n],
+            p_impulse: vec![[0.0; 3]; n],
             dt_stable: 0.0,
             removed: 0,
             injected: 0,
@@ -536,6 +581,7 @@ impl SphGas {
             jet,
             cp: Coupling::default(),
             eps_eos: Vec::new(),
+            pressure_force: Vec::new(),
             vvis: vec![[0.0; 3]; n],
             rebuilds: 0,
             wall: [0.0; 2],
@@ -768,7 +814,7 @@ impl SphGas {
                 &self.s.rho,
                 self.w0,
             );
-            let eps = &self.cp.eps;
+            let (eps, eps_grad, x0, bx) = (&self.cp.eps, &self.cp.eps_grad, &self.cp.x0, &self.bx);
             let prm = &self.prm;
             let x = &self.s.x;
             // Gas for the coverage: fluid, and buffers holding the pores' gas of a bed.
@@ -803,7 +849,16 @@ impl SphGas {
                         }
                     }
                     let theta = if sa > 0.0 { sf / sa } else { 1.0 };
-                    (1.0 - (1.0 - eps[a]) / theta).clamp(MIN_POROSITY, 1.0)
+                    // The input porosity moved with the particle since the window start.
+                    let mut e = eps[a];
+                    if let (Some(g), Some(p0)) = (eps_grad.get(a), x0.get(a)) {
+                        if *g != [0.0; 3] {
+                            let d = bx.separation(&x[a], p0);
+                            e = (e + d[0] * g[0] + d[1] * g[1] + d[2] * g[2])
+                                .clamp(MIN_POROSITY, 1.0);
+                        }
+                    }
+                    (1.0 - (1.0 - e) / theta).clamp(MIN_POROSITY, 1.0)
                 })
                 .collect()
         };
@@ -998,15 +1053,18 @@ impl SphGas {
             let corrected = self.prm.pressure_gradient == PressureGradient::Corrected;
             let (pore, eps) = (self.prm.pore_pressure, &self.eps_eos);
             self.s.a_pore.resize(n, [0.0; 3]);
+            self.pressure_force.resize(n, [0.0; 3]);
             self.s
                 .a
                 .par_iter_mut()
                 .zip(self.s.de.par_iter_mut())
                 .zip(self.s.a_pore.par_iter_mut())
+                .zip(self.pressure_force.par_iter_mut())
                 .enumerate()
                 .with_min_len(256)
-                .for_each(|(a, ((acc, de), ap))| {
+                .for_each(|(a, (((acc, de), ap), pf))| {
                     *ap = [0.0; 3];
+                    *pf = [0.0; 3];
                     if kind[a] != FLUID {
                         *acc = [0.0; 3];
                         *de = 0.0;
@@ -1074,6 +1132,7 @@ impl SphGas {
                     for c in 0..3 {
                         acc[c] = keep * fp[c] + f[c] + g[c];
                         ap[c] = (1.0 - keep) * fp[c];
+                        pf[c] = m[a] * fp[c];
                     }
                     *de = if adiabatic {
                         p[a] / (rho[a] * rho[a]) * work + heat
@@ -1218,16 +1277,23 @@ impl SphGas {
     fn half_kick(&mut self, tau: f64) {
         let s = &mut self.s;
         let cp = &mut self.cp;
+        let pf = &self.pressure_force;
         let adiabatic = self.prm.energy == EnergyModel::Adiabatic;
+        s.p_impulse.resize(s.x.len(), [0.0; 3]);
         s.v.par_iter_mut()
             .zip(cp.partner_u.par_iter_mut())
             .zip(s.impulse.par_iter_mut())
+            .zip(s.p_impulse.par_iter_mut())
             .zip(s.e.par_iter_mut())
             .enumerate()
             .with_min_len(1024)
-            .for_each(|(i, (((v, u), imp), e))| {
+            .for_each(|(i, ((((v, u), imp), pimp), e))| {
                 if s.kind[i] != FLUID {
                     return;
+                }
+                let f_p = pf.get(i).copied().unwrap_or([0.0; 3]);
+                for c in 0..3 {
+                    pimp[c] += f_p[c] * tau;
                 }
                 let m = s.m[i];
                 let f = cp.force[i];
@@ -1460,6 +1526,7 @@ impl SphGas {
         s.ids.push(s.next_id);
         s.next_id += 1;
         s.impulse.push([0.0; 3]);
+        s.p_impulse.push([0.0; 3]);
         self.vvis.push(v);
         let n = s.x.len();
         self.cp.resize(n);
@@ -1479,12 +1546,15 @@ impl SphGas {
         retain_by(&mut s.kind, keep);
         retain_by(&mut s.ids, keep);
         retain_by(&mut s.impulse, keep);
+        retain_by(&mut s.p_impulse, keep);
         retain_by(&mut self.vvis, keep);
         let cp = &mut self.cp;
         retain_by(&mut cp.k, keep);
         retain_by(&mut cp.partner_u, keep);
         retain_by(&mut cp.partner_rho, keep);
         retain_by(&mut cp.eps, keep);
+        retain_by(&mut cp.eps_grad, keep);
+        retain_by(&mut cp.x0, keep);
         retain_by(&mut cp.force, keep);
     }
 
@@ -1553,6 +1623,12 @@ impl SphGas {
                 self.cp.partner_u[i] = u[j];
             }
         }
+        if let Some(g) = vector("porosity_gradient")?.filter(|_| self.prm.porosity_advection) {
+            for (j, &i) in fl.iter().enumerate() {
+                self.cp.eps_grad[i] = g[j];
+            }
+            self.cp.x0.clone_from(&self.s.x);
+        }
         if let Some(f) = vector("force")? {
             // The coupler's counterpart of its own pore-pressure force; with the gas's
             // `pore_pressure` the pore pressure would be applied twice.
@@ -1579,6 +1655,8 @@ impl SphGas {
         self.evaluate();
         self.s.dt_stable = self.compute_stable_dt();
         self.s.impulse.iter_mut().for_each(|j| *j = [0.0; 3]);
+        self.s.p_impulse.clear();
+        self.s.p_impulse.resize(self.s.x.len(), [0.0; 3]);
         SubSteps::new(self.s.t, end, self.s.dt_stable).map_err(ActorError::Unstable)?;
         let mut n = 0u64;
         while self.s.t < end {
@@ -1637,6 +1715,52 @@ impl SphGas {
         self.shepard_at(x, |i| s.v[i].map(|c| c * s.rho[i]))
     }
 
+    /// Port `plane_stress`: per plane `z = z_k` of `stress_planes`, the z-momentum that the
+    /// symmetric pair pressure force `F_ab = −m_a m_b (p̂_a/ρ_a² + p̂_b/ρ_b²) ∇_a W_ab` carries
+    /// across it per unit area of the box (Pa, compressive positive): the sum of `F_ab,z` over
+    /// the pairs with the fluid particle `a` above the plane and any `b` below, minus the same
+    /// for fluid `a` below and a wall or buffer particle `b` above (fluid–fluid pairs counted
+    /// once). By the pair forces' antisymmetry the difference between two planes is the force
+    /// the pairs put on the gas between them; against the particles' pressure at the planes it
+    /// shows where the equation-of-state pressure and the transmitted stress part (issue 6).
+    /// A diagnostic: the force the scheme applies with `pressure_gradient: symmetric` (the
+    /// default); a fresh neighbour list, O(pairs) per plane.
+    pub fn plane_stress(&self) -> Vec<f64> {
+        let s = &self.s;
+        let list = NeighborList::build(&self.cells, &s.x, self.kernel.support());
+        let area =
+            (self.prm.box_hi[0] - self.prm.box_lo[0]) * (self.prm.box_hi[1] - self.prm.box_lo[1]);
+        let p_ref = match self.prm.pressure_offset {
+            PressureOffset::Ambient => self.p_amb,
+            PressureOffset::None => 0.0,
+        };
+        let pr = |i: usize| (s.p[i] - p_ref) / (s.rho[i] * s.rho[i]);
+        self.prm
+            .stress_planes
+            .iter()
+            .map(|&z0| {
+                let mut t = 0.0;
+                for a in 0..s.x.len() {
+                    if s.kind[a] != FLUID {
+                        continue;
+                    }
+                    let above = s.x[a][2] > z0;
+                    for en in list.range(a) {
+                        let b = list.indices[en] as usize;
+                        let d = self.bx.separation(&s.x[a], &s.x[b]);
+                        if (s.x[a][2] - d[2] > z0) == above || (!above && s.kind[b] == FLUID) {
+                            continue;
+                        }
+                        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                        let fz = -s.m[a] * s.m[b] * (pr(a) + pr(b)) * d[2] * self.kernel.f(r);
+                        t += if above { fz } else { -fz };
+                    }
+                }
+                t / area
+            })
+            .collect()
+    }
+
     pub(crate) fn ports_spec() -> Ports {
         let sc = |n: &str, u: &str, d: &str| PortSpec::new(n, FieldKind::ScalarOnParticles, u, d);
         let vc = |n: &str, u: &str, d: &str| PortSpec::new(n, FieldKind::VectorOnParticles, u, d);
@@ -1668,6 +1792,22 @@ impl SphGas {
                     FieldKind::Vector,
                     "Pa",
                     "pressure at the `probes` points (0 where no gas is within 2h)",
+                ),
+                vc(
+                    "pressure_impulse",
+                    "N s",
+                    "impulse of the pair pressure force on each fluid particle over the last window (before the pore_pressure split)",
+                ),
+                vc(
+                    "pressure_force",
+                    "N",
+                    "pair pressure force m_a fp_a on each fluid particle at the last evaluation (before the pore_pressure split)",
+                ),
+                PortSpec::new(
+                    "plane_stress",
+                    FieldKind::Vector,
+                    "Pa",
+                    "momentum flux of the pair pressure force across the `stress_planes` per area",
                 ),
                 PortSpec::new(
                     "probe_mass_flux",
@@ -1707,6 +1847,12 @@ impl SphGas {
                 )
                 .optional(),
                 sc("porosity", "1", "ε at each fluid particle").optional(),
+                vc(
+                    "porosity_gradient",
+                    "1/m",
+                    "∇ε at each fluid particle: ε follows the particle through the window",
+                )
+                .optional(),
                 vc("force", "N", "external force on each fluid particle").optional(),
             ],
         }
@@ -1794,6 +1940,19 @@ impl grainflow_runtime::Actor for SphGas {
                         .iter()
                         .map(|x| self.pressure_at(x))
                         .collect(),
+                ),
+            ),
+            "plane_stress" => Field::new("Pa", FieldData::Vector(self.plane_stress())),
+            "pressure_impulse" => Field::new(
+                "N s",
+                FieldData::VectorOnParticles(
+                    self.fluid_vector(|i| s.p_impulse.get(i).copied().unwrap_or([0.0; 3])),
+                ),
+            ),
+            "pressure_force" => Field::new(
+                "N",
+                FieldData::VectorOnParticles(
+                    self.fluid_vector(|i| self.pressure_force.get(i).copied().unwrap_or([0.0; 3])),
                 ),
             ),
             "probe_mass_flux" => Field::new(

@@ -17,7 +17,7 @@
 //! gas, filled at 0.36, sat 0.6 % below the ambient pressure.)
 
 use super::actor::GAS_H_OVER_DX;
-use crate::kernel::CubicSpline;
+use crate::kernel::{CubicSpline, Kernel};
 use crate::neighbors::DomainBox;
 use crate::params::ParamError;
 use grainflow_runtime::{

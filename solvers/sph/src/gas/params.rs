@@ -134,6 +134,25 @@ pub enum PressureGradient {
     Corrected,
 }
 
+/// Smoothing kernel of the gas (`kernel`): the cubic spline of eq. (5.14) (default) or the
+/// Wendland C² function ([`crate::kernel::WendlandC2`]), both on the support `2h`, `h` set by
+/// `smoothing_length_factor`.
+///
+/// Why an option (issue 6, session 9): the probes' pressure difference in `gas_fluidisation` was
+/// 0.77 of the bed force and shrank with a larger `h` (0.79–0.84 at 2.0 Δx); the cubic spline
+/// pairs particles at large `h`, the Wendland kernel does not (DualSPHysics' default kernel).
+/// Measured (`fluidisation_momentum_budget`, 10 ms means of probes over bed force while lifted,
+/// loaded machine): Wendland at 1.7 Δx 0.80–0.82, at 2.0 Δx 0.80–0.84, no better than the cubic
+/// spline at 2.0 Δx. The kernel was not the cause: most of the gap was the frozen porosity
+/// (see the drag coupler's `porosity_gradient`). No scene uses it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GasKernel {
+    #[default]
+    CubicSpline,
+    WendlandC2,
+}
+
 /// A downward (−z) jet: particles are injected through the rectangle `width × depth` centred at
 /// `center` in the plane `z = height`, at `velocity`, `density` and `temperature`.
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
@@ -241,6 +260,14 @@ pub struct SphGasParams {
     /// Smoothing length over `dx` (default [`crate::gas::actor::GAS_H_OVER_DX`]).
     #[serde(default)]
     pub smoothing_length_factor: Option<f64>,
+    /// Smoothing kernel: cubic spline (default) or Wendland C².
+    #[serde(default)]
+    pub kernel: GasKernel,
+    /// Carry each particle's input porosity along its path through a window with the input
+    /// `porosity_gradient` (first order), instead of holding the window-start value (the
+    /// default; see the module doc of [`super::actor`] for why and what it changes).
+    #[serde(default)]
+    pub porosity_advection: bool,
     /// The gas applies the pore pressure itself. Decision (issue 6, session 6): with `true` the gas keeps `ε_a` of its own SPH pressure
     /// force and hands the rest, `(1 − ε_a) m_a a_p`, to the grains inside the published drag
     /// impulse (the drag coupler's `pore_pressure` must then be `false`). Model A as before
@@ -276,6 +303,10 @@ pub struct SphGasParams {
     /// Points where the port `probe_pressure` samples the pressure (m).
     #[serde(default)]
     pub probes: Vec<[f64; 3]>,
+    /// Heights `z` (m) of the horizontal planes across which the port `plane_stress` measures
+    /// the momentum flux of the pair pressure force (a diagnostic).
+    #[serde(default)]
+    pub stress_planes: Vec<f64>,
 }
 
 fn d_width() -> f64 {
@@ -330,6 +361,8 @@ impl SphGasParams {
             porous: Vec::new(),
             porous_fill: PorousFill::Light,
             smoothing_length_factor: None,
+            kernel: GasKernel::CubicSpline,
+            porosity_advection: false,
             pore_pressure: false,
             density: GasDensity::Summation,
             pressure_offset: PressureOffset::Ambient,
@@ -337,6 +370,7 @@ impl SphGasParams {
             shifting: 0.0,
             nozzle: None,
             probes: Vec::new(),
+            stress_planes: Vec::new(),
         }
     }
 
@@ -374,6 +408,8 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "porous", unit: "", default: "[]", doc: "[{lo, hi, porosity}]: fill blocks at porosity × the ambient mass (gas in a bed's pores)" },
     ParamDoc { name: "porous_fill", unit: "", default: "light", doc: "light: porous blocks on the lattice with particles of ε m0 | sparse: particles of m0, 1/ε sparser (number flux continuous across a bed's surface; needs smoothing_length_factor ≈ 1.7)" },
     ParamDoc { name: "smoothing_length_factor", unit: "1", default: "1.3", doc: "h / dx, in [1.2, 2.0]" },
+    ParamDoc { name: "kernel", unit: "", default: "cubic_spline", doc: "smoothing kernel on the support 2h: cubic_spline (eq. 5.14) | wendland_c2 (no pairing at large h)" },
+    ParamDoc { name: "porosity_advection", unit: "", default: "false", doc: "true: ε_a(t) = ε_a(t0) + (x_a − x_a(t0))·∇ε (input porosity_gradient) inside a window; false: ε frozen at the window start" },
     ParamDoc { name: "pore_pressure", unit: "", default: "false", doc: "true: the gas keeps ε of its own pressure force and hands (1−ε) to the grains in the drag impulse (set the drag coupler's pore_pressure: false)" },
     ParamDoc { name: "density", unit: "", default: "summation", doc: "summation: ρ = Σ m W | continuity: dρ/dt = Σ m_b v_ab·∇W, started at ε ρ_amb (the ambient pressure) at the first window" },
     ParamDoc { name: "pressure_gradient", unit: "", default: "symmetric", doc: "pressure force: symmetric (pairwise antisymmetric, momentum to round-off) | corrected (kernel-corrected difference form, exact for linear p, momentum to the discretisation error; use with shifting)" },
@@ -381,6 +417,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "pressure_offset", unit: "", default: "ambient", doc: "p_ref in the pair pressure force (p_a − p_ref)/ρ_a² + (p_b − p_ref)/ρ_b²: ambient (the `pressure`) | none (0, the full pressure)" },
     ParamDoc { name: "nozzle", unit: "", default: "none", doc: "{center [x,y], width 0.05, depth (y length), height (box top), velocity 100, density (ambient), temperature (ambient), start 0, buffer_pressure prescribed | extrapolated}: downward jet" },
     ParamDoc { name: "probes", unit: "m", default: "[]", doc: "points sampled by port probe_pressure" },
+    ParamDoc { name: "stress_planes", unit: "m", default: "[]", doc: "heights z of the planes of port plane_stress (pair pressure force's momentum flux per area)" },
 ];
 
 /// The validated geometry.

@@ -533,3 +533,104 @@ fn continuity_density_follows_the_summation_density() {
         "continuity departs from summation by {diff} of ρ (change {change})"
     );
 }
+
+/// The diagnostic ports agree with each other to round-off: on a disturbed gas between walls
+/// (random velocities, 1 ms of flow, so the pressure is far from uniform) the difference of the
+/// `plane_stress` at two planes equals the `pressure_force` summed over the fluid particles
+/// between them, the pair forces' antisymmetry (issue 6: the column budget's `dp_pairs` and
+/// `dp_particles`); and the Wendland C² kernel runs the same case conserving momentum.
+#[test]
+fn plane_stress_difference_is_the_pressure_force_between_the_planes() {
+    use super::params::GasKernel;
+    for kernel in [GasKernel::CubicSpline, GasKernel::WendlandC2] {
+        let mut p = slow_gas(0.01, [0.09, 0.09, 0.12]);
+        p.periodic = [true, true, false];
+        p.kernel = kernel;
+        p.smoothing_length_factor = Some(1.5);
+        p.stress_planes = vec![0.035, 0.085];
+        let mut a = SphGas::new(p).unwrap();
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let kinds = a.kinds().to_vec();
+        for (v, &k) in a.velocities_mut().iter_mut().zip(&kinds) {
+            if k == FLUID {
+                *v = [5.0 * rnd(), 5.0 * rnd(), 5.0 * rnd()];
+            }
+        }
+        advance(&mut a, 0.0, 1e-3, &Inputs::default());
+        let vec_of = |a: &mut SphGas, port: &str| match a.publish(port, Time::ZERO).unwrap().data {
+            FieldData::Vector(v) => v,
+            FieldData::VectorOnParticles(v) => v.iter().map(|c| c[2]).collect(),
+            _ => panic!("{port}: unexpected kind"),
+        };
+        let t = vec_of(&mut a, "plane_stress");
+        let fz = vec_of(&mut a, "pressure_force");
+        let z: Vec<f64> = a
+            .positions()
+            .iter()
+            .zip(a.kinds())
+            .filter(|(_, &k)| k == FLUID)
+            .map(|(x, _)| x[2])
+            .collect();
+        let area = 0.09 * 0.09;
+        let between: f64 = z
+            .iter()
+            .zip(&fz)
+            .filter(|(&z, _)| z > 0.035 && z <= 0.085)
+            .map(|(_, f)| f)
+            .sum::<f64>()
+            / area;
+        let scale: f64 = fz.iter().map(|f| f.abs()).sum::<f64>() / area;
+        assert!(
+            scale > 1.0,
+            "{kernel:?}: the pressure must be disturbed ({scale} Pa)"
+        );
+        assert!(
+            ((t[0] - t[1]) - between).abs() < 1e-10 * scale,
+            "{kernel:?}: planes {} - {} = {} Pa against {between} Pa between them",
+            t[0],
+            t[1],
+            t[0] - t[1]
+        );
+    }
+}
+
+/// `porosity_advection`: a periodic gas translating at 1 m/s through a frozen porosity field
+/// (input ε = 0.5 with ∇ε = 2 /m along the motion) ends a 5 ms window at ε = 0.51 (moved 5 mm),
+/// so its pressure is 0.5/0.51 of the window start's to 1e-9 (the window starts re-read ε = 0.5
+/// at the particles' new positions); without the option ε stays 0.5 and so does the pressure.
+#[test]
+fn porosity_advection_carries_the_porosity_along_the_path() {
+    for advect in [false, true] {
+        let mut p = slow_gas(0.01, [0.09, 0.09, 0.09]);
+        p.periodic = [true; 3];
+        p.porosity_advection = advect;
+        let mut a = SphGas::new(p).unwrap();
+        for v in a.velocities_mut() {
+            *v = [0.0, 0.0, 1.0];
+        }
+        let n = a.kinds().iter().filter(|&&k| k == FLUID).count();
+        let mut inputs = Inputs::default();
+        inputs.set("porosity", scalar_field(vec![0.5; n]));
+        inputs.set("porosity_gradient", vector_field(vec![[0.0, 0.0, 2.0]; n]));
+        advance(&mut a, 0.0, 1e-6, &inputs);
+        let p0 = a.pressures()[0];
+        advance(&mut a, 1e-6, 5e-3 + 1e-6, &inputs);
+        // p0 is read after the first 1 µs window, 1 µm along: ε = 0.500002 with the option.
+        let expect = if advect { 0.500002 / 0.51 } else { 1.0 };
+        for (&pr, &k) in a.pressures().iter().zip(a.kinds()) {
+            if k == FLUID {
+                assert!(
+                    (pr / p0 - expect).abs() < 1e-9,
+                    "advection {advect}: {} against {expect}",
+                    pr / p0
+                );
+            }
+        }
+    }
+}
