@@ -51,8 +51,8 @@
 # porosity is frozen at each window start while the gas moves through the bed's faces, so each
 # window starts with an equation-of-state pressure jump; the grains receive the window-mean pair
 # force (dp_impulse = f_bed to 1-2 Pa), 17-20 % above its value at the window ends that the probes
-# and dp_pairs sample. With 0.2 ms windows the gap closes (dp_pairs = f_bed within 1 Pa), the
-# probes read 0.90-0.91 of the bed force, and the check's plateau is 89.1 Pa (+11 %; the inlet's
+# and dp_pairs sample. With 0.2 ms windows the gap closes (dp_pairs = f_bed within 0.5 Pa), the
+# probes read 0.90-0.94 of the bed force, and the check's plateau is 89.1 Pa (+11 %; the inlet's
 # 2.5x threshold flux keeps pushing the lifted bed); the gas option porosity_advection: true gives
 # 89.5 Pa at 1 ms. gas_darcy then fails (-10 to -15 %), so this scene keeps its defaults (README, gas 3).
 name: gas_fluidisation

@@ -81,7 +81,7 @@
 //! over 0.11–0.15 s) exceeds its value at the window ends (`pressure_force`, 75–80 Pa) by
 //! 17–20 %, while the grains receive the window mean (`grains.total_force` 90–96 Pa); the
 //! probes sample the ends. Windows of 0.2 ms instead of 1 ms remove the gap (`dp_pairs` =
-//! `f_bed` within 1 Pa, probes 0.90–0.91 of the bed force) and move the fluidisation plateau
+//! `f_bed` within 0.5 Pa over 0.11–0.15 s, probes 0.90–0.94 of the bed force) and move the fluidisation plateau
 //! from 64.0 to 89.1 Pa against the 80.2 Pa weight; `porosity_advection: true` at 1 ms gives
 //! 89.5 Pa. But `gas_darcy` then fails (slope 1780 against 1975 Pa/m with the advection, the bed
 //! carrying 0.81 of the inlet's flux; 1688 and 0.76 with 0.2 ms windows, 1707 and 0.76 with
