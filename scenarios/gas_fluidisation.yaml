@@ -5,9 +5,10 @@
 # leaves its floor when the pressure drop across it reaches its weight per area
 # (1 - eps)(rho_grain - rho_g) g H = 64.2 Pa (from the grains' mass). The inlet speed, 0.04 m/s,
 # is 1.25 x the Darcy prediction of the threshold (q* = k dp*/(mu H) = 0.032 m/s), so the
-# pressure builds up through the threshold; `grainflow validate gas` averages the drop between
-# the probes above and below the bed over the frames after the bed has left its floor for good
-# (lift above 0.02 dx) and compares it with the weight (tol 5 %). Measured (session 4, moving
+# pressure builds up through the threshold. (Since session 10 `grainflow validate gas` reads the
+# drop at lift-off, see the last paragraph; before, it averaged the drop between the probes
+# above and below the bed over the frames after the bed had left its floor for good, lift above
+# 0.02 dx, and compared that with the weight, tol 5 %.) Measured (session 4, moving
 # outlet buffer): plateau 44.7 Pa (-30 %), largest drop while resting 52.4 Pa, lift-off at
 # 0.077 s; as in gas_darcy the bed sees less than the inlet flux would give. An open issue.
 # Session 6: the bed is 5 cm (4 to 9 cm; weight 80.2 Pa), so that the sparse pores' gas
@@ -55,6 +56,18 @@
 # probes read 0.90-0.94 of the bed force, and the check's plateau is 89.1 Pa (+11 %; the inlet's
 # 2.5x threshold flux keeps pushing the lifted bed); the gas option porosity_advection: true gives
 # 89.5 Pa at 1 ms. gas_darcy then fails (-10 to -15 %), so this scene keeps its defaults (README, gas 3).
+# Session 10: the inlet ramps (nozzle.ramp = 0.1 s: 0 to 0.08 m/s) and the check reads the drop
+# at lift-off (a line through the 10 resting frames before it), not the mean after it. Why: a rigid
+# bed relaxes to the drop of its weight only in rho_bulk k / mu_g = 32 ms, and a flux past the
+# threshold keeps accelerating it (M a / A = 20-33 Pa measured over the lifted frames), so that
+# mean (82-105 Pa) is not the weight. At lift-off the bed is not yet accelerating, and the
+# grains' force there is the weight: 79.4-79.7 Pa against 80.2 in every scheme run. Measured
+# (2 jobs on 2 cores, about 140 s each): default scheme, lift-off 0.0705 s, drop 67.4 Pa
+# (0.841 of the weight; fits over 5 / 20 frames 0.847 / 0.829) - FAIL; the gas options
+# pressure_gradient: corrected + shifting: 0.05, lift-off 0.0515 s, drop 80.8 Pa (1.007; 1.014 /
+# 1.023) - passes, but gas_darcy fails with them (README, gas 3); porosity_advection: true,
+# noisy (1.003, fits over 5 / 20 frames 1.101 / 0.844); 0.2 ms windows 0.707 (0.770 / 0.794):
+# at lift-off the window lag is not the gap, the symmetric pressure force in the bed is.
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s
@@ -80,7 +93,7 @@ actors:
       porous_fill: sparse
       smoothing_length_factor: 1.7
       pore_pressure: true
-      nozzle: { width: 0.045, depth: 0.045, velocity: 0.08, density: 1.0, buffer_pressure: extrapolated }
+      nozzle: { width: 0.045, depth: 0.045, velocity: 0.08, ramp: 0.1, density: 1.0, buffer_pressure: extrapolated }
       probes: [[0.0225, 0.0225, 0.0975], [0.0225, 0.0225, 0.025]]
     inputs: { drag_coefficient: drag.drag_coefficient, partner_velocity: drag.partner_velocity, partner_density: drag.partner_density, porosity: drag.porosity, force: drag.gas_force }
   - name: grains

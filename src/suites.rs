@@ -1197,10 +1197,15 @@ pub mod gas {
     pub const FLUIDISATION_END: f64 = 0.15;
 
     /// Fluidisation result: the pressure drop across the bed (probe above minus probe below,
-    /// Pa) on its plateau once fluidised, the largest drop while the bed still rested on its
-    /// floor, the lift-off time (s), and the bed's weight per area `(1 − ε)(ρ_grain − ρ_g) g H`.
+    /// Pa) when it lifts off ([`fluidisation`]) and the same fit of the force the grains receive
+    /// (per area, against gravity), the mean drop over the lifted frames (reported: not a
+    /// reference while the bed accelerates), the largest drop while the bed still rested on its
+    /// floor, the lift-off time (s), the number of frames after it, and the bed's weight per
+    /// area `(1 − ε)(ρ_grain − ρ_g) g H`.
     #[derive(Clone, Copy, Debug)]
     pub struct Fluidisation {
+        pub lift_off_dp: f64,
+        pub lift_off_force: f64,
         pub plateau_dp: f64,
         pub resting_max_dp: f64,
         pub lift_off: f64,
@@ -1208,29 +1213,33 @@ pub mod gas {
         pub weight: f64,
     }
 
-    /// Fraction of Δx the bed must have risen, and stay risen, to count as lifted.
-    pub const LIFT_FRACTION: f64 = 0.02;
+    /// Resting frames before lift-off that [`fluidisation`] fits the drop over.
+    pub const LIFT_OFF_FIT_FRAMES: usize = 10;
 
-    /// Fluidisation, with a time-robust criterion (decision, issue 6): the bed is lifted from
-    /// the first frame after which its lift stays above `LIFT_FRACTION · Δx` (0.1 mm here) in
-    /// every later frame; the measured drop is the mean of Δp over those frames (the plateau a
-    /// fluidised bed holds: once it floats, any excess drop accelerates it until the drop equals
-    /// its weight again; the relaxation time `m k/(μ_g H)` is 3e-5 s here). A single frame's Δp
-    /// carries the SPH gas's acoustic noise (a few Pa on 64 Pa), which set the old first-frame
-    /// reading. While the bed rests, the largest frame Δp is reported (it must not exceed the
-    /// weight by more than that noise: the packed phase).
+    /// Fluidisation (decision, issue 6, session 10): the bed lifts off at the first frame after
+    /// which its lift stays above zero (the `rigid_on_floor` lattice holds it at exactly zero
+    /// while the floor carries it); the drop it lifts at is the least-squares line through the
+    /// drop of the last `LIFT_OFF_FIT_FRAMES` resting frames, read at the lift-off time (midway
+    /// between the last resting and the first lifted frame): a single frame carries the SPH
+    /// gas's acoustic noise (±10–20 Pa on 80). The same line through the grains' force is
+    /// reported: at lift-off the bed is not yet accelerating, so it must equal the weight, which
+    /// checks the bed's side of the balance. Why not the mean drop after lift-off (the check
+    /// before session 10): a rigid bed on a gas column relaxes to the drop of its weight only
+    /// in the time `ρ_bulk k/μ_g` = 32 ms here, and a flux ramped past the threshold keeps it
+    /// accelerating (`M a` of 20–30 Pa measured), so that mean is not the weight. While the bed
+    /// rests, the largest frame drop is reported.
     pub fn fluidisation(end: f64, overrides: &[&str]) -> Result<Fluidisation, String> {
         let out = out_file_for("fluidisation", overrides);
         let ov = end_and(end, overrides);
         run_text(FLUIDISATION, "gas_fluidisation", &ov, Some(&out))?;
         let (gp, drag) = scene_params(FLUIDISATION, "gas_fluidisation", &ov)?;
-        let dx = gp.dx;
         let pr = read_rows(&out, "gas/probe_pressure")?;
         let lift = read_rows(&out, "grains/lift")?;
+        let force = read_rows(&out, "grains/total_force")?;
         let t = read_rows(&out, "time")?;
         let n = lift.len();
         let mut first = n;
-        while first > 0 && lift[first - 1][0] > LIFT_FRACTION * dx {
+        while first > 0 && lift[first - 1][0] > 0.0 {
             first -= 1;
         }
         let dp = |i: usize| pr[i][0] - pr[i][1];
@@ -1239,6 +1248,11 @@ pub mod gas {
             let last = dp(n - 1);
             return Err(format!(
                 "the bed never left its floor: largest drop {worst:.1} Pa, {last:.1} Pa at the end"
+            ));
+        }
+        if first < LIFT_OFF_FIT_FRAMES {
+            return Err(format!(
+                "the bed lifted off at frame {first}, before {LIFT_OFF_FIT_FRAMES} resting frames: ramp the inlet (nozzle.ramp) so that the drop climbs through the weight"
             ));
         }
         let plateau = (first..n).map(dp).sum::<f64>() / (n - first) as f64;
@@ -1276,10 +1290,25 @@ pub mod gas {
         let g = (gv[0] * gv[0] + gv[1] * gv[1] + gv[2] * gv[2]).sqrt();
         let (rho_grain, rho_g) = (drag.grain_density, gp.ambient_density());
         let area = (gp.box_hi[0] - gp.box_lo[0]) * (gp.box_hi[1] - gp.box_lo[1]);
+        // Lift-off: the line through the last resting frames, read midway to the first lifted.
+        let fit = first - LIFT_OFF_FIT_FRAMES..first;
+        let ts: Vec<f64> = fit.clone().map(|i| t[i][0]).collect();
+        let t_off = 0.5 * (t[first - 1][0] + t[first][0]);
+        let at_lift_off = |y: Vec<f64>| {
+            grainflow_sph::diagnostics::fit_line(&ts, &y)
+                .map(|l| l.slope * t_off + l.intercept)
+                .ok_or_else(|| "fluidisation: the lift-off frames share one time".to_string())
+        };
+        let lift_off_dp = at_lift_off(fit.clone().map(dp).collect())?;
+        // The grains' force per area against gravity.
+        let up = |i: usize| -(0..3).map(|c| force[i][c] * gv[c]).sum::<f64>() / (g * area);
+        let lift_off_force = at_lift_off(fit.map(up).collect())?;
         Ok(Fluidisation {
+            lift_off_dp,
+            lift_off_force,
             plateau_dp: plateau,
             resting_max_dp: resting,
-            lift_off: t[first][0],
+            lift_off: t_off,
             frames_lifted: n - first,
             weight: m / area * (1.0 - rho_g / rho_grain) * g,
         })
@@ -1899,8 +1928,16 @@ pub mod gas {
             let f = fluidisation(FLUIDISATION_END, &[])?;
             tracing::info!("fluidisation: {f:?}");
             v.push(line(
-                "gas_fluidisation_dp",
-                f.plateau_dp,
+                "gas_fluidisation_lift_off_dp",
+                f.lift_off_dp,
+                f.weight,
+                0.05,
+                ErrorKind::Relative,
+                t0,
+            ));
+            v.push(line(
+                "gas_fluidisation_lift_off_grain_force",
+                f.lift_off_force,
                 f.weight,
                 0.05,
                 ErrorKind::Relative,

@@ -152,37 +152,35 @@ fn darcy_pressure_gradient() {
     assert!((d.slope / d.darcy - 1.0).abs() < 0.02, "{d:?}");
 }
 
-/// Fluidisation: once the bed has left its floor (lift above 0.02 Δx from then on), the mean
-/// pressure drop across it (its plateau) against the bed weight per area within 5 %; while it
-/// rests, the drop stays below the weight (within the same 5 %: the packed phase). The weight
+/// Fluidisation: the pressure drop across the bed when it lifts off (the line through the drop
+/// of the last 10 resting frames, read at the lift-off time; `gas::fluidisation`) against the
+/// bed weight per area within 5 %; the grains' force at lift-off against the same weight within
+/// 5 % (the bed's side of the balance); while it rests, the drop stays below the weight (within
+/// the same 5 %: the packed phase); and the bed stays lifted for 20 frames or more. The weight
 /// `(1 − ε)(ρ_grain − ρ_g) g H` from the grains' mass, ρ_grain of the coupler, ρ_g the gas's
 /// ambient density and g the grains' gravity, all read from the scene. Does not pass.
-/// Session 6 (5 cm bed of sparse equal-mass pores' gas, gas-side pore pressure; weight
-/// 80.2 Pa) at the inlet's former 0.04 m/s: the drop reaches 71.3 Pa at about 0.06 s, falls
-/// to 38 Pa when the first inlet layer joins the fluid at 0.0625 s, climbs back to 62.1 Pa by
-/// 0.15 s, and the bed never lifts (Darcy with
-/// the inlet's 0.04 m/s would give 100 Pa); with 2 cm of free gas above the bed instead of
-/// 1 cm: 58.3 Pa at most.
-/// So the scene's inlet now pushes at 0.08 m/s (2.5 × the threshold flux): the bed lifts at
-/// 0.037 s, plateau 64.0 Pa against 80.2 (−20 %), largest resting drop 64.8 Pa (114 frames
-/// lifted): it lifts at 80 % of its weight as the free-gas probes read the drop; the pressure
-/// across the bed's faces (seen in the Darcy scene: the free gas outside reads a smaller drop
-/// than the bed's gradient carries) is the next suspect.
-/// Session 4 (4 cm bed, light particles): plateau 44.7 Pa against 64.2 Pa.
-/// Session 7 (`fluidisation_momentum_budget`): the column between the probes balances its
-/// momentum to 0.3 Pa; the grains get 82.3 Pa over 0.04–0.15 s while the probes read 63.2 Pa,
-/// so the gap is in the particles' pressure at the probes, not in the flow (see README, gas 3).
-/// Session 9: the grains get the window-mean pair force, 17–20 % above its window-end value
-/// (the porosity is frozen at the window start); with `schedule.max_window=2.0e-4` the plateau
-/// is 89.1 Pa, with `GRAINFLOW_GAS_OVERRIDES="actors[0].params.porosity_advection=true"` 89.5 Pa
-/// (+11 %), but `darcy_pressure_gradient` then fails.
+/// Session 10: the inlet ramps from 0 to 0.08 m/s over 0.1 s and the check reads the drop at
+/// lift-off instead of its mean after it (a rigid bed pushed past the threshold keeps
+/// accelerating, `M a/A` 20–33 Pa, so that mean is not the weight; see `gas::fluidisation`).
+/// Measured: lift-off 0.0705 s, drop 67.4 Pa against 80.2 (0.841), the grains' force 79.7 Pa
+/// (0.994); with `GRAINFLOW_GAS_OVERRIDES="actors[0].params.pressure_gradient=corrected;actors[0].params.shifting=0.05"`
+/// 80.8 Pa (1.007), force 78.3 Pa, but `darcy_pressure_gradient` fails with those options.
+/// Earlier (step inlet at 0.08 m/s, mean drop after lift-off): session 6 64.0 Pa (−20 %);
+/// session 7 (`fluidisation_momentum_budget`): the column between the probes balances its
+/// momentum to 0.3 Pa, the grains get 82.3 Pa while the probes read 63.2 Pa, so the gap is in
+/// the particles' pressure at the probes, not in the flow (see README, gas 3); session 9: the
+/// window-mean pair force is 17–20 % above its window-end value (the porosity is frozen at the
+/// window start), which 0.2 ms windows or `porosity_advection` remove, but at lift-off they
+/// read 0.71 and 1.00 (noisy: 0.84–1.10 over 5–20 frames) of the weight.
 #[test]
-#[ignore = "run time about 1.5 min under load; fails: plateau 64.0 Pa vs weight 80.2 Pa (-20 %), lift-off at 0.037 s; at 0.04 m/s it never lifts (71.3 Pa at most)"]
+#[ignore = "run time about 2.5 min under load; fails: drop at lift-off 67.4 Pa vs weight 80.2 Pa (-16 %), the grains' force there 79.7 Pa"]
 fn fluidisation_threshold() {
     let f = gas::fluidisation(gas::FLUIDISATION_END, &extra_overrides()).unwrap();
-    assert!((f.plateau_dp / f.weight - 1.0).abs() < 0.05, "{f:?}");
+    println!("{f:?}");
+    assert!((f.lift_off_force / f.weight - 1.0).abs() < 0.05, "{f:?}");
+    assert!((f.lift_off_dp / f.weight - 1.0).abs() < 0.05, "{f:?}");
     assert!(f.resting_max_dp < 1.05 * f.weight, "{f:?}");
-    assert!(f.frames_lifted >= 20, "plateau too short: {f:?}");
+    assert!(f.frames_lifted >= 20, "lifted too briefly: {f:?}");
 }
 
 /// A gas-filled bed at rest under ambient pressure holds it: every probe (in the bed, across

@@ -223,6 +223,8 @@ struct Jet {
     p: f64,
     mass: f64,
     start: f64,
+    /// Ramp time (s) of the speed from 0 to `velocity` after `start` (0: a step).
+    ramp: f64,
     /// Buffer depth (m): `layers` spacings.
     depth: f64,
     /// Buffer pressure from the fluid next to it (zero gradient) instead of the jet's own.
@@ -231,6 +233,20 @@ struct Jet {
     /// feeds the pores there, so its particles carry `porosity` times the jet's mass and
     /// density (gas mass per mixture volume), and `velocity` is the interstitial speed.
     porosity: f64,
+}
+
+impl Jet {
+    /// The buffer's (downward) speed at time `t`: 0 before `start`, then a linear rise over
+    /// `ramp` to `velocity`.
+    fn speed_at(&self, t: f64) -> f64 {
+        if t < self.start {
+            0.0
+        } else if self.ramp > 0.0 {
+            self.velocity * ((t - self.start) / self.ramp).min(1.0)
+        } else {
+            self.velocity
+        }
+    }
 }
 
 /// The SPH gas actor.
@@ -389,6 +405,7 @@ impl SphGas {
                 p,
                 mass: m0 * rho / rho_amb * porosity,
                 start: n.start,
+                ramp: n.ramp,
                 depth: layers as f64 * dx,
                 extrapolated: n.buffer_pressure == BufferPressure::Extrapolated,
                 porosity,
@@ -1322,9 +1339,7 @@ impl SphGas {
         let t0 = self.s.t.secs();
         self.half_kick(0.5 * dt);
         // Drift: fluid with v, inlet buffer with the jet velocity once the jet has started.
-        let jet_v = self
-            .jet
-            .map_or(0.0, |j| if t0 >= j.start { -j.velocity } else { 0.0 });
+        let jet_v = self.jet.map_or(0.0, |j| -j.speed_at(t0 + 0.5 * dt));
         let bx = self.bx;
         {
             let s = &mut self.s;
@@ -1424,7 +1439,8 @@ impl SphGas {
             for i in 0..n {
                 if self.s.kind[i] == INLET && self.s.x[i][2] < j.exit_z {
                     self.s.kind[i] = FLUID;
-                    self.s.v[i] = [0.0, 0.0, -j.velocity];
+                    let v = j.speed_at(self.s.t.secs());
+                    self.s.v[i] = [0.0, 0.0, -v];
                     if j.porosity < 1.0 {
                         self.inherit_coupling(i);
                     }
@@ -1433,7 +1449,7 @@ impl SphGas {
                     let mut xn = self.s.x[i];
                     xn[2] += j.depth;
                     let rho = j.porosity * j.rho;
-                    self.push_particle(xn, INLET, j.mass, rho, j.p, j.e, [0.0, 0.0, -j.velocity]);
+                    self.push_particle(xn, INLET, j.mass, rho, j.p, j.e, [0.0, 0.0, -v]);
                     changed = true;
                 }
             }

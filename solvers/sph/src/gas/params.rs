@@ -182,6 +182,12 @@ pub struct Nozzle {
     /// Time the jet starts (s).
     #[serde(default)]
     pub start: f64,
+    /// Ramp time (s): the jet speed rises linearly from 0 at `start` to `velocity` at
+    /// `start + ramp` (0: a step). A slowly ramped flux is how a fluidisation experiment finds
+    /// its threshold: the bed lifts while the drop climbs through its weight, not after a step
+    /// that overshoots it.
+    #[serde(default)]
+    pub ramp: f64,
     /// Pressure of the inlet buffer in the momentum equation (see [`BufferPressure`]).
     #[serde(default)]
     pub buffer_pressure: BufferPressure,
@@ -415,7 +421,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "pressure_gradient", unit: "", default: "symmetric", doc: "pressure force: symmetric (pairwise antisymmetric, momentum to round-off) | corrected (kernel-corrected difference form, exact for linear p, momentum to the discretisation error; use with shifting)" },
     ParamDoc { name: "shifting", unit: "1", default: "0", doc: "particle shifting A: each step δr = −A h² ∇C (capped at 0.05 dx), in [0, 0.5]; 0 is off" },
     ParamDoc { name: "pressure_offset", unit: "", default: "ambient", doc: "p_ref in the pair pressure force (p_a − p_ref)/ρ_a² + (p_b − p_ref)/ρ_b²: ambient (the `pressure`) | none (0, the full pressure)" },
-    ParamDoc { name: "nozzle", unit: "", default: "none", doc: "{center [x,y], width 0.05, depth (y length), height (box top), velocity 100, density (ambient), temperature (ambient), start 0, buffer_pressure prescribed | extrapolated}: downward jet" },
+    ParamDoc { name: "nozzle", unit: "", default: "none", doc: "{center [x,y], width 0.05, depth (y length), height (box top), velocity 100, density (ambient), temperature (ambient), start 0, ramp 0 (s: linear rise of the speed from start), buffer_pressure prescribed | extrapolated}: downward jet" },
     ParamDoc { name: "probes", unit: "m", default: "[]", doc: "points sampled by port probe_pressure" },
     ParamDoc { name: "stress_planes", unit: "m", default: "[]", doc: "heights z of the planes of port plane_stress (pair pressure force's momentum flux per area)" },
 ];
@@ -576,6 +582,12 @@ pub fn validate(p: &SphGasParams) -> Result<GasLayout, ParamError> {
     if let Some(n) = &p.nozzle {
         pos("nozzle", n.width, "m (width)")?;
         pos("nozzle", n.velocity, "m/s (velocity)")?;
+        if !(n.ramp.is_finite() && n.ramp >= 0.0) {
+            return Err(err(
+                "nozzle",
+                format!("ramp {} s must be a finite time ≥ 0 (0: a step)", n.ramp),
+            ));
+        }
         if let Some(d) = n.density {
             pos("nozzle", d, "kg/m^3 (density)")?;
         }

@@ -193,6 +193,7 @@ fn nozzle(width: f64, velocity: f64) -> Nozzle {
         density: None,
         temperature: None,
         start: 0.0,
+        ramp: 0.0,
     }
 }
 
@@ -242,6 +243,40 @@ fn nozzle_injects_the_prescribed_mass_flux() {
         "{m_in} vs {expected} (layer {layer})"
     );
     assert!(m_in > 0.5 * expected);
+}
+
+/// A ramped nozzle (`ramp` R) injects `ρ_j w d ∫v dt` = `ρ_j w d v (t − R/2)` after the ramp:
+/// at t = 2R the injected mass matches that to within one layer of particles, and it falls
+/// short of the step's `ρ_j w d v t` by the ramp's `ρ_j w d v R/2` (here 2.5 layers). A negative
+/// ramp is refused by name.
+#[test]
+fn ramped_nozzle_injects_the_integral_of_its_speed() {
+    let mut p = slow_gas(0.01, [0.1, 0.09, 0.1]);
+    p.periodic = [true, true, false];
+    p.outflow = vec!["z_hi".into()];
+    let (w, v, ramp) = (0.04, 10.0, 0.005);
+    p.nozzle = Some(Nozzle {
+        ramp,
+        ..nozzle(w, v)
+    });
+    let mut a = SphGas::new(p.clone()).unwrap();
+    let t = 2.0 * ramp;
+    advance(&mut a, 0.0, t, &Inputs::default());
+    let (_, m_in) = a.mass_flux();
+    let rho_j = p.ambient_density();
+    let expected = rho_j * v * w * 0.09 * (t - 0.5 * ramp);
+    let layer = rho_j * w * 0.09 * 0.01;
+    assert!(
+        (m_in - expected).abs() <= layer * 1.0001,
+        "{m_in} vs {expected} (layer {layer})"
+    );
+    p.nozzle = Some(Nozzle {
+        ramp: -1.0,
+        ..nozzle(w, v)
+    });
+    let e = SphGas::new(p).err().unwrap();
+    assert_eq!(e.field, "nozzle");
+    assert!(e.to_string().contains("ramp"), "{e}");
 }
 
 /// Bad parameters name their field.
