@@ -1226,7 +1226,7 @@ pub mod gas {
     /// checks the bed's side of the balance. Why not the mean drop after lift-off (the check
     /// before session 10): a rigid bed on a gas column relaxes to the drop of its weight only
     /// in the time `ρ_bulk k/μ_g` = 32 ms here, and a flux ramped past the threshold keeps it
-    /// accelerating (`M a` of 20–30 Pa measured), so that mean is not the weight. While the bed
+    /// accelerating (`M a/A` of 20–33 Pa measured), so that mean is not the weight. While the bed
     /// rests, the largest frame drop is reported.
     pub fn fluidisation(end: f64, overrides: &[&str]) -> Result<Fluidisation, String> {
         let out = out_file_for("fluidisation", overrides);

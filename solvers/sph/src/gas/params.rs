@@ -119,10 +119,13 @@ pub enum PressureOffset {
 /// gas) the ratio stays 0.75–0.78, with `corrected` only inside the bed it is 0.99 on average,
 /// so the error is the symmetric form's on the bed's flowing arrangement, not the probes'. But
 /// the difference form alone is unsteady there (10 ms means of the bed force 20–186 Pa); with
-/// `shifting: 0.05` it is steady and the probes read 0.93–1.02 of the bed force per 10 ms, yet
-/// the check itself then fails the other way (plateau 95.5 Pa against the 80.2 Pa weight, the
-/// bed force above the weight while lifted) and `gas_darcy` fails (slope 1784 against 2003 Pa/m,
-/// the bed carrying 0.88 of the inlet's flux; against the bed's own flux +1.2 %). So both options
+/// `shifting: 0.05` it is steady and the probes read 0.93–1.02 of the bed force per 10 ms, and
+/// the fluidisation check, which since session 10 reads the drop at lift-off (the session-8
+/// plateau, 95.5 Pa, was the accelerating bed's), passes with them: 80.8 Pa against the 80.2 Pa
+/// weight (1.007; default scheme 0.841). But `gas_darcy` fails (slope 1784 against 2003 Pa/m,
+/// the bed carrying 0.88 of the inlet's flux; against the bed's own flux +1.2 %): its probes
+/// show a standing −52 Pa dip mid-bed (4.5 cm) between +6.5 and +55 Pa at 3.5 and 5.5 cm, and
+/// the drop collapses at 0.20 s (session 10, `darcy_momentum_budget`). So both options
 /// stay off by default and in every scene (measured on the loaded machine, 3.5–6 min each:
 /// `fluidisation_threshold`, `darcy_pressure_gradient` and `fluidisation_momentum_budget` with
 /// `GRAINFLOW_GAS_OVERRIDES="actors[0].params.pressure_gradient=corrected;actors[0].params.shifting=0.05"`).
