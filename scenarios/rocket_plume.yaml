@@ -23,7 +23,9 @@
 #
 # Cost, measured (2 cores, nearly idle, 2026-12-13, `grainflow run rocket_plume`): 75 ms in
 # 788 s wall (1466 s CPU), within the 30-minute budget; 42.4 gas and 3.7 sand sub-steps per
-# window, gas 94 % of the wall time, drag coupler 4.7 %. Results (jet at 10x ambient density):
+# window, gas 94 % of the wall time, drag coupler 4.7 %. Session 10, a slower machine of this
+# kind: the first 4 ms took 112.9 s (the session-3 binary 113.7 s beside it), about 34 min
+# estimated for the 75 ms there. Results (jet at 10x ambient density):
 # pressure 1 cm under the impingement point 2.3-2.9 kPa from 5 ms, mid-depth probe 600 -> 1000 Pa
 # by 75 ms; crater 5 mm deep at 15 ms, 14 mm at 30 ms, 25 mm at 55 ms, 30.7 mm deep at 75 ms;
 # eroded mass 0.22 kg by 75 ms. Against the coarse scene (121 s): crater depth at 75 ms 36.1 mm

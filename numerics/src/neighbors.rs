@@ -83,7 +83,9 @@ impl DomainBox {
 /// coarse rocket-plume gas lattice (12 960 particles at 1/90 m, 101.6 neighbours each; `cargo run
 /// --release -p grainflow-numerics --example neighbor_bench`, loaded machine): candidates per
 /// particle 734 (1, the 27-cell search), 410 (2), 295 (3), 251 (4), 226 (5), 202 (6); build time
-/// 1.55-1.66× faster at 3 than at 1, no better at 4-6 (more rows; noisy under load). 3 it is.
+/// 1.55-1.66× faster at 3 than at 1, no better at 4-6 (more rows; noisy under load). With the
+/// session-11 build (runs in memory order), at 1/100 m on two threads: 53.7, 45.8, **34.4**,
+/// 51.8, 50.1, 81.5 ms for 1-6. 3 it is.
 pub const DEFAULT_SUBDIVISION: usize = 3;
 
 /// Particles binned into cells of at least `radius / subdivision`, searched through a
@@ -108,6 +110,14 @@ pub struct CellList {
     /// `start[c]..start[c + 1]` indexes `items` for cell `c`.
     start: Vec<u32>,
     items: Vec<u32>,
+    /// The binned positions in `items` order, wrapped into the box on periodic axes: a run of
+    /// cells is one contiguous slice of them, read in memory order by [`CellList::for_each_run`].
+    xs: Vec<[f64; 3]>,
+    /// `slot[i]`: where particle `i` sits in `items` (the inverse of the binning order).
+    slot: Vec<u32>,
+    /// Per axis, the largest `|o|` whose implied periodic image is the minimum image for every
+    /// pair within the radius (`i64::MAX` on a closed axis; see [`CellList::for_each_run`]).
+    exact_reach: [i64; 3],
 }
 
 /// The offsets `o` of an axis with `n` cells and stencil half-width `m`: `-m..=m`, or on a
@@ -181,6 +191,16 @@ impl CellList {
                 rows.push((oy, oz, mx));
             }
         }
+        // A pair within the radius has |d| < r under the minimum image; the image a stencil
+        // offset o implies is within (|o| + 1) w of the query. Any other image is at least
+        // L − r away, so the implied image is the minimum one when (|o| + 1) w ≤ L − r.
+        let exact_reach: [i64; 3] = std::array::from_fn(|k| {
+            if bx.periodic[k] {
+                ((bx.len(k) - radius) / width[k]).floor() as i64 - 1
+            } else {
+                i64::MAX
+            }
+        });
         Ok(CellList {
             bx,
             radius,
@@ -189,6 +209,9 @@ impl CellList {
             rows,
             start: vec![0; total as usize + 1],
             items: Vec::new(),
+            xs: Vec::new(),
+            slot: Vec::new(),
+            exact_reach,
         })
     }
 
@@ -246,28 +269,142 @@ impl CellList {
             self.items[fill[c as usize] as usize] = i as u32;
             fill[c as usize] += 1;
         }
+        let bx = self.bx;
+        self.xs.clear();
+        self.items
+            .par_iter()
+            .with_min_len(4096)
+            .map(|&i| {
+                let mut x = positions[i as usize];
+                bx.wrap(&mut x);
+                x
+            })
+            .collect_into_vec(&mut self.xs);
+        self.slot.resize(positions.len(), 0);
+        for (k, &i) in self.items.iter().enumerate() {
+            self.slot[i as usize] = k as u32;
+        }
     }
 
-    /// Cell coordinate `c + o` on axis `k`, wrapped on a periodic axis, `None` off a closed one.
+    /// Number of particles binned by the last [`CellList::bin`].
+    pub fn binned(&self) -> usize {
+        self.items.len()
+    }
+
+    /// Position of binned particle `i` as binned (wrapped into the box on periodic axes).
     #[inline]
-    fn shift(&self, c: usize, o: i32, k: usize) -> Option<usize> {
+    pub fn binned_position(&self, i: usize) -> [f64; 3] {
+        self.xs[self.slot[i] as usize]
+    }
+
+    /// Cell coordinate `c + o` on axis `k`, wrapped on a periodic axis, `None` off a closed
+    /// one; with it the image shift of that cell's particles (`−L`, `0` or `+L`: where the
+    /// offset crossed the period, the candidates' implied image is one period away).
+    #[inline]
+    fn shift(&self, c: usize, o: i32, k: usize) -> Option<(usize, f64)> {
         let n = self.n[k] as i64;
         let v = c as i64 + o as i64;
-        if self.bx.periodic[k] {
-            Some(v.rem_euclid(n) as usize)
-        } else if (0..n).contains(&v) {
-            Some(v as usize)
+        if (0..n).contains(&v) {
+            Some((v as usize, 0.0))
+        } else if self.bx.periodic[k] {
+            Some((
+                v.rem_euclid(n) as usize,
+                v.div_euclid(n) as f64 * self.bx.len(k),
+            ))
         } else {
             None
         }
     }
 
-    /// The particles binned in cells `x0..=x1` of row `(cy, cz)`.
+    /// Calls `f(ids, xs, origin, exact)` for each run of stencil cells around `x` that is
+    /// contiguous in memory: the binned particles' indices, their positions (wrapped, same
+    /// order), the point `origin` such that `xs[k] − origin` is candidate k's separation from
+    /// `x` under the periodic image the run's cell offsets imply, and whether that image is the
+    /// minimum image for every candidate within the radius (where `exact` is false, apply
+    /// [`DomainBox::min_image`] to the separation: that happens only on a periodic axis shorter
+    /// than about two radii plus two cells, for its farthest offsets). Each candidate is visited
+    /// once; every particle within the search radius of `x` is among them.
+    ///
+    /// Decision: the image is resolved per run, not per pair, so the distance test of a
+    /// candidate is three subtractions on positions read in memory order ([`NeighborList::build`]
+    /// states the measured gain).
     #[inline]
-    fn slice(&self, x0: usize, x1: usize, cy: usize, cz: usize) -> &[u32] {
-        let a = self.index([x0, cy, cz]);
-        let b = self.index([x1, cy, cz]);
-        &self.items[self.start[a] as usize..self.start[b + 1] as usize]
+    pub fn for_each_run(
+        &self,
+        x: &[f64; 3],
+        mut f: impl FnMut(&[u32], &[[f64; 3]], [f64; 3], bool),
+    ) {
+        let mut xw = *x;
+        self.bx.wrap(&mut xw);
+        let c = self.coord(&xw);
+        let nx = self.n[0] as i64;
+        let lx = self.bx.len(0);
+        let cx = c[0] as i64;
+        // The run of cells `x0..=x1` (wrapped) at offsets `lo..=hi` from the query's cell.
+        let mut run = |x0: usize, x1: usize, cy: usize, cz: usize, s: [f64; 3], exact: bool| {
+            let a = self.start[self.index([x0, cy, cz])] as usize;
+            let b = self.start[self.index([x1, cy, cz]) + 1] as usize;
+            if a < b {
+                f(
+                    &self.items[a..b],
+                    &self.xs[a..b],
+                    [xw[0] - s[0], xw[1] - s[1], xw[2] - s[2]],
+                    exact,
+                );
+            }
+        };
+        let reach = self.exact_reach;
+        for &(oy, oz, mx) in &self.rows {
+            let (Some((cy, sy)), Some((cz, sz))) =
+                (self.shift(c[1], oy, 1), self.shift(c[2], oz, 2))
+            else {
+                continue;
+            };
+            let yz = i64::from(oy.unsigned_abs()) <= reach[1]
+                && i64::from(oz.unsigned_abs()) <= reach[2];
+            let (mut lo, mut hi) = (cx - mx as i64, cx + mx as i64);
+            if !self.bx.periodic[0] {
+                run(
+                    lo.max(0) as usize,
+                    hi.min(nx - 1) as usize,
+                    cy,
+                    cz,
+                    [0.0, sy, sz],
+                    yz,
+                );
+                continue;
+            }
+            if hi - lo + 1 > nx {
+                // A period shorter than the stencil: its nx cells once, centred on the cell.
+                lo = cx - (nx - 1) / 2;
+                hi = lo + nx - 1;
+            }
+            let ex = |a: i64, b: i64| yz && (a - cx).abs().max((b - cx).abs()) <= reach[0];
+            // The window crosses at most one end of the period.
+            if lo < 0 {
+                run(
+                    (lo + nx) as usize,
+                    nx as usize - 1,
+                    cy,
+                    cz,
+                    [-lx, sy, sz],
+                    ex(lo, -1),
+                );
+                run(0, hi as usize, cy, cz, [0.0, sy, sz], ex(0, hi));
+            } else if hi >= nx {
+                run(
+                    lo as usize,
+                    nx as usize - 1,
+                    cy,
+                    cz,
+                    [0.0, sy, sz],
+                    ex(lo, nx - 1),
+                );
+                run(0, (hi - nx) as usize, cy, cz, [lx, sy, sz], ex(nx, hi));
+            } else {
+                run(lo as usize, hi as usize, cy, cz, [0.0, sy, sz], ex(lo, hi));
+            }
+        }
     }
 
     /// Calls `f(j)` for every binned particle in the stencil cells around `x` (candidates, each
@@ -275,32 +412,7 @@ impl CellList {
     /// among them.
     #[inline]
     pub fn for_each_candidate(&self, x: &[f64; 3], mut f: impl FnMut(u32)) {
-        let c = self.coord(x);
-        let nx = self.n[0] as i64;
-        for &(oy, oz, mx) in &self.rows {
-            let (Some(cy), Some(cz)) = (self.shift(c[1], oy, 1), self.shift(c[2], oz, 2)) else {
-                continue;
-            };
-            let (lo, hi) = (c[0] as i64 - mx as i64, c[0] as i64 + mx as i64);
-            if !self.bx.periodic[0] {
-                let (a, b) = (lo.max(0) as usize, hi.min(nx - 1) as usize);
-                self.slice(a, b, cy, cz).iter().for_each(|&j| f(j));
-            } else if hi - lo + 1 >= nx {
-                self.slice(0, nx as usize - 1, cy, cz)
-                    .iter()
-                    .for_each(|&j| f(j));
-            } else {
-                let (a, b) = (lo.rem_euclid(nx) as usize, hi.rem_euclid(nx) as usize);
-                if a <= b {
-                    self.slice(a, b, cy, cz).iter().for_each(|&j| f(j));
-                } else {
-                    self.slice(a, nx as usize - 1, cy, cz)
-                        .iter()
-                        .for_each(|&j| f(j));
-                    self.slice(0, b, cy, cz).iter().for_each(|&j| f(j));
-                }
-            }
-        }
+        self.for_each_run(x, |ids, _, _, _| ids.iter().for_each(|&j| f(j)));
     }
 
     /// A memory order of `positions[range]` that keeps neighbours close: cell by cell in the
@@ -372,9 +484,25 @@ pub struct NeighborList {
 const ROWS_PER_TASK: usize = 512;
 
 impl NeighborList {
-    /// Builds the list from a binned cell list whose search radius is at least `radius`.
-    pub fn build(cells: &CellList, positions: &[[f64; 3]], radius: f64) -> NeighborList {
-        let n = positions.len();
+    /// Builds the list of the positions `cells` last binned ([`CellList::bin`]; bin the
+    /// current positions first), with `radius` at most the cell list's search radius.
+    ///
+    /// Each candidate run ([`CellList::for_each_run`]) is tested in memory order against the
+    /// query point shifted by the run's periodic image; the minimum image is applied per pair
+    /// only where the cell list says the implied image may not be it. The rows are assembled
+    /// in parallel (offsets by a prefix sum, then each task's entries copied into place).
+    ///
+    /// Measured against the per-pair minimum-image build it replaced, in one process (the
+    /// `neighbor_ab` line of `cargo run --release -p grainflow-numerics --example
+    /// neighbor_bench [1/dx] [reps]`, best of 9; the plume's gas lattice, 102 neighbours and
+    /// 297 candidates per particle; session 11): at 1/100 m (18,000 particles) 90.2 → 61.4 ms
+    /// on one thread (1.47×), 50.6 → 32.0 ms on two (1.58×); in a shuffled memory order 1.42×;
+    /// at 1/60 m (3,780 particles; the y period is two radii plus a cell, so the farthest
+    /// offsets keep the per-pair minimum image) 1.34×. The default `rocket_plume`'s first 2 ms:
+    /// 57.1 / 51.4 s → 46.5 / 43.7 s wall (two runs each, alternating, two threads),
+    /// bit-identical output.
+    pub fn build(cells: &CellList, radius: f64) -> NeighborList {
+        let n = cells.binned();
         let r2 = radius * radius;
         let bx = *cells.domain();
         let parts: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(ROWS_PER_TASK))
@@ -385,11 +513,13 @@ impl NeighborList {
                 let mut cnt = Vec::with_capacity(rows.len());
                 for i in rows {
                     let s = idx.len();
-                    let xi = &positions[i];
-                    cells.for_each_candidate(xi, |j| {
-                        if j as usize != i {
-                            let d = bx.separation(xi, &positions[j as usize]);
-                            if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 {
+                    cells.for_each_run(&cells.binned_position(i), |ids, xs, o, exact| {
+                        for (&j, p) in ids.iter().zip(xs) {
+                            let mut d = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
+                            if !exact {
+                                d = bx.min_image(d);
+                            }
+                            if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 && j as usize != i {
                                 idx.push(j);
                             }
                         }
@@ -400,20 +530,32 @@ impl NeighborList {
                 (idx, cnt)
             })
             .collect();
-        let total: usize = parts.iter().map(|p| p.0.len()).sum();
         let mut offsets = Vec::with_capacity(n + 1);
-        let mut indices = Vec::with_capacity(total);
-        let mut owner = Vec::with_capacity(total);
-        offsets.push(0);
-        let mut i = 0u32;
-        for (idx, cnt) in parts {
-            indices.extend_from_slice(&idx);
-            for c in cnt {
-                owner.extend(std::iter::repeat_n(i, c as usize));
+        offsets.push(0usize);
+        for (_, cnt) in &parts {
+            for &c in cnt {
                 offsets.push(offsets[offsets.len() - 1] + c as usize);
-                i += 1;
             }
         }
+        let total = offsets[n];
+        let mut indices = vec![0u32; total];
+        let mut owner = vec![0u32; total];
+        // Each task's rows are one contiguous range of entries: split the outputs accordingly.
+        let mut jobs = Vec::with_capacity(parts.len());
+        let (mut ri, mut ro) = (&mut indices[..], &mut owner[..]);
+        for (t, (idx, _)) in parts.iter().enumerate() {
+            let (a, b) = std::mem::take(&mut ri).split_at_mut(idx.len());
+            let (c, d) = std::mem::take(&mut ro).split_at_mut(idx.len());
+            (ri, ro) = (b, d);
+            jobs.push((t * ROWS_PER_TASK, a, c, idx));
+        }
+        jobs.into_par_iter().for_each(|(r0, dst, own, idx)| {
+            dst.copy_from_slice(idx);
+            let base = offsets[r0];
+            for i in r0..(r0 + ROWS_PER_TASK).min(n) {
+                own[offsets[i] - base..offsets[i + 1] - base].fill(i as u32);
+            }
+        });
         NeighborList {
             offsets,
             indices,
@@ -470,7 +612,7 @@ mod tests {
     ) -> usize {
         let mut cells = CellList::with_subdivision(bx, radius, sub).unwrap();
         cells.bin(pos);
-        let list = NeighborList::build(&cells, pos, radius);
+        let list = NeighborList::build(&cells, radius);
         let mut brute_pairs = 0usize;
         for i in 0..pos.len() {
             let brute: Vec<u32> = (0..pos.len() as u32)
@@ -526,6 +668,27 @@ mod tests {
             periodic: [true, true, false],
         };
         let pos = random_positions(&bx, 900, 3);
+        for sub in 1..=4 {
+            let pairs = check_against_brute_force(bx, &pos, 0.05, sub);
+            assert!(pairs > 1000, "the test must exercise pairs: {pairs}");
+        }
+    }
+
+    /// Positions a little outside a periodic box (not wrapped by the caller) are searched under
+    /// the minimum image like wrapped ones: the cell list wraps its copy and the query.
+    #[test]
+    fn unwrapped_positions_match_brute_force() {
+        let bx = DomainBox {
+            lo: [0.0; 3],
+            hi: [0.3, 0.12, 0.4],
+            periodic: [true, true, false],
+        };
+        let mut s = 9u64;
+        let pos: Vec<[f64; 3]> = (0..1200)
+            .map(|_| {
+                std::array::from_fn(|k| bx.lo[k] - 0.05 * bx.len(k) + 1.1 * bx.len(k) * rng(&mut s))
+            })
+            .collect();
         for sub in 1..=4 {
             let pairs = check_against_brute_force(bx, &pos, 0.05, sub);
             assert!(pairs > 1000, "the test must exercise pairs: {pairs}");

@@ -494,7 +494,7 @@ mod tests {
         let m = vec![1550.0 / k.lattice_sum(dx); x.len()];
         let mut cells = CellList::new(bx, k.support()).unwrap();
         cells.bin(&x);
-        let list = NeighborList::build(&cells, &x, k.support());
+        let list = NeighborList::build(&cells, k.support());
         let mut pk = PairKernel::default();
         pk.compute(&list, &x, &bx, &k);
         (x, m, list, pk, bx, k, inner)

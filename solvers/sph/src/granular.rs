@@ -536,7 +536,7 @@ impl SphGranular {
     fn refresh_neighbors(&mut self) {
         let _s = tracing::trace_span!("sph_neighbors").entered();
         self.cells.bin(&self.s.x);
-        self.list = NeighborList::build(&self.cells, &self.s.x, self.kernel.support() + self.skin);
+        self.list = NeighborList::build(&self.cells, self.kernel.support() + self.skin);
         self.x_build.clear();
         self.x_build.extend_from_slice(&self.s.x);
         self.list_valid = true;

@@ -180,7 +180,7 @@ mod tests {
         let radius = k.support() + 0.3 * dx;
         let mut cells = CellList::new(bx, radius).unwrap();
         cells.bin(&x);
-        let list = NeighborList::build(&cells, &x, radius);
+        let list = NeighborList::build(&cells, radius);
         let w0 = k.w(0.0);
         let mut a = PairKernel::default();
         a.compute(&list, &x, &bx, &k);

@@ -767,7 +767,7 @@ impl SphGas {
         let _s = tracing::trace_span!("gas_neighbors").entered();
         let t0 = std::time::Instant::now();
         self.cells.bin(&self.s.x);
-        self.list = NeighborList::build(&self.cells, &self.s.x, self.kernel.support() + self.skin);
+        self.list = NeighborList::build(&self.cells, self.kernel.support() + self.skin);
         self.x_build.clear();
         self.x_build.extend_from_slice(&self.s.x);
         self.list_valid = true;
@@ -1743,7 +1743,10 @@ impl SphGas {
     /// default); a fresh neighbour list, O(pairs) per plane.
     pub fn plane_stress(&self) -> Vec<f64> {
         let s = &self.s;
-        let list = NeighborList::build(&self.cells, &s.x, self.kernel.support());
+        // The list of the current positions (the actor's cells were binned at its last build).
+        let mut cells = self.cells.clone();
+        cells.bin(&s.x);
+        let list = NeighborList::build(&cells, self.kernel.support());
         let area =
             (self.prm.box_hi[0] - self.prm.box_lo[0]) * (self.prm.box_hi[1] - self.prm.box_lo[1]);
         let p_ref = match self.prm.pressure_offset {
