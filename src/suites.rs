@@ -34,7 +34,18 @@ pub fn validate(suite: &str, quick: bool) -> Result<Vec<CheckLine>, String> {
     match suite {
         "runtime" => runtime_suite(quick),
         #[cfg(feature = "dem")]
-        "dem" => Ok(grainflow_dem::validation(quick)),
+        "dem" => {
+            let mut v = grainflow_dem::validation(quick);
+            // Check 7: determinism and bit-for-bit resume of a frictional packing (90 contacts
+            // with tangential history at the checkpoint, still settling), through the runtime's
+            // checkpoint files.
+            v.extend(repeat_and_resume(
+                "dem.oedometer_2d",
+                "dem_oedometer_2d",
+                0.5,
+            )?);
+            Ok(v)
+        }
         #[cfg(feature = "gem")]
         "gem" => {
             let mut v = grainflow_gem::validation(quick);
@@ -575,11 +586,7 @@ fn runtime_suite(quick: bool) -> Result<Vec<CheckLine>, String> {
     //    bit-identical to a run that lands on t = 0.505 s from the start.
     let t0 = Instant::now();
     let dir = scratch_dir("validate");
-    let (a, b, c) = (
-        dir.join("rollback.h5"),
-        dir.join("breakpoint.h5"),
-        dir.join("repeat.h5"),
-    );
+    let (a, b) = (dir.join("rollback.h5"), dir.join("breakpoint.h5"));
     let inj = "actors[1].params.inject_instability={from: 0.5, to: 0.501, above_window: 0.006}";
     let land = "schedule.breakpoints=[0.505]".to_string();
     let sa = run_embedded("coupled_oscillators", &[inj.into()], &to_file(&a))?;
@@ -602,27 +609,45 @@ fn runtime_suite(quick: bool) -> Result<Vec<CheckLine>, String> {
         t0,
     ));
 
-    // 5. Determinism: two runs give identical files.
-    let t0 = Instant::now();
-    run_embedded("coupled_oscillators", &[land], &to_file(&c))?;
-    out.push(exact("runtime.repeat_run_identical", differs(&b, &c), t0));
+    let _ = std::fs::remove_dir_all(&dir);
 
-    // 6. Resume: stop at t = 1 s, resume from the checkpoint, compare with the uninterrupted run.
-    let t0 = Instant::now();
-    let (full, part, ck) = (
+    // 5-6. Determinism and resume (stopped at t = 1 s).
+    out.extend(repeat_and_resume("runtime", "coupled_oscillators", 1.0)?);
+    Ok(out)
+}
+
+/// Determinism and resume of an embedded scene, through the runtime's output and checkpoint
+/// files: `<prefix>.repeat_run_identical` (two runs give identical output files) and
+/// `<prefix>.resume_matches_uninterrupted` (a run stopped at `stop_at` s with a checkpoint, then
+/// resumed from it, writes the same file as an uninterrupted run; 1 if it did not stop early).
+/// `stop_at` must be a window edge of the uninterrupted run (an output time), as where Ctrl-C
+/// stops: a stop inside a window adds an edge there, which changes the sub-steps of that window
+/// and so the trajectory (measured: `dem_oedometer_2d` stopped at 0.45 s differs from 0.5 s on).
+fn repeat_and_resume(prefix: &str, scene: &str, stop_at: f64) -> Result<Vec<CheckLine>, String> {
+    let dir = scratch_dir(&format!("repeat-{scene}"));
+    let (full, again, part, ck) = (
         dir.join("full.h5"),
+        dir.join("again.h5"),
         dir.join("part.h5"),
         dir.join("part.ckpt.h5"),
     );
-    run_embedded("coupled_oscillators", &[], &to_file(&full))?;
+    let t0 = Instant::now();
+    run_embedded(scene, &[], &to_file(&full))?;
+    run_embedded(scene, &[], &to_file(&again))?;
+    let repeat = exact(
+        &format!("{prefix}.repeat_run_identical"),
+        differs(&full, &again),
+        t0,
+    );
+    let t0 = Instant::now();
     let stop = RunOptions {
-        stop_at: Some(1.0),
+        stop_at: Some(stop_at),
         checkpoint: Some(ck.clone()),
         ..to_file(&part)
     };
-    let stopped = run_embedded("coupled_oscillators", &[], &stop)?.stopped_early;
+    let stopped = run_embedded(scene, &[], &stop)?.stopped_early;
     run_embedded(
-        "coupled_oscillators",
+        scene,
         &[],
         &RunOptions {
             resume: Some(ck),
@@ -630,9 +655,9 @@ fn runtime_suite(quick: bool) -> Result<Vec<CheckLine>, String> {
         },
     )?;
     let d = if stopped { differs(&full, &part) } else { 1.0 };
-    out.push(exact("runtime.resume_matches_uninterrupted", d, t0));
+    let resume = exact(&format!("{prefix}.resume_matches_uninterrupted"), d, t0);
     let _ = std::fs::remove_dir_all(&dir);
-    Ok(out)
+    Ok(vec![repeat, resume])
 }
 
 /// An actor that does nothing but take one sub-step per window: measures the scheduler's cost.
