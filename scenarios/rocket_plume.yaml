@@ -21,15 +21,17 @@
 #   reaction handed back as an impulse: momentum is exchanged exactly whatever the window).
 #   A jet particle moves 2 cm (2 gas dx) in a window.
 #
-# Cost, measured (2 cores, nearly idle, 2026-12-13, `grainflow run rocket_plume`): 75 ms in
-# 788 s wall (1466 s CPU), within the 30-minute budget; 42.4 gas and 3.7 sand sub-steps per
-# window, gas 94 % of the wall time, drag coupler 4.7 %. Session 10, a slower machine of this
-# kind: the first 4 ms took 112.9 s (the session-3 binary 113.7 s beside it), about 34 min
-# estimated for the 75 ms there. Results (jet at 10x ambient density):
-# pressure 1 cm under the impingement point 2.3-2.9 kPa from 5 ms, mid-depth probe 600 -> 1000 Pa
-# by 75 ms; crater 5 mm deep at 15 ms, 14 mm at 30 ms, 25 mm at 55 ms, 30.7 mm deep at 75 ms;
-# eroded mass 0.22 kg by 75 ms. Against the coarse scene (121 s): crater depth at 75 ms 36.1 mm
-# (+18 %), eroded mass 0.12 kg (-47 %): the coarse run is a picture, not a measurement.
+# Cost, measured (2 cores, idle, 2026-12-22, session 11, `grainflow run rocket_plume`): 75 ms in
+# 1664 s wall (27 min 45 s; 3105 s CPU), within the 30-minute budget; 42.6 gas and 3.7 sand
+# sub-steps per window, gas 94 % of the wall time, drag coupler 5.3 %. This machine is slower
+# than session 3's (788 s there): session 10's code took 112.9 s for the first 4 ms here, the
+# session-3 binary 113.7 s beside it; session 11's neighbour search made the gas 1.2x faster.
+# Results (jet at 10x ambient density; unchanged by the neighbour search, bit-identical):
+# pressure 1 cm under the impingement point 2.1-2.8 kPa from 5 ms, mid-depth probe 600 -> 1010 Pa
+# by 75 ms; crater 3.7 mm deep at 15 ms, 14 mm at 30 ms, 19.6 mm at 55 ms, 23.8 mm deep and
+# 10.8 cm wide at 75 ms; eroded mass 0.29 kg by 75 ms. (Session 3's code gave 30.7 mm and
+# 0.22 kg.) Against the coarse scene (session 10: 34.5 mm, 15 cm, 0.11 kg at 75 ms) the coarse
+# run is a picture, not a measurement.
 # Outputs every 5 ms: crater depth and width, eroded mass, gas pressure under the impingement
 # zone (probe 1 cm below the initial surface on the jet axis) and at mid-depth, gas mass in/out/
 # held, the conservation residuals, both particle sets; PNG side views of sand and gas at
