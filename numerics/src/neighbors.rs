@@ -340,7 +340,8 @@ impl CellList {
         let nx = self.n[0] as i64;
         let lx = self.bx.len(0);
         let cx = c[0] as i64;
-        // The run of cells `x0..=x1` (wrapped) at offsets `lo..=hi` from the query's cell.
+        // Cells `x0..=x1` of row `(cy, cz)` (in the grid, no wrap inside), their particles'
+        // implied image shifted by `s`, and whether that image is exact.
         let mut run = |x0: usize, x1: usize, cy: usize, cz: usize, s: [f64; 3], exact: bool| {
             let a = self.start[self.index([x0, cy, cz])] as usize;
             let b = self.start[self.index([x1, cy, cz]) + 1] as usize;
