@@ -35,7 +35,8 @@ fn process_cpu_s() -> Option<f64> {
 }
 
 const DIAM: f64 = 1e-3;
-const AMP: f64 = 200.0;
+/// Amplitude of the bench's forcing (m/s²).
+pub const AMP: f64 = 200.0;
 
 fn material(mu: f64) -> Material {
     Material {
@@ -111,7 +112,7 @@ fn compress(d: &mut Dem<3>, s: f64) {
 }
 
 /// Replicates a periodic packing `m × m × m` times.
-fn replicate(d: &Dem<3>, m: usize) -> Result<Dem<3>, String> {
+pub fn replicate(d: &Dem<3>, m: usize) -> Result<Dem<3>, String> {
     let l = [d.domain.length(0), d.domain.length(1), d.domain.length(2)];
     let mut parts = Vec::with_capacity(d.len() * m * m * m);
     for a in 0..m {
@@ -155,21 +156,56 @@ fn replicate(d: &Dem<3>, m: usize) -> Result<Dem<3>, String> {
     Dem::new(s)
 }
 
-/// Kolmogorov forcing: `v_x += A sin(2π y / L) dt`.
-fn force_shear(d: &mut Dem<3>, amp: f64, dt: f64) {
-    let ly = d.domain.length(1);
+/// Kolmogorov forcing: `v_x += A sin(2π y / L) dt`, in parallel like the solver's own passes.
+pub fn force_shear(d: &mut Dem<3>, amp: f64, dt: f64) {
+    let inv_ly = 1.0 / d.domain.length(1);
     let y0 = d.domain.lo[1];
-    let k = 2.0 * std::f64::consts::PI / ly;
-    // in parallel like the solver's own passes: serial, its `sin` per particle took 6.5 % of a
-    // one-thread step at 4k (`tests::rebuild_cost_in_steps`), which caps a two-thread speed-up
-    // at 1.88
     d.x.par_chunks(1024)
         .zip(d.v.par_chunks_mut(1024))
         .for_each(|(xs, vs)| {
             for (x, v) in xs.iter().zip(vs.iter_mut()) {
-                v[0] += amp * (k * (x[1] - y0)).sin() * dt;
+                v[0] += amp * sin_2pi((x[1] - y0) * inv_ly) * dt;
             }
         });
+}
+
+/// The odd Taylor coefficients of `sin`, `(-1)^k / (2k+1)!` for `k = 0..9`.
+const SIN_TAYLOR: [f64; 10] = {
+    let mut c = [1.0f64; 10];
+    let mut k = 1;
+    while k < 10 {
+        c[k] = -c[k - 1] / ((2 * k) as f64 * (2 * k + 1) as f64);
+        k += 1;
+    }
+    c
+};
+
+/// `sin(2π u)` to about 1e-13 absolute, inline: the libm call per particle took 5 % of a
+/// one-thread bench step, time that belongs to the harness, not the solver. The argument is
+/// reduced to `θ ∈ [-π/2, π/2]` by periodicity and `sin(π - θ) = sin θ`, then the Taylor series
+/// to `θ¹⁹` (remainder below `(π/2)²¹/21! ≈ 3e-16`).
+fn sin_2pi(u: f64) -> f64 {
+    use std::f64::consts::PI;
+    let u = u - u.round(); // [-1/2, 1/2]
+    let mut t = 2.0 * PI * u; // [-π, π]
+    if t > 0.5 * PI {
+        t = PI - t;
+    } else if t < -0.5 * PI {
+        t = -PI - t;
+    }
+    let t2 = t * t;
+    let mut acc = 0.0;
+    for c in SIN_TAYLOR.iter().rev() {
+        acc = acc * t2 + c;
+    }
+    acc * t
+}
+
+/// Switches the prepared packing to the timed material (`μ_p = 0.3`); returns the step.
+pub fn frictional(d: &mut Dem<3>) -> f64 {
+    d.materials = vec![material(0.3)];
+    d.refresh_coefficients();
+    d.stable_step()
 }
 
 /// Times `steps` steps; `rebuild_every` forces a neighbour-list rebuild (with particle sort)
@@ -181,9 +217,7 @@ fn timed(
     threads: usize,
     rebuild_every: Option<u64>,
 ) -> Result<BenchLine, String> {
-    d.materials = vec![material(0.3)];
-    d.refresh_coefficients();
-    let dt = d.stable_step();
+    let dt = frictional(&mut d);
     // forcing amplitude (m/s²): strong enough for a neighbour-list rebuild every few tens of
     // steps, weak enough to keep about six contacts per particle
     let amp = AMP;
@@ -288,6 +322,18 @@ pub fn bench(threads: usize, quick: bool) -> Vec<BenchLine> {
 
 #[cfg(test)]
 mod tests {
+    /// The inline `sin(2π u)` of the forcing against libm.
+    #[test]
+    fn sin_2pi_matches_libm() {
+        let mut worst = 0.0f64;
+        for k in -2000..=2000 {
+            let u = k as f64 * 1.37e-3;
+            let e = (super::sin_2pi(u) - (2.0 * std::f64::consts::PI * u).sin()).abs();
+            worst = worst.max(e);
+        }
+        assert!(worst < 1e-13, "largest error {worst:e}");
+    }
+
     /// Cost of one neighbour-list rebuild (with particle sort) in units of one step, on the
     /// sheared 4k packing, one thread (a ratio, so it holds on a loaded machine).
     #[test]

@@ -33,18 +33,19 @@ impl<const D: usize> Domain<D> {
 
     /// Minimum image of a separation vector along the periodic axes, for separations of points
     /// that lie within half a box length of the box (as wrapped points plus drift since the
-    /// last wrap do): one conditional shift per axis, no rounding call.
+    /// last wrap do): one shift per axis, no rounding call. Branch-free (the shift is `±l` or
+    /// `0`, so the result is the same as subtracting or adding `l` where needed): which pairs
+    /// straddle a periodic boundary is data, and a mispredicted branch per such pair cost the
+    /// DEM pair pass about a tenth of its time.
     #[inline(always)]
     pub fn min_image(&self, d: &mut [f64; D]) {
         for k in 0..D {
             if self.periodic[k] {
                 let l = self.hi[k] - self.lo[k];
                 let h = 0.5 * l;
-                if d[k] > h {
-                    d[k] -= l;
-                } else if d[k] < -h {
-                    d[k] += l;
-                }
+                let up = (d[k] > h) as i32 as f64;
+                let down = (d[k] < -h) as i32 as f64;
+                d[k] -= (up - down) * l;
             }
         }
     }

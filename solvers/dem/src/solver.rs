@@ -19,7 +19,8 @@
 use crate::cells::{build_half_list, cell_order, Domain, PairList, Skin};
 use crate::geom::{add, axpy, comp, cross_rf, cross_wr, dot, scale, sub};
 use crate::model::{
-    hertz::Hertz, linear::Linear, tangential, with_law, ContactLaw, Model, PairCoef,
+    hertz::Hertz, linear::Linear, rotate_history, tangential, tangential_slide, tangential_trial,
+    with_law, ContactLaw, Model, PairCoef,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -27,7 +28,7 @@ use serde::{Deserialize, Serialize};
 /// Particles per chunk in the particle passes (fixed: reductions are thread-count independent).
 const PCHUNK: usize = 1024;
 /// Pairs per chunk in the pair pass.
-const CCHUNK: usize = 4096;
+const CCHUNK: usize = 1024;
 
 /// Material of a particle. `damp` is the model's damping parameter (ζ for `linear`, γ_n for
 /// `hertz`).
@@ -713,17 +714,28 @@ impl<const D: usize> Dem<D> {
             .enumerate()
             .map(|(ch, (((hs, fs), cs), ds))| {
                 let base = ch * CCHUNK;
+                let mut b = Batch::<D>::default();
                 let mut worst = 0.0f64;
                 let mut dmax = 0.0f64;
                 let mut nan = false;
-                for k in 0..hs.len() {
-                    let i = pi[base + k] as usize;
-                    let j = pj[base + k] as usize;
-                    let (q, d) = pair_kernel(
-                        law, &dom, &view, coef, nm, i, j, dt, &mut hs[k], &mut fs[k], &mut cs[k],
+                for s0 in (0..hs.len()).step_by(BATCH) {
+                    let s1 = (s0 + BATCH).min(hs.len());
+                    let (q, d, bad) = pair_batch(
+                        law,
+                        &dom,
+                        &view,
+                        coef,
+                        nm,
+                        &pi[base + s0..base + s1],
+                        &pj[base + s0..base + s1],
+                        dt,
+                        &mut hs[s0..s1],
+                        &mut fs[s0..s1],
+                        &mut cs[s0..s1],
+                        &mut ds[s0..s1],
+                        &mut b,
                     );
-                    ds[k] = 0.5 * d;
-                    nan |= q.is_nan();
+                    nan |= bad;
                     worst = worst.max(q);
                     dmax = dmax.max(d);
                 }
@@ -793,11 +805,9 @@ impl<const D: usize> Dem<D> {
                     let mut t = [0.0; 3];
                     for &e in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
                         let p = (e >> 1) as usize;
-                        if e & 1 == 0 {
-                            f = add(&f, &fpair[p]);
-                        } else {
-                            f = sub(&f, &fpair[p]);
-                        }
+                        // `+F` on `i`, `-F` on `j`, without a branch on the side (which is
+                        // data: a mispredicted branch per pair cost a tenth of this pass)
+                        f = axpy(&f, 1.0 - 2.0 * (e & 1) as f64, &fpair[p]);
                         let lever = r[i] - hpair[p];
                         for a in 0..3 {
                             t[a] -= lever * cpair[p][a];
@@ -1362,52 +1372,248 @@ impl<const D: usize> Dem<D> {
     }
 }
 
+/// Pairs per batch of the pair pass.
+const BATCH: usize = 64;
+
+/// Scratch of one batch of the pair pass: the contacts found among its pairs, compacted, with the
+/// intermediate values of their kernel, component by component (so that the compiler can run two
+/// contacts per vector instruction).
+struct Batch<const D: usize> {
+    /// Index in the batch of each contact, of each non-touching pair, of each sliding contact
+    /// (an index into the contacts).
+    at: [usize; BATCH],
+    at_free: [usize; BATCH],
+    at_slide: [usize; BATCH],
+    /// Separation `x_i - x_j` (minimum image), then the unit normal `n`.
+    n: [[f64; BATCH]; D],
+    dist2: [f64; BATCH],
+    rs: [f64; BATCH],
+    delta: [f64; BATCH],
+    /// Relative velocity of the surfaces at the contact point, `r_i r_j`, the smaller radius,
+    /// `1/m_i + 1/m_j`, the overlap ratio `δ / min(r_i, r_j)`, and the pair's coefficients
+    /// (with more than one material).
+    vrel: [[f64; BATCH]; D],
+    rr: [f64; BATCH],
+    rmin: [f64; BATCH],
+    ims: [f64; BATCH],
+    q: [f64; BATCH],
+    kn: [f64; BATCH],
+    kt: [f64; BATCH],
+    damp: [f64; BATCH],
+    mu: [f64; BATCH],
+    /// The stored history, then the trial history `Δs'`.
+    s: [[f64; BATCH]; D],
+    /// The rotated history (kept for a sliding contact with `k_t^eff = 0`).
+    s0: [[f64; BATCH]; D],
+    /// Trial tangential force `F_t'`, normal force, `k_t^eff`, Coulomb limit `μ |F_n|`.
+    ft: [[f64; BATCH]; D],
+    fnm: [f64; BATCH],
+    kte: [f64; BATCH],
+    lim: [f64; BATCH],
+}
+
+impl<const D: usize> Default for Batch<D> {
+    fn default() -> Batch<D> {
+        let z = [0.0; BATCH];
+        Batch {
+            at: [0; BATCH],
+            at_free: [0; BATCH],
+            at_slide: [0; BATCH],
+            n: [z; D],
+            dist2: z,
+            rs: z,
+            delta: z,
+            vrel: [z; D],
+            rr: z,
+            rmin: z,
+            ims: z,
+            q: z,
+            kn: z,
+            kt: z,
+            damp: z,
+            mu: z,
+            s: [z; D],
+            s0: [z; D],
+            ft: [z; D],
+            fnm: z,
+            kte: z,
+            lim: z,
+        }
+    }
+}
+
+/// Component `c` of the `D`-vector stored across `a`.
+#[inline(always)]
+fn get<const D: usize>(a: &[[f64; BATCH]; D], c: usize) -> [f64; D] {
+    let mut v = [0.0; D];
+    for k in 0..D {
+        v[k] = a[k][c];
+    }
+    v
+}
+
+#[inline(always)]
+fn put<const D: usize>(a: &mut [[f64; BATCH]; D], c: usize, v: &[f64; D]) {
+    for k in 0..D {
+        a[k][c] = v[k];
+    }
+}
+
+/// The pair kernel over one batch of up to [`BATCH`] pairs, in stages: a contact's kernel is one
+/// dependent chain of square roots and divisions, too long for the processor to overlap two
+/// contacts taken one after the other, while a stage over all the batch's contacts is a loop of
+/// independent iterations (and its arithmetic, laid out component by component, vectorises):
+/// 1. separations and squared distances of every pair, the touching ones compacted
+///    (branch-free); non-touching pairs get zero force and history;
+/// 2. distance, unit normal and overlap of the contacts;
+/// 3. the particle data of the contacts gathered: relative surface velocity, radii, masses,
+///    coefficients, stored history;
+/// 4. the contact law; 5. the history rotated and the trial tangential force ([`tangential`]'s
+///    steps 1–2);
+/// 6. outputs as if sticking, the sliding contacts listed; 7. the sliding contacts capped.
+///
+/// Each contact sees the operations of [`tangential`] and of a one-pair kernel in the same order,
+/// so the results do not depend on the batching. Returns the largest overlap / smaller radius,
+/// the largest overlap, and whether a ratio was NaN.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pair_kernel<L: ContactLaw, const D: usize>(
+fn pair_batch<L: ContactLaw, const D: usize>(
     law: L,
     dom: &Domain<D>,
     p: &View<'_, D>,
     coef: &[PairCoef],
     nm: usize,
-    i: usize,
-    j: usize,
+    pi: &[u32],
+    pj: &[u32],
     dt: f64,
-    hist: &mut [f64; D],
-    fout: &mut [f64; D],
-    cout: &mut [f64; 3],
-) -> (f64, f64) {
-    let mut d = sub(&p.x[i], &p.x[j]);
-    dom.min_image(&mut d);
-    let dist2 = dot(&d, &d);
-    let (ri, rj) = (p.r[i], p.r[j]);
-    let rs = ri + rj;
-    if dist2 >= rs * rs {
-        *hist = [0.0; D];
-        *fout = [0.0; D];
-        *cout = [0.0; 3];
-        return (0.0, 0.0);
+    hs: &mut [[f64; D]],
+    fs: &mut [[f64; D]],
+    cs: &mut [[f64; 3]],
+    ds: &mut [f64],
+    b: &mut Batch<D>,
+) -> (f64, f64, bool) {
+    let (mut nc, mut nf) = (0, 0);
+    for k in 0..hs.len() {
+        let (i, j) = (pi[k] as usize, pj[k] as usize);
+        let mut d = sub(&p.x[i], &p.x[j]);
+        dom.min_image(&mut d);
+        let dist2 = dot(&d, &d);
+        let rs = p.r[i] + p.r[j];
+        let touch = dist2 < rs * rs;
+        b.at[nc] = k;
+        put(&mut b.n, nc, &d);
+        b.dist2[nc] = dist2;
+        b.rs[nc] = rs;
+        b.at_free[nf] = k;
+        nc += touch as usize;
+        nf += !touch as usize;
     }
-    let dist = dist2.sqrt();
-    let n = scale(&d, 1.0 / dist);
-    let delta = rs - dist;
-    // Surface velocities at the contact point, `r - δ/2` from each centre.
-    let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-    let mut wsum = [0.0; 3];
-    for a in 0..3 {
-        wsum[a] = li * p.w[i][a] + lj * p.w[j][a];
+    for &k in &b.at_free[..nf] {
+        hs[k] = [0.0; D];
+        fs[k] = [0.0; D];
+        cs[k] = [0.0; 3];
+        ds[k] = 0.0;
     }
-    let vrel = sub(&sub(&p.v[i], &p.v[j]), &cross_wr(&wsum, &n));
-    let vn = dot(&vrel, &n);
-    let vt = axpy(&vrel, -vn, &n);
-    let meff = 1.0 / (p.inv_m[i] + p.inv_m[j]);
-    let reff = ri * rj / rs;
-    let c = &coef[p.mat[i] as usize * nm + p.mat[j] as usize];
-    let (fnm, kt) = law.normal_and_kt(c, delta, vn, meff, reff);
-    let t = tangential(hist, &n, &vt, dt, kt, c.mu, fnm.abs());
-    *fout = axpy(&t.ft, fnm, &n);
-    *cout = cross_rf(&n, &t.ft);
-    (delta / ri.min(rj), delta)
+    for c in 0..nc {
+        let dist = b.dist2[c].sqrt();
+        let inv = 1.0 / dist;
+        for k in 0..D {
+            b.n[k][c] *= inv;
+        }
+        b.delta[c] = b.rs[c] - dist;
+    }
+    // one material (the common case): its coefficients for the whole batch
+    let uniform = nm == 1;
+    for c in 0..nc {
+        let k = b.at[c];
+        let (i, j) = (pi[k] as usize, pj[k] as usize);
+        let n = get(&b.n, c);
+        let delta = b.delta[c];
+        let (ri, rj) = (p.r[i], p.r[j]);
+        // Surface velocities at the contact point, `r - δ/2` from each centre.
+        let (li, lj) = (ri - 0.5 * delta, rj - 0.5 * delta);
+        let mut wsum = [0.0; 3];
+        for a in 0..3 {
+            wsum[a] = li * p.w[i][a] + lj * p.w[j][a];
+        }
+        put(
+            &mut b.vrel,
+            c,
+            &sub(&sub(&p.v[i], &p.v[j]), &cross_wr(&wsum, &n)),
+        );
+        b.rr[c] = ri * rj;
+        b.rmin[c] = ri.min(rj);
+        b.ims[c] = p.inv_m[i] + p.inv_m[j];
+        if !uniform {
+            let cf = &coef[p.mat[i] as usize * nm + p.mat[j] as usize];
+            b.kn[c] = cf.kn;
+            b.kt[c] = cf.kt;
+            b.damp[c] = cf.damp;
+            b.mu[c] = cf.mu;
+        }
+        put(&mut b.s, c, &hs[k]);
+    }
+    for c in 0..nc {
+        let n = get(&b.n, c);
+        let delta = b.delta[c];
+        let vrel = get(&b.vrel, c);
+        let vn = dot(&vrel, &n);
+        let vt = axpy(&vrel, -vn, &n);
+        let meff = 1.0 / b.ims[c];
+        let reff = b.rr[c] / b.rs[c];
+        let cf = if uniform {
+            coef[0]
+        } else {
+            PairCoef {
+                kn: b.kn[c],
+                kt: b.kt[c],
+                damp: b.damp[c],
+                mu: b.mu[c],
+            }
+        };
+        let (fnm, kt) = law.normal_and_kt(&cf, delta, vn, meff, reff);
+        put(&mut b.ft, c, &vt);
+        b.fnm[c] = fnm;
+        b.kte[c] = kt;
+        b.lim[c] = cf.mu * fnm.abs();
+        b.q[c] = delta / b.rmin[c];
+    }
+    for c in 0..nc {
+        let s0 = rotate_history(&get(&b.s, c), &get(&b.n, c));
+        let (trial, ft) = tangential_trial(&s0, &get(&b.ft, c), dt, b.kte[c]);
+        put(&mut b.s0, c, &s0);
+        put(&mut b.s, c, &trial);
+        put(&mut b.ft, c, &ft);
+    }
+    let (mut worst, mut dmax, mut nan) = (0.0f64, 0.0f64, false);
+    let mut ns = 0;
+    for c in 0..nc {
+        let k = b.at[c];
+        let n = get(&b.n, c);
+        let ft = get(&b.ft, c);
+        let delta = b.delta[c];
+        hs[k] = get(&b.s, c);
+        fs[k] = axpy(&ft, b.fnm[c], &n);
+        cs[k] = cross_rf(&n, &ft);
+        ds[k] = 0.5 * delta;
+        b.at_slide[ns] = c;
+        // as in `tangential`: sticking unless `|F_t'| <= μ |F_n|` fails (NaN slides)
+        let sticks = dot(&ft, &ft) <= b.lim[c] * b.lim[c];
+        ns += !sticks as usize;
+        let q = b.q[c];
+        nan |= q.is_nan();
+        worst = worst.max(q);
+        dmax = dmax.max(delta);
+    }
+    for &c in &b.at_slide[..ns] {
+        let k = b.at[c];
+        let n = get(&b.n, c);
+        let (ft, h) = tangential_slide(&get(&b.ft, c), b.lim[c], b.kte[c], &get(&b.s0, c));
+        hs[k] = h;
+        fs[k] = axpy(&ft, b.fnm[c], &n);
+        cs[k] = cross_rf(&n, &ft);
+    }
+    (worst, dmax, nan)
 }
 
 /// Particle-wall contact: the wall acts as a body of infinite mass and radius (`m_eff = m_i`,

@@ -153,35 +153,68 @@ pub fn tangential<const D: usize>(
     mu: f64,
     fn_abs: f64,
 ) -> Tangential<D> {
-    let old2 = dot(hist, hist);
-    let mut s = *hist;
-    if old2 > 0.0 {
-        let p = sub(&s, &scale(n, dot(&s, n)));
-        let p2 = dot(&p, &p);
-        s = if p2 > 0.0 {
-            scale(&p, (old2 / p2).sqrt())
-        } else {
-            [0.0; D]
-        };
-    }
-    let trial = axpy(&s, dt, vt);
-    let ft_trial = scale(&trial, -kt_eff);
+    let s = rotate_history(hist, n);
+    let (trial, ft_trial) = tangential_trial(&s, vt, dt, kt_eff);
     let lim = mu * fn_abs;
-    let f2 = dot(&ft_trial, &ft_trial);
-    if f2 <= lim * lim {
+    if dot(&ft_trial, &ft_trial) <= lim * lim {
         *hist = trial;
         Tangential {
             ft: ft_trial,
             sliding: false,
         }
     } else {
-        let f = norm(&ft_trial);
-        let ft = scale(&ft_trial, lim / f);
-        *hist = if kt_eff > 0.0 {
-            scale(&ft, -1.0 / kt_eff)
-        } else {
-            s
-        };
+        let (ft, h) = tangential_slide(&ft_trial, lim, kt_eff, &s);
+        *hist = h;
         Tangential { ft, sliding: true }
     }
+}
+
+/// Step 1 of [`tangential`]: the history `Δs` projected onto the tangent plane of `n` and
+/// rescaled to its old length (a zero history stays zero; one normal to the plane becomes zero).
+/// Branch-free: the DEM pair pass runs it over a batch of contacts as one vectorised loop.
+#[inline(always)]
+pub fn rotate_history<const D: usize>(hist: &[f64; D], n: &[f64; D]) -> [f64; D] {
+    let old2 = dot(hist, hist);
+    let p = sub(hist, &scale(n, dot(hist, n)));
+    let p2 = dot(&p, &p);
+    let fac = (old2 / p2).sqrt();
+    let (keep, pos) = (old2 > 0.0, p2 > 0.0);
+    let mut s = [0.0; D];
+    for k in 0..D {
+        let r = if pos { p[k] * fac } else { 0.0 };
+        s[k] = if keep { r } else { hist[k] };
+    }
+    s
+}
+
+/// Step 2 of [`tangential`] from the rotated history `s`: the trial displacement and force
+/// `(Δs', F_t')`. The contact sticks when `|F_t'|² <= (μ |F_n|)²`.
+#[inline(always)]
+pub fn tangential_trial<const D: usize>(
+    s: &[f64; D],
+    vt: &[f64; D],
+    dt: f64,
+    kt_eff: f64,
+) -> ([f64; D], [f64; D]) {
+    let trial = axpy(s, dt, vt);
+    (trial, scale(&trial, -kt_eff))
+}
+
+/// Step 3 of [`tangential`] for a sliding contact: the force capped at `lim = μ |F_n|` and the
+/// history at the Coulomb limit (the rotated history `s` kept when `k_t^eff = 0`).
+#[inline(always)]
+pub fn tangential_slide<const D: usize>(
+    ft_trial: &[f64; D],
+    lim: f64,
+    kt_eff: f64,
+    s: &[f64; D],
+) -> ([f64; D], [f64; D]) {
+    let f = norm(ft_trial);
+    let ft = scale(ft_trial, lim / f);
+    let h = if kt_eff > 0.0 {
+        scale(&ft, -1.0 / kt_eff)
+    } else {
+        *s
+    };
+    (ft, h)
 }
