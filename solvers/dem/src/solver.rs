@@ -712,9 +712,9 @@ impl<const D: usize> Dem<D> {
             .zip(self.cpair.par_chunks_mut(CCHUNK))
             .zip(self.hpair.par_chunks_mut(CCHUNK))
             .enumerate()
-            .map(|(ch, (((hs, fs), cs), ds))| {
+            // one scratch batch per rayon job rather than per chunk (it is 20 kB to zero)
+            .map_init(Batch::<D>::default, |b, (ch, (((hs, fs), cs), ds))| {
                 let base = ch * CCHUNK;
-                let mut b = Batch::<D>::default();
                 let mut worst = 0.0f64;
                 let mut dmax = 0.0f64;
                 let mut nan = false;
@@ -733,7 +733,7 @@ impl<const D: usize> Dem<D> {
                         &mut fs[s0..s1],
                         &mut cs[s0..s1],
                         &mut ds[s0..s1],
-                        &mut b,
+                        b,
                     );
                     nan |= bad;
                     worst = worst.max(q);
