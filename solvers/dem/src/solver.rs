@@ -676,10 +676,7 @@ impl<const D: usize> Dem<D> {
         let ratio = ratio.max(wratio);
         if bad.is_some() || ratio.is_nan() {
             let i = bad.unwrap_or(0);
-            return Err(format!(
-                "non-finite force or position at particle {} (step {})",
-                i, self.steps
-            ));
+            return Err(non_finite(i, self.steps));
         }
         if ratio > self.max_overlap {
             return Err(format!(
@@ -741,17 +738,7 @@ impl<const D: usize> Dem<D> {
                 }
                 (if nan { f64::NAN } else { worst }, dmax)
             })
-            .reduce(
-                || (0.0, 0.0),
-                |a, b| {
-                    let r = if a.0.is_nan() || b.0.is_nan() {
-                        f64::NAN
-                    } else {
-                        a.0.max(b.0)
-                    };
-                    (r, a.1.max(b.1))
-                },
-            );
+            .reduce(|| (0.0, 0.0), |a, b| (nan_max(a.0, b.0), a.1.max(b.1)));
         self.max_delta = dmax;
         ratio
     }
@@ -870,7 +857,7 @@ impl<const D: usize> Dem<D> {
         let mut total = vec![[0.0; D]; nw];
         let mut bad = None;
         for (q, dm, ws, b) in partials {
-            worst = if q.is_nan() { f64::NAN } else { worst.max(q) };
+            worst = nan_max(worst, q);
             self.max_delta = self.max_delta.max(dm);
             for (t, s) in total.iter_mut().zip(&ws) {
                 *t = add(t, s);
@@ -919,27 +906,24 @@ impl<const D: usize> Dem<D> {
                         let mut d = sub(&xs[k], &x_ref[i]);
                         dom.min_image(&mut d);
                         let d2 = dot(&d, &d);
-                        worst = if d2.is_nan() { f64::NAN } else { worst.max(d2) };
+                        worst = nan_max(worst, d2);
                     }
                 }
                 worst
             })
-            .reduce(
-                || 0.0,
-                |a, b| {
-                    if a.is_nan() || b.is_nan() {
-                        f64::NAN
-                    } else {
-                        a.max(b)
-                    }
-                },
-            );
+            .reduce(|| 0.0, nan_max);
         for wl in self.walls.iter_mut() {
             let sgn = if wl.upper { -1.0 } else { 1.0 };
             wl.pos += sgn * wl.vn * dt;
         }
+        if moved2.is_nan() {
+            let i = (0..self.len())
+                .find(|&i| self.x[i].iter().chain(&self.v[i]).any(|a| !a.is_finite()))
+                .unwrap_or(0);
+            return Err(non_finite(i, self.steps));
+        }
         let half_skin = 0.5 * self.skin;
-        if !track || moved2.is_nan() || moved2 > half_skin * half_skin {
+        if !track || moved2 > half_skin * half_skin {
             self.rebuild()?;
         }
         self.forces_and_kick(dt, h)?;
@@ -1369,6 +1353,22 @@ impl<const D: usize> Dem<D> {
             })
             .sum();
         vp / self.volume()
+    }
+}
+
+/// The instability message for a non-finite value at particle `i`.
+fn non_finite(i: usize, step: u64) -> StepError {
+    format!("non-finite force or position at particle {i} (step {step})")
+}
+
+/// The larger of `a` and `b`, NaN if either is (`f64::max` drops a NaN, which would let a
+/// non-finite overlap or displacement pass the checks once a finite value followed it).
+#[inline(always)]
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
     }
 }
 
@@ -2054,6 +2054,23 @@ mod tests {
         // strong gravity: a dense, mostly sticking pile within a few thousand steps
         s.gravity = [0.0, -100.0, 0.0];
         Dem::new(s).unwrap()
+    }
+
+    /// A non-finite velocity is reported by the step that meets it, naming the particle, and
+    /// the running maximum keeps a NaN once one is seen.
+    #[test]
+    fn non_finite_state_is_an_instability() {
+        assert!(super::nan_max(f64::NAN, 1.0).is_nan() && super::nan_max(1.0, f64::NAN).is_nan());
+        assert_eq!(super::nan_max(1.0, 2.0), 2.0);
+        let mut d = pile(true);
+        let dt = d.stable_step();
+        let k = d.len() / 2;
+        d.v[k] = [f64::NAN, 0.0, 0.0];
+        let e = d.step(dt).unwrap_err();
+        assert!(
+            e.contains("non-finite") && e.contains(&format!("particle {k}")),
+            "{e}"
+        );
     }
 
     fn run(d: &mut Dem<3>, steps: usize, rebuild_every_step: bool) {
