@@ -1,5 +1,7 @@
 //! Profiling harness: the bench's sheared 4k (or `N=32000`) Hertz packing, `STEPS` timed steps on
-//! `THREADS` threads, printing the preparation and per-step times (for `perf record -D`).
+//! `THREADS` threads (for `perf record -D`), printing the preparation time, the rate of the best
+//! fifth of the steps and of all of them, and a hash of the final state (equal hashes: the same
+//! results to the bit).
 use grainflow_dem::bench::{dense_packing, force_shear, frictional, replicate, AMP};
 use std::time::Instant;
 

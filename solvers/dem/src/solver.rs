@@ -1499,7 +1499,9 @@ fn pair_batch<L: ContactLaw, const D: usize>(
         dom.min_image(&mut d);
         let dist2 = dot(&d, &d);
         let rs = p.r[i] + p.r[j];
-        let touch = dist2 < rs * rs;
+        // a NaN distance counts as touching, so its NaN overlap reaches the instability check
+        let apart = dist2 >= rs * rs;
+        let touch = !apart;
         b.at[nc] = k;
         put(&mut b.n, nc, &d);
         b.dist2[nc] = dist2;
