@@ -75,11 +75,24 @@ impl CubicSpline {
         }
     }
 
-    /// `W` and `F` together from the squared distance (one square root).
+    /// `W` and `F` together from the squared distance (one square root), the same values as
+    /// [`CubicSpline::w`] and [`CubicSpline::f`] to the bit (0 for `q ≥ 2` and for NaN).
+    /// Branch-free: both pieces are evaluated and the one `q` falls in is selected, since which
+    /// piece a neighbour falls in is data, and a loop over a row's entries then vectorises
+    /// (`perf` on a Zen 1 core had the branchy form, its square root and division at 27 % of
+    /// the SPH granular step; see `grainflow_sph::bench`).
     #[inline]
     pub fn w_f(&self, r2: f64) -> (f64, f64) {
-        let r = r2.sqrt();
-        (self.w(r), self.f(r))
+        let q = r2.sqrt() * self.inv_h;
+        let t = 2.0 - q;
+        let w_in = self.norm_w * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
+        let w_out = self.norm_w * 0.25 * t * t * t;
+        let f_in = self.norm_f * (-3.0 + 2.25 * q);
+        let f_out = -self.norm_f * 0.75 * t * t / q;
+        let (inner, inside) = (q < 1.0, q < 2.0);
+        let w = if inner { w_in } else { w_out };
+        let f = if inner { f_in } else { f_out };
+        (if inside { w } else { 0.0 }, if inside { f } else { 0.0 })
     }
 
     /// `∇_a W(x_a − x_b)`.
@@ -141,6 +154,10 @@ impl Kernel for CubicSpline {
     #[inline]
     fn f(&self, r: f64) -> f64 {
         CubicSpline::f(self, r)
+    }
+    #[inline]
+    fn w_f(&self, r2: f64) -> (f64, f64) {
+        CubicSpline::w_f(self, r2)
     }
 }
 
@@ -249,6 +266,29 @@ mod tests {
             s * hh / 3.0
         };
         simpson(0.0, k.h(), 2000) + simpson(k.h(), 2.0 * k.h(), 2000)
+    }
+
+    /// The branch-free `w_f` is the branchy `w`, `f` to the bit on both pieces, at the piece
+    /// boundaries q = 1 and 2 (and the floats beside them), beyond the support and for NaN.
+    #[test]
+    fn w_f_is_w_and_f_to_the_bit() {
+        let k = CubicSpline::new(0.012);
+        let mut rs: Vec<f64> = (0..=2600).map(|i| i as f64 * 1e-5).collect();
+        for q in [1.0f64, 2.0] {
+            let r = q * k.h();
+            rs.extend([
+                r,
+                f64::from_bits(r.to_bits() - 1),
+                f64::from_bits(r.to_bits() + 1),
+            ]);
+        }
+        for r in rs {
+            let (w, f) = k.w_f(r * r);
+            let rr = (r * r).sqrt();
+            assert_eq!(w.to_bits(), k.w(rr).to_bits(), "W at r = {r:e}");
+            assert_eq!(f.to_bits(), k.f(rr).to_bits(), "F at r = {r:e}");
+        }
+        assert_eq!(k.w_f(f64::NAN), (0.0, 0.0));
     }
 
     #[test]

@@ -134,6 +134,26 @@ fn bench_case(
 /// sums skip the 26 % of entries in the skin) were bit-identical but 3 % slower per CPU second
 /// (9.13e5 against 9.42e5) and were not kept. No hardware counters in this VM (`perf stat`
 /// reports cache events as not supported).
+///
+/// Session 13, on a slower machine kind (2-vCPU AMD EPYC Zen 1 at 2.0 GHz under KVM, where the
+/// same code ran 3× slower than above but PySPH only 1.33× slower: `bash
+/// ../shared/anchors/pysph/run.sh` gave 1.05e5 on one thread and 1.88e5 on two, speed-up
+/// 1.80), all bit-identical (same `step_ab` checksums): (1) the two-thread loss was load
+/// imbalance, not memory: per-phase timers showed the velocity-gradient pass scaling 1.61 while
+/// the others scaled 1.8-1.9 — rayon halves an indexed range and splits further only on steals,
+/// and that pass's rows are heavy for the interior and nearly free for the boundary particles at
+/// the end; capping jobs at [`crate::pairs::PAR_ROWS`] rows made it 1.96. (2) The W/F pass in
+/// stages per row (squared distances; the kernel branch-free over them, which vectorises; the
+/// density sum) and the Shepard sum without a support branch: +18 % on one thread at 100k
+/// (`perf` had the kernel's branches and division at 27 % of the step). `bench sph` then (two
+/// runs): 20k 4.19e5 / 4.36e5 on one thread, 7.31e5 / 8.29e5 on two (1.75 / 1.90); 100k
+/// 3.67e5 / 3.79e5 and 7.27e5 / 7.29e5 (**1.98 / 1.93**); before, in the same session, 100k
+/// 2.92e5 / 3.18e5 and 4.86e5 / 5.50e5 (1.66 / 1.73). Against PySPH measured beside it: 3.5-3.6×
+/// per thread at 100k, 4.0-4.2× at 20k. A branch-free minimum image was slower in both forms
+/// tried (medians of 5 interleaved 20k `step_ab` runs: selects on the periodic axes only 3.90e5
+/// against 4.11e5 with the branches; in another round a select of L, −L or 0 on every axis
+/// 3.00e5 against 4.15e5): its branches
+/// are predictable on a sorted lattice. Not kept.
 pub fn bench(quick: bool) -> Vec<BenchLine> {
     if quick {
         let threads = grainflow_runtime::par::threads();

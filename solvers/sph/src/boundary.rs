@@ -8,7 +8,7 @@
 
 use crate::eos::JammingEos;
 use crate::neighbors::{DomainBox, NeighborList};
-use crate::pairs::PairKernel;
+use crate::pairs::{PairKernel, PAR_ROWS};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -139,6 +139,7 @@ pub fn extrapolate_pressure(
         .zip(rho_bnd.par_iter_mut())
         .enumerate()
         .with_min_len(256)
+        .with_max_len(PAR_ROWS)
         .for_each(|(i, (pw, rw))| {
             let w = n_int + i;
             if !active[w] {

@@ -54,7 +54,7 @@
 
 use crate::kernel::{CubicSpline, Kernel};
 use crate::neighbors::{DomainBox, NeighborList};
-use crate::pairs::PairKernel;
+use crate::pairs::{PairKernel, PAR_ROWS};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -125,6 +125,7 @@ pub fn summation(list: &NeighborList, pk: &PairKernel, m: &[f64], w0: f64, out: 
     out.par_iter_mut()
         .enumerate()
         .with_min_len(512)
+        .with_max_len(PAR_ROWS)
         .for_each(|(a, o)| {
             let mut s = m[a] * w0;
             for e in list.range(a) {
@@ -176,6 +177,7 @@ fn shepard_rows(
     out.par_iter_mut()
         .enumerate()
         .with_min_len(512)
+        .with_max_len(PAR_ROWS)
         .for_each(|(i, o)| {
             let a = first + i;
             if need.is_some_and(|n| !n[a]) {
@@ -184,13 +186,13 @@ fn shepard_rows(
             }
             let mut num = m[a] * w0;
             let mut den = vol[a] * w0;
-            for e in list.range(a) {
-                let w = pk.w[e];
-                if w != 0.0 {
-                    let b = list.indices[e] as usize;
-                    num += m[b] * w;
-                    den += vol[b] * w;
-                }
+            // every entry, without a branch on the support: outside it `W = 0` adds +0 to
+            // the positive sums, which changes no bit
+            let r = list.range(a);
+            for (&b, &w) in list.indices[r.clone()].iter().zip(&pk.w[r]) {
+                let b = b as usize;
+                num += m[b] * w;
+                den += vol[b] * w;
             }
             *o = num / den;
         });
@@ -212,6 +214,7 @@ pub fn continuity_rate(
     out.par_iter_mut()
         .enumerate()
         .with_min_len(512)
+        .with_max_len(PAR_ROWS)
         .for_each(|(a, o)| {
             let (xa, va) = (&x[a], v[a]);
             let mut s = 0.0;
@@ -363,6 +366,7 @@ pub fn diffusion_rate(
         .par_iter_mut()
         .enumerate()
         .with_min_len(512)
+        .with_max_len(PAR_ROWS)
         .for_each(|(a, o)| {
             let ra = rho[a];
             let mut s = 0.0;
@@ -412,6 +416,7 @@ fn renormalised_gradient(
     (0..n_int)
         .into_par_iter()
         .with_min_len(512)
+        .with_max_len(PAR_ROWS)
         .map(|a| {
             let mut mm = [[0.0; 3]; 3];
             let mut s = [0.0; 3];

@@ -56,7 +56,7 @@ use crate::hurley2015_friction::{shear_coefficient, viscous_step, FrictionLaw};
 use crate::kernel::{CubicSpline, Kernel, H_OVER_DX};
 use crate::kinematics::{add_gradient_term, strain_rate, sym_dot, Sym};
 use crate::neighbors::{CellList, DomainBox, NeighborList};
-use crate::pairs::PairKernel;
+use crate::pairs::{PairKernel, PAR_ROWS};
 use crate::params::{
     validate, BoundaryPressure, DensityModel, ParamError, SphGranularParams, SubYield,
 };
@@ -774,6 +774,7 @@ impl SphGranular {
                 )
                 .enumerate()
                 .with_min_len(256)
+                .with_max_len(PAR_ROWS)
                 .for_each(|(a, (kin, (coef, (sdb_a, tau_a))))| {
                     let interior = a < n_int;
                     if !interior && !needs_stress[a] {
@@ -858,6 +859,7 @@ impl SphGranular {
                 .par_iter_mut()
                 .enumerate()
                 .with_min_len(256)
+                .with_max_len(PAR_ROWS)
                 .for_each(|(a, acc)| {
                     let ca = &coef[a];
                     let c_a = if alpha > 0.0 {
@@ -922,6 +924,7 @@ impl SphGranular {
             .par_iter_mut()
             .enumerate()
             .with_min_len(1024)
+            .with_max_len(PAR_ROWS)
             .for_each(|(a, f)| {
                 *f = a < n_int
                     || list
@@ -934,6 +937,7 @@ impl SphGranular {
             .par_iter_mut()
             .enumerate()
             .with_min_len(1024)
+            .with_max_len(PAR_ROWS)
             .for_each(|(a, f)| {
                 *f = stress[a]
                     || list

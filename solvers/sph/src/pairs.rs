@@ -9,6 +9,14 @@ use crate::kernel::Kernel;
 use crate::neighbors::{DomainBox, NeighborList};
 use rayon::prelude::*;
 
+/// The most rows one rayon job takes in the per-particle pair sums. Rayon splits an indexed
+/// range in halves and splits further only when a thread steals, which left one thread idle for
+/// a sixth of the velocity-gradient pass on two threads (interior rows are heavy, the rows of
+/// boundary particles far from the material nearly free, and they sit at the end): at 100k
+/// particles that pass scaled 1.61 from one to two threads and 1.96 with jobs of at most 1,024
+/// rows (`step_ab 100 25 40 20 1|2`, session 13). The results do not depend on it.
+pub const PAR_ROWS: usize = 1024;
+
 /// `W` and `F` aligned with `list.indices`.
 #[derive(Clone, Debug, Default)]
 pub struct PairKernel {
@@ -84,25 +92,41 @@ impl PairKernel {
             blocks.push((r0, wb, fb, rb));
             r0 = r1;
         }
-        blocks.into_par_iter().for_each(|(r0, w, f, rho)| {
-            let base = list.offsets[r0];
-            for (i, out) in rho.iter_mut().enumerate() {
-                let a = r0 + i;
-                let mut s = m[a] * w0;
-                for e in list.range(a) {
-                    let j = list.indices[e] as usize;
-                    let d = bx.separation(&x[a], &x[j]);
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    let (wv, fv) = if r2 < support2 { k.w_f(r2) } else { (0.0, 0.0) };
-                    w[e - base] = wv;
-                    f[e - base] = fv;
-                    if wv != 0.0 {
-                        s += m[j] * wv;
+        blocks
+            .into_par_iter()
+            .with_max_len(PAR_ROWS / ROWS)
+            .for_each(|(r0, w, f, rho)| {
+                let base = list.offsets[r0];
+                let mut r2s = Vec::new();
+                for (i, out) in rho.iter_mut().enumerate() {
+                    let a = r0 + i;
+                    let rg = list.range(a);
+                    let idx = &list.indices[rg.clone()];
+                    // in stages over the row: squared distances (gathers), then the kernel on all
+                    // of them (selects only, so the loop vectorises), then the density sum
+                    r2s.clear();
+                    r2s.extend(idx.iter().map(|&j| {
+                        let d = bx.separation(&x[a], &x[j as usize]);
+                        d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+                    }));
+                    let (wr, fr) = (
+                        &mut w[rg.start - base..rg.end - base],
+                        &mut f[rg.start - base..rg.end - base],
+                    );
+                    for ((wv, fv), &r2) in wr.iter_mut().zip(fr.iter_mut()).zip(&r2s) {
+                        let (wk, fk) = k.w_f(r2);
+                        let inside = r2 < support2;
+                        *wv = if inside { wk } else { 0.0 };
+                        *fv = if inside { fk } else { 0.0 };
                     }
+                    // `m_j · 0` adds +0 to a positive sum: the outside entries change no bit
+                    let mut s = m[a] * w0;
+                    for (&j, &wv) in idx.iter().zip(wr.iter()) {
+                        s += m[j as usize] * wv;
+                    }
+                    *out = s;
                 }
-                *out = s;
-            }
-        });
+            });
     }
 
     /// The entries of row `a` inside the support as `(b, F_ab)`, in the row's order (slices

@@ -816,7 +816,7 @@ pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
 pub const RESTING_ALPHA: f64 = 1.0;
 
 /// Measured (`SPH_PHI=30 SPH_BETA=1|0 [SPH_QUICK=1] cargo test --release -p grainflow-sph --lib
-/// --exact validation::repose::explore_repose -- --ignored --nocapture`, elastic model, under
+/// validation::repose::explore_repose -- --exact --ignored --nocapture`, elastic model, under
 /// load), angle and the pile's KE density (see [`run_repose`]) at 4 s:
 ///
 /// | slab | φ = 30°, β | φ = 30°, no β |
@@ -887,6 +887,7 @@ pub const RESTING_ALPHA: f64 = 1.0;
 /// |---|---|---|
 /// | quick, Shepard density (`SPH_LAYERW=1 SPH_QUICK=1 SPH_T=4`) | 25.43° (3.5e-3 J/m³ at 4 s, not at rest; avalanches: 0.22 at 3.5 s; 80 % of the KE in p = 0 particles, the fastest at the orifice lip), 74 s | 29.37° (6.5e-6 J/m³ at 4 s, decaying: 9.0e-5 at 3.5 s, 2.5e-5 at 3.75 s), 60 s |
 /// | quick, [`layer_weight_model`] (`SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_QUICK=1 SPH_T=6`) | 27.39° (fails by 0.61°), **at rest** at 2.98 s (4.9e-6 J/m³), 46 s | 24.45° (below φ − 5° by 0.55°), **at rest** at 5.96 s (8.7e-6 J/m³), 57 s |
+/// | 30 × 21 cm at 1.5 cm (20 × 6 × 14 Δx, 6 cm orifice), [`layer_weight_model`] (`SPH_SLAB=0.015,20,6,14,4 SPH_T=6`, session 13: would a finer quick slab pass?) | 26.86° (fails by 1.14°), **not at rest** at 6 s (8.5e-4 J/m³; avalanches at 2.75–4 s, 2.9 J/m³ at 4 s), 201 s | 25.43° (passes), not at rest (1.3e-3 J/m³; avalanches at 3.25–4 s), 198 s: no, so the quick slab stays at 2 cm |
 /// | 30 × 20 cm at 1 cm, [`layer_weight_model`] (`SPH_T=6`, no `SPH_QUICK`) | **29.90°** (pass), not at rest: drained (2976, nothing draining), pile KE 1.2e-4 J/m³ at 3.5 s rising to 2.1e-3 at 5.25 s and 1.5e-3 at 6 s (without the floor 0.114 J/m³ at 4 s, still draining), 806 s | **27.55°** (pass; 28.73° without the floor), not at rest: an avalanche at 4.5–5 s (6.9e-2 J/m³), 2.1e-4 J/m³ at 6 s, 781 s |
 ///
 /// Check lines of the angle of repose (check 2) at the friction angles `phis`, with β
@@ -1323,7 +1324,16 @@ mod repose {
         let phi: f64 = crate::env_or("SPH_PHI", 30.0);
         let beta = std::env::var("SPH_BETA").map_or(true, |b| b != "0");
         let quick = std::env::var("SPH_QUICK").is_ok();
-        let mut p = if quick {
+        // `SPH_SLAB=dx,nx,ny,nz,orifice`: another slab (Δx in m, sizes in Δx)
+        let slab: Option<Vec<f64>> = std::env::var("SPH_SLAB").ok().map(|s| {
+            s.split(',')
+                .map(|v| v.parse().expect("SPH_SLAB: dx,nx,ny,nz,orifice"))
+                .collect()
+        });
+        let mut p = if let Some(s) = slab {
+            let n = |k: usize| s[k] as usize;
+            super::repose_slab(phi, beta, s[0], [n(1), n(2), n(3)], n(4))
+        } else if quick {
             super::quick_repose_params(phi, beta)
         } else {
             super::repose_params(phi, beta)
