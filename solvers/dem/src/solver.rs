@@ -22,6 +22,7 @@ use crate::model::{
     hertz::Hertz, linear::Linear, rotate_history, tangential, tangential_slide, tangential_trial,
     with_law, ContactLaw, Model, PairCoef,
 };
+use grainflow_runtime::par::nan_max;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -1361,17 +1362,6 @@ fn non_finite(i: usize, step: u64) -> StepError {
     format!("non-finite force or position at particle {i} (step {step})")
 }
 
-/// The larger of `a` and `b`, NaN if either is (`f64::max` drops a NaN, which would let a
-/// non-finite overlap or displacement pass the checks once a finite value followed it).
-#[inline(always)]
-fn nan_max(a: f64, b: f64) -> f64 {
-    if a.is_nan() || b.is_nan() {
-        f64::NAN
-    } else {
-        a.max(b)
-    }
-}
-
 /// Pairs per batch of the pair pass.
 const BATCH: usize = 64;
 
@@ -2058,12 +2048,9 @@ mod tests {
         Dem::new(s).unwrap()
     }
 
-    /// A non-finite velocity is reported by the step that meets it, naming the particle, and
-    /// the running maximum keeps a NaN once one is seen.
+    /// A non-finite velocity is reported by the step that meets it, naming the particle.
     #[test]
     fn non_finite_state_is_an_instability() {
-        assert!(super::nan_max(f64::NAN, 1.0).is_nan() && super::nan_max(1.0, f64::NAN).is_nan());
-        assert_eq!(super::nan_max(1.0, 2.0), 2.0);
         let mut d = pile(true);
         let dt = d.stable_step();
         let k = d.len() / 2;

@@ -64,8 +64,10 @@ use crate::sub_yield::{cap, elastic_update, shear_modulus};
 use crate::surface_pressure::FrictionPressure;
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
-    adaptive_substep, ActorError, AdvanceReport, Field, FieldData, FieldKind, ParticleSet,
-    PortSpec, Ports, SubSteps, Time, Window,
+    adaptive_substep,
+    par::{nan_max, nan_min},
+    ActorError, AdvanceReport, Field, FieldData, FieldKind, ParticleSet, PortSpec, Ports, SubSteps,
+    Time, Window,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -646,16 +648,7 @@ impl SphGranular {
                     let d = bx.separation(a, b);
                     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
                 })
-                .reduce(
-                    || 0.0,
-                    |a: f64, b: f64| {
-                        if a.is_nan() || b.is_nan() {
-                            f64::NAN
-                        } else {
-                            a.max(b)
-                        }
-                    },
-                );
+                .reduce(|| 0.0, nan_max);
             let lim = 0.5 * self.skin;
             if max2.is_nan() || max2 < lim * lim {
                 return;
@@ -1028,16 +1021,7 @@ impl SphGranular {
                 };
                 dt.min(cfl / 0.25 * viscous_step(rho[i], h, dreg, mu, pf, cohesion))
             })
-            .reduce(
-                || f64::INFINITY,
-                |a, b| {
-                    if a.is_nan() || b.is_nan() {
-                        f64::NAN
-                    } else {
-                        a.min(b)
-                    }
-                },
-            )
+            .reduce(|| f64::INFINITY, nan_min)
     }
 
     /// The pressure in the yield stress at the current gravity (`surface_pressure`, see

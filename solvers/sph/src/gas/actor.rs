@@ -106,8 +106,10 @@ use crate::pairs::PairKernel;
 use crate::params::ParamError;
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
-    adaptive_substep, ActorError, AdvanceReport, Field, FieldData, FieldKind, Inputs, ParticleSet,
-    PortSpec, Ports, SubSteps, Time, Window,
+    adaptive_substep,
+    par::nan_min,
+    ActorError, AdvanceReport, Field, FieldData, FieldKind, Inputs, ParticleSet, PortSpec, Ports,
+    SubSteps, Time, Window,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -1277,16 +1279,7 @@ impl SphGas {
                 }
                 dt
             })
-            .reduce(
-                || f64::INFINITY,
-                |a, b| {
-                    if a.is_nan() || b.is_nan() {
-                        f64::NAN
-                    } else {
-                        a.min(b)
-                    }
-                },
-            )
+            .reduce(|| f64::INFINITY, nan_min)
     }
 
     /// Half kick of every fluid particle: closed-form relaxation against its partner under the
