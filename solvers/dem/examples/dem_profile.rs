@@ -1,6 +1,6 @@
 //! Profiling harness: the bench's sheared 4k (or `N=32000`) Hertz packing, `STEPS` timed steps on
 //! `THREADS` threads (for `perf record -D`), printing the preparation time, the rate of the best
-//! fifth of the steps and of all of them, and a hash of the final state (equal hashes: the same
+//! block of `STEPS / CHUNKS` steps (`CHUNKS` = 5 by default) and of all of them, and a hash of the final state (equal hashes: the same
 //! results to the bit).
 use grainflow_dem::bench::{dense_packing, force_shear, frictional, replicate, AMP};
 use std::time::Instant;
@@ -13,6 +13,9 @@ fn main() {
             .unwrap_or(d)
     };
     let (n, steps, threads) = (env("N", 4000), env("STEPS", 4000), env("THREADS", 1));
+    // timed in `CHUNKS` blocks of `STEPS / CHUNKS` steps; the best block's rate is the least
+    // disturbed by other work on a shared machine
+    let chunks = env("CHUNKS", 5).max(1);
     let t0 = Instant::now();
     let base = dense_packing(4000, 42, 6.0).expect("packing");
     let mut d = if n > 4000 {
@@ -36,17 +39,17 @@ fn main() {
     let t0 = Instant::now();
     let mut best = f64::INFINITY;
     pool.install(|| {
-        for _ in 0..5 {
+        for _ in 0..chunks {
             let t = Instant::now();
-            for _ in 0..steps / 5 {
+            for _ in 0..steps / chunks {
                 drive(&mut d);
                 d.step(dt).unwrap();
             }
-            best = best.min(t.elapsed().as_secs_f64() / (steps / 5) as f64);
+            best = best.min(t.elapsed().as_secs_f64() / (steps / chunks) as f64);
         }
     });
     let w = t0.elapsed().as_secs_f64();
-    eprintln!("best fifth: rate={:.3e}", d.len() as f64 / best);
+    eprintln!("best block: rate={:.3e}", d.len() as f64 / best);
     let mut hash = 0xcbf2_9ce4_8422_2325u64;
     for v in d.x.iter().chain(&d.v).flatten().chain(d.w.iter().flatten()) {
         hash = (hash ^ v.to_bits()).wrapping_mul(0x100_0000_01b3);

@@ -190,7 +190,7 @@ impl<const D: usize> DemActor<D> {
             let n = scale(&s, 1.0 / dist); // from i to j
             let delta = d.r[i] + d.r[j] - dist;
             let point = crate::geom::axpy(&d.x[i], d.r[i] - 0.5 * delta, &n);
-            let f_on_j = scale(&d.fpair[p], -1.0);
+            let f_on_j = scale(&d.out[p].f, -1.0);
             c.a.push(Body::Particle(d.id[i]));
             c.b.push(Body::Particle(d.id[j]));
             c.points.push(pad3(&point));
@@ -564,7 +564,7 @@ gravity: [0, -9.81, 0]
                 d.step(dt).unwrap();
                 for q in 0..d.pairs.len() {
                     let l = d.separation(d.pairs.i[q] as usize, d.pairs.j[q] as usize);
-                    worst = worst.min(crate::geom::dot(&d.fpair[q], &l));
+                    worst = worst.min(crate::geom::dot(&d.out[q].f, &l));
                 }
             }
             (p.limit_damping, d.limit_damping, worst)

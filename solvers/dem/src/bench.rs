@@ -12,6 +12,21 @@
 //!
 //! Each line reports particle-steps per second, the contacts per particle, the pairs per
 //! particle in the half list, steps per neighbour-list rebuild and heap bytes per particle.
+//!
+//! Session 14 (the 2-vCPU Zen 1 kind, LAMMPS `gran/hertz/history` alternating with it): one core
+//! 4k 5.08–5.42e6 against 4.11–4.79e6 (1.06–1.32×), 32k 3.01–3.95e6 against 2.98–3.60e6
+//! (0.87–1.11×), from 0.82–0.98× in session 12. What moved it, all bit-identical (the
+//! `dem_profile` hash `6871da1324a4e1af` for 4k × 1,000 steps before and after): one 64-byte
+//! record per pair ([`crate::solver::PairOut`]), the minimum image's shift stored per pair at
+//! the list build ([`crate::cells::Domain::image_code`]), `m_eff` and `R_eff` stored per pair,
+//! the coefficients of a one-material batch set once, and, from 65,536 pairs on, a prefetch of
+//! the particle pass's scattered records. Per particle our 32k runs at 0.55–0.6 of our 4k where
+//! LAMMPS's runs at 0.75–0.85: per pair we keep 121 bytes (list, history, record, incidence,
+//! image, constants) and read the record twice a step, LAMMPS about 32 (neighbour index,
+//! history) with the forces summed into the particles directly. Closing that gap needs the pair
+//! pass to sum into the particles while staying independent of the thread count (fixed particle
+//! blocks owning their pairs, contributions to later blocks spilled in order), not more tuning
+//! of the kernel.
 
 use crate::cells::Domain;
 use crate::config::random_packing;

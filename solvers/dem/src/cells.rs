@@ -50,6 +50,41 @@ impl<const D: usize> Domain<D> {
         }
     }
 
+    /// Which shift [`Domain::min_image`] applies to `d`, as a code: per axis `m_k ∈ {-1, 0, 1}`
+    /// (`d_k` becomes `d_k - m_k L_k`), packed as `Σ (m_k + 1) 3^k` (below 27).
+    pub fn image_code(&self, d: &[f64; D]) -> u8 {
+        let mut code = 0u8;
+        for k in (0..D).rev() {
+            let mut m = 1u8;
+            if self.periodic[k] {
+                let h = 0.5 * self.length(k);
+                m = 1 + (d[k] > h) as u8 - (d[k] < -h) as u8;
+            }
+            code = 3 * code + m;
+        }
+        code
+    }
+
+    /// The shifts of every image code: `d[k] -= table[code][k]` is [`Domain::min_image`] to the
+    /// bit for a separation whose code is `code` (the shift is `±L_k` or `0` either way). Sized
+    /// 32 so that `code & 31` indexes it without a bounds check.
+    pub fn image_table(&self) -> [[f64; D]; 32] {
+        let mut t = [[0.0; D]; 32];
+        for (code, row) in t.iter_mut().enumerate().take(3usize.pow(D as u32)) {
+            let mut c = code;
+            for (k, v) in row.iter_mut().enumerate() {
+                let m = (c % 3) as f64 - 1.0;
+                c /= 3;
+                *v = if self.periodic[k] {
+                    m * self.length(k)
+                } else {
+                    0.0
+                };
+            }
+        }
+        t
+    }
+
     /// Minimum image for any separation (rounds; slower).
     pub fn min_image_any(&self, d: &mut [f64; D]) {
         for k in 0..D {
@@ -467,6 +502,52 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (self.0 >> 11) as f64 / (1u64 << 53) as f64
         }
+    }
+
+    /// The image code's table shift is `min_image` to the bit, on every mix of periodic axes,
+    /// for separations across, near and beyond half a box (and ±0), in 2D and 3D.
+    #[test]
+    fn image_table_shift_is_min_image_to_the_bit() {
+        fn run<const D: usize>(periodic: [bool; D]) {
+            let dom = Domain {
+                lo: [-0.3; D],
+                hi: [0.7; D],
+                periodic,
+            };
+            let table = dom.image_table();
+            let mut rng = Lcg(7);
+            let mut seps: Vec<[f64; D]> = (0..2000)
+                .map(|_| {
+                    let mut d = [0.0; D];
+                    for v in d.iter_mut() {
+                        *v = 1.6 * rng.next() - 0.8;
+                    }
+                    d
+                })
+                .collect();
+            seps.push([0.5; D]);
+            seps.push([-0.5; D]);
+            seps.push([f64::from_bits(0.5f64.to_bits() + 1); D]);
+            seps.push([-0.0; D]);
+            for d in seps {
+                let mut want = d;
+                dom.min_image(&mut want);
+                let code = dom.image_code(&d) as usize;
+                assert!(code < 3usize.pow(D as u32));
+                let mut got = d;
+                for k in 0..D {
+                    got[k] -= table[code][k];
+                }
+                for k in 0..D {
+                    assert_eq!(got[k].to_bits(), want[k].to_bits(), "{d:?} {periodic:?}");
+                }
+            }
+        }
+        run([true, true, true]);
+        run([true, false, true]);
+        run([false, false, false]);
+        run([false, true]);
+        run([true, true]);
     }
 
     fn brute<const D: usize>(dom: &Domain<D>, x: &[[f64; D]], r: f64) -> Vec<(u32, u32)> {

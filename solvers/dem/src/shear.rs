@@ -440,7 +440,7 @@ pub fn virial_yy(dem: &Dem<3>, bins: usize) -> VirialYy {
     };
     for p in 0..dem.pairs.len() {
         let (i, j) = (dem.pairs.i[p] as usize, dem.pairs.j[p] as usize);
-        let f = dem.fpair[p];
+        let f = dem.out[p].f;
         let (wi, wj) = (wall_of(i), wall_of(j));
         if (wi.is_some() && wj.is_some()) || f.iter().all(|a| *a == 0.0) {
             continue;
@@ -545,7 +545,7 @@ pub fn sample(dem: &Dem<3>, spec: &ShearSpec, dt: f64) -> Sample {
     let (mut syy, mut syx) = (0.0, 0.0);
     for p in 0..dem.pairs.len() {
         let (i, j) = (dem.pairs.i[p] as usize, dem.pairs.j[p] as usize);
-        let f = dem.fpair[p];
+        let f = dem.out[p].f;
         if !keep(i, j) || f.iter().all(|a| *a == 0.0) {
             continue;
         }

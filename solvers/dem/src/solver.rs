@@ -200,6 +200,41 @@ impl<const D: usize> Drive<D> {
 /// What a failed step reports; the actor turns it into `ActorError::Unstable`.
 pub type StepError = String;
 
+/// One pair's contact outputs, written by the pair pass and gathered by the particle pass (and
+/// read by the stress, per-contact records and budgets).
+///
+/// One 64-byte record per pair: the particle pass gathers each pair twice, once from each grain,
+/// and the grain `j`'s pairs lie scattered through the list; one cache line per gather where
+/// three arrays (force, `n × F_t`, half overlap) took three: +4–8 % on the 4,000-sphere bench
+/// (session 14, interleaved runs; results unchanged to the bit). Tried and not kept: writing
+/// each pair's share of its `j` into a second array in `j`'s order, so that the particle pass
+/// reads both runs in order (the scattered 64-byte writes cost more than the gathers: −10 % at
+/// 4,000 spheres, −25 % at 32,000).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct PairOut<const D: usize> {
+    /// Force on `i` (`-f` on `j`).
+    pub f: [f64; D],
+    /// `n × F_t`: the torque on a body of the pair is `-(r - δ/2) n × F_t`.
+    pub c: [f64; 3],
+    /// Half overlap `δ/2` (0 when not touching). The contact
+    /// point is the overlap midpoint, `r - δ/2` from each centre; that is the lever arm of the
+    /// tangential force and of the rotational contact velocity, so the torques balance about the
+    /// reported contact point (what eq. 2.5's moment rows assume) and a pair conserves angular
+    /// momentum exactly. (LAMMPS `gran/hertz/history` uses the full radius; the difference is
+    /// O(δ/r) and made GEM's noiseless inference from DEM records miss by ~1e-4.)
+    pub h: f64,
+}
+
+impl<const D: usize> PairOut<D> {
+    /// A pair not in contact.
+    pub const ZERO: PairOut<D> = PairOut {
+        f: [0.0; D],
+        c: [0.0; 3],
+        h: 0.0,
+    };
+}
+
 /// The solver state. Fields are public for validation and diagnostics; change them only through
 /// the methods while a run is going on.
 #[derive(Clone)]
@@ -257,19 +292,20 @@ pub struct Dem<const D: usize> {
     pub pairs: PairList,
     /// Tangential history per pair of `pairs`.
     pub hist: Vec<[f64; D]>,
-    /// Force on `i` of each pair at the last evaluation (zero when not touching).
-    pub fpair: Vec<[f64; D]>,
-    /// `n × F_t` of each pair: the torque on a body of the pair is `-(r - δ/2) n × F_t`.
-    pub cpair: Vec<[f64; 3]>,
-    /// Half overlap `δ/2` of each pair at the last evaluation (0 when not touching). The contact
-    /// point is the overlap midpoint, `r - δ/2` from each centre; that is the lever arm of the
-    /// tangential force and of the rotational contact velocity, so the torques balance about the
-    /// reported contact point (what eq. 2.5's moment rows assume) and a pair conserves angular
-    /// momentum exactly. (LAMMPS `gran/hertz/history` uses the full radius; the difference is
-    /// O(δ/r) and made GEM's noiseless inference from DEM records miss by ~1e-4.)
-    pub hpair: Vec<f64>,
+    /// Contact outputs of each pair at the last evaluation ([`PairOut`]; zero when not touching).
+    pub out: Vec<PairOut<D>>,
     inc_start: Vec<u32>,
     inc: Vec<u32>,
+    /// Image code ([`Domain::image_code`]) of each pair's separation `x_i - x_j`, fixed between
+    /// neighbour-list builds: positions are wrapped only by [`Dem::rebuild`], and a pair's
+    /// minimum image cannot change while its grains move less than the skin (a pair it could
+    /// change for is farther apart than the list's range either way, since a periodic box is
+    /// at least twice the range). Saves the pair pass the comparisons of `min_image`.
+    images: Vec<u8>,
+    /// `[m_eff, R_eff]` of each pair, `1 / (1/m_i + 1/m_j)` and `r_i r_j / (r_i + r_j)`, set with
+    /// the list (masses and radii change only with it: sorting, restore), so that the pair pass
+    /// does not divide for them every step.
+    pair_const: Vec<[f64; 2]>,
     skin_state: Skin<D>,
     /// Largest overlap (m) at the last force evaluation.
     pub max_delta: f64,
@@ -283,7 +319,6 @@ struct View<'a, const D: usize> {
     v: &'a [[f64; D]],
     w: &'a [[f64; 3]],
     r: &'a [f64],
-    inv_m: &'a [f64],
     mat: &'a [u16],
 }
 
@@ -451,11 +486,11 @@ impl<const D: usize> Dem<D> {
             sort_particles: s.sort_particles,
             pairs: PairList::default(),
             hist: Vec::new(),
-            fpair: Vec::new(),
-            cpair: Vec::new(),
-            hpair: Vec::new(),
+            out: Vec::new(),
             inc_start: vec![0; n + 1],
             inc: Vec::new(),
+            images: Vec::new(),
+            pair_const: Vec::new(),
             skin_state: Skin::default(),
             max_delta: 0.0,
             steps: 0,
@@ -506,9 +541,9 @@ impl<const D: usize> Dem<D> {
             + size_of::<u16>() + size_of::<u64>() + size_of::<u32>() // mat, id, inc_start
             + 2 * self.walls.len().max(1) * size_of::<[f64; D]>(); // wall_hist, wall_f
         let per_pair = 2 * size_of::<u32>() // i, j
-            + 2 * size_of::<[f64; D]>() // hist, fpair
-            + size_of::<[f64; 3]>() + size_of::<f64>() // cpair, hpair
-            + 2 * size_of::<u32>(); // incidence entries
+            + size_of::<[f64; D]>() + size_of::<PairOut<D>>() // hist, out
+            + 2 * size_of::<u32>() // incidence entries
+            + size_of::<u8>() + size_of::<[f64; 2]>(); // images, pair_const
         (per_particle as f64 * n + per_pair as f64 * self.pairs.len() as f64) / n
     }
 
@@ -562,9 +597,7 @@ impl<const D: usize> Dem<D> {
         }
         self.pairs = new;
         self.hist = hist;
-        self.fpair = vec![[0.0; D]; self.pairs.len()];
-        self.cpair = vec![[0.0; 3]; self.pairs.len()];
-        self.hpair = vec![0.0; self.pairs.len()];
+        self.out = vec![PairOut::ZERO; self.pairs.len()];
         self.build_incidence();
         self.skin_state.record(&self.x);
         self.rebuilds += 1;
@@ -635,6 +668,17 @@ impl<const D: usize> Dem<D> {
     /// CSR of the pairs each particle belongs to: entry `p << 1 | side` (side 1: the particle is
     /// `j`), in pair order.
     fn build_incidence(&mut self) {
+        let dom = self.domain;
+        self.images = (self.pairs.i.iter().zip(&self.pairs.j))
+            .map(|(&i, &j)| dom.image_code(&sub(&self.x[i as usize], &self.x[j as usize])))
+            .collect();
+        let (r, inv_m) = (&self.r, &self.inv_m);
+        self.pair_const = (self.pairs.i.iter().zip(&self.pairs.j))
+            .map(|(&i, &j)| {
+                let (i, j) = (i as usize, j as usize);
+                [1.0 / (inv_m[i] + inv_m[j]), r[i] * r[j] / (r[i] + r[j])]
+            })
+            .collect();
         let n = self.x.len();
         let mut start = vec![0u32; n + 1];
         for (&i, &j) in self.pairs.i.iter().zip(&self.pairs.j) {
@@ -695,23 +739,21 @@ impl<const D: usize> Dem<D> {
             v: &self.v,
             w: &self.w,
             r: &self.r,
-            inv_m: &self.inv_m,
             mat: &self.mat,
         };
-        let dom = self.domain;
         let coef = &self.coef;
         let nm = self.materials.len();
         let pi = &self.pairs.i;
         let pj = &self.pairs.j;
+        let (images, table) = (&self.images, &self.domain.image_table());
+        let pair_const = &self.pair_const;
         let (ratio, dmax) = self
             .hist
             .par_chunks_mut(CCHUNK)
-            .zip(self.fpair.par_chunks_mut(CCHUNK))
-            .zip(self.cpair.par_chunks_mut(CCHUNK))
-            .zip(self.hpair.par_chunks_mut(CCHUNK))
+            .zip(self.out.par_chunks_mut(CCHUNK))
             .enumerate()
             // one scratch batch per rayon job rather than per chunk (it is 20 kB to zero)
-            .map_init(Batch::<D>::default, |b, (ch, (((hs, fs), cs), ds))| {
+            .map_init(Batch::<D>::default, |b, (ch, (hs, os))| {
                 let base = ch * CCHUNK;
                 let mut worst = 0.0f64;
                 let mut dmax = 0.0f64;
@@ -720,17 +762,17 @@ impl<const D: usize> Dem<D> {
                     let s1 = (s0 + BATCH).min(hs.len());
                     let (q, d, bad) = pair_batch(
                         law,
-                        &dom,
                         &view,
                         coef,
                         nm,
                         &pi[base + s0..base + s1],
                         &pj[base + s0..base + s1],
+                        &images[base + s0..base + s1],
+                        table,
+                        &pair_const[base + s0..base + s1],
                         dt,
                         &mut hs[s0..s1],
-                        &mut fs[s0..s1],
-                        &mut cs[s0..s1],
-                        &mut ds[s0..s1],
+                        &mut os[s0..s1],
                         b,
                     );
                     nan |= bad;
@@ -767,7 +809,8 @@ impl<const D: usize> Dem<D> {
             &self.inv_i,
             &self.mat,
         );
-        let (fpair, cpair, hpair) = (&self.fpair, &self.cpair, &self.hpair);
+        let pout = &self.out;
+        let far = pout.len() >= PREFETCH_MIN_PAIRS;
         let (inc, inc_start) = (&self.inc, &self.inc_start);
         let g = self.gravity;
         let c = self.global_damping;
@@ -789,16 +832,25 @@ impl<const D: usize> Dem<D> {
                 let mut bad = None;
                 for k in 0..fs.len() {
                     let i = base + k;
+                    // the records of a particle a few ahead, requested now: the `j`-side ones
+                    // lie scattered through the list (a cache miss each at 32,000 spheres)
+                    if let Some(ahead) = inc_start.get(i + PREFETCH_AHEAD + 1).filter(|_| far) {
+                        let from = inc_start[i + PREFETCH_AHEAD] as usize;
+                        for &e in &inc[from..*ahead as usize] {
+                            prefetch(&pout[(e >> 1) as usize]);
+                        }
+                    }
                     let mut f = scale(&g, m[i]);
                     let mut t = [0.0; 3];
                     for &e in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
                         let p = (e >> 1) as usize;
                         // `+F` on `i`, `-F` on `j`, without a branch on the side (which is
                         // data: a mispredicted branch per pair cost a tenth of this pass)
-                        f = axpy(&f, 1.0 - 2.0 * (e & 1) as f64, &fpair[p]);
-                        let lever = r[i] - hpair[p];
+                        let o = &pout[p];
+                        f = axpy(&f, 1.0 - 2.0 * (e & 1) as f64, &o.f);
+                        let lever = r[i] - o.h;
                         for a in 0..3 {
-                            t[a] -= lever * cpair[p][a];
+                            t[a] -= lever * o.c[a];
                         }
                     }
                     for (wi, wl) in walls.iter().enumerate() {
@@ -1245,7 +1297,7 @@ impl<const D: usize> Dem<D> {
     pub fn stress(&self) -> [f64; 9] {
         let mut s = [0.0; 9];
         for p in 0..self.pairs.len() {
-            let f = &self.fpair[p];
+            let f = &self.out[p].f;
             if f.iter().all(|a| *a == 0.0) {
                 continue;
             }
@@ -1295,7 +1347,7 @@ impl<const D: usize> Dem<D> {
             }
         };
         for p in 0..self.pairs.len() {
-            let f = self.fpair[p];
+            let f = self.out[p].f;
             if f.iter().all(|a| *a == 0.0) {
                 continue;
             }
@@ -1362,6 +1414,27 @@ fn non_finite(i: usize, step: u64) -> StepError {
     format!("non-finite force or position at particle {i} (step {step})")
 }
 
+/// How many particles ahead the particle pass requests its pair records, from how many pairs on.
+/// Measured on the 2-vCPU Zen 1 kind (session 14, the bench's packing, both binaries at once on
+/// the two cores): +8–26 % at 32,000 spheres (147,824 pairs, 9.5 MB of records), −0–13 % at
+/// 4,000 (18,477 pairs), where the records mostly stay in cache and the requests only cost.
+const PREFETCH_AHEAD: usize = 4;
+const PREFETCH_MIN_PAIRS: usize = 65_536;
+
+/// Asks the processor to bring `v`'s cache line in (a hint; nothing on other targets).
+#[inline(always)]
+fn prefetch<T>(v: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing architecturally and cannot fault; the pointer comes
+    // from a reference.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>(v as *const T as *const i8);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = v;
+}
+
 /// Pairs per batch of the pair pass.
 const BATCH: usize = 64;
 
@@ -1383,9 +1456,9 @@ struct Batch<const D: usize> {
     /// `1/m_i + 1/m_j`, the overlap ratio `δ / min(r_i, r_j)`, and the pair's coefficients
     /// (with more than one material).
     vrel: [[f64; BATCH]; D],
-    rr: [f64; BATCH],
+    meff: [f64; BATCH],
+    reff: [f64; BATCH],
     rmin: [f64; BATCH],
-    ims: [f64; BATCH],
     q: [f64; BATCH],
     kn: [f64; BATCH],
     kt: [f64; BATCH],
@@ -1414,9 +1487,9 @@ impl<const D: usize> Default for Batch<D> {
             rs: z,
             delta: z,
             vrel: [z; D],
-            rr: z,
+            meff: z,
+            reff: z,
             rmin: z,
-            ims: z,
             q: z,
             kn: z,
             kt: z,
@@ -1469,24 +1542,27 @@ fn put<const D: usize>(a: &mut [[f64; BATCH]; D], c: usize, v: &[f64; D]) {
 #[allow(clippy::too_many_arguments)]
 fn pair_batch<L: ContactLaw, const D: usize>(
     law: L,
-    dom: &Domain<D>,
     p: &View<'_, D>,
     coef: &[PairCoef],
     nm: usize,
     pi: &[u32],
     pj: &[u32],
+    images: &[u8],
+    table: &[[f64; D]; 32],
+    pair_const: &[[f64; 2]],
     dt: f64,
     hs: &mut [[f64; D]],
-    fs: &mut [[f64; D]],
-    cs: &mut [[f64; 3]],
-    ds: &mut [f64],
+    os: &mut [PairOut<D>],
     b: &mut Batch<D>,
 ) -> (f64, f64, bool) {
     let (mut nc, mut nf) = (0, 0);
     for k in 0..hs.len() {
         let (i, j) = (pi[k] as usize, pj[k] as usize);
         let mut d = sub(&p.x[i], &p.x[j]);
-        dom.min_image(&mut d);
+        let shift = &table[images[k] as usize & 31];
+        for a in 0..D {
+            d[a] -= shift[a];
+        }
         let dist2 = dot(&d, &d);
         let rs = p.r[i] + p.r[j];
         // a NaN distance counts as touching, so its NaN overlap reaches the instability check
@@ -1502,9 +1578,7 @@ fn pair_batch<L: ContactLaw, const D: usize>(
     }
     for &k in &b.at_free[..nf] {
         hs[k] = [0.0; D];
-        fs[k] = [0.0; D];
-        cs[k] = [0.0; 3];
-        ds[k] = 0.0;
+        os[k] = PairOut::ZERO;
     }
     for c in 0..nc {
         let dist = b.dist2[c].sqrt();
@@ -1514,8 +1588,15 @@ fn pair_batch<L: ContactLaw, const D: usize>(
         }
         b.delta[c] = b.rs[c] - dist;
     }
-    // one material (the common case): its coefficients for the whole batch
+    // one material (the common case): its coefficients, set for the whole batch once (so the
+    // law's stage reads them from the same arrays either way, with no branch in its loop)
     let uniform = nm == 1;
+    if uniform && b.kn[0] != coef[0].kn {
+        b.kn = [coef[0].kn; BATCH];
+        b.kt = [coef[0].kt; BATCH];
+        b.damp = [coef[0].damp; BATCH];
+        b.mu = [coef[0].mu; BATCH];
+    }
     for c in 0..nc {
         let k = b.at[c];
         let (i, j) = (pi[k] as usize, pj[k] as usize);
@@ -1533,9 +1614,9 @@ fn pair_batch<L: ContactLaw, const D: usize>(
             c,
             &sub(&sub(&p.v[i], &p.v[j]), &cross_wr(&wsum, &n)),
         );
-        b.rr[c] = ri * rj;
+        b.meff[c] = pair_const[k][0];
+        b.reff[c] = pair_const[k][1];
         b.rmin[c] = ri.min(rj);
-        b.ims[c] = p.inv_m[i] + p.inv_m[j];
         if !uniform {
             let cf = &coef[p.mat[i] as usize * nm + p.mat[j] as usize];
             b.kn[c] = cf.kn;
@@ -1551,17 +1632,12 @@ fn pair_batch<L: ContactLaw, const D: usize>(
         let vrel = get(&b.vrel, c);
         let vn = dot(&vrel, &n);
         let vt = axpy(&vrel, -vn, &n);
-        let meff = 1.0 / b.ims[c];
-        let reff = b.rr[c] / b.rs[c];
-        let cf = if uniform {
-            coef[0]
-        } else {
-            PairCoef {
-                kn: b.kn[c],
-                kt: b.kt[c],
-                damp: b.damp[c],
-                mu: b.mu[c],
-            }
+        let (meff, reff) = (b.meff[c], b.reff[c]);
+        let cf = PairCoef {
+            kn: b.kn[c],
+            kt: b.kt[c],
+            damp: b.damp[c],
+            mu: b.mu[c],
         };
         let (fnm, kt) = law.normal_and_kt(&cf, delta, vn, meff, reff);
         put(&mut b.ft, c, &vt);
@@ -1585,9 +1661,11 @@ fn pair_batch<L: ContactLaw, const D: usize>(
         let ft = get(&b.ft, c);
         let delta = b.delta[c];
         hs[k] = get(&b.s, c);
-        fs[k] = axpy(&ft, b.fnm[c], &n);
-        cs[k] = cross_rf(&n, &ft);
-        ds[k] = 0.5 * delta;
+        os[k] = PairOut {
+            f: axpy(&ft, b.fnm[c], &n),
+            c: cross_rf(&n, &ft),
+            h: 0.5 * delta,
+        };
         b.at_slide[ns] = c;
         // as in `tangential`: sticking unless `|F_t'| <= μ |F_n|` fails (NaN slides)
         let sticks = dot(&ft, &ft) <= b.lim[c] * b.lim[c];
@@ -1602,8 +1680,8 @@ fn pair_batch<L: ContactLaw, const D: usize>(
         let n = get(&b.n, c);
         let (ft, h) = tangential_slide(&get(&b.ft, c), b.lim[c], b.kte[c], &get(&b.s0, c));
         hs[k] = h;
-        fs[k] = axpy(&ft, b.fnm[c], &n);
-        cs[k] = cross_rf(&n, &ft);
+        os[k].f = axpy(&ft, b.fnm[c], &n);
+        os[k].c = cross_rf(&n, &ft);
     }
     (worst, dmax, nan)
 }
@@ -1728,9 +1806,9 @@ impl<const D: usize> Dem<D> {
             pi: self.pairs.i.clone(),
             pj: self.pairs.j.clone(),
             hist: flat(&self.hist),
-            fpair: flat(&self.fpair),
-            cpair: flat(&self.cpair),
-            hpair: self.hpair.clone(),
+            fpair: self.out.iter().flat_map(|o| o.f).collect(),
+            cpair: self.out.iter().flat_map(|o| o.c).collect(),
+            hpair: self.out.iter().map(|o| o.h).collect(),
             wall_hist: flat(&self.wall_hist),
             wall_f: flat(&self.wall_f),
             walls: self
@@ -1800,15 +1878,20 @@ impl<const D: usize> Dem<D> {
         self.f = unflat(&s.f, n, "f")?;
         self.tq = unflat(&s.tq, n, "tq")?;
         self.hist = unflat(&s.hist, np, "hist")?;
-        self.fpair = unflat(&s.fpair, np, "fpair")?;
-        self.cpair = unflat(&s.cpair, np, "cpair")?;
+        let fpair: Vec<[f64; D]> = unflat(&s.fpair, np, "fpair")?;
+        let cpair: Vec<[f64; 3]> = unflat(&s.cpair, np, "cpair")?;
         if s.hpair.len() != np {
             return Err(format!(
                 "snapshot: hpair has {} entries for {np} pairs",
                 s.hpair.len()
             ));
         }
-        self.hpair = s.hpair;
+        self.out = fpair
+            .into_iter()
+            .zip(cpair)
+            .zip(s.hpair)
+            .map(|((f, c), h)| PairOut { f, c, h })
+            .collect();
         self.wall_hist = unflat(&s.wall_hist, n * nw.max(1), "wall_hist")?;
         self.wall_f = unflat(&s.wall_f, n * nw.max(1), "wall_f")?;
         self.skin_state.x_ref = unflat(&s.x_ref, n, "x_ref")?;
@@ -1833,13 +1916,13 @@ impl<const D: usize> Dem<D> {
         for &e in &self.inc[self.inc_start[i] as usize..self.inc_start[i + 1] as usize] {
             let p = (e >> 1) as usize;
             f = if e & 1 == 0 {
-                add(&f, &self.fpair[p])
+                add(&f, &self.out[p].f)
             } else {
-                sub(&f, &self.fpair[p])
+                sub(&f, &self.out[p].f)
             };
-            let lever = self.r[i] - self.hpair[p];
+            let lever = self.r[i] - self.out[p].h;
             for a in 0..3 {
-                t[a] -= lever * self.cpair[p][a];
+                t[a] -= lever * self.out[p].c[a];
             }
         }
         let nw = self.walls.len();
@@ -1861,7 +1944,7 @@ impl<const D: usize> Dem<D> {
     pub fn tangential_force_sum(&self) -> f64 {
         (0..self.pairs.len())
             .map(|p| {
-                let f = &self.fpair[p];
+                let f = &self.out[p].f;
                 if f.iter().all(|a| *a == 0.0) {
                     return 0.0;
                 }
@@ -1875,8 +1958,9 @@ impl<const D: usize> Dem<D> {
 
     /// Magnitudes of all non-zero contact forces (pairs and walls).
     pub fn contact_force_magnitudes(&self) -> Vec<f64> {
-        self.fpair
+        self.out
             .iter()
+            .map(|o| &o.f)
             .chain(self.wall_f.iter())
             .map(|f| dot(f, f).sqrt())
             .filter(|m| *m > 0.0)
@@ -1952,7 +2036,7 @@ impl<const D: usize> Dem<D> {
             let c = &self.coef[self.mat[i] as usize * nm + self.mat[j] as usize];
             let (f_all, kt) = law.normal_and_kt(c, delta, vn, meff, reff);
             let (f_el, _) = law.normal_and_kt(c, delta, 0.0, meff, reff);
-            let f = &self.fpair[p];
+            let f = &self.out[p].f;
             let fnm = dot(f, &n);
             let ftv = axpy(f, -fnm, &n);
             let ft = crate::geom::norm(&ftv);

@@ -578,7 +578,7 @@ fn pair_normal_force<const D: usize>(d: &Dem<D>) -> f64 {
         .map(|p| {
             let (i, j) = (d.pairs.i[p] as usize, d.pairs.j[p] as usize);
             let l = d.separation(i, j);
-            crate::geom::dot(&d.fpair[p], &l) / crate::geom::dot(&l, &l).sqrt()
+            crate::geom::dot(&d.out[p].f, &l) / crate::geom::dot(&l, &l).sqrt()
         })
         .sum()
 }
@@ -1419,7 +1419,7 @@ mod tests {
                     .chain(&d.w[i])
                     .for_each(|&x| eat(x));
             }
-            d.fpair.iter().flatten().for_each(|&x| eat(x));
+            d.out.iter().flat_map(|o| o.f).for_each(&mut eat);
         }
         h
     }
