@@ -1010,10 +1010,14 @@ impl SweepPlan {
 
     /// `--quick`: the 300-sphere cell at two inertial numbers (at 0.2, 3 + 4 strain: with 0.5 + 1
     /// the piston had not settled from the compression and μ(4.6)/μ(4.7) was 1.075).
+    /// At 0.05, 0.5 + 3 strain (session 14): over a 1-strain window the ratio was at its
+    /// sampling noise: a change of round-off only (the pair forces summed in another grouping)
+    /// moved it from 0.974 to 0.928 against the 5 % tolerance; over 3 strain the same two codes
+    /// give 0.987 and 0.985.
     pub fn quick() -> SweepPlan {
         SweepPlan {
             spec: ShearSpec::quick(),
-            points: vec![(0.2, 3.0, 4.0), (0.05, 0.5, 1.0)],
+            points: vec![(0.2, 3.0, 4.0), (0.05, 0.5, 3.0)],
             samples: 1000,
             preshear: None,
         }
