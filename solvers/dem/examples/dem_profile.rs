@@ -1,7 +1,7 @@
 //! Profiling harness: the bench's sheared 4k (or `N=32000`) Hertz packing, `STEPS` timed steps on
 //! `THREADS` threads (for `perf record -D`), printing the preparation time, the rate of the best
-//! block of `STEPS / CHUNKS` steps (`CHUNKS` = 5 by default) and of all of them, and a hash of the final state (equal hashes: the same
-//! results to the bit).
+//! block of `STEPS / CHUNKS` steps (`CHUNKS` = 5 by default) and of all of them, and a hash of
+//! the final state (equal hashes: the same results to the bit).
 use grainflow_dem::bench::{dense_packing, force_shear, frictional, replicate, AMP};
 use std::time::Instant;
 

@@ -665,8 +665,9 @@ impl<const D: usize> Dem<D> {
         self.hist = pairs.into_iter().map(|p| p.1).collect();
     }
 
-    /// CSR of the pairs each particle belongs to: entry `p << 1 | side` (side 1: the particle is
-    /// `j`), in pair order.
+    /// What the pair and particle passes need of a new list: each pair's image code and
+    /// `[m_eff, R_eff]`, and the CSR of the pairs each particle belongs to: entry `p << 1 | side`
+    /// (side 1: the particle is `j`), in pair order.
     fn build_incidence(&mut self) {
         let dom = self.domain;
         self.images = (self.pairs.i.iter().zip(&self.pairs.j))
@@ -753,34 +754,37 @@ impl<const D: usize> Dem<D> {
             .zip(self.out.par_chunks_mut(CCHUNK))
             .enumerate()
             // one scratch batch per rayon job rather than per chunk (it is 20 kB to zero)
-            .map_init(Batch::<D>::default, |b, (ch, (hs, os))| {
-                let base = ch * CCHUNK;
-                let mut worst = 0.0f64;
-                let mut dmax = 0.0f64;
-                let mut nan = false;
-                for s0 in (0..hs.len()).step_by(BATCH) {
-                    let s1 = (s0 + BATCH).min(hs.len());
-                    let (q, d, bad) = pair_batch(
-                        law,
-                        &view,
-                        coef,
-                        nm,
-                        &pi[base + s0..base + s1],
-                        &pj[base + s0..base + s1],
-                        &images[base + s0..base + s1],
-                        table,
-                        &pair_const[base + s0..base + s1],
-                        dt,
-                        &mut hs[s0..s1],
-                        &mut os[s0..s1],
-                        b,
-                    );
-                    nan |= bad;
-                    worst = worst.max(q);
-                    dmax = dmax.max(d);
-                }
-                (if nan { f64::NAN } else { worst }, dmax)
-            })
+            .map_init(
+                || Batch::<D>::new(coef, nm),
+                |b, (ch, (hs, os))| {
+                    let base = ch * CCHUNK;
+                    let mut worst = 0.0f64;
+                    let mut dmax = 0.0f64;
+                    let mut nan = false;
+                    for s0 in (0..hs.len()).step_by(BATCH) {
+                        let s1 = (s0 + BATCH).min(hs.len());
+                        let (q, d, bad) = pair_batch(
+                            law,
+                            &view,
+                            coef,
+                            nm,
+                            &pi[base + s0..base + s1],
+                            &pj[base + s0..base + s1],
+                            &images[base + s0..base + s1],
+                            table,
+                            &pair_const[base + s0..base + s1],
+                            dt,
+                            &mut hs[s0..s1],
+                            &mut os[s0..s1],
+                            b,
+                        );
+                        nan |= bad;
+                        worst = worst.max(q);
+                        dmax = dmax.max(d);
+                    }
+                    (if nan { f64::NAN } else { worst }, dmax)
+                },
+            )
             .reduce(|| (0.0, 0.0), |a, b| (nan_max(a.0, b.0), a.1.max(b.1)));
         self.max_delta = dmax;
         ratio
@@ -1452,9 +1456,9 @@ struct Batch<const D: usize> {
     dist2: [f64; BATCH],
     rs: [f64; BATCH],
     delta: [f64; BATCH],
-    /// Relative velocity of the surfaces at the contact point, `r_i r_j`, the smaller radius,
-    /// `1/m_i + 1/m_j`, the overlap ratio `δ / min(r_i, r_j)`, and the pair's coefficients
-    /// (with more than one material).
+    /// Relative velocity of the surfaces at the contact point, `m_eff`, `R_eff`, the smaller
+    /// radius, the overlap ratio `δ / min(r_i, r_j)`, and the pair's coefficients (per contact
+    /// with more than one material; with one, set for every slot when the batch is made).
     vrel: [[f64; BATCH]; D],
     meff: [f64; BATCH],
     reff: [f64; BATCH],
@@ -1475,9 +1479,14 @@ struct Batch<const D: usize> {
     lim: [f64; BATCH],
 }
 
-impl<const D: usize> Default for Batch<D> {
-    fn default() -> Batch<D> {
+impl<const D: usize> Batch<D> {
+    /// A zeroed batch; with one material (`nm == 1`) its coefficients fill every slot.
+    fn new(coef: &[PairCoef], nm: usize) -> Batch<D> {
         let z = [0.0; BATCH];
+        let one = |f: fn(&PairCoef) -> f64| match coef.first() {
+            Some(c) if nm == 1 => [f(c); BATCH],
+            _ => z,
+        };
         Batch {
             at: [0; BATCH],
             at_free: [0; BATCH],
@@ -1491,10 +1500,10 @@ impl<const D: usize> Default for Batch<D> {
             reff: z,
             rmin: z,
             q: z,
-            kn: z,
-            kt: z,
-            damp: z,
-            mu: z,
+            kn: one(|c| c.kn),
+            kt: one(|c| c.kt),
+            damp: one(|c| c.damp),
+            mu: one(|c| c.mu),
             s: [z; D],
             s0: [z; D],
             ft: [z; D],
@@ -1588,15 +1597,9 @@ fn pair_batch<L: ContactLaw, const D: usize>(
         }
         b.delta[c] = b.rs[c] - dist;
     }
-    // one material (the common case): its coefficients, set for the whole batch once (so the
-    // law's stage reads them from the same arrays either way, with no branch in its loop)
+    // one material (the common case): the batch holds its coefficients in every slot already
+    // ([`Batch::new`]), so the law's stage reads the same arrays either way, with no branch
     let uniform = nm == 1;
-    if uniform && b.kn[0] != coef[0].kn {
-        b.kn = [coef[0].kn; BATCH];
-        b.kt = [coef[0].kt; BATCH];
-        b.damp = [coef[0].damp; BATCH];
-        b.mu = [coef[0].mu; BATCH];
-    }
     for c in 0..nc {
         let k = b.at[c];
         let (i, j) = (pi[k] as usize, pj[k] as usize);
@@ -2031,8 +2034,7 @@ impl<const D: usize> Dem<D> {
             let vrel = sub(&sub(&vi, &vj), &cross_wr(&ws, &n));
             let vn = dot(&vrel, &n);
             let vt = axpy(&vrel, -vn, &n);
-            let meff = 1.0 / (self.inv_m[i] + self.inv_m[j]);
-            let reff = self.r[i] * self.r[j] / (self.r[i] + self.r[j]);
+            let [meff, reff] = self.pair_const[p];
             let c = &self.coef[self.mat[i] as usize * nm + self.mat[j] as usize];
             let (f_all, kt) = law.normal_and_kt(c, delta, vn, meff, reff);
             let (f_el, _) = law.normal_and_kt(c, delta, 0.0, meff, reff);
