@@ -23,10 +23,17 @@
 //! the particle pass's scattered records. Per particle our 32k runs at 0.55–0.6 of our 4k where
 //! LAMMPS's runs at 0.75–0.85: per pair we keep 121 bytes (list, history, record, incidence,
 //! image, constants) and read the record twice a step, LAMMPS about 32 (neighbour index,
-//! history) with the forces summed into the particles directly. Closing that gap needs the pair
-//! pass to sum into the particles while staying independent of the thread count (fixed particle
-//! blocks owning their pairs, contributions to later blocks spilled in order), not more tuning
-//! of the kernel.
+//! history) with the forces summed into the particles directly.
+//!
+//! Session 15 (same kind, 22:50–22:56 UTC, LAMMPS alternating with `bench dem --threads 1`, five
+//! rounds): the pair pass now sums into particle blocks that own their rows' pairs (shares for
+//! later blocks spilled in pair order, blocks cut where the pairs split evenly; see
+//! `Dem::pair_pass`), writes the records past the caches, and the incidence lists are gone:
+//! 755 bytes per particle. One core: 4k 4.12–5.47e6 against 4.11–4.64e6 (0.95–1.33×, median
+//! 1.14×), 32k 3.60–4.95e6 against 3.62–4.07e6 (0.99–1.32×, median 1.11×); two threads back to
+//! back 4k 1.80 / 1.46, 32k 2.08 / 2.09. Not the 1.5× per core: at 4,000 spheres the pair
+//! kernel itself (about 80 cycles per list pair, spread over its stages with no single hot spot
+//! in `perf annotate`) is what is left.
 
 use crate::cells::Domain;
 use crate::config::random_packing;

@@ -5,9 +5,11 @@
 //! 1. `v += (dt/2) F/m`, `ω += (dt/2) T/I`; `x += dt v`; walls move with their velocity;
 //! 2. if some particle moved more than half the Verlet skin, wrap periodic coordinates, rebuild the
 //!    half neighbour list ([`crate::cells`]) and carry the tangential history of surviving pairs;
-//! 3. forces: a pass over pairs (each pair's force and `n × F_t` into per-pair arrays), then a pass
-//!    over particles gathering its pairs in a fixed order plus walls, gravity and optional
-//!    background damping — no atomics, bit-identical for any thread count;
+//! 3. forces: a pass over pairs in particle blocks, each block owning the pairs of its rows and
+//!    summing their forces and torques into its grains (the shares for grains of later blocks
+//!    handed over in pair order), then a pass over particles adding those shares, walls and
+//!    optional background damping (`Dem::pair_pass`) — no atomics, every sum in an order
+//!    fixed by the list, so bit-identical for any thread count;
 //! 4. `v += (dt/2) F/m`, `ω += (dt/2) T/I`; servo walls update their velocity.
 //!
 //! Velocity-dependent forces (dashpots) use the half-step velocity, as in LAMMPS.
@@ -26,10 +28,31 @@ use grainflow_runtime::par::nan_max;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// Particles per chunk in the particle passes (fixed: reductions are thread-count independent).
+/// Particles per chunk in the drift pass (fixed: reductions are thread-count independent).
 const PCHUNK: usize = 1024;
-/// Pairs per chunk in the pair pass.
-const CCHUNK: usize = 1024;
+
+/// About how many particles per block of the pair and particle passes ([`Dem::pair_pass`]) for
+/// `n` particles: an eighth of them rounded up to a multiple of 1,024, within 1,024–4,096; the
+/// blocks then split the pairs evenly ([`Dem::index_pairs`]). A function of `n` and the list
+/// alone, so that every sum is thread-count independent. Why: a block should span a few cell
+/// planes of the sorted particles, or most pairs reach past it (the bench's 32,000 spheres,
+/// 1,333 per plane: 51 % of the pairs spill with 1,024 per block, 14 % with 4,096; 4,000
+/// spheres with 1,024: 14 %), and its grains' totals (48 bytes each) should stay in the
+/// 512 KiB L2 while its pairs stream by; eight blocks or more keep two threads busy.
+fn block_len(n: usize) -> usize {
+    n.div_ceil(8).next_multiple_of(1024).clamp(1024, 4096)
+}
+
+/// `v` cut at `bounds` (scaled by `per`: the slots per particle), one slice per block.
+fn split_blocks<'a, T>(mut v: &'a mut [T], bounds: &[usize], per: usize) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
+    for w in bounds.windows(2) {
+        let (a, b) = std::mem::take(&mut v).split_at_mut((w[1] - w[0]) * per);
+        out.push(a);
+        v = b;
+    }
+    out
+}
 
 /// Material of a particle. `damp` is the model's damping parameter (ζ for `linear`, γ_n for
 /// `hertz`).
@@ -200,16 +223,15 @@ impl<const D: usize> Drive<D> {
 /// What a failed step reports; the actor turns it into `ActorError::Unstable`.
 pub type StepError = String;
 
-/// One pair's contact outputs, written by the pair pass and gathered by the particle pass (and
-/// read by the stress, per-contact records and budgets).
+/// One pair's contact outputs, written by the pair pass for the diagnostics (stress, per-contact
+/// records, budgets, resultants); the step itself no longer reads them (session 15: the pair
+/// pass sums into the grains, `Dem::pair_pass`).
 ///
-/// One 64-byte record per pair: the particle pass gathers each pair twice, once from each grain,
-/// and the grain `j`'s pairs lie scattered through the list; one cache line per gather where
-/// three arrays (force, `n × F_t`, half overlap) took three: +4–8 % on the 4,000-sphere bench
-/// (session 14, interleaved runs; results unchanged to the bit). Tried and not kept: writing
-/// each pair's share of its `j` into a second array in `j`'s order, so that the particle pass
-/// reads both runs in order (the scattered 64-byte writes cost more than the gathers: −10 % at
-/// 4,000 spheres, −25 % at 32,000).
+/// One 64-byte record per pair, written past the caches (non-temporal stores). Session 14, when the
+/// particle pass still gathered each record twice: one cache line per gather where three
+/// arrays (force, `n × F_t`, half overlap) took three gave +4–8 % at 4,000 spheres; writing each
+/// pair's share of its `j` into a second array in `j`'s order cost −10 % at 4,000 spheres and
+/// −25 % at 32,000 (a scattered 64-byte store reads its line first).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
 pub struct PairOut<const D: usize> {
@@ -233,6 +255,16 @@ impl<const D: usize> PairOut<D> {
         c: [0.0; 3],
         h: 0.0,
     };
+}
+
+/// The share of a pair's force and torque for its grain `j` when `j` lies in a later block of
+/// the pair pass than `i` ([`Dem::pair_pass`]): `-f` and `-t` are added to `j`'s totals.
+#[derive(Clone, Copy, Debug)]
+struct Spill<const D: usize> {
+    j: u32,
+    f: [f64; D],
+    /// `(r_j - δ/2) n × F_t`.
+    t: [f64; 3],
 }
 
 /// The solver state. Fields are public for validation and diagnostics; change them only through
@@ -294,8 +326,6 @@ pub struct Dem<const D: usize> {
     pub hist: Vec<[f64; D]>,
     /// Contact outputs of each pair at the last evaluation ([`PairOut`]; zero when not touching).
     pub out: Vec<PairOut<D>>,
-    inc_start: Vec<u32>,
-    inc: Vec<u32>,
     /// Image code ([`Domain::image_code`]) of each pair's separation `x_i - x_j`, fixed between
     /// neighbour-list builds: positions are wrapped only by [`Dem::rebuild`], and a pair's
     /// minimum image cannot change while its grains move less than the skin (a pair it could
@@ -306,6 +336,12 @@ pub struct Dem<const D: usize> {
     /// the list (masses and radii change only with it: sorting, restore), so that the pair pass
     /// does not divide for them every step.
     pair_const: Vec<[f64; 2]>,
+    /// The first particle of each block and one past the last ([`Dem::index_pairs`]), and the
+    /// first pair of each block's rows and one past the last.
+    block_first: Vec<usize>,
+    block_start: Vec<usize>,
+    /// `spill[s][t]`: the shares block `s`'s pairs hand to block `t > s` at the last evaluation.
+    spill: Vec<Vec<Vec<Spill<D>>>>,
     skin_state: Skin<D>,
     /// Largest overlap (m) at the last force evaluation.
     pub max_delta: f64,
@@ -487,10 +523,11 @@ impl<const D: usize> Dem<D> {
             pairs: PairList::default(),
             hist: Vec::new(),
             out: Vec::new(),
-            inc_start: vec![0; n + 1],
-            inc: Vec::new(),
             images: Vec::new(),
             pair_const: Vec::new(),
+            block_first: vec![0, n],
+            block_start: vec![0, 0],
+            spill: Vec::new(),
             skin_state: Skin::default(),
             max_delta: 0.0,
             steps: 0,
@@ -531,18 +568,18 @@ impl<const D: usize> Dem<D> {
         self.wall_coef = wall_coefficients(&self.walls, &self.materials);
     }
 
-    /// Approximate heap bytes held per particle (particle arrays, pair arrays, incidence).
+    /// Approximate heap bytes held per particle (particle arrays, pair arrays; the spilled
+    /// shares, about a seventh of the pairs, not counted).
     pub fn bytes_per_particle(&self) -> f64 {
         use std::mem::size_of;
         let n = self.len().max(1) as f64;
         let per_particle = 4 * size_of::<[f64; D]>() // x, v, f, x_ref
             + 2 * size_of::<[f64; 3]>() // w, tq
             + 4 * size_of::<f64>() // r, m, inv_m, inv_i
-            + size_of::<u16>() + size_of::<u64>() + size_of::<u32>() // mat, id, inc_start
+            + size_of::<u16>() + size_of::<u64>() // mat, id
             + 2 * self.walls.len().max(1) * size_of::<[f64; D]>(); // wall_hist, wall_f
         let per_pair = 2 * size_of::<u32>() // i, j
             + size_of::<[f64; D]>() + size_of::<PairOut<D>>() // hist, out
-            + 2 * size_of::<u32>() // incidence entries
             + size_of::<u8>() + size_of::<[f64; 2]>(); // images, pair_const
         (per_particle as f64 * n + per_pair as f64 * self.pairs.len() as f64) / n
     }
@@ -598,7 +635,7 @@ impl<const D: usize> Dem<D> {
         self.pairs = new;
         self.hist = hist;
         self.out = vec![PairOut::ZERO; self.pairs.len()];
-        self.build_incidence();
+        self.index_pairs();
         self.skin_state.record(&self.x);
         self.rebuilds += 1;
         Ok(())
@@ -666,9 +703,9 @@ impl<const D: usize> Dem<D> {
     }
 
     /// What the pair and particle passes need of a new list: each pair's image code and
-    /// `[m_eff, R_eff]`, and the CSR of the pairs each particle belongs to: entry `p << 1 | side`
-    /// (side 1: the particle is `j`), in pair order.
-    fn build_incidence(&mut self) {
+    /// `[m_eff, R_eff]`, the block size and where each block's rows begin, and a spill bucket
+    /// per pair of blocks.
+    fn index_pairs(&mut self) {
         let dom = self.domain;
         self.images = (self.pairs.i.iter().zip(&self.pairs.j))
             .map(|(&i, &j)| dom.image_code(&sub(&self.x[i as usize], &self.x[j as usize])))
@@ -680,25 +717,34 @@ impl<const D: usize> Dem<D> {
                 [1.0 / (inv_m[i] + inv_m[j]), r[i] * r[j] / (r[i] + r[j])]
             })
             .collect();
+        // `n / block_len(n)` blocks (at least one), cut where the pairs split evenly: the first
+        // rows carry the periodic wrap-around pairs too (a quarter more than the last rows at
+        // 4,000 spheres in four blocks), which cut evenly by particles kept one of two threads
+        // waiting.
         let n = self.x.len();
-        let mut start = vec![0u32; n + 1];
-        for (&i, &j) in self.pairs.i.iter().zip(&self.pairs.j) {
-            start[i as usize + 1] += 1;
-            start[j as usize + 1] += 1;
+        let nb = n.div_ceil(block_len(n)).max(1);
+        let pi = &self.pairs.i;
+        let np = pi.len();
+        let mut first: Vec<usize> = (0..=nb)
+            .map(|b| match b {
+                0 => 0,
+                _ if b == nb => n,
+                _ if np == 0 => b * n / nb,
+                _ => pi[b * np / nb] as usize,
+            })
+            .collect();
+        for b in 1..=nb {
+            first[b] = first[b].max(first[b - 1]);
         }
-        for k in 0..n {
-            start[k + 1] += start[k];
+        self.block_start = first
+            .iter()
+            .map(|&f| pi.partition_point(|&i| (i as usize) < f))
+            .collect();
+        self.block_first = first;
+        self.spill.resize_with(nb, Vec::new);
+        for row in self.spill.iter_mut() {
+            row.resize_with(nb, Vec::new);
         }
-        let mut fill = start.clone();
-        let mut inc = vec![0u32; start[n] as usize];
-        for (p, (&i, &j)) in self.pairs.i.iter().zip(&self.pairs.j).enumerate() {
-            inc[fill[i as usize] as usize] = (p as u32) << 1;
-            fill[i as usize] += 1;
-            inc[fill[j as usize] as usize] = ((p as u32) << 1) | 1;
-            fill[j as usize] += 1;
-        }
-        self.inc_start = start;
-        self.inc = inc;
     }
 
     /// Evaluates all forces and torques at the current positions and (half-step) velocities.
@@ -733,7 +779,22 @@ impl<const D: usize> Dem<D> {
         Ok(())
     }
 
-    /// Pair pass; returns the largest overlap / smaller radius (NaN if any was NaN).
+    /// Pair pass over the particle blocks ([`Dem::index_pairs`]; a block owns the pairs of its
+    /// rows, the list being sorted by `i`): evaluates the contacts, writes their records and sums
+    /// each pair's force and torque into its grains' totals, `self.f` and `self.tq`, which it
+    /// starts at `m g` and zero. A pair whose `j` lies in a later block (`j > i` always) hands
+    /// `j`'s share to that block as a [`Spill`], which the particle pass adds. Every sum runs in
+    /// an order fixed by the list and the blocks, never by the thread count; with one block (up
+    /// to 1,024 particles) it is the order of the session-14 gather (gravity, then the pairs in
+    /// list order), so small systems give the same bits as before.
+    ///
+    /// Why (issue 3, session 15): the particle pass used to read every pair's record twice, half
+    /// of the reads scattered (121 bytes per pair in all, against LAMMPS's about 32); summing in
+    /// the pair pass drops those reads and the incidence lists (755 bytes per particle instead of
+    /// 797). Measured on the 2-vCPU Zen 1 kind, the bench's packing, one thread, eight
+    /// interleaved rounds: +4–5 % at 32,000 spheres (geometric mean of adjacent-run ratios), level
+    /// at 4,000 (the records stay in cache there). Returns the largest overlap / smaller radius
+    /// (NaN if any was NaN).
     fn pair_pass<L: ContactLaw>(&mut self, law: L, dt: f64) -> f64 {
         let view = View {
             x: &self.x,
@@ -748,40 +809,92 @@ impl<const D: usize> Dem<D> {
         let pj = &self.pairs.j;
         let (images, table) = (&self.images, &self.domain.image_table());
         let pair_const = &self.pair_const;
-        let (ratio, dmax) = self
-            .hist
-            .par_chunks_mut(CCHUNK)
-            .zip(self.out.par_chunks_mut(CCHUNK))
+        let (m, g) = (&self.m, self.gravity);
+        let (starts, first) = (&self.block_start, &self.block_first);
+        let hs = split_blocks(&mut self.hist, starts, 1);
+        let os = split_blocks(&mut self.out, starts, 1);
+        let (ratio, dmax) = split_blocks(&mut self.f, first, 1)
+            .into_par_iter()
+            .zip(split_blocks(&mut self.tq, first, 1))
+            .zip(hs.into_par_iter().zip(os))
+            .zip(self.spill.par_iter_mut())
             .enumerate()
-            // one scratch batch per rayon job rather than per chunk (it is 20 kB to zero)
+            // one scratch batch per rayon job rather than per block (it is 20 kB to zero)
             .map_init(
                 || Batch::<D>::new(coef, nm),
-                |b, (ch, (hs, os))| {
-                    let base = ch * CCHUNK;
+                |b, (blk, (((fs, ts), (hs, os)), spill))| {
+                    let (base, pbase) = (first[blk], starts[blk]);
+                    for (k, (f, t)) in fs.iter_mut().zip(ts.iter_mut()).enumerate() {
+                        *f = scale(&g, m[base + k]);
+                        *t = [0.0; 3];
+                    }
+                    for s in spill.iter_mut() {
+                        s.clear();
+                    }
                     let mut worst = 0.0f64;
                     let mut dmax = 0.0f64;
                     let mut nan = false;
                     for s0 in (0..hs.len()).step_by(BATCH) {
                         let s1 = (s0 + BATCH).min(hs.len());
-                        let (q, d, bad) = pair_batch(
+                        let (bi, bj) = (&pi[pbase + s0..pbase + s1], &pj[pbase + s0..pbase + s1]);
+                        let (q, d, bad, nc) = pair_batch(
                             law,
                             &view,
                             coef,
                             nm,
-                            &pi[base + s0..base + s1],
-                            &pj[base + s0..base + s1],
-                            &images[base + s0..base + s1],
+                            bi,
+                            bj,
+                            &images[pbase + s0..pbase + s1],
                             table,
-                            &pair_const[base + s0..base + s1],
+                            &pair_const[pbase + s0..pbase + s1],
                             dt,
                             &mut hs[s0..s1],
                             &mut os[s0..s1],
                             b,
                         );
+                        // the contacts' shares, in pair order; `i`'s own row is summed in
+                        // registers (its grains `j > i` are other particles, so the order of
+                        // every sum is the same as adding into `fs` pair by pair)
+                        let mut row = usize::MAX;
+                        let (mut fi, mut ti) = ([0.0; D], [0.0; 3]);
+                        for (c, &k) in b.at[..nc].iter().enumerate() {
+                            let (i, j) = (bi[k] as usize, bj[k] as usize);
+                            let (f, cr, h) = (get(&b.fo, c), get(&b.co, c), 0.5 * b.delta[c]);
+                            if i != row {
+                                if row != usize::MAX {
+                                    (fs[row - base], ts[row - base]) = (fi, ti);
+                                }
+                                row = i;
+                                (fi, ti) = (fs[i - base], ts[i - base]);
+                            }
+                            let (li, lj) = (view.r[i] - h, view.r[j] - h);
+                            fi = add(&fi, &f);
+                            for a in 0..3 {
+                                ti[a] -= li * cr[a];
+                            }
+                            if j - base < fs.len() {
+                                let a = j - base;
+                                fs[a] = sub(&fs[a], &f);
+                                for c in 0..3 {
+                                    ts[a][c] -= lj * cr[c];
+                                }
+                            } else {
+                                let to = first.partition_point(|&f| f <= j) - 1;
+                                spill[to].push(Spill {
+                                    j: j as u32,
+                                    f,
+                                    t: [lj * cr[0], lj * cr[1], lj * cr[2]],
+                                });
+                            }
+                        }
+                        if row != usize::MAX {
+                            (fs[row - base], ts[row - base]) = (fi, ti);
+                        }
                         nan |= bad;
                         worst = worst.max(q);
                         dmax = dmax.max(d);
                     }
+                    store_fence();
                     (if nan { f64::NAN } else { worst }, dmax)
                 },
             )
@@ -790,7 +903,8 @@ impl<const D: usize> Dem<D> {
         ratio
     }
 
-    /// Particle pass: gathers pair forces, adds walls, gravity and damping. Returns the largest
+    /// Particle pass: adds the pair shares spilled from earlier blocks ([`Dem::pair_pass`]),
+    /// walls and damping to the totals, checks them and kicks. Returns the largest
     /// wall overlap ratio, the force on each wall, and the first particle with a non-finite value.
     #[allow(clippy::type_complexity)]
     fn particle_pass<L: ContactLaw>(
@@ -813,103 +927,91 @@ impl<const D: usize> Dem<D> {
             &self.inv_i,
             &self.mat,
         );
-        let pout = &self.out;
-        let far = pout.len() >= PREFETCH_MIN_PAIRS;
-        let (inc, inc_start) = (&self.inc, &self.inc_start);
-        let g = self.gravity;
+        let (spill, first) = (&self.spill, &self.block_first);
+        let slots = nw.max(1);
         let c = self.global_damping;
-        let wchunk = PCHUNK * nw.max(1);
-        let partials: Vec<(f64, f64, Vec<[f64; D]>, Option<usize>)> = self
-            .f
-            .par_chunks_mut(PCHUNK)
-            .zip(self.tq.par_chunks_mut(PCHUNK))
-            .zip(self.wall_hist.par_chunks_mut(wchunk))
-            .zip(self.wall_f.par_chunks_mut(wchunk))
-            .zip(self.v.par_chunks_mut(PCHUNK))
-            .zip(self.w.par_chunks_mut(PCHUNK))
-            .enumerate()
-            .map(|(ch, (((((fs, ts), whs), wfs), vs), ws))| {
-                let base = ch * PCHUNK;
-                let mut wsum = vec![[0.0; D]; nw];
-                let mut worst = 0.0f64;
-                let mut dmax = 0.0f64;
-                let mut bad = None;
-                for k in 0..fs.len() {
-                    let i = base + k;
-                    // the records of a particle a few ahead, requested now: the `j`-side ones
-                    // lie scattered through the list (a cache miss each at 32,000 spheres)
-                    if let Some(ahead) = inc_start.get(i + PREFETCH_AHEAD + 1).filter(|_| far) {
-                        let from = inc_start[i + PREFETCH_AHEAD] as usize;
-                        for &e in &inc[from..*ahead as usize] {
-                            prefetch(&pout[(e >> 1) as usize]);
+        let partials: Vec<(f64, f64, Vec<[f64; D]>, Option<usize>)> =
+            split_blocks(&mut self.f, first, 1)
+                .into_par_iter()
+                .zip(split_blocks(&mut self.tq, first, 1))
+                .zip(split_blocks(&mut self.wall_hist, first, slots))
+                .zip(split_blocks(&mut self.wall_f, first, slots))
+                .zip(split_blocks(&mut self.v, first, 1))
+                .zip(split_blocks(&mut self.w, first, 1))
+                .enumerate()
+                .map(|(ch, (((((fs, ts), whs), wfs), vs), ws))| {
+                    let base = first[ch];
+                    let mut wsum = vec![[0.0; D]; nw];
+                    let mut worst = 0.0f64;
+                    let mut dmax = 0.0f64;
+                    let mut bad = None;
+                    // the shares of this block's grains from pairs of earlier blocks, in block order
+                    for row in &spill[..ch] {
+                        for sp in &row[ch] {
+                            let k = sp.j as usize - base;
+                            fs[k] = sub(&fs[k], &sp.f);
+                            for a in 0..3 {
+                                ts[k][a] -= sp.t[a];
+                            }
                         }
                     }
-                    let mut f = scale(&g, m[i]);
-                    let mut t = [0.0; 3];
-                    for &e in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
-                        let p = (e >> 1) as usize;
-                        // `+F` on `i`, `-F` on `j`, without a branch on the side (which is
-                        // data: a mispredicted branch per pair cost a tenth of this pass)
-                        let o = &pout[p];
-                        f = axpy(&f, 1.0 - 2.0 * (e & 1) as f64, &o.f);
-                        let lever = r[i] - o.h;
-                        for a in 0..3 {
-                            t[a] -= lever * o.c[a];
+                    for k in 0..fs.len() {
+                        let i = base + k;
+                        let mut f = fs[k];
+                        let mut t = ts[k];
+                        for (wi, wl) in walls.iter().enumerate() {
+                            let cf = &wall_coef[wi * nm + mat[i] as usize];
+                            let (fw, tw, q) = wall_kernel(
+                                law,
+                                wl,
+                                cf,
+                                &x[i],
+                                &vs[k],
+                                &ws[k],
+                                r[i],
+                                m[i],
+                                dt,
+                                &mut whs[k * nw + wi],
+                            );
+                            wfs[k * nw + wi] = fw;
+                            f = add(&f, &fw);
+                            for a in 0..3 {
+                                t[a] += tw[a];
+                            }
+                            wsum[wi] = sub(&wsum[wi], &fw);
+                            worst = worst.max(q);
+                            dmax = dmax.max(q * r[i]);
+                        }
+                        if c > 0.0 {
+                            f = axpy(&f, -c * m[i], &vs[k]);
+                            let ii = 1.0 / inv_i[i];
+                            for a in 0..3 {
+                                t[a] -= c * ii * ws[k][a];
+                            }
+                        }
+                        if bad.is_none()
+                            && (f.iter().any(|a| !a.is_finite())
+                                || t.iter().any(|a| !a.is_finite())
+                                || x[i].iter().any(|a| !a.is_finite()))
+                        {
+                            bad = Some(i);
+                        }
+                        if D == 2 {
+                            t = [0.0, 0.0, t[2]];
+                        }
+                        fs[k] = f;
+                        ts[k] = t;
+                        // closing half kick of velocity Verlet, fused into this pass
+                        if h != 0.0 && driven[group[i] as usize].is_none() {
+                            vs[k] = axpy(&vs[k], h * inv_m[i], &f);
+                            for a in 0..3 {
+                                ws[k][a] += h * inv_i[i] * t[a];
+                            }
                         }
                     }
-                    for (wi, wl) in walls.iter().enumerate() {
-                        let cf = &wall_coef[wi * nm + mat[i] as usize];
-                        let (fw, tw, q) = wall_kernel(
-                            law,
-                            wl,
-                            cf,
-                            &x[i],
-                            &vs[k],
-                            &ws[k],
-                            r[i],
-                            m[i],
-                            dt,
-                            &mut whs[k * nw + wi],
-                        );
-                        wfs[k * nw + wi] = fw;
-                        f = add(&f, &fw);
-                        for a in 0..3 {
-                            t[a] += tw[a];
-                        }
-                        wsum[wi] = sub(&wsum[wi], &fw);
-                        worst = worst.max(q);
-                        dmax = dmax.max(q * r[i]);
-                    }
-                    if c > 0.0 {
-                        f = axpy(&f, -c * m[i], &vs[k]);
-                        let ii = 1.0 / inv_i[i];
-                        for a in 0..3 {
-                            t[a] -= c * ii * ws[k][a];
-                        }
-                    }
-                    if bad.is_none()
-                        && (f.iter().any(|a| !a.is_finite())
-                            || t.iter().any(|a| !a.is_finite())
-                            || x[i].iter().any(|a| !a.is_finite()))
-                    {
-                        bad = Some(i);
-                    }
-                    if D == 2 {
-                        t = [0.0, 0.0, t[2]];
-                    }
-                    fs[k] = f;
-                    ts[k] = t;
-                    // closing half kick of velocity Verlet, fused into this pass
-                    if h != 0.0 && driven[group[i] as usize].is_none() {
-                        vs[k] = axpy(&vs[k], h * inv_m[i], &f);
-                        for a in 0..3 {
-                            ws[k][a] += h * inv_i[i] * t[a];
-                        }
-                    }
-                }
-                (worst, dmax, wsum, bad)
-            })
-            .collect();
+                    (worst, dmax, wsum, bad)
+                })
+                .collect();
         let mut worst = 0.0f64;
         let mut total = vec![[0.0; D]; nw];
         let mut bad = None;
@@ -1418,25 +1520,45 @@ fn non_finite(i: usize, step: u64) -> StepError {
     format!("non-finite force or position at particle {i} (step {step})")
 }
 
-/// How many particles ahead the particle pass requests its pair records, from how many pairs on.
-/// Measured on the 2-vCPU Zen 1 kind (session 14, the bench's packing, both binaries at once on
-/// the two cores): +8–26 % at 32,000 spheres (147,824 pairs, 9.5 MB of records), −0–13 % at
-/// 4,000 (18,477 pairs), where the records mostly stay in cache and the requests only cost.
-const PREFETCH_AHEAD: usize = 4;
-const PREFETCH_MIN_PAIRS: usize = 65_536;
-
-/// Asks the processor to bring `v`'s cache line in (a hint; nothing on other targets).
+/// Writes a pair record past the caches (x86_64: non-temporal stores): the records are read only
+/// by diagnostics, and a plain store would first read each line in.
 #[inline(always)]
-fn prefetch<T>(v: &T) {
+fn stream_store<const D: usize>(dst: &mut PairOut<D>, v: &PairOut<D>) {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch reads nothing architecturally and cannot fault; the pointer comes
-    // from a reference.
-    unsafe {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        _mm_prefetch::<_MM_HINT_T0>(v as *const T as *const i8);
+    {
+        const {
+            assert!(
+                std::mem::size_of::<PairOut<3>>() == 64 && std::mem::size_of::<PairOut<2>>() == 64
+            )
+        };
+        let mut a = [0.0f64; 8];
+        a[..D].copy_from_slice(&v.f);
+        a[D..D + 3].copy_from_slice(&v.c);
+        a[D + 3] = v.h;
+        // SAFETY: `PairOut` is `repr(C, align(64))`, 64 bytes of f64 fields (`f`, `c`, `h`,
+        // then padding), so `dst` is 64 aligned bytes we may write whole.
+        unsafe {
+            use std::arch::x86_64::{_mm_loadu_pd, _mm_stream_pd};
+            let p = dst as *mut PairOut<D> as *mut f64;
+            for q in 0..4 {
+                _mm_stream_pd(p.add(2 * q), _mm_loadu_pd(a.as_ptr().add(2 * q)));
+            }
+        }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = v;
+    {
+        *dst = *v;
+    }
+}
+
+/// Orders the [`stream_store`]s before what follows (the pass's join publishes them).
+#[inline(always)]
+fn store_fence() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a fence has no operands.
+    unsafe {
+        std::arch::x86_64::_mm_sfence();
+    }
 }
 
 /// Pairs per batch of the pair pass.
@@ -1477,6 +1599,9 @@ struct Batch<const D: usize> {
     fnm: [f64; BATCH],
     kte: [f64; BATCH],
     lim: [f64; BATCH],
+    /// The contact's outputs: force on `i` and `n × F_t` ([`PairOut`]).
+    fo: [[f64; BATCH]; D],
+    co: [[f64; BATCH]; 3],
 }
 
 impl<const D: usize> Batch<D> {
@@ -1510,6 +1635,8 @@ impl<const D: usize> Batch<D> {
             fnm: z,
             kte: z,
             lim: z,
+            fo: [z; D],
+            co: [z; 3],
         }
     }
 }
@@ -1546,7 +1673,8 @@ fn put<const D: usize>(a: &mut [[f64; BATCH]; D], c: usize, v: &[f64; D]) {
 ///
 /// Each contact sees the operations of [`tangential`] and of a one-pair kernel in the same order,
 /// so the results do not depend on the batching. Returns the largest overlap / smaller radius,
-/// the largest overlap, and whether a ratio was NaN.
+/// the largest overlap, whether a ratio was NaN, and the number of contacts (listed in
+/// `b.at`, in pair order).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn pair_batch<L: ContactLaw, const D: usize>(
@@ -1563,7 +1691,7 @@ fn pair_batch<L: ContactLaw, const D: usize>(
     hs: &mut [[f64; D]],
     os: &mut [PairOut<D>],
     b: &mut Batch<D>,
-) -> (f64, f64, bool) {
+) -> (f64, f64, bool, usize) {
     let (mut nc, mut nf) = (0, 0);
     for k in 0..hs.len() {
         let (i, j) = (pi[k] as usize, pj[k] as usize);
@@ -1587,7 +1715,7 @@ fn pair_batch<L: ContactLaw, const D: usize>(
     }
     for &k in &b.at_free[..nf] {
         hs[k] = [0.0; D];
-        os[k] = PairOut::ZERO;
+        stream_store(&mut os[k], &PairOut::ZERO);
     }
     for c in 0..nc {
         let dist = b.dist2[c].sqrt();
@@ -1664,11 +1792,8 @@ fn pair_batch<L: ContactLaw, const D: usize>(
         let ft = get(&b.ft, c);
         let delta = b.delta[c];
         hs[k] = get(&b.s, c);
-        os[k] = PairOut {
-            f: axpy(&ft, b.fnm[c], &n),
-            c: cross_rf(&n, &ft),
-            h: 0.5 * delta,
-        };
+        put(&mut b.fo, c, &axpy(&ft, b.fnm[c], &n));
+        put(&mut b.co, c, &cross_rf(&n, &ft));
         b.at_slide[ns] = c;
         // as in `tangential`: sticking unless `|F_t'| <= μ |F_n|` fails (NaN slides)
         let sticks = dot(&ft, &ft) <= b.lim[c] * b.lim[c];
@@ -1683,10 +1808,18 @@ fn pair_batch<L: ContactLaw, const D: usize>(
         let n = get(&b.n, c);
         let (ft, h) = tangential_slide(&get(&b.ft, c), b.lim[c], b.kte[c], &get(&b.s0, c));
         hs[k] = h;
-        os[k].f = axpy(&ft, b.fnm[c], &n);
-        os[k].c = cross_rf(&n, &ft);
+        put(&mut b.fo, c, &axpy(&ft, b.fnm[c], &n));
+        put(&mut b.co, c, &cross_rf(&n, &ft));
     }
-    (worst, dmax, nan)
+    for c in 0..nc {
+        let o = PairOut {
+            f: get(&b.fo, c),
+            c: get(&b.co, c),
+            h: 0.5 * b.delta[c],
+        };
+        stream_store(&mut os[b.at[c]], &o);
+    }
+    (worst, dmax, nan, nc)
 }
 
 /// Particle-wall contact: the wall acts as a body of infinite mass and radius (`m_eff = m_i`,
@@ -1907,40 +2040,41 @@ impl<const D: usize> Dem<D> {
         self.max_delta = s.max_delta;
         self.steps = s.steps;
         self.rebuilds = s.rebuilds;
-        self.build_incidence();
+        self.index_pairs();
         Ok(())
     }
 
-    /// Net contact force and torque residual of particle `i` (all forces but gravity and
-    /// background damping), for equilibrium checks.
-    pub fn contact_resultant(&self, i: usize) -> ([f64; D], [f64; 3]) {
-        let mut f = [0.0; D];
-        let mut t = [0.0; 3];
-        for &e in &self.inc[self.inc_start[i] as usize..self.inc_start[i + 1] as usize] {
-            let p = (e >> 1) as usize;
-            f = if e & 1 == 0 {
-                add(&f, &self.out[p].f)
-            } else {
-                sub(&f, &self.out[p].f)
-            };
-            let lever = self.r[i] - self.out[p].h;
-            for a in 0..3 {
-                t[a] -= lever * self.out[p].c[a];
+    /// Net contact force and torque residual of every particle (all forces but gravity and
+    /// background damping), for equilibrium checks: the pair records summed in pair order, then
+    /// the walls.
+    pub fn contact_resultants(&self) -> Vec<([f64; D], [f64; 3])> {
+        let mut res = vec![([0.0; D], [0.0; 3]); self.len()];
+        for (p, o) in self.out.iter().enumerate() {
+            let (i, j) = (self.pairs.i[p] as usize, self.pairs.j[p] as usize);
+            res[i].0 = add(&res[i].0, &o.f);
+            res[j].0 = sub(&res[j].0, &o.f);
+            for k in [i, j] {
+                let lever = self.r[k] - o.h;
+                for a in 0..3 {
+                    res[k].1[a] -= lever * o.c[a];
+                }
             }
         }
         let nw = self.walls.len();
-        for (wi, wl) in self.walls.iter().enumerate() {
-            let fw = self.wall_f[i * nw + wi];
-            f = add(&f, &fw);
-            let (lever, n) = wl.gap_normal(&self.x[i]);
-            let ft = axpy(&fw, -dot(&fw, &n), &n);
-            let cn = cross_rf(&n, &ft);
-            // Lever: the distance to the wall, where the contact point lies.
-            for a in 0..3 {
-                t[a] -= lever * cn[a];
+        for (i, (f, t)) in res.iter_mut().enumerate() {
+            for (wi, wl) in self.walls.iter().enumerate() {
+                let fw = self.wall_f[i * nw + wi];
+                *f = add(f, &fw);
+                let (lever, n) = wl.gap_normal(&self.x[i]);
+                let ft = axpy(&fw, -dot(&fw, &n), &n);
+                let cn = cross_rf(&n, &ft);
+                // Lever: the distance to the wall, where the contact point lies.
+                for a in 0..3 {
+                    t[a] -= lever * cn[a];
+                }
             }
         }
-        (f, t)
+        res
     }
 
     /// Sum of the tangential force magnitudes over particle pairs at the last evaluation.
@@ -2086,6 +2220,7 @@ pub struct ContactBudget {
 mod tests {
     use super::*;
     use crate::config::random_packing;
+    use crate::geom::norm;
 
     /// A frictional Hertz pile settling on a frictional wall, sticking contacts included.
     fn pile(periodic: bool) -> Dem<3> {
@@ -2167,21 +2302,107 @@ mod tests {
             .collect()
     }
 
+    /// `f` on a pool of `t` threads.
+    fn on_threads<T: Send>(t: usize, f: impl FnOnce() -> T + Send) -> T {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap()
+            .install(f)
+    }
+
     #[test]
     fn bit_identical_for_one_and_two_threads() {
         let go = |t: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .unwrap()
-                .install(|| {
-                    let mut d = pile(true);
-                    run(&mut d, 20000, false);
-                    assert!(d.contact_counts().0 > 300);
-                    (bits(&d), d.kinetic_energy().to_bits())
-                })
+            on_threads(t, || {
+                let mut d = pile(true);
+                run(&mut d, 20000, false);
+                assert!(d.contact_counts().0 > 300);
+                (bits(&d), d.kinetic_energy().to_bits())
+            })
         };
         assert_eq!(go(1), go(2));
+    }
+
+    /// A periodic jittered lattice of 2,744 overlapping spheres (three blocks of the pair pass,
+    /// so that pairs spill into later blocks), moving and spinning at random: after 300 steps the
+    /// blocked sums give the same bits on one and two threads, every grain's total equals its
+    /// records summed in list order ([`Dem::contact_resultants`]) to round-off, and the contact
+    /// forces sum to zero (momentum) to round-off; a spill added twice or lost would miss by a
+    /// whole contact force.
+    #[test]
+    fn blocked_pair_sums_match_the_records_and_conserve_momentum() {
+        let lattice = || {
+            let (n, r) = (14usize, 0.5e-3);
+            let a = 0.98 * 2.0 * r;
+            let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+            let mut rnd = move || {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            let mat = Material {
+                density: 2500.0,
+                kn: 1e8,
+                kt: 0.5e8,
+                damp: 1e6,
+                mu: 0.3,
+            };
+            let l = n as f64 * a;
+            let dom = Domain {
+                lo: [0.0; 3],
+                hi: [l; 3],
+                periodic: [true; 3],
+            };
+            let mut s = Setup::new(Model::Hertz, vec![mat], dom);
+            for k in 0..n * n * n {
+                let c = [k % n, (k / n) % n, k / (n * n)];
+                s.particles.push(ParticleInit {
+                    x: std::array::from_fn(|q| (c[q] as f64 + 0.5 + 0.02 * rnd()) * a),
+                    v: std::array::from_fn(|_| 0.1 * rnd()),
+                    w: std::array::from_fn(|_| 100.0 * rnd()),
+                    r: r * (1.0 + 0.02 * rnd()),
+                    mat: 0,
+                });
+            }
+            s.gravity = [0.0, -9.81, 0.0];
+            Dem::new(s).unwrap()
+        };
+        let go = |t: usize| {
+            on_threads(t, || {
+                let mut d = lattice();
+                run(&mut d, 300, false);
+                d
+            })
+        };
+        let (d1, d2) = (go(1), go(2));
+        assert_eq!(bits(&d1), bits(&d2));
+        let d = d1;
+        assert_eq!(d.block_first.len(), 4, "three blocks");
+        let spilled: usize = d.spill.iter().flatten().map(Vec::len).sum();
+        let (contacts, _) = d.contact_counts();
+        assert!(
+            spilled > 100 && 2 * contacts > 5 * d.len(),
+            "{spilled} spilled, {contacts} contacting pairs"
+        );
+        let res = d.contact_resultants();
+        let scale_f = res.iter().map(|(f, _)| norm(f)).sum::<f64>() / d.len() as f64;
+        let scale_t = res.iter().map(|(_, t)| norm(t)).sum::<f64>() / d.len() as f64;
+        let mut total = [0.0; 3];
+        for (i, (f, t)) in res.iter().enumerate() {
+            let fc = d.contact_force(i);
+            assert!(
+                norm(&sub(&fc, f)) <= 1e-12 * scale_f,
+                "force of {i}: {fc:?} vs {f:?}"
+            );
+            assert!(norm(&sub(&d.tq[i], t)) <= 1e-12 * scale_t, "torque of {i}");
+            total = add(&total, &fc);
+        }
+        assert!(
+            norm(&total) <= 1e-12 * scale_f * d.len() as f64,
+            "net {total:?}"
+        );
     }
 
     #[test]

@@ -1210,8 +1210,7 @@ pub fn oedometer_state() -> Result<([f64; 4], Dem<2>), String> {
         let rmean = d.r.iter().sum::<f64>() / d.len() as f64;
         let mut fres = 0.0f64;
         let mut mres = 0.0f64;
-        for i in 0..d.len() {
-            let (f, t) = d.contact_resultant(i);
+        for (f, t) in d.contact_resultants() {
             fres = fres.max(crate::geom::norm(&f));
             mres = mres.max(t[2].abs());
         }
