@@ -33,7 +33,9 @@
 //! 1.14×), 32k 3.60–4.95e6 against 3.62–4.07e6 (0.99–1.32×, median 1.11×); two threads back to
 //! back 4k 1.80 / 1.46, 32k 2.08 / 2.09. Not the 1.5× per core: at 4,000 spheres the pair
 //! kernel itself (about 80 cycles per list pair, spread over its stages with no single hot spot
-//! in `perf annotate`) is what is left.
+//! in `perf annotate`) is what is left. Tried and not kept: packing what the pair pass gathers
+//! (x, r, v, ω) into one 80-byte record per particle at the start of each pass, 0.985× at 32k
+//! (six interleaved rounds, the packing included).
 
 use crate::cells::Domain;
 use crate::config::random_packing;
