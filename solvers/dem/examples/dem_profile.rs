@@ -24,7 +24,10 @@ fn main() {
         base
     };
     let dt = frictional(&mut d);
-    let drive = |d: &mut grainflow_dem::Dem<3>| force_shear(d, AMP, dt);
+    let drive = |d: &mut grainflow_dem::Dem<3>| {
+        let k = d.steps;
+        force_shear(d, AMP, dt, k)
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -36,6 +39,8 @@ fn main() {
         }
     });
     eprintln!("prep {:.2} s", t0.elapsed().as_secs_f64());
+    // the contact records off while timed, as the actor runs a window (`RECORDS=1`: every step)
+    d.write_records = env("RECORDS", 0) == 1;
     let t0 = Instant::now();
     let mut best = f64::INFINITY;
     pool.install(|| {

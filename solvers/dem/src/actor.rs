@@ -240,8 +240,13 @@ impl<const D: usize> Actor for DemActor<D> {
         let sub = SubSteps::new(window.start, window.end, dt).map_err(ActorError::Unstable)?;
         // the scheduler's clock is exact (ticks); the solver's summed one is re-anchored to it
         self.dem.time = window.start.secs();
-        for (_, h) in sub.iter() {
-            self.dem.step(h).map_err(ActorError::Unstable)?;
+        // the contact records are read at the window's end only (ports, couplers, snapshots)
+        let last = sub.count().saturating_sub(1) as usize;
+        for (k, (_, h)) in sub.iter().enumerate() {
+            self.dem.write_records = k == last;
+            let r = self.dem.step(h);
+            self.dem.write_records = true;
+            r.map_err(ActorError::Unstable)?;
         }
         Ok(AdvanceReport {
             substeps: sub.count(),

@@ -324,8 +324,19 @@ pub struct Dem<const D: usize> {
     pub pairs: PairList,
     /// Tangential history per pair of `pairs`.
     pub hist: Vec<[f64; D]>,
-    /// Contact outputs of each pair at the last evaluation ([`PairOut`]; zero when not touching).
+    /// Contact outputs of each pair at the last evaluation ([`PairOut`]; zero when not touching),
+    /// written by the steps run with [`Dem::write_records`] on; [`Dem::records_current`] says
+    /// whether they belong to the last force evaluation.
     pub out: Vec<PairOut<D>>,
+    /// Whether the pair pass writes the contact records `out` (default true). The step itself
+    /// never reads them (the forces are summed into the grains as the contacts are evaluated),
+    /// only diagnostics do, so a caller that samples them at chosen steps (the actors: the last
+    /// sub-step of a window) turns this off for the others, as LAMMPS computes per-contact
+    /// output only when a compute asks. Saves 64 streamed bytes per list pair and step:
+    /// +4 % at 4,000 spheres on one thread (session 16, `dem_profile`).
+    pub write_records: bool,
+    /// Whether `out` was written by the last force evaluation.
+    records_current: bool,
     /// Image code ([`Domain::image_code`]) of each pair's separation `x_i - x_j`, fixed between
     /// neighbour-list builds: positions are wrapped only by [`Dem::rebuild`], and a pair's
     /// minimum image cannot change while its grains move less than the skin (a pair it could
@@ -523,6 +534,8 @@ impl<const D: usize> Dem<D> {
             pairs: PairList::default(),
             hist: Vec::new(),
             out: Vec::new(),
+            write_records: true,
+            records_current: true,
             images: Vec::new(),
             pair_const: Vec::new(),
             block_first: vec![0, n],
@@ -810,6 +823,7 @@ impl<const D: usize> Dem<D> {
         let (images, table) = (&self.images, &self.domain.image_table());
         let pair_const = &self.pair_const;
         let (m, g) = (&self.m, self.gravity);
+        let rec = self.write_records;
         let (starts, first) = (&self.block_start, &self.block_first);
         let hs = split_blocks(&mut self.hist, starts, 1);
         let os = split_blocks(&mut self.out, starts, 1);
@@ -850,6 +864,7 @@ impl<const D: usize> Dem<D> {
                             dt,
                             &mut hs[s0..s1],
                             &mut os[s0..s1],
+                            rec,
                             b,
                         );
                         // the contacts' shares, in pair order; `i`'s own row is summed in
@@ -859,7 +874,7 @@ impl<const D: usize> Dem<D> {
                         let (mut fi, mut ti) = ([0.0; D], [0.0; 3]);
                         for (c, &k) in b.at[..nc].iter().enumerate() {
                             let (i, j) = (bi[k] as usize, bj[k] as usize);
-                            let (f, cr, h) = (get(&b.fo, c), get(&b.co, c), 0.5 * b.delta[c]);
+                            let (f, cr) = (get(&b.fo, c), get(&b.co, c));
                             if i != row {
                                 if row != usize::MAX {
                                     (fs[row - base], ts[row - base]) = (fi, ti);
@@ -867,7 +882,7 @@ impl<const D: usize> Dem<D> {
                                 row = i;
                                 (fi, ti) = (fs[i - base], ts[i - base]);
                             }
-                            let (li, lj) = (view.r[i] - h, view.r[j] - h);
+                            let (li, lj) = (b.li[c], b.lj[c]);
                             fi = add(&fi, &f);
                             for a in 0..3 {
                                 ti[a] -= li * cr[a];
@@ -900,7 +915,15 @@ impl<const D: usize> Dem<D> {
             )
             .reduce(|| (0.0, 0.0), |a, b| (nan_max(a.0, b.0), a.1.max(b.1)));
         self.max_delta = dmax;
+        self.records_current = rec;
         ratio
+    }
+
+    /// Whether the contact records `out` belong to the last force evaluation (false after a
+    /// step run with [`Dem::write_records`] off; true after [`Dem::set_state`], which restores
+    /// the records a snapshot holds).
+    pub fn records_current(&self) -> bool {
+        self.records_current
     }
 
     /// Particle pass: adds the pair shares spilled from earlier blocks ([`Dem::pair_pass`]),
@@ -1582,6 +1605,9 @@ struct Batch<const D: usize> {
     /// radius, the overlap ratio `δ / min(r_i, r_j)`, and the pair's coefficients (per contact
     /// with more than one material; with one, set for every slot when the batch is made).
     vrel: [[f64; BATCH]; D],
+    /// Lever arms `r - δ/2` of the contact point from each centre.
+    li: [f64; BATCH],
+    lj: [f64; BATCH],
     meff: [f64; BATCH],
     reff: [f64; BATCH],
     rmin: [f64; BATCH],
@@ -1621,6 +1647,8 @@ impl<const D: usize> Batch<D> {
             rs: z,
             delta: z,
             vrel: [z; D],
+            li: z,
+            lj: z,
             meff: z,
             reff: z,
             rmin: z,
@@ -1690,6 +1718,7 @@ fn pair_batch<L: ContactLaw, const D: usize>(
     dt: f64,
     hs: &mut [[f64; D]],
     os: &mut [PairOut<D>],
+    rec: bool,
     b: &mut Batch<D>,
 ) -> (f64, f64, bool, usize) {
     let (mut nc, mut nf) = (0, 0);
@@ -1715,7 +1744,11 @@ fn pair_batch<L: ContactLaw, const D: usize>(
     }
     for &k in &b.at_free[..nf] {
         hs[k] = [0.0; D];
-        stream_store(&mut os[k], &PairOut::ZERO);
+    }
+    if rec {
+        for &k in &b.at_free[..nf] {
+            stream_store(&mut os[k], &PairOut::ZERO);
+        }
     }
     for c in 0..nc {
         let dist = b.dist2[c].sqrt();
@@ -1745,6 +1778,7 @@ fn pair_batch<L: ContactLaw, const D: usize>(
             c,
             &sub(&sub(&p.v[i], &p.v[j]), &cross_wr(&wsum, &n)),
         );
+        (b.li[c], b.lj[c]) = (li, lj);
         b.meff[c] = pair_const[k][0];
         b.reff[c] = pair_const[k][1];
         b.rmin[c] = ri.min(rj);
@@ -1811,13 +1845,15 @@ fn pair_batch<L: ContactLaw, const D: usize>(
         put(&mut b.fo, c, &axpy(&ft, b.fnm[c], &n));
         put(&mut b.co, c, &cross_rf(&n, &ft));
     }
-    for c in 0..nc {
-        let o = PairOut {
-            f: get(&b.fo, c),
-            c: get(&b.co, c),
-            h: 0.5 * b.delta[c],
-        };
-        stream_store(&mut os[b.at[c]], &o);
+    if rec {
+        for c in 0..nc {
+            let o = PairOut {
+                f: get(&b.fo, c),
+                c: get(&b.co, c),
+                h: 0.5 * b.delta[c],
+            };
+            stream_store(&mut os[b.at[c]], &o);
+        }
     }
     (worst, dmax, nan, nc)
 }
@@ -2028,6 +2064,7 @@ impl<const D: usize> Dem<D> {
             .zip(s.hpair)
             .map(|((f, c), h)| PairOut { f, c, h })
             .collect();
+        self.records_current = true;
         self.wall_hist = unflat(&s.wall_hist, n * nw.max(1), "wall_hist")?;
         self.wall_f = unflat(&s.wall_f, n * nw.max(1), "wall_f")?;
         self.skin_state.x_ref = unflat(&s.x_ref, n, "x_ref")?;
@@ -2311,6 +2348,81 @@ mod tests {
             .install(f)
     }
 
+    /// 2,744 overlapping, moving, spinning spheres on a jittered lattice in a periodic box (three
+    /// particle blocks of the pair pass, many contacts from the first step).
+    fn jittered_lattice() -> Dem<3> {
+        let (n, r) = (14usize, 0.5e-3);
+        let a = 0.98 * 2.0 * r;
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mat = Material {
+            density: 2500.0,
+            kn: 1e8,
+            kt: 0.5e8,
+            damp: 1e6,
+            mu: 0.3,
+        };
+        let l = n as f64 * a;
+        let dom = Domain {
+            lo: [0.0; 3],
+            hi: [l; 3],
+            periodic: [true; 3],
+        };
+        let mut s = Setup::new(Model::Hertz, vec![mat], dom);
+        for k in 0..n * n * n {
+            let c = [k % n, (k / n) % n, k / (n * n)];
+            s.particles.push(ParticleInit {
+                x: std::array::from_fn(|q| (c[q] as f64 + 0.5 + 0.02 * rnd()) * a),
+                v: std::array::from_fn(|_| 0.1 * rnd()),
+                w: std::array::from_fn(|_| 100.0 * rnd()),
+                r: r * (1.0 + 0.02 * rnd()),
+                mat: 0,
+            });
+        }
+        s.gravity = [0.0, -9.81, 0.0];
+        Dem::new(s).unwrap()
+    }
+
+    /// Steps run with the contact records off (as the actors run all but the last sub-step of a
+    /// window) change nothing else, and the step that writes them writes what a run writing them
+    /// every step holds: the same state, history and records to the bit.
+    #[test]
+    fn records_off_between_samples_change_nothing() {
+        let (mut a, mut b) = (jittered_lattice(), jittered_lattice());
+        let dt = a.stable_step();
+        for k in 0..400 {
+            a.step(dt).unwrap();
+            b.write_records = k % 100 == 99;
+            b.step(dt).unwrap();
+            assert_eq!(b.records_current(), k % 100 == 99);
+            if b.records_current() {
+                assert_eq!(bits(&a), bits(&b), "state at step {k}");
+                let rec = |d: &Dem<3>| {
+                    let o = d
+                        .out
+                        .iter()
+                        .flat_map(|o| o.f.iter().chain(&o.c).chain([&o.h]));
+                    let h = d.hist.iter().flatten();
+                    o.chain(h).map(|v| v.to_bits()).collect::<Vec<_>>()
+                };
+                assert_eq!(rec(&a), rec(&b), "records and history at step {k}");
+            }
+        }
+        // the pile is in contact, so the comparison compared forces
+        let (contacts, _) = a.contact_counts();
+        assert!(
+            contacts > a.len(),
+            "{contacts} contacts for {} grains",
+            a.len()
+        );
+        assert!(a.out.iter().any(|o| o.f.iter().any(|v| *v != 0.0)));
+    }
+
     #[test]
     fn bit_identical_for_one_and_two_threads() {
         let go = |t: usize| {
@@ -2332,43 +2444,7 @@ mod tests {
     /// whole contact force.
     #[test]
     fn blocked_pair_sums_match_the_records_and_conserve_momentum() {
-        let lattice = || {
-            let (n, r) = (14usize, 0.5e-3);
-            let a = 0.98 * 2.0 * r;
-            let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-            let mut rnd = move || {
-                seed ^= seed << 13;
-                seed ^= seed >> 7;
-                seed ^= seed << 17;
-                (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            };
-            let mat = Material {
-                density: 2500.0,
-                kn: 1e8,
-                kt: 0.5e8,
-                damp: 1e6,
-                mu: 0.3,
-            };
-            let l = n as f64 * a;
-            let dom = Domain {
-                lo: [0.0; 3],
-                hi: [l; 3],
-                periodic: [true; 3],
-            };
-            let mut s = Setup::new(Model::Hertz, vec![mat], dom);
-            for k in 0..n * n * n {
-                let c = [k % n, (k / n) % n, k / (n * n)];
-                s.particles.push(ParticleInit {
-                    x: std::array::from_fn(|q| (c[q] as f64 + 0.5 + 0.02 * rnd()) * a),
-                    v: std::array::from_fn(|_| 0.1 * rnd()),
-                    w: std::array::from_fn(|_| 100.0 * rnd()),
-                    r: r * (1.0 + 0.02 * rnd()),
-                    mat: 0,
-                });
-            }
-            s.gravity = [0.0, -9.81, 0.0];
-            Dem::new(s).unwrap()
-        };
+        let lattice = jittered_lattice;
         let go = |t: usize| {
             on_threads(t, || {
                 let mut d = lattice();
