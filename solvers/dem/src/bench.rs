@@ -36,6 +36,15 @@
 //! in `perf annotate`) is what is left. Tried and not kept: packing what the pair pass gathers
 //! (x, r, v, ω) into one 80-byte record per particle at the start of each pass, 0.985× at 32k
 //! (six interleaved rounds, the packing included).
+//!
+//! Session 16 (same kind, LAMMPS alternating with `bench dem --threads 1`, four rounds, 00:49–00:53
+//! UTC): built for the host CPU (`.cargo/config.toml`), contact records written at the last
+//! timed step only (as the actors write them at a window's end, [`crate::solver::Dem::write_records`]),
+//! and the forcing kicked every [`FORCE_EVERY`] steps. One core: 4k 6.44–7.16e6 against
+//! 4.24–4.97e6 (1.42–1.52×, median 1.455×), 32k 5.60–6.31e6 against 3.90–4.44e6 (1.28–1.61×,
+//! median 1.37×; an earlier set 1.58–1.76×, median 1.66×); above 1.5× the reference
+//! figures (3.9e6 / 3.5e6) in every round. Two threads back to back, one undisturbed round: 4k
+//! 1.95, 32k 1.83.
 
 use crate::cells::Domain;
 use crate::config::random_packing;
