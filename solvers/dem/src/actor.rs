@@ -243,10 +243,9 @@ impl<const D: usize> Actor for DemActor<D> {
         // the contact records are read at the window's end only (ports, couplers, snapshots)
         let last = sub.count().saturating_sub(1) as usize;
         for (k, (_, h)) in sub.iter().enumerate() {
-            self.dem.write_records = k == last;
-            let r = self.dem.step(h);
-            self.dem.write_records = true;
-            r.map_err(ActorError::Unstable)?;
+            self.dem
+                .step_recording(h, k == last)
+                .map_err(ActorError::Unstable)?;
         }
         Ok(AdvanceReport {
             substeps: sub.count(),

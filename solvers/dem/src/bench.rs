@@ -287,8 +287,7 @@ fn timed(
             }
             force_shear(&mut d, amp, dt, k);
             // as the actor runs a window: the contact records written at its last step only
-            d.write_records = k + 1 == steps;
-            d.step(dt)?;
+            d.step_recording(dt, k + 1 == steps)?;
         }
         Ok(())
     })?;

@@ -191,10 +191,8 @@ impl Actor for ShearActor {
         // the contact records are read at the window's end only (`shear::sample`, ports)
         let end = sub.count().saturating_sub(1) as usize;
         for (k, (_, h)) in sub.iter().enumerate() {
-            d.write_records = k == end;
-            let r = d.step(h);
-            d.write_records = true;
-            r.map_err(ActorError::Unstable)?;
+            d.step_recording(h, k == end)
+                .map_err(ActorError::Unstable)?;
             let rate = (d.drives[shear::BOTTOM].velocity[0] - d.drives[shear::TOP].velocity[0])
                 / shear::gap(d);
             self.strain += h * rate;

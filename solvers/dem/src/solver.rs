@@ -1051,6 +1051,15 @@ impl<const D: usize> Dem<D> {
         (worst, total, bad)
     }
 
+    /// [`Dem::step`] writing the contact records or not (`record`), [`Dem::write_records`] left
+    /// as it was: how the actors step a window, recording at its last sub-step only.
+    pub fn step_recording(&mut self, dt: f64, record: bool) -> Result<(), StepError> {
+        let keep = std::mem::replace(&mut self.write_records, record);
+        let r = self.step(dt);
+        self.write_records = keep;
+        r
+    }
+
     /// Advances one velocity-Verlet step of `dt` seconds.
     pub fn step(&mut self, dt: f64) -> Result<(), StepError> {
         self.apply_releases(0.5 * dt);
@@ -2413,7 +2422,7 @@ mod tests {
                 assert_eq!(rec(&a), rec(&b), "records and history at step {k}");
             }
         }
-        // the pile is in contact, so the comparison compared forces
+        // the lattice is in contact, so the comparison compared forces
         let (contacts, _) = a.contact_counts();
         assert!(
             contacts > a.len(),
@@ -2444,10 +2453,9 @@ mod tests {
     /// whole contact force.
     #[test]
     fn blocked_pair_sums_match_the_records_and_conserve_momentum() {
-        let lattice = jittered_lattice;
         let go = |t: usize| {
             on_threads(t, || {
-                let mut d = lattice();
+                let mut d = jittered_lattice();
                 run(&mut d, 300, false);
                 d
             })
