@@ -6,7 +6,7 @@
 //!   radius, searched through a precomputed stencil; on non-periodic axes particles outside the box fall into the edge cells, so nothing is
 //!   ever lost, only searched more slowly.
 //! - [`NeighborList`]: a compressed (CSR) Verlet list of all `j ≠ i` within a radius, each row
-//!   sorted by index. Sorted rows make every sum over neighbours independent of when the list was
+//!   sorted by index; [`NeighborList::build_rows`] builds only the rows a caller reads. Sorted rows make every sum over neighbours independent of when the list was
 //!   built, which keeps results bit-identical across restores and thread counts.
 
 use rayon::prelude::*;
@@ -503,16 +503,36 @@ impl NeighborList {
     /// 57.1 / 51.4 s → 46.5 / 43.7 s wall (two runs each, alternating, two threads),
     /// bit-identical output.
     pub fn build(cells: &CellList, radius: f64) -> NeighborList {
+        NeighborList::build_masked(cells, radius, None)
+    }
+
+    /// [`NeighborList::build`] with the rows of the particles `i` where `rows[i]` is false left
+    /// empty (their `j` still appear in the other rows): for particles whose own sums no step
+    /// reads, such as boundary particles deep in a wall or far from the material. The rows
+    /// built are those [`NeighborList::build`] gives, entry for entry.
+    pub fn build_rows(cells: &CellList, radius: f64, rows: &[bool]) -> NeighborList {
+        NeighborList::build_masked(cells, radius, Some(rows))
+    }
+
+    fn build_masked(cells: &CellList, radius: f64, rows: Option<&[bool]>) -> NeighborList {
         let n = cells.binned();
         let r2 = radius * radius;
         let bx = *cells.domain();
+        let mask = rows;
+        if let Some(m) = mask {
+            assert_eq!(m.len(), n, "one row flag per binned particle");
+        }
         let parts: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(ROWS_PER_TASK))
             .into_par_iter()
             .map(|t| {
-                let rows = t * ROWS_PER_TASK..((t + 1) * ROWS_PER_TASK).min(n);
-                let mut idx = Vec::with_capacity(rows.len() * 64);
-                let mut cnt = Vec::with_capacity(rows.len());
-                for i in rows {
+                let range = t * ROWS_PER_TASK..((t + 1) * ROWS_PER_TASK).min(n);
+                let mut idx = Vec::with_capacity(range.len() * 64);
+                let mut cnt = Vec::with_capacity(range.len());
+                for i in range {
+                    if mask.is_some_and(|m| !m[i]) {
+                        cnt.push(0);
+                        continue;
+                    }
                     let s = idx.len();
                     cells.for_each_run(&cells.binned_position(i), |ids, xs, o, exact| {
                         for (&j, p) in ids.iter().zip(xs) {
@@ -698,6 +718,36 @@ mod tests {
 
     /// The subdivided stencil visits fewer candidates than the 27-cell search and still finds
     /// every neighbour (the lists above are equal to brute force).
+    #[test]
+    fn build_rows_gives_the_full_rows_of_the_chosen_particles_only() {
+        let bx = DomainBox {
+            lo: [0.0; 3],
+            hi: [0.5, 0.4, 0.3],
+            periodic: [true, false, false],
+        };
+        let pos = random_positions(&bx, 1200, 11);
+        let mut cells = CellList::new(bx, 0.06).unwrap();
+        cells.bin(&pos);
+        let full = NeighborList::build(&cells, 0.06);
+        let rows: Vec<bool> = (0..pos.len()).map(|i| i % 3 == 0 || i > 1000).collect();
+        let part = NeighborList::build_rows(&cells, 0.06, &rows);
+        assert_eq!(part.len(), full.len());
+        for (i, &keep) in rows.iter().enumerate() {
+            let want: &[u32] = if keep { full.row(i) } else { &[] };
+            assert_eq!(part.row(i), want, "row {i}");
+        }
+        let kept: usize = (0..pos.len())
+            .filter(|&i| rows[i])
+            .map(|i| full.row(i).len())
+            .sum();
+        assert_eq!((part.pairs(), part.owner.len()), (kept, kept));
+        assert!(
+            kept > 1000 && kept < full.pairs(),
+            "{kept} of {}",
+            full.pairs()
+        );
+    }
+
     #[test]
     fn subdivision_cuts_candidates() {
         let bx = DomainBox {

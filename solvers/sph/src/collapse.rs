@@ -534,7 +534,8 @@ mod slow {
         let theta: f64 = crate::env_or("SPH_THETA", 10.0);
         let side = std::env::var("SPH_SIDEWALLS").is_ok_and(|s| s == "1");
         let beta = std::env::var("SPH_BETA").map_or(true, |b| b != "0");
-        let r = super::run_incline(theta, side, beta, &[0.1, 0.2, 0.4], 2.5).expect("run");
+        let t_max: f64 = crate::env_or("SPH_T", 2.5);
+        let r = super::run_incline(theta, side, beta, &[0.1, 0.2, 0.4], t_max).expect("run");
         for (t, prof) in &r.profiles {
             let row: Vec<String> = prof.iter().map(|(x, h)| format!("{x:.2}:{h:.3}")).collect();
             eprintln!(
@@ -543,7 +544,7 @@ mod slow {
             );
         }
         eprintln!(
-            "theta {theta} side {side} beta {beta}: runout {:.4} m, H {:.4} m at t = {:.2} s after the lift, KE density {:.2e}, {:.0} s wall",
+            "theta {theta} side {side} beta {beta}: runout {:.4} m, H {:.4} m at t = {:.2} s after the lift, KE density {:e} (exact), {:.0} s wall",
             r.runout, r.height, r.t_end, r.ke_density, r.wall_s
         );
         // SPH_OUT=path: append one line per case (the input of the check-7 table and plot):

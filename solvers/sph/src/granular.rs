@@ -168,6 +168,12 @@ pub struct SphGranular {
     needs_stress: Vec<bool>,
     /// Particles whose filtered density is used.
     needs_density: Vec<bool>,
+    /// Particles whose neighbour row the list holds ([`rows_read`]); the others are boundary
+    /// particles no step reads, held at their reference density.
+    listed: Vec<bool>,
+    /// Every particle gets a row (the list before session 17), for the test that the rows
+    /// left out change nothing.
+    all_rows: bool,
     /// `(wall, velocity, start)` of moving walls.
     motions: Vec<(usize, [f64; 3], f64)>,
     /// `(wall, time)` of vanishing walls.
@@ -216,6 +222,39 @@ fn retain_by<T>(v: &mut Vec<T>, keep: &[bool]) {
         i += 1;
         k
     });
+}
+
+/// Which particles need a neighbour row, for the positions `cells` holds: the interior
+/// particles `0..n_int` (set 0), the boundary particles within `radius` of one (set 1: their
+/// stress can enter an interior particle's momentum, [`SphGranular::mark_active`]), those within
+/// `radius` of set 1 (set 2: their filtered density enters set 1's velocity gradient) and those
+/// within `radius` of set 2 (set 3: their raw sum ρ̃ enters set 2's Shepard filter, eq. 5.18).
+/// With `radius` the list's support plus skin this holds until the next rebuild: two
+/// particles each moving less than half the skin close by less than the skin.
+///
+/// Why (issue 4, session 17): the rows of boundary particles far from the material were most
+/// of a scene's work: the collapse down an incline with sidewalls has 2,800 interior particles
+/// and 27,000 boundary particles, most of them on walls the material never reaches, and the
+/// list, the pair kernels and the marking ran over all of them every step.
+fn rows_read(cells: &CellList, radius: f64, n_int: usize) -> Vec<bool> {
+    let n = cells.binned();
+    let mut keep: Vec<bool> = (0..n).map(|a| a < n_int).collect();
+    let mut fresh = keep.clone();
+    for _ in 0..3 {
+        let list = NeighborList::build_rows(cells, radius, &fresh);
+        let mut next = vec![false; n];
+        for a in (0..n).filter(|&a| fresh[a]) {
+            for &b in list.row(a) {
+                let b = b as usize;
+                if !keep[b] {
+                    keep[b] = true;
+                    next[b] = true;
+                }
+            }
+        }
+        fresh = next;
+    }
+    keep
 }
 
 impl SphGranular {
@@ -394,6 +433,8 @@ impl SphGranular {
             rebuilds: 0,
             needs_stress: Vec::new(),
             needs_density: Vec::new(),
+            listed: Vec::new(),
+            all_rows: false,
             motions: lay.motions.clone(),
             removals: lay.removals.clone(),
             orifice: lay.orifice.map(|o| o.0),
@@ -538,7 +579,13 @@ impl SphGranular {
     fn refresh_neighbors(&mut self) {
         let _s = tracing::trace_span!("sph_neighbors").entered();
         self.cells.bin(&self.s.x);
-        self.list = NeighborList::build(&self.cells, self.kernel.support() + self.skin);
+        let radius = self.kernel.support() + self.skin;
+        self.listed = if self.all_rows {
+            vec![true; self.s.x.len()]
+        } else {
+            rows_read(&self.cells, radius, self.n_int)
+        };
+        self.list = NeighborList::build_rows(&self.cells, radius, &self.listed);
         self.x_build.clear();
         self.x_build.extend_from_slice(&self.s.x);
         self.list_valid = true;
@@ -671,6 +718,10 @@ impl SphGranular {
             self.w0,
             &mut self.rho_t,
         );
+        // a boundary particle without a row: at rest at its reference density (pressure 0)
+        for (a, _) in self.listed.iter().enumerate().filter(|(_, &l)| !l) {
+            self.rho_t[a] = self.rho0[a];
+        }
         self.mark_active();
         if self.prm.density == DensityModel::Continuity {
             let diffusion = (self.prm.density_diffusion > 0.0).then(|| density::Diffusion {
@@ -966,7 +1017,7 @@ impl SphGranular {
         );
         let (eos, friction, cohesion) = (self.eos, self.friction, self.prm.cohesion);
         let (fp, rho_t) = (self.friction_pressure(), &self.rho_t);
-        let needs_stress = &self.needs_stress;
+        let (needs_stress, needs_density) = (&self.needs_stress, &self.needs_density);
         let elastic = self.prm.sub_yield == SubYield::Elastic;
         // Elastic: the P-wave speed (K + 4G/3)^½/ρ^½ = c (1 + 4G/(3K))^½; artificial viscosity:
         // Monaghan's c (1 + 0.6 α).
@@ -995,6 +1046,12 @@ impl SphGranular {
                     && kin[i].dnorm.is_finite();
                 if !finite {
                     return f64::NAN;
+                }
+                // Only the particles whose state an interior particle reads bound the step:
+                // a boundary particle deep in a wall or far from the material interacts with
+                // nothing that moves (and has no neighbour row, [`rows_read`]).
+                if i >= n_int && !needs_density.get(i).copied().unwrap_or(true) {
+                    return f64::INFINITY;
                 }
                 let vm = (v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2]).sqrt();
                 let c = c_factor * eos.jammed_sound_speed(rho[i], rho0[i]);
@@ -2075,15 +2132,20 @@ mod tests {
         assert_eq!(a.n_interior(), n);
     }
 
-    #[test]
-    fn lifted_gate_moves_at_its_velocity() {
-        let mut a = gated(crate::params::Gate {
+    /// [`gated`] with its gate lifted at 2 m/s from t = 0.02 s.
+    fn lifted_gate() -> SphGranular {
+        gated(crate::params::Gate {
             face: "x_hi".into(),
             position: 0.04,
             remove_time: None,
             velocity: Some([0.0, 0.0, 2.0]),
             start: 0.02,
-        });
+        })
+    }
+
+    #[test]
+    fn lifted_gate_moves_at_its_velocity() {
+        let mut a = lifted_gate();
         let gate = (a.walls().len() - 1) as u16;
         let ids: Vec<usize> = (0..a.n_total())
             .filter(|&i| a.s.wall_of[i] == gate)
@@ -2102,6 +2164,38 @@ mod tests {
             a.max_coordinate(0, 1.0) > 0.045,
             "{}",
             a.max_coordinate(0, 1.0)
+        );
+    }
+
+    #[test]
+    fn rows_left_out_change_nothing() {
+        // A column in a box three times its length, a gate lifted at 2 m/s: the far floor, the
+        // far wall and the lifted gate have no rows, which must not change a bit of the
+        // interior's state (the rows the steps read are those of the full list) while the
+        // material moves across the floor and the list is rebuilt.
+        let run = |all_rows: bool| {
+            let mut a = lifted_gate();
+            a.all_rows = all_rows;
+            a.run_to(Time::from_secs(0.12)).unwrap();
+            let n = a.n_interior();
+            let bits = |v: &[[f64; 3]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let p: Vec<u64> = a.s.p[..n].iter().map(|x| x.to_bits()).collect();
+            let unlisted = a.listed.iter().filter(|&&l| !l).count();
+            (
+                bits(&a.s.x[..n]),
+                bits(&a.s.v[..n]),
+                p,
+                a.rebuilds(),
+                unlisted,
+            )
+        };
+        let (full, part) = (run(true), run(false));
+        assert_eq!(full.4, 0);
+        assert!(part.4 > 100, "rows left out: {}", part.4);
+        assert!(full.3 > 2, "the list must be rebuilt: {}", full.3);
+        assert_eq!(
+            (&full.0, &full.1, &full.2, full.3),
+            (&part.0, &part.1, &part.2, part.3)
         );
     }
 
