@@ -867,25 +867,15 @@ impl<const D: usize> Dem<D> {
                             rec,
                             b,
                         );
-                        // the contacts' shares, in pair order; `i`'s own row is summed in
-                        // registers (its grains `j > i` are other particles, so the order of
-                        // every sum is the same as adding into `fs` pair by pair)
-                        let mut row = usize::MAX;
-                        let (mut fi, mut ti) = ([0.0; D], [0.0; 3]);
+                        // the contacts' shares, in pair order, added where they belong
                         for (c, &k) in b.at[..nc].iter().enumerate() {
                             let (i, j) = (bi[k] as usize, bj[k] as usize);
                             let (f, cr) = (get(&b.fo, c), get(&b.co, c));
-                            if i != row {
-                                if row != usize::MAX {
-                                    (fs[row - base], ts[row - base]) = (fi, ti);
-                                }
-                                row = i;
-                                (fi, ti) = (fs[i - base], ts[i - base]);
-                            }
                             let (li, lj) = (b.li[c], b.lj[c]);
-                            fi = add(&fi, &f);
-                            for a in 0..3 {
-                                ti[a] -= li * cr[a];
+                            let a = i - base;
+                            fs[a] = add(&fs[a], &f);
+                            for e in 0..3 {
+                                ts[a][e] -= li * cr[e];
                             }
                             if j - base < fs.len() {
                                 let a = j - base;
@@ -901,9 +891,6 @@ impl<const D: usize> Dem<D> {
                                     t: [lj * cr[0], lj * cr[1], lj * cr[2]],
                                 });
                             }
-                        }
-                        if row != usize::MAX {
-                            (fs[row - base], ts[row - base]) = (fi, ti);
                         }
                         nan |= bad;
                         worst = worst.max(q);
