@@ -242,15 +242,18 @@ fn rows_read(cells: &CellList, radius: f64, n_int: usize) -> Vec<bool> {
     let mut fresh = keep.clone();
     for _ in 0..3 {
         let list = NeighborList::build_rows(cells, radius, &fresh);
+        let found: Vec<u32> = (0..n)
+            .into_par_iter()
+            .with_min_len(1024)
+            .filter(|&a| fresh[a])
+            .flat_map_iter(|a| list.row(a).iter().copied())
+            .filter(|&b| !keep[b as usize])
+            .collect();
         let mut next = vec![false; n];
-        for a in (0..n).filter(|&a| fresh[a]) {
-            for &b in list.row(a) {
-                let b = b as usize;
-                if !keep[b] {
-                    keep[b] = true;
-                    next[b] = true;
-                }
-            }
+        for b in found {
+            let b = b as usize;
+            keep[b] = true;
+            next[b] = true;
         }
         fresh = next;
     }
