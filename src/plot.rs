@@ -3,6 +3,7 @@
 
 /// One series: label and points `(x, y)`; non-positive values are skipped on log axes, non-finite
 /// ones on both.
+#[derive(Clone, Debug)]
 pub struct Series {
     pub label: String,
     pub points: Vec<(f64, f64)>,

@@ -548,16 +548,21 @@ mod slow {
             r.runout, r.height, r.t_end, r.ke_density, r.wall_s
         );
         // SPH_OUT=path: append one line per case (the input of the check-7 table and plot):
-        // `theta sidewalls beta runout H t_end ke_density wall_s | x:h ...` (the deposit).
+        // `theta sidewalls beta runout H t_end ke_density wall_s | x:h ...` (the deposit), then
+        // ` | @t x:h ...` for each profile time after the lift.
         if let Ok(path) = std::env::var("SPH_OUT") {
             use std::io::Write;
-            let prof: Vec<String> = r
-                .deposit
+            let pts = |p: &[(f64, f64)]| {
+                let v: Vec<String> = p.iter().map(|(x, h)| format!("{x:.3}:{h:.4}")).collect();
+                v.join(" ")
+            };
+            let times: String = r
+                .profiles
                 .iter()
-                .map(|(x, h)| format!("{x:.3}:{h:.4}"))
+                .map(|(t, prof)| format!(" | @{t} {}", pts(prof)))
                 .collect();
             let line = format!(
-                "{theta} {} {} {:.4} {:.4} {:.2} {:.3e} {:.0} | {}\n",
+                "{theta} {} {} {:.4} {:.4} {:.2} {:.3e} {:.0} | {}{times}\n",
                 u8::from(side),
                 u8::from(beta),
                 r.runout,
@@ -565,7 +570,7 @@ mod slow {
                 r.t_end,
                 r.ke_density,
                 r.wall_s,
-                prof.join(" ")
+                pts(&r.deposit)
             );
             let mut f = std::fs::OpenOptions::new()
                 .create(true)
