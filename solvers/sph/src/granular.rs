@@ -518,10 +518,15 @@ impl SphGranular {
     pub fn is_boundary(&self, i: usize) -> bool {
         i >= self.n_int
     }
-    /// Mean number of neighbours within the support 2h, per particle.
+    /// Mean number of neighbours within the support 2h, per particle with a neighbour row
+    /// ([`rows_read`]: the boundary particles without one are not counted).
     pub fn mean_neighbors(&self) -> f64 {
         let inside = self.pk.w.iter().filter(|&&w| w != 0.0).count();
-        inside as f64 / self.n_total().max(1) as f64
+        let rows = match self.listed.iter().filter(|&&l| l).count() {
+            0 => self.n_total(),
+            k => k,
+        };
+        inside as f64 / rows.max(1) as f64
     }
 
     /// Sets the external force on the interior particles (N, one entry per interior particle in
