@@ -585,6 +585,52 @@ impl NeighborList {
         }
     }
 
+    /// One list from lists built with [`NeighborList::build_rows`] on disjoint row sets: row `i`
+    /// is taken from the part `(rows, list)` with `rows[i]` set, empty where none has it. All
+    /// parts must have the same length; the radius is the first part's.
+    pub fn merge(parts: &[(&[bool], &NeighborList)]) -> NeighborList {
+        let n = parts.first().map_or(0, |p| p.1.len());
+        let source: Vec<Option<&NeighborList>> = (0..n)
+            .map(|i| parts.iter().find(|p| p.0[i]).map(|p| p.1))
+            .collect();
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0usize);
+        for (i, src) in source.iter().enumerate() {
+            let len = src.map_or(0, |l| l.row(i).len());
+            offsets.push(offsets[i] + len);
+        }
+        let total = offsets[n];
+        let mut indices = vec![0u32; total];
+        let mut owner = vec![0u32; total];
+        // rows in tasks of ROWS_PER_TASK, each task one contiguous range of entries
+        let mut jobs = Vec::with_capacity(n.div_ceil(ROWS_PER_TASK));
+        let (mut ri, mut ro) = (&mut indices[..], &mut owner[..]);
+        for r0 in (0..n).step_by(ROWS_PER_TASK) {
+            let r1 = (r0 + ROWS_PER_TASK).min(n);
+            let len = offsets[r1] - offsets[r0];
+            let (a, b) = std::mem::take(&mut ri).split_at_mut(len);
+            let (c, d) = std::mem::take(&mut ro).split_at_mut(len);
+            (ri, ro) = (b, d);
+            jobs.push((r0, r1, a, c));
+        }
+        jobs.into_par_iter().for_each(|(r0, r1, dst, own)| {
+            let base = offsets[r0];
+            for i in r0..r1 {
+                if let Some(l) = source[i] {
+                    let (a, b) = (offsets[i] - base, offsets[i + 1] - base);
+                    dst[a..b].copy_from_slice(l.row(i));
+                    own[a..b].fill(i as u32);
+                }
+            }
+        });
+        NeighborList {
+            offsets,
+            indices,
+            owner,
+            radius: parts.first().map_or(0.0, |p| p.1.radius),
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.offsets.len().saturating_sub(1)
     }
@@ -719,7 +765,7 @@ mod tests {
     /// The subdivided stencil visits fewer candidates than the 27-cell search and still finds
     /// every neighbour (the lists above are equal to brute force).
     #[test]
-    fn build_rows_gives_the_full_rows_of_the_chosen_particles_only() {
+    fn build_rows_gives_the_full_rows_of_the_chosen_particles_only_and_merges() {
         let bx = DomainBox {
             lo: [0.0; 3],
             hi: [0.5, 0.4, 0.3],
@@ -736,6 +782,18 @@ mod tests {
             let want: &[u32] = if keep { full.row(i) } else { &[] };
             assert_eq!(part.row(i), want, "row {i}");
         }
+        // the two halves of the rows merged give the rows of their union
+        let (odd, even): (Vec<bool>, Vec<bool>) = (0..pos.len())
+            .map(|i| (rows[i] && i % 2 == 1, rows[i] && i % 2 == 0))
+            .unzip();
+        let (lo, le) = (
+            NeighborList::build_rows(&cells, 0.06, &odd),
+            NeighborList::build_rows(&cells, 0.06, &even),
+        );
+        let merged = NeighborList::merge(&[(&odd, &lo), (&even, &le)]);
+        assert_eq!(merged.offsets, part.offsets);
+        assert_eq!(merged.indices, part.indices);
+        assert_eq!(merged.owner, part.owner);
         let kept: usize = (0..pos.len())
             .filter(|&i| rows[i])
             .map(|i| full.row(i).len())

@@ -236,28 +236,40 @@ fn retain_by<T>(v: &mut Vec<T>, keep: &[bool]) {
 /// of a scene's work: the collapse down an incline with sidewalls has 2,800 interior particles
 /// and 27,000 boundary particles, most of them on walls the material never reaches, and the
 /// list, the pair kernels and the marking ran over all of them every step.
-fn rows_read(cells: &CellList, radius: f64, n_int: usize) -> Vec<bool> {
+///
+/// Returns the flags and the list of those rows: each hop's rows are built once (the hops'
+/// lists merged, [`NeighborList::merge`]), so a scene whose boundary is all near the material
+/// pays little more than the full list: measured on the rocket plume's sand (its substrate
+/// under the whole bed), 14.99 s before the change, 17.23 s with a fifth, full build of the
+/// chosen rows, 16.41 s with the merge (one run each; 0.8 % of the scene's wall time).
+fn rows_read(cells: &CellList, radius: f64, n_int: usize) -> (Vec<bool>, NeighborList) {
     let n = cells.binned();
     let mut keep: Vec<bool> = (0..n).map(|a| a < n_int).collect();
     let mut fresh = keep.clone();
-    for _ in 0..3 {
+    let mut hops = Vec::with_capacity(4);
+    for hop in 0..4 {
         let list = NeighborList::build_rows(cells, radius, &fresh);
-        let found: Vec<u32> = (0..n)
-            .into_par_iter()
-            .with_min_len(1024)
-            .filter(|&a| fresh[a])
-            .flat_map_iter(|a| list.row(a).iter().copied())
-            .filter(|&b| !keep[b as usize])
-            .collect();
         let mut next = vec![false; n];
-        for b in found {
-            let b = b as usize;
-            keep[b] = true;
-            next[b] = true;
+        if hop < 3 {
+            let found: Vec<u32> = (0..n)
+                .into_par_iter()
+                .with_min_len(1024)
+                .filter(|&a| fresh[a])
+                .flat_map_iter(|a| list.row(a).iter().copied())
+                .filter(|&b| !keep[b as usize])
+                .collect();
+            for b in found {
+                let b = b as usize;
+                keep[b] = true;
+                next[b] = true;
+            }
         }
-        fresh = next;
+        hops.push((std::mem::replace(&mut fresh, next), list));
     }
-    keep
+    let parts: Vec<(&[bool], &NeighborList)> =
+        hops.iter().map(|(r, l)| (r.as_slice(), l)).collect();
+    let list = NeighborList::merge(&parts);
+    (keep, list)
 }
 
 impl SphGranular {
@@ -588,12 +600,14 @@ impl SphGranular {
         let _s = tracing::trace_span!("sph_neighbors").entered();
         self.cells.bin(&self.s.x);
         let radius = self.kernel.support() + self.skin;
-        self.listed = if self.all_rows {
-            vec![true; self.s.x.len()]
+        (self.listed, self.list) = if self.all_rows {
+            (
+                vec![true; self.s.x.len()],
+                NeighborList::build(&self.cells, radius),
+            )
         } else {
             rows_read(&self.cells, radius, self.n_int)
         };
-        self.list = NeighborList::build_rows(&self.cells, radius, &self.listed);
         self.x_build.clear();
         self.x_build.extend_from_slice(&self.s.x);
         self.list_valid = true;
