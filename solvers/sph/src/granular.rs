@@ -241,7 +241,7 @@ fn retain_by<T>(v: &mut Vec<T>, keep: &[bool]) {
 /// lists merged, [`NeighborList::merge`]), so a scene whose boundary is all near the material
 /// pays little more than the full list: measured on the rocket plume's sand (its substrate
 /// under the whole bed), 14.99 s before the change, 17.23 s with a fifth, full build of the
-/// chosen rows, 16.41 s with the merge (one run each; 0.8 % of the scene's wall time).
+/// chosen rows, 16.41 and 14.87 s in two runs with the merge (within the host's noise).
 fn rows_read(cells: &CellList, radius: f64, n_int: usize) -> (Vec<bool>, NeighborList) {
     let n = cells.binned();
     let mut keep: Vec<bool> = (0..n).map(|a| a < n_int).collect();
