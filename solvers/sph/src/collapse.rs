@@ -1,6 +1,7 @@
-//! Granular column collapse (ch. 5.4.3, Table 5.3; issue 4, checks 4 and 5).
+//! Granular column collapse (ch. 5.4.3, Tables 5.3 and 5.5; issue 4, checks 4 and 5).
 //!
-//! A column of Table 5.3 grit or glass ([`gated_column`]) settles behind a gate that is deleted
+//! A column of Table 5.3 grit or glass ([`gated_column`], check 4) or the Table 5.5 grit column
+//! of the parametric studies ([`parametric_column`], check 5) settles behind a gate that is deleted
 //! at [`COLLAPSE_SETTLE`] (ch. 5.4.3), with the [`crate::validation::elastic_model`] so that the
 //! deposit comes to rest; runout `L` is the largest x of an interior particle, height `H` the
 //! highest interior particle (ch. 5.4.3), both plus Δx/2, taken at rest (or at `t_max`).
@@ -62,10 +63,39 @@ pub fn gated_column(
 ) -> SphGranularParams {
     let (rho0, mu, mu_b, dx, nl) = material.table();
     let nz = (a * nl as f64).round() as usize;
-    let (l0, w, h0) = (nl as f64 * dx, 8.0 * dx, nz as f64 * dx);
+    column(dx, [nl, 8, nz], box_lengths * nl, (rho0, mu, mu_b), beta)
+}
+
+/// The column of the parametric studies of ch. 5.4.3.2 (Table 5.5, Fig. 5.7): grit (ρ0 = 1404
+/// kg/m³, μ_l = μ_h = 0.74, μ_b = 0.335, c = 0, rate independent), L0 = 20 cm, H0 = 13 cm
+/// (a = 0.65), at spacing `dx` (the thesis's 1, 0.5 and 0.25 cm: 4,680, 37,440 and 299,250
+/// particles over its 18 cm width), bulk modulus `kappa`, β on or off, periodic across with
+/// `width` Δx (decision: the thesis's 18 cm is 18 Δx at 1 cm; a periodic axis gives the same
+/// quasi-two-dimensional collapse at any width above the 5.3 Δx it needs, so the checks take 6 Δx
+/// at every spacing, 3 to 12 times fewer particles), on a floor 3 L0 long, held by a gate at L0
+/// deleted at [`COLLAPSE_SETTLE`]; the elastic model.
+pub fn parametric_column(dx: f64, kappa: f64, beta: bool, width: usize) -> SphGranularParams {
+    let cells = |l: f64| (l / dx).round() as usize;
+    let (nl, nz) = (cells(0.2), cells(0.13));
+    let mut p = column(dx, [nl, width, nz], 3 * nl, (1404.0, 0.74, 0.335), beta);
+    p.kappa = kappa;
+    p
+}
+
+/// A gated column of `n` = (L0, width, H0) Δx against the left wall of a floor `floor` Δx long,
+/// periodic across (y), of material `(ρ0, μ, μ_b)`; the gate at L0 is deleted at
+/// [`COLLAPSE_SETTLE`]; β on or off; the elastic model.
+fn column(
+    dx: f64,
+    n: [usize; 3],
+    floor: usize,
+    (rho0, mu, mu_b): (f64, f64, f64),
+    beta: bool,
+) -> SphGranularParams {
+    let [l0, w, h0] = n.map(|k| k as f64 * dx);
     let mut p = SphGranularParams::new(
         dx,
-        [box_lengths as f64 * l0, w, (1.5 * h0 / dx).ceil() * dx],
+        [floor as f64 * dx, w, (1.5 * h0 / dx).ceil() * dx],
         [l0, w, h0],
     );
     p.periodic = [false, true, false];
@@ -110,57 +140,103 @@ pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String
     })
 }
 
-/// Check 5, stiffness: the gated grit column of aspect ratio 2 (9 × 8 × 18 particles) with
-/// κ = 1e5, 1e6, 1e7 Pa runs stably with the negotiated step (eq. 5.28 corrected) and its runout
-/// and height at rest (or `t_max`) differ from κ = 1e5 by less than 5 %.
+/// Check 5, stiffness (Fig. 5.7a): the [`parametric_column`] of Table 5.5 at Δx = 1 cm with
+/// κ = 1e5, 1e6, 1e7 Pa (β on, the [`crate::validation::layer_weight_model`]) runs stably with
+/// the negotiated step (eq. 5.28 corrected) and its runout and height at rest (or `t_max`)
+/// differ from κ = 1e5's by less than 5 %.
 ///
-/// Since session 7 in the [`crate::validation::layer_weight_model`] (the friction pressure floor
-/// of [`crate::surface_pressure`] on the continuity density): without the floor the column's
-/// front is made of p = 0 particles that slide frictionlessly, and how far they go depends on κ
-/// (+33.7 % runout from κ = 1e5 to 1e6 at 2 s on the continuity density, +18.7 % on the Shepard
-/// density); with it +0.9 % (see `validation::stiffness::explore_stiffness_to_rest`).
+/// Decision (session 18): the thesis's study of Fig. 5.7 uses this column (L0 = 20 cm, H0 =
+/// 13 cm); until session 17 the check ran Table 5.3's a = 2 grit column ([`gated_column`]),
+/// whose thin, fast front is made of p = 0 particles (no yield stress under eq. 5.4) and goes
+/// farther the stiffer the grains: in the layer_weight_model κ = 1e6 +0.9 % and κ = 1e7
+/// +18.9 % on κ = 1e5's runout at 2 s, none at rest (`validation::stiffness`, where that column
+/// stays as a diagnostic). Without the friction pressure floor of [`crate::surface_pressure`]
+/// the a = 2 front depended on κ even more (+33.7 % from κ = 1e5 to 1e6 at 2 s on the
+/// continuity density, +18.7 % on the Shepard density).
+///
+/// Measured (session 18, `SPH_DX=0.01 SPH_KAPPA=… SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1
+/// SPH_LAYERW=1 … explore_stiffness_to_rest`, one thread each, two to three jobs on the two
+/// cores): at 2 s κ = 1e5 L 0.3115 m, H 0.1267 m (14,143 steps, 143 s); κ = 1e6 L 0.3054 m
+/// (−2.0 %), H 0.1282 m (+1.2 %) (44,393 steps, 517 s); κ = 1e7 L **0.3407 m (+9.4 %)**, H
+/// 0.1294 m (+2.1 %) (140,204 steps, 1542 s; its runout fixed from 1.5 s on). At 6 s κ = 1e5
+/// L 0.3359, H 0.1203 m; κ = 1e6 L 0.3265 m (−2.8 %), H 0.1258 m (+4.6 %). None at rest
+/// (KE density 2e-3 to 0.11 J/m³): the deposits creep, κ = 1e5 at 4–6 mm/s at the front and
+/// −1.6 mm/s at the top, so a reading at 8 s compares creep rates. **Why they creep**: half of
+/// the kinetic energy is in 30–50 particles of the bottom layer moving at 5–11 cm/s (z 3–5 mm,
+/// compressed to 1.008–1.019 ρ0), i.e. the basal layer slides under the μ_b = 0.335 cap of the
+/// interior-boundary pairs: with the bulk law at the walls instead (`SPH_MUB=none`, a
+/// diagnostic, not Table 5.5) the column is at rest at 2.0 s (KE density 2.1e-6 J/m³, L 0.2889
+/// m, H 0.1293 m), κ = 1e6 nearly (2.0e-4 J/m³ at 2 s, L 0.3085 m, +6.8 %, H +0.5 %), and the a
+/// = 2 column at 2.25 s (4.8e-6 J/m³). The runout's κ dependence is the thin front's, not the
+/// creep's.
 pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
-    let mut out = Vec::new();
-    let mut base: Option<Collapse> = None;
-    for kappa in [1e5, 1e6, 1e7] {
-        let mut p = gated_column(Material::Grit, 2.0, true, 6);
+    let runs = [1e5, 1e6, 1e7].map(|kappa| {
+        let mut p = parametric_column(0.01, kappa, true, 6);
         crate::validation::layer_weight_model(&mut p);
-        p.kappa = kappa;
-        let tag = format!("sph_collapse_kappa{kappa:.0e}");
-        match run_collapse(p, t_max) {
-            Ok(c) => {
-                tracing::info!(
+        (format!("sph_collapse_kappa{kappa:.0e}"), p)
+    });
+    deposit_checks(&runs, 0, t_max)
+}
+
+/// Check 5, resolution (Fig. 5.7c): the [`parametric_column`] at each spacing of `dxs` (m,
+/// coarsest first; κ = 1e5, β on, the layer_weight_model), each to rest or `t_max`: runout,
+/// height and run time of each (logged: the error-against-run-time table of this solver), and
+/// the check that each coarser deposit lies within 5 % of the finest one (decision: the thesis
+/// finds the 1 cm deposit "nearly identical" to the 0.25 cm one and gives no number; 5 % is the
+/// stiffness criterion's).
+///
+/// Measured (session 18, κ = 1e5, to 2 s, not at rest; `SPH_DX=0.01|0.005 … explore_stiffness_to_rest`,
+/// one thread, loaded), the error-against-run-time table: Δx = 1 cm, 1,560 particles, 14,143
+/// steps, 143 s: L 0.3115 m, H 0.1267 m; Δx = 0.5 cm, 6,240 particles, 28,326 steps, 1211 s:
+/// L 0.3349 m, H 0.1277 m. The 1 cm runout is **7.0 % short** of the 0.5 cm one (fails the 5 %),
+/// its height 0.8 % low; at 0.75 s already 0.2904 against 0.3310 m (the finer front runs out
+/// farther while flowing). Δx = 0.25 cm (24,960 particles, four times the 1 cm steps) not run:
+/// about 8 times the 0.5 cm run.
+pub fn resolution_checks(dxs: &[f64], t_max: f64) -> Vec<CheckLine> {
+    let runs: Vec<(String, SphGranularParams)> = dxs
+        .iter()
+        .map(|&dx| {
+            let mut p = parametric_column(dx, 1e5, true, 6);
+            crate::validation::layer_weight_model(&mut p);
+            (format!("sph_collapse_dx{}mm", (dx * 1e4).round() / 10.0), p)
+        })
+        .collect();
+    deposit_checks(&runs, dxs.len().saturating_sub(1), t_max)
+}
+
+/// Runs each named column to rest (or `t_max`) and checks the runout and height of every run
+/// but `reference` against that run's, 5 % relative (lines `<name>_runout`, `<name>_height`,
+/// each with its run's wall time); a run that fails (an instability, a NaN) gives a NaN
+/// `<name>_stable` line, and with a failed reference every other run's lines are NaN too.
+fn deposit_checks(
+    runs: &[(String, SphGranularParams)],
+    reference: usize,
+    t_max: f64,
+) -> Vec<CheckLine> {
+    let done: Vec<Result<Collapse, String>> = runs
+        .iter()
+        .map(|(tag, p)| {
+            let r = run_collapse(p.clone(), t_max);
+            match &r {
+                Ok(c) => tracing::info!(
                     "{tag}: L {:.4} m, H {:.4} m, KE density {:.3e} J/m³, {} steps, {:.0} s",
                     c.runout,
                     c.height,
                     c.ke_density,
                     c.steps,
                     c.wall_s
-                );
-                match base {
-                    None => base = Some(c),
-                    Some(b) => {
-                        out.push(CheckLine::new(
-                            &format!("{tag}_runout"),
-                            c.runout,
-                            b.runout,
-                            0.05,
-                            ErrorKind::Relative,
-                            c.wall_s,
-                        ));
-                        out.push(CheckLine::new(
-                            &format!("{tag}_height"),
-                            c.height,
-                            b.height,
-                            0.05,
-                            ErrorKind::Relative,
-                            c.wall_s,
-                        ));
-                    }
-                }
+                ),
+                Err(e) => tracing::error!("{tag}: {e}"),
             }
-            Err(e) => {
-                tracing::error!("{tag}: {e}");
+            r
+        })
+        .collect();
+    let base = done.get(reference).and_then(|r| r.as_ref().ok());
+    let mut out = Vec::new();
+    for (k, ((tag, _), r)) in runs.iter().zip(&done).enumerate() {
+        let c = match r {
+            Ok(c) => c,
+            Err(_) => {
                 out.push(CheckLine::new(
                     &format!("{tag}_stable"),
                     f64::NAN,
@@ -169,7 +245,22 @@ pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
                     ErrorKind::Absolute,
                     0.0,
                 ));
+                continue;
             }
+        };
+        if k == reference {
+            continue;
+        }
+        let (l, h) = base.map_or((f64::NAN, f64::NAN), |b| (b.runout, b.height));
+        for (what, value, want) in [("runout", c.runout, l), ("height", c.height, h)] {
+            out.push(CheckLine::new(
+                &format!("{tag}_{what}"),
+                value,
+                want,
+                0.05,
+                ErrorKind::Relative,
+                c.wall_s,
+            ));
         }
     }
     out
@@ -475,6 +566,28 @@ mod tests {
     }
 
     #[test]
+    fn parametric_column_has_the_table_5_5_geometry_at_every_spacing() {
+        // Ch. 5.4.3.2: L0 = 20 cm, H0 = 13 cm; Table 5.5 grit; at Δx = 1 cm the thesis's 18 cm
+        // width holds 20 × 18 × 13 = 4,680 particles; 6 Δx wide here.
+        for (dx, nl, nz) in [(0.01, 20, 13), (0.005, 40, 26), (0.0025, 80, 52)] {
+            let p = parametric_column(dx, 1e6, false, 6);
+            let lay = crate::params::validate(&p).unwrap_or_else(|e| panic!("{dx}: {e}"));
+            assert!((p.block_hi[0] - 0.2).abs() < 1e-12 && (p.block_hi[2] - 0.13).abs() < 1e-12);
+            assert!((p.block_hi[1] - 6.0 * dx).abs() < 1e-12 && (p.box_hi[0] - 0.6).abs() < 1e-12);
+            assert_eq!(
+                (p.rho0, p.mu_l, p.basal_friction),
+                (1404.0, 0.74, Some(0.335))
+            );
+            assert_eq!((p.kappa, p.dilation), (1e6, false));
+            assert_eq!(lay.gates, vec![(0, true, 0.2)]);
+            if dx > 0.004 {
+                let a = SphGranular::new(p).unwrap();
+                assert_eq!(a.n_interior(), nl * 6 * nz, "{dx}");
+            }
+        }
+    }
+
+    #[test]
     fn collapse_model_layer_weight_is_the_validation_model() {
         // CollapseModel::LayerWeight is validation::layer_weight_model on a gated column (no
         // settings of its own); Elastic leaves gated_column's elastic model as it is.
@@ -509,9 +622,19 @@ mod tests {
 #[cfg(test)]
 mod slow {
     #[test]
-    #[ignore = "check 5 (stiffness), three gated collapse runs to rest (≤ 3 s, 1,300 particles), since session 7 in the layer_weight_model: not run as such (κ = 1e7 takes about 3× κ = 1e6's steps, over 30 min here); measured to 2 s (explore_stiffness_to_rest with SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_T=2, loaded): κ = 1e5 L 0.2534 m, H 0.1079 m (359 s), κ = 1e6 L 0.2557 m (+0.9 %), H 0.1116 m (+3.4 %) (555 s), neither at rest (KE density 8.4e-2, 1.1e-2 J/m³). Before, elastic model on the Shepard density (explore_collapse): κ = 1e5 L 0.3066 m, H 0.1067 m at 3 s, not at rest (KE density 0.071 J/m³), 417 s; κ = 1e6 L 0.3543 m (+15.6 %), H 0.1055 m (−1.1 %) at 3 s, not at rest (KE density 6.9e-3 J/m³), 1073 s; κ = 1e7 not run"]
+    #[ignore = "check 5 (stiffness), the Table 5.5 column (1,560 particles) at κ = 1e5, 1e6, 1e7 to rest or 3 s, in the layer_weight_model: not run as such (κ = 1e7 about 26 min per 2 s here); measured to 2 s (explore_stiffness_to_rest with SPH_DX=0.01 SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1, loaded): κ = 1e6 L −2.0 %, H +1.2 %; κ = 1e7 L +9.4 % (fails), H +2.1 %; none at rest (see stiffness_checks)"]
     fn stiffness_does_not_change_the_deposit() {
         let lines = super::stiffness_checks(3.0);
+        for c in &lines {
+            eprintln!("{c}");
+        }
+        assert!(lines.iter().all(|c| c.pass));
+    }
+
+    #[test]
+    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1 and 0.5 cm to rest or 8 s; see resolution_checks for the measured figures"]
+    fn resolution_does_not_change_the_deposit() {
+        let lines = super::resolution_checks(&[0.01, 0.005], 8.0);
         for c in &lines {
             eprintln!("{c}");
         }

@@ -977,7 +977,7 @@ pub fn repose_checks(phis: &[f64], with_beta: &[bool], quick: bool) -> Vec<Check
 /// All validation checks; `quick` fits the test budget (hydrostatics, the sub-yield creep and
 /// the angle of repose at φ = 30° on the 2 cm slab, with and without β: 46 s and 57 s under
 /// load); the full suite adds the 2 s creep checks, the inclined plane (check 3, about 11 h here,
-/// see [`crate::inclined_plane::checks`]), the stiffness and scaling collapses (checks 5 and 4)
+/// see [`crate::inclined_plane::checks`]), the stiffness, resolution and scaling collapses (checks 5 and 4)
 /// and the angle of repose at φ = 20, 25, 30, 35° with and without β (about 13-20 min each here).
 pub fn validation(quick: bool) -> Vec<CheckLine> {
     let mut out = hydrostatic_checks(quick);
@@ -988,9 +988,10 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         out.extend(crate::inclined_plane::checks(
             crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR,
         ));
-        // Check 5 at 8 s, in the layer-weight model: no κ reached the rest criterion in 2 s
-        // (see `stiffness` below).
+        // Check 5 at 8 s, in the layer-weight model, on the Table 5.5 column: no run has
+        // reached the rest criterion in 6 s (see `stiffness` below).
         out.extend(crate::collapse::stiffness_checks(8.0));
+        out.extend(crate::collapse::resolution_checks(&[0.01, 0.005], 8.0));
         out.extend(crate::collapse::scaling_checks(4.0));
         out.extend(repose_checks(
             &[20.0, 25.0, 30.0, 35.0],
@@ -1606,7 +1607,7 @@ mod explore {
 
 #[cfg(test)]
 mod stiffness {
-    use crate::collapse::{gated_column, Material};
+    use crate::collapse::{gated_column, parametric_column, Material};
     use crate::SphGranular;
     use grainflow_runtime::Time;
 
@@ -1634,13 +1635,31 @@ mod stiffness {
     /// m (**+0.9 %**), H 0.1116 m (+3.4 %), KE 1.1e-2 J/m³ (555 s); the 99th-percentile x 0.2451
     /// against 0.2453 m. Neither at rest (κ = 1e5's front still advances 6 mm/s at 1-2 s); the
     /// front 1 % still has p = 0 but now carries the friction of its own weight.
+    ///
+    /// Session 18: `SPH_DX=Δx` runs check 5's Table 5.5 column instead (figures in
+    /// `collapse::stiffness_checks` and `collapse::resolution_checks`); `SPH_FRONT=1` now also
+    /// prints where the kinetic energy is (a = 2, κ = 1e5, 1 s: 11 % in p = 0 particles, half of
+    /// it in 40 particles of the bottom layer moving up at 8 cm/s); `SPH_TRACK=1` follows the
+    /// fastest particle for 20 ms at the end (a bottom-layer particle rising at 11 → 9 cm/s while
+    /// compressed from 1.0178 to 1.0197 ρ0); `SPH_MUB=none` puts the bulk law at the walls, and
+    /// then both columns come to rest (a = 2, κ = 1e5: 4.8e-6 J/m³ at 2.25 s, L 0.2322 m, H
+    /// 0.1140 m): the creep is the basal layer sliding under μ_b.
     #[test]
-    #[ignore = "diagnostic: SPH_KAPPA, SPH_T, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_DIFF, SPH_ANTUONO, SPH_FRONT"]
+    #[ignore = "diagnostic: SPH_KAPPA, SPH_DX, SPH_MUB, SPH_TRACK, SPH_T, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_DIFF, SPH_ANTUONO, SPH_FRONT"]
     fn explore_stiffness_to_rest() {
         let env = |k: &str, d: f64| crate::env_or(k, d);
         let (kappa, t_max) = (env("SPH_KAPPA", 1e5), env("SPH_T", 6.0));
-        let mut p = gated_column(Material::Grit, 2.0, true, 6);
+        // `SPH_DX=Δx` (m): the Table 5.5 column of checks 5 (`parametric_column`, 6 Δx wide)
+        // instead of the a = 2 grit column
+        let mut p = match std::env::var("SPH_DX") {
+            Ok(dx) => parametric_column(dx.parse().expect("SPH_DX: Δx in m"), kappa, true, 6),
+            Err(_) => gated_column(Material::Grit, 2.0, true, 6),
+        };
         p.kappa = kappa;
+        // `SPH_MUB=μ_b|none`: another basal friction, or none (the bulk law at the walls)
+        if let Ok(m) = std::env::var("SPH_MUB") {
+            p.basal_friction = m.parse().ok();
+        }
         crate::validation::env_free_surface_options(&mut p);
         let (half, rest) = (0.5 * p.dx, p.rest_ke_density);
         let t0 = std::time::Instant::now();
@@ -1674,9 +1693,67 @@ mod stiffness {
                     q(0.999),
                     front.len()
                 );
+                // Where the kinetic energy is: the share in p = 0 particles, and the
+                // particles that carry half of it (position, speed, ρ/ρ0, p).
+                let (v, pr, rho) = (a.velocities(), a.pressures(), a.densities());
+                let rho0 = a.params().rho0;
+                let e: Vec<f64> = (0..n)
+                    .map(|i| v[i].iter().map(|c| c * c).sum::<f64>())
+                    .collect();
+                let total: f64 = e.iter().sum();
+                let free: f64 = (0..n).filter(|&i| pr[i] == 0.0).map(|i| e[i]).sum();
+                let mut by: Vec<usize> = (0..n).collect();
+                by.sort_by(|&i, &j| e[j].total_cmp(&e[i]));
+                let (mut acc, mut k) = (0.0, 0);
+                while k < n && acc < 0.5 * total {
+                    acc += e[by[k]];
+                    k += 1;
+                }
+                eprintln!(
+                    "  KE in p = 0 particles {:.2}; half of it in {k} particles, e.g.",
+                    free / total
+                );
+                for &i in by.iter().take(3) {
+                    let x = a.positions()[i];
+                    eprintln!(
+                        "    x {:.3} {:.3} {:.3} v {:.2e} {:.2e} {:.2e} rho/rho0 {:.4} p {:.1}",
+                        x[0],
+                        x[1],
+                        x[2],
+                        v[i][0],
+                        v[i][1],
+                        v[i][2],
+                        rho[i] / rho0,
+                        pr[i]
+                    );
+                }
             }
             if t > 0.4 && rest_window.at_rest(t, a.ke_density(), rest) {
                 break;
+            }
+        }
+        // `SPH_TRACK=1`: then the fastest particle every 0.5 ms for 20 ms (z, v, ρ/ρ0, p, a)
+        if std::env::var("SPH_TRACK").is_ok() {
+            let n = a.n_interior();
+            let sp = |a: &SphGranular, i: usize| {
+                a.velocities()[i].iter().map(|c| c * c).sum::<f64>().sqrt()
+            };
+            let i = (0..n)
+                .max_by(|&i, &j| sp(&a, i).total_cmp(&sp(&a, j)))
+                .unwrap_or(0);
+            let t0 = a.time().secs();
+            for k in 1..=40 {
+                a.run_to(Time::from_secs(t0 + 5e-4 * k as f64)).unwrap();
+                let (x, v, acc) = (a.positions()[i], a.velocities()[i], a.accelerations()[i]);
+                eprintln!(
+                    "track {i} t {:.4} x {:.4} {:.4} {:.4} v {:+.3e} {:+.3e} {:+.3e} rho/rho0 {:.4} p {:.1} a_z {:+.2e} dt {:.2e}",
+                    t0 + 5e-4 * k as f64,
+                    x[0], x[1], x[2], v[0], v[1], v[2],
+                    a.densities()[i] / a.params().rho0,
+                    a.pressures()[i],
+                    acc[2],
+                    a.stable_dt()
+                );
             }
         }
     }
