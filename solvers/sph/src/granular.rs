@@ -60,7 +60,7 @@ use crate::pairs::{PairKernel, PAR_ROWS};
 use crate::params::{
     validate, BoundaryPressure, DensityModel, ParamError, SphGranularParams, SubYield,
 };
-use crate::sub_yield::{cap, elastic_update, shear_modulus};
+use crate::sub_yield::{cap, cap_traction, elastic_update, shear_modulus, BasalCap};
 use crate::surface_pressure::FrictionPressure;
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
@@ -823,6 +823,7 @@ impl SphGranular {
             let basal = self.prm.basal_friction;
             let needs_stress = &self.needs_stress;
             let bx = self.bx;
+            let traction = self.prm.basal_cap == BasalCap::Traction;
             let (elastic, nu, dt, eos, rho0) = (
                 self.prm.sub_yield == SubYield::Elastic,
                 self.prm.poisson_ratio,
@@ -891,7 +892,15 @@ impl SphGranular {
                         let g = shear_modulus(eos.bulk_modulus(rho[a].max(rho0[a]), rho0[a]), nu);
                         let t = cap(&elastic_update(tau_a, &l, g, dt), mu_bulk * pf + cohesion);
                         *tau_a = t;
-                        let tb = cap(&t, mu_basal * pf + cohesion);
+                        let tb = if !traction {
+                            cap(&t, mu_basal * pf + cohesion)
+                        } else if interior {
+                            // capped per wall in (f), where each pair's wall is known
+                            t
+                        } else {
+                            let k = walls[wall_of[a] as usize].axis;
+                            cap_traction(&t, k, mu_basal, pf, cohesion)
+                        };
                         (t.map(|v| v * inv_r2), tb.map(|v| v * inv_r2))
                     } else {
                         let s_bulk =
@@ -921,6 +930,17 @@ impl SphGranular {
             let (alpha, eos, h) = (self.prm.artificial_viscosity, self.eos, self.h);
             let (g, grad_scale) = (self.s.gravity, self.grad_scale);
             let (force, inv_m) = (&self.s.force, 1.0 / self.m.first().copied().unwrap_or(1.0));
+            // `basal_cap: traction` (elastic sub-yield): each wall pair's stress is the
+            // particle's, its shear traction on that wall capped (`sdb` holds it uncapped)
+            let traction =
+                self.prm.basal_cap == BasalCap::Traction && self.prm.sub_yield == SubYield::Elastic;
+            let (walls, wall_of, kin, p) = (&self.s.walls, &self.s.wall_of, &self.s.kin, &self.s.p);
+            let (fp, rho_t, basal) = (
+                self.friction_pressure(),
+                &self.rho_t,
+                self.prm.basal_friction,
+            );
+            let cohesion = self.prm.cohesion;
             self.s.a[..n_int]
                 .par_iter_mut()
                 .enumerate()
@@ -928,6 +948,12 @@ impl SphGranular {
                 .with_max_len(PAR_ROWS)
                 .for_each(|(a, acc)| {
                     let ca = &coef[a];
+                    let blim = traction.then(|| {
+                        let inv_r2 = 1.0 / (rho[a] * rho[a]);
+                        let mu = basal.map_or(kin[a].mu, |mb| mb + kin[a].beta);
+                        (mu, fp.of(p[a], rho_t[a]) * inv_r2, cohesion * inv_r2)
+                    });
+                    let mut capped: Sym;
                     let c_a = if alpha > 0.0 {
                         eos.jammed_sound_speed(rho[a], rho0[a])
                     } else {
@@ -936,7 +962,15 @@ impl SphGranular {
                     let mut f = [0.0; 3];
                     for (b, fab) in pk.row(list, a) {
                         let cb = &coef[b];
-                        let sa = if b >= n_int { &sdb[a] } else { &ca.sd };
+                        let sa = match (b >= n_int, blim) {
+                            (true, Some((mu, pf, c))) => {
+                                let k = walls[wall_of[b] as usize].axis;
+                                capped = cap_traction(&sdb[a], k, mu, pf, c);
+                                &capped
+                            }
+                            (true, None) => &sdb[a],
+                            _ => &ca.sd,
+                        };
                         let s: Sym = [
                             sa[0] + cb.sd[0],
                             sa[1] + cb.sd[1],

@@ -77,6 +77,46 @@ pub fn elastic_update(tau: &Sym, l: &Mat, g: f64, dt: f64) -> Sym {
     ]
 }
 
+/// The Coulomb cap of a wall's basal friction on the elastic stress `tau` (option `basal_cap:
+/// traction`): the shear traction of `tau` on the wall plane of normal axis `k`, `(τ_kj)_{j≠k}`,
+/// scaled down to `μ_b σ_n + c`, with `σ_n = p − τ_kk` the compressive normal stress on the
+/// plane (zero if tensile); the other four components unchanged. So a stress whose traction on
+/// the wall lies inside the Coulomb cone reaches the wall's pairs as it is, whatever its normal
+/// deviator; [`cap`] with `μ_b p` instead scales the whole deviator, and in a settled layer
+/// (σ_xx ≈ K0 σ_zz, ‖τ‖ ≈ 0.5 p) it cuts the wall pairs' stress below the particle's own for
+/// any μ_b under ‖τ‖/p, leaving the bottom layer an unbalanced force (see `validation`,
+/// `explore_tilted_layer`).
+#[inline]
+pub fn cap_traction(tau: &Sym, k: usize, mu: f64, p: f64, c: f64) -> Sym {
+    // Sym = [xx, yy, zz, xy, xz, yz]: the shear components of row k
+    let (i, j) = match k {
+        0 => (3, 4),
+        1 => (3, 5),
+        _ => (4, 5),
+    };
+    let s = (tau[i] * tau[i] + tau[j] * tau[j]).sqrt();
+    let lim = mu * (p - tau[k]).max(0.0) + c;
+    let mut t = *tau;
+    if s > lim {
+        let f = if s > 0.0 { lim.max(0.0) / s } else { 0.0 };
+        t[i] *= f;
+        t[j] *= f;
+    }
+    t
+}
+
+/// How the basal friction `μ_b` caps the elastic stress an interior particle shows a wall's
+/// boundary particles (and a boundary particle's own stress).
+#[derive(Clone, Copy, Debug, Default, serde::Deserialize, serde::Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum BasalCap {
+    /// [`cap`] at `μ_b p + c`: the whole deviator scaled, as the bulk's cap at `μ p + c`.
+    #[default]
+    Norm,
+    /// [`cap_traction`]: the shear traction on the wall plane within `μ_b σ_n + c`.
+    Traction,
+}
+
 /// `τ min(1, yield/‖τ‖)`; zero when `yield ≤ 0`.
 #[inline]
 pub fn cap(tau: &Sym, yield_stress: f64) -> Sym {
@@ -95,6 +135,30 @@ pub fn cap(tau: &Sym, yield_stress: f64) -> Sym {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn traction_cap_scales_the_wall_shear_only_and_keeps_a_stress_inside_the_cone() {
+        // A K0 state with a shear on the floor (k = 2): σ_n = p − τ_zz = 1000 − (−200) = 1200,
+        // traction (τ_xz, τ_yz) = (300, 400), |t| = 500.
+        let tau = [100.0, 100.0, -200.0, 50.0, 300.0, 400.0];
+        // μ_b = 0.5: limit 600 > 500, unchanged (the norm cap at μ_b p = 500 would scale it)
+        assert_eq!(cap_traction(&tau, 2, 0.5, 1000.0, 0.0), tau);
+        assert!(stress_norm(&tau) > 500.0 && cap(&tau, 500.0) != tau);
+        // μ_b = 0.25: limit 300, the traction scaled by 0.6, the rest as it was
+        let t = cap_traction(&tau, 2, 0.25, 1000.0, 0.0);
+        let want = [100.0, 100.0, -200.0, 50.0, 180.0, 240.0];
+        for (a, b) in t.iter().zip(&want) {
+            assert!((a - b).abs() < 1e-12, "{t:?}");
+        }
+        // on a wall of normal x the traction is (τ_xy, τ_xz) = (50, 300), σ_n = 1000 − 100
+        let t = cap_traction(&tau, 0, 0.1, 1000.0, 0.0);
+        let f = 90.0 / (50f64 * 50.0 + 300.0 * 300.0).sqrt();
+        assert!((t[3] - 50.0 * f).abs() < 1e-12 && (t[4] - 300.0 * f).abs() < 1e-12);
+        assert_eq!((t[0], t[1], t[2], t[5]), (100.0, 100.0, -200.0, 400.0));
+        // a tensile normal stress leaves only the cohesion
+        let t = cap_traction(&[0.0, 0.0, 2000.0, 0.0, 10.0, 0.0], 2, 0.5, 1000.0, 4.0);
+        assert!((t[4] - 4.0).abs() < 1e-12);
+    }
 
     #[test]
     fn simple_shear_loads_elastically_then_yields_at_mu_p() {

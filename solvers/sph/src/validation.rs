@@ -784,12 +784,16 @@ pub const REPOSE_T_MAX: f64 = 6.0;
 
 /// The free-surface options of the diagnostic (`explore_*`) tests, from the environment:
 /// `SPH_EXTRAP` (`boundary_pressure: extrapolated`), `SPH_CONTINUITY` (`density: continuity`),
-/// `SPH_GRADLAT` (`kernel_gradient: lattice`), `SPH_DIFF` (δ), `SPH_ANTUONO`, `SPH_LAYERW=1|0`
+/// `SPH_GRADLAT` (`kernel_gradient: lattice`), `SPH_DIFF` (δ), `SPH_ANTUONO`, `SPH_TRACTION`
+/// (`basal_cap: traction`), `SPH_LAYERW=1|0`
 /// (`surface_pressure: layer_weight | thesis`).
 #[cfg(test)]
 pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
     if std::env::var("SPH_EXTRAP").is_ok() {
         p.boundary_pressure = BoundaryPressure::Extrapolated;
+    }
+    if std::env::var("SPH_TRACTION").is_ok() {
+        p.basal_cap = crate::sub_yield::BasalCap::Traction;
     }
     if std::env::var("SPH_CONTINUITY").is_ok() {
         p.density = crate::params::DensityModel::Continuity;
@@ -1258,12 +1262,40 @@ mod tilted_layer {
         );
     }
 
+    /// The basal friction alone (session 18): the same layer with μ_b = 0.335 (Table 5.5's grit
+    /// basal value, 18.5°) under μ = tan 30°, in the layer_weight_model, tilted to 15°: the
+    /// traction on the floor is tan 15° = 0.268 of the normal stress, inside the basal Coulomb
+    /// cone, so the layer must stop (rigid-plastic: no slip). With `basal_cap: traction` it does
+    /// (measured: slip 0.045 Δx over 1 s, −0.0007 Δx over the last 0.5 s, 31 s); with the norm
+    /// cap it creeps at 0.54 Δx per second (0.24 Δx over the last 0.5 s; KE density 3–5e-2
+    /// J/m³): the settled layer's deviator (‖τ‖ ≈ 0.5 p from σ_xx ≈ K0 σ_zz) is cut to μ_b p for
+    /// the floor's pairs only. At 25° (above μ_b) both slide, 0.24 m (traction) and 0.28 m
+    /// (norm) over 1 s against a rigid block's ½ g (sinθ − μ_b cosθ) t² = 0.584 m: the sliding
+    /// base also resists through the artificial viscosity of the wall pairs (not checked).
+    #[test]
+    fn tilted_layer_stops_inside_the_basal_friction_cone_with_the_traction_cap() {
+        let model = |p: &mut crate::params::SphGranularParams| {
+            super::layer_weight_model(p);
+            p.basal_friction = Some(0.335);
+            p.basal_cap = crate::sub_yield::BasalCap::Traction;
+        };
+        let r = super::run_tilted_layer(15.0, 1.0, 1.0, model).unwrap();
+        let late = r.late_slip / r.dx;
+        eprintln!(
+            "15°, μ_b 0.335: slip {:.4} dx, last 0.5 s {late:.5} dx, {:.0} s",
+            r.slip / r.dx,
+            r.wall_s
+        );
+        assert!(late.abs() < 0.01, "15°: slip over the last 0.5 s {late} dx");
+    }
+
     /// The tilted-layer stop test ([`super::run_tilted_layer`]) from the environment:
     /// `SPH_TH` (θ, degrees), `SPH_SETTLE`, `SPH_T` (after the tilt), `SPH_ELASTIC=1` (the
-    /// elastic sub-yield model with α = 1), `SPH_AV`, and the free-surface options
+    /// elastic sub-yield model with α = 1), `SPH_AV`, `SPH_MUB` (μ_b, the basal friction; the
+    /// bulk μ = tan 30° by default), and the free-surface options
     /// ([`crate::validation::env_free_surface_options`], `SPH_DIFF` for δ).
     #[test]
-    #[ignore = "diagnostic: SPH_TH, SPH_SETTLE, SPH_T, SPH_ELASTIC, SPH_AV, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_DIFF"]
+    #[ignore = "diagnostic: SPH_TH, SPH_SETTLE, SPH_T, SPH_ELASTIC, SPH_AV, SPH_MUB, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_DIFF"]
     fn explore_tilted_layer() {
         let th: f64 = crate::env_or("SPH_TH", 20.0);
         let settle: f64 = crate::env_or("SPH_SETTLE", 1.0);
@@ -1274,6 +1306,9 @@ mod tilted_layer {
             }
             if let Ok(a) = std::env::var("SPH_AV") {
                 p.artificial_viscosity = a.parse().unwrap();
+            }
+            if let Ok(m) = std::env::var("SPH_MUB") {
+                p.basal_friction = Some(m.parse().expect("SPH_MUB: μ_b"));
             }
             crate::validation::env_free_surface_options(p);
         })
