@@ -1270,8 +1270,9 @@ mod tilted_layer {
     /// cap it creeps at 0.54 Δx per second (0.24 Δx over the last 0.5 s; KE density 3–5e-2
     /// J/m³): the settled layer's deviator (‖τ‖ ≈ 0.5 p from σ_xx ≈ K0 σ_zz) is cut to μ_b p for
     /// the floor's pairs only. At 25° (above μ_b) both slide, 0.24 m (traction) and 0.28 m
-    /// (norm) over 1 s against a rigid block's ½ g (sinθ − μ_b cosθ) t² = 0.584 m: the sliding
-    /// base also resists through the artificial viscosity of the wall pairs (not checked).
+    /// (norm) over 1 s against a rigid block's ½ g (sinθ − μ_b cosθ) t² = 0.584 m; with the
+    /// artificial viscosity off (`SPH_AV=0`, traction) 0.654 m (+12 %): the sliding base's
+    /// extra resistance is the wall pairs' artificial viscosity (not checked).
     #[test]
     fn tilted_layer_stops_inside_the_basal_friction_cone_with_the_traction_cap() {
         let model = |p: &mut crate::params::SphGranularParams| {
