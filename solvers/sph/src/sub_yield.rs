@@ -95,12 +95,12 @@ pub fn cap_traction(tau: &Sym, k: usize, mu: f64, p: f64, c: f64) -> Sym {
         _ => (4, 5),
     };
     let s = (tau[i] * tau[i] + tau[j] * tau[j]).sqrt();
+    // c ≥ 0 (validated), so lim ≥ 0 and s > lim means s > 0
     let lim = mu * (p - tau[k]).max(0.0) + c;
     let mut t = *tau;
     if s > lim {
-        let f = if s > 0.0 { lim.max(0.0) / s } else { 0.0 };
-        t[i] *= f;
-        t[j] *= f;
+        t[i] *= lim / s;
+        t[j] *= lim / s;
     }
     t
 }
