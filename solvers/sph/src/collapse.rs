@@ -632,7 +632,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1 and 0.5 cm to rest or 8 s; see resolution_checks for the measured figures"]
+    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1 and 0.5 cm to rest or 8 s (the 0.5 cm run about 80 min here): not run as such; measured to 2 s (explore_stiffness_to_rest with SPH_DX=0.01|0.005, loaded, 143 s / 1211 s): 1 cm against 0.5 cm runout −7.0 % (fails), height −0.8 %; not at rest (see resolution_checks)"]
     fn resolution_does_not_change_the_deposit() {
         let lines = super::resolution_checks(&[0.01, 0.005], 8.0);
         for c in &lines {
