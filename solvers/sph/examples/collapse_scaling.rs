@@ -29,12 +29,14 @@ fn main() {
         t_max,
         &ratios,
         Some(width),
-        |a, r| match r {
+        |a, r| {
+            match r {
             Ok(c) => println!(
-            "{material:?} beta {beta} a {a}: L {:.4} H {:.4} KE {:.2e} J/m3 steps {} wall {:.0} s",
-            c.runout, c.height, c.ke_density, c.steps, c.wall_s
+            "{material:?} beta {beta} a {a}: L {:.4} (front {:.4}, {} detached) H {:.4} KE {:.2e} J/m3 steps {} wall {:.0} s",
+            c.runout, c.front, c.detached, c.height, c.ke_density, c.steps, c.wall_s
         ),
             Err(e) => println!("{material:?} beta {beta} a {a}: error {e}"),
+        }
         },
     );
     for ((a, h), l) in series.a.iter().zip(&series.h_ratio).zip(&series.l_ratio) {

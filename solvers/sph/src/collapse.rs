@@ -18,6 +18,12 @@ pub struct Collapse {
     pub runout: f64,
     /// Final height H (m): highest interior particle plus Δx/2.
     pub height: f64,
+    /// The front of the continuous deposit (m): [`crate::diagnostics::deposit_front`] with the
+    /// kernel support 2h as the gap, plus Δx/2; equal to `runout` unless particles were thrown
+    /// ahead of the deposit.
+    pub front: f64,
+    /// Interior particles beyond `front` (detached from the deposit).
+    pub detached: usize,
     pub ke_density: f64,
     pub steps: u64,
     pub wall_s: f64,
@@ -131,9 +137,15 @@ pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String
             break;
         }
     }
+    let support = 2.0 * crate::kernel::H_OVER_DX * 2.0 * half;
+    let (front, detached) =
+        crate::diagnostics::deposit_front(&a.positions()[..a.n_interior()], 0, support)
+            .unwrap_or((f64::NAN, 0));
     Ok(Collapse {
         runout: a.max_coordinate(0, 1.0) + half,
         height: a.max_coordinate(2, 1.0) + half,
+        front: front + half,
+        detached,
         ke_density: a.ke_density(),
         steps: a.steps(),
         wall_s: t0.elapsed().as_secs_f64(),
@@ -169,6 +181,21 @@ pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String
 /// m, H 0.1293 m), κ = 1e6 nearly (2.0e-4 J/m³ at 2 s, L 0.3085 m, +6.8 %, H +0.5 %), and the a
 /// = 2 column at 2.25 s (4.8e-6 J/m³). The runout's κ dependence is the thin front's, not the
 /// creep's.
+///
+/// Session 19, with `basal_cap: interface` in the layer_weight_model (the layer on the wall
+/// capped too, see [`crate::sub_yield::BasalCap::Interface`]; `SPH_TRACTION=interface
+/// SPH_FRONT=1 SPH_PROFILE=1` added to the command above, three jobs on the two cores): the
+/// creep is gone and the figures are deposits. κ = 1e5 **at rest** (9.4e-6 J/m³ at 2 s), L
+/// 0.2852 m, H 0.1294 m (14,092 steps, 131 s); κ = 1e6 L **0.3141 m (+10.1 %)**, H 0.1299 m
+/// (+0.4 %), 2.2e-4 J/m³ at 2 s (44,384 steps, 412 s); κ = 1e7 L **0.3387 m (+18.8 %)**, of which
+/// a row of 6 particles thrown ahead (0.54 ρ0, p = 0): the deposit front
+/// ([`crate::diagnostics::deposit_front`]) **0.3111 m (+9.1 %)**, H 0.1300 m (+0.5 %), 2.1e-3
+/// J/m³ at 2 s (140,202 steps, 1232 s). The heights pass, the runouts fail; the surface profiles
+/// h(x) in 1 cm bins differ from κ = 1e5's by 6.1 % and 7.0 % of its area (largest |Δh| 2.5 and
+/// 2.3 cm). Tried on κ = 1e5 (to 1.5 s) with the session's first form of the cap (every
+/// particle with a wall neighbour; L 0.2863 m, κ = 1e6 0.3141 m): step factor 0.1 L 0.2905 m, α = 0.5 0.2878 m, ν = 0.2
+/// 0.2825 m, β off 0.3004 m (κ = 1e6 β off 0.3089 m, +2.8 %); β counted only below ρ0 0.2912 m
+/// (κ = 1e6 0.3223 m), so the gap is not β's elastic part (see ARCHITECTURE, session 19).
 pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
     let runs = [1e5, 1e6, 1e7].map(|kappa| {
         let mut p = parametric_column(0.01, kappa, true, 6);
@@ -192,6 +219,13 @@ pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
 /// its height 0.8 % low; at 0.75 s already 0.2904 against 0.3310 m (the finer front runs out
 /// farther while flowing). Δx = 0.25 cm (24,960 particles, four times the 1 cm steps) not run:
 /// about 8 times the 0.5 cm run.
+///
+/// Session 19, `basal_cap: interface` (the model's; `SPH_TRACTION=interface SPH_FRONT=1
+/// SPH_PROFILE=1` added, three jobs on the two cores), to 2 s: Δx = 1 cm at rest, L 0.2852 m,
+/// H 0.1294 m (14,092 steps, 131 s); Δx = 0.5 cm L 0.3097 m (its deposit front, no particle
+/// detached), H 0.1292 m, 4.0e-4 J/m³ (28,203 steps, 727 s; runout fixed from 1 s). The 1 cm
+/// runout is **7.9 % short** (fails), its height +0.2 %; the surface profiles differ by 4.6 %
+/// of the 0.5 cm deposit's area (largest |Δh| 2.2 cm).
 pub fn resolution_checks(dxs: &[f64], t_max: f64) -> Vec<CheckLine> {
     let runs: Vec<(String, SphGranularParams)> = dxs
         .iter()
@@ -219,8 +253,10 @@ fn deposit_checks(
             let r = run_collapse(p.clone(), t_max);
             match &r {
                 Ok(c) => tracing::info!(
-                    "{tag}: L {:.4} m, H {:.4} m, KE density {:.3e} J/m³, {} steps, {:.0} s",
+                    "{tag}: L {:.4} m (deposit front {:.4} m, {} detached), H {:.4} m, KE density {:.3e} J/m³, {} steps, {:.0} s",
                     c.runout,
+                    c.front,
+                    c.detached,
                     c.height,
                     c.ke_density,
                     c.steps,
@@ -251,8 +287,14 @@ fn deposit_checks(
         if k == reference {
             continue;
         }
-        let (l, h) = base.map_or((f64::NAN, f64::NAN), |b| (b.runout, b.height));
-        for (what, value, want) in [("runout", c.runout, l), ("height", c.height, h)] {
+        let (l, f, h) = base.map_or((f64::NAN, f64::NAN, f64::NAN), |b| {
+            (b.runout, b.front, b.height)
+        });
+        for (what, value, want) in [
+            ("runout", c.runout, l),
+            ("front", c.front, f),
+            ("height", c.height, h),
+        ] {
             out.push(CheckLine::new(
                 &format!("{tag}_{what}"),
                 value,
@@ -607,6 +649,30 @@ mod tests {
         );
     }
 
+    /// The rest criterion of ch. 5.4.1 on a collapse with basal friction below the bulk's: the
+    /// Table 5.5 column at Δx = 2 cm (390 particles, μ = 0.74 over μ_b = 0.335) in the
+    /// layer_weight_model must come to rest (KE density below 1e-5 J/m³ for 0.1 s) within 4 s.
+    /// Measured (session 19, `SPH_DX=0.02 SPH_TRACTION=… SPH_T=3 … explore_stiffness_to_rest`):
+    /// with `basal_cap: interface` (the model's) 1.6e-5 J/m³ at 3 s and falling, L 0.266 m;
+    /// with `traction` (wall pairs only) 6.7e-2 J/m³ at 3 s, the bottom layer still sliding,
+    /// L 0.284 m and growing.
+    #[test]
+    fn coarse_column_with_a_weaker_base_comes_to_rest() {
+        let mut p = parametric_column(0.02, 1e5, true, 6);
+        crate::validation::layer_weight_model(&mut p);
+        let rest = p.rest_ke_density;
+        let c = run_collapse(p, 4.0).unwrap();
+        eprintln!(
+            "Δx 2 cm: L {:.4} m, H {:.4} m, KE density {:.2e} J/m³, {} steps, {:.0} s",
+            c.runout, c.height, c.ke_density, c.steps, c.wall_s
+        );
+        assert!(
+            c.ke_density < rest,
+            "KE density {} J/m³ at the end",
+            c.ke_density
+        );
+    }
+
     #[test]
     fn power_law_fit_recovers_an_exact_law() {
         let a = [2.0, 3.0, 4.0, 6.0];
@@ -622,7 +688,7 @@ mod tests {
 #[cfg(test)]
 mod slow {
     #[test]
-    #[ignore = "check 5 (stiffness), the Table 5.5 column (1,560 particles) at κ = 1e5, 1e6, 1e7 to rest or 3 s, in the layer_weight_model: not run as such (κ = 1e7 about 26 min per 2 s here); measured to 2 s (explore_stiffness_to_rest with SPH_DX=0.01 SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1, loaded): κ = 1e6 L −2.0 %, H +1.2 %; κ = 1e7 L +9.4 % (fails), H +2.1 %; none at rest (see stiffness_checks)"]
+    #[ignore = "check 5 (stiffness), the Table 5.5 column (1,560 particles) at κ = 1e5, 1e6, 1e7 to rest or 3 s, in the layer_weight_model: not run as such (κ = 1e7 about 21 min per 2 s here); measured to 2 s (session 19, basal_cap: interface; explore_stiffness_to_rest with SPH_DX=0.01 SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_TRACTION=interface, loaded): κ = 1e5 at rest, L 0.2852 m; κ = 1e6 L +10.1 % (fails), H +0.4 %; κ = 1e7 L +18.8 %, deposit front +9.1 % (both fail), H +0.5 % (see stiffness_checks)"]
     fn stiffness_does_not_change_the_deposit() {
         let lines = super::stiffness_checks(3.0);
         for c in &lines {
@@ -632,7 +698,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1 and 0.5 cm to rest or 8 s (the 0.5 cm run about 80 min here): not run as such; measured to 2 s (explore_stiffness_to_rest with SPH_DX=0.01|0.005, loaded, 143 s / 1211 s): 1 cm against 0.5 cm runout −7.0 % (fails), height −0.8 %; not at rest (see resolution_checks)"]
+    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1 and 0.5 cm to rest or 8 s (the 0.5 cm run about 80 min here): not run as such; measured to 2 s (session 19, basal_cap: interface; explore_stiffness_to_rest with SPH_DX=0.01|0.005 SPH_TRACTION=interface, loaded, 131 s / 727 s): 1 cm against 0.5 cm runout −7.9 % (fails), height +0.2 %; the 1 cm deposit at rest, the 0.5 cm one at 4.0e-4 J/m³ (see resolution_checks)"]
     fn resolution_does_not_change_the_deposit() {
         let lines = super::resolution_checks(&[0.01, 0.005], 8.0);
         for c in &lines {
@@ -642,7 +708,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s), grit without β α1 0.515, α2 0.802 (reported, 806 s); glass without β not run. layer_weight_model (SPH_MODEL=layer_weight): grit β α1 0.467 (fail), α2 0.940 (974 s), glass β α1 0.494 (fail), α2 1.089 (633 s), glass without β α1 0.548, α2 0.991 (reported, 703 s)"]
+    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s), grit without β α1 0.515, α2 0.802 (reported, 806 s); glass without β not run. layer_weight_model (SPH_MODEL=layer_weight): grit β α1 0.467 (fail), α2 0.940 (974 s), glass β α1 0.494 (fail), α2 1.089 (633 s), glass without β α1 0.548, α2 0.991 (reported, 703 s); session 19, the layer_weight_model with basal_cap: interface (SPH_MODEL=layer_weight, width 6 Δx, to 3 s, loaded): grit β α1 0.524, α2 1.068 (pass, 982 s; a = 2 at rest, the others 5e-4 to 1e-3 J/m³ at 3 s), glass β α1 0.469 (fail), α2 1.012 (532 s)"]
     fn collapse_scaling_matches_balmforth_kerswell() {
         let lines = super::scaling_checks(4.0);
         for c in &lines {

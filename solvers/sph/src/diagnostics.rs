@@ -202,9 +202,47 @@ pub fn runout_and_height(positions: &[[f64; 3]], axis: usize, up: usize) -> Opti
     Some((l, h))
 }
 
+/// The front of the continuous deposit along `axis`: walking the particles' coordinates
+/// along `axis` upward from the smallest, the last one before the first gap wider than `gap`
+/// (no particle in between), and the number of particles beyond that gap (detached from the
+/// deposit). With `gap` = the kernel support 2h, nothing beyond the front interacts with the
+/// deposit: a particle thrown ahead of it is counted, not taken for its runout. `None` when
+/// empty.
+pub fn deposit_front(positions: &[[f64; 3]], axis: usize, gap: f64) -> Option<(f64, usize)> {
+    let mut xs: Vec<f64> = positions.iter().map(|p| p[axis]).collect();
+    xs.sort_by(f64::total_cmp);
+    let first = *xs.first()?;
+    let cut = xs
+        .windows(2)
+        .position(|w| w[1] - w[0] > gap)
+        .map_or(xs.len(), |i| i + 1);
+    Some((xs.get(cut - 1).copied().unwrap_or(first), xs.len() - cut))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn deposit_front_stops_at_the_first_gap_wider_than_the_support() {
+        // a packed row at 1 cm spacing to x = 0.095, one particle 2 cm ahead (within a 2.4 cm
+        // support: still the deposit), then two 5 cm beyond it (detached)
+        let mut p: Vec<[f64; 3]> = (0..10)
+            .map(|i| [0.005 + 0.01 * i as f64, 0.0, 0.0])
+            .collect();
+        p.push([0.115, 0.0, 0.0]);
+        p.push([0.165, 0.0, 0.0]);
+        p.push([0.17, 0.0, 0.0]);
+        let (front, detached) = deposit_front(&p, 0, 0.024).unwrap();
+        assert!(
+            (front - 0.115).abs() < 1e-15 && detached == 2,
+            "{front} {detached}"
+        );
+        // no gap: the largest coordinate, as runout_and_height
+        let (front, detached) = deposit_front(&p, 0, 0.06).unwrap();
+        assert_eq!((front, detached), (0.17, 0));
+        assert!(deposit_front(&[], 0, 0.01).is_none());
+    }
 
     /// A lattice pile of spacing `dx` whose columns stop at the surface `h(x) = h0 − x tan θ`.
     fn pile(theta_deg: f64, dx: f64) -> Vec<[f64; 3]> {

@@ -823,7 +823,12 @@ impl SphGranular {
             let basal = self.prm.basal_friction;
             let needs_stress = &self.needs_stress;
             let bx = self.bx;
-            let traction = self.prm.basal_cap == BasalCap::Traction;
+            let traction = self.prm.basal_cap != BasalCap::Norm;
+            // no basal_friction: the walls take the bulk law and need no cap of their own
+            let interface =
+                self.prm.basal_cap == BasalCap::Interface && self.prm.basal_friction.is_some();
+            // the interface layer: interior particles within Δx of a wall's plane
+            let dx_int = self.prm.dx;
             let (elastic, nu, dt, eos, rho0) = (
                 self.prm.sub_yield == SubYield::Elastic,
                 self.prm.poisson_ratio,
@@ -857,10 +862,14 @@ impl SphGranular {
                     }
                     let va = vh[a];
                     let mut l = [[0.0; 3]; 3];
+                    let mut wall_axes = 0u8;
                     for (b, fab) in pk.row(list, a) {
                         let vol = vol[b];
                         let vb = if interior && b >= n_int {
                             let w = &walls[wall_of[b] as usize];
+                            if w.inward_distance(&x[a]) < dx_int {
+                                wall_axes |= 1 << w.axis;
+                            }
                             let beta =
                                 artificial_beta(w.inward_distance(&x[a]), depth[b], beta_max);
                             artificial_velocity(va, w.velocity, beta)
@@ -890,7 +899,12 @@ impl SphGranular {
                         // See `crate::sub_yield`: τ advanced over the step, returned to the
                         // eq. (5.4) yield surface.
                         let g = shear_modulus(eos.bulk_modulus(rho[a].max(rho0[a]), rho0[a]), nu);
-                        let t = cap(&elastic_update(tau_a, &l, g, dt), mu_bulk * pf + cohesion);
+                        let mut t = cap(&elastic_update(tau_a, &l, g, dt), mu_bulk * pf + cohesion);
+                        if interface && interior {
+                            for k in (0..3).filter(|k| wall_axes & (1 << k) != 0) {
+                                t = cap_traction(&t, k, mu_basal, pf, cohesion);
+                            }
+                        }
                         *tau_a = t;
                         let tb = if !traction {
                             cap(&t, mu_basal * pf + cohesion)
@@ -933,7 +947,7 @@ impl SphGranular {
             // `basal_cap: traction` (elastic sub-yield): each wall pair's stress is the
             // particle's, its shear traction on that wall capped (`sdb` holds it uncapped)
             let traction =
-                self.prm.basal_cap == BasalCap::Traction && self.prm.sub_yield == SubYield::Elastic;
+                self.prm.basal_cap != BasalCap::Norm && self.prm.sub_yield == SubYield::Elastic;
             let (walls, wall_of, kin, p) = (&self.s.walls, &self.s.wall_of, &self.s.kin, &self.s.p);
             let (fp, rho_t, basal) = (
                 self.friction_pressure(),

@@ -186,7 +186,9 @@ pub struct SphGranularParams {
     pub poisson_ratio: f64,
     /// How `basal_friction` caps the `elastic` sub-yield stress at the walls (`norm`: the
     /// deviator's norm at `μ_b p + c`; `traction`: the shear traction on the wall plane at
-    /// `μ_b σ_n + c`, see [`crate::sub_yield::cap_traction`]).
+    /// `μ_b σ_n + c`, see [`crate::sub_yield::cap_traction`]; `interface`: `traction`, and
+    /// the stored stress of the layer on a wall capped the same way, see
+    /// [`crate::sub_yield::BasalCap::Interface`]).
     #[serde(default)]
     pub basal_cap: crate::sub_yield::BasalCap,
     /// α of the Monaghan artificial viscosity (0: off, the thesis's model).
@@ -337,7 +339,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "cfl", unit: "1", default: "0.25", doc: "step factor: Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, (cfl/2) ρh²‖D‖_reg/(μp+c)) (eq. 5.28, corrected)" },
     ParamDoc { name: "sub_yield", unit: "", default: "viscous", doc: "below yield: viscous (the thesis's regularised eq. 5.3) or elastic (Jaumann-rate deviatoric stress, G from K and poisson_ratio, capped at μp + c)" },
     ParamDoc { name: "poisson_ratio", unit: "1", default: "0.3", doc: "ν of the elastic sub-yield model: G = 3K(1 − 2ν)/(2(1 + ν)), K of eq. 5.6" },
-    ParamDoc { name: "basal_cap", unit: "", default: "norm", doc: "how basal_friction caps the elastic sub-yield stress at walls: norm (the deviator's norm at μ_b p + c) or traction (the shear traction on the wall plane at μ_b σ_n + c)" },
+    ParamDoc { name: "basal_cap", unit: "", default: "norm", doc: "how basal_friction caps the elastic sub-yield stress at walls: norm (the deviator's norm at μ_b p + c), traction (the shear traction on the wall plane at μ_b σ_n + c, in the wall pairs) or interface (traction, and the stored stress of the layer on the wall, within Δx of its plane, capped the same way)" },
     ParamDoc { name: "artificial_viscosity", unit: "1", default: "0", doc: "α of the Monaghan (1992) artificial viscosity, pairwise on approaching pairs; 0 = the thesis's model" },
     ParamDoc { name: "wall_motion", unit: "", default: "[]", doc: "list of {face, velocity [m/s], start [s]}: walls moving with a prescribed velocity (a gate lifted at 2 m/s)" },
     ParamDoc { name: "remove_walls", unit: "", default: "[]", doc: "list of {face, time [s]}: walls whose particles vanish at a time (0: at the start)" },

@@ -30,7 +30,10 @@
 //! - The pressure stays eq. (5.5)'s `p`: `σ = −p I + τ`. Unlike eq. (5.3), whose `D` carries a
 //!   trace (a bulk viscosity `(μp + c)/‖D‖`), `τ` is traceless; volumetric motion is damped only
 //!   by the artificial viscosity if it is on.
-//! - Interior–boundary pairs with `basal_friction` use `τ` capped at `μ_b p + c` instead.
+//! - Interior–boundary pairs with `basal_friction` use `τ` capped at `μ_b p + c` instead
+//!   (`basal_cap: norm`, the default), or the shear traction on the wall's plane capped at
+//!   `μ_b σ_n + c` (`traction`), or that and the stored `τ` of the particles next to the wall
+//!   capped the same way (`interface`, the validation model's; see [`BasalCap`]).
 
 use crate::kinematics::{Mat, Sym};
 
@@ -115,6 +118,26 @@ pub enum BasalCap {
     Norm,
     /// [`cap_traction`]: the shear traction on the wall plane within `μ_b σ_n + c`.
     Traction,
+    /// As `Traction`, and the stored stress of the interface layer, the interior particles
+    /// within Δx of a wall's plane that have that wall's particles among their neighbours,
+    /// capped the same way on that plane, when `basal_friction` is set: traction continuity at
+    /// the wall, the material on it carries no more shear on the wall's plane than the wall
+    /// can take.
+    ///
+    /// Why (session 19): with `Traction` a collapsed column still crept. The wall particles'
+    /// artificial velocity (eqs. 5.23-5.24) mirrors a no-slip wall, so a bottom layer that
+    /// slides has a large velocity gradient and its own elastic shear stress climbs to the
+    /// bulk's `μ p`. In the symmetric momentum sum a particle's own stress acts through
+    /// `Σ_b m_b ∇W_ab`, which for a wall neighbour points down and for the neighbours above
+    /// points up: with the wall pairs capped at `μ_b σ_n` and the others not, the particle's
+    /// own stress leaves it a net forward shear force `(μ − μ_b) p · Σ_above m_b ∂W/∂z`, in the
+    /// direction it slides, and it keeps sliding. Capping the stored stress removes that
+    /// imbalance; the layer above then carries the difference, as the continuum does.
+    /// Only the first layer: capping every particle with a wall neighbour (the second layer
+    /// too, whose wall pairs sit near the kernel's edge) leaves a gated a = 2 grit column
+    /// jittering at 1e-4–4e-4 J/m³ at 2–3 s (bottom particles at 2–3 mm/s); the first layer
+    /// alone brings it to rest (4e-6 J/m³ at 2.5 s).
+    Interface,
 }
 
 /// `τ min(1, yield/‖τ‖)`; zero when `yield ≤ 0`.

@@ -772,11 +772,15 @@ pub fn diffusive_model(p: &mut SphGranularParams) {
 /// ([`continuity_model`] with `kernel_gradient: lattice`) with the friction pressure floor,
 /// `surface_pressure: layer_weight` ([`crate::surface_pressure`]): the loose surface layer that
 /// eq. (5.5) leaves at p = 0 carries the friction of its own weight, so the piles come to rest
-/// (see [`repose_checks`] for what each model measured).
+/// (see [`repose_checks`] for what each model measured). Since session 19 the walls' basal
+/// friction caps the stress at the wall by `basal_cap: interface`
+/// ([`crate::sub_yield::BasalCap::Interface`]): with the norm cap of the wall pairs the
+/// collapsed columns never came to rest (their bottom layer slid under μ_b); with it they do.
 pub fn layer_weight_model(p: &mut SphGranularParams) {
     elastic_model(p);
     continuity_model(p, true);
     p.surface_pressure = crate::params::SurfacePressure::LayerWeight;
+    p.basal_cap = crate::sub_yield::BasalCap::Interface;
 }
 
 /// The longest a repose run goes before it is judged (s); it ends earlier at rest.
@@ -785,19 +789,24 @@ pub const REPOSE_T_MAX: f64 = 6.0;
 /// The free-surface options of the diagnostic (`explore_*`) tests, from the environment:
 /// `SPH_EXTRAP` (`boundary_pressure: extrapolated`), `SPH_CONTINUITY` (`density: continuity`),
 /// `SPH_GRADLAT` (`kernel_gradient: lattice`), `SPH_DIFF` (δ), `SPH_ANTUONO`, `SPH_TRACTION`
-/// (`basal_cap: traction`), `SPH_LAYERW=1|0`
+/// (`basal_cap: traction`; `SPH_TRACTION=interface`: `basal_cap: interface`), `SPH_LAYERW=1|0`
 /// (`surface_pressure: layer_weight | thesis`).
 #[cfg(test)]
 pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
     if std::env::var("SPH_EXTRAP").is_ok() {
         p.boundary_pressure = BoundaryPressure::Extrapolated;
     }
-    if std::env::var("SPH_TRACTION").is_ok() {
-        p.basal_cap = crate::sub_yield::BasalCap::Traction;
+    if let Ok(v) = std::env::var("SPH_TRACTION") {
+        p.basal_cap = if v == "interface" {
+            crate::sub_yield::BasalCap::Interface
+        } else {
+            crate::sub_yield::BasalCap::Traction
+        };
     }
     if std::env::var("SPH_CONTINUITY").is_ok() {
         p.density = crate::params::DensityModel::Continuity;
     }
+
     if std::env::var("SPH_GRADLAT").is_ok() {
         p.kernel_gradient = crate::params::KernelGradient::Lattice;
     }
@@ -891,6 +900,7 @@ pub const RESTING_ALPHA: f64 = 1.0;
 /// |---|---|---|
 /// | quick, Shepard density (`SPH_LAYERW=1 SPH_QUICK=1 SPH_T=4`) | 25.43° (3.5e-3 J/m³ at 4 s, not at rest; avalanches: 0.22 at 3.5 s; 80 % of the KE in p = 0 particles, the fastest at the orifice lip), 74 s | 29.37° (6.5e-6 J/m³ at 4 s, decaying: 9.0e-5 at 3.5 s, 2.5e-5 at 3.75 s), 60 s |
 /// | quick, [`layer_weight_model`] (`SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_QUICK=1 SPH_T=6`) | 27.39° (fails by 0.61°), **at rest** at 2.98 s (4.9e-6 J/m³), 46 s | 24.45° (below φ − 5° by 0.55°), **at rest** at 5.96 s (8.7e-6 J/m³), 57 s |
+/// | quick, [`layer_weight_model`] with `basal_cap: interface` (session 19, `SPH_TRACTION=interface` added) | **29.28°** (pass), not at rest: 8.6e-5 J/m³ at 6 s (plateau 7–10e-5 from 4 s; 72 dilated p = 0 surface particles hold 62–72 % of it), 47 s | **29.00°** (pass), **at rest** at 4.45 s (7.8e-6 J/m³), 33 s |
 /// | 30 × 21 cm at 1.5 cm (20 × 6 × 14 Δx, 6 cm orifice), [`layer_weight_model`] (`SPH_SLAB=0.015,20,6,14,4 SPH_T=6`, session 13: would a finer quick slab pass?) | 26.86° (fails by 1.14°), **not at rest** at 6 s (8.5e-4 J/m³; avalanches at 2.75–4 s, 2.9 J/m³ at 4 s), 201 s | 25.43° (passes), not at rest (1.3e-3 J/m³; avalanches at 3.25–4 s), 198 s: no, so the quick slab stays at 2 cm |
 /// | 30 × 20 cm at 1 cm, [`layer_weight_model`] (`SPH_T=6`, no `SPH_QUICK`) | **29.90°** (pass), not at rest: drained (2976, nothing draining), pile KE 1.2e-4 J/m³ at 3.5 s rising to 2.1e-3 at 5.25 s and 1.5e-3 at 6 s (without the floor 0.114 J/m³ at 4 s, still draining), 806 s | **27.55°** (pass; 28.73° without the floor), not at rest: an avalanche at 4.5–5 s (6.9e-2 J/m³), 2.1e-4 J/m³ at 6 s, 781 s |
 ///
@@ -1273,12 +1283,14 @@ mod tilted_layer {
     /// (norm) over 1 s against a rigid block's ½ g (sinθ − μ_b cosθ) t² = 0.584 m; with the
     /// artificial viscosity off (`SPH_AV=0`, traction) 0.654 m (+12 %): the sliding base's
     /// extra resistance is the wall pairs' artificial viscosity (not checked).
+    ///
+    /// Session 19, `basal_cap: interface` (the model's since then; `SPH_TRACTION=interface`):
+    /// slip 0.044 Δx over 1 s, −0.0010 Δx over the last 0.5 s (28 s); at 25° 0.325 m.
     #[test]
-    fn tilted_layer_stops_inside_the_basal_friction_cone_with_the_traction_cap() {
+    fn tilted_layer_stops_inside_the_basal_friction_cone() {
         let model = |p: &mut crate::params::SphGranularParams| {
             super::layer_weight_model(p);
             p.basal_friction = Some(0.335);
-            p.basal_cap = crate::sub_yield::BasalCap::Traction;
         };
         let r = super::run_tilted_layer(15.0, 1.0, 1.0, model).unwrap();
         let late = r.late_slip / r.dx;
@@ -1346,7 +1358,7 @@ mod creep {
 #[cfg(test)]
 mod repose {
     #[test]
-    #[ignore = "fails on the angle, both ways by about 0.6° (the 2 cm slab: its surface layer is 2 cm thick); both piles now reach rest: with the layer_weight_model (density: continuity, extrapolated boundary, kernel_gradient: lattice, surface_pressure: layer_weight; rest held 0.1 s) the quick slab at φ = 30° gives with β 27.39° (|θ − φ| ≤ 2° fails by 0.61°), at rest at 2.98 s (4.9e-6 J/m³), 46 s; without β 24.45° (below φ − 5° by 0.55°), at rest at 5.96 s, 57 s (loaded). Before the floor (elastic model, Shepard density) with β 25.44°, without β 26.20°, neither at rest (1.76e-2, 1.57e-2 J/m³); see repose_checks for the other models measured"]
+    #[ignore = "fails on the rest line with β (session 19, basal_cap: interface in the layer_weight_model: with β 29.28° (passes) but 8.6e-5 J/m³ at 6 s, 72 dilated surface particles (p = 0) sinking at 2 mm/s hold 62–72 % of it; without β 29.00° at rest at 4.45 s (passes); 47 s + 33 s loaded). Session 7–18, the norm cap: fails on the angle, both ways by about 0.6° (the 2 cm slab: its surface layer is 2 cm thick); both piles reached rest: with the layer_weight_model (density: continuity, extrapolated boundary, kernel_gradient: lattice, surface_pressure: layer_weight; rest held 0.1 s) the quick slab at φ = 30° gives with β 27.39° (|θ − φ| ≤ 2° fails by 0.61°), at rest at 2.98 s (4.9e-6 J/m³), 46 s; without β 24.45° (below φ − 5° by 0.55°), at rest at 5.96 s, 57 s (loaded). Before the floor (elastic model, Shepard density) with β 25.44°, without β 26.20°, neither at rest (1.76e-2, 1.57e-2 J/m³); see repose_checks for the other models measured"]
     fn quick_repose_angle_at_rest_matches_phi() {
         let lines = super::repose_checks(&[30.0], &[true, false], true);
         for c in &lines {
@@ -1681,7 +1693,12 @@ mod stiffness {
     /// then both columns come to rest (a = 2, κ = 1e5: 4.8e-6 J/m³ at 2.25 s, L 0.2322 m, H
     /// 0.1140 m): the creep is the basal layer sliding under μ_b.
     #[test]
-    #[ignore = "diagnostic: SPH_KAPPA, SPH_DX, SPH_MUB, SPH_TRACK, SPH_T, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_DIFF, SPH_ANTUONO, SPH_FRONT"]
+    ///
+    /// Session 19: `SPH_AV`, `SPH_NU`, `SPH_CFL` (artificial viscosity, Poisson ratio, step
+    /// factor), `SPH_BETA=0` (β off), `SPH_EVERY` (print interval, s), `SPH_PROFILE=1` (the surface h(x) at the end);
+    /// `SPH_FRONT=1` also prints the continuous deposit's front
+    /// ([`crate::diagnostics::deposit_front`]). Figures in `collapse::stiffness_checks`.
+    #[ignore = "diagnostic: SPH_KAPPA, SPH_DX, SPH_MUB, SPH_TRACK, SPH_T, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_DIFF, SPH_ANTUONO, SPH_FRONT, SPH_AV, SPH_NU, SPH_CFL, SPH_BETA, SPH_EVERY, SPH_PROFILE"]
     fn explore_stiffness_to_rest() {
         let env = |k: &str, d: f64| crate::env_or(k, d);
         let (kappa, t_max) = (env("SPH_KAPPA", 1e5), env("SPH_T", 6.0));
@@ -1697,12 +1714,28 @@ mod stiffness {
             p.basal_friction = m.parse().ok();
         }
         crate::validation::env_free_surface_options(&mut p);
+        // `SPH_AV=α`, `SPH_NU=ν`: the artificial viscosity and the Poisson ratio of the
+        // elastic model (its shear modulus)
+        if let Ok(v) = std::env::var("SPH_AV") {
+            p.artificial_viscosity = v.parse().expect("SPH_AV: α");
+        }
+        if let Ok(v) = std::env::var("SPH_NU") {
+            p.poisson_ratio = v.parse().expect("SPH_NU: ν");
+        }
+        if std::env::var("SPH_BETA").is_ok_and(|b| b == "0") {
+            p.dilation = false;
+        }
+        if let Ok(v) = std::env::var("SPH_CFL") {
+            p.cfl = v.parse().expect("SPH_CFL: the step's safety factor");
+        }
+        // `SPH_EVERY=s`: the print interval (0.25 s by default)
+        let every = env("SPH_EVERY", 0.25);
         let (half, rest) = (0.5 * p.dx, p.rest_ke_density);
         let t0 = std::time::Instant::now();
         let mut a = SphGranular::new(p).unwrap();
         let mut rest_window = crate::diagnostics::RestWindow::default();
-        for w in 1..=(t_max / 0.25).round() as usize {
-            let t = 0.25 * w as f64;
+        for w in 1..=(t_max / every).round() as usize {
+            let t = every * w as f64;
             a.run_to(Time::from_secs(t)).unwrap();
             eprintln!(
                 "kappa {kappa:.0e} t {t:.2} L {:.4} H {:.4} ke {:.3e} steps {} wall {:.0}",
@@ -1723,11 +1756,16 @@ mod stiffness {
                 let q = |f: f64| xs[((n - 1) as f64 * f) as usize].0 + half;
                 let front = &xs[(0.99 * n as f64) as usize..];
                 let zero = front.iter().filter(|e| e.1 == 0.0).count();
+                let support = 2.0 * crate::kernel::H_OVER_DX * a.params().dx;
+                let (dep, detached) =
+                    crate::diagnostics::deposit_front(&a.positions()[..n], 0, support)
+                        .unwrap_or((f64::NAN, 0));
                 eprintln!(
-                    "  x99 {:.4} x99.9 {:.4}; beyond x99: {} particles, {zero} with p = 0",
+                    "  x99 {:.4} x99.9 {:.4}; beyond x99: {} particles, {zero} with p = 0; deposit front {:.4}, {detached} detached",
                     q(0.99),
                     q(0.999),
-                    front.len()
+                    front.len(),
+                    dep + half
                 );
                 // Where the kinetic energy is: the share in p = 0 particles, and the
                 // particles that carry half of it (position, speed, ρ/ρ0, p).
@@ -1767,6 +1805,14 @@ mod stiffness {
             if t > 0.4 && rest_window.at_rest(t, a.ke_density(), rest) {
                 break;
             }
+        }
+        // `SPH_PROFILE=1`: the deposit's surface h(x) in 1 cm bins at the end
+        if std::env::var("SPH_PROFILE").is_ok() {
+            let n = a.n_interior();
+            let prof =
+                crate::diagnostics::surface_profile(&a.positions()[..n], 0, 2, 0.0, 0.5, 50, half);
+            let s: Vec<String> = prof.iter().map(|(x, h)| format!("{x:.3}:{h:.4}")).collect();
+            eprintln!("profile {}", s.join(" "));
         }
         // `SPH_TRACK=1`: then the fastest particle every 0.5 ms for 20 ms (z, v, ρ/ρ0, p, a)
         if std::env::var("SPH_TRACK").is_ok() {
