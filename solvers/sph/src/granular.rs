@@ -867,11 +867,11 @@ impl SphGranular {
                         let vol = vol[b];
                         let vb = if interior && b >= n_int {
                             let w = &walls[wall_of[b] as usize];
-                            if w.inward_distance(&x[a]) < dx_int {
+                            let d = w.inward_distance(&x[a]);
+                            if d < dx_int {
                                 wall_axes |= 1 << w.axis;
                             }
-                            let beta =
-                                artificial_beta(w.inward_distance(&x[a]), depth[b], beta_max);
+                            let beta = artificial_beta(d, depth[b], beta_max);
                             artificial_velocity(va, w.velocity, beta)
                         } else {
                             vh[b]
@@ -944,8 +944,8 @@ impl SphGranular {
             let (alpha, eos, h) = (self.prm.artificial_viscosity, self.eos, self.h);
             let (g, grad_scale) = (self.s.gravity, self.grad_scale);
             let (force, inv_m) = (&self.s.force, 1.0 / self.m.first().copied().unwrap_or(1.0));
-            // `basal_cap: traction` (elastic sub-yield): each wall pair's stress is the
-            // particle's, its shear traction on that wall capped (`sdb` holds it uncapped)
+            // `basal_cap: traction | interface` (elastic sub-yield): each wall pair's stress is
+            // the particle's, its shear traction on that wall capped (`sdb` holds it uncapped)
             let traction =
                 self.prm.basal_cap != BasalCap::Norm && self.prm.sub_yield == SubYield::Elastic;
             let (walls, wall_of, kin, p) = (&self.s.walls, &self.s.wall_of, &self.s.kin, &self.s.p);
