@@ -652,10 +652,10 @@ mod tests {
     /// The rest criterion of ch. 5.4.1 on a collapse with basal friction below the bulk's: the
     /// Table 5.5 column at Δx = 2 cm (390 particles, μ = 0.74 over μ_b = 0.335) in the
     /// layer_weight_model must come to rest (KE density below 1e-5 J/m³ for 0.1 s) within 4 s.
-    /// Measured (session 19, `SPH_DX=0.02 SPH_TRACTION=… SPH_T=3 … explore_stiffness_to_rest`):
-    /// with `basal_cap: interface` (the model's) 1.6e-5 J/m³ at 3 s and falling, L 0.266 m;
-    /// with `traction` (wall pairs only) 6.7e-2 J/m³ at 3 s, the bottom layer still sliding,
-    /// L 0.284 m and growing.
+    /// Measured (session 19): at rest, 8.1e-6 J/m³ after 13,032 steps (about 3.7 s), L 0.2665
+    /// m, H 0.1393 m, 31–60 s; with `traction` (wall pairs only; `SPH_DX=0.02
+    /// SPH_TRACTION=traction SPH_T=3 … explore_stiffness_to_rest`) 6.7e-2 J/m³ at 3 s, the
+    /// bottom layer still sliding, L 0.284 m and growing.
     #[test]
     fn coarse_column_with_a_weaker_base_comes_to_rest() {
         let mut p = parametric_column(0.02, 1e5, true, 6);
