@@ -137,7 +137,7 @@ pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String
             break;
         }
     }
-    let support = 2.0 * crate::kernel::H_OVER_DX * 2.0 * half;
+    let support = 2.0 * crate::kernel::H_OVER_DX * a.params().dx;
     let (front, detached) =
         crate::diagnostics::deposit_front(&a.positions()[..a.n_interior()], 0, support)
             .unwrap_or((f64::NAN, 0));

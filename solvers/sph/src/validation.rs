@@ -1716,17 +1716,11 @@ mod stiffness {
         crate::validation::env_free_surface_options(&mut p);
         // `SPH_AV=α`, `SPH_NU=ν`: the artificial viscosity and the Poisson ratio of the
         // elastic model (its shear modulus)
-        if let Ok(v) = std::env::var("SPH_AV") {
-            p.artificial_viscosity = v.parse().expect("SPH_AV: α");
-        }
-        if let Ok(v) = std::env::var("SPH_NU") {
-            p.poisson_ratio = v.parse().expect("SPH_NU: ν");
-        }
+        p.artificial_viscosity = env("SPH_AV", p.artificial_viscosity);
+        p.poisson_ratio = env("SPH_NU", p.poisson_ratio);
+        p.cfl = env("SPH_CFL", p.cfl);
         if std::env::var("SPH_BETA").is_ok_and(|b| b == "0") {
             p.dilation = false;
-        }
-        if let Ok(v) = std::env::var("SPH_CFL") {
-            p.cfl = v.parse().expect("SPH_CFL: the step's safety factor");
         }
         // `SPH_EVERY=s`: the print interval (0.25 s by default)
         let every = env("SPH_EVERY", 0.25);
