@@ -196,6 +196,26 @@ pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String
 /// particle with a wall neighbour; L 0.2863 m, κ = 1e6 0.3141 m): step factor 0.1 L 0.2905 m, α = 0.5 0.2878 m, ν = 0.2
 /// 0.2825 m, β off 0.3004 m (κ = 1e6 β off 0.3089 m, +2.8 %); β counted only below ρ0 0.2912 m
 /// (κ = 1e6 0.3223 m), so the gap is not β's elastic part (see ARCHITECTURE, session 19).
+///
+/// Session 20, **why the stiffer column runs farther** (the same command, `SPH_FRONT=1` now
+/// also prints β, and the moving particles' pressure layer by layer against the weight of
+/// their stack, [`crate::diagnostics::overburden`]): the flowing base dilates. At 0.5 s the
+/// moving particles (> 5 cm/s) of the four bottom layers at κ = 1e5 are half at p = 0, mean
+/// p 417–543 Pa against an overburden of 589–930 Pa, ρ 0.961–1.000 ρ0; at κ = 1e6 (0.5–0.62
+/// s) every one is at p = 0, ρ 0.83–0.94 ρ0, under 245–977 Pa of overburden, so the flowing
+/// base has only the layer-weight floor's friction and the flow lasts longer (KE density at
+/// 0.62 s 0.99 against 6.9 J/m³). The dilation is in the arrangement, not a drift of the
+/// continuity density (bulk particles at p = 0: ρ 0.9869 ρ0, raw kernel sum 0.9868 ρ0): the
+/// sheared lattice must open to pass, and a stiffer penalty opens it where a soft one
+/// compresses. β adds to it: at 0.5 s the flowing particles' mean β is 0.106 (κ = 1e5) and
+/// 0.189 (κ = 1e6). Without β (`SPH_BETA=0`) κ = 1e5 rests at 2 s (3.5e-6 J/m³), L 0.3016 m,
+/// H 0.1294 m; κ = 1e6 L 0.3174 m (**+5.2 %**), H 0.1299 m (+0.4 %), 1.0e-4 J/m³; their 99th
+/// percentiles of x differ by 1.2 % (0.2935 against 0.2970 m): the rest is a toe one particle
+/// thick. Tried, not kept: the friction pressure `max(p, λ ρ0 |g| depth)` for connected
+/// particles (the stack's weight): with λ = 1 neither column collapses (the vertical face
+/// stands: at a free face ‖τ‖ = 0.577 σ_v < μ σ_v), with λ = 0.6 κ = 1e5 gives L 0.2998 m
+/// but the κ = 1e6 column stands (L 0.2032 m at 1 s): the lithostatic weight is not the
+/// mean stress at a face.
 pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
     let runs = [1e5, 1e6, 1e7].map(|kappa| {
         let mut p = parametric_column(0.01, kappa, true, 6);

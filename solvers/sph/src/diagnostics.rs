@@ -219,6 +219,48 @@ pub fn deposit_front(positions: &[[f64; 3]], axis: usize, gap: f64) -> Option<(f
     Some((xs.get(cut - 1).copied().unwrap_or(first), xs.len() - cut))
 }
 
+/// The weight per area of the stack above each particle of `x` (its lithostatic pressure, to
+/// compare with the equation of state's, see `collapse::stiffness_checks`):
+/// `ρ0 |g_v| (z_top − z + Δx/2)` per particle, with `z` the height along the axis gravity acts
+/// most along (`g_v` its component there) and `z_top` the top of the particle's stack: the
+/// particles in the same Δx × Δx column across the other two axes, followed upward from the
+/// particle while the next one is within `gap` (a wider gap ends the stack, so a particle
+/// flying above a deposit adds nothing to it). The depth counts the half layer above the top
+/// particle's centre, so a top particle gets the layer-weight floor's `ρ0 |g_v| Δx/2`
+/// ([`crate::surface_pressure`]).
+pub fn overburden(x: &[[f64; 3]], gravity: [f64; 3], rho0: f64, dx: f64, gap: f64) -> Vec<f64> {
+    use rayon::prelude::*;
+    let axis = (0..3)
+        .max_by(|&a, &b| gravity[a].abs().total_cmp(&gravity[b].abs()))
+        .unwrap_or(2);
+    let (up, g_v) = (-gravity[axis].signum(), gravity[axis]);
+    let (i, j) = match axis {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    };
+    let bin = |c: f64| (c / dx).floor() as i64;
+    // (column, height, index), highest first within a column
+    let mut order: Vec<(i64, i64, f64, u32)> = x
+        .par_iter()
+        .enumerate()
+        .map(|(k, p)| (bin(p[i]), bin(p[j]), up * p[axis], k as u32))
+        .collect();
+    order.par_sort_unstable_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)).then(b.2.total_cmp(&a.2)));
+    let mut out = vec![0.0; x.len()];
+    let w = rho0 * g_v.abs();
+    let (mut col, mut top, mut prev) = ((i64::MIN, i64::MIN), 0.0, f64::INFINITY);
+    for &(bi, bj, z, k) in &order {
+        if (bi, bj) != col || prev - z > gap {
+            col = (bi, bj);
+            top = z;
+        }
+        prev = z;
+        out[k as usize] = w * (top - z + 0.5 * dx);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -300,5 +342,39 @@ mod tests {
         assert!((prof[0].1 - 2.0).abs() < 1e-15 && prof[0].2 == 2);
         assert!((prof[1].0 - 0.015).abs() < 1e-15 && (prof[1].1 - 5.0).abs() < 1e-15);
         assert_eq!(runout_and_height(&pos, 0, 2), Some((0.0, 0.015)));
+    }
+
+    #[test]
+    fn overburden_is_the_weight_of_the_connected_stack_above() {
+        // Two columns (Δx = 0.01): one a stack of 4 particles 1 cm apart (z = 0.005 … 0.035)
+        // with a particle flying 10 cm above it; the other a single particle. Gravity −z.
+        let dx = 0.01;
+        let mut x: Vec<[f64; 3]> = (0..4)
+            .map(|k| [0.005, 0.005, 0.005 + dx * k as f64])
+            .collect();
+        x.push([0.004, 0.006, 0.135]);
+        x.push([0.015, 0.005, 0.005]);
+        let out = overburden(&x, [0.0, 0.0, -9.81], 1500.0, dx, 0.024);
+        let w = 1500.0 * 9.81;
+        let want = [
+            3.5 * dx * w,
+            2.5 * dx * w,
+            1.5 * dx * w,
+            0.5 * dx * w,
+            0.5 * dx * w,
+            0.5 * dx * w,
+        ];
+        for (k, (o, e)) in out.iter().zip(&want).enumerate() {
+            assert!((o - e).abs() < 1e-9 * e, "particle {k}: {o} against {e}");
+        }
+        // gravity along +x with "up" = −x: the same stack laid along x
+        let y: Vec<[f64; 3]> = x.iter().map(|p| [-p[2], p[1], p[0]]).collect();
+        let out = overburden(&y, [9.81, 0.0, 0.0], 1500.0, dx, 0.024);
+        for (k, (o, e)) in out.iter().zip(&want).enumerate() {
+            assert!(
+                (o - e).abs() < 1e-9 * e,
+                "x-axis, particle {k}: {o} against {e}"
+            );
+        }
     }
 }

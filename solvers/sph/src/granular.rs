@@ -511,6 +511,11 @@ impl SphGranular {
     pub fn densities(&self) -> &[f64] {
         &self.s.rho
     }
+    /// The raw kernel sum of eq. (5.17) per particle (kg/m³) at the last evaluation, before
+    /// the Shepard filter: the density the particles' arrangement gives.
+    pub fn kernel_sums(&self) -> &[f64] {
+        &self.rho_t
+    }
     /// Accelerations of step 3(f) (interior rows; boundary rows are zero).
     #[doc(hidden)]
     pub fn accelerations(&self) -> &[[f64; 3]] {
