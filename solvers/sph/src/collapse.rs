@@ -211,7 +211,11 @@ pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String
 /// 0.189 (κ = 1e6). Without β (`SPH_BETA=0`) κ = 1e5 rests at 2 s (3.5e-6 J/m³), L 0.3016 m,
 /// H 0.1294 m; κ = 1e6 L 0.3174 m (**+5.2 %**), H 0.1299 m (+0.4 %), 1.0e-4 J/m³; their 99th
 /// percentiles of x differ by 1.2 % (0.2935 against 0.2970 m): the rest is a toe one particle
-/// thick. Tried, not kept: the friction pressure `max(p, λ ρ0 |g| depth)` for connected
+/// thick. With β the 99th percentiles differ by 6.4 % (0.2839 against 0.3021 m). Tried, not
+/// kept: β as the volumetric strain over the last ε* = 0.1 of shear strain, counted only below
+/// ρ0 (`dε_v/dγ` averaged, the direction of the thesis's eq. 5.22): the slow particles' mean
+/// β fell from 0.029 to 0.003 at 0.5 s, and κ = 1e5 L 0.2933 m, κ = 1e6 0.3139 m (+7.0 %; 99th
+/// percentiles +5.2 %). Tried, not kept: the friction pressure `max(p, λ ρ0 |g| depth)` for connected
 /// particles (the stack's weight): with λ = 1 neither column collapses (the vertical face
 /// stands: at a free face ‖τ‖ = 0.577 σ_v < μ σ_v), with λ = 0.6 κ = 1e5 gives L 0.2998 m
 /// but the κ = 1e6 column stands (L 0.2032 m at 1 s): the lithostatic weight is not the
