@@ -220,6 +220,20 @@ pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String
 /// stands: at a free face ‖τ‖ = 0.577 σ_v < μ σ_v), with λ = 0.6 κ = 1e5 gives L 0.2998 m
 /// but the κ = 1e6 column stands (L 0.2032 m at 1 s): the lithostatic weight is not the
 /// mean stress at a face.
+///
+/// **The fix (session 20): the artificial viscosity takes a loose particle's own sound speed,
+/// zero** (`artificial_viscosity_sound: state`, [`crate::params::ViscositySound`], the
+/// layer_weight_model's since this session; `SPH_AV_SOUND=state` on the command above). The
+/// Monaghan term had used the jammed sound speed for every particle, so a dilated particle met
+/// a viscosity `α c h ρ` with `c ∝ κ^½` whenever it closed on a neighbour: the stiffer the
+/// grains, the longer the dilated base stayed open at p = 0. With the state's sound speed the
+/// base recompacts: κ = 1e5 at rest at 2 s (1.2e-6 J/m³), L 0.2873 m, H 0.1294 m (14,095
+/// steps, 119 s); κ = 1e6 L 0.2922 m from 0.75 s on (**+1.7 %**), H 0.1299 m (+0.4 %),
+/// 3.7e-5 J/m³ at 2 s (44,384 steps, 463 s); κ = 1e7 L 0.2958 m (**+3.0 %**; its deposit
+/// front, nothing thrown ahead), H 0.1300 m (+0.5 %), 2.3e-5 J/m³ at 2 s (140,195 steps, 1164
+/// s; two to three jobs on the two cores). All within the 5 %: check 5's stiffness part passes
+/// (not at the 1e-5 J/m³ rest criterion at 2 s for κ ≥ 1e6, but the runouts fixed from 0.75 s
+/// and 1.25 s on).
 pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
     let runs = [1e5, 1e6, 1e7].map(|kappa| {
         let mut p = parametric_column(0.01, kappa, true, 6);
@@ -250,6 +264,11 @@ pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
 /// detached), H 0.1292 m, 4.0e-4 J/m³ (28,203 steps, 727 s; runout fixed from 1 s). The 1 cm
 /// runout is **7.9 % short** (fails), its height +0.2 %; the surface profiles differ by 4.6 %
 /// of the 0.5 cm deposit's area (largest |Δh| 2.2 cm).
+///
+/// Session 20, `artificial_viscosity_sound: state` (the model's; `SPH_AV_SOUND=state`), to 2 s:
+/// Δx = 1 cm at rest, L 0.2873 m, H 0.1294 m (14,095 steps, 119 s); Δx = 0.5 cm L 0.3087 m, H
+/// 0.1292 m, 3.9e-4 J/m³ (28,208 steps, 898 s; runout fixed from 1 s). The 1 cm runout is
+/// **6.9 % short** (still fails), its height +0.2 %.
 pub fn resolution_checks(dxs: &[f64], t_max: f64) -> Vec<CheckLine> {
     let runs: Vec<(String, SphGranularParams)> = dxs
         .iter()
@@ -712,7 +731,7 @@ mod tests {
 #[cfg(test)]
 mod slow {
     #[test]
-    #[ignore = "check 5 (stiffness), the Table 5.5 column (1,560 particles) at κ = 1e5, 1e6, 1e7 to rest or 3 s, in the layer_weight_model: not run as such (κ = 1e7 about 21 min per 2 s here); measured to 2 s (session 19, basal_cap: interface; explore_stiffness_to_rest with SPH_DX=0.01 SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_TRACTION=interface, loaded): κ = 1e5 at rest, L 0.2852 m; κ = 1e6 L +10.1 % (fails), H +0.4 %; κ = 1e7 L +18.8 %, deposit front +9.1 % (both fail), H +0.5 % (see stiffness_checks)"]
+    #[ignore = "check 5 (stiffness), the Table 5.5 column (1,560 particles) at κ = 1e5, 1e6, 1e7 to rest or 3 s, in the layer_weight_model: long (κ = 1e7 about 20 min per 2 s here); measured to 2 s (session 20, artificial_viscosity_sound: state; explore_stiffness_to_rest with SPH_DX=0.01 SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_TRACTION=interface SPH_AV_SOUND=state, loaded, 119 / 463 / 1164 s): κ = 1e5 at rest, L 0.2873 m; κ = 1e6 L +1.7 %, H +0.4 %; κ = 1e7 L +3.0 %, H +0.5 % (all pass; see stiffness_checks)"]
     fn stiffness_does_not_change_the_deposit() {
         let lines = super::stiffness_checks(3.0);
         for c in &lines {
@@ -722,7 +741,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1 and 0.5 cm to rest or 8 s (the 0.5 cm run about 80 min here): not run as such; measured to 2 s (session 19, basal_cap: interface; explore_stiffness_to_rest with SPH_DX=0.01|0.005 SPH_TRACTION=interface, loaded, 131 s / 727 s): 1 cm against 0.5 cm runout −7.9 % (fails), height +0.2 %; the 1 cm deposit at rest, the 0.5 cm one at 4.0e-4 J/m³ (see resolution_checks)"]
+    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1 and 0.5 cm to rest or 8 s (the 0.5 cm run about 80 min here): not run as such; measured to 2 s (session 20, artificial_viscosity_sound: state; explore_stiffness_to_rest with SPH_DX=0.01|0.005 SPH_AV_SOUND=state, loaded, 119 s / 898 s): 1 cm against 0.5 cm runout −6.9 % (fails), height +0.2 %; the 1 cm deposit at rest, the 0.5 cm one at 3.9e-4 J/m³ (see resolution_checks)"]
     fn resolution_does_not_change_the_deposit() {
         let lines = super::resolution_checks(&[0.01, 0.005], 8.0);
         for c in &lines {

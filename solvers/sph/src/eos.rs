@@ -58,6 +58,16 @@ impl JammingEos {
         (self.bulk_modulus(r, rho0) / r).sqrt()
     }
 
+    /// Sound speed `c = (K/ρ)^½` at the particle's own density: zero below ρ0 (eq. 5.6).
+    #[inline]
+    pub fn sound_speed(&self, rho: f64, rho0: f64) -> f64 {
+        if rho < rho0 {
+            0.0
+        } else {
+            self.jammed_sound_speed(rho, rho0)
+        }
+    }
+
     #[inline]
     fn pow(&self, r: f64) -> f64 {
         if self.gamma == 1.5 {

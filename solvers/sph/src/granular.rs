@@ -59,6 +59,7 @@ use crate::neighbors::{CellList, DomainBox, NeighborList};
 use crate::pairs::{PairKernel, PAR_ROWS};
 use crate::params::{
     validate, BoundaryPressure, DensityModel, ParamError, SphGranularParams, SubYield,
+    ViscositySound,
 };
 use crate::sub_yield::{cap, cap_traction, elastic_update, shear_modulus, BasalCap};
 use crate::surface_pressure::FrictionPressure;
@@ -947,6 +948,7 @@ impl SphGranular {
             let (list, pk, m, coef, sdb) = (&self.list, &self.pk, &self.m, &self.coef, &self.sdb);
             let (x, bx, vh, rho, rho0) = (&self.s.x, self.bx, &self.vh, &self.s.rho, &self.rho0);
             let (alpha, eos, h) = (self.prm.artificial_viscosity, self.eos, self.h);
+            let av_sound = self.prm.artificial_viscosity_sound;
             let (g, grad_scale) = (self.s.gravity, self.grad_scale);
             let (force, inv_m) = (&self.s.force, 1.0 / self.m.first().copied().unwrap_or(1.0));
             // `basal_cap: traction | interface` (elastic sub-yield): each wall pair's stress is
@@ -973,11 +975,11 @@ impl SphGranular {
                         (mu, fp.of(p[a], rho_t[a]) * inv_r2, cohesion * inv_r2)
                     });
                     let mut capped: Sym;
-                    let c_a = if alpha > 0.0 {
-                        eos.jammed_sound_speed(rho[a], rho0[a])
-                    } else {
-                        0.0
+                    let c_of = |i: usize| match av_sound {
+                        ViscositySound::Jammed => eos.jammed_sound_speed(rho[i], rho0[i]),
+                        ViscositySound::State => eos.sound_speed(rho[i], rho0[i]),
                     };
+                    let c_a = if alpha > 0.0 { c_of(a) } else { 0.0 };
                     let mut f = [0.0; 3];
                     for (b, fab) in pk.row(list, a) {
                         let cb = &coef[b];
@@ -1011,7 +1013,7 @@ impl SphGranular {
                                     vh[a][1] - vh[b][1],
                                     vh[a][2] - vh[b][2],
                                 ],
-                                0.5 * (c_a + eos.jammed_sound_speed(rho[b], rho0[b])),
+                                0.5 * (c_a + c_of(b)),
                                 0.5 * (rho[a] + rho[b]),
                             );
                         }

@@ -8,6 +8,31 @@ pub use crate::surface_pressure::SurfacePressure;
 use grainflow_runtime::ParamDoc;
 use serde::{Deserialize, Serialize};
 
+/// The sound speed `c_a` of a particle in the artificial viscosity's pair mean `c̄`.
+///
+/// `jammed` (the default) takes eq. (5.6)'s at `max(ρ, ρ0)`, as the time step does: a loose
+/// particle is damped as if it were jammed. `state` takes eq. (5.6)'s at the particle's own
+/// density, zero below ρ0 (a loose particle carries no pressure and has no sound speed), so a
+/// pair of loose particles closes without viscous resistance and a loose one meeting a jammed
+/// one feels half of it.
+///
+/// Why (session 20): with `jammed`, a dilated flowing particle (p = 0) is held apart from its
+/// neighbours by a viscosity of `α c h ρ`, with `c ∝ κ^½`, so the stiffer the grains the slower
+/// the dilated base of a collapse closes up again; it slides at p = 0 on the layer-weight
+/// floor's friction alone. On the Table 5.5 column at κ = 1e6 every moving particle of the four
+/// bottom layers stayed at p = 0, 0.83–0.94 ρ0, for 0.25 s and the runout came out 10 % longer
+/// than at κ = 1e5; with `state` the base recompacts and the runouts agree within 2 %
+/// (`collapse::stiffness_checks`).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ViscositySound {
+    /// Eq. (5.6) at `max(ρ, ρ0)`.
+    #[default]
+    Jammed,
+    /// Eq. (5.6) at `ρ`: zero below ρ0.
+    State,
+}
+
 /// A wall that moves with a prescribed velocity from `start` on (e.g. a gate lifted at 2 m/s).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -194,6 +219,9 @@ pub struct SphGranularParams {
     /// α of the Monaghan artificial viscosity (0: off, the thesis's model).
     #[serde(default)]
     pub artificial_viscosity: f64,
+    /// The sound speed in the artificial viscosity ([`ViscositySound`]).
+    #[serde(default)]
+    pub artificial_viscosity_sound: ViscositySound,
     /// Moving walls.
     #[serde(default)]
     pub wall_motion: Vec<WallMotion>,
@@ -298,6 +326,7 @@ impl SphGranularParams {
             poisson_ratio: d_poisson(),
             basal_cap: Default::default(),
             artificial_viscosity: 0.0,
+            artificial_viscosity_sound: ViscositySound::Jammed,
             wall_motion: Vec::new(),
             remove_walls: Vec::new(),
             gates: Vec::new(),
@@ -341,6 +370,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "poisson_ratio", unit: "1", default: "0.3", doc: "ν of the elastic sub-yield model: G = 3K(1 − 2ν)/(2(1 + ν)), K of eq. 5.6" },
     ParamDoc { name: "basal_cap", unit: "", default: "norm", doc: "how basal_friction caps the elastic sub-yield stress at walls: norm (the deviator's norm at μ_b p + c), traction (the shear traction on the wall plane at μ_b σ_n + c, in the wall pairs) or interface (traction, and the stored stress of the layer on the wall, within Δx of its plane, capped the same way)" },
     ParamDoc { name: "artificial_viscosity", unit: "1", default: "0", doc: "α of the Monaghan (1992) artificial viscosity, pairwise on approaching pairs; 0 = the thesis's model" },
+    ParamDoc { name: "artificial_viscosity_sound", unit: "", default: "jammed", doc: "sound speed of each particle in the artificial viscosity: jammed (eq. 5.6 at max(ρ, ρ0): loose particles damped as if jammed) or state (eq. 5.6 at ρ: zero below ρ0, so loose particles close up without viscous resistance)" },
     ParamDoc { name: "wall_motion", unit: "", default: "[]", doc: "list of {face, velocity [m/s], start [s]}: walls moving with a prescribed velocity (a gate lifted at 2 m/s)" },
     ParamDoc { name: "remove_walls", unit: "", default: "[]", doc: "list of {face, time [s]}: walls whose particles vanish at a time (0: at the start)" },
     ParamDoc { name: "gates", unit: "", default: "[]", doc: "list of {face, position [m], remove_time [s], velocity [m/s], start [s]}: internal walls of boundary particles (face x_hi holds material at x < position); vanish at remove_time or move (lifted gate: velocity [0, 0, 2])" },

@@ -781,6 +781,7 @@ pub fn layer_weight_model(p: &mut SphGranularParams) {
     continuity_model(p, true);
     p.surface_pressure = crate::params::SurfacePressure::LayerWeight;
     p.basal_cap = crate::sub_yield::BasalCap::Interface;
+    p.artificial_viscosity_sound = crate::params::ViscositySound::State;
 }
 
 /// The longest a repose run goes before it is judged (s); it ends earlier at rest.
@@ -790,7 +791,8 @@ pub const REPOSE_T_MAX: f64 = 6.0;
 /// `SPH_EXTRAP` (`boundary_pressure: extrapolated`), `SPH_CONTINUITY` (`density: continuity`),
 /// `SPH_GRADLAT` (`kernel_gradient: lattice`), `SPH_DIFF` (δ), `SPH_ANTUONO`, `SPH_TRACTION`
 /// (`basal_cap: traction`; `SPH_TRACTION=interface`: `basal_cap: interface`), `SPH_LAYERW=1|0`
-/// (`surface_pressure: layer_weight | thesis`).
+/// (`surface_pressure: layer_weight | thesis`), `SPH_AV_SOUND=state|jammed`
+/// (`artificial_viscosity_sound`).
 #[cfg(test)]
 pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
     if std::env::var("SPH_EXTRAP").is_ok() {
@@ -805,6 +807,13 @@ pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
     }
     if std::env::var("SPH_CONTINUITY").is_ok() {
         p.density = crate::params::DensityModel::Continuity;
+    }
+    if let Ok(v) = std::env::var("SPH_AV_SOUND") {
+        p.artificial_viscosity_sound = if v == "jammed" {
+            crate::params::ViscositySound::Jammed
+        } else {
+            crate::params::ViscositySound::State
+        };
     }
 
     if std::env::var("SPH_GRADLAT").is_ok() {
@@ -901,6 +910,7 @@ pub const RESTING_ALPHA: f64 = 1.0;
 /// | quick, Shepard density (`SPH_LAYERW=1 SPH_QUICK=1 SPH_T=4`) | 25.43° (3.5e-3 J/m³ at 4 s, not at rest; avalanches: 0.22 at 3.5 s; 80 % of the KE in p = 0 particles, the fastest at the orifice lip), 74 s | 29.37° (6.5e-6 J/m³ at 4 s, decaying: 9.0e-5 at 3.5 s, 2.5e-5 at 3.75 s), 60 s |
 /// | quick, [`layer_weight_model`] (`SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_QUICK=1 SPH_T=6`) | 27.39° (fails by 0.61°), **at rest** at 2.98 s (4.9e-6 J/m³), 46 s | 24.45° (below φ − 5° by 0.55°), **at rest** at 5.96 s (8.7e-6 J/m³), 57 s |
 /// | quick, [`layer_weight_model`] with `basal_cap: interface` (session 19, `SPH_TRACTION=interface` added) | **29.28°** (pass), not at rest: 8.6e-5 J/m³ at 6 s (plateau 7–10e-5 from 4 s; 72 dilated p = 0 surface particles hold 62–72 % of it), 47 s | **29.00°** (pass), **at rest** at 4.45 s (7.8e-6 J/m³), 33 s |
+/// | quick, [`layer_weight_model`] with `artificial_viscosity_sound: state` (session 20, the model's; test `quick_repose_angle_at_rest_matches_phi`) | **29.41°** (pass), **at rest** (7.0e-6 J/m³), 37 s | **29.75°** (pass), **at rest** (6.4e-6 J/m³), 26 s |
 /// | 30 × 21 cm at 1.5 cm (20 × 6 × 14 Δx, 6 cm orifice), [`layer_weight_model`] (`SPH_SLAB=0.015,20,6,14,4 SPH_T=6`, session 13: would a finer quick slab pass?) | 26.86° (fails by 1.14°), **not at rest** at 6 s (8.5e-4 J/m³; avalanches at 2.75–4 s, 2.9 J/m³ at 4 s), 201 s | 25.43° (passes), not at rest (1.3e-3 J/m³; avalanches at 3.25–4 s), 198 s: no, so the quick slab stays at 2 cm |
 /// | 30 × 20 cm at 1 cm, [`layer_weight_model`] (`SPH_T=6`, no `SPH_QUICK`) | **29.90°** (pass), not at rest: drained (2976, nothing draining), pile KE 1.2e-4 J/m³ at 3.5 s rising to 2.1e-3 at 5.25 s and 1.5e-3 at 6 s (without the floor 0.114 J/m³ at 4 s, still draining), 806 s | **27.55°** (pass; 28.73° without the floor), not at rest: an avalanche at 4.5–5 s (6.9e-2 J/m³), 2.1e-4 J/m³ at 6 s, 781 s |
 ///
@@ -1357,8 +1367,14 @@ mod creep {
 
 #[cfg(test)]
 mod repose {
+    /// Check 2 quick at φ = 30° with and without β, in the [`super::layer_weight_model`]
+    /// (session 20, `artificial_viscosity_sound: state`): with β 29.41°, at rest (7.0e-6 J/m³),
+    /// 37 s; without β 29.75°, at rest (6.4e-6 J/m³), 26 s (one thread, beside two other jobs).
+    /// Session 19, with the jammed sound speed in the viscosity: with β 29.28° but not at rest
+    /// (8.6e-5 J/m³ at 6 s: 72 dilated p = 0 surface particles sinking at 2 mm/s against the
+    /// viscosity of a jammed material); without β 29.00° at rest. Sessions 7–18, the norm cap:
+    /// 27.39° and 24.45°, both about 0.6° outside the tolerances.
     #[test]
-    #[ignore = "fails on the rest line with β (session 19, basal_cap: interface in the layer_weight_model: with β 29.28° (passes) but 8.6e-5 J/m³ at 6 s, 72 dilated surface particles (p = 0) sinking at 2 mm/s hold 62–72 % of it; without β 29.00° at rest at 4.45 s (passes); 47 s + 33 s loaded). Session 7–18, the norm cap: fails on the angle, both ways by about 0.6° (the 2 cm slab: its surface layer is 2 cm thick); both piles reached rest: with the layer_weight_model (density: continuity, extrapolated boundary, kernel_gradient: lattice, surface_pressure: layer_weight; rest held 0.1 s) the quick slab at φ = 30° gives with β 27.39° (|θ − φ| ≤ 2° fails by 0.61°), at rest at 2.98 s (4.9e-6 J/m³), 46 s; without β 24.45° (below φ − 5° by 0.55°), at rest at 5.96 s, 57 s (loaded). Before the floor (elastic model, Shepard density) with β 25.44°, without β 26.20°, neither at rest (1.76e-2, 1.57e-2 J/m³); see repose_checks for the other models measured"]
     fn quick_repose_angle_at_rest_matches_phi() {
         let lines = super::repose_checks(&[30.0], &[true, false], true);
         for c in &lines {
