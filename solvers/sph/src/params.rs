@@ -21,8 +21,8 @@ use serde::{Deserialize, Serialize};
 /// the dilated base of a collapse closes up again; it slides at p = 0 on the layer-weight
 /// floor's friction alone. On the Table 5.5 column at κ = 1e6 every moving particle of the four
 /// bottom layers stayed at p = 0, 0.83–0.94 ρ0, for 0.25 s and the runout came out 10 % longer
-/// than at κ = 1e5; with `state` the base recompacts and the runouts agree within 2 %
-/// (`collapse::stiffness_checks`).
+/// than at κ = 1e5; with `state` the base recompacts and the runouts at κ = 1e6 and 1e7 lie within
+/// 1.7 % and 3.0 % of κ = 1e5's (`collapse::stiffness_checks`).
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum ViscositySound {

@@ -1797,21 +1797,30 @@ mod stiffness {
                     "  KE in p = 0 particles {:.2}; half of it in {k} particles, e.g.",
                     free / total
                 );
+                // the mean of `f` over the particles `sel` (0 when empty)
+                let avg = |sel: &[usize], f: &dyn Fn(usize) -> f64| {
+                    sel.iter().map(|&i| f(i)).sum::<f64>() / sel.len().max(1) as f64
+                };
+                let pick =
+                    |keep: &dyn Fn(usize) -> bool| (0..n).filter(|&i| keep(i)).collect::<Vec<_>>();
                 // β of eq. (5.8): its mean, and its mean where the flow is slow (‖D‖ < 1 s⁻¹,
                 // below the regularisation floor) and fast
                 let kin = &a.kinematics()[..n];
-                let mean = |f: &dyn Fn(&crate::granular::Kin) -> bool| {
-                    let s: Vec<f64> = kin.iter().filter(|k| f(k)).map(|k| k.beta).collect();
-                    (s.iter().sum::<f64>() / s.len().max(1) as f64, s.len())
-                };
-                let (all, _) = mean(&|_| true);
-                let (slow, ns) = mean(&|k| k.dnorm < 1.0);
-                let (fast, nf) = mean(&|k| k.dnorm >= 1.0);
+                let beta = |i: usize| kin[i].beta;
+                let (slow, fast) = (
+                    pick(&|i| kin[i].dnorm < 1.0),
+                    pick(&|i| kin[i].dnorm >= 1.0),
+                );
                 eprintln!(
-                    "  beta mean {all:.4}; |D| < 1: {slow:.4} ({ns}); |D| >= 1: {fast:.4} ({nf})"
+                    "  beta mean {:.4}; |D| < 1: {:.4} ({}); |D| >= 1: {:.4} ({})",
+                    avg(&pick(&|_| true), &beta),
+                    avg(&slow, &beta),
+                    slow.len(),
+                    avg(&fast, &beta),
+                    fast.len()
                 );
                 // The moving particles (speed > 5 cm/s): their pressure against the weight
-                // of their stack (`surface_pressure::overburden`), by height above the floor
+                // of their stack (`diagnostics::overburden`), by height above the floor
                 let dx = a.params().dx;
                 let over = crate::diagnostics::overburden(
                     &a.positions()[..n],
@@ -1821,39 +1830,31 @@ mod stiffness {
                     2.0 * crate::kernel::H_OVER_DX * dx,
                 );
                 for layer in 0..4 {
-                    let sel: Vec<usize> = (0..n)
-                        .filter(|&i| {
-                            let z = a.positions()[i][2];
-                            e[i] > 0.05 * 0.05
-                                && z >= layer as f64 * dx
-                                && z < (layer + 1) as f64 * dx
-                        })
-                        .collect();
-                    let k = sel.len().max(1) as f64;
+                    let (z0, z1) = (layer as f64 * dx, (layer + 1) as f64 * dx);
+                    let sel = pick(&|i| {
+                        let z = a.positions()[i][2];
+                        e[i] > 0.05 * 0.05 && z >= z0 && z < z1
+                    });
                     eprintln!(
                         "  moving, layer {layer}: {} particles, {} with p = 0, mean p {:.1} Pa, mean overburden {:.1} Pa, mean rho/rho0 {:.4}",
                         sel.len(),
                         sel.iter().filter(|&&i| pr[i] == 0.0).count(),
-                        sel.iter().map(|&i| pr[i]).sum::<f64>() / k,
-                        sel.iter().map(|&i| over[i]).sum::<f64>() / k,
-                        sel.iter().map(|&i| rho[i] / rho0).sum::<f64>() / k
+                        avg(&sel, &|i| pr[i]),
+                        avg(&sel, &|i| over[i]),
+                        avg(&sel, &|i| rho[i] / rho0)
                     );
                 }
                 // Particles with a full kernel support (raw sum ≥ 0.97 ρ0, the bulk): how
                 // many carry no pressure, and their mean ρ/ρ0 and raw sum/ρ0
                 let ks = a.kernel_sums();
-                let bulk: Vec<usize> = (0..n).filter(|&i| ks[i] >= 0.97 * rho0).collect();
-                let free_bulk: Vec<usize> =
-                    bulk.iter().copied().filter(|&i| pr[i] == 0.0).collect();
-                let m = |v: &dyn Fn(usize) -> f64| {
-                    free_bulk.iter().map(|&i| v(i)).sum::<f64>() / free_bulk.len().max(1) as f64
-                };
+                let bulk = pick(&|i| ks[i] >= 0.97 * rho0);
+                let free_bulk = pick(&|i| ks[i] >= 0.97 * rho0 && pr[i] == 0.0);
                 eprintln!(
                     "  bulk (raw sum >= 0.97 rho0) {}: {} with p = 0, their rho/rho0 {:.4}, raw sum/rho0 {:.4}",
                     bulk.len(),
                     free_bulk.len(),
-                    m(&|i| rho[i] / rho0),
-                    m(&|i| ks[i] / rho0)
+                    avg(&free_bulk, &|i| rho[i] / rho0),
+                    avg(&free_bulk, &|i| ks[i] / rho0)
                 );
                 for &i in by.iter().take(3) {
                     let x = a.positions()[i];
