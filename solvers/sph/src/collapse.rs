@@ -30,6 +30,11 @@ pub struct Collapse {
 }
 
 /// Table 5.3 materials.
+///
+/// Unit slip in the thesis: ch. 5.4.3.1 gives the spacings as "Δx = 0.01 cm" (grit) and
+/// "0.005 cm" (glass), and Table 5.5's "Δx (cm)" column reads 0.01; they are metres. Decision:
+/// 1 cm and 0.5 cm, which the particle counts of ch. 5.4.3.2 confirm (4,680 particles at
+/// Δx = 0.01 m are the 20 × 13 × 18 cm column at 1 cm).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Material {
     /// ρ0 = 1404 kg/m³, μ = 0.74, μ_b = 0.335, Δx = 1 cm, L0 = 9 cm.
@@ -243,12 +248,30 @@ pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
     deposit_checks(&runs, 0, t_max)
 }
 
+/// Check 5's spacings (m), coarsest first: the thesis's three (Fig. 5.7c). Since session 21
+/// the 0.25 cm column (24,960 particles, about 1.5 h here alone) is in the check, and the 5 %
+/// is judged against it.
+pub const RESOLUTION_SPACINGS: [f64; 3] = [0.01, 0.005, 0.0025];
+
+/// The longest check 5's resolution runs go (s): the measured runouts are fixed from 0.75–1 s.
+pub const RESOLUTION_T_MAX: f64 = 2.0;
+
 /// Check 5, resolution (Fig. 5.7c): the [`parametric_column`] at each spacing of `dxs` (m,
-/// coarsest first; κ = 1e5, β on, the layer_weight_model), each to rest or `t_max`: runout,
+/// coarsest first; κ = 1e5, β on, the layer_weight_model with the floor's length
+/// `surface_pressure_length` held at the coarsest spacing), each to rest or `t_max`: runout,
 /// height and run time of each (logged: the error-against-run-time table of this solver), and
 /// the check that each coarser deposit lies within 5 % of the finest one (decision: the thesis
 /// finds the 1 cm deposit "nearly identical" to the 0.25 cm one and gives no number; 5 % is the
 /// stiffness criterion's).
+///
+/// Decision (session 21): a resolution study refines one model, so the layer-weight floor
+/// `ρ0 |g| ℓ/2` ([`crate::surface_pressure`]) keeps one length ℓ at every spacing. With ℓ = Δx
+/// (the default) the floor is the surface layer's own weight and vanishes under refinement, so
+/// each spacing runs a weaker model of the dilated (p = 0) flowing particles, and the runout
+/// grows without converging: L 0.2873 / 0.3087 / 0.3394 m at Δx = 1 / 0.5 / 0.25 cm (the
+/// 0.25 cm run stopped at 0.75 s, nothing faster than 5 cm/s, KE 4.5e-3 J/m³; its 99th
+/// percentile of x 0.2966 against 0.2788 m at 1 cm, so the body of the deposit moves too, not
+/// only a toe). Holding ℓ at 1 cm halves that growth but does not remove it (figures below).
 ///
 /// Measured (session 18, κ = 1e5, to 2 s, not at rest; `SPH_DX=0.01|0.005 … explore_stiffness_to_rest`,
 /// one thread, loaded), the error-against-run-time table: Δx = 1 cm, 1,560 particles, 14,143
@@ -269,12 +292,27 @@ pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
 /// Δx = 1 cm at rest, L 0.2873 m, H 0.1294 m (14,095 steps, 119 s); Δx = 0.5 cm L 0.3087 m, H
 /// 0.1292 m, 3.9e-4 J/m³ (28,208 steps, 898 s; runout fixed from 1 s). The 1 cm runout is
 /// **6.9 % short** (still fails), its height +0.2 %.
+///
+/// Session 21 (the same command and columns; two or three jobs on the two cores): half of the
+/// growth is the floor's length. Held at 1 cm (`surface_pressure_length: 0.01`;
+/// `SPH_FLOOR_LEN=0.01`), Δx = 0.5 cm gives L **0.2926 m** (28,196 steps, 776 s; 4.7e-4 J/m³
+/// at 2 s), H 0.1293 m, and Δx = 0.25 cm **0.3093 m** at 0.75 s (5.7e-4 J/m³, 21,256 steps,
+/// 2196 s), H 0.1292 m: against the 0.25 cm column the 1 cm runout is **−7.1 %**, the 0.5 cm
+/// one **−5.4 %** (both fail the 5 %), the heights within 0.2 %. Not the
+/// cause (each 1 cm / 0.5 cm, ℓ = Δx): the artificial viscosity's α (α = 0.5: 0.2990 /
+/// 0.3044 m, −1.8 %, but the 1 cm column then does not settle, 4.7e-5 J/m³ at 2 s; α = 0.25 at
+/// 1 cm 0.2985 m), its relative velocity less the pair's linear reconstruction (Christensen
+/// 1990; 0.2841 / 0.3112 m at 1.5 s, −8.7 %; not kept), the basal friction on the normal
+/// stress at the wall face instead of at the first particle's centre (p + ρ0 g_n d; 0.2930 /
+/// 0.3150 m, −7.0 %; not kept). Single runs move by ±2.5 % under such changes at one spacing.
 pub fn resolution_checks(dxs: &[f64], t_max: f64) -> Vec<CheckLine> {
     let runs: Vec<(String, SphGranularParams)> = dxs
         .iter()
         .map(|&dx| {
             let mut p = parametric_column(dx, 1e5, true, 6);
             crate::validation::layer_weight_model(&mut p);
+            // one model refined: the floor's length held at the coarsest spacing
+            p.surface_pressure_length = dxs.first().copied();
             (format!("sph_collapse_dx{}mm", (dx * 1e4).round() / 10.0), p)
         })
         .collect();
@@ -437,15 +475,32 @@ impl Series {
     }
 }
 
-/// Check 4: gated columns of Table 5.3 grit and glass ([`gated_column`]) of aspect ratios 2,
-/// 3, 4, 6 (> 1.7), each run to rest (at most `t_max` s); eq. (5.32) fitted: with β, α1 in
-/// [0.5, 0.75] and α2 in [0.8, 1.1] for both materials (Balmforth & Kerswell 2005: α1 ≈ 0.6,
+/// The aspect ratios of check 4's series (all above the thesis's fit threshold 1.7).
+///
+/// Decision (session 21): seven, a = 2 to 8, where sessions 4–20 ran four (2, 3, 4, 6) to save
+/// time; the thesis fits 19 columns of grit and 13 of glass. With four points the shortest
+/// column carries the fit: glass with β in the layer_weight_model (session 20, to 3 s) gave α2
+/// = 1.127 over 2, 3, 4, 6, 1.065 over 2 to 8, and 0.934 over 3 to 8.
+pub const SCALING_RATIOS: [usize; 7] = [2, 3, 4, 5, 6, 7, 8];
+
+/// The periodic width of check 4's columns (Δx): as check 5's ([`parametric_column`]), a
+/// periodic axis gives the same quasi-two-dimensional collapse at any width above the 5.3 Δx it
+/// needs.
+pub const SCALING_WIDTH: usize = 6;
+
+/// Check 4: gated columns of Table 5.3 grit and glass ([`gated_column`], [`SCALING_WIDTH`] Δx
+/// wide) of the aspect ratios [`SCALING_RATIOS`], each run to rest (at most `t_max` s) in the
+/// [`crate::validation::layer_weight_model`] of checks 2 and 5; eq. (5.32) fitted: with β, α1
+/// in [0.5, 0.75] and α2 in [0.8, 1.1] for both materials (Balmforth & Kerswell 2005: α1 ≈ 0.6,
 /// α2 = 0.9 ± 0.1; thesis Table 5.4); without β reported.
 ///
-/// Runs [`CollapseModel::Elastic`] (Shepard density). Session 7 measured the
-/// [`CollapseModel::LayerWeight`] of checks 2 and 5 with the `collapse_scaling` example (width
-/// 6 Δx, to 1.5 s, not at rest): with β α1 = 0.467 (grit), 0.494 (glass), both below 0.5;
-/// α2 = 0.940, 1.089 (pass); so check 4 was not moved to it.
+/// History: sessions 4–19 ran [`CollapseModel::Elastic`] (Shepard density) over a = 2, 3, 4, 6,
+/// 8 Δx wide: with β grit α1 0.572, α2 0.978, glass α1 0.484, α2 1.130 (to 1.5 s, not at rest);
+/// the layer_weight_model then failed α1 (0.467 grit, 0.494 glass, session 7; 0.469 glass,
+/// session 19). Session 20's `artificial_viscosity_sound: state` brought it to grit α1 0.572,
+/// α2 1.008, glass α1 0.580, α2 1.127 (a = 2, 3, 4, 6, width 6 Δx, to 3 s), and session 21
+/// moved the check to this model over seven ratios (figures in the ignored test
+/// `collapse_scaling_matches_balmforth_kerswell`).
 pub fn scaling_checks(t_max: f64) -> Vec<CheckLine> {
     let mut out = Vec::new();
     for material in [Material::Grit, Material::Glass] {
@@ -454,10 +509,10 @@ pub fn scaling_checks(t_max: f64) -> Vec<CheckLine> {
             let series = run_series(
                 material,
                 dilation,
-                CollapseModel::Elastic,
+                CollapseModel::LayerWeight,
                 t_max,
-                &[2, 3, 4, 6],
-                None,
+                &SCALING_RATIOS,
+                Some(SCALING_WIDTH),
                 |a, r| {
                     match r {
                 Ok(c) => tracing::info!(
@@ -474,7 +529,7 @@ pub fn scaling_checks(t_max: f64) -> Vec<CheckLine> {
             let wall = series.wall_s;
             let tag = if dilation { "beta" } else { "nobeta" };
             let (a1, a2) = match series.fit() {
-                Some((h, l)) if series.a.len() == 4 => {
+                Some((h, l)) if series.a.len() == SCALING_RATIOS.len() => {
                     tracing::info!(
                         "{name} β {dilation}: λ1 {:.3} α1 {:.3}, λ2 {:.3} α2 {:.3}",
                         h.0,
@@ -741,9 +796,9 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1 and 0.5 cm to rest or 8 s (the 0.5 cm run about 80 min here): not run as such; measured to 2 s (session 20, artificial_viscosity_sound: state; explore_stiffness_to_rest with SPH_DX=0.01|0.005 SPH_AV_SOUND=state, loaded, 119 s / 898 s): 1 cm against 0.5 cm runout −6.9 % (fails), height +0.2 %; the 1 cm deposit at rest, the 0.5 cm one at 3.9e-4 J/m³ (see resolution_checks)"]
+    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1, 0.5 and 0.25 cm to rest or 2 s, the floor's length held at 1 cm (the 0.25 cm run about 1.5 h here): not run as such; measured (session 21, explore_stiffness_to_rest with SPH_DX=0.01|0.005|0.0025 SPH_FLOOR_LEN=0.01, loaded, 119 / 776 / 2196 s to 0.75 s at 0.25 cm): runout 0.2873 / 0.2926 / 0.3093 m, 1 cm −7.1 % and 0.5 cm −5.4 % against 0.25 cm (fail), heights within 0.2 %; with the floor at Δx (the default) 0.2873 / 0.3087 / 0.3394 m (see resolution_checks)"]
     fn resolution_does_not_change_the_deposit() {
-        let lines = super::resolution_checks(&[0.01, 0.005], 8.0);
+        let lines = super::resolution_checks(&super::RESOLUTION_SPACINGS, super::RESOLUTION_T_MAX);
         for c in &lines {
             eprintln!("{c}");
         }
@@ -751,9 +806,9 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 4 (scaling), sixteen gated collapse runs to rest (≤ 4 s, width 8 Δx; grit and glass, a = 2, 3, 4, 6, β on/off), not run as such (hours here); measured with the collapse_scaling example (width 6 Δx, to 1.5 s, not at rest, loaded): grit β α1 0.572, α2 0.978 (pass, 1212 s), glass β α1 0.484, α2 1.130 (fail, 679 s), grit without β α1 0.515, α2 0.802 (reported, 806 s); glass without β not run. layer_weight_model (SPH_MODEL=layer_weight): grit β α1 0.467 (fail), α2 0.940 (974 s), glass β α1 0.494 (fail), α2 1.089 (633 s), glass without β α1 0.548, α2 0.991 (reported, 703 s); session 19, the layer_weight_model with basal_cap: interface (SPH_MODEL=layer_weight, width 6 Δx, to 3 s, loaded): grit β α1 0.524, α2 1.068 (pass, 982 s; a = 2 at rest, the others 5e-4 to 1e-3 J/m³ at 3 s), glass β α1 0.469 (fail), α2 1.012 (532 s); without β grit α1 0.541, α2 0.966 (777 s), glass α1 0.600, α2 1.179 (588 s; a = 6 threw 6 particles ahead); session 20, artificial_viscosity_sound: state in the model (same command, two to three jobs): grit β α1 0.572, α2 1.008 (pass, 978 s), glass β α1 0.580 (pass), α2 1.127 (fails by 0.027; 635 s)"]
+    #[ignore = "check 4 (scaling), 28 gated collapse runs to rest or 3 s (grit and glass, a = 2 to 8, β on/off, width 6 Δx, the layer_weight_model), not run as such (about 2.5 h here); measured with the collapse_scaling example (SPH_MODEL=layer_weight, width 6 Δx, to 3 s, one thread per job, two to three jobs; a = 2, 3, 4, 6 in session 20, 5, 7, 8 in session 21, the same physics): with β grit α1 0.555, α2 0.936 (pass, 2136 s), glass α1 0.549, α2 1.065 (pass, 1477 s); over a = 2, 3, 4, 6 only glass α2 was 1.127. History in scaling_checks"]
     fn collapse_scaling_matches_balmforth_kerswell() {
-        let lines = super::scaling_checks(4.0);
+        let lines = super::scaling_checks(3.0);
         for c in &lines {
             eprintln!("{c}");
         }

@@ -1165,7 +1165,7 @@ impl SphGranular {
             self.prm.surface_pressure,
             self.prm.rho0,
             self.s.gravity,
-            self.dx,
+            self.prm.surface_pressure_length.unwrap_or(self.dx),
         )
     }
 
@@ -1737,6 +1737,22 @@ impl grainflow_runtime::Actor for SphGranular {
 mod tests {
     use super::*;
     use grainflow_runtime::{Actor, Inputs};
+
+    /// The layer-weight floor is `ρ0 |g| ℓ/2` with `ℓ` = Δx unless `surface_pressure_length`
+    /// fixes it.
+    #[test]
+    fn floor_length_is_dx_unless_set() {
+        let mut p = small();
+        p.surface_pressure = crate::params::SurfacePressure::LayerWeight;
+        let g = 9.81;
+        let a = SphGranular::new(p.clone()).unwrap();
+        let want = 0.5 * p.rho0 * g * 0.01;
+        assert!((a.friction_pressure().floor() - want).abs() <= 1e-12 * want);
+        p.surface_pressure_length = Some(0.025);
+        let a = SphGranular::new(p.clone()).unwrap();
+        let want = 0.5 * p.rho0 * g * 0.025;
+        assert!((a.friction_pressure().floor() - want).abs() <= 1e-12 * want);
+    }
 
     /// A small periodic-in-x,y layer: 8 × 8 × 4 particles on 3 boundary layers.
     fn small() -> SphGranularParams {

@@ -190,6 +190,10 @@ pub struct SphGranularParams {
     /// weight of half a layer for connected particles (see [`SurfacePressure`]).
     #[serde(default)]
     pub surface_pressure: SurfacePressure,
+    /// The length `ℓ` of the layer-weight floor `ρ0 |g| ℓ/2` (m); `None`: Δx (see
+    /// [`crate::surface_pressure`], "Under refinement").
+    #[serde(default)]
+    pub surface_pressure_length: Option<f64>,
     /// β_max of eq. (5.24).
     #[serde(default = "d_betamax")]
     pub beta_max: f64,
@@ -318,6 +322,7 @@ impl SphGranularParams {
             density_diffusion: 0.0,
             density_diffusion_form: DiffusionForm::Fourtakas,
             surface_pressure: SurfacePressure::Thesis,
+            surface_pressure_length: None,
             beta_max: d_betamax(),
             gravity: d_gravity(),
             cfl: d_cfl(),
@@ -363,6 +368,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "density_diffusion", unit: "1", default: "0", doc: "δ of the density diffusion term of the continuity equation, δ h c0 ∇²(ρ − ρ_hydrostatic) (Molteni & Colagrossi 2009; hydrostatic part subtracted as Fourtakas et al. 2019, DualSPHysics's default δ = 0.1): a dilated particle recovers the density its neighbours imply; 0 = off; density: continuity only" },
     ParamDoc { name: "density_diffusion_form", unit: "", default: "fourtakas", doc: "the density diffusion term: fourtakas (Molteni & Colagrossi 2009 less its hydrostatic part, Fourtakas et al. 2019) or antuono (Antuono et al. 2010's δ-SPH: renormalised density gradients subtracted, zero for any linear density field, free surface included)" },
     ParamDoc { name: "surface_pressure", unit: "", default: "thesis", doc: "pressure in the yield stress μp + c of eqs. 5.3/5.4 (not in the momentum equation): thesis (eq. 5.5's p), or layer_weight (max(p, ρ0 |g| Δx/2) for interior particles with a raw kernel sum ≥ 0.45 ρ0: the free-surface layer, which the SPH density leaves at p = 0, carries the friction of its own weight; beyond the thesis)" },
+    ParamDoc { name: "surface_pressure_length", unit: "m", default: "dx", doc: "the length ℓ of the layer_weight floor ρ0 |g| ℓ/2: dx (the surface layer's own weight; the floor vanishes under refinement), or a fixed length, which makes the floor part of the model so that a resolution study refines one model" },
     ParamDoc { name: "beta_max", unit: "1", default: "1.5", doc: "β_max of the artificial boundary velocity (eq. 5.24)" },
     ParamDoc { name: "gravity", unit: "m/s^2", default: "[0, 0, -9.81]", doc: "body force b of eq. 5.20" },
     ParamDoc { name: "cfl", unit: "1", default: "0.25", doc: "step factor: Δt = min(cfl h/(c+|v|), cfl (h/|a|)^½, (cfl/2) ρh²‖D‖_reg/(μp+c)) (eq. 5.28, corrected)" },
@@ -599,6 +605,9 @@ pub fn validate(p: &SphGranularParams) -> Result<Layout, ParamError> {
     }
     in_range("cfl", p.cfl, 1e-6, 1.0, "(step factor)")?;
     positive("strain_rate_floor", p.strain_rate_floor, "1/s")?;
+    if let Some(l) = p.surface_pressure_length {
+        positive("surface_pressure_length", l, "m")?;
+    }
     in_range(
         "poisson_ratio",
         p.poisson_ratio,
@@ -792,6 +801,18 @@ mod scene_files {
             let e = validate(&p).expect_err("out of range").to_string();
             assert!(e.contains("density_diffusion"), "{e}");
         }
+    }
+
+    #[test]
+    fn bad_surface_pressure_length_names_the_field() {
+        let mut p = SphGranularParams::new(0.01, [0.08, 0.08, 0.08], [0.08, 0.08, 0.04]);
+        for bad in [0.0, -0.01, f64::NAN, f64::INFINITY] {
+            p.surface_pressure_length = Some(bad);
+            let e = validate(&p).expect_err("a non-positive length").to_string();
+            assert!(e.contains("surface_pressure_length"), "{e}");
+        }
+        p.surface_pressure_length = Some(0.01);
+        assert!(validate(&p).is_ok());
     }
 
     #[test]

@@ -40,6 +40,21 @@
 //! cohesion `μ p_floor` confined to particles that would otherwise carry none, with length scale
 //! `μ p_floor/(ρ0 |g|) = μ Δx/2`, which vanishes under refinement. It is zero without gravity.
 //!
+//! ## Under refinement (session 21)
+//!
+//! With `ℓ = Δx` the floor is a different model at each spacing: the friction of the dilated
+//! (`p = 0`) particles of a flow, which the floor alone supplies, halves with Δx. On check 5's
+//! Table 5.5 column the runout then grows under refinement without converging, 0.2873 /
+//! 0.3087 / 0.3394 m at Δx = 1 / 0.5 / 0.25 cm (the last at 0.75 s, stopped;
+//! [`crate::collapse::resolution_checks`]).
+//! `surface_pressure_length: ℓ` fixes the length in metres, so the floor is part of the
+//! model, `ρ0 |g| ℓ/2` at every spacing (at `ℓ ≠ Δx` no longer the surface layer's own weight:
+//! a material strength of the loose particles, the cohesion-like `μ ρ0 |g| ℓ/2`). With ℓ = 1 cm
+//! the runouts are 0.2873 / 0.2926 / 0.3093 m: half the growth, not all of it; something else
+//! in the model still depends on Δx. Decision: the default stays `ℓ = Δx` (the continuum value
+//! of the derivation above; checks 2 and 4 run it), and check 5's resolution study holds ℓ at
+//! its coarsest spacing, so that it refines one model.
+//!
 //! ## "Connected" particles
 //!
 //! A particle that flies free must stay frictionless (eq. 5.3 has no stress without neighbours
@@ -76,7 +91,8 @@ pub enum SurfacePressure {
     /// Eq. (5.5)'s `p` in eqs. (5.3)/(5.4): zero at a free surface below ρ0.
     #[default]
     Thesis,
-    /// `max(p, ρ0 |g| Δx/2)` for connected interior particles.
+    /// `max(p, ρ0 |g| ℓ/2)` for connected interior particles (ℓ = Δx unless
+    /// `surface_pressure_length` sets it).
     LayerWeight,
 }
 
@@ -93,14 +109,20 @@ pub struct FrictionPressure {
 }
 
 impl FrictionPressure {
-    /// The floor `ρ0 |g| Δx/2` for `layer_weight`, none for `thesis`.
-    pub fn new(mode: SurfacePressure, rho0: f64, gravity: [f64; 3], dx: f64) -> FrictionPressure {
+    /// The floor `ρ0 |g| ℓ/2` for `layer_weight` (`length` = ℓ: Δx or
+    /// `surface_pressure_length`), none for `thesis`.
+    pub fn new(
+        mode: SurfacePressure,
+        rho0: f64,
+        gravity: [f64; 3],
+        length: f64,
+    ) -> FrictionPressure {
         let g =
             (gravity[0] * gravity[0] + gravity[1] * gravity[1] + gravity[2] * gravity[2]).sqrt();
         FrictionPressure {
             floor: match mode {
                 SurfacePressure::Thesis => 0.0,
-                SurfacePressure::LayerWeight => 0.5 * rho0 * g * dx,
+                SurfacePressure::LayerWeight => 0.5 * rho0 * g * length,
             },
             connected: CONNECTED_KERNEL_SUM * rho0,
         }

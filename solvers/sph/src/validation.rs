@@ -792,7 +792,7 @@ pub const REPOSE_T_MAX: f64 = 6.0;
 /// `SPH_GRADLAT` (`kernel_gradient: lattice`), `SPH_DIFF` (δ), `SPH_ANTUONO`, `SPH_TRACTION`
 /// (`basal_cap: traction`; `SPH_TRACTION=interface`: `basal_cap: interface`), `SPH_LAYERW=1|0`
 /// (`surface_pressure: layer_weight | thesis`), `SPH_AV_SOUND=state|jammed`
-/// (`artificial_viscosity_sound`).
+/// (`artificial_viscosity_sound`), `SPH_FLOOR_LEN=ℓ` (`surface_pressure_length`, m).
 #[cfg(test)]
 pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
     if std::env::var("SPH_EXTRAP").is_ok() {
@@ -816,6 +816,9 @@ pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
         };
     }
 
+    if let Ok(l) = std::env::var("SPH_FLOOR_LEN") {
+        p.surface_pressure_length = Some(l.parse().expect("SPH_FLOOR_LEN: ℓ in m"));
+    }
     if std::env::var("SPH_GRADLAT").is_ok() {
         p.kernel_gradient = crate::params::KernelGradient::Lattice;
     }
@@ -1015,8 +1018,11 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
         // Check 5 at 8 s, in the layer-weight model, on the Table 5.5 column: no run has
         // reached the rest criterion in 6 s (see `stiffness` below).
         out.extend(crate::collapse::stiffness_checks(8.0));
-        out.extend(crate::collapse::resolution_checks(&[0.01, 0.005], 8.0));
-        out.extend(crate::collapse::scaling_checks(4.0));
+        out.extend(crate::collapse::resolution_checks(
+            &crate::collapse::RESOLUTION_SPACINGS,
+            crate::collapse::RESOLUTION_T_MAX,
+        ));
+        out.extend(crate::collapse::scaling_checks(3.0));
         out.extend(repose_checks(
             &[20.0, 25.0, 30.0, 35.0],
             &[true, false],
@@ -1714,7 +1720,7 @@ mod stiffness {
     /// factor), `SPH_BETA=0` (β off), `SPH_EVERY` (print interval, s), `SPH_PROFILE=1` (the surface h(x) at the end);
     /// `SPH_FRONT=1` also prints the continuous deposit's front
     /// ([`crate::diagnostics::deposit_front`]). Figures in `collapse::stiffness_checks`.
-    #[ignore = "diagnostic: SPH_KAPPA, SPH_DX, SPH_MUB, SPH_TRACK, SPH_T, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_DIFF, SPH_ANTUONO, SPH_FRONT, SPH_AV, SPH_NU, SPH_CFL, SPH_BETA, SPH_EVERY, SPH_PROFILE"]
+    #[ignore = "diagnostic: SPH_KAPPA, SPH_DX, SPH_MUB, SPH_TRACK, SPH_T, SPH_CONTINUITY, SPH_EXTRAP, SPH_GRADLAT, SPH_DIFF, SPH_ANTUONO, SPH_FRONT, SPH_AV, SPH_NU, SPH_CFL, SPH_BETA, SPH_EVERY, SPH_PROFILE, SPH_FLOOR_LEN"]
     fn explore_stiffness_to_rest() {
         let env = |k: &str, d: f64| crate::env_or(k, d);
         let (kappa, t_max) = (env("SPH_KAPPA", 1e5), env("SPH_T", 6.0));
