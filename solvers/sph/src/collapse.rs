@@ -296,8 +296,8 @@ pub const RESOLUTION_T_MAX: f64 = 2.0;
 /// Session 21 (the same command and columns; two or three jobs on the two cores): half of the
 /// growth is the floor's length. Held at 1 cm (`surface_pressure_length: 0.01`;
 /// `SPH_FLOOR_LEN=0.01`), Δx = 0.5 cm gives L **0.2926 m** (28,196 steps, 776 s; 4.7e-4 J/m³
-/// at 2 s), H 0.1293 m, and Δx = 0.25 cm **0.3093 m** at 0.75 s (5.7e-4 J/m³, 21,256 steps,
-/// 2196 s), H 0.1292 m: against the 0.25 cm column the 1 cm runout is **−7.1 %**, the 0.5 cm
+/// at 2 s), H 0.1293 m, and Δx = 0.25 cm **0.3093 m** at 0.75 and 0.875 s (5.1e-4 J/m³,
+/// 24,773 steps, 2560 s; stopped there), H 0.1292 m: against the 0.25 cm column the 1 cm runout is **−7.1 %**, the 0.5 cm
 /// one **−5.4 %** (both fail the 5 %), the heights within 0.2 %. Not the
 /// cause (each 1 cm / 0.5 cm, ℓ = Δx): the artificial viscosity's α (α = 0.5: 0.2990 /
 /// 0.3044 m, −1.8 %, but the 1 cm column then does not settle, 4.7e-5 J/m³ at 2 s; α = 0.25 at
@@ -806,7 +806,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 4 (scaling), 28 gated collapse runs to rest or 3 s (grit and glass, a = 2 to 8, β on/off, width 6 Δx, the layer_weight_model), not run as such (about 2.5 h here); measured with the collapse_scaling example (SPH_MODEL=layer_weight, width 6 Δx, to 3 s, one thread per job, two to three jobs; a = 2, 3, 4, 6 in session 20, 5, 7, 8 in session 21, the same physics): with β grit α1 0.555, α2 0.936 (pass, 2136 s), glass α1 0.549, α2 1.065 (pass, 1477 s); over a = 2, 3, 4, 6 only glass α2 was 1.127. History in scaling_checks"]
+    #[ignore = "check 4 (scaling), 28 gated collapse runs to rest or 3 s (grit and glass, a = 2 to 8, β on/off, width 6 Δx, the layer_weight_model), not run as such (about 2.5 h here); measured with the collapse_scaling example (SPH_MODEL=layer_weight, width 6 Δx, to 3 s, one thread per job, two to three jobs; a = 2, 3, 4, 6 in session 20, 5, 7, 8 in session 21, the same physics): with β grit α1 0.555, α2 0.936 (pass, 2136 s), glass α1 0.549, α2 1.065 (pass, 1477 s); over a = 2, 3, 4, 6 only glass α2 was 1.127; without β (reported, session 21) grit α1 0.505, α2 0.928 (1475 s), glass α1 0.583, α2 1.076 (1036 s). History in scaling_checks"]
     fn collapse_scaling_matches_balmforth_kerswell() {
         let lines = super::scaling_checks(3.0);
         for c in &lines {
