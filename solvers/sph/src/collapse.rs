@@ -488,6 +488,10 @@ pub const SCALING_RATIOS: [usize; 7] = [2, 3, 4, 5, 6, 7, 8];
 /// needs.
 pub const SCALING_WIDTH: usize = 6;
 
+/// The longest check 4's runs go (s): the measured deposits are fixed well before (at 3 s the
+/// runs not yet at rest hold 6e-5 to 1.6e-3 J/m³).
+pub const SCALING_T_MAX: f64 = 3.0;
+
 /// Check 4: gated columns of Table 5.3 grit and glass ([`gated_column`], [`SCALING_WIDTH`] Δx
 /// wide) of the aspect ratios [`SCALING_RATIOS`], each run to rest (at most `t_max` s) in the
 /// [`crate::validation::layer_weight_model`] of checks 2 and 5; eq. (5.32) fitted: with β, α1
@@ -808,7 +812,7 @@ mod slow {
     #[test]
     #[ignore = "check 4 (scaling), 28 gated collapse runs to rest or 3 s (grit and glass, a = 2 to 8, β on/off, width 6 Δx, the layer_weight_model), not run as such (about 2.5 h here); measured with the collapse_scaling example (SPH_MODEL=layer_weight, width 6 Δx, to 3 s, one thread per job, two to three jobs; a = 2, 3, 4, 6 in session 20, 5, 7, 8 in session 21, the same physics): with β grit α1 0.555, α2 0.936 (pass, 2136 s), glass α1 0.549, α2 1.065 (pass, 1477 s); over a = 2, 3, 4, 6 only glass α2 was 1.127; without β (reported, session 21) grit α1 0.505, α2 0.928 (1475 s), glass α1 0.583, α2 1.076 (1036 s). History in scaling_checks"]
     fn collapse_scaling_matches_balmforth_kerswell() {
-        let lines = super::scaling_checks(3.0);
+        let lines = super::scaling_checks(super::SCALING_T_MAX);
         for c in &lines {
             eprintln!("{c}");
         }

@@ -1022,7 +1022,9 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
             &crate::collapse::RESOLUTION_SPACINGS,
             crate::collapse::RESOLUTION_T_MAX,
         ));
-        out.extend(crate::collapse::scaling_checks(3.0));
+        out.extend(crate::collapse::scaling_checks(
+            crate::collapse::SCALING_T_MAX,
+        ));
         out.extend(repose_checks(
             &[20.0, 25.0, 30.0, 35.0],
             &[true, false],
