@@ -489,7 +489,7 @@ pub const SCALING_RATIOS: [usize; 7] = [2, 3, 4, 5, 6, 7, 8];
 pub const SCALING_WIDTH: usize = 6;
 
 /// The longest check 4's runs go (s): the measured deposits are fixed well before (at 3 s the
-/// runs not yet at rest hold 6e-5 to 1.6e-3 J/m³).
+/// runs not yet at rest hold 6e-5 to 1.7e-3 J/m³).
 pub const SCALING_T_MAX: f64 = 3.0;
 
 /// Check 4: gated columns of Table 5.3 grit and glass ([`gated_column`], [`SCALING_WIDTH`] Δx
