@@ -54,14 +54,14 @@ use crate::density;
 use crate::eos::{JammingEos, GAMMA_GRANULAR};
 use crate::hurley2015_friction::{shear_coefficient, viscous_step, FrictionLaw};
 use crate::kernel::{CubicSpline, Kernel, H_OVER_DX};
-use crate::kinematics::{add_gradient_term, strain_rate, sym_dot, Sym};
+use crate::kinematics::{add_gradient_term, balsara_factor, strain_rate, sym_dot, Sym};
 use crate::neighbors::{CellList, DomainBox, NeighborList};
 use crate::pairs::{PairKernel, PAR_ROWS};
 use crate::params::{
     validate, BoundaryPressure, DensityModel, ParamError, SphGranularParams, SubYield,
-    ViscositySound,
+    ViscositySound, ViscositySwitch,
 };
-use crate::sub_yield::{cap, cap_traction, elastic_update, shear_modulus, BasalCap};
+use crate::sub_yield::{cap, cap_traction, elastic_update, shear_modulus, stress_norm, BasalCap};
 use crate::surface_pressure::FrictionPressure;
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
@@ -162,6 +162,8 @@ pub struct SphGranular {
     coef: Vec<Coef>,
     /// `sd` with the basal friction (interior particles facing boundary neighbours).
     sdb: Vec<Sym>,
+    /// The Balsara factor of each particle (`artificial_viscosity_switch: balsara`).
+    av_switch: Vec<f64>,
     /// `m/ρ` per particle.
     vol: Vec<f64>,
     rebuilds: u64,
@@ -199,6 +201,15 @@ fn reference_densities(wall_of: &[u16], prm: &SphGranularParams) -> Vec<f64> {
         .iter()
         .map(|&w| if w == NO_WALL { rho0 } else { rho0 * factor })
         .collect()
+}
+
+/// The sound speed a particle brings to the artificial viscosity ([`ViscositySound`]).
+#[inline]
+fn viscosity_sound_speed(eos: &JammingEos, sound: ViscositySound, rho: f64, rho0: f64) -> f64 {
+    match sound {
+        ViscositySound::Jammed => eos.jammed_sound_speed(rho, rho0),
+        ViscositySound::State => eos.sound_speed(rho, rho0),
+    }
 }
 
 /// The Monaghan (1992) artificial viscosity `Π_ab` for pair separation `r = x_a − x_b` and
@@ -445,6 +456,7 @@ impl SphGranular {
             vh: vec![[0.0; 3]; n],
             coef: vec![Coef::default(); n],
             sdb: vec![[0.0; 6]; n],
+            av_switch: vec![0.0; n],
             vol: vec![0.0; n],
             rebuilds: 0,
             needs_stress: Vec::new(),
@@ -842,6 +854,13 @@ impl SphGranular {
                 self.eos,
                 &self.rho0,
             );
+            // the Balsara factor's floor `1e-4 c/h` (Balsara 1995's constant)
+            let switch = (self.prm.artificial_viscosity > 0.0
+                && self.prm.artificial_viscosity_switch != ViscositySwitch::None)
+                .then_some((self.prm.artificial_viscosity_sound, 1e-4 / self.h));
+            // `balsara_yielding`: the factor only where the stress is on the yield surface
+            let at_yield_only =
+                self.prm.artificial_viscosity_switch == ViscositySwitch::BalsaraYielding;
             self.s
                 .kin
                 .par_iter_mut()
@@ -850,13 +869,15 @@ impl SphGranular {
                         .par_iter_mut()
                         .zip(self.sdb.par_iter_mut().zip(self.s.tau.par_iter_mut())),
                 )
+                .zip(self.av_switch.par_iter_mut())
                 .enumerate()
                 .with_min_len(256)
                 .with_max_len(PAR_ROWS)
-                .for_each(|(a, (kin, (coef, (sdb_a, tau_a))))| {
+                .for_each(|(a, ((kin, (coef, (sdb_a, tau_a))), sw_a))| {
                     let interior = a < n_int;
                     if !interior && !needs_stress[a] {
                         // Not a neighbour of any interior particle: its stress is never used.
+                        *sw_a = 0.0;
                         *kin = Kin::default();
                         *coef = Coef {
                             pr: 0.0,
@@ -890,6 +911,12 @@ impl SphGranular {
                         );
                     }
                     l.iter_mut().flatten().for_each(|c| *c *= grad_scale);
+                    let balsara = switch.map(|(sound, per_h)| {
+                        let c = viscosity_sound_speed(&eos, sound, rho[a], rho0[a]);
+                        balsara_factor(&l, per_h * c)
+                    });
+                    // whether the stress is on the yield surface (the viscous model: always)
+                    let mut yielding = true;
                     let d = strain_rate(&l);
                     let fs = friction.state(&d);
                     let mu_bulk = fs.mu_rate + fs.beta;
@@ -905,7 +932,10 @@ impl SphGranular {
                         // See `crate::sub_yield`: τ advanced over the step, returned to the
                         // eq. (5.4) yield surface.
                         let g = shear_modulus(eos.bulk_modulus(rho[a].max(rho0[a]), rho0[a]), nu);
-                        let mut t = cap(&elastic_update(tau_a, &l, g, dt), mu_bulk * pf + cohesion);
+                        let trial = elastic_update(tau_a, &l, g, dt);
+                        let limit = mu_bulk * pf + cohesion;
+                        yielding = stress_norm(&trial) >= limit;
+                        let mut t = cap(&trial, limit);
                         if interface && interior {
                             for k in (0..3).filter(|k| wall_axes & (1 << k) != 0) {
                                 t = cap_traction(&t, k, mu_basal, pf, cohesion);
@@ -929,6 +959,9 @@ impl SphGranular {
                             shear_coefficient(mu_basal, pf, cohesion, fs.dnorm_reg) * inv_r2;
                         (d.map(|v| v * s_bulk), d.map(|v| v * s_basal))
                     };
+                    if let Some(f) = balsara {
+                        *sw_a = if yielding || !at_yield_only { f } else { 1.0 };
+                    }
                     *coef = Coef {
                         pr: p[a] * inv_r2,
                         sd: if interior { sd_bulk } else { sdb },
@@ -949,6 +982,8 @@ impl SphGranular {
             let (x, bx, vh, rho, rho0) = (&self.s.x, self.bx, &self.vh, &self.s.rho, &self.rho0);
             let (alpha, eos, h) = (self.prm.artificial_viscosity, self.eos, self.h);
             let av_sound = self.prm.artificial_viscosity_sound;
+            let switch = (self.prm.artificial_viscosity_switch != ViscositySwitch::None)
+                .then_some(&self.av_switch);
             let (g, grad_scale) = (self.s.gravity, self.grad_scale);
             let (force, inv_m) = (&self.s.force, 1.0 / self.m.first().copied().unwrap_or(1.0));
             // `basal_cap: traction | interface` (elastic sub-yield): each wall pair's stress is
@@ -975,10 +1010,7 @@ impl SphGranular {
                         (mu, fp.of(p[a], rho_t[a]) * inv_r2, cohesion * inv_r2)
                     });
                     let mut capped: Sym;
-                    let c_of = |i: usize| match av_sound {
-                        ViscositySound::Jammed => eos.jammed_sound_speed(rho[i], rho0[i]),
-                        ViscositySound::State => eos.sound_speed(rho[i], rho0[i]),
-                    };
+                    let c_of = |i: usize| viscosity_sound_speed(&eos, av_sound, rho[i], rho0[i]);
                     let c_a = if alpha > 0.0 { c_of(a) } else { 0.0 };
                     let mut f = [0.0; 3];
                     for (b, fab) in pk.row(list, a) {
@@ -1004,6 +1036,10 @@ impl SphGranular {
                         let t = sym_dot(&s, gw);
                         let mut pp = ca.pr + cb.pr;
                         if alpha > 0.0 {
+                            let alpha = match switch {
+                                Some(sw) => alpha * 0.5 * (sw[a] + sw[b]),
+                                None => alpha,
+                            };
                             pp += monaghan_viscosity(
                                 alpha,
                                 h,
@@ -1342,6 +1378,7 @@ impl SphGranular {
         self.vh.resize(n, [0.0; 3]);
         self.coef.resize(n, Coef::default());
         self.sdb.resize(n, [0.0; 6]);
+        self.av_switch.resize(n, 0.0);
         self.vol.resize(n, 0.0);
     }
 
@@ -1790,6 +1827,38 @@ mod tests {
         }
         let amax = a.s.a.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
         assert!(amax < 1e-9, "{amax}");
+    }
+
+    #[test]
+    fn balsara_switch_takes_the_artificial_viscosity_off_a_shear_wave() {
+        // A shear wave v_x = U sin(2π z/L) on the fully periodic lattice with no gravity: ρ = ρ0
+        // and p = 0, so the granular stress (μ p, eq. 5.3) is zero and the artificial viscosity
+        // is the only force. Without the switch it damps the wave as a shear viscosity ν would,
+        // KE ∝ exp(−2 ν k² t); the wave is divergence-free, so Balsara's factor is 0 and the
+        // wave keeps its energy.
+        let (u, len, t_end) = (0.01, 0.08, 0.02);
+        let run = |switch: ViscositySwitch| {
+            let mut p = SphGranularParams::new(0.01, [len; 3], [len; 3]);
+            p.periodic = [true; 3];
+            p.gravity = [0.0; 3];
+            p.artificial_viscosity = 1.0;
+            p.artificial_viscosity_switch = switch;
+            let mut a = SphGranular::new(p).unwrap();
+            let k = 2.0 * std::f64::consts::PI / len;
+            for i in 0..a.n_total() {
+                a.s.v[i] = [u * (k * a.s.x[i][2]).sin(), 0.0, 0.0];
+            }
+            let e0 = a.kinetic_energy();
+            a.run_to(Time::from_secs(t_end)).unwrap();
+            a.kinetic_energy() / e0
+        };
+        let (plain, balsara) = (run(ViscositySwitch::None), run(ViscositySwitch::Balsara));
+        // Measured: plain 0.298 (ν = 0.0049 m²/s, 0.42 of the continuum estimate α c h / 10 at
+        // 8 particles per wavelength), Balsara 0.99969 (the rest is the lattice's pressure as
+        // the layers slide). With Balsara the energy is kept to 1e-3; without, Π removes more
+        // than half of it.
+        assert!(balsara >= 0.999, "balsara {balsara}");
+        assert!(plain <= 0.5, "plain {plain}");
     }
 
     #[test]

@@ -225,19 +225,41 @@ pub const QUICK_FLOW_TIME: f64 = 1.0;
 /// (extrapolated, not run).
 pub const FULL_FLOW_TIME: f64 = 8.0;
 
-/// The check lines of check 3 (full): θ = 15, 18, 21, 24, 27, 33° with and without β, 15 cm
-/// deep, `FULL_FLOW_TIME` of flow each. Run time: about 55 min per run on this loaded machine
-/// (4 s of flow took 27 min), 12 runs: the full check has not been run.
+/// The model of check 3 in full: the Table 5.2 layer of [`incline_params`], 15 cm deep, in the
+/// elastic sub-yield model of the quick check ([`crate::validation::elastic_model`], α = 1),
+/// the artificial viscosity taken off the shear of the yielding (flowing) material by the
+/// Balsara switch ([`crate::params::ViscositySwitch::BalsaraYielding`]).
 ///
-/// - 15°: `tanθ = μ_l`, incipient flow (the thesis: it stops). The regularised law creeps at
-///   most at `D_min`: the bulk shear rate is checked against that bound.
+/// Why (session 22): in the thesis's rigid-viscoplastic model 0.5 s of flow takes 108 s here
+/// (the viscous step of eq. 5.28), 8 s about 29 min, twelve runs near 6 h: the full check had
+/// never been run. The elastic model's step is the sound step (1 s of flow in 46 s). Without
+/// the switch its artificial viscosity carries part of the shear stress: at 21° without β,
+/// 6 s of flow, the bulk shear rate is 7.58 1/s against the rate law's steady 12.0 (with the
+/// switch 10.81, with α = 0 11.21; `SPH_ELASTIC=1 [SPH_AV_SWITCH=balsara] [SPH_AV=0] SPH_TH=21
+/// SPH_T=6 cargo test --release -p grainflow-sph --lib inclined_plane::explore::explore_incline
+/// -- --exact --ignored --nocapture`, 286 / 331 / 180 s).
+pub fn full_incline_params(theta_deg: f64, dilation: bool) -> SphGranularParams {
+    let mut p = incline_params(theta_deg, dilation, INCLINE_SETTLE, FULL_DEPTH);
+    crate::validation::elastic_model(&mut p);
+    p.artificial_viscosity_switch = crate::params::ViscositySwitch::BalsaraYielding;
+    p
+}
+
+/// Depth of the full check's layer (m), the thesis's.
+pub const FULL_DEPTH: f64 = 0.15;
+
+/// The check lines of check 3 (full): θ = 15, 18, 21, 24, 27, 33° with and without β on
+/// [`full_incline_params`], `FULL_FLOW_TIME` of flow each.
+///
+/// - 15°: `tanθ = μ_l`, incipient flow (the thesis: it stops): the elastic model holds the
+///   layer, so the bulk speed falls below a tenth of its peak after the tilt (as `--quick`).
 /// - 18-27°: steady state: the late acceleration `b` of eq. (5.31) within 1 % of `g sinθ` of
 ///   zero; the Bagnold fit (5.30) R² ≥ 0.95; without β the bulk shear rate within 5 % of the
 ///   rate law's steady value [`steady_shear_rate`].
 /// - 33°: `tanθ > μ_h`, it keeps accelerating: without β the friction never exceeds μ_h, so
 ///   `b ≥ g (sinθ − μ_h cosθ)` = 0.596 m/s² is a bound; the check asks `b` at least a tenth of
 ///   it for both (β can add up to 0.5 to μ).
-pub fn checks(d_min: f64) -> Vec<CheckLine> {
+pub fn checks() -> Vec<CheckLine> {
     let mut out = Vec::new();
     for theta in [15.0f64, 18.0, 21.0, 24.0, 27.0, 33.0] {
         for dilation in [false, true] {
@@ -245,8 +267,8 @@ pub fn checks(d_min: f64) -> Vec<CheckLine> {
                 "sph_incline_{theta:.0}deg_{}",
                 if dilation { "beta" } else { "nobeta" }
             );
-            let r = run_incline(theta, dilation, 0.15, FULL_FLOW_TIME);
-            out.extend(run_lines(&tag, theta, r, Some(d_min), !dilation));
+            let r = run_incline_with(full_incline_params(theta, dilation), FULL_FLOW_TIME);
+            out.extend(run_lines(&tag, theta, r, !dilation));
         }
     }
     out
@@ -261,22 +283,16 @@ pub fn quick_checks() -> Vec<CheckLine> {
     for theta in [15.0f64, 21.0, 33.0] {
         let tag = format!("sph_incline_quick_{theta:.0}deg");
         let r = run_incline_with(quick_incline_params(theta), QUICK_FLOW_TIME);
-        out.extend(run_lines(&tag, theta, r, None, false));
+        out.extend(run_lines(&tag, theta, r, false));
     }
     out
 }
 
-/// The check lines of one run at `theta` (see [`checks`]): at 15° the creep rate against
-/// `creep_bound` or, without one, the stop; at 33° the late acceleration; between, the late
+/// The check lines of one run at `theta` (see [`checks`]): at 15° the stop (the final bulk speed
+/// at most a tenth of its peak after the tilt); at 33° the late acceleration; between, the late
 /// acceleration, the Bagnold R² and, with `rate_law`, the bulk shear rate against
 /// [`steady_shear_rate`]. The slip velocity is logged.
-fn run_lines(
-    tag: &str,
-    theta: f64,
-    r: Result<Incline, String>,
-    creep_bound: Option<f64>,
-    rate_law: bool,
-) -> Vec<CheckLine> {
+fn run_lines(tag: &str, theta: f64, r: Result<Incline, String>, rate_law: bool) -> Vec<CheckLine> {
     let r = match r {
         Ok(r) => r,
         Err(e) => {
@@ -304,32 +320,20 @@ fn run_lines(
     );
     let mut out = Vec::new();
     if theta == 15.0 {
-        out.push(match creep_bound {
-            Some(d_min) => CheckLine::new(
-                &format!("{tag}_creep_rate"),
-                r.bulk_shear_rate,
-                d_min,
-                0.0,
-                ErrorKind::AtMost,
-                w,
-            ),
-            None => {
-                let peak = r
-                    .bulk_velocity
-                    .iter()
-                    .map(|v| v.1.abs())
-                    .fold(0.0, f64::max);
-                let last = r.bulk_velocity.last().map_or(f64::NAN, |v| v.1.abs());
-                CheckLine::new(
-                    &format!("{tag}_final_over_peak_speed"),
-                    last / peak,
-                    0.1,
-                    0.0,
-                    ErrorKind::AtMost,
-                    w,
-                )
-            }
-        });
+        let peak = r
+            .bulk_velocity
+            .iter()
+            .map(|v| v.1.abs())
+            .fold(0.0, f64::max);
+        let last = r.bulk_velocity.last().map_or(f64::NAN, |v| v.1.abs());
+        out.push(CheckLine::new(
+            &format!("{tag}_final_over_peak_speed"),
+            last / peak,
+            0.1,
+            0.0,
+            ErrorKind::AtMost,
+            w,
+        ));
     } else if theta == 33.0 {
         let bound = 9.81 * (theta.to_radians().sin() - 0.577 * theta.to_radians().cos());
         out.push(CheckLine::new(
@@ -434,9 +438,9 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 3 in full: 12 runs of 8 s flow on a 15 cm layer, about 11 h on this loaded machine; not run (one 4 s run at 21° measured, see FULL_FLOW_TIME)"]
+    #[ignore = "check 3 in full: 12 runs of 8 s flow on a 15 cm layer (full_incline_params), about 6-8 min each on one core here; figures in FULL_FLOW_TIME's doc"]
     fn inclined_plane_full() {
-        let lines = checks(crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR);
+        let lines = checks();
         for c in &lines {
             eprintln!("{c}");
         }
@@ -461,6 +465,8 @@ mod explore {
         if std::env::var("SPH_ELASTIC").is_ok() {
             crate::validation::elastic_model(&mut p);
         }
+        crate::validation::env_free_surface_options(&mut p);
+        p.artificial_viscosity = crate::env_or("SPH_AV", p.artificial_viscosity);
         let r = super::run_incline_with(p, tf).unwrap();
         for (t, v) in r.bulk_velocity.iter().step_by(10) {
             eprintln!("t {t:.2} v {v:.4}");

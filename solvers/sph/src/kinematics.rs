@@ -45,6 +45,23 @@ pub fn trace(d: &Sym) -> f64 {
     d[0] + d[1] + d[2]
 }
 
+/// The Balsara (1995) factor `|∇·v| / (|∇·v| + |∇×v| + floor)` of a velocity gradient
+/// `l[i][j] = ∂v_i/∂x_j` (eq. 5.21): 1 in pure compression or expansion, 0 in a rigid rotation or
+/// a simple shear (whose vorticity equals its shear rate), with `floor` (1/s; Balsara's `1e-4
+/// c/h`) keeping it finite at rest, where it is 0. NaN in `l` gives NaN.
+#[inline]
+pub fn balsara_factor(l: &Mat, floor: f64) -> f64 {
+    let div = (l[0][0] + l[1][1] + l[2][2]).abs();
+    let w = [l[2][1] - l[1][2], l[0][2] - l[2][0], l[1][0] - l[0][1]];
+    let curl = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+    let den = div + curl + floor;
+    if den == 0.0 {
+        0.0
+    } else {
+        div / den
+    }
+}
+
 /// `S · v`.
 #[inline]
 pub fn sym_dot(s: &Sym, v: [f64; 3]) -> [f64; 3] {
@@ -67,6 +84,26 @@ mod tests {
         let d = strain_rate(&l);
         assert_eq!(d, [0.0, 0.0, 0.0, 0.0, g, 0.0]);
         assert!((norm(&d) - g).abs() < 1e-15);
+    }
+
+    #[test]
+    fn balsara_factor_is_one_in_compression_and_zero_in_shear() {
+        let e = -0.7;
+        let squeeze = [[e, 0.0, 0.0], [0.0, e, 0.0], [0.0, 0.0, e]];
+        assert_eq!(balsara_factor(&squeeze, 0.0), 1.0);
+        // with the floor: 2.1 / (2.1 + 0.1)
+        assert!((balsara_factor(&squeeze, 0.1) - 2.1 / 2.2).abs() < 1e-15);
+        let mut shear = [[0.0; 3]; 3];
+        shear[0][2] = 3.5; // v_x = γ̇ z: |∇×v| = γ̇, ∇·v = 0
+        assert_eq!(balsara_factor(&shear, 1e-3), 0.0);
+        // shear plus a compression of the same rate: |∇·v| / (|∇·v| + γ̇)
+        let mut both = shear;
+        both[2][2] = -3.5;
+        assert!((balsara_factor(&both, 0.0) - 0.5).abs() < 1e-15);
+        assert_eq!(balsara_factor(&[[0.0; 3]; 3], 0.0), 0.0);
+        let mut bad = shear;
+        bad[1][1] = f64::NAN;
+        assert!(balsara_factor(&bad, 0.0).is_nan());
     }
 
     #[test]

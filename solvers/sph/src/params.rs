@@ -33,6 +33,34 @@ pub enum ViscositySound {
     State,
 }
 
+/// A limiter on the artificial viscosity (`artificial_viscosity_switch`).
+///
+/// `balsara` (Balsara 1995, as in Monaghan's and Price's codes): each pair's Π is scaled by
+/// `(f_a + f_b)/2`, `f = |∇·v| / (|∇·v| + |∇×v| + 1e-4 c/h)`, with `∇·v` and `∇×v` from the
+/// particle's velocity gradient of eq. (5.21). The Monaghan term acts on every approaching pair,
+/// so in a shear flow it adds a shear viscosity of about `α c h / 10` that the rate law of eq.
+/// (5.7) does not have and that vanishes only as `h → 0`; the switch keeps it on compression
+/// (impacts, sound and elastic compression waves) and takes it off shear.
+///
+/// Why (session 22): on the inclined plane at 21° (Table 5.2, elastic sub-yield model, α = 1)
+/// the layer flowed at a bulk shear rate of 4.8 1/s against the rate law's steady 12.0 1/s:
+/// the artificial viscosity carried about a sixth of the shear stress, a share that falls with
+/// Δx (ch. 5's resolution study, Fig. 5.7c, refines it away).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ViscositySwitch {
+    /// Π as Monaghan (1992) wrote it, on every approaching pair.
+    #[default]
+    None,
+    /// Π scaled by the pair's mean Balsara factor.
+    Balsara,
+    /// As `balsara`, but a particle's factor is 1 unless its stress is on the yield surface
+    /// (the elastic sub-yield model; the viscous one is always there): the artificial viscosity
+    /// is taken off the shear of a flowing (yielding) material only and keeps damping the
+    /// elastic waves of a resting one.
+    BalsaraYielding,
+}
+
 /// A wall that moves with a prescribed velocity from `start` on (e.g. a gate lifted at 2 m/s).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -226,6 +254,9 @@ pub struct SphGranularParams {
     /// The sound speed in the artificial viscosity ([`ViscositySound`]).
     #[serde(default)]
     pub artificial_viscosity_sound: ViscositySound,
+    /// The limiter on the artificial viscosity ([`ViscositySwitch`]).
+    #[serde(default)]
+    pub artificial_viscosity_switch: ViscositySwitch,
     /// Moving walls.
     #[serde(default)]
     pub wall_motion: Vec<WallMotion>,
@@ -332,6 +363,7 @@ impl SphGranularParams {
             basal_cap: Default::default(),
             artificial_viscosity: 0.0,
             artificial_viscosity_sound: ViscositySound::Jammed,
+            artificial_viscosity_switch: ViscositySwitch::None,
             wall_motion: Vec::new(),
             remove_walls: Vec::new(),
             gates: Vec::new(),
@@ -377,6 +409,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "basal_cap", unit: "", default: "norm", doc: "how basal_friction caps the elastic sub-yield stress at walls: norm (the deviator's norm at μ_b p + c), traction (the shear traction on the wall plane at μ_b σ_n + c, in the wall pairs) or interface (traction, and the stored stress of the layer on the wall, within Δx of its plane, capped the same way)" },
     ParamDoc { name: "artificial_viscosity", unit: "1", default: "0", doc: "α of the Monaghan (1992) artificial viscosity, pairwise on approaching pairs; 0 = the thesis's model" },
     ParamDoc { name: "artificial_viscosity_sound", unit: "", default: "jammed", doc: "sound speed of each particle in the artificial viscosity: jammed (eq. 5.6 at max(ρ, ρ0): loose particles damped as if jammed) or state (eq. 5.6 at ρ: zero below ρ0, so loose particles close up without viscous resistance)" },
+    ParamDoc { name: "artificial_viscosity_switch", unit: "", default: "none", doc: "limiter on the artificial viscosity: none (Monaghan 1992, every approaching pair) balsara (each pair scaled by the mean of its particles' |∇·v| / (|∇·v| + |∇×v| + 1e-4 c/h): on compression, off shear) or balsara_yielding (the same factor where the stress is on the yield surface, 1 below it: off the shear of flowing material only)" },
     ParamDoc { name: "wall_motion", unit: "", default: "[]", doc: "list of {face, velocity [m/s], start [s]}: walls moving with a prescribed velocity (a gate lifted at 2 m/s)" },
     ParamDoc { name: "remove_walls", unit: "", default: "[]", doc: "list of {face, time [s]}: walls whose particles vanish at a time (0: at the start)" },
     ParamDoc { name: "gates", unit: "", default: "[]", doc: "list of {face, position [m], remove_time [s], velocity [m/s], start [s]}: internal walls of boundary particles (face x_hi holds material at x < position); vanish at remove_time or move (lifted gate: velocity [0, 0, 2])" },

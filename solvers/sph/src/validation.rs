@@ -816,6 +816,13 @@ pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
         };
     }
 
+    match std::env::var("SPH_AV_SWITCH").as_deref() {
+        Ok("balsara") => p.artificial_viscosity_switch = crate::params::ViscositySwitch::Balsara,
+        Ok("balsara_yielding") => {
+            p.artificial_viscosity_switch = crate::params::ViscositySwitch::BalsaraYielding
+        }
+        _ => {}
+    }
     if let Ok(l) = std::env::var("SPH_FLOOR_LEN") {
         p.surface_pressure_length = Some(l.parse().expect("SPH_FLOOR_LEN: ℓ in m"));
     }
@@ -1012,9 +1019,7 @@ pub fn validation(quick: bool) -> Vec<CheckLine> {
     if quick {
         out.extend(repose_checks(&[30.0], &[true, false], true));
     } else {
-        out.extend(crate::inclined_plane::checks(
-            crate::hurley2015_friction::DEFAULT_STRAIN_RATE_FLOOR,
-        ));
+        out.extend(crate::inclined_plane::checks());
         // Check 5 at 8 s, in the layer-weight model, on the Table 5.5 column: no run has
         // reached the rest criterion in 6 s (see `stiffness` below).
         out.extend(crate::collapse::stiffness_checks(8.0));
