@@ -239,10 +239,17 @@ pub fn run_collapse(p: SphGranularParams, t_max: f64) -> Result<Collapse, String
 /// s; two to three jobs on the two cores). All within the 5 %: check 5's stiffness part passes
 /// (not at the 1e-5 J/m³ rest criterion at 2 s for κ ≥ 1e6, but the runouts fixed from 0.75 s
 /// and 1.25 s on).
+///
+/// Session 22, [`crate::validation::switched_layer_weight_model`] (the command above with
+/// `SPH_AV_SWITCH=balsara_yielding`; four to five jobs on the two cores): κ = 1e5 L 0.3008 m,
+/// H 0.1294 m, 9.7e-6 J/m³ at 2 s (296 s); κ = 1e6 L **0.2983 m (−0.8 %)** from 0.75 s on,
+/// H 0.1299 m (+0.4 %), 4.0e-5 J/m³ at 2 s (44,385 steps, 843 s); κ = 1e7 L **0.2896 m
+/// (−3.7 %)** at 1 s (fixed from 0.75 s), H 0.1300 m (+0.5 %), 1.4e-5 J/m³ (70,119 steps,
+/// 1662 s to 1.5 s; stopped there). Within the 5 %.
 pub fn stiffness_checks(t_max: f64) -> Vec<CheckLine> {
     let runs = [1e5, 1e6, 1e7].map(|kappa| {
         let mut p = parametric_column(0.01, kappa, true, 6);
-        crate::validation::layer_weight_model(&mut p);
+        crate::validation::switched_layer_weight_model(&mut p);
         (format!("sph_collapse_kappa{kappa:.0e}"), p)
     });
     deposit_checks(&runs, 0, t_max)
@@ -305,12 +312,29 @@ pub const RESOLUTION_T_MAX: f64 = 2.0;
 /// 1990; 0.2841 / 0.3112 m at 1.5 s, −8.7 %; not kept), the basal friction on the normal
 /// stress at the wall face instead of at the first particle's centre (p + ρ0 g_n d; 0.2930 /
 /// 0.3150 m, −7.0 %; not kept). Single runs move by ±2.5 % under such changes at one spacing.
+///
+/// **Session 22: the artificial viscosity was the rest of it.** The Monaghan term is a shear
+/// viscosity of order α c h (see [`crate::params::ViscositySwitch`]), so it too weakens with
+/// Δx. Taken off the shear of flowing material by the Balsara switch, the runout no longer
+/// grows under refinement; check 5 now runs [`crate::validation::switched_layer_weight_model`].
+/// Same command with `SPH_AV_SWITCH=…` (ℓ = 1 cm; four to five jobs on the two cores):
+///
+/// | switch | Δx = 1 cm | 0.5 cm | 0.25 cm |
+/// |---|---|---|---|
+/// | none (session 21) | 0.2873 / 0.1294 | 0.2926 / 0.1293 | 0.3093 / 0.1292 |
+/// | `balsara` (everywhere) | 0.3002 / 0.1291, not at rest (7.5e-3 J/m³ at 2 s, an elastic mode of the deposit grows) | 0.2994 / 0.1289 at 1.25 s | — |
+/// | yield test only (the first form) | 0.3048 / 0.1295, at rest at 1.75 s, 170 s | 0.3084 / 0.1292, 999 s | **0.3108** / 0.1291 at 0.75 s (1.1e-3 J/m³, 21,287 steps, 2913 s; stopped) |
+/// | `balsara_yielding` (yield and ‖D‖ ≥ D_min) | **0.3008** / 0.1294, 9.7e-6 J/m³ at 2 s, 296 s | **0.2954** / 0.1292 from 0.75 s (5.0e-5 J/m³ at 1 s, 780 s) | not run |
+///
+/// (L / H in m.) The first form passes at all three spacings (1 cm −1.9 %, 0.5 cm −0.8 %
+/// against 0.25 cm); the committed rule puts 1 cm and 0.5 cm within 1.8 % of each other, its
+/// 0.25 cm column (about 1 h here alone) not yet run. Heights within 0.3 % throughout.
 pub fn resolution_checks(dxs: &[f64], t_max: f64) -> Vec<CheckLine> {
     let runs: Vec<(String, SphGranularParams)> = dxs
         .iter()
         .map(|&dx| {
             let mut p = parametric_column(dx, 1e5, true, 6);
-            crate::validation::layer_weight_model(&mut p);
+            crate::validation::switched_layer_weight_model(&mut p);
             // one model refined: the floor's length held at the coarsest spacing
             p.surface_pressure_length = dxs.first().copied();
             (format!("sph_collapse_dx{}mm", (dx * 1e4).round() / 10.0), p)
@@ -753,26 +777,40 @@ mod tests {
 
     /// The rest criterion of ch. 5.4.1 on a collapse with basal friction below the bulk's: the
     /// Table 5.5 column at Δx = 2 cm (390 particles, μ = 0.74 over μ_b = 0.335) in the
-    /// layer_weight_model must come to rest (KE density below 1e-5 J/m³ for 0.1 s) within 4 s.
+    /// layer_weight_model, and in check 5's model with the viscosity switch, must come to rest
+    /// (KE density below 1e-5 J/m³ for 0.1 s) within 4 s.
     /// Measured (session 19): at rest, 8.1e-6 J/m³ after 13,032 steps (about 3.7 s), L 0.2665
     /// m, H 0.1393 m, 31–60 s; with `traction` (wall pairs only; `SPH_DX=0.02
     /// SPH_TRACTION=traction SPH_T=3 … explore_stiffness_to_rest`) 6.7e-2 J/m³ at 3 s, the
-    /// bottom layer still sliding, L 0.284 m and growing.
+    /// bottom layer still sliding, L 0.284 m and growing. Session 22 (this test, beside two other
+    /// jobs): the layer_weight_model at rest after 5,187 steps (4.1e-6 J/m³), L 0.2640 m, H
+    /// 0.1393 m, 31 s; with `balsara_yielding` after 5,295 steps (2.9e-6 J/m³), L 0.2800 m, H
+    /// 0.1389 m, 34 s.
     #[test]
     fn coarse_column_with_a_weaker_base_comes_to_rest() {
-        let mut p = parametric_column(0.02, 1e5, true, 6);
-        crate::validation::layer_weight_model(&mut p);
-        let rest = p.rest_ke_density;
-        let c = run_collapse(p, 4.0).unwrap();
-        eprintln!(
-            "Δx 2 cm: L {:.4} m, H {:.4} m, KE density {:.2e} J/m³, {} steps, {:.0} s",
-            c.runout, c.height, c.ke_density, c.steps, c.wall_s
-        );
-        assert!(
-            c.ke_density < rest,
-            "KE density {} J/m³ at the end",
-            c.ke_density
-        );
+        type Model = fn(&mut SphGranularParams);
+        let models: [(&str, Model); 2] = [
+            ("layer_weight_model", crate::validation::layer_weight_model),
+            (
+                "switched_layer_weight_model",
+                crate::validation::switched_layer_weight_model,
+            ),
+        ];
+        for (name, model) in models {
+            let mut p = parametric_column(0.02, 1e5, true, 6);
+            model(&mut p);
+            let rest = p.rest_ke_density;
+            let c = run_collapse(p, 4.0).unwrap();
+            eprintln!(
+                "{name}, Δx 2 cm: L {:.4} m, H {:.4} m, KE density {:.2e} J/m³, {} steps, {:.0} s",
+                c.runout, c.height, c.ke_density, c.steps, c.wall_s
+            );
+            assert!(
+                c.ke_density < rest,
+                "{name}: KE density {} J/m³ at the end",
+                c.ke_density
+            );
+        }
     }
 
     #[test]
@@ -790,7 +828,7 @@ mod tests {
 #[cfg(test)]
 mod slow {
     #[test]
-    #[ignore = "check 5 (stiffness), the Table 5.5 column (1,560 particles) at κ = 1e5, 1e6, 1e7 to rest or 3 s, in the layer_weight_model: long (κ = 1e7 about 20 min per 2 s here); measured to 2 s (session 20, artificial_viscosity_sound: state; explore_stiffness_to_rest with SPH_DX=0.01 SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_TRACTION=interface SPH_AV_SOUND=state, loaded, 119 / 463 / 1164 s): κ = 1e5 at rest, L 0.2873 m; κ = 1e6 L +1.7 %, H +0.4 %; κ = 1e7 L +3.0 %, H +0.5 % (all pass; see stiffness_checks)"]
+    #[ignore = "check 5 (stiffness), the Table 5.5 column (1,560 particles) at κ = 1e5, 1e6, 1e7 to rest or 3 s, in the switched_layer_weight_model: long (κ = 1e7 about 20 min per 2 s here); measured (session 22, explore_stiffness_to_rest with SPH_DX=0.01 SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1 SPH_TRACTION=interface SPH_AV_SOUND=state SPH_AV_SWITCH=balsara_yielding, loaded): κ = 1e5 L 0.3008 m (2 s); κ = 1e6 L −0.8 %, H +0.4 % (2 s); κ = 1e7 L −3.7 %, H +0.5 % (to 1.5 s); see stiffness_checks"]
     fn stiffness_does_not_change_the_deposit() {
         let lines = super::stiffness_checks(3.0);
         for c in &lines {
@@ -800,7 +838,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1, 0.5 and 0.25 cm to rest or 2 s, the floor's length held at 1 cm (the 0.25 cm run about 1.5 h here): not run as such; measured (session 21, explore_stiffness_to_rest with SPH_DX=0.01|0.005|0.0025 SPH_FLOOR_LEN=0.01, loaded, 119 / 776 / 2196 s to 0.75 s at 0.25 cm): runout 0.2873 / 0.2926 / 0.3093 m, 1 cm −7.1 % and 0.5 cm −5.4 % against 0.25 cm (fail), heights within 0.2 %; with the floor at Δx (the default) 0.2873 / 0.3087 / 0.3394 m (see resolution_checks)"]
+    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1, 0.5 and 0.25 cm to rest or 2 s, the floor's length held at 1 cm, the switched_layer_weight_model (the 0.25 cm run about 1 h here alone): not run as such; measured (session 22, explore_stiffness_to_rest with SPH_DX=0.01|0.005 SPH_FLOOR_LEN=0.01 SPH_AV_SWITCH=balsara_yielding, loaded): 0.3008 / 0.2954 m at 1 / 0.5 cm (+1.8 %), 0.25 cm not run; the switch's first form (yield test only) 0.3048 / 0.3084 / 0.3108 m (−1.9 %, −0.8 %); without the switch 0.2873 / 0.2926 / 0.3093 m (fail; see resolution_checks)"]
     fn resolution_does_not_change_the_deposit() {
         let lines = super::resolution_checks(&super::RESOLUTION_SPACINGS, super::RESOLUTION_T_MAX);
         for c in &lines {

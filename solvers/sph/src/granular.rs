@@ -858,9 +858,11 @@ impl SphGranular {
             let switch = (self.prm.artificial_viscosity > 0.0
                 && self.prm.artificial_viscosity_switch != ViscositySwitch::None)
                 .then_some((self.prm.artificial_viscosity_sound, 1e-4 / self.h));
-            // `balsara_yielding`: the factor only where the stress is on the yield surface
+            // `balsara_yielding`: the factor only where the stress is on the yield surface and
+            // the material flows, ‖D‖ ≥ D_min (`strain_rate_floor`)
             let at_yield_only =
                 self.prm.artificial_viscosity_switch == ViscositySwitch::BalsaraYielding;
+            let d_min = self.prm.strain_rate_floor;
             self.s
                 .kin
                 .par_iter_mut()
@@ -960,7 +962,8 @@ impl SphGranular {
                         (d.map(|v| v * s_bulk), d.map(|v| v * s_basal))
                     };
                     if let Some(f) = balsara {
-                        *sw_a = if yielding || !at_yield_only { f } else { 1.0 };
+                        let flowing = yielding && fs.dnorm >= d_min;
+                        *sw_a = if flowing || !at_yield_only { f } else { 1.0 };
                     }
                     *coef = Coef {
                         pr: p[a] * inv_r2,

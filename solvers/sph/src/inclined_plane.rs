@@ -215,14 +215,21 @@ pub const QUICK_DEPTH: f64 = 0.05;
 /// Flow time after the tilt of the quick check (s).
 pub const QUICK_FLOW_TIME: f64 = 1.0;
 
-/// Flow time after the tilt of the full check (s). The approach to the steady state is slow:
-/// measured at 21° without β, 15 cm (before the deep-boundary step change of this session, so
-/// with a slightly shorter step): after 4 s of flow the bulk velocity is 0.897 m/s and still
-/// rising by 0.05 m/s per 0.5 s (relaxation time about 2 s), eq. (5.31) gives b = 0.041 m/s²
-/// (the 1 % bound is 0.035), the bulk shear rate is 10.36 against the steady 12.00 1/s
-/// (−14 %), the Bagnold fit R² = 0.978, the slip velocity 0.237 m/s; 1,637 s of wall time on
-/// this loaded machine. 8 s should bring b and the shear rate within their tolerances
-/// (extrapolated, not run).
+/// Flow time after the tilt of the full check (s). The approach to the steady state is slow
+/// (thesis model, 21° without β, 15 cm, session 4: after 4 s of flow still rising by 0.05 m/s
+/// per 0.5 s, b = 0.041 m/s² against the 0.035 bound, 27 min of wall time).
+///
+/// Measured in [`full_incline_params`] (session 22, 8 s, one thread, four to five jobs on the
+/// two cores; `RAYON_NUM_THREADS=1 SPH_ELASTIC=1 SPH_AV_SWITCH=balsara_yielding SPH_TH=θ SPH_T=8
+/// [SPH_BETA=1] cargo test --release -p grainflow-sph --lib
+/// inclined_plane::explore::explore_incline -- --exact --ignored --nocapture`), without β:
+/// 15° final bulk speed 0.012 of its peak (stops; 650 s); 21° b = −0.021 m/s², Bagnold R²
+/// 0.980, slip 0.235 m/s, bulk ‖D‖ 11.07 against the rate law's 12.00 1/s (−7.7 %: fails its
+/// 5 % line; the profile is linear, slope 11.0 1/s; α = 0 gives 11.21 at 6 s, so most of the
+/// gap is not the viscosity; 916 s); 33° (the switch's first form, yield test only)
+/// b = 0.715 m/s² (1016 s); 27° not steady at 8 s, b = 0.063 m/s² against the 0.045 bound,
+/// Bagnold R² 0.994, bulk ‖D‖ 35.0 against the rate law's 71.6 1/s (975 s). 18° and the six
+/// runs with β not run.
 pub const FULL_FLOW_TIME: f64 = 8.0;
 
 /// The model of check 3 in full: the Table 5.2 layer of [`incline_params`], 15 cm deep, in the

@@ -54,10 +54,15 @@ pub enum ViscositySwitch {
     None,
     /// Π scaled by the pair's mean Balsara factor.
     Balsara,
-    /// As `balsara`, but a particle's factor is 1 unless its stress is on the yield surface
-    /// (the elastic sub-yield model; the viscous one is always there): the artificial viscosity
-    /// is taken off the shear of a flowing (yielding) material only and keeps damping the
-    /// elastic waves of a resting one.
+    /// As `balsara`, but a particle's factor is 1 unless it flows: its stress on the yield
+    /// surface (the elastic sub-yield model; the viscous one is always there) and its
+    /// `‖D‖ ≥ strain_rate_floor` (D_min, the rate below which the thesis's law is regularised).
+    /// The artificial viscosity is taken off the shear of flowing material only and keeps
+    /// damping the elastic waves of a resting or creeping one.
+    ///
+    /// Why the rate (session 22): with the yield test alone, the Table 5.2 layer at 15°
+    /// (`tanθ` = μ_l, at yield everywhere) lost its damping and crept at about 1 cm/s for 8 s
+    /// (bulk ‖D‖ 0.02 1/s; final bulk speed 0.27 of its peak), where the full Π stops it (0.015).
     BalsaraYielding,
 }
 
@@ -409,7 +414,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "basal_cap", unit: "", default: "norm", doc: "how basal_friction caps the elastic sub-yield stress at walls: norm (the deviator's norm at μ_b p + c), traction (the shear traction on the wall plane at μ_b σ_n + c, in the wall pairs) or interface (traction, and the stored stress of the layer on the wall, within Δx of its plane, capped the same way)" },
     ParamDoc { name: "artificial_viscosity", unit: "1", default: "0", doc: "α of the Monaghan (1992) artificial viscosity, pairwise on approaching pairs; 0 = the thesis's model" },
     ParamDoc { name: "artificial_viscosity_sound", unit: "", default: "jammed", doc: "sound speed of each particle in the artificial viscosity: jammed (eq. 5.6 at max(ρ, ρ0): loose particles damped as if jammed) or state (eq. 5.6 at ρ: zero below ρ0, so loose particles close up without viscous resistance)" },
-    ParamDoc { name: "artificial_viscosity_switch", unit: "", default: "none", doc: "limiter on the artificial viscosity: none (Monaghan 1992, every approaching pair) balsara (each pair scaled by the mean of its particles' |∇·v| / (|∇·v| + |∇×v| + 1e-4 c/h): on compression, off shear) or balsara_yielding (the same factor where the stress is on the yield surface, 1 below it: off the shear of flowing material only)" },
+    ParamDoc { name: "artificial_viscosity_switch", unit: "", default: "none", doc: "limiter on the artificial viscosity: none (Monaghan 1992, every approaching pair) balsara (each pair scaled by the mean of its particles' |∇·v| / (|∇·v| + |∇×v| + 1e-4 c/h): on compression, off shear) or balsara_yielding (the same factor where the stress is on the yield surface and ‖D‖ ≥ strain_rate_floor, 1 elsewhere: off the shear of flowing material only)" },
     ParamDoc { name: "wall_motion", unit: "", default: "[]", doc: "list of {face, velocity [m/s], start [s]}: walls moving with a prescribed velocity (a gate lifted at 2 m/s)" },
     ParamDoc { name: "remove_walls", unit: "", default: "[]", doc: "list of {face, time [s]}: walls whose particles vanish at a time (0: at the start)" },
     ParamDoc { name: "gates", unit: "", default: "[]", doc: "list of {face, position [m], remove_time [s], velocity [m/s], start [s]}: internal walls of boundary particles (face x_hi holds material at x < position); vanish at remove_time or move (lifted gate: velocity [0, 0, 2])" },

@@ -784,6 +784,17 @@ pub fn layer_weight_model(p: &mut SphGranularParams) {
     p.artificial_viscosity_sound = crate::params::ViscositySound::State;
 }
 
+/// The model of check 5 (stiffness and resolution, Fig. 5.7) since session 22: the
+/// [`layer_weight_model`] with the artificial viscosity taken off the shear of flowing material
+/// (`artificial_viscosity_switch: balsara_yielding`, [`crate::params::ViscositySwitch`]). The
+/// plain Monaghan term is a shear viscosity of order α c h that halves with Δx, so each spacing
+/// of the resolution study ran a less viscous material (see `collapse::resolution_checks`).
+/// Checks 2 and 4 keep the [`layer_weight_model`] until they are rerun in this one.
+pub fn switched_layer_weight_model(p: &mut SphGranularParams) {
+    layer_weight_model(p);
+    p.artificial_viscosity_switch = crate::params::ViscositySwitch::BalsaraYielding;
+}
+
 /// The longest a repose run goes before it is judged (s); it ends earlier at rest.
 pub const REPOSE_T_MAX: f64 = 6.0;
 
@@ -821,6 +832,7 @@ pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
         Ok("balsara_yielding") => {
             p.artificial_viscosity_switch = crate::params::ViscositySwitch::BalsaraYielding
         }
+        Ok("none") => p.artificial_viscosity_switch = crate::params::ViscositySwitch::None,
         _ => {}
     }
     if let Ok(l) = std::env::var("SPH_FLOOR_LEN") {
@@ -1010,8 +1022,8 @@ pub fn repose_checks(phis: &[f64], with_beta: &[bool], quick: bool) -> Vec<Check
 
 /// All validation checks; `quick` fits the test budget (hydrostatics, the sub-yield creep and
 /// the angle of repose at φ = 30° on the 2 cm slab, with and without β: 46 s and 57 s under
-/// load); the full suite adds the 2 s creep checks, the inclined plane (check 3, about 11 h here,
-/// see [`crate::inclined_plane::checks`]), the stiffness, resolution and scaling collapses (checks 5 and 4)
+/// load); the full suite adds the 2 s creep checks, the inclined plane (check 3, twelve runs of
+/// 6-8 min each on one core here, see [`crate::inclined_plane::checks`]), the stiffness, resolution and scaling collapses (checks 5 and 4)
 /// and the angle of repose at φ = 20, 25, 30, 35° with and without β (about 13-20 min each here).
 pub fn validation(quick: bool) -> Vec<CheckLine> {
     let mut out = hydrostatic_checks(quick);
