@@ -228,8 +228,9 @@ pub const QUICK_FLOW_TIME: f64 = 1.0;
 /// 5 % line; the profile is linear, slope 11.0 1/s; α = 0 gives 11.21 at 6 s, so most of the
 /// gap is not the viscosity; 916 s); 33° (the switch's first form, yield test only)
 /// b = 0.715 m/s² (1016 s); 27° not steady at 8 s, b = 0.063 m/s² against the 0.045 bound,
-/// Bagnold R² 0.994, bulk ‖D‖ 35.0 against the rate law's 71.6 1/s (975 s). 18° and the six
-/// runs with β not run.
+/// Bagnold R² 0.994, bulk ‖D‖ 35.0 against the rate law's 71.6 1/s (975 s); 18° b = 0.014
+/// m/s² (bound 0.030), R² 0.978, bulk ‖D‖ 4.29 against 4.52 1/s (−5.1 %; 669 s). The six runs
+/// with β not run.
 pub const FULL_FLOW_TIME: f64 = 8.0;
 
 /// The model of check 3 in full: the Table 5.2 layer of [`incline_params`], 15 cm deep, in the
