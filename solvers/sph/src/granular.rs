@@ -936,7 +936,9 @@ impl SphGranular {
                         let g = shear_modulus(eos.bulk_modulus(rho[a].max(rho0[a]), rho0[a]), nu);
                         let trial = elastic_update(tau_a, &l, g, dt);
                         let limit = mu_bulk * pf + cohesion;
-                        yielding = stress_norm(&trial) >= limit;
+                        if at_yield_only && balsara.is_some() {
+                            yielding = stress_norm(&trial) >= limit;
+                        }
                         let mut t = cap(&trial, limit);
                         if interface && interior {
                             for k in (0..3).filter(|k| wall_axes & (1 << k) != 0) {
