@@ -324,11 +324,14 @@ pub const RESOLUTION_T_MAX: f64 = 2.0;
 /// | none (session 21) | 0.2873 / 0.1294 | 0.2926 / 0.1293 | 0.3093 / 0.1292 |
 /// | `balsara` (everywhere) | 0.3002 / 0.1291, not at rest (7.5e-3 J/m³ at 2 s, an elastic mode of the deposit grows) | 0.2994 / 0.1289 at 1.25 s | — |
 /// | yield test only (the first form) | 0.3048 / 0.1295, at rest at 1.75 s, 170 s | 0.3084 / 0.1292, 999 s | **0.3108** / 0.1291 at 0.75 s (1.1e-3 J/m³, 21,287 steps, 2913 s; stopped) |
-/// | `balsara_yielding` (yield and ‖D‖ ≥ D_min) | **0.3008** / 0.1294, 9.7e-6 J/m³ at 2 s, 296 s | **0.2954** / 0.1292 from 0.75 s (5.0e-5 J/m³ at 1 s, 780 s) | not run |
+/// | `balsara_yielding` (yield and ‖D‖ ≥ D_min) | **0.3008** / 0.1294, 9.7e-6 J/m³ at 2 s, 296 s | **0.2954** / 0.1292 from 0.75 s (5.0e-5 J/m³ at 1 s, 780 s) | **0.3117** / 0.1291 from 0.75 s to 1 s (4.5e-3 J/m³ at 1 s, 28,326 steps, 4202 s beside 1–3 other jobs; session 23) |
 ///
 /// (L / H in m.) The first form passes at all three spacings (1 cm −1.9 %, 0.5 cm −0.8 %
-/// against 0.25 cm); the committed rule puts 1 cm and 0.5 cm within 1.8 % of each other, its
-/// 0.25 cm column (about 1 h here alone) not yet run. Heights within 0.3 % throughout.
+/// against 0.25 cm); the committed rule does not: against its 0.25 cm column the 1 cm runout
+/// is −3.5 % (passes) and the 0.5 cm one **−5.2 %** (fails the 5 % by 0.2 %), not monotonic in
+/// Δx (1 cm above 0.5 cm). The rate test `‖D‖ ≥ D_min` depends on the spacing (a finer
+/// front has steeper gradients, so more of it counts as flowing); that is the next thing to
+/// look at. Heights within 0.3 % throughout.
 pub fn resolution_checks(dxs: &[f64], t_max: f64) -> Vec<CheckLine> {
     let runs: Vec<(String, SphGranularParams)> = dxs
         .iter()
@@ -838,7 +841,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1, 0.5 and 0.25 cm to rest or 2 s, the floor's length held at 1 cm, the switched_layer_weight_model (the 0.25 cm run about 1 h here alone): not run as such; measured (session 22, explore_stiffness_to_rest with SPH_DX=0.01|0.005 SPH_FLOOR_LEN=0.01 SPH_AV_SWITCH=balsara_yielding, loaded): 0.3008 / 0.2954 m at 1 / 0.5 cm (+1.8 %), 0.25 cm not run; the switch's first form (yield test only) 0.3048 / 0.3084 / 0.3108 m (−1.9 %, −0.8 %); without the switch 0.2873 / 0.2926 / 0.3093 m (fail; see resolution_checks)"]
+    #[ignore = "check 5 (resolution), the Table 5.5 column at Δx = 1, 0.5 and 0.25 cm to rest or 2 s, the floor's length held at 1 cm, the switched_layer_weight_model (the 0.25 cm run about 1 h here alone): not run as such; measured (session 22, explore_stiffness_to_rest with SPH_DX=0.01|0.005 SPH_FLOOR_LEN=0.01 SPH_AV_SWITCH=balsara_yielding, loaded): 0.3008 / 0.2954 / 0.3117 m at 1 / 0.5 / 0.25 cm (−3.5 %, −5.2 %: fails by 0.2 %; session 23, 4202 s for 0.25 cm to 1 s); the switch's first form (yield test only) 0.3048 / 0.3084 / 0.3108 m (−1.9 %, −0.8 %); without the switch 0.2873 / 0.2926 / 0.3093 m (fail; see resolution_checks)"]
     fn resolution_does_not_change_the_deposit() {
         let lines = super::resolution_checks(&super::RESOLUTION_SPACINGS, super::RESOLUTION_T_MAX);
         for c in &lines {

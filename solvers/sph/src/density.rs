@@ -79,9 +79,10 @@ pub enum DensityModel {
 /// moment: the first-order correction of Bonet & Lok (1999, Comput. Methods Appl. Mech. Eng.
 /// 180), `∇̃W = M_a⁻¹ ∇W` with `M_a = Σ_b V_b (x_b − x_a) ⊗ ∇_a W_ab`, evaluated once on the
 /// reference lattice (where `M_a` is the scalar 0.981 times −I) and held constant. A constant
-/// factor keeps the pair forces antisymmetric, so momentum stays conserved pairwise, which the
-/// per-particle matrix does not; it is exact for linear fields on the lattice's full-support
-/// particles and leaves near-surface rows as uncorrected as before.
+/// factor keeps the pair forces antisymmetric, so momentum stays conserved pairwise, which
+/// one particle's matrix applied to the whole pair term does not (`corrected` applies each
+/// particle's own matrix to its own stress, which does); it is exact for linear fields on the
+/// lattice's full-support particles and leaves near-surface rows as uncorrected as before.
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum KernelGradient {
@@ -90,6 +91,16 @@ pub enum KernelGradient {
     Thesis,
     /// Divided by [`lattice_gradient_moment`].
     Lattice,
+    /// Bonet & Lok (1999) per particle: `∇̃_a W_ab = L_a ∇_a W_ab` with `L_a = M_a⁻¹`, `M_a =
+    /// Σ_b V_b (x_b − x_a) ⊗ ∇_a W_ab` over the particle's current neighbours (the kernel's own
+    /// gradient where `|det M_a| ≤ 0.1`), in the velocity gradient (eq. 5.21, then exact for a
+    /// linear field on any arrangement) and in the stress term of eq. (5.20) as `Σ_b m_b
+    /// (σ_a/ρ_a² L_a + σ_b/ρ_b² L_b) ∇_a W_ab`, which stays antisymmetric in `a ↔ b`, so
+    /// momentum is conserved pairwise. The artificial viscosity and the continuity equation
+    /// keep the kernel's own gradient. Why (session 23): a sheared arrangement's moment has an
+    /// off-diagonal `M_xz`, which couples the normal stress's depth gradient into the
+    /// shear-direction force (see [`crate::inclined_plane`]).
+    Corrected,
 }
 
 impl KernelGradient {
@@ -98,6 +109,7 @@ impl KernelGradient {
         match self {
             KernelGradient::Thesis => 1.0,
             KernelGradient::Lattice => 1.0 / lattice_gradient_moment(k, dx),
+            KernelGradient::Corrected => 1.0,
         }
     }
 }

@@ -54,12 +54,14 @@ use crate::density;
 use crate::eos::{JammingEos, GAMMA_GRANULAR};
 use crate::hurley2015_friction::{shear_coefficient, viscous_step, FrictionLaw};
 use crate::kernel::{CubicSpline, Kernel, H_OVER_DX};
-use crate::kinematics::{add_gradient_term, balsara_factor, strain_rate, sym_dot, Sym};
+use crate::kinematics::{
+    add_gradient_term, balsara_factor, inverse, mat_vec, strain_rate, sym_dot, Mat, Sym,
+};
 use crate::neighbors::{CellList, DomainBox, NeighborList};
 use crate::pairs::{PairKernel, PAR_ROWS};
 use crate::params::{
-    validate, BoundaryPressure, DensityModel, ParamError, SphGranularParams, SubYield,
-    ViscositySound, ViscositySwitch,
+    validate, BoundaryPressure, DensityModel, KernelGradient, ParamError, SphGranularParams,
+    SubYield, ViscositySound, ViscositySwitch,
 };
 use crate::sub_yield::{cap, cap_traction, elastic_update, shear_modulus, stress_norm, BasalCap};
 use crate::surface_pressure::FrictionPressure;
@@ -79,6 +81,9 @@ pub use crate::stability::CFL_BREACH_FACTOR;
 pub const SKIN_OVER_DX: f64 = 0.25;
 
 const NO_WALL: u16 = u16::MAX;
+const IDENTITY: Mat = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+/// `|det M_a|` below which `kernel_gradient: corrected` keeps the kernel's own gradient.
+const CORRECTION_DET_MIN: f64 = 0.1;
 
 /// Per-particle fields of the last force evaluation.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -164,6 +169,8 @@ pub struct SphGranular {
     sdb: Vec<Sym>,
     /// The Balsara factor of each particle (`artificial_viscosity_switch: balsara`).
     av_switch: Vec<f64>,
+    /// `L_a = M_a⁻¹` per particle (`kernel_gradient: corrected`; the identity otherwise).
+    lcorr: Vec<Mat>,
     /// `m/ρ` per particle.
     vol: Vec<f64>,
     rebuilds: u64,
@@ -457,6 +464,7 @@ impl SphGranular {
             coef: vec![Coef::default(); n],
             sdb: vec![[0.0; 6]; n],
             av_switch: vec![0.0; n],
+            lcorr: vec![IDENTITY; n],
             vol: vec![0.0; n],
             rebuilds: 0,
             needs_stress: Vec::new(),
@@ -544,6 +552,19 @@ impl SphGranular {
     }
     pub fn walls(&self) -> &[Wall] {
         &self.s.walls
+    }
+    /// The kernel gradient's first moment at particle `a`, `M_kj = Σ_b V_b (x_b − x_a)_k
+    /// ∂_j W_ab` over its current neighbour list, times the `kernel_gradient` scale: the
+    /// identity where eq. (5.21) is exact for a linear field. A diagnostic of the arrangement
+    /// (symmetric for a radial kernel; off-diagonal terms where the arrangement is sheared).
+    pub fn gradient_moment(&self, a: usize) -> Mat {
+        let mut mm = [[0.0; 3]; 3];
+        for (b, fab) in self.pk.row(&self.list, a) {
+            // ∇_a W_ab = (x_a − x_b) F_ab, so (x_b − x_a) = −∇_a W_ab / F_ab
+            let g = PairKernel::grad_of(fab, &self.s.x[a], &self.s.x[b], &self.bx);
+            add_gradient_term(&mut mm, -self.vol[b] * self.grad_scale / fab, g, g);
+        }
+        mm
     }
     pub fn is_boundary(&self, i: usize) -> bool {
         i >= self.n_int
@@ -836,6 +857,7 @@ impl SphGranular {
             let (fp, rho_t) = (self.friction_pressure(), &self.rho_t);
             let beta_max = self.prm.beta_max;
             let grad_scale = self.grad_scale;
+            let corrected = self.prm.kernel_gradient == KernelGradient::Corrected;
             let friction = self.friction;
             let cohesion = self.prm.cohesion;
             let basal = self.prm.basal_friction;
@@ -871,15 +893,16 @@ impl SphGranular {
                         .par_iter_mut()
                         .zip(self.sdb.par_iter_mut().zip(self.s.tau.par_iter_mut())),
                 )
-                .zip(self.av_switch.par_iter_mut())
+                .zip(self.av_switch.par_iter_mut().zip(self.lcorr.par_iter_mut()))
                 .enumerate()
                 .with_min_len(256)
                 .with_max_len(PAR_ROWS)
-                .for_each(|(a, ((kin, (coef, (sdb_a, tau_a))), sw_a))| {
+                .for_each(|(a, ((kin, (coef, (sdb_a, tau_a))), (sw_a, lc_a)))| {
                     let interior = a < n_int;
                     if !interior && !needs_stress[a] {
                         // Not a neighbour of any interior particle: its stress is never used.
                         *sw_a = 0.0;
+                        *lc_a = IDENTITY;
                         *kin = Kin::default();
                         *coef = Coef {
                             pr: 0.0,
@@ -891,6 +914,8 @@ impl SphGranular {
                     }
                     let va = vh[a];
                     let mut l = [[0.0; 3]; 3];
+                    // `kernel_gradient: corrected`: M_a = Σ_b V_b (x_b − x_a) ⊗ ∇_a W_ab
+                    let mut mm = [[0.0; 3]; 3];
                     let mut wall_axes = 0u8;
                     for (b, fab) in pk.row(list, a) {
                         let vol = vol[b];
@@ -905,12 +930,28 @@ impl SphGranular {
                         } else {
                             vh[b]
                         };
+                        let gw = PairKernel::grad_of(fab, &x[a], &x[b], &bx);
                         add_gradient_term(
                             &mut l,
                             vol,
                             [vb[0] - va[0], vb[1] - va[1], vb[2] - va[2]],
-                            PairKernel::grad_of(fab, &x[a], &x[b], &bx),
+                            gw,
                         );
+                        if corrected {
+                            // (x_b − x_a) = −∇_a W_ab / F_ab
+                            add_gradient_term(&mut mm, -vol / fab, gw, gw);
+                        }
+                    }
+                    if corrected {
+                        // L_a = M_a⁻¹; eq. (5.21) corrected: l M_a⁻¹ (l = G M_a for a linear
+                        // field of gradient G)
+                        *lc_a = inverse(&mm, CORRECTION_DET_MIN).unwrap_or(IDENTITY);
+                        let raw = l;
+                        for (i, row) in l.iter_mut().enumerate() {
+                            for (j, c) in row.iter_mut().enumerate() {
+                                *c = (0..3).map(|k| raw[i][k] * lc_a[k][j]).sum();
+                            }
+                        }
                     }
                     l.iter_mut().flatten().for_each(|c| *c *= grad_scale);
                     let balsara = switch.map(|(sound, per_h)| {
@@ -990,6 +1031,8 @@ impl SphGranular {
             let switch = (self.prm.artificial_viscosity_switch != ViscositySwitch::None)
                 .then_some(&self.av_switch);
             let (g, grad_scale) = (self.s.gravity, self.grad_scale);
+            let lcorr =
+                (self.prm.kernel_gradient == KernelGradient::Corrected).then_some(&self.lcorr);
             let (force, inv_m) = (&self.s.force, 1.0 / self.m.first().copied().unwrap_or(1.0));
             // `basal_cap: traction | interface` (elastic sub-yield): each wall pair's stress is
             // the particle's, its shear traction on that wall capped (`sdb` holds it uncapped)
@@ -1029,17 +1072,31 @@ impl SphGranular {
                             (true, None) => &sdb[a],
                             _ => &ca.sd,
                         };
-                        let s: Sym = [
-                            sa[0] + cb.sd[0],
-                            sa[1] + cb.sd[1],
-                            sa[2] + cb.sd[2],
-                            sa[3] + cb.sd[3],
-                            sa[4] + cb.sd[4],
-                            sa[5] + cb.sd[5],
-                        ];
                         let gw = PairKernel::grad_of(fab, &x[a], &x[b], &bx);
-                        let t = sym_dot(&s, gw);
-                        let mut pp = ca.pr + cb.pr;
+                        let (t, mut pp) = match lcorr {
+                            // Σ_b m_b (σ_a/ρ_a² L_a + σ_b/ρ_b² L_b) ∇_a W_ab, the pressure
+                            // parts folded into `t`
+                            Some(lc) => {
+                                let (ga, gb) = (mat_vec(&lc[a], gw), mat_vec(&lc[b], gw));
+                                let (ta, tb) = (sym_dot(sa, ga), sym_dot(&cb.sd, gb));
+                                (
+                                    [0, 1, 2]
+                                        .map(|k| ta[k] + tb[k] - ca.pr * ga[k] - cb.pr * gb[k]),
+                                    0.0,
+                                )
+                            }
+                            None => {
+                                let s: Sym = [
+                                    sa[0] + cb.sd[0],
+                                    sa[1] + cb.sd[1],
+                                    sa[2] + cb.sd[2],
+                                    sa[3] + cb.sd[3],
+                                    sa[4] + cb.sd[4],
+                                    sa[5] + cb.sd[5],
+                                ];
+                                (sym_dot(&s, gw), ca.pr + cb.pr)
+                            }
+                        };
                         if alpha > 0.0 {
                             let alpha = match switch {
                                 Some(sw) => alpha * 0.5 * (sw[a] + sw[b]),
@@ -1384,6 +1441,7 @@ impl SphGranular {
         self.coef.resize(n, Coef::default());
         self.sdb.resize(n, [0.0; 6]);
         self.av_switch.resize(n, 0.0);
+        self.lcorr.resize(n, IDENTITY);
         self.vol.resize(n, 0.0);
     }
 
@@ -1884,6 +1942,77 @@ mod tests {
         // divides by Σ (m/ρ̃_b) W with the deficient ρ̃_b of the surface neighbours themselves, so it
         // recovers only part of the deficiency (22 % here); the test asserts it moves toward ρ0.
         assert!(raw < 1.0 && filtered > raw, "raw {raw} filtered {filtered}");
+    }
+
+    /// A periodic block with its particles displaced by up to ±0.25 Δx (a fixed pseudo-random
+    /// pattern), `v = G x` with G's diagonal zero so that the field is periodic-free in the
+    /// sums' separations: with `kernel_gradient: corrected` eq. (5.21) gives G at every
+    /// particle to round-off (measured 4e-16 1/s), where the kernel's own gradient is off by the
+    /// arrangement's moment (0.24 1/s on entries of up to 2 1/s); and the stress term of eq. (5.20)
+    /// with an arbitrary stress per particle keeps `Σ m_a a_a = 0` to round-off (pairwise
+    /// antisymmetry).
+    #[test]
+    fn corrected_kernel_gradient_is_exact_for_a_linear_field_and_conserves_momentum() {
+        let run = |kg: KernelGradient| {
+            let mut p = SphGranularParams::new(0.01, [0.08, 0.08, 0.08], [0.08, 0.08, 0.08]);
+            p.walls = Some(vec![]);
+            p.periodic = [true, true, true];
+            p.gravity = [0.0; 3];
+            p.kernel_gradient = kg;
+            p.sub_yield = SubYield::Elastic;
+            // cohesion keeps the random elastic stresses below the yield stress
+            p.cohesion = 1e3;
+            let mut a = SphGranular::new(p).unwrap();
+            let mut r = 0x9e37_79b9_7f4a_7c15u64;
+            let mut uni = || {
+                r ^= r << 13;
+                r ^= r >> 7;
+                r ^= r << 17;
+                (r >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            for x in a.s.x.iter_mut() {
+                for c in x.iter_mut() {
+                    *c += 0.5 * 0.01 * uni();
+                }
+            }
+            // a simple shear in each plane: periodic differences reach no image across a face
+            // for the rows tested (the centre particles)
+            let g = [[0.0, -1.2, 0.5], [0.7, 0.0, -0.4], [2.0, 0.3, 0.0]];
+            for i in 0..a.n_total() {
+                let x = a.s.x[i];
+                a.vh[i] = [0, 1, 2].map(|r| g[r][0] * x[0] + g[r][1] * x[1] + g[r][2] * x[2]);
+                a.s.tau[i] = [0, 1, 2, 3, 4, 5].map(|_| 100.0 * uni());
+            }
+            a.refresh_neighbors();
+            a.evaluate();
+            // the centre 2 × 2 × 2 particles: their support lies inside the box
+            let mut worst: f64 = 0.0;
+            for (i, x) in a.s.x.iter().enumerate() {
+                if x.iter().all(|&c| (c - 0.04).abs() < 0.012) {
+                    let want = strain_rate(&g);
+                    let d = a.s.kin[i].d;
+                    for k in 0..6 {
+                        worst = worst.max((d[k] - want[k]).abs() / 2.0);
+                    }
+                }
+            }
+            let mom: [f64; 3] =
+                [0, 1, 2].map(|k| (0..a.n_int).map(|i| a.m[i] * a.s.a[i][k]).sum::<f64>());
+            let scale: f64 = (0..a.n_int)
+                .map(|i| a.m[i] * a.s.a[i].iter().map(|v| v.abs()).sum::<f64>())
+                .sum();
+            (
+                worst,
+                mom.iter().map(|v| v.abs()).fold(0.0, f64::max) / scale,
+            )
+        };
+        let (plain, plain_mom) = run(KernelGradient::Thesis);
+        let (corr, corr_mom) = run(KernelGradient::Corrected);
+        eprintln!("D error: plain {plain:.3e}, corrected {corr:.3e}; momentum {plain_mom:.1e} {corr_mom:.1e}");
+        assert!(corr < 1e-9, "corrected: worst D error {corr}");
+        assert!(plain > 1e-2, "the jitter must matter: plain {plain}");
+        assert!(corr_mom < 1e-12, "corrected: Σ m a / Σ m |a| = {corr_mom}");
+        assert!(plain_mom < 1e-12, "plain: {plain_mom}");
     }
 
     #[test]

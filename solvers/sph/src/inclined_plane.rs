@@ -102,6 +102,21 @@ pub struct Incline {
     /// Mean ‖D‖ of the interior particles between 2 Δx above the floor and 2 Δx below the
     /// surface (1/s), the bulk shear rate.
     pub bulk_shear_rate: f64,
+    /// Over the same bulk particles, ratios of sums: `[Σ s_xz / Σ (−σ_zz), Σ ‖s‖ / Σ p,
+    /// Σ p / Σ (−σ_zz), −Σ ρ u′_x u′_z / Σ (−σ_zz)]` with `σ = −p I + s` and `u′` a particle's
+    /// velocity less its 1 cm bin's mean — the shear-to-normal stress ratio, the mobilised
+    /// friction `τ/p` of eq. (5.4) (μ(‖D‖) of eq. 5.7 on the yield surface), the mean-to-normal
+    /// pressure ratio (1 in the thesis's rigid-plastic simple shear) and the particles'
+    /// velocity fluctuations' shear flux (a kinetic, Reynolds-type stress) over the normal
+    /// stress. In a steady uniform layer momentum balance makes the first plus the last tanθ.
+    pub bulk_stress_ratios: [f64; 4],
+    /// Mean over the same particles of the kernel gradient's first moment
+    /// ([`SphGranular::gradient_moment`]), `[M_xx, M_yy, M_zz, M_xz]` (the identity on a full
+    /// lattice, up to the kernel's lattice moment).
+    pub bulk_gradient_moment: [f64; 4],
+    /// `(height of the 1 cm bin's centre, mean s_xz, mean −σ_zz, count)` per bin at the end (Pa):
+    /// against `ρ g (h − z) (sinθ, cosθ)` in a steady uniform layer.
+    pub stress_profile: Vec<(f64, f64, f64, usize)>,
     pub wall_s: f64,
 }
 
@@ -156,15 +171,57 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
     let h = a.max_coordinate(2, 1.0) + 0.005;
     let bagnold = bagnold_fit(&profile, h);
     let slip = profile.first().map_or(f64::NAN, |b| b.1);
+    // 1 cm bins' mean (v_x, v_z) for the velocity fluctuations, and their stress
+    let mut bins: Vec<(f64, f64, usize)> = Vec::new();
+    let mut sbins: Vec<(f64, f64)> = Vec::new();
+    for i in 0..n {
+        let k = (a.positions()[i][2] / 0.01).max(0.0) as usize;
+        if bins.len() <= k {
+            bins.resize(k + 1, (0.0, 0.0, 0));
+            sbins.resize(k + 1, (0.0, 0.0));
+        }
+        let v = a.velocities()[i];
+        bins[k] = (bins[k].0 + v[0], bins[k].1 + v[2], bins[k].2 + 1);
+        let st = &a.deviatoric_stress()[i];
+        sbins[k] = (sbins[k].0 + st[4], sbins[k].1 + a.pressures()[i] - st[2]);
+    }
+    let stress_profile = bins
+        .iter()
+        .zip(&sbins)
+        .enumerate()
+        .filter(|(_, (b, _))| b.2 > 0)
+        .map(|(k, (b, s))| {
+            let c = b.2 as f64;
+            ((k as f64 + 0.5) * 0.01, s.0 / c, s.1 / c, b.2)
+        })
+        .collect();
     let (mut sd, mut cnt) = (0.0, 0usize);
+    let (mut sxz, mut szz, mut tau, mut pp, mut kin) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut gm = [0.0; 4];
     for i in 0..n {
         let z = a.positions()[i][2];
         if z > 0.02 && z < h - 0.02 {
+            let bk = bins[(z / 0.01) as usize];
+            let v = a.velocities()[i];
+            let m = bk.2 as f64;
+            kin -= a.densities()[i] * (v[0] - bk.0 / m) * (v[2] - bk.1 / m);
+            let mm = a.gradient_moment(i);
+            for (acc, c) in gm.iter_mut().zip([mm[0][0], mm[1][1], mm[2][2], mm[0][2]]) {
+                *acc += c;
+            }
             sd += a.kinematics()[i].dnorm;
             cnt += 1;
+            let s = &a.deviatoric_stress()[i];
+            let p = a.pressures()[i];
+            sxz += s[4];
+            szz += p - s[2];
+            tau += crate::kinematics::norm(s);
+            pp += p;
         }
     }
     let bulk_shear_rate = sd / cnt.max(1) as f64;
+    let bulk_stress_ratios = [sxz / szz, tau / pp, pp / szz, kin / szz];
+    let bulk_gradient_moment = gm.map(|g| g / cnt.max(1) as f64);
     Ok(Incline {
         theta_deg,
         dilation,
@@ -174,6 +231,9 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
         bagnold,
         slip,
         bulk_shear_rate,
+        bulk_stress_ratios,
+        bulk_gradient_moment,
+        stress_profile,
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -231,7 +291,32 @@ pub const QUICK_FLOW_TIME: f64 = 1.0;
 /// Bagnold R² 0.994, bulk ‖D‖ 35.0 against the rate law's 71.6 1/s (975 s); 18° b = 0.014
 /// m/s² (bound 0.030), R² 0.978, bulk ‖D‖ 4.29 against 4.52 1/s (−5.1 %; 669 s). The six runs
 /// with β not run.
+///
+/// Session 23, the model with `kernel_gradient: corrected` (one run: `RAYON_NUM_THREADS=1
+/// SPH_FULL=1 SPH_TH=θ SPH_T=8 [SPH_BETA=1] cargo test --release -p grainflow-sph --lib
+/// inclined_plane::explore::explore_incline -- --exact --ignored --nocapture`; two to four jobs
+/// on the two cores), without β: 18° b = 0.018 m/s², last-second acceleration 0.0002, R² 0.976,
+/// ‖D‖ 4.67 against 4.52 1/s (**+3.4 %**), stress ratio 0.3252 against tanθ 0.3249 (567 s);
+/// 21° b = −0.026, last second 0.008, R² 0.978, ‖D‖ 12.11 against 12.00 (**+0.9 %**), ratio
+/// 0.3829 against 0.3839 (644 s); 24° at 8 s b = −0.014 but the last second 0.057 m/s² (bound
+/// 0.040: still accelerating), ‖D‖ 24.1 against 26.9 (−10.3 %), ratio 0.4359 against 0.4452
+/// (674 s; without the correction 21.5 and 0.4274) — hence [`full_flow_time`]. With β: 21° b =
+/// −0.014, last second −0.001, R² 0.976, slip 0.054 m/s, ‖D‖ 1.87 1/s (β's dilation friction
+/// holds it at a tenth of the β-free rate; 498 s).
 pub const FULL_FLOW_TIME: f64 = 8.0;
+
+/// Flow time of the full check at `theta_deg` (s): [`FULL_FLOW_TIME`], but 20 s at 24° and
+/// 27°, whose layers are still accelerating at 8 s. Measured (session 23, the
+/// [`full_incline_params`] model, 8 s): at 24° the bulk speed still rose 0.057 m/s² over the
+/// last second (the 1 % bound is 0.040), its increments per 0.5 s falling by a factor 0.87, a
+/// relaxation time of about 3.6 s; at 27° (session 22's model) 0.17 m/s², about 4.7 s.
+pub fn full_flow_time(theta_deg: f64) -> f64 {
+    if (23.0..30.0).contains(&theta_deg) {
+        20.0
+    } else {
+        FULL_FLOW_TIME
+    }
+}
 
 /// The model of check 3 in full: the Table 5.2 layer of [`incline_params`], 15 cm deep, in the
 /// elastic sub-yield model of the quick check ([`crate::validation::elastic_model`], α = 1),
@@ -246,10 +331,21 @@ pub const FULL_FLOW_TIME: f64 = 8.0;
 /// switch 10.81, with α = 0 11.21; `SPH_ELASTIC=1 [SPH_AV_SWITCH=balsara] [SPH_AV=0] SPH_TH=21
 /// SPH_T=6 cargo test --release -p grainflow-sph --lib inclined_plane::explore::explore_incline
 /// -- --exact --ignored --nocapture`, 286 / 331 / 180 s).
+///
+/// Since session 23 with `kernel_gradient: corrected` ([`crate::density::KernelGradient`]):
+/// with the switch alone the shear rates stayed 5-20 % below the rate law's (18° −5.1 %, 21°
+/// −7.7 %, 24° −20 %) because the particles' stress ratio `s_xz / (−σ_zz)` settled 1-4 %
+/// below tanθ (0.4274 against 0.4452 at 24°, uniformly through the depth; the fluctuations'
+/// kinetic stress is 1e-4 of the normal stress, not it). The flowing arrangement is sheared:
+/// its kernel-gradient moment has `M_xz` ≈ −0.0065 (`M_zz` 0.991), which feeds the normal
+/// stress's depth gradient into the downslope force, `(tanθ + M_xz/M_zz)/(1 + tanθ
+/// M_xz/M_zz)` = 0.378 at 21° of the measured 0.375. With each particle's `M⁻¹` the 21° layer
+/// flows at 12.11 1/s (+0.9 %) with the ratio 0.3829 against 0.3839.
 pub fn full_incline_params(theta_deg: f64, dilation: bool) -> SphGranularParams {
     let mut p = incline_params(theta_deg, dilation, INCLINE_SETTLE, FULL_DEPTH);
     crate::validation::elastic_model(&mut p);
     p.artificial_viscosity_switch = crate::params::ViscositySwitch::BalsaraYielding;
+    p.kernel_gradient = crate::params::KernelGradient::Corrected;
     p
 }
 
@@ -257,13 +353,17 @@ pub fn full_incline_params(theta_deg: f64, dilation: bool) -> SphGranularParams 
 pub const FULL_DEPTH: f64 = 0.15;
 
 /// The check lines of check 3 (full): θ = 15, 18, 21, 24, 27, 33° with and without β on
-/// [`full_incline_params`], `FULL_FLOW_TIME` of flow each.
+/// [`full_incline_params`], [`full_flow_time`] of flow each.
 ///
 /// - 15°: `tanθ = μ_l`, incipient flow (the thesis: it stops): the elastic model holds the
 ///   layer, so the bulk speed falls below a tenth of its peak after the tilt (as `--quick`).
 /// - 18-27°: steady state: the late acceleration `b` of eq. (5.31) within 1 % of `g sinθ` of
-///   zero; the Bagnold fit (5.30) R² ≥ 0.95; without β the bulk shear rate within 5 % of the
-///   rate law's steady value [`steady_shear_rate`].
+///   zero, and so the bulk velocity's mean acceleration over the last second (`_end_acceleration`,
+///   the last quarter of a run shorter than 4 s; since session
+///   23: the fit from the acceleration's maximum on is led by the early transient, and read
+///   b = −0.014 m/s² at 24° where the layer still gained 0.057 m/s² over its last second); the
+///   Bagnold fit (5.30) R² ≥ 0.95; without β the bulk shear rate within 5 % of the rate law's
+///   steady value [`steady_shear_rate`].
 /// - 33°: `tanθ > μ_h`, it keeps accelerating: without β the friction never exceeds μ_h, so
 ///   `b ≥ g (sinθ − μ_h cosθ)` = 0.596 m/s² is a bound; the check asks `b` at least a tenth of
 ///   it for both (β can add up to 0.5 to μ).
@@ -275,7 +375,7 @@ pub fn checks() -> Vec<CheckLine> {
                 "sph_incline_{theta:.0}deg_{}",
                 if dilation { "beta" } else { "nobeta" }
             );
-            let r = run_incline_with(full_incline_params(theta, dilation), FULL_FLOW_TIME);
+            let r = run_incline_with(full_incline_params(theta, dilation), full_flow_time(theta));
             out.extend(run_lines(&tag, theta, r, !dilation));
         }
     }
@@ -294,6 +394,18 @@ pub fn quick_checks() -> Vec<CheckLine> {
         out.extend(run_lines(&tag, theta, r, false));
     }
     out
+}
+
+/// The mean acceleration of the bulk velocity `(t, v̄_x)` over its last `window` seconds (m/s²):
+/// `(v̄(t_end) − v̄(t_end − window)) / window`, from the nearest sample; NaN with fewer samples.
+pub fn late_window_acceleration(bulk: &[(f64, f64)], window: f64) -> f64 {
+    let Some(&(t1, v1)) = bulk.last() else {
+        return f64::NAN;
+    };
+    match bulk.iter().rev().find(|s| s.0 <= t1 - window + 1e-9) {
+        Some(&(t0, v0)) => (v1 - v0) / (t1 - t0),
+        None => f64::NAN,
+    }
 }
 
 /// The check lines of one run at `theta` (see [`checks`]): at 15° the stop (the final bulk speed
@@ -319,12 +431,14 @@ fn run_lines(tag: &str, theta: f64, r: Result<Incline, String>, rate_law: bool) 
     let b = r.fit.map_or(f64::NAN, |f| f.1);
     let gs = 9.81 * theta.to_radians().sin();
     tracing::info!(
-        "{tag}: bulk velocity {:.4} m/s, fit (a, b, c) = {:?}, Bagnold (v_s, A, R²) = {:?}, slip {:.4} m/s, bulk ‖D‖ {:.3} 1/s, {w:.0} s",
+        "{tag}: bulk velocity {:.4} m/s, fit (a, b, c) = {:?}, Bagnold (v_s, A, R²) = {:?}, slip {:.4} m/s, bulk ‖D‖ {:.3} 1/s, bulk s_xz/(−σ_zz), τ/p, p/(−σ_zz), −ρu′_x u′_z/(−σ_zz) = {:.4?}, gradient moment M_xx, M_yy, M_zz, M_xz {:.4?}, {w:.0} s",
         r.bulk_velocity.last().map_or(f64::NAN, |v| v.1),
         r.fit,
         r.bagnold,
         r.slip,
-        r.bulk_shear_rate
+        r.bulk_shear_rate,
+        r.bulk_stress_ratios,
+        r.bulk_gradient_moment
     );
     let mut out = Vec::new();
     if theta == 15.0 {
@@ -356,6 +470,16 @@ fn run_lines(tag: &str, theta: f64, r: Result<Incline, String>, rate_law: bool) 
         out.push(CheckLine::new(
             &format!("{tag}_late_acceleration"),
             b,
+            0.0,
+            0.01 * gs,
+            ErrorKind::Absolute,
+            w,
+        ));
+        // the last second, or the last quarter of a shorter run (the quick check's 1 s)
+        let t_end = r.bulk_velocity.last().map_or(0.0, |v| v.0);
+        out.push(CheckLine::new(
+            &format!("{tag}_end_acceleration"),
+            late_window_acceleration(&r.bulk_velocity, (0.25 * t_end).min(1.0)),
             0.0,
             0.01 * gs,
             ErrorKind::Absolute,
@@ -401,6 +525,19 @@ mod tests {
     }
 
     #[test]
+    fn end_acceleration_of_a_uniformly_accelerating_layer() {
+        // v = 0.3 t² sampled every 0.01 s to 8 s: (v(8) − v(7)) / 1 = 0.3 · 15 = 4.5 m/s²
+        let bulk: Vec<(f64, f64)> = (0..=800)
+            .map(|k| {
+                let t = 0.01 * k as f64;
+                (t, 0.3 * t * t)
+            })
+            .collect();
+        assert!((late_window_acceleration(&bulk, 1.0) - 4.5).abs() < 1e-9);
+        assert!(late_window_acceleration(&bulk[..50], 1.0).is_nan());
+    }
+
+    #[test]
     fn bagnold_fit_of_an_exact_profile() {
         let h: f64 = 0.15;
         let p: Vec<(f64, f64, usize)> = (0..15)
@@ -414,7 +551,8 @@ mod tests {
     }
     /// Check 3 `--quick`: 3 runs of 11-27 s each here under load (72 s in all beside another
     /// job). Measured: 15° final bulk speed 0.046 of its peak after the tilt (≤ 0.1); 21°
-    /// b = −0.0037 m/s² (|b| ≤ 0.035), Bagnold R² 0.979 (≥ 0.95), slip 0.109 m/s, bulk ‖D‖
+    /// b = −0.0037 m/s² (|b| ≤ 0.035), the bulk velocity's mean acceleration over the last
+    /// 0.25 s 0.022 m/s² (≤ 0.035; session 23), Bagnold R² 0.979 (≥ 0.95), slip 0.109 m/s, bulk ‖D‖
     /// 5.4 1/s (the rate law's steady 12.0 1/s is not a check of this model: α = 1 dissipates
     /// and the elastic stress need not be aligned with D); 33° b = 0.50 m/s² (≥ 0.060; below
     /// the β-free bound 0.596 itself, the artificial viscosity dissipates).
@@ -424,7 +562,7 @@ mod tests {
         for c in &lines {
             eprintln!("{c}");
         }
-        assert_eq!(lines.len(), 4);
+        assert_eq!(lines.len(), 5);
         for c in &lines {
             assert!(c.pass, "{c}");
         }
@@ -446,7 +584,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 3 in full: 12 runs of 8 s flow on a 15 cm layer (full_incline_params), about 6-8 min each on one core here; figures in FULL_FLOW_TIME's doc"]
+    #[ignore = "check 3 in full: 12 runs on a 15 cm layer (full_incline_params), 8 s of flow each, 20 s at 24° and 27° (full_flow_time), about 8-11 min per 8 s on one core here (about 2.5 h in all); figures in FULL_FLOW_TIME's doc"]
     fn inclined_plane_full() {
         let lines = checks();
         for c in &lines {
@@ -467,6 +605,8 @@ mod explore {
         let depth: f64 = crate::env_or("SPH_H", 0.15);
         let mut p = if std::env::var("SPH_QUICK").is_ok() {
             super::quick_incline_params(th)
+        } else if std::env::var("SPH_FULL").is_ok() {
+            super::full_incline_params(th, beta)
         } else {
             super::incline_params(th, beta, super::INCLINE_SETTLE, depth)
         };
@@ -482,13 +622,27 @@ mod explore {
         for p in &r.profile {
             eprintln!("z {:.3} v {:.4} n {}", p.0, p.1, p.2);
         }
+        let h = r.profile.last().map_or(0.0, |p| p.0 + 0.005);
+        let (st, ct) = (th.to_radians().sin(), th.to_radians().cos());
+        for &(z, sxz, szz, n) in &r.stress_profile {
+            let w = 1550.0 * 9.81 * (h - z);
+            eprintln!(
+                "z {z:.3} s_xz {sxz:.1} (ρg(h−z) sinθ {:.1}) −σ_zz {szz:.1} ({:.1}) ratio {:.4} n {n}",
+                w * st,
+                w * ct,
+                sxz / szz
+            );
+        }
         eprintln!(
-            "fit {:?} bagnold {:?} slip {} shear {} (steady {:?}) wall {}",
+            "fit {:?} bagnold {:?} slip {} shear {} (steady {:?}) stress ratios s_xz/(-σ_zz), τ/p, p/(-σ_zz), -ρu'_x u'_z/(-σ_zz) {:?} (tanθ {}) gradient moment M_xx, M_yy, M_zz, M_xz {:?} wall {}",
             r.fit,
             r.bagnold,
             r.slip,
             r.bulk_shear_rate,
             super::steady_shear_rate(th, 0.268, 0.577, 20.0),
+            r.bulk_stress_ratios,
+            th.to_radians().tan(),
+            r.bulk_gradient_moment,
             r.wall_s
         );
     }

@@ -62,6 +62,33 @@ pub fn balsara_factor(l: &Mat, floor: f64) -> f64 {
     }
 }
 
+/// `M⁻¹` of a 3×3 matrix by its adjugate, `None` where `|det M| ≤ det_min` (an ill-conditioned
+/// moment matrix: a particle with a one-sided or sparse neighbourhood).
+#[inline]
+pub fn inverse(m: &Mat, det_min: f64) -> Option<Mat> {
+    let c = |i: usize, j: usize| {
+        let (i1, i2, j1, j2) = ((i + 1) % 3, (i + 2) % 3, (j + 1) % 3, (j + 2) % 3);
+        m[i1][j1] * m[i2][j2] - m[i1][j2] * m[i2][j1]
+    };
+    let det = m[0][0] * c(0, 0) + m[0][1] * c(0, 1) + m[0][2] * c(0, 2);
+    (det.abs() > det_min).then(|| {
+        let mut inv = [[0.0; 3]; 3];
+        for (i, row) in inv.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                // the cofactor of (j, i), over det
+                *v = c(j, i) / det;
+            }
+        }
+        inv
+    })
+}
+
+/// `M v`.
+#[inline]
+pub fn mat_vec(m: &Mat, v: [f64; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|i| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2])
+}
+
 /// `S · v`.
 #[inline]
 pub fn sym_dot(s: &Sym, v: [f64; 3]) -> [f64; 3] {
@@ -75,6 +102,21 @@ pub fn sym_dot(s: &Sym, v: [f64; 3]) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn inverse_times_the_matrix_is_the_identity_and_a_singular_matrix_has_none() {
+        let m = [[2.0, 0.3, -0.1], [0.1, 1.5, 0.2], [-0.4, 0.05, 0.9]];
+        let inv = inverse(&m, 1e-12).unwrap();
+        for i in 0..3 {
+            for j in 0..3 {
+                let e: f64 = (0..3).map(|k| m[i][k] * inv[k][j]).sum();
+                assert!((e - f64::from(i == j)).abs() < 1e-14, "{i}{j}: {e}");
+            }
+        }
+        let v = mat_vec(&inv, mat_vec(&m, [0.3, -1.0, 2.0]));
+        assert!((v[0] - 0.3).abs() + (v[1] + 1.0).abs() + (v[2] - 2.0).abs() < 1e-14);
+        assert!(inverse(&[[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 1.0, 1.0]], 1e-12).is_none());
+    }
 
     #[test]
     fn simple_shear_norm_equals_shear_rate() {

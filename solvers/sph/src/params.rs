@@ -401,7 +401,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "boundary_rho0_factor", unit: "1", default: "0.97", doc: "boundary particles' ρ0 over ρ0 (ch. 5.3.5, prevents penetration)" },
     ParamDoc { name: "boundary_pressure", unit: "", default: "thesis", doc: "boundary particles' pressure: thesis (summation density with the reduced ρ0, ch. 5.3.5) or extrapolated (from the interior neighbours with gravity, Adami et al. 2012; density from eq. 5.5 inverted)" },
     ParamDoc { name: "density", unit: "", default: "shepard", doc: "interior density: shepard (summation with the Shepard filter, eq. 5.18, the thesis) or continuity (dρ/dt = Σ m_b v_ab·∇W, Monaghan 1994, the thesis's ref. 124: free-surface particles keep their compressed density)" },
-    ParamDoc { name: "kernel_gradient", unit: "", default: "thesis", doc: "kernel gradient in eqs. 5.20, 5.21 and continuity: thesis, or lattice (divided by its cubic-lattice moment 0.981 at h = 1.2 Δx: Bonet & Lok 1999's correction on the reference lattice)" },
+    ParamDoc { name: "kernel_gradient", unit: "", default: "thesis", doc: "kernel gradient in eqs. 5.20, 5.21 and continuity: thesis, lattice (divided by its cubic-lattice moment 0.981 at h = 1.2 Δx: Bonet & Lok 1999's correction on the reference lattice) or corrected (Bonet & Lok per particle, L_a = M_a⁻¹ from the current neighbours, in eqs. 5.20's stress term and 5.21; continuity and the artificial viscosity keep the kernel's own)" },
     ParamDoc { name: "density_diffusion", unit: "1", default: "0", doc: "δ of the density diffusion term of the continuity equation, δ h c0 ∇²(ρ − ρ_hydrostatic) (Molteni & Colagrossi 2009; hydrostatic part subtracted as Fourtakas et al. 2019, DualSPHysics's default δ = 0.1): a dilated particle recovers the density its neighbours imply; 0 = off; density: continuity only" },
     ParamDoc { name: "density_diffusion_form", unit: "", default: "fourtakas", doc: "the density diffusion term: fourtakas (Molteni & Colagrossi 2009 less its hydrostatic part, Fourtakas et al. 2019) or antuono (Antuono et al. 2010's δ-SPH: renormalised density gradients subtracted, zero for any linear density field, free surface included)" },
     ParamDoc { name: "surface_pressure", unit: "", default: "thesis", doc: "pressure in the yield stress μp + c of eqs. 5.3/5.4 (not in the momentum equation): thesis (eq. 5.5's p), or layer_weight (max(p, ρ0 |g| Δx/2) for interior particles with a raw kernel sum ≥ 0.45 ρ0: the free-surface layer, which the SPH density leaves at p = 0, carries the friction of its own weight; beyond the thesis)" },
@@ -802,9 +802,9 @@ mod scene_files {
     #[test]
     fn bad_density_and_kernel_gradient_name_the_field_and_the_choices() {
         for (field, choices) in [
-            ("density", ["shepard", "continuity"]),
-            ("kernel_gradient", ["thesis", "lattice"]),
-            ("density_diffusion_form", ["fourtakas", "antuono"]),
+            ("density", &["shepard", "continuity"][..]),
+            ("kernel_gradient", &["thesis", "lattice", "corrected"]),
+            ("density_diffusion_form", &["fourtakas", "antuono"]),
         ] {
             let text = format!(
                 "dx: 0.01\nbox_hi: [0.08, 0.08, 0.08]\nblock_hi: [0.08, 0.08, 0.04]\n{field}: summed\n"

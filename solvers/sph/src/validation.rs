@@ -789,7 +789,15 @@ pub fn layer_weight_model(p: &mut SphGranularParams) {
 /// (`artificial_viscosity_switch: balsara_yielding`, [`crate::params::ViscositySwitch`]). The
 /// plain Monaghan term is a shear viscosity of order α c h that halves with Δx, so each spacing
 /// of the resolution study ran a less viscous material (see `collapse::resolution_checks`).
-/// Checks 2 and 4 keep the [`layer_weight_model`] until they are rerun in this one.
+/// Checks 2 and 4 keep the [`layer_weight_model`]. Check 2's quick slab in this model (session
+/// 23; `RAYON_NUM_THREADS=1 SPH_CONTINUITY=1 SPH_EXTRAP=1 SPH_GRADLAT=1 SPH_LAYERW=1
+/// SPH_TRACTION=interface SPH_AV_SOUND=state SPH_AV_SWITCH=balsara_yielding SPH_QUICK=1 SPH_PHI=30
+/// SPH_BETA=1|0 SPH_T=6 cargo test --release -p grainflow-sph --lib
+/// validation::repose::explore_repose -- --exact --ignored --nocapture`, 61-67 s each): with β
+/// 29.92° but **not at rest** at 6 s (pile KE density 1.5e-3 J/m³, an avalanche at 3.5 s),
+/// without β 30.87° (above φ) and not at rest (5.4e-4 J/m³), where the layer_weight_model's
+/// piles rest (29.41° / 29.75°, 7.0e-6 / 6.4e-6 J/m³): the pile's slowly avalanching surface
+/// flows at `‖D‖ ≥ D_min` and loses the damping that brought it to rest.
 pub fn switched_layer_weight_model(p: &mut SphGranularParams) {
     layer_weight_model(p);
     p.artificial_viscosity_switch = crate::params::ViscositySwitch::BalsaraYielding;
@@ -840,6 +848,9 @@ pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
     }
     if std::env::var("SPH_GRADLAT").is_ok() {
         p.kernel_gradient = crate::params::KernelGradient::Lattice;
+    }
+    if std::env::var("SPH_GRADCORR").is_ok() {
+        p.kernel_gradient = crate::params::KernelGradient::Corrected;
     }
     if let Ok(d) = std::env::var("SPH_DIFF") {
         p.density_diffusion = d.parse().expect("SPH_DIFF: δ");

@@ -2024,26 +2024,11 @@ impl grainflow_runtime::Actor for SphGas {
 }
 
 /// The kernel-corrected gradient `g` with `M g = s` (`M = Σ_b V_b ∇_a W_ab ⊗ (x_b − x_a)`,
-/// `s = Σ_b V_b (p_b − p_a) ∇_a W_ab`; `pressure_gradient: corrected`), by Cramer's rule; the
+/// `s = Σ_b V_b (p_b − p_a) ∇_a W_ab`; `pressure_gradient: corrected`), by `M⁻¹ s`; the
 /// plain sum `s` where `|det M|` is below 0.1 (a particle with a one-sided or sparse
 /// neighbourhood, where `M` is ill conditioned; 1 on a full lattice).
 fn corrected_gradient(m: &[[f64; 3]; 3], s: &[f64; 3]) -> [f64; 3] {
-    let det3 = |t: &[[f64; 3]; 3]| {
-        t[0][0] * (t[1][1] * t[2][2] - t[1][2] * t[2][1])
-            - t[0][1] * (t[1][0] * t[2][2] - t[1][2] * t[2][0])
-            + t[0][2] * (t[1][0] * t[2][1] - t[1][1] * t[2][0])
-    };
-    let det = det3(m);
-    if det.abs() <= 0.1 {
-        return *s;
-    }
-    [0, 1, 2].map(|k| {
-        let mut t = *m;
-        for i in 0..3 {
-            t[i][k] = s[i];
-        }
-        det3(&t) / det
-    })
+    crate::kinematics::inverse(m, 0.1).map_or(*s, |inv| crate::kinematics::mat_vec(&inv, *s))
 }
 
 /// `Σ_b m_b W_ab` over row `a`, self included (`m_a W(0)`): the summation density of one
