@@ -300,16 +300,24 @@ pub const QUICK_FLOW_TIME: f64 = 1.0;
 /// 21° b = −0.026, last second 0.008, R² 0.978, ‖D‖ 12.11 against 12.00 (**+0.9 %**), ratio
 /// 0.3829 against 0.3839 (644 s); 24° at 8 s b = −0.014 but the last second 0.057 m/s² (bound
 /// 0.040: still accelerating), ‖D‖ 24.1 against 26.9 (−10.3 %), ratio 0.4359 against 0.4452
-/// (674 s; without the correction 21.5 and 0.4274) — hence [`full_flow_time`]. With β: 21° b =
-/// −0.014, last second −0.001, R² 0.976, slip 0.054 m/s, ‖D‖ 1.87 1/s (β's dilation friction
-/// holds it at a tenth of the β-free rate; 498 s).
+/// (674 s; without the correction 21.5 and 0.4274) — hence [`full_flow_time`]; 15° stops, final
+/// bulk speed 0.010 of its peak (677 s). With β: 15° stops, 0.011 (995 s); 18° b = −0.015, last
+/// second −0.0005, R² 0.983, ‖D‖ 0.67 1/s (768 s); 21° b = −0.014, last second −0.001, R²
+/// 0.976, slip 0.054 m/s, ‖D‖ 1.87 1/s (β's dilation friction holds both at a seventh to a
+/// tenth of the β-free rate; 498 s); 33° b = 0.787 m/s² (≥ 0.060; 1068 s).
 pub const FULL_FLOW_TIME: f64 = 8.0;
 
 /// Flow time of the full check at `theta_deg` (s): [`FULL_FLOW_TIME`], but 20 s at 24° and
 /// 27°, whose layers are still accelerating at 8 s. Measured (session 23, the
 /// [`full_incline_params`] model, 8 s): at 24° the bulk speed still rose 0.057 m/s² over the
 /// last second (the 1 % bound is 0.040), its increments per 0.5 s falling by a factor 0.87, a
-/// relaxation time of about 3.6 s; at 27° (session 22's model) 0.17 m/s², about 4.7 s.
+/// relaxation time of about 3.6 s; at 27° (session 22's model) 0.17 m/s², about 4.7 s. At 24°
+/// over 20 s (2671 s beside one to three other jobs): ‖D‖ 26.61 against the rate law's 26.90
+/// 1/s (**−1.1 %**), stress ratio 0.4411 against 0.4452, end acceleration about 0.004 m/s²
+/// (bulk speed 2.242 → 2.251 m/s over the last 2 s), R² 0.984, but the eq. (5.31) fit's
+/// b = −0.0416 m/s² against the 0.0399 bound (**fails by 0.002**): the fit's `t/(c + t)`
+/// tail is algebraic, and over a long slow approach it extrapolates below the acceleration the
+/// layer has. 27° at 20 s not run.
 pub fn full_flow_time(theta_deg: f64) -> f64 {
     if (23.0..30.0).contains(&theta_deg) {
         20.0
