@@ -304,7 +304,8 @@ pub const QUICK_FLOW_TIME: f64 = 1.0;
 /// bulk speed 0.010 of its peak (677 s). With β: 15° stops, 0.011 (995 s); 18° b = −0.015, last
 /// second −0.0005, R² 0.983, ‖D‖ 0.67 1/s (768 s); 21° b = −0.014, last second −0.001, R²
 /// 0.976, slip 0.054 m/s, ‖D‖ 1.87 1/s (β's dilation friction holds both at a seventh to a
-/// tenth of the β-free rate; 498 s); 33° b = 0.787 m/s² (≥ 0.060; 1068 s).
+/// tenth of the β-free rate; 498 s); 33° b = 0.787 m/s² (≥ 0.060; 1068 s). 33° without β:
+/// b = 0.800 m/s² (1284 s).
 pub const FULL_FLOW_TIME: f64 = 8.0;
 
 /// Flow time of the full check at `theta_deg` (s): [`FULL_FLOW_TIME`], but 20 s at 24° and
