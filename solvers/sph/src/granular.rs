@@ -1503,8 +1503,10 @@ impl SphGranular {
                 + self.m.capacity()
                 + self.rho0.capacity()
                 + self.rho_t.capacity()
+                + self.av_switch.capacity()
                 + self.vol.capacity())
                 * 8
+            + self.lcorr.capacity() * size_of::<Mat>()
             + s.kin.capacity() * size_of::<Kin>()
             + s.tau.capacity() * size_of::<Sym>()
             + self.coef.capacity() * size_of::<Coef>()
