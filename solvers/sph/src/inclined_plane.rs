@@ -643,6 +643,11 @@ mod explore {
             );
         }
         eprintln!(
+            "end acceleration {:.5} (last {:.2} s)",
+            super::late_window_acceleration(&r.bulk_velocity, (0.25 * tf).min(1.0)),
+            (0.25 * tf).min(1.0)
+        );
+        eprintln!(
             "fit {:?} bagnold {:?} slip {} shear {} (steady {:?}) stress ratios s_xz/(-σ_zz), τ/p, p/(-σ_zz), -ρu'_x u'_z/(-σ_zz) {:?} (tanθ {}) gradient moment M_xx, M_yy, M_zz, M_xz {:?} wall {}",
             r.fit,
             r.bagnold,
