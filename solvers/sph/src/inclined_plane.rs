@@ -97,6 +97,11 @@ pub struct Incline {
     pub profile: Vec<(f64, f64, usize)>,
     /// Eq. (5.30): `(v_s, A, R²)` over the bins.
     pub bagnold: Option<(f64, f64, f64)>,
+    /// The same fit over the bins whose centres lie in the bulk band of the other bulk figures
+    /// (more than 2 Δx above the floor and below the surface): the thesis judges the Bagnold
+    /// profile "within the bulk of the flow" (ch. 5.4.2), the slip layer and the free surface
+    /// departing from it. Reported beside the check's all-bin R²; not itself checked (session 24).
+    pub bagnold_bulk: Option<(f64, f64, f64)>,
     /// Mean `v_x` of the bottom-most interior bin (m/s).
     pub slip: f64,
     /// Mean ‖D‖ of the interior particles between 2 Δx above the floor and 2 Δx below the
@@ -170,6 +175,12 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
     let profile = velocity_profile(&a.positions()[..n], &a.velocities()[..n], 2, 0, 0.0, 0.01);
     let h = a.max_coordinate(2, 1.0) + 0.005;
     let bagnold = bagnold_fit(&profile, h);
+    let bulk_bins: Vec<(f64, f64, usize)> = profile
+        .iter()
+        .copied()
+        .filter(|b| b.0 > 0.02 && b.0 < h - 0.02)
+        .collect();
+    let bagnold_bulk = bagnold_fit(&bulk_bins, h);
     let slip = profile.first().map_or(f64::NAN, |b| b.1);
     // 1 cm bins' mean (v_x, v_z) for the velocity fluctuations, and their stress
     let mut bins: Vec<(f64, f64, usize)> = Vec::new();
@@ -229,6 +240,7 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
         fit,
         profile,
         bagnold,
+        bagnold_bulk,
         slip,
         bulk_shear_rate,
         bulk_stress_ratios,
@@ -440,10 +452,11 @@ fn run_lines(tag: &str, theta: f64, r: Result<Incline, String>, rate_law: bool) 
     let b = r.fit.map_or(f64::NAN, |f| f.1);
     let gs = 9.81 * theta.to_radians().sin();
     tracing::info!(
-        "{tag}: bulk velocity {:.4} m/s, fit (a, b, c) = {:?}, Bagnold (v_s, A, R²) = {:?}, slip {:.4} m/s, bulk ‖D‖ {:.3} 1/s, bulk s_xz/(−σ_zz), τ/p, p/(−σ_zz), −ρu′_x u′_z/(−σ_zz) = {:.4?}, gradient moment M_xx, M_yy, M_zz, M_xz {:.4?}, {w:.0} s",
+        "{tag}: bulk velocity {:.4} m/s, fit (a, b, c) = {:?}, Bagnold (v_s, A, R²) = {:?} (bulk bins {:?}), slip {:.4} m/s, bulk ‖D‖ {:.3} 1/s, bulk s_xz/(−σ_zz), τ/p, p/(−σ_zz), −ρu′_x u′_z/(−σ_zz) = {:.4?}, gradient moment M_xx, M_yy, M_zz, M_xz {:.4?}, {w:.0} s",
         r.bulk_velocity.last().map_or(f64::NAN, |v| v.1),
         r.fit,
         r.bagnold,
+        r.bagnold_bulk,
         r.slip,
         r.bulk_shear_rate,
         r.bulk_stress_ratios,
@@ -648,9 +661,10 @@ mod explore {
             (0.25 * tf).min(1.0)
         );
         eprintln!(
-            "fit {:?} bagnold {:?} slip {} shear {} (steady {:?}) stress ratios s_xz/(-σ_zz), τ/p, p/(-σ_zz), -ρu'_x u'_z/(-σ_zz) {:?} (tanθ {}) gradient moment M_xx, M_yy, M_zz, M_xz {:?} wall {}",
+            "fit {:?} bagnold {:?} (bulk bins {:?}) slip {} shear {} (steady {:?}) stress ratios s_xz/(-σ_zz), τ/p, p/(-σ_zz), -ρu'_x u'_z/(-σ_zz) {:?} (tanθ {}) gradient moment M_xx, M_yy, M_zz, M_xz {:?} wall {}",
             r.fit,
             r.bagnold,
+            r.bagnold_bulk,
             r.slip,
             r.bulk_shear_rate,
             super::steady_shear_rate(th, 0.268, 0.577, 20.0),
