@@ -5,8 +5,8 @@
 //! ## `density: shepard | continuity`
 //!
 //! The thesis (ch. 5.3.2) computes ρ by eq. (5.18), and says after eq. (5.19) that it also ran
-//! "the more common and efficient free surface density formulation proposed by [124]" with
-//! similar results in many cases. [124] is Monaghan (1994, J. Comput. Phys. 110, "Simulating
+//! "the more common and efficient free surface density formulation proposed by \[124\]" with
+//! similar results in many cases. Ref. \[124\] is Monaghan (1994, J. Comput. Phys. 110, "Simulating
 //! free surface flows with SPH"): the density is integrated from the continuity equation,
 //! `dρ_a/dt = Σ_b m_b (v_a − v_b)·∇_a W_ab`, instead of summed. The default stays eq. (5.18),
 //! the thesis's choice. Its drawback is the free surface: a particle there lacks the kernel mass
@@ -65,7 +65,7 @@ pub enum DensityModel {
     /// Eq. (5.18), the thesis's choice.
     #[default]
     Shepard,
-    /// The continuity equation of Monaghan (1994), the thesis's ref. [124].
+    /// The continuity equation of Monaghan (1994), the thesis's ref. \[124\].
     Continuity,
 }
 

@@ -330,7 +330,18 @@ pub const FULL_FLOW_TIME: f64 = 8.0;
 /// (bulk speed 2.242 → 2.251 m/s over the last 2 s), R² 0.984, but the eq. (5.31) fit's
 /// b = −0.0416 m/s² against the 0.0399 bound (**fails by 0.002**): the fit's `t/(c + t)`
 /// tail is algebraic, and over a long slow approach it extrapolates below the acceleration the
-/// layer has. 27° at 20 s not run.
+/// layer has.
+///
+/// Session 24 (the Zen 5 kind, three to four jobs on the two cores; the explore command with
+/// `SPH_T=20`): 24° without β again b = −0.0416, end acceleration −0.0015, R² 0.984, ‖D‖ 26.60
+/// (2154 s); the fit on the spans to 5 / 10 / 15 / 20 s gives b = 0.016 / −0.037 / −0.048 /
+/// −0.046 with c ≈ 0.5 s — the early, large accelerations dominate the squares, so a longer
+/// run does not bring b to zero. 24° with β: b = −0.0026, end −0.00001, R² **0.916** (the bulk
+/// bins' 0.964; a faster top layer), 1752 s. 27° with β: b = **0.0458** (bound 0.0445), end
+/// 0.0020, R² **0.808** (a slow bulk under a faster upper 6 cm), 2086 s. 27° without β: b =
+/// 0.0015, end acceleration **0.056** (still accelerating, the surface at 8.3 m/s), R² 0.994,
+/// ‖D‖ 54.0 against 71.6 1/s (**−24.5 %**), 2677 s: 27° needs a longer run, and with β a
+/// profile the thesis's Fig. 5.3d does not show.
 pub fn full_flow_time(theta_deg: f64) -> f64 {
     if (23.0..30.0).contains(&theta_deg) {
         20.0
