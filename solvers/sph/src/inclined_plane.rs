@@ -175,11 +175,10 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
     let profile = velocity_profile(&a.positions()[..n], &a.velocities()[..n], 2, 0, 0.0, 0.01);
     let h = a.max_coordinate(2, 1.0) + 0.005;
     let bagnold = bagnold_fit(&profile, h);
-    let bulk_bins: Vec<(f64, f64, usize)> = profile
-        .iter()
-        .copied()
-        .filter(|b| b.0 > 0.02 && b.0 < h - 0.02)
-        .collect();
+    // the bulk: more than 2 Δx above the floor and below the surface
+    let in_bulk = |z: f64| z > 0.02 && z < h - 0.02;
+    let bulk_bins: Vec<(f64, f64, usize)> =
+        profile.iter().copied().filter(|b| in_bulk(b.0)).collect();
     let bagnold_bulk = bagnold_fit(&bulk_bins, h);
     let slip = profile.first().map_or(f64::NAN, |b| b.1);
     // 1 cm bins' mean (v_x, v_z) for the velocity fluctuations, and their stress
@@ -211,7 +210,7 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
     let mut gm = [0.0; 4];
     for i in 0..n {
         let z = a.positions()[i][2];
-        if z > 0.02 && z < h - 0.02 {
+        if in_bulk(z) {
             let bk = bins[(z / 0.01) as usize];
             let v = a.velocities()[i];
             let m = bk.2 as f64;
@@ -428,6 +427,17 @@ pub fn quick_checks() -> Vec<CheckLine> {
     out
 }
 
+/// Check 3's end acceleration: [`late_window_acceleration`] over the last second of the run, or
+/// its last quarter when it is shorter (the quick check's 1 s).
+pub fn end_acceleration(bulk: &[(f64, f64)]) -> f64 {
+    late_window_acceleration(bulk, end_window(bulk))
+}
+
+/// The window of [`end_acceleration`] (s).
+fn end_window(bulk: &[(f64, f64)]) -> f64 {
+    (0.25 * bulk.last().map_or(0.0, |v| v.0)).min(1.0)
+}
+
 /// The mean acceleration of the bulk velocity `(t, v̄_x)` over its last `window` seconds (m/s²):
 /// `(v̄(t_end) − v̄(t_end − window)) / window`, from the nearest sample; NaN with fewer samples.
 pub fn late_window_acceleration(bulk: &[(f64, f64)], window: f64) -> f64 {
@@ -508,11 +518,9 @@ fn run_lines(tag: &str, theta: f64, r: Result<Incline, String>, rate_law: bool) 
             ErrorKind::Absolute,
             w,
         ));
-        // the last second, or the last quarter of a shorter run (the quick check's 1 s)
-        let t_end = r.bulk_velocity.last().map_or(0.0, |v| v.0);
         out.push(CheckLine::new(
             &format!("{tag}_end_acceleration"),
-            late_window_acceleration(&r.bulk_velocity, (0.25 * t_end).min(1.0)),
+            end_acceleration(&r.bulk_velocity),
             0.0,
             0.01 * gs,
             ErrorKind::Absolute,
@@ -668,8 +676,8 @@ mod explore {
         }
         eprintln!(
             "end acceleration {:.5} (last {:.2} s)",
-            super::late_window_acceleration(&r.bulk_velocity, (0.25 * tf).min(1.0)),
-            (0.25 * tf).min(1.0)
+            super::end_acceleration(&r.bulk_velocity),
+            super::end_window(&r.bulk_velocity)
         );
         eprintln!(
             "fit {:?} bagnold {:?} (bulk bins {:?}) slip {} shear {} (steady {:?}) stress ratios s_xz/(-σ_zz), τ/p, p/(-σ_zz), -ρu'_x u'_z/(-σ_zz) {:?} (tanθ {}) gradient moment M_xx, M_yy, M_zz, M_xz {:?} wall {}",
