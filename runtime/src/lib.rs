@@ -15,6 +15,7 @@ pub mod registry;
 pub mod report;
 pub mod rng;
 pub mod scheduler;
+pub mod team;
 pub mod time;
 pub mod trace;
 

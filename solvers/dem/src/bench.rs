@@ -50,8 +50,7 @@ use crate::cells::Domain;
 use crate::config::random_packing;
 use crate::model::Model;
 use crate::solver::{Dem, Material, ParticleInit, Setup};
-use grainflow_runtime::BenchLine;
-use rayon::prelude::*;
+use grainflow_runtime::{team, BenchLine};
 use std::time::Instant;
 
 /// Process CPU time (user + system, s) from `/proc/self/stat`, `None` where unavailable. Lets a
@@ -193,7 +192,7 @@ pub fn replicate(d: &Dem<3>, m: usize) -> Result<Dem<3>, String> {
 pub const FORCE_EVERY: u64 = 10;
 
 /// Kolmogorov forcing before step `k`: every [`FORCE_EVERY`] steps the impulse of that many,
-/// `v_x += A sin(2π y / L) FORCE_EVERY dt`, in parallel like the solver's own passes. Why not
+/// `v_x += A sin(2π y / L) FORCE_EVERY dt`, in parallel on the solver's team ([`team::map`]). Why not
 /// every step (session 16): at one kick per step it took 8.7 % of a one-thread 4k bench step
 /// (`perf`), harness time that LAMMPS's `fix deform` reference does not spend; the packing only
 /// creeps, so the mean forcing is what keeps it sheared.
@@ -204,13 +203,12 @@ pub fn force_shear(d: &mut Dem<3>, amp: f64, dt: f64, k: u64) {
     let dt = FORCE_EVERY as f64 * dt;
     let inv_ly = 1.0 / d.domain.length(1);
     let y0 = d.domain.lo[1];
-    d.x.par_chunks(1024)
-        .zip(d.v.par_chunks_mut(1024))
-        .for_each(|(xs, vs)| {
-            for (x, v) in xs.iter().zip(vs.iter_mut()) {
-                v[0] += amp * sin_2pi((x[1] - y0) * inv_ly) * dt;
-            }
-        });
+    let items: Vec<_> = d.x.chunks(1024).zip(d.v.chunks_mut(1024)).collect();
+    team::map(items, |_, (xs, vs)| {
+        for (x, v) in xs.iter().zip(vs.iter_mut()) {
+            v[0] += amp * sin_2pi((x[1] - y0) * inv_ly) * dt;
+        }
+    });
 }
 
 /// The odd Taylor coefficients of `sin`, `(-1)^k / (2k+1)!` for `k = 0..9`.

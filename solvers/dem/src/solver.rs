@@ -25,7 +25,7 @@ use crate::model::{
     with_law, ContactLaw, Model, PairCoef,
 };
 use grainflow_runtime::par::nan_max;
-use rayon::prelude::*;
+use grainflow_runtime::team;
 use serde::{Deserialize, Serialize};
 
 /// Particles per chunk in the drift pass (fixed: reductions are thread-count independent).
@@ -827,80 +827,82 @@ impl<const D: usize> Dem<D> {
         let (starts, first) = (&self.block_start, &self.block_first);
         let hs = split_blocks(&mut self.hist, starts, 1);
         let os = split_blocks(&mut self.out, starts, 1);
-        let (ratio, dmax) = split_blocks(&mut self.f, first, 1)
-            .into_par_iter()
+        let items: Vec<_> = split_blocks(&mut self.f, first, 1)
+            .into_iter()
             .zip(split_blocks(&mut self.tq, first, 1))
-            .zip(hs.into_par_iter().zip(os))
-            .zip(self.spill.par_iter_mut())
-            .enumerate()
-            // one scratch batch per rayon job rather than per block (it is 20 kB to zero)
-            .map_init(
-                || Batch::<D>::new(coef, nm),
-                |b, (blk, (((fs, ts), (hs, os)), spill))| {
-                    let (base, pbase) = (first[blk], starts[blk]);
-                    for (k, (f, t)) in fs.iter_mut().zip(ts.iter_mut()).enumerate() {
-                        *f = scale(&g, m[base + k]);
-                        *t = [0.0; 3];
-                    }
-                    for s in spill.iter_mut() {
-                        s.clear();
-                    }
-                    let mut worst = 0.0f64;
-                    let mut dmax = 0.0f64;
-                    let mut nan = false;
-                    for s0 in (0..hs.len()).step_by(BATCH) {
-                        let s1 = (s0 + BATCH).min(hs.len());
-                        let (bi, bj) = (&pi[pbase + s0..pbase + s1], &pj[pbase + s0..pbase + s1]);
-                        let (q, d, bad, nc) = pair_batch(
-                            law,
-                            &view,
-                            coef,
-                            nm,
-                            bi,
-                            bj,
-                            &images[pbase + s0..pbase + s1],
-                            table,
-                            &pair_const[pbase + s0..pbase + s1],
-                            dt,
-                            &mut hs[s0..s1],
-                            &mut os[s0..s1],
-                            rec,
-                            b,
-                        );
-                        // the contacts' shares, in pair order, added where they belong
-                        for (c, &k) in b.at[..nc].iter().enumerate() {
-                            let (i, j) = (bi[k] as usize, bj[k] as usize);
-                            let (f, cr) = (get(&b.fo, c), get(&b.co, c));
-                            let (li, lj) = (b.li[c], b.lj[c]);
-                            let a = i - base;
-                            fs[a] = add(&fs[a], &f);
-                            for e in 0..3 {
-                                ts[a][e] -= li * cr[e];
-                            }
-                            if j - base < fs.len() {
-                                let a = j - base;
-                                fs[a] = sub(&fs[a], &f);
-                                for c in 0..3 {
-                                    ts[a][c] -= lj * cr[c];
-                                }
-                            } else {
-                                let to = first.partition_point(|&f| f <= j) - 1;
-                                spill[to].push(Spill {
-                                    j: j as u32,
-                                    f,
-                                    t: [lj * cr[0], lj * cr[1], lj * cr[2]],
-                                });
-                            }
+            .zip(hs.into_iter().zip(os))
+            .zip(self.spill.iter_mut())
+            .collect();
+        // one scratch batch per thread rather than per block (it is 20 kB to zero)
+        let (ratio, dmax) = team::map_init(
+            items,
+            || Batch::<D>::new(coef, nm),
+            |b, blk, (((fs, ts), (hs, os)), spill)| {
+                let (base, pbase) = (first[blk], starts[blk]);
+                for (k, (f, t)) in fs.iter_mut().zip(ts.iter_mut()).enumerate() {
+                    *f = scale(&g, m[base + k]);
+                    *t = [0.0; 3];
+                }
+                for s in spill.iter_mut() {
+                    s.clear();
+                }
+                let mut worst = 0.0f64;
+                let mut dmax = 0.0f64;
+                let mut nan = false;
+                for s0 in (0..hs.len()).step_by(BATCH) {
+                    let s1 = (s0 + BATCH).min(hs.len());
+                    let (bi, bj) = (&pi[pbase + s0..pbase + s1], &pj[pbase + s0..pbase + s1]);
+                    let (q, d, bad, nc) = pair_batch(
+                        law,
+                        &view,
+                        coef,
+                        nm,
+                        bi,
+                        bj,
+                        &images[pbase + s0..pbase + s1],
+                        table,
+                        &pair_const[pbase + s0..pbase + s1],
+                        dt,
+                        &mut hs[s0..s1],
+                        &mut os[s0..s1],
+                        rec,
+                        b,
+                    );
+                    // the contacts' shares, in pair order, added where they belong
+                    for (c, &k) in b.at[..nc].iter().enumerate() {
+                        let (i, j) = (bi[k] as usize, bj[k] as usize);
+                        let (f, cr) = (get(&b.fo, c), get(&b.co, c));
+                        let (li, lj) = (b.li[c], b.lj[c]);
+                        let a = i - base;
+                        fs[a] = add(&fs[a], &f);
+                        for e in 0..3 {
+                            ts[a][e] -= li * cr[e];
                         }
-                        nan |= bad;
-                        worst = worst.max(q);
-                        dmax = dmax.max(d);
+                        if j - base < fs.len() {
+                            let a = j - base;
+                            fs[a] = sub(&fs[a], &f);
+                            for c in 0..3 {
+                                ts[a][c] -= lj * cr[c];
+                            }
+                        } else {
+                            let to = first.partition_point(|&f| f <= j) - 1;
+                            spill[to].push(Spill {
+                                j: j as u32,
+                                f,
+                                t: [lj * cr[0], lj * cr[1], lj * cr[2]],
+                            });
+                        }
                     }
-                    store_fence();
-                    (if nan { f64::NAN } else { worst }, dmax)
-                },
-            )
-            .reduce(|| (0.0, 0.0), |a, b| (nan_max(a.0, b.0), a.1.max(b.1)));
+                    nan |= bad;
+                    worst = worst.max(q);
+                    dmax = dmax.max(d);
+                }
+                store_fence();
+                (if nan { f64::NAN } else { worst }, dmax)
+            },
+        )
+        .into_iter()
+        .fold((0.0f64, 0.0f64), |a, b| (nan_max(a.0, b.0), a.1.max(b.1)));
         self.max_delta = dmax;
         self.records_current = rec;
         ratio
@@ -940,88 +942,87 @@ impl<const D: usize> Dem<D> {
         let (spill, first) = (&self.spill, &self.block_first);
         let slots = nw.max(1);
         let c = self.global_damping;
+        let items: Vec<_> = split_blocks(&mut self.f, first, 1)
+            .into_iter()
+            .zip(split_blocks(&mut self.tq, first, 1))
+            .zip(split_blocks(&mut self.wall_hist, first, slots))
+            .zip(split_blocks(&mut self.wall_f, first, slots))
+            .zip(split_blocks(&mut self.v, first, 1))
+            .zip(split_blocks(&mut self.w, first, 1))
+            .collect();
         let partials: Vec<(f64, f64, Vec<[f64; D]>, Option<usize>)> =
-            split_blocks(&mut self.f, first, 1)
-                .into_par_iter()
-                .zip(split_blocks(&mut self.tq, first, 1))
-                .zip(split_blocks(&mut self.wall_hist, first, slots))
-                .zip(split_blocks(&mut self.wall_f, first, slots))
-                .zip(split_blocks(&mut self.v, first, 1))
-                .zip(split_blocks(&mut self.w, first, 1))
-                .enumerate()
-                .map(|(ch, (((((fs, ts), whs), wfs), vs), ws))| {
-                    let base = first[ch];
-                    let mut wsum = vec![[0.0; D]; nw];
-                    let mut worst = 0.0f64;
-                    let mut dmax = 0.0f64;
-                    let mut bad = None;
-                    // the shares of this block's grains from pairs of earlier blocks, in block order
-                    for row in &spill[..ch] {
-                        for sp in &row[ch] {
-                            let k = sp.j as usize - base;
-                            fs[k] = sub(&fs[k], &sp.f);
-                            for a in 0..3 {
-                                ts[k][a] -= sp.t[a];
-                            }
+            team::map(items, |ch, (((((fs, ts), whs), wfs), vs), ws)| {
+                let base = first[ch];
+                let mut wsum = vec![[0.0; D]; nw];
+                let mut worst = 0.0f64;
+                let mut dmax = 0.0f64;
+                let mut bad = None;
+                // the shares of this block's grains from pairs of earlier blocks, in block order
+                for row in &spill[..ch] {
+                    for sp in &row[ch] {
+                        let k = sp.j as usize - base;
+                        fs[k] = sub(&fs[k], &sp.f);
+                        for a in 0..3 {
+                            ts[k][a] -= sp.t[a];
                         }
                     }
-                    for k in 0..fs.len() {
-                        let i = base + k;
-                        let mut f = fs[k];
-                        let mut t = ts[k];
-                        for (wi, wl) in walls.iter().enumerate() {
-                            let cf = &wall_coef[wi * nm + mat[i] as usize];
-                            let (fw, tw, q) = wall_kernel(
-                                law,
-                                wl,
-                                cf,
-                                &x[i],
-                                &vs[k],
-                                &ws[k],
-                                r[i],
-                                m[i],
-                                dt,
-                                &mut whs[k * nw + wi],
-                            );
-                            wfs[k * nw + wi] = fw;
-                            f = add(&f, &fw);
-                            for a in 0..3 {
-                                t[a] += tw[a];
-                            }
-                            wsum[wi] = sub(&wsum[wi], &fw);
-                            worst = worst.max(q);
-                            dmax = dmax.max(q * r[i]);
+                }
+                for k in 0..fs.len() {
+                    let i = base + k;
+                    let mut f = fs[k];
+                    let mut t = ts[k];
+                    for (wi, wl) in walls.iter().enumerate() {
+                        let cf = &wall_coef[wi * nm + mat[i] as usize];
+                        let (fw, tw, q) = wall_kernel(
+                            law,
+                            wl,
+                            cf,
+                            &x[i],
+                            &vs[k],
+                            &ws[k],
+                            r[i],
+                            m[i],
+                            dt,
+                            &mut whs[k * nw + wi],
+                        );
+                        wfs[k * nw + wi] = fw;
+                        f = add(&f, &fw);
+                        for a in 0..3 {
+                            t[a] += tw[a];
                         }
-                        if c > 0.0 {
-                            f = axpy(&f, -c * m[i], &vs[k]);
-                            let ii = 1.0 / inv_i[i];
-                            for a in 0..3 {
-                                t[a] -= c * ii * ws[k][a];
-                            }
-                        }
-                        if bad.is_none()
-                            && (f.iter().any(|a| !a.is_finite())
-                                || t.iter().any(|a| !a.is_finite())
-                                || x[i].iter().any(|a| !a.is_finite()))
-                        {
-                            bad = Some(i);
-                        }
-                        if D == 2 {
-                            t = [0.0, 0.0, t[2]];
-                        }
-                        fs[k] = f;
-                        ts[k] = t;
-                        // closing half kick of velocity Verlet, fused into this pass
-                        if h != 0.0 && driven[group[i] as usize].is_none() {
-                            vs[k] = axpy(&vs[k], h * inv_m[i], &f);
-                            for a in 0..3 {
-                                ws[k][a] += h * inv_i[i] * t[a];
-                            }
+                        wsum[wi] = sub(&wsum[wi], &fw);
+                        worst = worst.max(q);
+                        dmax = dmax.max(q * r[i]);
+                    }
+                    if c > 0.0 {
+                        f = axpy(&f, -c * m[i], &vs[k]);
+                        let ii = 1.0 / inv_i[i];
+                        for a in 0..3 {
+                            t[a] -= c * ii * ws[k][a];
                         }
                     }
-                    (worst, dmax, wsum, bad)
-                })
-                .collect();
+                    if bad.is_none()
+                        && (f.iter().any(|a| !a.is_finite())
+                            || t.iter().any(|a| !a.is_finite())
+                            || x[i].iter().any(|a| !a.is_finite()))
+                    {
+                        bad = Some(i);
+                    }
+                    if D == 2 {
+                        t = [0.0, 0.0, t[2]];
+                    }
+                    fs[k] = f;
+                    ts[k] = t;
+                    // closing half kick of velocity Verlet, fused into this pass
+                    if h != 0.0 && driven[group[i] as usize].is_none() {
+                        vs[k] = axpy(&vs[k], h * inv_m[i], &f);
+                        for a in 0..3 {
+                            ws[k][a] += h * inv_i[i] * t[a];
+                        }
+                    }
+                }
+                (worst, dmax, wsum, bad)
+            });
         let mut worst = 0.0f64;
         let mut total = vec![[0.0; D]; nw];
         let mut bad = None;
@@ -1059,37 +1060,38 @@ impl<const D: usize> Dem<D> {
         let track = x_ref.len() == self.x.len();
         // opening half kick and drift, with the largest squared displacement since the last
         // neighbour-list build (NaN-propagating)
-        let moved2 = self
+        let items: Vec<_> = self
             .x
-            .par_chunks_mut(PCHUNK)
-            .zip(self.v.par_chunks_mut(PCHUNK))
-            .zip(self.w.par_chunks_mut(PCHUNK))
-            .enumerate()
-            .map(|(ch, ((xs, vs), ws))| {
-                let base = ch * PCHUNK;
-                let mut worst = 0.0f64;
-                for k in 0..xs.len() {
-                    let i = base + k;
-                    if let Some(vd) = driven[group[i] as usize] {
-                        vs[k] = vd;
-                        ws[k] = [0.0; 3];
-                    } else {
-                        vs[k] = axpy(&vs[k], h * inv_m[i], &f[i]);
-                        for a in 0..3 {
-                            ws[k][a] += h * inv_i[i] * tq[i][a];
-                        }
-                    }
-                    xs[k] = axpy(&xs[k], dt, &vs[k]);
-                    if track {
-                        let mut d = sub(&xs[k], &x_ref[i]);
-                        dom.min_image(&mut d);
-                        let d2 = dot(&d, &d);
-                        worst = nan_max(worst, d2);
+            .chunks_mut(PCHUNK)
+            .zip(self.v.chunks_mut(PCHUNK))
+            .zip(self.w.chunks_mut(PCHUNK))
+            .collect();
+        let moved2 = team::map(items, |ch, ((xs, vs), ws)| {
+            let base = ch * PCHUNK;
+            let mut worst = 0.0f64;
+            for k in 0..xs.len() {
+                let i = base + k;
+                if let Some(vd) = driven[group[i] as usize] {
+                    vs[k] = vd;
+                    ws[k] = [0.0; 3];
+                } else {
+                    vs[k] = axpy(&vs[k], h * inv_m[i], &f[i]);
+                    for a in 0..3 {
+                        ws[k][a] += h * inv_i[i] * tq[i][a];
                     }
                 }
-                worst
-            })
-            .reduce(|| 0.0, nan_max);
+                xs[k] = axpy(&xs[k], dt, &vs[k]);
+                if track {
+                    let mut d = sub(&xs[k], &x_ref[i]);
+                    dom.min_image(&mut d);
+                    let d2 = dot(&d, &d);
+                    worst = nan_max(worst, d2);
+                }
+            }
+            worst
+        })
+        .into_iter()
+        .fold(0.0, nan_max);
         for wl in self.walls.iter_mut() {
             let sgn = if wl.upper { -1.0 } else { 1.0 };
             wl.pos += sgn * wl.vn * dt;
