@@ -2,10 +2,10 @@
 //!
 //! Why (issue 3, session 25): a DEM step at 4,000 spheres is three parallel regions of about
 //! 60 µs each on two threads. Rayon's idle workers spin briefly and then sleep; measured on the
-//! 2-vCPU Zen 5 kind under Firecracker (`/tmp/fj`-style microbenchmark, two threads, three
-//! regions in a row), a region whose two halves differ by more than about 20 µs cost 20–30 µs
-//! more than its longer half, the wake-up of the sleeping thread, where a team whose workers
-//! spin between regions cost 0–3 µs. MPI codes such as LAMMPS busy-poll in the same place, and
+//! 2-vCPU Zen 5 kind (`cargo run --release -p grainflow-runtime --example fork_join`, two
+//! threads, three regions in a row), a region whose two halves differ by more than about 20 µs
+//! cost 20–30 µs more than its longer half, the wake-up of the sleeping thread, where a team
+//! whose workers spin between regions cost 0–3 µs. MPI codes such as LAMMPS busy-poll in the same place, and
 //! OpenMP runtimes spin for a while (`GOMP_SPINCOUNT`, `KMP_BLOCKTIME`) before they block.
 //!
 //! A [`Team`] of `t` threads is the calling thread and `t − 1` workers that live as long as the
@@ -210,9 +210,10 @@ fn worker(sh: &'static Shared, id: usize) {
 /// a thread that arrives late loses its last items first.
 ///
 /// Why own shares (session 25): with items claimed first come, first served, which thread ran a
-/// block changed from pass to pass and step to step, and the block's particles and pairs moved
-/// between the two cores' caches. Two one-thread runs side by side each kept their one-thread
-/// rate (2.0× together) while the two-thread run reached 1.1–1.2× in most tries.
+/// block changed from pass to pass and step to step, so the block's particles and pairs could
+/// move between the two cores' caches. Measured at 4k on the Zen 5 kind: two-thread speed-up
+/// median 1.45 over seven rounds first come, 1.63 over six with own shares; the host's noise is
+/// larger than that difference.
 fn claim_order(p: usize, t: usize, n: usize) -> impl Iterator<Item = usize> {
     let share = move |q: usize| (q * n / t)..((q + 1) * n / t);
     share(p).chain((1..t).flat_map(move |d| share((p + d) % t).rev()))

@@ -45,6 +45,19 @@
 //! median 1.37×; an earlier set 1.58–1.76×, median 1.66×); above 1.5× the reference
 //! figures (3.9e6 / 3.5e6) in every round. Two threads back to back, one undisturbed round: 4k
 //! 1.95, 32k 1.83.
+//!
+//! Session 25 (the 2-vCPU Zen 5 kind, a noisy host): the step's three parallel regions (drift,
+//! pair pass, particle pass) and this bench's forcing run on [`grainflow_runtime::team`], whose
+//! workers spin between regions and start with their own share of the blocks, instead of rayon,
+//! whose idle worker sleeps after about 20 µs and costs 20–30 µs to wake (measured with a
+//! two-thread microbenchmark on this kind). Bit-identical (`dem_profile` hash
+//! `6995b4a85596f6be`). `dem_profile` 4k, six interleaved rounds (rayon build against team
+//! build): two-thread speed-up median 1.15 → 1.63 (best against best 1.60 → 1.84); 32k, three
+//! rounds, 2.08 → 2.02 (the rayon build's 1.27–3.45 spread down to 1.98–2.06). Side by side with
+//! LAMMPS (`scripts/dem_side_by_side.sh`, two sets of six rounds) the 4k speed-up's median was
+//! 1.99 in one set and 1.16 in the other (LAMMPS 1.68 / 1.94), so on this host the team removes
+//! the wake-ups but not the whole loss; `scripts/two_thread_capacity.sh dem` separates the host's
+//! share (two one-thread copies side by side) from the code's.
 
 use crate::cells::Domain;
 use crate::config::random_packing;
