@@ -100,8 +100,11 @@ pub struct Incline {
     /// The same fit over the bins whose centres lie in the bulk band of the other bulk figures
     /// (more than 2 Δx above the floor and below the surface): the thesis judges the Bagnold
     /// profile "within the bulk of the flow" (ch. 5.4.2), the slip layer and the free surface
-    /// departing from it. Reported beside the check's all-bin R²; not itself checked (session 24).
+    /// departing from it. Check 3's R² line since session 25 where the band holds at least
+    /// [`MIN_BULK_BINS`] bins (see [`checks`]).
     pub bagnold_bulk: Option<(f64, f64, f64)>,
+    /// The number of bins in [`Incline::bagnold_bulk`]'s fit.
+    pub bulk_bin_count: usize,
     /// Mean `v_x` of the bottom-most interior bin (m/s).
     pub slip: f64,
     /// Mean ‖D‖ of the interior particles between 2 Δx above the floor and 2 Δx below the
@@ -127,6 +130,10 @@ pub struct Incline {
 
 /// Settling time before the tilt (s).
 pub const INCLINE_SETTLE: f64 = 0.2;
+
+/// Fewest bins in the bulk band for check 3's R² to be read over the bulk (the 15 cm layer has
+/// 11; the quick check's 5 cm layer has 1, so it is judged over all its bins).
+pub const MIN_BULK_BINS: usize = 5;
 
 /// Runs one inclined plane of depth `depth` (the thesis's rigid-viscoplastic model): settle
 /// [`INCLINE_SETTLE`], tilt, flow for `t_flow` s.
@@ -180,6 +187,7 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
     let bulk_bins: Vec<(f64, f64, usize)> =
         profile.iter().copied().filter(|b| in_bulk(b.0)).collect();
     let bagnold_bulk = bagnold_fit(&bulk_bins, h);
+    let bulk_bin_count = bulk_bins.len();
     let slip = profile.first().map_or(f64::NAN, |b| b.1);
     // 1 cm bins' mean (v_x, v_z) for the velocity fluctuations, and their stress
     let mut bins: Vec<(f64, f64, usize)> = Vec::new();
@@ -240,6 +248,7 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
         profile,
         bagnold,
         bagnold_bulk,
+        bulk_bin_count,
         slip,
         bulk_shear_rate,
         bulk_stress_ratios,
@@ -393,8 +402,16 @@ pub const FULL_DEPTH: f64 = 0.15;
 ///   the last quarter of a run shorter than 4 s; since session
 ///   23: the fit from the acceleration's maximum on is led by the early transient, and read
 ///   b = −0.014 m/s² at 24° where the layer still gained 0.057 m/s² over its last second); the
-///   Bagnold fit (5.30) R² ≥ 0.95; without β the bulk shear rate within 5 % of the rate law's
-///   steady value [`steady_shear_rate`].
+///   Bagnold fit (5.30) R² ≥ 0.95 over the bulk bins (`_bagnold_r2_bulk`: centres more than
+///   2 Δx above the floor and below the surface, [`Incline::bagnold_bulk`]); without β the bulk
+///   shear rate within 5 % of the rate law's steady value [`steady_shear_rate`].
+///
+///   Decision (session 25): the issue asks that the "bulk velocity profile" fit eq. (5.30), and
+///   the thesis (ch. 5.4.2, after eq. 5.30) says the fit is excellent "within the bulk of the
+///   flow" and expected to fail at the boundary (slip) and at the free surface (a nonzero shear
+///   rate there that Bagnold's form lacks). Until session 24 the line read the fit over all
+///   bins, a stricter test than either text; the bulk band is the one the other bulk figures
+///   use (fixed in session 24, before the runs that read it). Both R²s are logged.
 /// - 33°: `tanθ > μ_h`, it keeps accelerating: without β the friction never exceeds μ_h, so
 ///   `b ≥ g (sinθ − μ_h cosθ)` = 0.596 m/s² is a bound; the check asks `b` at least a tenth of
 ///   it for both (β can add up to 0.5 to μ).
@@ -526,9 +543,17 @@ fn run_lines(tag: &str, theta: f64, r: Result<Incline, String>, rate_law: bool) 
             ErrorKind::Absolute,
             w,
         ));
+        // the bulk bins' fit where the layer has a bulk, else all bins (the quick layer)
+        let (r2_name, r2) = match r.bagnold_bulk {
+            Some(f) if r.bulk_bin_count >= MIN_BULK_BINS => (format!("{tag}_bagnold_r2_bulk"), f.2),
+            _ => (
+                format!("{tag}_bagnold_r2"),
+                r.bagnold.map_or(f64::NAN, |f| f.2),
+            ),
+        };
         out.push(CheckLine::new(
-            &format!("{tag}_bagnold_r2"),
-            r.bagnold.map_or(f64::NAN, |f| f.2),
+            &r2_name,
+            r2,
             0.95,
             0.0,
             ErrorKind::AtLeast,
