@@ -25,7 +25,7 @@
 use std::cell::UnsafeCell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Condvar, Mutex, OnceLock};
+use std::sync::{Condvar, Mutex, OnceLock, TryLockError};
 use std::time::{Duration, Instant};
 
 /// `state`: bits 0–31 count the workers inside the current call, bit 32 says the call is
@@ -33,6 +33,11 @@ use std::time::{Duration, Instant};
 const INSIDE: u64 = (1 << 32) - 1;
 const CLOSED: u64 = 1 << 32;
 const GEN: u64 = 1 << 33;
+
+/// The generation bits of a `state` word.
+fn generation(s: u64) -> u64 {
+    s & !(INSIDE | CLOSED)
+}
 
 type Job = *const (dyn Fn(usize) + Sync + 'static);
 
@@ -51,7 +56,6 @@ struct Shared {
 // that opens a generation, and read only by workers after the Acquire CAS that joins it; the
 // caller does not return (so the closure stays alive) until every worker that joined has left.
 unsafe impl Sync for Shared {}
-unsafe impl Send for Shared {}
 
 /// A team of threads (see the module documentation).
 pub struct Team {
@@ -103,13 +107,22 @@ impl Team {
     /// so that `ThreadPool::install` and `RAYON_NUM_THREADS` set both.
     pub fn current() -> &'static Team {
         static TEAMS: Mutex<Vec<&'static Team>> = Mutex::new(Vec::new());
+        // the last team this thread used, so that a step's calls skip the global lock
+        thread_local!(static LAST: std::cell::Cell<Option<&'static Team>> = const { std::cell::Cell::new(None) });
         let t = rayon::current_num_threads().max(1);
-        let mut teams = TEAMS.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(team) = teams.iter().find(|team| team.threads == t) {
+        if let Some(team) = LAST.get().filter(|team| team.threads == t) {
             return team;
         }
-        let team: &'static Team = Box::leak(Box::new(Team::new(t)));
-        teams.push(team);
+        let mut teams = TEAMS.lock().unwrap_or_else(|e| e.into_inner());
+        let team = match teams.iter().find(|team| team.threads == t) {
+            Some(team) => *team,
+            None => {
+                let team: &'static Team = Box::leak(Box::new(Team::new(t)));
+                teams.push(team);
+                team
+            }
+        };
+        LAST.set(Some(team));
         team
     }
 
@@ -123,9 +136,14 @@ impl Team {
     /// team is busy with another call, only the caller runs it. A panic in a worker's run is
     /// re-raised here.
     pub fn run(&self, job: &(dyn Fn(usize) + Sync)) {
+        if self.threads == 1 {
+            return job(0);
+        }
         let guard = match self.busy.try_lock() {
-            Ok(g) if self.threads > 1 => g,
-            _ => return job(0),
+            Ok(g) => g,
+            // a panic on the caller's thread left it poisoned; the team itself is sound
+            Err(TryLockError::Poisoned(e)) => e.into_inner(),
+            Err(TryLockError::WouldBlock) => return job(0),
         };
         let sh = self.shared;
         sh.panicked.store(false, Ordering::Relaxed);
@@ -133,7 +151,7 @@ impl Team {
         // also when `job` panics on this thread) until no worker is inside.
         let ptr: Job = unsafe { std::mem::transmute::<&(dyn Fn(usize) + Sync), Job>(job) };
         unsafe { *sh.job.get() = Some(ptr) };
-        let gen = (sh.state.load(Ordering::Relaxed) & !(INSIDE | CLOSED)) + GEN;
+        let gen = generation(sh.state.load(Ordering::Relaxed)) + GEN;
         sh.state.store(gen, Ordering::SeqCst);
         if sh.sleepers.load(Ordering::SeqCst) > 0 {
             let _l = sh.lock.lock().unwrap_or_else(|e| e.into_inner());
@@ -160,21 +178,21 @@ impl Team {
 }
 
 fn worker(sh: &'static Shared, id: usize) {
-    let mut seen = sh.state.load(Ordering::Acquire) & !(INSIDE | CLOSED);
+    let mut seen = generation(sh.state.load(Ordering::Acquire));
     loop {
         // wait for a new generation: spin, then sleep
         let start = Instant::now();
         let mut spins = 0u32;
         let s = loop {
             let s = sh.state.load(Ordering::Acquire);
-            if s & !(INSIDE | CLOSED) != seen {
+            if generation(s) != seen {
                 break s;
             }
             spins = spins.wrapping_add(1);
             if spins % 256 == 0 && start.elapsed() >= sh.spin {
                 sh.sleepers.fetch_add(1, Ordering::SeqCst);
                 let mut l = sh.lock.lock().unwrap_or_else(|e| e.into_inner());
-                while sh.state.load(Ordering::SeqCst) & !(INSIDE | CLOSED) == seen {
+                while generation(sh.state.load(Ordering::SeqCst)) == seen {
                     l = sh.wake.wait(l).unwrap_or_else(|e| e.into_inner());
                 }
                 drop(l);
@@ -182,7 +200,7 @@ fn worker(sh: &'static Shared, id: usize) {
             }
             std::hint::spin_loop();
         };
-        seen = s & !(INSIDE | CLOSED);
+        seen = generation(s);
         if s & CLOSED != 0 {
             continue;
         }
