@@ -1,7 +1,8 @@
 //! Profiling harness: the bench's sheared 4k (or `N=32000`) Hertz packing, `STEPS` timed steps on
 //! `THREADS` threads (for `perf record -D`), printing the preparation time, the rate of the best
 //! block of `STEPS / CHUNKS` steps (`CHUNKS` = 5 by default) and of all of them, and a hash of
-//! the final state (equal hashes: the same results to the bit).
+//! the final state (equal hashes: the same results to the bit). With `--features block-timing`
+//! it also prints the mean wall time of each step region and of each block in it.
 use grainflow_dem::bench::{dense_packing, force_shear, frictional, replicate, AMP};
 use std::time::Instant;
 
@@ -41,6 +42,7 @@ fn main() {
     eprintln!("prep {:.2} s", t0.elapsed().as_secs_f64());
     // the contact records off while timed, as the actor runs a window (`RECORDS=1`: every step)
     d.write_records = env("RECORDS", 0) == 1;
+    grainflow_dem::timing::reset();
     let t0 = Instant::now();
     let mut best = f64::INFINITY;
     pool.install(|| {
@@ -54,6 +56,8 @@ fn main() {
         }
     });
     let w = t0.elapsed().as_secs_f64();
+    // per-region and per-block means of the timed steps (feature `block-timing`; else empty)
+    eprint!("{}", grainflow_dem::timing::report());
     eprintln!("best block: rate={:.3e}", d.len() as f64 / best);
     let mut hash = 0xcbf2_9ce4_8422_2325u64;
     for v in d.x.iter().chain(&d.v).flatten().chain(d.w.iter().flatten()) {

@@ -12,6 +12,7 @@
 //! - [`shear_results`]: validation 6 on the full-size cell, point by point into a results file;
 //! - [`shear_actor`]: the `dem_shear` actor (the shear cell in a scene);
 //! - [`actor`]: the runtime [`grainflow_runtime::Actor`] and [`register`];
+//! - [`timing`]: per-region and per-block wall times of the step (feature `block-timing`);
 //! - [`validation`]: the check lines of `grainflow validate dem`; [`bench`]: `grainflow bench dem`.
 
 // Index loops over small fixed dimensions read closer to the equations than iterator chains.
@@ -28,6 +29,7 @@ pub mod shear;
 pub mod shear_actor;
 pub mod shear_results;
 pub mod solver;
+pub mod timing;
 pub mod validation;
 
 pub use actor::{register, DemActor};

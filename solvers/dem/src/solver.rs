@@ -24,11 +24,12 @@ use crate::model::{
     hertz::Hertz, linear::Linear, rotate_history, tangential, tangential_slide, tangential_trial,
     with_law, ContactLaw, Model, PairCoef,
 };
+use crate::timing::{self, Region};
 use grainflow_runtime::par::nan_max;
 use grainflow_runtime::team;
 use serde::{Deserialize, Serialize};
 
-/// Particles per chunk in the drift pass (fixed: reductions are thread-count independent).
+/// Particles per chunk of the drift pass before the first pair list ([`Dem::drift_blocks`]).
 const PCHUNK: usize = 1024;
 
 /// About how many particles per block of the pair and particle passes ([`Dem::pair_pass`]) for
@@ -768,11 +769,15 @@ impl<const D: usize> Dem<D> {
 
     /// [`Dem::compute_forces`] followed by the closing half kick `v += h F/m`, `ω += h T/I`.
     fn forces_and_kick(&mut self, dt: f64, h: f64) -> Result<(), StepError> {
+        let stamp = timing::start();
         let ratio = with_law!(self.model, self.limit_damping, |law| self
             .pair_pass(law, dt));
+        timing::region(Region::Pair, stamp);
+        let stamp = timing::start();
         let driven = self.driven_velocities();
         let wall_sum = with_law!(self.model, self.limit_damping, |law| self
             .particle_pass(law, dt, h, &driven));
+        timing::region(Region::Particle, stamp);
         let (wratio, wall_forces, bad) = wall_sum;
         for (wl, fw) in self.walls.iter_mut().zip(wall_forces) {
             wl.force = fw;
@@ -838,6 +843,7 @@ impl<const D: usize> Dem<D> {
             items,
             || Batch::<D>::new(coef, nm),
             |b, blk, (((fs, ts), (hs, os)), spill)| {
+                let stamp = timing::start();
                 let (base, pbase) = (first[blk], starts[blk]);
                 for (k, (f, t)) in fs.iter_mut().zip(ts.iter_mut()).enumerate() {
                     *f = scale(&g, m[base + k]);
@@ -898,6 +904,7 @@ impl<const D: usize> Dem<D> {
                     dmax = dmax.max(d);
                 }
                 store_fence();
+                timing::block(Region::Pair, blk, stamp);
                 (if nan { f64::NAN } else { worst }, dmax)
             },
         )
@@ -952,6 +959,7 @@ impl<const D: usize> Dem<D> {
             .collect();
         let partials: Vec<(f64, f64, Vec<[f64; D]>, Option<usize>)> =
             team::map(items, |ch, (((((fs, ts), whs), wfs), vs), ws)| {
+                let stamp = timing::start();
                 let base = first[ch];
                 let mut wsum = vec![[0.0; D]; nw];
                 let mut worst = 0.0f64;
@@ -1021,6 +1029,7 @@ impl<const D: usize> Dem<D> {
                         }
                     }
                 }
+                timing::block(Region::Particle, ch, stamp);
                 (worst, dmax, wsum, bad)
             });
         let mut worst = 0.0f64;
@@ -1050,6 +1059,7 @@ impl<const D: usize> Dem<D> {
 
     /// Advances one velocity-Verlet step of `dt` seconds.
     pub fn step(&mut self, dt: f64) -> Result<(), StepError> {
+        let step_stamp = timing::start();
         self.apply_releases(0.5 * dt);
         let h = 0.5 * dt;
         let dom = self.domain;
@@ -1060,14 +1070,15 @@ impl<const D: usize> Dem<D> {
         let track = x_ref.len() == self.x.len();
         // opening half kick and drift, with the largest squared displacement since the last
         // neighbour-list build (NaN-propagating)
-        let items: Vec<_> = self
-            .x
-            .chunks_mut(PCHUNK)
-            .zip(self.v.chunks_mut(PCHUNK))
-            .zip(self.w.chunks_mut(PCHUNK))
+        let bounds = self.drift_blocks();
+        let items: Vec<_> = split_blocks(&mut self.x, &bounds, 1)
+            .into_iter()
+            .zip(split_blocks(&mut self.v, &bounds, 1))
+            .zip(split_blocks(&mut self.w, &bounds, 1))
             .collect();
         let moved2 = team::map(items, |ch, ((xs, vs), ws)| {
-            let base = ch * PCHUNK;
+            let stamp = timing::start();
+            let base = bounds[ch];
             let mut worst = 0.0f64;
             for k in 0..xs.len() {
                 let i = base + k;
@@ -1088,6 +1099,7 @@ impl<const D: usize> Dem<D> {
                     worst = nan_max(worst, d2);
                 }
             }
+            timing::block(Region::Drift, ch, stamp);
             worst
         })
         .into_iter()
@@ -1103,14 +1115,33 @@ impl<const D: usize> Dem<D> {
             return Err(non_finite(i, self.steps));
         }
         let half_skin = 0.5 * self.skin;
+        timing::region(Region::Drift, step_stamp);
         if !track || moved2 > half_skin * half_skin {
+            let stamp = timing::start();
             self.rebuild()?;
+            timing::region(Region::Rebuild, stamp);
         }
         self.forces_and_kick(dt, h)?;
         self.update_servos(dt);
         self.steps += 1;
         self.time += dt;
+        timing::region(Region::Step, step_stamp);
         Ok(())
+    }
+
+    /// Where the drift's blocks begin (and the last ends): the pair blocks' rows
+    /// ([`Dem::index_pairs`]) while they cover the particles, so that each thread kicks and moves
+    /// the grains whose forces it summed and will sum again (on two threads of the bench's 4,000
+    /// spheres, 1,024-particle chunks handed about 200 grains per step from one core's cache to
+    /// the other's and back); [`PCHUNK`]-particle chunks before the first list. Either way a
+    /// function of the list alone, and the drift's one reduction, a maximum, does not depend on
+    /// the cut.
+    fn drift_blocks(&self) -> Vec<usize> {
+        let n = self.x.len();
+        if self.block_first.len() >= 2 && self.block_first.last() == Some(&n) {
+            return self.block_first.clone();
+        }
+        (0..n).step_by(PCHUNK).chain(std::iter::once(n)).collect()
     }
 
     /// Prescribed velocity per group index (`[0]`, the free particles, is `None`).
