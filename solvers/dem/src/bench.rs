@@ -335,7 +335,62 @@ fn timed(
     })
 }
 
-/// Benchmarks on `threads` threads: 4,000 and 32,000 spheres. `quick` takes fewer steps.
+/// What `threads` cores give this host now, against what the step gets on them (issue 3's
+/// two-thread goal, measured in one process): the case on one thread alone, then `threads`
+/// one-thread copies side by side (no shared data, no synchronisation: their summed rate over
+/// the lone one is the host's `capacity`, `threads` on free cores), then on `threads` threads,
+/// then alone again (the lone rate is the better of the two).
+/// The line's rate is the last run's; `speedup` is its rate over the lone one's and
+/// `of_capacity` the speed-up over the capacity: near 1 the rest of the loss is the host's (a
+/// busy neighbour on the other vCPU, shared cache and memory), well below 1 it is the code's.
+/// `lockstep` is `threads` times the slowest copy's rate over the lone one's: what a step gets
+/// whose threads each keep a fixed share and meet at every region's end, when the host slows
+/// one core more than the other; the team's stealing can beat it only with blocks to spare.
+/// Why in the bench: on the 2-vCPU kinds the same binary's two-thread speed-up swings from 1.1
+/// to 2.0 within minutes, and with `dem_profile`'s per-block times (feature `block-timing`) one
+/// thread's blocks ran up to 1.7× slower than the other's in a two-thread step while two
+/// independent one-thread copies, pinned to the two vCPUs, showed the same lopsided slowdown
+/// (session 26); a speed-up is read against the capacity of the same minute.
+fn capacity(name: &str, d: &Dem<3>, steps: u64, threads: usize) -> Result<BenchLine, String> {
+    let solo = timed(name, d.clone(), steps, 1, None)?.rate();
+    let copies: Vec<Result<BenchLine, String>> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| s.spawn(|| timed(name, d.clone(), steps, 1, None)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err("a bench copy panicked".into()))
+            })
+            .collect()
+    });
+    let (mut summed, mut slowest) = (0.0, f64::INFINITY);
+    for c in copies {
+        let r = c?.rate();
+        summed += r;
+        slowest = slowest.min(r);
+    }
+    let mut line = timed(name, d.clone(), steps, threads, None)?;
+    // the lone run again: the better of the two brackets the others (a lone run that a
+    // neighbour slowed would inflate every ratio)
+    let solo = solo.max(timed(name, d.clone(), steps, 1, None)?.rate());
+    let (cap, speedup) = (summed / solo, line.rate() / solo);
+    let lockstep = threads as f64 * slowest / solo;
+    line.name = format!("{name}_capacity");
+    line.extra = vec![
+        ("solo_rate".into(), format!("{solo:.4e}")),
+        ("copies_rate".into(), format!("{summed:.4e}")),
+        ("capacity".into(), format!("{cap:.2}")),
+        ("lockstep".into(), format!("{lockstep:.2}")),
+        ("speedup".into(), format!("{speedup:.2}")),
+        ("of_capacity".into(), format!("{:.2}", speedup / cap)),
+    ];
+    Ok(line)
+}
+
+/// Benchmarks on `threads` threads: 4,000 and 32,000 spheres, and on more than one thread the
+/// [`capacity`] lines of both. `quick` takes fewer steps.
 /// A case that fails to prepare or goes unstable is skipped with an error in the trace.
 pub fn bench(threads: usize, quick: bool) -> Vec<BenchLine> {
     let threads = threads.max(1);
@@ -373,11 +428,50 @@ pub fn bench(threads: usize, quick: bool) -> Vec<BenchLine> {
             Err(e) => tracing::error!("dem bench {name}: {e}"),
         }
     }
+    if threads > 1 {
+        for (name, d, k) in [
+            ("dem_hertz_dense_4k", Some(&base), steps),
+            ("dem_hertz_dense_32k", big.as_ref(), steps / 2),
+        ] {
+            let Some(d) = d else { continue };
+            match capacity(name, d, k, threads) {
+                Ok(l) => out.push(l),
+                Err(e) => tracing::error!("dem bench {name}_capacity: {e}"),
+            }
+        }
+    }
     out
 }
 
 #[cfg(test)]
 mod tests {
+    /// The capacity line's figures are the ratios they name: the lockstep bound (the slowest
+    /// copy, times the threads) never above the capacity (the copies' sum), both positive and
+    /// finite, the speed-up the line's rate over the lone rate.
+    #[test]
+    fn capacity_ratios_are_consistent() {
+        let d = super::dense_packing(400, 7, 6.0).expect("a small packing");
+        let l = super::capacity("t", &d, 40, 2).expect("the capacity runs");
+        let get = |k: &str| -> f64 {
+            l.extra
+                .iter()
+                .find(|(n, _)| n == k)
+                .unwrap_or_else(|| panic!("{k} in {l}"))
+                .1
+                .parse()
+                .unwrap()
+        };
+        let (cap, lock, solo) = (get("capacity"), get("lockstep"), get("solo_rate"));
+        // the figures are printed to two decimals: 0.011 covers the rounding of two of them
+        assert!(lock.is_finite() && lock > 0.0 && lock <= cap + 0.011, "{l}");
+        assert!((get("copies_rate") / solo - cap).abs() <= 0.01, "{l}");
+        assert!((l.rate() / solo - get("speedup")).abs() <= 0.01, "{l}");
+        assert!(
+            (get("speedup") / cap - get("of_capacity")).abs() <= 0.02,
+            "{l}"
+        );
+    }
+
     /// The inline `sin(2π u)` of the forcing against libm.
     #[test]
     fn sin_2pi_matches_libm() {
