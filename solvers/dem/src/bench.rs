@@ -12,6 +12,8 @@
 //!
 //! Each line reports particle-steps per second, the contacts per particle, the pairs per
 //! particle in the half list, steps per neighbour-list rebuild and heap bytes per particle.
+//! On more than one thread, one [`capacity`] line per size puts the speed-up beside what the
+//! host gave two independent one-thread copies in the same minute.
 //!
 //! Session 14 (the 2-vCPU Zen 1 kind, LAMMPS `gran/hertz/history` alternating with it): one core
 //! 4k 5.08–5.42e6 against 4.11–4.79e6 (1.06–1.32×), 32k 3.01–3.95e6 against 2.98–3.60e6
@@ -351,7 +353,7 @@ fn timed(
 /// thread's blocks ran up to 1.7× slower than the other's in a two-thread step while two
 /// independent one-thread copies, pinned to the two vCPUs, showed the same lopsided slowdown
 /// (session 26); a speed-up is read against the capacity of the same minute.
-fn capacity(name: &str, d: &Dem<3>, steps: u64, threads: usize) -> Result<BenchLine, String> {
+pub fn capacity(name: &str, d: &Dem<3>, steps: u64, threads: usize) -> Result<BenchLine, String> {
     let solo = timed(name, d.clone(), steps, 1, None)?.rate();
     let copies: Vec<Result<BenchLine, String>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
