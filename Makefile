@@ -13,6 +13,9 @@ test: setup
 	cargo clippy --release --workspace --all-targets -- -D warnings
 	cargo clippy --release --no-default-features --features dem -- -D warnings
 	cargo test --release --workspace
+	# the DEM's block-timing build (dem_profile's per-block times) stays compiled and tested
+	cargo clippy --release -p grainflow-dem --all-targets --features block-timing -- -D warnings
+	cargo test --release -p grainflow-dem --features block-timing --lib timing
 
 validate: setup
 	cargo run --release -- validate $(ARGS)
