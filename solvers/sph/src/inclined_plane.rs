@@ -329,7 +329,7 @@ pub const QUICK_FLOW_TIME: f64 = 1.0;
 pub const FULL_FLOW_TIME: f64 = 8.0;
 
 /// Flow time of the full check at `theta_deg` (s): [`FULL_FLOW_TIME`], but 20 s at 24° and
-/// 27°, whose layers are still accelerating at 8 s. Measured (session 23, the
+/// 40 s at 27°, whose layers are still accelerating at 8 s (27° without β at 20 s too). Measured (session 23, the
 /// [`full_incline_params`] model, 8 s): at 24° the bulk speed still rose 0.057 m/s² over the
 /// last second (the 1 % bound is 0.040), its increments per 0.5 s falling by a factor 0.87, a
 /// relaxation time of about 3.6 s; at 27° (session 22's model) 0.17 m/s², about 4.7 s. At 24°
@@ -350,8 +350,24 @@ pub const FULL_FLOW_TIME: f64 = 8.0;
 /// 0.0015, end acceleration **0.056** (still accelerating, the surface at 8.3 m/s), R² 0.994,
 /// ‖D‖ 54.0 against 71.6 1/s (**−24.5 %**), 2677 s: 27° needs a longer run, and with β a
 /// profile the thesis's Fig. 5.3d does not show.
+///
+/// Session 26 (the Zen 5 kind, the two runs side by side on the two cores; the explore command
+/// with `SPH_T=40`): **27° runs 40 s** since. Without β: b = −0.028 (bound 0.0445), end
+/// acceleration 0.014 m/s² (bulk speed 5.44 / 5.57 / 5.59 m/s at 30 / 39 / 40 s), R² 0.995
+/// (bulk bins 0.998): steady by the check's lines; bulk ‖D‖ 58.4 against the rate law's 71.6
+/// 1/s (**−18.4 %**, still failing the 5 % line), 3820 s. Why the rate misses while the stress
+/// balances: the bulk's frictional ratio s_xz/(−σ_zz) is 0.4959 and the particles' velocity
+/// fluctuations carry the rest of tanθ = 0.5095 (−ρu′_x u′_z/(−σ_zz) = 0.0144, sum 0.5103);
+/// near μ_h the law's slope turns that 2.8 % of the shear stress into about 20 % of ‖D‖: eq.
+/// (5.7) at the bins' τ/p = 0.5017 gives 62.1 1/s and at 0.4959 gives 56.2, around the
+/// measured 58.4, so the material follows its law at the stress it carries. With β: b = 0.013,
+/// end −0.0013 (steady, bulk speed 1.965 m/s), R² **0.804** (bulk bins 0.811: fails; the lower
+/// 9 cm shear at about 6 1/s above a 1.29 m/s slip, the upper 5 cm at about 28 1/s, the inverse
+/// of Bagnold's profile), 2666 s.
 pub fn full_flow_time(theta_deg: f64) -> f64 {
-    if (23.0..30.0).contains(&theta_deg) {
+    if (25.5..30.0).contains(&theta_deg) {
+        40.0
+    } else if (23.0..25.5).contains(&theta_deg) {
         20.0
     } else {
         FULL_FLOW_TIME
@@ -650,7 +666,7 @@ mod slow {
     }
 
     #[test]
-    #[ignore = "check 3 in full: 12 runs on a 15 cm layer (full_incline_params), 8 s of flow each, 20 s at 24° and 27° (full_flow_time), about 8-11 min per 8 s on one core here (about 2.5 h in all); figures in FULL_FLOW_TIME's doc"]
+    #[ignore = "check 3 in full: 12 runs on a 15 cm layer (full_incline_params), 8 s of flow each, 20 s at 24° and 40 s at 27° (full_flow_time), about 8-11 min per 8 s on one core here (about 3 h in all); figures in FULL_FLOW_TIME's doc"]
     fn inclined_plane_full() {
         let lines = checks();
         for c in &lines {
