@@ -38,6 +38,8 @@ for l in open(sys.argv[1]):
     if ' lammps ' in l:
         n = re.search(r'n=(\w+)', l).group(1); p = int(re.search(r'np=(\d)', l).group(1))
         lam[(r, n, p)] = float(re.search(r'([\d.]+) Matom', l).group(1)) * 1e6
+    elif '_capacity ' in l:
+        continue  # the bench's capacity lines (logged, read by hand)
     else:
         n = '4k' if '_4k ' in l else '32k'; p = int(re.search(r'threads=(\d)', l).group(1))
         ours[(r, n, p)] = float(re.search(r'rate=([\d.e+]+)', l).group(1))
