@@ -423,7 +423,7 @@ pub fn bench(threads: usize, quick: bool) -> Vec<BenchLine> {
             Some(20),
         ),
     ];
-    for (name, d, k, every) in cases {
+    for &(name, d, k, every) in &cases {
         let Some(d) = d else { continue };
         match timed(name, d.clone(), k, threads, every) {
             Ok(l) => out.push(l),
@@ -431,10 +431,8 @@ pub fn bench(threads: usize, quick: bool) -> Vec<BenchLine> {
         }
     }
     if threads > 1 {
-        for (name, d, k) in [
-            ("dem_hertz_dense_4k", Some(&base), steps),
-            ("dem_hertz_dense_32k", big.as_ref(), steps / 2),
-        ] {
+        // the plain cases (no forced rebuilds)
+        for &(name, d, k, _) in cases.iter().filter(|c| c.3.is_none()) {
             let Some(d) = d else { continue };
             match capacity(name, d, k, threads) {
                 Ok(l) => out.push(l),
