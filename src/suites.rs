@@ -1968,6 +1968,21 @@ pub mod gas {
                 ErrorKind::Relative,
                 t0,
             ));
+            // The same drop read from window-mean probes (`probe_window_mean`, session 27).
+            let t0 = Instant::now();
+            let fm = fluidisation(
+                FLUIDISATION_END,
+                &["actors[0].params.probe_window_mean=true"],
+            )?;
+            tracing::info!("fluidisation, window-mean probes: {fm:?}");
+            v.push(line(
+                "gas_fluidisation_lift_off_dp_window_mean",
+                fm.lift_off_dp,
+                fm.weight,
+                0.05,
+                ErrorKind::Relative,
+                t0,
+            ));
             let t0 = Instant::now();
             let blend = switch_chatter(0.02, SWITCH_END, &[])?;
             let jump = switch_chatter(0.0, SWITCH_END, &[])?;

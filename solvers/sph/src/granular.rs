@@ -96,6 +96,9 @@ pub struct Kin {
     pub mu: f64,
     /// β of eq. (5.8)
     pub beta: f64,
+    /// The relaxed dilation ratio `r̄` of option `dilation_strain` (its state; the instantaneous
+    /// `½ tr D/‖D‖_reg` without it), [`FrictionLaw::state_relaxed`].
+    pub dilation_ratio: f64,
 }
 
 /// Per-particle stress factors for the momentum sum: `σ/ρ² = −(p/ρ²) I + sd`. Kept small: it is
@@ -415,6 +418,7 @@ impl SphGranular {
             mu_h,
             d_star: prm.d_star,
             dilation: prm.dilation,
+            dilation_strain: prm.dilation_strain,
             strain_rate_floor: prm.strain_rate_floor,
         };
         let s = State {
@@ -961,7 +965,8 @@ impl SphGranular {
                     // whether the stress is on the yield surface (the viscous model: always)
                     let mut yielding = true;
                     let d = strain_rate(&l);
-                    let fs = friction.state(&d);
+                    let (fs, dilation_ratio) =
+                        friction.state_relaxed(&d, Some((kin.dilation_ratio, dt)));
                     let mu_bulk = fs.mu_rate + fs.beta;
                     let mu_basal = basal.map_or(mu_bulk, |mb| mb + fs.beta);
                     let inv_r2 = 1.0 / (rho[a] * rho[a]);
@@ -1018,6 +1023,7 @@ impl SphGranular {
                         dnorm: fs.dnorm,
                         mu: if interior { mu_bulk } else { mu_basal },
                         beta: fs.beta,
+                        dilation_ratio,
                     };
                 });
         }

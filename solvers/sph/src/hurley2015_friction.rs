@@ -63,6 +63,21 @@ pub struct FrictionLaw {
     pub dilation: bool,
     /// D_min (s⁻¹) of the regularisation.
     pub strain_rate_floor: f64,
+    /// `ε_β` (option `dilation_strain`; none: eq. 5.8 as printed). With a value, β is the
+    /// clamp of a dilation ratio `r̄` carried by each particle and relaxed towards the
+    /// instantaneous `r = ½ tr D/‖D‖_reg` over the shear strain `ε_β`:
+    /// `dr̄/dt = (r − r̄) ‖D‖_reg / ε_β`, advanced over a step `Δt` exactly for frozen `r`,
+    /// `r̄ ← r + (r̄ − r) exp(−‖D‖_reg Δt / ε_β)`, then `β = clamp(r̄, 0, 0.5)`.
+    ///
+    /// Why (a decision, issue 4): ch. 5.3.4 warns that β computed from the SPH field of D picks
+    /// up its temporal and spatial fluctuations, and that averaged over a steady flow it is not
+    /// zero — the clamp keeps the positive half of a zero-mean noise, so where ‖D‖ is small the
+    /// same noise in tr D adds more friction and slows the flow further. It proposes giving β
+    /// its own source-decay evolution over strain; this is the simplest such law whose source
+    /// is eq. (5.8)'s ratio itself, so a sustained dilation gives eq. (5.8)'s β after a strain
+    /// of a few `ε_β`, and fluctuations faster than that average out before the clamp.
+    #[serde(default)]
+    pub dilation_strain: Option<f64>,
 }
 
 /// What the friction law gives one particle.
@@ -79,22 +94,37 @@ pub struct FrictionState {
 }
 
 impl FrictionLaw {
-    /// Evaluates ‖D‖, β and the rate part of μ for a strain-rate tensor.
+    /// Evaluates ‖D‖, β and the rate part of μ for a strain-rate tensor (eq. 5.8's
+    /// instantaneous β, whatever [`FrictionLaw::dilation_strain`] says).
     #[inline]
     pub fn state(&self, d: &Sym) -> FrictionState {
+        self.state_relaxed(d, None).0
+    }
+
+    /// [`FrictionLaw::state`] with β from the relaxed dilation ratio of
+    /// [`FrictionLaw::dilation_strain`] when it is set and a previous ratio and step `(r̄, Δt)`
+    /// are given. Returns the state and the new ratio `r̄` (the instantaneous ratio when there
+    /// is nothing to relax; 0 without dilation).
+    #[inline]
+    pub fn state_relaxed(&self, d: &Sym, prev: Option<(f64, f64)>) -> (FrictionState, f64) {
         let dnorm = norm(d);
         let dnorm_reg = dnorm.max(self.strain_rate_floor);
-        let beta = if self.dilation {
-            (0.5 * trace(d) / dnorm_reg).clamp(0.0, BETA_CLAMP)
+        let ratio = if self.dilation {
+            let r = 0.5 * trace(d) / dnorm_reg;
+            match (self.dilation_strain, prev) {
+                (Some(eps), Some((rbar, dt))) => r + (rbar - r) * (-dnorm_reg * dt / eps).exp(),
+                _ => r,
+            }
         } else {
             0.0
         };
-        FrictionState {
+        let state = FrictionState {
             dnorm,
             dnorm_reg,
-            beta,
+            beta: ratio.clamp(0.0, BETA_CLAMP),
             mu_rate: self.rate_part(dnorm_reg),
-        }
+        };
+        (state, ratio)
     }
 
     /// First two terms of eq. (5.7).
@@ -135,6 +165,7 @@ mod tests {
             mu_h: 0.577,
             d_star: 20.0,
             dilation,
+            dilation_strain: None,
             strain_rate_floor: 1e-3,
         }
     }
@@ -168,6 +199,53 @@ mod tests {
         let expect = 0.5 * 0.1 / (0.5 * (0.01 + 8.0f64)).sqrt();
         assert!((s.beta - expect).abs() < 1e-15);
         assert_eq!(law(false).state(&d).beta, 0.0);
+    }
+
+    /// The relaxed ratio (option `dilation_strain`): under a steady D it approaches eq. (5.8)'s
+    /// ratio as `1 − exp(−γ/ε_β)` over the shear strain γ = ‖D‖ t (to round-off, whatever the
+    /// step), and a dilation that flips sign every step averages out before the clamp.
+    #[test]
+    fn relaxed_dilation_follows_the_strain() {
+        let f = FrictionLaw {
+            dilation_strain: Some(0.1),
+            ..law(true)
+        };
+        let d = [0.1, 0.0, 0.0, 0.0, 2.0, 0.0];
+        let (target, dnorm) = (0.5 * 0.1 / norm(&d), norm(&d));
+        for steps in [10usize, 1000] {
+            let dt = 0.05 / steps as f64;
+            let mut r = 0.0;
+            let mut beta = 0.0;
+            for _ in 0..steps {
+                let (st, next) = f.state_relaxed(&d, Some((r, dt)));
+                (r, beta) = (next, st.beta);
+            }
+            let expect = target * (1.0 - (-dnorm * 0.05 / 0.1).exp());
+            assert!(
+                (r - expect).abs() < 1e-14 && beta == r,
+                "{steps}: {r} vs {expect}"
+            );
+        }
+        // ±tr D alternating every step: the instantaneous β is 0 or ½ tr D/‖D‖ (mean half of
+        // it); the relaxed ratio stays within one step's increment of zero.
+        let (mut r, mut mean_inst, mut max_rel) = (0.0f64, 0.0, 0.0f64);
+        let n = 2000;
+        for k in 0..n {
+            let e = if k % 2 == 0 { 0.5 } else { -0.5 };
+            let dk = [e, 0.0, 0.0, 0.0, 2.0, 0.0];
+            mean_inst += f.state(&dk).beta / n as f64;
+            let (st, next) = f.state_relaxed(&dk, Some((r, 1e-4)));
+            r = next;
+            max_rel = max_rel.max(st.beta);
+        }
+        assert!(mean_inst > 0.05, "{mean_inst}");
+        assert!(max_rel < 1e-3, "{max_rel}");
+        // Without the option, or without a previous ratio, it is eq. (5.8).
+        assert_eq!(
+            law(true).state_relaxed(&d, Some((0.3, 1.0))).0.beta,
+            f.state(&d).beta
+        );
+        assert_eq!(f.state_relaxed(&d, None).0.beta, f.state(&d).beta);
     }
 
     #[test]

@@ -125,6 +125,9 @@ pub struct Incline {
     /// `(height of the 1 cm bin's centre, mean s_xz, mean −σ_zz, count)` per bin at the end (Pa):
     /// against `ρ g (h − z) (sinθ, cosθ)` in a steady uniform layer.
     pub stress_profile: Vec<(f64, f64, f64, usize)>,
+    /// 1 cm bins at the end: height of the bin centre (m), the interior particles' mean β and
+    /// mean ‖D‖ (1/s).
+    pub dilation_profile: Vec<(f64, f64, f64)>,
     pub wall_s: f64,
 }
 
@@ -192,12 +195,16 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
     // 1 cm bins' mean (v_x, v_z) for the velocity fluctuations, and their stress
     let mut bins: Vec<(f64, f64, usize)> = Vec::new();
     let mut sbins: Vec<(f64, f64)> = Vec::new();
+    let mut dbins: Vec<(f64, f64)> = Vec::new();
     for i in 0..n {
         let k = (a.positions()[i][2] / 0.01).max(0.0) as usize;
         if bins.len() <= k {
             bins.resize(k + 1, (0.0, 0.0, 0));
             sbins.resize(k + 1, (0.0, 0.0));
+            dbins.resize(k + 1, (0.0, 0.0));
         }
+        let kin = &a.kinematics()[i];
+        dbins[k] = (dbins[k].0 + kin.beta, dbins[k].1 + kin.dnorm);
         let v = a.velocities()[i];
         bins[k] = (bins[k].0 + v[0], bins[k].1 + v[2], bins[k].2 + 1);
         let st = &a.deviatoric_stress()[i];
@@ -212,6 +219,13 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
             let c = b.2 as f64;
             ((k as f64 + 0.5) * 0.01, s.0 / c, s.1 / c, b.2)
         })
+        .collect();
+    let dilation_profile = bins
+        .iter()
+        .zip(&dbins)
+        .enumerate()
+        .filter(|(_, (b, _))| b.2 > 0)
+        .map(|(k, (b, d))| ((k as f64 + 0.5) * 0.01, d.0 / b.2 as f64, d.1 / b.2 as f64))
         .collect();
     let (mut sd, mut cnt) = (0.0, 0usize);
     let (mut sxz, mut szz, mut tau, mut pp, mut kin) = (0.0, 0.0, 0.0, 0.0, 0.0);
@@ -254,6 +268,7 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
         bulk_stress_ratios,
         bulk_gradient_moment,
         stress_profile,
+        dilation_profile,
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -697,6 +712,9 @@ mod explore {
         }
         crate::validation::env_free_surface_options(&mut p);
         p.artificial_viscosity = crate::env_or("SPH_AV", p.artificial_viscosity);
+        if let Ok(e) = std::env::var("SPH_BETA_STRAIN") {
+            p.dilation_strain = Some(e.parse().expect("SPH_BETA_STRAIN: a shear strain"));
+        }
         let r = super::run_incline_with(p, tf).unwrap();
         for (t, v) in r.bulk_velocity.iter().step_by(10) {
             eprintln!("t {t:.2} v {v:.4}");
@@ -714,6 +732,9 @@ mod explore {
                 w * ct,
                 sxz / szz
             );
+        }
+        for &(z, beta, dn) in &r.dilation_profile {
+            eprintln!("z {z:.3} beta {beta:.4} |D| {dn:.2}");
         }
         eprintln!(
             "end acceleration {:.5} (last {:.2} s)",

@@ -191,6 +191,12 @@ pub struct SphGranularParams {
     /// Include β of eq. (5.8), clamped to [0, 0.5].
     #[serde(default = "d_true")]
     pub dilation: bool,
+    /// `ε_β`: with a value, β is taken from the dilation ratio `½ tr D/‖D‖_reg` relaxed along
+    /// each particle's path over the shear strain `ε_β` (a source-decay law of the kind ch. 5.3.4
+    /// proposes), then clamped; none (the default): the instantaneous eq. (5.8). See
+    /// [`crate::hurley2015_friction::FrictionLaw::dilation_strain`].
+    #[serde(default)]
+    pub dilation_strain: Option<f64>,
     /// Cohesion c of eq. (5.3) (Pa).
     #[serde(default)]
     pub cohesion: f64,
@@ -349,6 +355,7 @@ impl SphGranularParams {
             mu_h: None,
             d_star: d_dstar(),
             dilation: true,
+            dilation_strain: None,
             cohesion: 0.0,
             basal_friction: None,
             boundary_rho0_factor: d_bfac(),
@@ -396,6 +403,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "mu_h", unit: "1", default: "mu_l", doc: "μ_h, high-rate friction (eq. 5.7)" },
     ParamDoc { name: "d_star", unit: "1/s", default: "20", doc: "D*, strain-rate scale of eq. 5.7 (irrelevant when μ_h = μ_l)" },
     ParamDoc { name: "dilation", unit: "", default: "true", doc: "include β = ½ tr D/‖D‖ clamped to [0, 0.5] (eq. 5.8)" },
+    ParamDoc { name: "dilation_strain", unit: "1", default: "none", doc: "ε_β: β from the dilation ratio relaxed over this shear strain along each particle's path, then clamped (ch. 5.3.4's evolution law); none: the instantaneous eq. 5.8" },
     ParamDoc { name: "cohesion", unit: "Pa", default: "0", doc: "cohesion c of eq. 5.3" },
     ParamDoc { name: "basal_friction", unit: "1", default: "bulk law", doc: "μ_b in place of the rate part of eq. 5.7 for interior–boundary pairs" },
     ParamDoc { name: "boundary_rho0_factor", unit: "1", default: "0.97", doc: "boundary particles' ρ0 over ρ0 (ch. 5.3.5, prevents penetration)" },
@@ -625,6 +633,15 @@ pub fn validate(p: &SphGranularParams) -> Result<Layout, ParamError> {
         "(fraction of rho0)",
     )?;
     in_range("beta_max", p.beta_max, 1.0, 10.0, "(eq. 5.24)")?;
+    if let Some(e) = p.dilation_strain {
+        in_range(
+            "dilation_strain",
+            e,
+            1e-4,
+            10.0,
+            "(the shear strain β relaxes over)",
+        )?;
+    }
     in_range(
         "density_diffusion",
         p.density_diffusion,

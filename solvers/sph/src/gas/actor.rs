@@ -88,6 +88,25 @@
 //! both), so it is off by default: the Darcy
 //! pass partly rested on this lag.
 //!
+//! Probes (`probe_window_mean`, issue 6, session 27): the port `probe_pressure` samples the
+//! window end by default; with the option it is each probe's mean over the window (trapezoidal
+//! over the sub-steps, from the window start after its re-evaluation), the same time base as
+//! the window-mean force the grains receive. Measured (one thread, `RAYON_NUM_THREADS=1
+//! GRAINFLOW_GAS_OVERRIDES="actors[0].params.probe_window_mean=true"` on the ignored tests of
+//! `tests/gas_validation.rs`): `fluidisation_threshold` reads 75.2 Pa at lift-off against the
+//! 80.2 Pa weight (**0.937**; 67.4 Pa, 0.841, at the window ends; the dynamics unchanged, the
+//! grains' force 79.7 Pa either way), 31 s; with `porosity_advection: true` as well 72.4 Pa
+//! (0.903, the grains' force at lift-off 76.2 Pa); over 0.06–0.07 s of
+//! `fluidisation_momentum_budget` the window-mean drop is 65.5 Pa while the window-mean pair
+//! force on the gas between the probe planes is 72.7 Pa and the grains get 70.5 Pa, so about
+//! 10 % of the remaining gap is the particles' pressure against the stress their pairs
+//! transmit. `darcy_pressure_gradient` with it: slope **2163** against Darcy's 1971 Pa/m
+//! (+9.7 %; 1973.3 at the window ends), the bed carrying 0.918 of the inlet's flux (Darcy with
+//! the bed's own flux: 1808 Pa/m): inside the bed the window-mean pressure gradient is about
+//! 10 % above its window-end value, the transients the frozen porosity starts at each window,
+//! so gas 2's pass at the window ends is partly a sampling coincidence. Off by default: the
+//! checks read the window ends, as before.
+//!
 //! Diagnostic ports (issue 6): `plane_stress` (the pair pressure force's momentum flux across
 //! the `stress_planes`), `pressure_force` (each particle's pair pressure force at the last
 //! evaluation) and `pressure_impulse` (its impulse over the window); by the pairs' antisymmetry
@@ -163,6 +182,10 @@ struct State {
     /// port `pressure_impulse`, a diagnostic: before the `pore_pressure` split).
     #[serde(default)]
     p_impulse: Vec<[f64; 3]>,
+    /// Each probe's pressure averaged over the last window (`probe_window_mean`; empty
+    /// otherwise or before the first window).
+    #[serde(default)]
+    probe_mean: Vec<f64>,
     dt_stable: f64,
     /// Fluid particles that left through outflow faces (became outlet buffer particles).
     removed: u64,
@@ -572,6 +595,7 @@ impl SphGas {
             next_id: n as u64,
             impulse: vec![[0.0; 3]; n],
             p_impulse: vec![[0.0; 3]; n],
+            probe_mean: Vec::new(),
             dt_stable: 0.0,
             removed: 0,
             injected: 0,
@@ -1667,18 +1691,39 @@ impl SphGas {
         self.s.p_impulse.clear();
         self.s.p_impulse.resize(self.s.x.len(), [0.0; 3]);
         SubSteps::new(self.s.t, end, self.s.dt_stable).map_err(ActorError::Unstable)?;
+        let mean = self.prm.probe_window_mean;
+        let probes =
+            |g: &SphGas| -> Vec<f64> { g.prm.probes.iter().map(|x| g.pressure_at(x)).collect() };
+        let mut last = if mean { probes(self) } else { Vec::new() };
+        let mut sum = vec![0.0; last.len()];
+        let t0 = self.s.t;
         let mut n = 0u64;
         while self.s.t < end {
             let h = adaptive_substep(self.s.t, end, self.s.dt_stable)
                 .map_err(|e| ActorError::Unstable(format!("gas: {e}")))?;
             self.step(h.secs())?;
             self.s.t = self.s.t + h;
+            if mean {
+                let now = probes(self);
+                for ((s, a), b) in sum.iter_mut().zip(&last).zip(&now) {
+                    *s += 0.5 * (a + b) * h.secs();
+                }
+                last = now;
+            }
             n += 1;
             if n > 100_000_000 {
                 return Err(ActorError::Unstable(
                     "more than 1e8 gas sub-steps in one window".into(),
                 ));
             }
+        }
+        if mean {
+            let span = (self.s.t - t0).secs();
+            self.s.probe_mean = if span > 0.0 {
+                sum.iter().map(|s| s / span).collect()
+            } else {
+                last
+            };
         }
         Ok(n)
     }
@@ -1803,7 +1848,7 @@ impl SphGas {
                     "probe_pressure",
                     FieldKind::Vector,
                     "Pa",
-                    "pressure at the `probes` points (0 where no gas is within 2h)",
+                    "pressure at the `probes` points (0 where no gas is within 2h): at the window end, or its mean over the window with `probe_window_mean`",
                 ),
                 vc(
                     "pressure_impulse",
@@ -1947,11 +1992,15 @@ impl grainflow_runtime::Actor for SphGas {
             "probe_pressure" => Field::new(
                 "Pa",
                 FieldData::Vector(
-                    self.prm
-                        .probes
-                        .iter()
-                        .map(|x| self.pressure_at(x))
-                        .collect(),
+                    if self.prm.probe_window_mean && s.probe_mean.len() == self.prm.probes.len() {
+                        s.probe_mean.clone()
+                    } else {
+                        self.prm
+                            .probes
+                            .iter()
+                            .map(|x| self.pressure_at(x))
+                            .collect()
+                    },
                 ),
             ),
             "plane_stress" => Field::new("Pa", FieldData::Vector(self.plane_stress())),

@@ -312,6 +312,14 @@ pub struct SphGasParams {
     /// Points where the port `probe_pressure` samples the pressure (m).
     #[serde(default)]
     pub probes: Vec<[f64; 3]>,
+    /// `true`: the port `probe_pressure` gives each probe's pressure averaged over the last
+    /// window (trapezoidal over the sub-steps, from the window start after its re-evaluation
+    /// with the new porosity) instead of its value at the window end. What a transducer of
+    /// bandwidth well below the gas's acoustic frequencies reads, and the same time base as
+    /// the impulse the grains receive (the coupler hands them the window-mean force). Costs
+    /// one Shepard sum per probe and sub-step (O(N) each).
+    #[serde(default)]
+    pub probe_window_mean: bool,
     /// Heights `z` (m) of the horizontal planes across which the port `plane_stress` measures
     /// the momentum flux of the pair pressure force (a diagnostic).
     #[serde(default)]
@@ -379,6 +387,7 @@ impl SphGasParams {
             shifting: 0.0,
             nozzle: None,
             probes: Vec::new(),
+            probe_window_mean: false,
             stress_planes: Vec::new(),
         }
     }
@@ -426,6 +435,7 @@ pub const PARAMS: &[ParamDoc] = &[
     ParamDoc { name: "pressure_offset", unit: "", default: "ambient", doc: "p_ref in the pair pressure force (p_a − p_ref)/ρ_a² + (p_b − p_ref)/ρ_b²: ambient (the `pressure`) | none (0, the full pressure)" },
     ParamDoc { name: "nozzle", unit: "", default: "none", doc: "{center [x,y], width 0.05, depth (y length), height (box top), velocity 100, density (ambient), temperature (ambient), start 0, ramp 0 (s: linear rise of the speed from start), buffer_pressure prescribed | extrapolated}: downward jet" },
     ParamDoc { name: "probes", unit: "m", default: "[]", doc: "points sampled by port probe_pressure" },
+    ParamDoc { name: "probe_window_mean", unit: "", default: "false", doc: "probe_pressure as each probe's mean over the last window (trapezoidal over the sub-steps) instead of its window-end value" },
     ParamDoc { name: "stress_planes", unit: "m", default: "[]", doc: "heights z of the planes of port plane_stress (pair pressure force's momentum flux per area)" },
 ];
 

@@ -669,3 +669,48 @@ fn porosity_advection_carries_the_porosity_along_the_path() {
         }
     }
 }
+
+/// `probe_window_mean`: a standing sound wave started from a velocity `U sin kx` (zero pressure
+/// perturbation) in a periodic box; at `x = 0` the linear solution is
+/// `p − p₀ = −ρ₀ c U sin ωt`. Over the first quarter period the probe's window mean is `2/π` of
+/// its window-end value (analytic; the trapezoid over the sub-steps within 3 %), and the
+/// window-end value is the wave's amplitude within 20 % (SPH's sound speed and the kernel's
+/// smoothing of the wave).
+#[test]
+fn probe_window_mean_is_the_time_mean_over_the_window() {
+    let (l, u) = (0.09, 0.5);
+    let mut ends = Vec::new();
+    for mean in [false, true] {
+        let mut p = slow_gas(0.005, [l, 0.03, 0.03]);
+        p.periodic = [true; 3];
+        p.probes = vec![[0.0, 0.015, 0.015]];
+        p.probe_window_mean = mean;
+        let mut a = SphGas::new(p).unwrap();
+        let k = 2.0 * std::f64::consts::PI / l;
+        let x: Vec<f64> = a.positions().iter().map(|x| x[0]).collect();
+        for (v, x) in a.velocities_mut().iter_mut().zip(x) {
+            *v = [u * (k * x).sin(), 0.0, 0.0];
+        }
+        let (p0, rho0) = (a.pressure_at(&[0.0, 0.015, 0.015]), a.ambient_density());
+        let c = (p0 / rho0).sqrt();
+        let quarter = 0.25 * l / c;
+        advance(&mut a, 0.0, quarter, &Inputs::default());
+        let f = a
+            .publish("probe_pressure", Time::from_secs(quarter))
+            .unwrap();
+        let FieldData::Vector(f) = f.data else {
+            panic!("probe_pressure is a vector")
+        };
+        ends.push((f[0] - p0, rho0 * c * u));
+    }
+    let ((end, amp), (mean, _)) = (ends[0], ends[1]);
+    assert!(
+        (end / -amp - 1.0).abs() < 0.2,
+        "end {end} Pa, amplitude {amp} Pa"
+    );
+    let ratio = mean / end;
+    assert!(
+        (ratio - 2.0 / std::f64::consts::PI).abs() < 0.03,
+        "mean {mean} Pa over end {end} Pa: {ratio}"
+    );
+}
