@@ -1639,7 +1639,7 @@ impl SphGranular {
                     "‖D‖ = (½ D:D)^½, D = L + Lᵀ (eq. 5.2)",
                 ),
                 sc("friction", "1", "μ of eq. 5.7"),
-                sc("dilation", "1", "β of eq. 5.8, clamped to [0, 0.5]"),
+                sc("dilation", "1", "β of eq. 5.8, clamped to [0, 0.5] (its ratio relaxed over `dilation_strain` when set)"),
                 PortSpec::new(
                     "velocity",
                     FieldKind::VectorOnParticles,
@@ -2080,25 +2080,38 @@ mod tests {
         }
     }
 
+    /// Also with β's relaxed ratio (`dilation_strain`), whose state the snapshot carries.
     #[test]
     fn snapshot_restore_is_bit_identical() {
-        let mut a = SphGranular::new(small()).unwrap();
-        advance(&mut a, 0.0, 0.01).unwrap();
-        let snap = a.snapshot().unwrap();
-        advance(&mut a, 0.01, 0.03).unwrap();
-        let first = (a.s.x.clone(), a.s.v.clone(), a.s.p.clone());
-        // Perturb, then restore and re-run.
-        advance(&mut a, 0.03, 0.035).unwrap();
-        a.restore(&snap).unwrap();
-        advance(&mut a, 0.01, 0.03).unwrap();
-        let bits = |v: &[[f64; 3]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&first.0), bits(&a.s.x));
-        assert_eq!(bits(&first.1), bits(&a.s.v));
-        assert_eq!(
-            first.2.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
-            a.s.p.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
-        );
-        assert!(a.kinetic_energy() > 0.0, "the run must move");
+        for strain in [None, Some(1.0)] {
+            let mut p = small();
+            p.dilation_strain = strain;
+            let mut a = SphGranular::new(p).unwrap();
+            advance(&mut a, 0.0, 0.01).unwrap();
+            let snap = a.snapshot().unwrap();
+            advance(&mut a, 0.01, 0.03).unwrap();
+            let ratios = |a: &SphGranular| -> Vec<u64> {
+                a.s.kin.iter().map(|k| k.dilation_ratio.to_bits()).collect()
+            };
+            let first = (a.s.x.clone(), a.s.v.clone(), a.s.p.clone(), ratios(&a));
+            // Perturb, then restore and re-run.
+            advance(&mut a, 0.03, 0.035).unwrap();
+            a.restore(&snap).unwrap();
+            advance(&mut a, 0.01, 0.03).unwrap();
+            let bits = |v: &[[f64; 3]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&first.0), bits(&a.s.x));
+            assert_eq!(bits(&first.1), bits(&a.s.v));
+            assert_eq!(
+                first.2.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                a.s.p.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+            );
+            assert_eq!(first.3, ratios(&a));
+            assert!(a.kinetic_energy() > 0.0, "the run must move");
+            assert!(
+                strain.is_none() || a.s.kin.iter().any(|k| k.dilation_ratio != 0.0),
+                "the relaxed ratio must be in play"
+            );
+        }
     }
 
     #[test]

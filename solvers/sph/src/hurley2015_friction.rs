@@ -3,7 +3,8 @@
 //!
 //! - eq. (5.7): `μ = μ_l + (μ_h − μ_l)/(D*/‖D‖ + 1) + β`;
 //! - eq. (5.8): `β = ½ tr(D)/‖D‖`, clamped to `[0, 0.5]` as in every example of ch. 5.4
-//!   (switchable off, then `β = 0`);
+//!   (switchable off, then `β = 0`; option `dilation_strain`: the ratio relaxed over a shear
+//!   strain along each particle's path before the clamp, [`FrictionLaw::dilation_strain`]);
 //! - eq. (5.3): `σ = −p I + (μ p + c) D/‖D‖`, with cohesion `c`.
 //!
 //! ## Regularisation of ‖D‖ → 0 (a decision)

@@ -412,13 +412,42 @@ pub fn full_flow_time(theta_deg: f64) -> f64 {
 /// stress's depth gradient into the downslope force, `(tanθ + M_xz/M_zz)/(1 + tanθ
 /// M_xz/M_zz)` = 0.378 at 21° of the measured 0.375. With each particle's `M⁻¹` the 21° layer
 /// flows at 12.11 1/s (+0.9 %) with the ratio 0.3829 against 0.3839.
+///
+/// Since session 27, with β, the dilation ratio relaxed over [`INCLINE_DILATION_STRAIN`]
+/// (`dilation_strain`, [`crate::hurley2015_friction::FrictionLaw::dilation_strain`]); see there.
 pub fn full_incline_params(theta_deg: f64, dilation: bool) -> SphGranularParams {
     let mut p = incline_params(theta_deg, dilation, INCLINE_SETTLE, FULL_DEPTH);
     crate::validation::elastic_model(&mut p);
     p.artificial_viscosity_switch = crate::params::ViscositySwitch::BalsaraYielding;
     p.kernel_gradient = crate::params::KernelGradient::Corrected;
+    if dilation {
+        p.dilation_strain = Some(INCLINE_DILATION_STRAIN);
+    }
     p
 }
+
+/// The shear strain over which check 3's full model relaxes β's dilation ratio (option
+/// `dilation_strain`): 1.
+///
+/// Why (session 27, a decision): with eq. (5.8)'s instantaneous β the 27° layer with β flowed
+/// in the inverse of Bagnold's profile (R² 0.81 over the bulk bins, 20 and 40 s; see
+/// [`full_flow_time`]): the clamp keeps the positive half of the fluctuations of tr D, and where
+/// the layer shears slowly the same noise is a larger β, more friction and a slower shear — the
+/// lower 9 cm sheared at about 6 1/s under a 28 1/s upper layer, i.e. β ≈ 0.17 below and 0.06
+/// above by eq. (5.7). Ch. 5.3.4 names this artefact and proposes giving β its own
+/// source-decay evolution over strain. Measured at 27° with β, 20 s (`RAYON_NUM_THREADS=1
+/// SPH_FULL=1 SPH_TH=27 SPH_T=20 SPH_BETA=1 SPH_BETA_STRAIN=ε cargo test --release -p
+/// grainflow-sph --lib inclined_plane::explore::explore_incline -- --exact --ignored
+/// --nocapture`, the two side by side, about 1720 s each): ε = 0.1: bulk-bin R² **0.996**
+/// (all bins 0.990), mean β 0.015 at the floor to 0.07 at the surface, bulk ‖D‖ 37.7 1/s, but
+/// b = −0.047 (bound 0.0445: fails by 0.003), end acceleration 0.018 m/s²; ε = 1: R² **0.997**
+/// (0.990), β 0.013–0.053, bulk ‖D‖ 43.2 1/s, b = −0.036, end acceleration 0.026 m/s² (the
+/// bulk speed 4.10 / 4.17 / 4.24 m/s at 16 / 18 / 20 s: still gaining). Both remove the
+/// inverse profile; 1, a unit of shear strain — the scale over which a sheared packing's
+/// dilatancy evolves — is kept, a choice between two tried values reported as such. β stays
+/// positive on average (about 0.025 in the bulk), a mean dilation rate these runs do not
+/// explain further (the layer was still speeding up).
+pub const INCLINE_DILATION_STRAIN: f64 = 1.0;
 
 /// Depth of the full check's layer (m), the thesis's.
 pub const FULL_DEPTH: f64 = 0.15;
