@@ -446,7 +446,22 @@ pub fn full_incline_params(theta_deg: f64, dilation: bool) -> SphGranularParams 
 /// inverse profile; 1, a unit of shear strain — the scale over which a sheared packing's
 /// dilatancy evolves — is kept, a choice between two tried values reported as such. β stays
 /// positive on average (about 0.025 in the bulk), a mean dilation rate these runs do not
-/// explain further (the layer was still speeding up).
+/// explain further.
+///
+/// The six angles with β in this model ([`full_flow_time`] of flow, the explore command with
+/// `SPH_BETA_STRAIN=1.0`, two jobs on the two cores, 07:11–07:51 UTC): 15° stops (final bulk
+/// speed 0.003 of its peak, 334 s); 18° b = 0.017 (bound 0.030), end acceleration 0.0004,
+/// bulk-bin R² 0.984, ‖D‖ 4.27 1/s (396 s); 21° b = −0.033 (bound 0.035), end 0.0054, R²
+/// 0.989, ‖D‖ 11.0 (532 s); **24° (20 s) b = −0.049 against the 0.040 bound: fails**, end
+/// acceleration 0.0028, R² 0.993, ‖D‖ 22.6 (1500 s); 27° (40 s) b = −0.040 (bound 0.0445),
+/// end −0.0025 (bulk speed 4.414 / 4.416 m/s at 35 / 40 s), R² 0.997, ‖D‖ 45.2 (3665 s); 33°
+/// b = 0.683 (≥ 0.060; 645 s). β's mean is 0.004–0.01 at 21°, 0.01–0.02 at 24°, 0.01–0.04
+/// at 27°, so the layers shear at 84–95 % of the β-free rate law's ‖D‖ up to 24° (the
+/// instantaneous β held 21° at a tenth of it). The 24° miss is the fit, not the layer: the
+/// bulk speed follows `v∞ − Δv e^{−t/τ}` with τ = 2.7 s and a residual slope of 0.002 m/s²
+/// (least squares from 2 s on, rms 2.5 mm/s), while eq. (5.31)'s algebraic tail, led by the
+/// early accelerations, puts b below zero (−0.026 / −0.061 / −0.050 over the first 5 / 10 /
+/// 20 s): the same miss as 24° without β (−0.042).
 pub const INCLINE_DILATION_STRAIN: f64 = 1.0;
 
 /// Depth of the full check's layer (m), the thesis's.
