@@ -194,39 +194,31 @@ pub fn run_incline_with(p: SphGranularParams, t_flow: f64) -> Result<Incline, St
     let slip = profile.first().map_or(f64::NAN, |b| b.1);
     // 1 cm bins' mean (v_x, v_z) for the velocity fluctuations, and their stress
     let mut bins: Vec<(f64, f64, usize)> = Vec::new();
-    let mut sbins: Vec<(f64, f64)> = Vec::new();
-    let mut dbins: Vec<(f64, f64)> = Vec::new();
+    // per bin: s_xz, −σ_zz, β, ‖D‖ summed
+    let mut sbins: Vec<[f64; 4]> = Vec::new();
     for i in 0..n {
         let k = (a.positions()[i][2] / 0.01).max(0.0) as usize;
         if bins.len() <= k {
             bins.resize(k + 1, (0.0, 0.0, 0));
-            sbins.resize(k + 1, (0.0, 0.0));
-            dbins.resize(k + 1, (0.0, 0.0));
+            sbins.resize(k + 1, [0.0; 4]);
         }
-        let kin = &a.kinematics()[i];
-        dbins[k] = (dbins[k].0 + kin.beta, dbins[k].1 + kin.dnorm);
         let v = a.velocities()[i];
         bins[k] = (bins[k].0 + v[0], bins[k].1 + v[2], bins[k].2 + 1);
-        let st = &a.deviatoric_stress()[i];
-        sbins[k] = (sbins[k].0 + st[4], sbins[k].1 + a.pressures()[i] - st[2]);
+        let (st, kin) = (&a.deviatoric_stress()[i], &a.kinematics()[i]);
+        let add = [st[4], a.pressures()[i] - st[2], kin.beta, kin.dnorm];
+        sbins[k].iter_mut().zip(add).for_each(|(s, x)| *s += x);
     }
-    let stress_profile = bins
+    let (mut stress_profile, mut dilation_profile) = (Vec::new(), Vec::new());
+    for (k, (b, s)) in bins
         .iter()
         .zip(&sbins)
         .enumerate()
         .filter(|(_, (b, _))| b.2 > 0)
-        .map(|(k, (b, s))| {
-            let c = b.2 as f64;
-            ((k as f64 + 0.5) * 0.01, s.0 / c, s.1 / c, b.2)
-        })
-        .collect();
-    let dilation_profile = bins
-        .iter()
-        .zip(&dbins)
-        .enumerate()
-        .filter(|(_, (b, _))| b.2 > 0)
-        .map(|(k, (b, d))| ((k as f64 + 0.5) * 0.01, d.0 / b.2 as f64, d.1 / b.2 as f64))
-        .collect();
+    {
+        let (z, c) = ((k as f64 + 0.5) * 0.01, b.2 as f64);
+        stress_profile.push((z, s[0] / c, s[1] / c, b.2));
+        dilation_profile.push((z, s[2] / c, s[3] / c));
+    }
     let (mut sd, mut cnt) = (0.0, 0usize);
     let (mut sxz, mut szz, mut tau, mut pp, mut kin) = (0.0, 0.0, 0.0, 0.0, 0.0);
     let mut gm = [0.0; 4];
@@ -449,7 +441,7 @@ pub fn full_incline_params(theta_deg: f64, dilation: bool) -> SphGranularParams 
 /// explain further.
 ///
 /// The six angles with β in this model ([`full_flow_time`] of flow, the explore command with
-/// `SPH_BETA_STRAIN=1.0`, two jobs on the two cores, 07:11–07:51 UTC): 15° stops (final bulk
+/// `SPH_BETA_STRAIN=1.0`, two jobs on the two cores, 06:46–07:51 UTC): 15° stops (final bulk
 /// speed 0.003 of its peak, 334 s); 18° b = 0.017 (bound 0.030), end acceleration 0.0004,
 /// bulk-bin R² 0.984, ‖D‖ 4.27 1/s (396 s); 21° b = −0.033 (bound 0.035), end 0.0054, R²
 /// 0.989, ‖D‖ 11.0 (532 s); **24° (20 s) b = −0.049 against the 0.040 bound: fails**, end

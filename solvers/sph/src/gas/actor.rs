@@ -1692,9 +1692,11 @@ impl SphGas {
         self.s.p_impulse.resize(self.s.x.len(), [0.0; 3]);
         SubSteps::new(self.s.t, end, self.s.dt_stable).map_err(ActorError::Unstable)?;
         let mean = self.prm.probe_window_mean;
-        let probes =
-            |g: &SphGas| -> Vec<f64> { g.prm.probes.iter().map(|x| g.pressure_at(x)).collect() };
-        let mut last = if mean { probes(self) } else { Vec::new() };
+        let mut last = if mean {
+            self.probe_pressures()
+        } else {
+            Vec::new()
+        };
         let mut sum = vec![0.0; last.len()];
         let t0 = self.s.t;
         let mut n = 0u64;
@@ -1704,7 +1706,7 @@ impl SphGas {
             self.step(h.secs())?;
             self.s.t = self.s.t + h;
             if mean {
-                let now = probes(self);
+                let now = self.probe_pressures();
                 for ((s, a), b) in sum.iter_mut().zip(&last).zip(&now) {
                     *s += 0.5 * (a + b) * h.secs();
                 }
@@ -1760,6 +1762,15 @@ impl SphGas {
     /// Shepard-interpolated fluid pressure at a point (Pa); 0 where no fluid is within 2h.
     pub fn pressure_at(&self, x: &[f64; 3]) -> f64 {
         self.shepard_at(x, |i| [self.s.p[i]; 3])[0]
+    }
+
+    /// [`SphGas::pressure_at`] at each of the `probes`.
+    fn probe_pressures(&self) -> Vec<f64> {
+        self.prm
+            .probes
+            .iter()
+            .map(|x| self.pressure_at(x))
+            .collect()
     }
 
     /// Shepard-interpolated gas mass flux per mixture area `ρ v` at a point (kg m⁻² s⁻¹, the
@@ -1995,11 +2006,7 @@ impl grainflow_runtime::Actor for SphGas {
                     if self.prm.probe_window_mean && s.probe_mean.len() == self.prm.probes.len() {
                         s.probe_mean.clone()
                     } else {
-                        self.prm
-                            .probes
-                            .iter()
-                            .map(|x| self.pressure_at(x))
-                            .collect()
+                        self.probe_pressures()
                     },
                 ),
             ),
