@@ -1235,15 +1235,24 @@ pub mod gas {
         pub resting_max_dp: f64,
         pub lift_off: f64,
         pub frames_lifted: usize,
+        /// Frames after lift-off at which the bed was back on its floor (lift exactly zero).
+        pub frames_down_after_lift_off: usize,
         pub weight: f64,
     }
 
     /// Resting frames before lift-off that [`fluidisation`] fits the drop over.
     pub const LIFT_OFF_FIT_FRAMES: usize = 10;
 
-    /// Fluidisation (decision, issue 6, session 10): the bed lifts off at the first frame after
-    /// which its lift stays above zero (the `rigid_on_floor` lattice holds it at exactly zero
-    /// while the floor carries it); the drop it lifts at is the least-squares line through the
+    /// Fluidisation (decision, issue 6, session 10): the bed lifts off at the first frame whose
+    /// lift is above zero (the `rigid_on_floor` lattice holds it at exactly zero while the floor
+    /// carries it); frames back on the floor after it are counted, not skipped. Why the first
+    /// (session 28; sessions 10–27 took the first frame after which the lift stays above zero):
+    /// a later lift-off is a bounce, not the threshold. With `smoothing_length_factor: 2.0` the
+    /// bed lifts at 0.0725 s on a force of 80.7 Pa, falls back at 0.081–0.089 s when a pressure
+    /// transient at the inlet (the drop down to 25 Pa) takes the force away, and leaves the floor
+    /// again at 0.0905 s under a force of 92.6 Pa, where the old reading gave a drop of 79.4 Pa —
+    /// a pass of the drop against the 80.2 Pa weight that was the ramp's, not the threshold's.
+    /// The drop it lifts at is the least-squares line through the
     /// drop of the last `LIFT_OFF_FIT_FRAMES` resting frames, read at the lift-off time (midway
     /// between the last resting and the first lifted frame): a single frame carries the SPH
     /// gas's acoustic noise (±10–20 Pa on 80). The same line through the grains' force is
@@ -1263,10 +1272,7 @@ pub mod gas {
         let force = read_rows(&out, "grains/total_force")?;
         let t = read_rows(&out, "time")?;
         let n = lift.len();
-        let mut first = n;
-        while first > 0 && lift[first - 1][0] > 0.0 {
-            first -= 1;
-        }
+        let first = (0..n).find(|&i| lift[i][0] > 0.0).unwrap_or(n);
         let dp = |i: usize| pr[i][0] - pr[i][1];
         if first == n {
             let worst = (0..n).map(dp).fold(f64::NEG_INFINITY, f64::max);
@@ -1280,16 +1286,20 @@ pub mod gas {
                 "the bed lifted off at frame {first}, before {LIFT_OFF_FIT_FRAMES} resting frames: ramp the inlet (nozzle.ramp) so that the drop climbs through the weight"
             ));
         }
-        let plateau = (first..n).map(dp).sum::<f64>() / (n - first) as f64;
+        let lifted: Vec<usize> = (first..n).filter(|&i| lift[i][0] > 0.0).collect();
+        let plateau = lifted.iter().map(|&i| dp(i)).sum::<f64>() / lifted.len() as f64;
         let resting = (0..n)
             .filter(|&i| lift[i][0] == 0.0)
             .map(dp)
             .fold(f64::NEG_INFINITY, f64::max);
         for i in 0..n {
             tracing::info!(
-                "fluidisation: t = {:.3} s, dp = {:.3} Pa, lift = {:.3e} m",
+                "fluidisation: t = {:.4} s, dp = {:.3} Pa, force = [{:.3}, {:.3}, {:.3}] N, lift = {:.3e} m",
                 t[i][0],
                 dp(i),
+                force[i][0],
+                force[i][1],
+                force[i][2],
                 lift[i][0]
             );
         }
@@ -1334,7 +1344,8 @@ pub mod gas {
             plateau_dp: plateau,
             resting_max_dp: resting,
             lift_off: t_off,
-            frames_lifted: n - first,
+            frames_lifted: lifted.len(),
+            frames_down_after_lift_off: n - first - lifted.len(),
             weight: m / area * (1.0 - rho_g / rho_grain) * g,
         })
     }

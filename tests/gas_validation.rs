@@ -175,6 +175,7 @@ fn darcy_pressure_gradient() {
 #[test]
 #[ignore = "run time about 2.5 min under load; fails: drop at lift-off 67.4 Pa vs weight 80.2 Pa (-16 %), the grains' force there 79.7 Pa"]
 fn fluidisation_threshold() {
+    let _log = log_from_env();
     let f = gas::fluidisation(gas::FLUIDISATION_END, &extra_overrides()).unwrap();
     println!("{f:?}");
     assert!((f.lift_off_force / f.weight - 1.0).abs() < 0.05, "{f:?}");
@@ -340,6 +341,12 @@ fn darcy_momentum_budget() {
     )
     .unwrap();
     print_budget(&rows, &planes);
+}
+
+/// With `RUST_LOG` set (e.g. `RUST_LOG=info`), the runs' logs on stderr: the fluidisation check
+/// prints its frames (time, drop, lift) at info level.
+fn log_from_env() -> Option<grainflow_runtime::trace::TraceGuard> {
+    std::env::var_os("RUST_LOG").map(|_| grainflow_runtime::trace::init("warn", None, "info"))
 }
 
 /// Extra scene overrides for the diagnostics and the Darcy and fluidisation checks (to measure an
