@@ -1945,7 +1945,19 @@ impl grainflow_runtime::Actor for SphGas {
 
     fn advance(&mut self, w: &Window<'_>) -> Result<AdvanceReport, ActorError> {
         let _s = tracing::debug_span!("sph_gas_advance").entered();
+        let (r0, w0) = (self.rebuilds, self.wall);
         let substeps = self.run_to(w.end, w.inputs)?;
+        // Where a window's time goes (`--log grainflow_sph=debug`): in the coarse plume 0.7–1.0
+        // neighbour rebuilds per sub-step, nearly all from the skin check (a CFL step moves a
+        // fast particle up to cfl·h, and the box's 0.1 m period caps the skin at 0.39 Δx), the
+        // search about 40 % of the gas actor's time (session 28).
+        tracing::debug!(
+            substeps,
+            rebuilds = self.rebuilds - r0,
+            search_s = self.wall[0] - w0[0],
+            evaluate_s = self.wall[1] - w0[1],
+            "gas window"
+        );
         Ok(AdvanceReport { substeps })
     }
 
