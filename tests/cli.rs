@@ -110,6 +110,28 @@ fn yaml_syntax_error() {
     assert_bad(&GOOD.replace("mass: 1.0", "mass: [1.0"), 8, "bad.yaml");
 }
 
+/// A shear cell too wide for its spheres is refused by name at once (session 28: `width=1e30`
+/// passed the parameter check and the build then tried to lay ⌊width⌋² wall spheres).
+#[test]
+fn a_shear_cell_too_wide_for_its_spheres_is_refused() {
+    let o = bin()
+        .args([
+            "check",
+            "dem_simple_shear_3d",
+            "--set",
+            "actors[0].params.width=1e30",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("actors[0].params.width") && err.contains("free >= 3 width^2"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "one clear message: {err}");
+}
+
 #[test]
 fn set_overrides_are_checked_too() {
     let o = bin()

@@ -439,6 +439,18 @@ fn build(ctx: &BuildCtx<'_>) -> Result<Box<dyn Actor>, ConfigError> {
     if p.free < 10 {
         return Err(ctx.error("free", "must be at least 10 spheres"));
     }
+    // The jammed cell's height in diameters: `free` spheres of mean volume 0.586 d³ (radii
+    // (1 ± 0.2) d/2, equal numbers) at a solid fraction of about 0.59 over width² d².
+    let height = p.free as f64 * 0.586 / (0.59 * p.width * p.width);
+    if height < 3.0 {
+        return Err(ctx.error(
+            "width",
+            format!(
+                "{} spheres over a {:?} d wide box make a cell about {height:.2} diameters tall; it needs at least 3 between the rough walls (the thesis's h/d >= 20): narrow the box or raise `free` (free >= 3 width^2)",
+                p.free, p.width
+            ),
+        ));
+    }
     let spec = ShearSpec {
         free: p.free,
         width: p.width,
