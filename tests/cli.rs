@@ -132,6 +132,55 @@ fn a_shear_cell_too_wide_for_its_spheres_is_refused() {
     assert_eq!(err.lines().count(), 1, "one clear message: {err}");
 }
 
+/// Settings that pass the positivity checks but that no run gets through — a window, an output
+/// interval of 1e-30 s, an oscillator whose stable step is 6e-17 s — stop at once with one
+/// message naming the field or the actor (session 28: they ran for ever).
+#[test]
+fn settings_no_run_gets_through_are_refused_by_name() {
+    for (set, needle) in [
+        (
+            "schedule.max_window=1e-30",
+            "`schedule.max_window`: 1e-30 s over the 2 s of end_time makes about 2.0e30 windows",
+        ),
+        (
+            "output.interval=1e-12",
+            "`output.interval`: 1e-12 s over the 2 s of end_time makes about 2.0e12 output frames",
+        ),
+    ] {
+        let o = bin()
+            .args(["check", "coupled_oscillators", "--set", set])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
+        assert!(err.contains(needle), "{set}: {err}");
+        assert_eq!(err.lines().count(), 1, "one clear message: {err}");
+    }
+    let d = scratch("tiny_step");
+    let o = bin()
+        .args([
+            "run",
+            "coupled_oscillators",
+            "--quiet",
+            "--log",
+            "error",
+            "--set",
+            "actors[1].params.mass=1e-30",
+            "--out",
+        ])
+        .arg(d.join("t.h5"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && !err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("actor `soft` failed at t = 0.000000000e0 s: its stable step is 6.283e-17 s")
+            && err.contains("3.2e16 sub-steps"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn set_overrides_are_checked_too() {
     let o = bin()

@@ -23,7 +23,7 @@ use crate::field::{Field, FieldData, FieldKind, SharedField};
 use crate::output::{Checkpoint, OutField, OutputError, RunFile};
 use crate::registry::{BuildCtx, Registry};
 use crate::report::CheckLine;
-use crate::time::Time;
+use crate::time::{Time, TICKS_PER_SECOND};
 use crossbeam_channel::{bounded, Receiver, Sender};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -31,6 +31,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tracing::{debug, info, info_span, warn};
+
+/// The most sub-steps an actor's stable step may need to reach the end of the run: 1e12 steps of the cheapest actor here (a single oscillator, about
+/// 10 ns a step) are hours; of a particle solver, years.
+pub const MAX_SUBSTEPS: f64 = 1e12;
 
 /// Why a run stopped before its end.
 #[derive(Debug, thiserror::Error)]
@@ -1068,14 +1072,31 @@ impl Simulation {
         }
     }
 
-    fn stable_steps(&self, t: Time) -> Result<Vec<f64>, RunError> {
+    /// Each actor's stable step at `t`. A step that cannot reach `end` in
+    /// [`MAX_SUBSTEPS`] sub-steps (or is under one tick) stops the run with a message naming the
+    /// actor: such a step comes from parameters out of range (a mass of 1e-30 kg, a stiffness of
+    /// 1e30 N/m), and the run would otherwise sub-step for ever.
+    fn stable_steps(&self, t: Time, end: Time) -> Result<Vec<f64>, RunError> {
         for a in &self.actors {
             a.thread.send(Cmd::StableStep);
         }
         let mut v = Vec::new();
         for a in &self.actors {
             match a.thread.recv() {
-                Reply::Step(s) if s > 0.0 => v.push(s),
+                Reply::Step(s) if s > 0.0 => {
+                    let left = (end - t).secs();
+                    if s < 1.0 / TICKS_PER_SECOND as f64 || left / s > MAX_SUBSTEPS {
+                        return Err(RunError::Actor {
+                            actor: a.name.clone(),
+                            time: t.secs(),
+                            msg: format!(
+                                "its stable step is {s:.3e} s, so the {left:.3e} s left to end_time would take about {:.1e} sub-steps (more than {MAX_SUBSTEPS:.0e}, or a step under the 1 fs tick); check its parameters: a mass, stiffness, speed or resolution out of range",
+                                left / s
+                            ),
+                        });
+                    }
+                    v.push(s)
+                }
                 Reply::Step(s) => {
                     return Err(RunError::Unstable {
                         actor: a.name.clone(),
@@ -1380,7 +1401,7 @@ impl Simulation {
         let mut stopped_early = false;
         let mut ck_written = None;
         while clock.t < end {
-            let steps = self.stable_steps(clock.t)?;
+            let steps = self.stable_steps(clock.t, end)?;
             let finite: Vec<f64> = steps
                 .iter()
                 .zip(&self.actors)

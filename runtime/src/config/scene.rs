@@ -33,6 +33,12 @@
 //!     error: absolute                # absolute | relative | at_most | at_least
 //! ```
 
+/// The most coupling windows `schedule.max_window` may ask for over `end_time`.
+pub const MAX_WINDOWS: f64 = 1e10;
+/// The most output frames `output.interval` may ask for over `end_time`.
+pub const MAX_FRAMES: f64 = 1e7;
+/// The most checkpoints `schedule.checkpoint_interval` may ask for over `end_time`.
+pub const MAX_CHECKPOINTS: f64 = 1e5;
 use super::node::{ConfigError, Loc, Node, Value};
 use crate::report::ErrorKind;
 use crate::time::Time;
@@ -325,12 +331,29 @@ impl Scene {
                 format!("{} s is shorter than one tick (1 fs)", s.end_time),
             ));
         }
+        // Counts a run cannot get through: windows, frames, checkpoints (a value of 1e-30 s
+        // passed the positivity checks and then ran for ever).
+        let too_many = |field: &str, every: f64, limit: f64, what: &str| {
+            let n = s.end_time / every;
+            (n > limit || Time::from_secs(every) == Time::ZERO).then(|| {
+                self.field_err(
+                    field,
+                    format!(
+                        "{every:?} s over the {} s of end_time makes about {n:.1e} {what} (at most {limit:.0e}, and at least one 1 fs tick each): make it longer",
+                        s.end_time
+                    ),
+                )
+            })
+        };
         if let Some(w) = s.max_window {
             if !(w.is_finite() && w > 0.0) {
                 return Err(self.field_err(
                     "schedule.max_window",
                     format!("must be a positive number of seconds; got {w}"),
                 ));
+            }
+            if let Some(e) = too_many("schedule.max_window", w, MAX_WINDOWS, "windows") {
+                return Err(e);
             }
         }
         if !(s.min_window.is_finite() && s.min_window > 0.0) {
@@ -354,6 +377,14 @@ impl Scene {
                     format!("must be a positive number of seconds; got {c}"),
                 ));
             }
+            if let Some(e) = too_many(
+                "schedule.checkpoint_interval",
+                c,
+                MAX_CHECKPOINTS,
+                "checkpoints",
+            ) {
+                return Err(e);
+            }
         }
         if let Some(i) = self.output.interval {
             if !(i.is_finite() && i > 0.0) {
@@ -361,6 +392,9 @@ impl Scene {
                     "output.interval",
                     format!("must be a positive number of seconds; got {i}"),
                 ));
+            }
+            if let Some(e) = too_many("output.interval", i, MAX_FRAMES, "output frames") {
+                return Err(e);
             }
         }
         if let Some(p) = &self.output.pictures {
