@@ -58,7 +58,11 @@
 //!   (exact for linear p, not pairwise antisymmetric), and particle shifting after each step;
 //! - adiabatic energy `du_a/dt = (p_a/ρ_a²) Σ_b m_b v_ab·∇_a W_ab + ½ Σ_b m_b Π_ab v_ab·∇_a W_ab`
 //!   (the Morris viscous heating is neglected: at μ_g = 10 µPa·s it is below 1e-4 of the pdV work
-//!   in the scenes here).
+//!   in the scenes here). With the ambient offset in the momentum equation and the full pressure
+//!   here, the conserved total is `KE + U + p_amb Σ m/ρ`, not `KE + U` (the particles' volume
+//!   `Σ m/ρ` of a summation density moves at second order in a wave's amplitude; the unit test
+//!   `sound_travels_at_the_isothermal_or_the_adiabatic_speed` closes it to 0.0075 of a sound
+//!   wave's energy, where `KE + U` alone moves by 0.216 of it).
 //!
 //! Time integration: kick–drift–kick velocity Verlet whose two half kicks are the closed-form
 //! two-body relaxation of [`super::relax`] against each particle's granular partner (drag
@@ -771,6 +775,12 @@ impl SphGas {
         [0, 1, 2].map(|c| {
             grainflow_runtime::par::sum(n, |i| if k[i] == FLUID { m[i] * v[i][c] } else { 0.0 })
         })
+    }
+
+    /// Internal energy `Σ m_a u_a` of the fluid particles (J; the adiabatic model's `u`).
+    pub fn internal_energy(&self) -> f64 {
+        let (m, e, k) = (&self.s.m, &self.s.e, &self.s.kind);
+        grainflow_runtime::par::sum(m.len(), |i| if k[i] == FLUID { m[i] * e[i] } else { 0.0 })
     }
 
     pub fn kinetic_energy(&self) -> f64 {

@@ -714,3 +714,116 @@ fn probe_window_mean_is_the_time_mean_over_the_window() {
         "mean {mean} Pa over end {end} Pa: {ratio}"
     );
 }
+
+/// The adiabatic model's energy equation against the isothermal one: a standing sound wave
+/// `v_x = U sin(kx)` in a periodic box, U = 0.5 m/s (1 % of the sound speed), λ = 0.18 m = 36 Δx.
+/// Its velocity mode `A(t) = Σ v_x sin(kx)/Σ sin²(kx)` falls through zero at a quarter period,
+/// which gives the sound speed `c = λ/(4 t₀)`: isothermal `(p/ρ)^½` = 49.94 m/s, adiabatic
+/// `(γ p/ρ)^½` = 56.72 m/s at γ = 1.29. Measured: both 1.16 % slow (the kernel's smoothing
+/// of density and gradient at kh = 0.23; 3.5 % at 18 Δx), so each is checked within 1.5 % and
+/// their ratio against `γ^½` within 1e-3 (measured 1.13578 against 1.13578).
+///
+/// Energy: with the default `pressure_offset: ambient` the momentum equation uses `p − p_amb`
+/// and the energy equation the full `p`, so the scheme conserves `KE + U + p_amb V` with
+/// `V = Σ m/ρ` the particles' volume, not `KE + U`: over the quarter period `KE + U` rises by
+/// 0.216 of the wave's initial kinetic energy while `p_amb ΔV` is −0.208 of it, and their sum
+/// closes to 0.0075 (the time integration's error; `pressure_offset: none`, which conserves
+/// `KE + U` itself, closes to 0.0068 but sounds 8.6 % fast: the full background pressure on
+/// the lattice's kernel-sum errors). Checked: `|Δ(KE + U + p_amb V)| < 0.02 KE₀` for both
+/// offsets' own conserved sums.
+#[test]
+fn sound_travels_at_the_isothermal_or_the_adiabatic_speed() {
+    use super::params::PressureOffset;
+    let (l, u) = (0.18, 0.5);
+    let (mut speeds, mut g) = (Vec::new(), 0.0);
+    for (energy, off) in [
+        (EnergyModel::Isothermal, PressureOffset::Ambient),
+        (EnergyModel::Adiabatic, PressureOffset::Ambient),
+        (EnergyModel::Adiabatic, PressureOffset::None),
+    ] {
+        let mut p = slow_gas(0.005, [l, 0.03, 0.03]);
+        p.periodic = [true; 3];
+        p.energy = energy;
+        p.pressure_offset = off;
+        p.probes = vec![[0.0, 0.015, 0.015]];
+        let gamma = p.gamma;
+        g = gamma;
+        let mut a = SphGas::new(p).unwrap();
+        let k = 2.0 * std::f64::consts::PI / l;
+        let x: Vec<f64> = a.positions().iter().map(|x| x[0]).collect();
+        for (v, x) in a.velocities_mut().iter_mut().zip(&x) {
+            *v = [u * (k * x).sin(), 0.0, 0.0];
+        }
+        let mode = |a: &SphGas| {
+            let (mut num, mut den) = (0.0, 0.0);
+            for ((p, v), &kd) in a.positions().iter().zip(a.velocities()).zip(a.kinds()) {
+                if kd == FLUID {
+                    let s = (k * p[0]).sin();
+                    num += v[0] * s;
+                    den += s * s;
+                }
+            }
+            num / den
+        };
+        let vol = |a: &SphGas| -> f64 {
+            a.masses()
+                .iter()
+                .zip(a.densities())
+                .zip(a.kinds())
+                .filter(|(_, &k)| k == FLUID)
+                .map(|((m, r), _)| m / r)
+                .sum()
+        };
+        let rho0 = a.ambient_density();
+        let p0 = a.pressure_at(&[0.0, 0.015, 0.015]);
+        let c = match energy {
+            EnergyModel::Isothermal => (p0 / rho0).sqrt(),
+            EnergyModel::Adiabatic => (gamma * p0 / rho0).sqrt(),
+        };
+        let p_ref = match off {
+            PressureOffset::Ambient => p0,
+            PressureOffset::None => 0.0,
+        };
+        let ke0 = a.kinetic_energy();
+        let total = |a: &SphGas| a.kinetic_energy() + a.internal_energy() + p_ref * vol(a);
+        let e0 = total(&a);
+        // Sample the mode every 1/400 of a period until it changes sign.
+        let period = l / c;
+        let dt = period / 400.0;
+        let (mut t, mut m_prev) = (0.0, mode(&a));
+        let t_zero = loop {
+            advance(&mut a, t, t + dt, &Inputs::default());
+            let m = mode(&a);
+            if m <= 0.0 {
+                break t + dt * m_prev / (m_prev - m);
+            }
+            (t, m_prev) = (t + dt, m);
+            assert!(
+                t < period,
+                "{energy:?}: the mode did not reach zero in a period"
+            );
+        };
+        let measured = l / (4.0 * t_zero);
+        if off == PressureOffset::Ambient {
+            assert!(
+                (measured / c - 1.0).abs() < 0.015,
+                "{energy:?}: sound speed {measured} m/s against {c} m/s"
+            );
+            speeds.push(measured);
+        }
+        if energy == EnergyModel::Adiabatic {
+            let drift = total(&a) - e0;
+            assert!(
+                drift.abs() < 0.02 * ke0,
+                "{off:?}: KE + U + p_ref V changed by {drift:e} J, {} of the wave's {ke0:e} J",
+                drift / ke0
+            );
+        }
+    }
+    let ratio = speeds[1] / speeds[0];
+    assert!(
+        (ratio / g.sqrt() - 1.0).abs() < 1e-3,
+        "adiabatic over isothermal speed {ratio} against γ^½ = {}",
+        g.sqrt()
+    );
+}
