@@ -25,6 +25,15 @@ fn check(yaml: &str) -> (Output, String) {
     (o, err)
 }
 
+/// `grainflow check SCENE --set SET`: the exit code and stderr.
+fn check_set(scene: &str, set: &str) -> (Option<i32>, String) {
+    let o = bin().args(["check", scene, "--set", set]).output().unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
 const GOOD: &str = "schedule:\n  end_time: 1.0\nactors:\n  - name: a\n    kind: oscillator\n    params:\n      mass: 1.0\n      stiffness: 4.0\n";
 
 fn assert_bad(yaml: &str, line: u32, needle: &str) {
@@ -112,19 +121,11 @@ fn yaml_syntax_error() {
 
 /// A shear cell too wide for its spheres is refused by name at once (session 28: `width=1e30`
 /// passed the parameter check and the build then tried to lay ⌊width⌋² wall spheres).
+#[cfg(feature = "dem")]
 #[test]
 fn a_shear_cell_too_wide_for_its_spheres_is_refused() {
-    let o = bin()
-        .args([
-            "check",
-            "dem_simple_shear_3d",
-            "--set",
-            "actors[0].params.width=1e30",
-        ])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let (code, err) = check_set("dem_simple_shear_3d", "actors[0].params.width=1e30");
+    assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains("actors[0].params.width") && err.contains("free >= 3 width^2"),
         "{err}"
@@ -147,12 +148,8 @@ fn settings_no_run_gets_through_are_refused_by_name() {
             "`output.interval`: 1e-12 s over the 2 s of end_time makes about 2.0e12 output frames",
         ),
     ] {
-        let o = bin()
-            .args(["check", "coupled_oscillators", "--set", set])
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
+        let (code, err) = check_set("coupled_oscillators", set);
+        assert_eq!(code, Some(2), "{set}: {err}");
         assert!(err.contains(needle), "{set}: {err}");
         assert_eq!(err.lines().count(), 1, "one clear message: {err}");
     }
@@ -183,17 +180,8 @@ fn settings_no_run_gets_through_are_refused_by_name() {
 
 #[test]
 fn set_overrides_are_checked_too() {
-    let o = bin()
-        .args([
-            "check",
-            "single_oscillator",
-            "--set",
-            "actors[0].params.stiffness=-3",
-        ])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2));
+    let (code, err) = check_set("single_oscillator", "actors[0].params.stiffness=-3");
+    assert_eq!(code, Some(2));
     assert!(
         err.contains("--set actors[0].params.stiffness=-3")
             && err.contains("must be a positive number of N/m"),
@@ -474,17 +462,8 @@ fn dem_output_is_independent_of_the_thread_count() {
 #[cfg(feature = "dem")]
 #[test]
 fn negative_density() {
-    let o = bin()
-        .args([
-            "check",
-            "dem_settle_3d",
-            "--set",
-            "actors[0].params.material.density=-2500",
-        ])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let (code, err) = check_set("dem_settle_3d", "actors[0].params.material.density=-2500");
+    assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains("density") && err.contains("--set actors[0].params.material.density=-2500"),
         "{err}"

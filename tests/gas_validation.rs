@@ -344,7 +344,7 @@ fn darcy_momentum_budget() {
 }
 
 /// With `RUST_LOG` set (e.g. `RUST_LOG=info`), the runs' logs on stderr: the fluidisation check
-/// prints its frames (time, drop, lift) at info level.
+/// prints its frames (time, drop, grains' force, lift) at info level.
 fn log_from_env() -> Option<grainflow_runtime::trace::TraceGuard> {
     std::env::var_os("RUST_LOG").map(|_| grainflow_runtime::trace::init("warn", None, "info"))
 }

@@ -32,8 +32,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tracing::{debug, info, info_span, warn};
 
-/// The most sub-steps an actor's stable step may need to reach the end of the run: 1e12 steps of the cheapest actor here (a single oscillator, about
-/// 10 ns a step) are hours; of a particle solver, years.
+/// The most sub-steps an actor's stable step may need to reach the end of the run: 1e12 steps
+/// of the cheapest actor here (a single oscillator, about 10 ns a step) are hours; of a
+/// particle solver, years.
 pub const MAX_SUBSTEPS: f64 = 1e12;
 
 /// Why a run stopped before its end.
@@ -1081,10 +1082,10 @@ impl Simulation {
             a.thread.send(Cmd::StableStep);
         }
         let mut v = Vec::new();
+        let left = (end - t).secs();
         for a in &self.actors {
             match a.thread.recv() {
                 Reply::Step(s) if s > 0.0 => {
-                    let left = (end - t).secs();
                     if s < 1.0 / TICKS_PER_SECOND as f64 || left / s > MAX_SUBSTEPS {
                         return Err(RunError::Actor {
                             actor: a.name.clone(),

@@ -33,16 +33,17 @@
 //!     error: absolute                # absolute | relative | at_most | at_least
 //! ```
 
+use super::node::{ConfigError, Loc, Node, Value};
+use crate::report::ErrorKind;
+use crate::time::Time;
+use serde::Deserialize;
+
 /// The most coupling windows `schedule.max_window` may ask for over `end_time`.
 pub const MAX_WINDOWS: f64 = 1e10;
 /// The most output frames `output.interval` may ask for over `end_time`.
 pub const MAX_FRAMES: f64 = 1e7;
 /// The most checkpoints `schedule.checkpoint_interval` may ask for over `end_time`.
 pub const MAX_CHECKPOINTS: f64 = 1e5;
-use super::node::{ConfigError, Loc, Node, Value};
-use crate::report::ErrorKind;
-use crate::time::Time;
-use serde::Deserialize;
 
 /// How the scheduler picks a coupling window from the actors' stable steps.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]

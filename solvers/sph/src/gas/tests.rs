@@ -670,6 +670,19 @@ fn porosity_advection_carries_the_porosity_along_the_path() {
     }
 }
 
+/// The gas of `p` in a periodic box `l` long in x with the velocity `U sin kx` of a standing
+/// sound wave (k = 2π/l; zero pressure perturbation).
+fn standing_wave(mut p: SphGasParams, l: f64, u: f64) -> SphGas {
+    p.periodic = [true; 3];
+    let mut a = SphGas::new(p).unwrap();
+    let k = 2.0 * std::f64::consts::PI / l;
+    let x: Vec<f64> = a.positions().iter().map(|x| x[0]).collect();
+    for (v, x) in a.velocities_mut().iter_mut().zip(x) {
+        *v = [u * (k * x).sin(), 0.0, 0.0];
+    }
+    a
+}
+
 /// `probe_window_mean`: a standing sound wave started from a velocity `U sin kx` (zero pressure
 /// perturbation) in a periodic box; at `x = 0` the linear solution is
 /// `p − p₀ = −ρ₀ c U sin ωt`. Over the first quarter period the probe's window mean is `2/π` of
@@ -682,15 +695,9 @@ fn probe_window_mean_is_the_time_mean_over_the_window() {
     let mut ends = Vec::new();
     for mean in [false, true] {
         let mut p = slow_gas(0.005, [l, 0.03, 0.03]);
-        p.periodic = [true; 3];
         p.probes = vec![[0.0, 0.015, 0.015]];
         p.probe_window_mean = mean;
-        let mut a = SphGas::new(p).unwrap();
-        let k = 2.0 * std::f64::consts::PI / l;
-        let x: Vec<f64> = a.positions().iter().map(|x| x[0]).collect();
-        for (v, x) in a.velocities_mut().iter_mut().zip(x) {
-            *v = [u * (k * x).sin(), 0.0, 0.0];
-        }
+        let mut a = standing_wave(p, l, u);
         let (p0, rho0) = (a.pressure_at(&[0.0, 0.015, 0.015]), a.ambient_density());
         let c = (p0 / rho0).sqrt();
         let quarter = 0.25 * l / c;
@@ -735,25 +742,19 @@ fn probe_window_mean_is_the_time_mean_over_the_window() {
 fn sound_travels_at_the_isothermal_or_the_adiabatic_speed() {
     use super::params::PressureOffset;
     let (l, u) = (0.18, 0.5);
-    let (mut speeds, mut g) = (Vec::new(), 0.0);
+    let gamma = slow_gas(0.005, [l, 0.03, 0.03]).gamma;
+    let k = 2.0 * std::f64::consts::PI / l;
+    let mut speeds = Vec::new();
     for (energy, off) in [
         (EnergyModel::Isothermal, PressureOffset::Ambient),
         (EnergyModel::Adiabatic, PressureOffset::Ambient),
         (EnergyModel::Adiabatic, PressureOffset::None),
     ] {
         let mut p = slow_gas(0.005, [l, 0.03, 0.03]);
-        p.periodic = [true; 3];
         p.energy = energy;
         p.pressure_offset = off;
         p.probes = vec![[0.0, 0.015, 0.015]];
-        let gamma = p.gamma;
-        g = gamma;
-        let mut a = SphGas::new(p).unwrap();
-        let k = 2.0 * std::f64::consts::PI / l;
-        let x: Vec<f64> = a.positions().iter().map(|x| x[0]).collect();
-        for (v, x) in a.velocities_mut().iter_mut().zip(&x) {
-            *v = [u * (k * x).sin(), 0.0, 0.0];
-        }
+        let mut a = standing_wave(p, l, u);
         let mode = |a: &SphGas| {
             let (mut num, mut den) = (0.0, 0.0);
             for ((p, v), &kd) in a.positions().iter().zip(a.velocities()).zip(a.kinds()) {
@@ -822,8 +823,8 @@ fn sound_travels_at_the_isothermal_or_the_adiabatic_speed() {
     }
     let ratio = speeds[1] / speeds[0];
     assert!(
-        (ratio / g.sqrt() - 1.0).abs() < 1e-3,
+        (ratio / gamma.sqrt() - 1.0).abs() < 1e-3,
         "adiabatic over isothermal speed {ratio} against γ^½ = {}",
-        g.sqrt()
+        gamma.sqrt()
     );
 }
