@@ -57,6 +57,9 @@
 # gives the same gap (probes 51.7 Pa against a bed force of 67.8 over 0.1-0.19 s, 0.76) and
 # the bed force falls to ~27 Pa once inlet layers join after 0.19 s; `pressure_offset: none`
 # (full pressure in the pair force) wrecks the flow (bed force -28 to +14 Pa by 0.1 s).
+# Session 29: the pass is at these 1 ms coupling windows; at 0.5 / 0.25 ms (`--set
+# schedule.max_window=5e-4`) the slope is 2080 / 2159 Pa/m (+5.5 / +9.6 %), the bed carrying
+# 0.934 / 0.985 of the inlet's flux: not converged in the window (README, gas 2).
 name: gas_darcy
 schedule:
   end_time: 0.2          # s

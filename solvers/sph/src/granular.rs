@@ -68,7 +68,7 @@ use crate::surface_pressure::FrictionPressure;
 use grainflow_runtime::{
     actor::{decode_state, encode_state},
     adaptive_substep,
-    par::{nan_max, nan_min},
+    par::nan_min,
     ActorError, AdvanceReport, Field, FieldData, FieldKind, ParticleSet, PortSpec, Ports, SubSteps,
     Time, Window,
 };
@@ -751,16 +751,7 @@ impl SphGranular {
         if self.list_valid {
             let bx = self.bx;
             // All particles: boundary particles of moving walls move too.
-            let (x, xb) = (&self.s.x[..], &self.x_build[..]);
-            let max2 = x
-                .par_iter()
-                .zip(xb.par_iter())
-                .with_min_len(4096)
-                .map(|(a, b)| {
-                    let d = bx.separation(a, b);
-                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-                })
-                .reduce(|| 0.0, nan_max);
+            let max2 = bx.max_displacement2(&self.s.x, &self.x_build);
             let lim = 0.5 * self.skin;
             if max2.is_nan() || max2 < lim * lim {
                 return;

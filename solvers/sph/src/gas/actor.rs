@@ -146,6 +146,17 @@ pub const INLET: u8 = 3;
 pub use crate::stability::CFL_BREACH_FACTOR;
 
 /// Neighbour-list skin as a fraction of dx.
+///
+/// Measured (issue 6, session 29, `rocket_plume_coarse`'s first 3 ms on one thread, the gas
+/// actor's debug event): the list is rebuilt at nearly every sub-step because the gas leaving
+/// the nozzle at 10× the ambient density expands to about 330 m/s (`|v_x|` 170–220, `v_z` −180
+/// to −255 m/s just below the exit), which at the CFL step moves it 0.2–0.39 Δx per sub-step.
+/// A larger skin (the 0.1 m y period caps it here; tried with that check relaxed, 0.6 / 0.8 /
+/// 1.2 Δx) cut the rebuilds from about 24 to 15–18 / 12–17 / 11–15 per window, half of the
+/// rest forced by the inlet's and outlet's set changes, but the evaluation over the longer
+/// lists cost more than the search saved (search + evaluation 0.51 s per window at 0.39 Δx,
+/// 0.50–0.65 at 0.6, 0.52–0.67 at 0.8, 0.63–0.75 at 1.2; `plume_ab 0.005` 13.0 / 13.1 s against
+/// 14.5 / 18.0 s at 0.8 Δx, the same bits). So 0.39 it stays.
 pub const SKIN_OVER_DX: f64 = 0.39;
 
 /// Smoothing length over lattice spacing for the gas. A simple cubic lattice of an SPH gas under
@@ -814,20 +825,7 @@ impl SphGas {
     fn maybe_refresh(&mut self) {
         if self.list_valid && self.x_build.len() == self.s.x.len() {
             let bx = self.bx;
-            let max2 = self
-                .s
-                .x
-                .par_iter()
-                .zip(self.x_build.par_iter())
-                .with_min_len(4096)
-                .map(|(a, b)| {
-                    let d = bx.separation(a, b);
-                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-                })
-                .reduce(
-                    || 0.0,
-                    |a: f64, b: f64| if a.is_nan() { a } else { a.max(b) },
-                );
+            let max2 = bx.max_displacement2(&self.s.x, &self.x_build);
             let lim = 0.5 * self.skin;
             if max2.is_nan() || max2 < lim * lim {
                 return;
