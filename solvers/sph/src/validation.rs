@@ -1508,13 +1508,18 @@ mod repose_motion {
         );
     }
 
-    /// Where the quick slab's pile moves at `SPH_T`: kinetic energy split between particles with
-    /// p = 0 and p > 0 (left of the orifice, above the floor), and the fastest particles.
+    /// Where the quick slab's pile (the 1 cm slab of check 2 with `SPH_FULL=1`) moves at
+    /// `SPH_T`: kinetic energy split between particles with p = 0 and p > 0 (left of the
+    /// orifice, above the floor), and the fastest particles.
     #[test]
-    #[ignore = "diagnostic: SPH_T, SPH_PHI"]
+    #[ignore = "diagnostic: SPH_T, SPH_PHI, SPH_FULL"]
     fn explore_repose_motion() {
         let env = |k: &str, d: f64| crate::env_or(k, d);
-        let mut p = super::quick_repose_params(env("SPH_PHI", 30.0), true);
+        let mut p = if std::env::var("SPH_FULL").is_ok() {
+            super::repose_params(env("SPH_PHI", 30.0), true)
+        } else {
+            super::quick_repose_params(env("SPH_PHI", 30.0), true)
+        };
         super::elastic_model(&mut p);
         crate::validation::env_free_surface_options(&mut p);
         let xo = p.orifice.as_ref().unwrap().lo[0];
