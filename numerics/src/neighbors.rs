@@ -63,29 +63,6 @@ impl DomainBox {
         self.min_image([a[0] - b[0], a[1] - b[1], a[2] - b[2]])
     }
 
-    /// The largest squared minimum-image displacement between `x` and `x0` (positions of the
-    /// same particles at two times), NaN if any is NaN: the Verlet-skin test of a list built at
-    /// `x0` (parallel over particles; a maximum, so the result does not depend on the threads).
-    pub fn max_displacement2(&self, x: &[[f64; 3]], x0: &[[f64; 3]]) -> f64 {
-        x.par_iter()
-            .zip(x0.par_iter())
-            .with_min_len(4096)
-            .map(|(a, b)| {
-                let d = self.separation(a, b);
-                d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-            })
-            .reduce(
-                || 0.0,
-                |a, b| {
-                    if a.is_nan() || b.is_nan() {
-                        f64::NAN
-                    } else {
-                        a.max(b)
-                    }
-                },
-            )
-    }
-
     /// Maps a position into `[lo, hi)` on periodic axes.
     #[inline]
     pub fn wrap(&self, x: &mut [f64; 3]) {
@@ -929,30 +906,5 @@ mod tests {
         assert!(
             (d[0] + 0.1).abs() < 1e-12 && (d[1] - 0.1).abs() < 1e-12 && (d[2] - 0.4).abs() < 1e-12
         );
-    }
-
-    /// The skin test's displacement: the minimum image across a periodic face (a particle that
-    /// wrapped from 0.98 to 0.01 moved 0.03, not 0.97), and a NaN in any place — first, last or
-    /// between — is the answer, whichever way the parallel reduction pairs the values (a plain
-    /// `f64::max` drops a NaN that arrives second).
-    #[test]
-    fn max_displacement_uses_the_minimum_image_and_keeps_a_nan() {
-        let bx = DomainBox {
-            lo: [0.0; 3],
-            hi: [1.0; 3],
-            periodic: [true, false, false],
-        };
-        let n = 20_000;
-        let x0: Vec<[f64; 3]> = (0..n).map(|i| [0.98, i as f64 * 1e-4, 0.0]).collect();
-        let mut x = x0.clone();
-        x[7][0] = 0.01;
-        x[9][1] += 0.02;
-        let m = bx.max_displacement2(&x, &x0);
-        assert!((m - 0.03f64.powi(2)).abs() < 1e-15, "{m}");
-        for at in [0, 7, n / 2, n - 1] {
-            let mut y = x.clone();
-            y[at][2] = f64::NAN;
-            assert!(bx.max_displacement2(&y, &x0).is_nan(), "NaN at {at} lost");
-        }
     }
 }

@@ -748,16 +748,12 @@ impl SphGranular {
             self.sort_particles();
             return;
         }
-        if self.list_valid {
-            let bx = self.bx;
-            // All particles: boundary particles of moving walls move too.
-            let max2 = bx.max_displacement2(&self.s.x, &self.x_build);
-            let lim = 0.5 * self.skin;
-            if max2.is_nan() || max2 < lim * lim {
-                return;
-            }
+        // All particles: boundary particles of moving walls move too.
+        let keep = self.list_valid
+            && !crate::stability::skin_exceeded(&self.bx, &self.s.x, &self.x_build, self.skin);
+        if !keep {
+            self.refresh_neighbors();
         }
-        self.refresh_neighbors();
     }
 
     /// Steps 3(a)-(f) of Algorithm 1 at the current positions with the velocity field `vh`,

@@ -1515,10 +1515,11 @@ mod repose_motion {
     #[ignore = "diagnostic: SPH_T, SPH_PHI, SPH_FULL"]
     fn explore_repose_motion() {
         let env = |k: &str, d: f64| crate::env_or(k, d);
+        let phi = env("SPH_PHI", 30.0);
         let mut p = if std::env::var("SPH_FULL").is_ok() {
-            super::repose_params(env("SPH_PHI", 30.0), true)
+            super::repose_params(phi, true)
         } else {
-            super::quick_repose_params(env("SPH_PHI", 30.0), true)
+            super::quick_repose_params(phi, true)
         };
         super::elastic_model(&mut p);
         crate::validation::env_free_surface_options(&mut p);

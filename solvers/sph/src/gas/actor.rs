@@ -823,15 +823,12 @@ impl SphGas {
     }
 
     fn maybe_refresh(&mut self) {
-        if self.list_valid && self.x_build.len() == self.s.x.len() {
-            let bx = self.bx;
-            let max2 = bx.max_displacement2(&self.s.x, &self.x_build);
-            let lim = 0.5 * self.skin;
-            if max2.is_nan() || max2 < lim * lim {
-                return;
-            }
+        let keep = self.list_valid
+            && self.x_build.len() == self.s.x.len()
+            && !crate::stability::skin_exceeded(&self.bx, &self.s.x, &self.x_build, self.skin);
+        if !keep {
+            self.refresh_neighbors();
         }
-        self.refresh_neighbors();
     }
 
     /// Density, pressure, boundary states and the non-drag acceleration at the current state.
