@@ -4,7 +4,8 @@
 //! pressures and the crater and balance series. Two builds that give the same hash gave the
 //! same run, bit for bit; compare the wall times of runs made side by side.
 //!
-//! `cargo run --release --example plume_ab -- [END]` (`RAYON_NUM_THREADS` sets the threads).
+//! `cargo run --release --example plume_ab -- [END]` (`RAYON_NUM_THREADS` sets the threads;
+//! `PLUME_AB_OVERRIDES="actors[0].params.sort_every=50"` adds scene overrides).
 use grainflow::suites::gas::{read_rows, run_text, PLUME_COARSE};
 use std::hash::{Hash, Hasher};
 use std::time::Instant;
@@ -30,11 +31,15 @@ fn main() -> Result<(), String> {
         None => 0.01,
     };
     let out = grainflow::suites::scratch_dir("plume_ab").join("plume_ab.h5");
-    let overrides = vec![
+    let mut overrides = vec![
         format!("schedule.end_time={end}"),
         "output.interval=1.0e-3".to_string(),
         "output.pictures=null".to_string(),
     ];
+    // `PLUME_AB_OVERRIDES="a=1;b=2"`: more scene overrides (an A/B of a parameter)
+    if let Ok(extra) = std::env::var("PLUME_AB_OVERRIDES") {
+        overrides.extend(extra.split(';').filter(|o| !o.is_empty()).map(String::from));
+    }
     let t0 = Instant::now();
     let s = run_text(PLUME_COARSE, "rocket_plume_coarse", &overrides, Some(&out))?;
     let wall = t0.elapsed().as_secs_f64();

@@ -809,7 +809,7 @@ pub const REPOSE_T_MAX: f64 = 6.0;
 /// The free-surface options of the diagnostic (`explore_*`) tests, from the environment:
 /// `SPH_EXTRAP` (`boundary_pressure: extrapolated`), `SPH_CONTINUITY` (`density: continuity`),
 /// `SPH_GRADLAT` (`kernel_gradient: lattice`), `SPH_DIFF` (δ), `SPH_ANTUONO`, `SPH_TRACTION`
-/// (`basal_cap: traction`; `SPH_TRACTION=interface`: `basal_cap: interface`), `SPH_LAYERW=1|0`
+/// (`basal_cap: traction`; `SPH_TRACTION=interface|norm`: `basal_cap: interface|norm`), `SPH_LAYERW=1|0`
 /// (`surface_pressure: layer_weight | thesis`), `SPH_AV_SOUND=state|jammed`
 /// (`artificial_viscosity_sound`), `SPH_FLOOR_LEN=ℓ` (`surface_pressure_length`, m).
 #[cfg(test)]
@@ -818,10 +818,10 @@ pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
         p.boundary_pressure = BoundaryPressure::Extrapolated;
     }
     if let Ok(v) = std::env::var("SPH_TRACTION") {
-        p.basal_cap = if v == "interface" {
-            crate::sub_yield::BasalCap::Interface
-        } else {
-            crate::sub_yield::BasalCap::Traction
+        p.basal_cap = match v.as_str() {
+            "interface" => crate::sub_yield::BasalCap::Interface,
+            "norm" => crate::sub_yield::BasalCap::Norm,
+            _ => crate::sub_yield::BasalCap::Traction,
         };
     }
     if std::env::var("SPH_CONTINUITY").is_ok() {
@@ -1579,6 +1579,125 @@ mod repose_motion {
                     "  |v| {s:.3e} x {:.3} z {:.3} p {:.1} v {:?}",
                     x[i][0], x[i][2], pr[i], v[i]
                 );
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod repose_resume {
+    use crate::SphGranular;
+    use grainflow_runtime::{Actor, Time};
+
+    /// Check 2's 1 cm slab (the [`super::layer_weight_model`] with β, φ = `SPH_PHI`), resumed
+    /// from a snapshot so that variants of the late, settled pile can be compared without the
+    /// 10 s of avalanching: without the file `SPH_SNAP` it runs to `SPH_T0` and writes the
+    /// snapshot there; with it, it restores the snapshot into the model with the environment's
+    /// options ([`super::env_free_surface_options`], `SPH_AV`: α) and runs `SPH_DT` more,
+    /// printing the pile's KE density (and the share of the two layers above the floor) every
+    /// 0.1 s, with its share by 5 cm of x and by layer, and over the first 0.05 s the velocity
+    /// of the fastest particle in the two layers above the floor every 0.5 ms. Session 30
+    /// (`docs/VALIDATION_LOG.md`, sph 2): on the 10 s snapshot the pile still avalanches along
+    /// its whole free surface into the orifice (pile KE 1.5e-3 to 2.2e-2 J/m³ over 10–12 s),
+    /// with `basal_cap: traction` as well, and with α = 2 at a third of that.
+    #[test]
+    #[ignore = "diagnostic: SPH_SNAP, SPH_T0, SPH_DT, SPH_PHI, SPH_AV"]
+    fn explore_repose_resume() {
+        let env = |k: &str, d: f64| crate::env_or(k, d);
+        let mut p = super::repose_params(env("SPH_PHI", 30.0), true);
+        super::layer_weight_model(&mut p);
+        crate::validation::env_free_surface_options(&mut p);
+        if let Ok(a) = std::env::var("SPH_AV") {
+            p.artificial_viscosity = a.parse().expect("SPH_AV: α");
+        }
+        let (rho0, dx, floor) = (p.rho0, p.dx, p.box_lo[2]);
+        let xo = p.orifice.as_ref().unwrap().lo[0];
+        let path = std::env::var("SPH_SNAP").unwrap_or("/tmp/repose_snap.bin".into());
+        let mut a = SphGranular::new(p).unwrap();
+        let t0 = std::time::Instant::now();
+        let Ok(bytes) = std::fs::read(&path) else {
+            a.run_to(Time::from_secs(env("SPH_T0", 10.0))).unwrap();
+            std::fs::write(&path, a.snapshot().unwrap()).unwrap();
+            eprintln!("wrote {path} ({:.0} s)", t0.elapsed().as_secs_f64());
+            return;
+        };
+        a.restore(&bytes).unwrap();
+        let start = a.time().secs();
+        let split = |a: &SphGranular| {
+            let n = a.n_interior();
+            let (x, v) = (&a.positions()[..n], &a.velocities()[..n]);
+            let (mut all, mut base, mut n_all) = (0.0, 0.0, 0usize);
+            let mut fast = (0.0, 0usize);
+            for i in 0..n {
+                if x[i][0] >= xo || x[i][2] <= floor {
+                    continue;
+                }
+                let v2 = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2];
+                all += v2;
+                n_all += 1;
+                if x[i][2] < floor + 2.0 * dx {
+                    base += v2;
+                    if v2 > fast.0 {
+                        fast = (v2, i);
+                    }
+                }
+            }
+            (0.5 * rho0 * all / n_all.max(1) as f64, base / all, fast.1)
+        };
+        let (_, _, probe) = split(&a);
+        let id = a.ids()[probe];
+        for k in 1..=100 {
+            a.run_to(Time::from_secs(start + 5e-4 * k as f64)).unwrap();
+            let i = a.ids().iter().position(|&j| j == id).unwrap();
+            let (x, v) = (a.positions()[i], a.velocities()[i]);
+            eprintln!(
+                "probe t {:.4} x {:.4} z {:.4} v {:+.3e} {:+.3e} {:+.3e}",
+                5e-4 * k as f64,
+                x[0],
+                x[2],
+                v[0],
+                v[1],
+                v[2]
+            );
+        }
+        let windows = (env("SPH_DT", 2.0) / 0.1).round() as usize;
+        for w in 1..=windows {
+            a.run_to(Time::from_secs(start + 0.1 * w as f64)).unwrap();
+            let (ke, base, _) = split(&a);
+            eprintln!(
+                "t {:.2}: pile KE {ke:.3e} J/m3, {:.1} % in the two layers above the floor ({:.0} s)",
+                start + 0.1 * w as f64,
+                100.0 * base,
+                t0.elapsed().as_secs_f64()
+            );
+            // where: the KE share by 5 cm in x (columns) and by height (layers 1, 2, 3-5, 6-10,
+            // above)
+            let n = a.n_interior();
+            let (x, v) = (&a.positions()[..n], &a.velocities()[..n]);
+            let mut grid = [[0.0f64; 6]; 5];
+            let mut all = 0.0;
+            for i in 0..n {
+                if x[i][0] >= xo || x[i][2] <= floor {
+                    continue;
+                }
+                let v2 = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2];
+                let layer = ((x[i][2] - floor) / dx) as usize;
+                let row = match layer {
+                    0 => 0,
+                    1 => 1,
+                    2..=4 => 2,
+                    5..=9 => 3,
+                    _ => 4,
+                };
+                grid[row][((x[i][0] / 0.05) as usize).min(5)] += v2;
+                all += v2;
+            }
+            for (row, name) in grid.iter().zip(["L1", "L2", "L3-5", "L6-10", "L11+"]) {
+                let cells: Vec<String> = row
+                    .iter()
+                    .map(|c| format!("{:5.1}", 100.0 * c / all))
+                    .collect();
+                eprintln!("   {name:>6} {}", cells.join(" "));
             }
         }
     }
