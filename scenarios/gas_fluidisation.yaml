@@ -68,6 +68,10 @@
 # 1.023) - passes, but gas_darcy fails with them (README, gas 3); porosity_advection: true,
 # noisy (1.003, fits over 5 / 20 frames 1.101 / 0.844); 0.2 ms windows 0.707 (0.770 / 0.794):
 # at lift-off the window lag is not the gap, the symmetric pressure force in the bed is.
+# Session 30: at 0.5 ms windows the drop at lift-off is 0.91 of the grains' force at c = 35 and
+# 50 m/s alike (T = 150 K with p = 1247 Pa, and this scene), 0.89 at 70 m/s; at 1 ms the window
+# lag grows with c (0.92 / 0.85 / 0.83). The remaining ~9 % does not follow the ambient pressure
+# (docs/VALIDATION_LOG.md, gas 3). An open issue.
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s
