@@ -1598,9 +1598,9 @@ mod repose_resume {
     /// 0.1 s, with its share by 5 cm of x and by layer, and over the first 0.05 s the velocity
     /// of the fastest particle in the two layers above the floor every 0.5 ms. Session 30
     /// (`docs/VALIDATION_LOG.md`, sph 2): on the 10 s snapshot the pile still avalanches along
-    /// its whole free surface into the orifice (pile KE 1.5e-3 to 2.8e-2 J/m³ over 10–14.3 s),
-    /// with `basal_cap: traction` as well, and with α = 2 at a third of that for longer; after
-    /// 14.3 s 1.2–2e-4 J/m³, half of it in the two bottom layers.
+    /// its whole free surface into the orifice (pile KE 1.5e-3 to 2.8e-2 J/m³ over 10–14.3 s,
+    /// surges again at 16.8–23 s between lulls of 1.2–2e-4), with `basal_cap: traction` as well,
+    /// and with α = 2 at a third of that for longer.
     #[test]
     #[ignore = "diagnostic: SPH_SNAP, SPH_T0, SPH_DT, SPH_PHI, SPH_AV"]
     fn explore_repose_resume() {
