@@ -71,7 +71,10 @@
 # Session 30: at 0.5 ms windows the drop at lift-off is 0.91 of the grains' force at c = 35 and
 # 50 m/s alike (T = 150 K with p = 1247 Pa, and this scene), 0.89 at 70 m/s; at 1 ms the window
 # lag grows with c (0.92 / 0.85 / 0.83). The remaining ~9 % does not follow the ambient pressure
-# (docs/VALIDATION_LOG.md, gas 3). An open issue.
+# (docs/VALIDATION_LOG.md, gas 3). The upper probe here is 7.5 mm above the bed and 2.5 mm below
+# the inlet, inside a kernel (2h = 17 mm) of both: in a 14 cm column with the probes 3 cm above
+# and 2 cm below the bed the drop at lift-off reads 0.993 of the weight at 0.5 ms (the grains'
+# force there 0.940) and 1.058 at 1 ms. An open issue.
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s
