@@ -74,7 +74,8 @@
 # (docs/VALIDATION_LOG.md, gas 3). The upper probe here is 7.5 mm above the bed and 2.5 mm below
 # the inlet, inside a kernel (2h = 17 mm) of both: in a 14 cm column with the probes 3 cm above
 # and 2 cm below the bed the drop at lift-off reads 0.993 of the weight at 0.5 ms (the grains'
-# force there 0.940) and 1.058 at 1 ms. An open issue.
+# force there 0.940) and 1.058 at 1 ms; in an 18 cm column 0.928 at 1 ms, the bed bouncing at
+# 0.5 ms: the reading moves with the geometry by about +-7 %. An open issue.
 name: gas_fluidisation
 schedule:
   end_time: 0.12         # s
