@@ -809,8 +809,8 @@ pub const REPOSE_T_MAX: f64 = 6.0;
 /// The free-surface options of the diagnostic (`explore_*`) tests, from the environment:
 /// `SPH_EXTRAP` (`boundary_pressure: extrapolated`), `SPH_CONTINUITY` (`density: continuity`),
 /// `SPH_GRADLAT` (`kernel_gradient: lattice`), `SPH_DIFF` (δ), `SPH_ANTUONO`, `SPH_TRACTION`
-/// (`basal_cap: traction`; `SPH_TRACTION=interface|norm`: `basal_cap: interface|norm`), `SPH_LAYERW=1|0`
-/// (`surface_pressure: layer_weight | thesis`), `SPH_AV_SOUND=state|jammed`
+/// (`basal_cap: traction`; `SPH_TRACTION=interface|norm`: `basal_cap: interface|norm`),
+/// `SPH_LAYERW=1|0` (`surface_pressure: layer_weight | thesis`), `SPH_AV_SOUND=state|jammed`
 /// (`artificial_viscosity_sound`), `SPH_FLOOR_LEN=ℓ` (`surface_pressure_length`, m).
 #[cfg(test)]
 pub(crate) fn env_free_surface_options(p: &mut SphGranularParams) {
@@ -1624,28 +1624,37 @@ mod repose_resume {
         };
         a.restore(&bytes).unwrap();
         let start = a.time().secs();
-        let split = |a: &SphGranular| {
+        let in_pile = |x: &[f64; 3]| x[0] < xo && x[2] > floor;
+        let speed2 = |v: &[f64; 3]| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        // the pile's KE share by 5 cm in x (columns) and by height (rows: layers 1, 2, 3-5,
+        // 6-10, above)
+        let ke_map = |a: &SphGranular| {
             let n = a.n_interior();
-            let (x, v) = (&a.positions()[..n], &a.velocities()[..n]);
-            let (mut all, mut base, mut n_all) = (0.0, 0.0, 0usize);
-            let mut fast = (0.0, 0usize);
-            for i in 0..n {
-                if x[i][0] >= xo || x[i][2] <= floor {
-                    continue;
-                }
-                let v2 = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2];
-                all += v2;
-                n_all += 1;
-                if x[i][2] < floor + 2.0 * dx {
-                    base += v2;
-                    if v2 > fast.0 {
-                        fast = (v2, i);
-                    }
+            let mut grid = [[0.0f64; 6]; 5];
+            for (x, v) in a.positions()[..n].iter().zip(&a.velocities()[..n]) {
+                if in_pile(x) {
+                    let row = match ((x[2] - floor) / dx) as usize {
+                        0 => 0,
+                        1 => 1,
+                        2..=4 => 2,
+                        5..=9 => 3,
+                        _ => 4,
+                    };
+                    grid[row][((x[0] / 0.05) as usize).min(5)] += speed2(v);
                 }
             }
-            (0.5 * rho0 * all / n_all.max(1) as f64, base / all, fast.1)
+            let all: f64 = grid.iter().flatten().sum();
+            grid.map(|row| row.map(|c| c / all))
         };
-        let (_, _, probe) = split(&a);
+        // the fastest particle of the two layers above the floor
+        let probe = {
+            let n = a.n_interior();
+            let (x, v) = (&a.positions()[..n], &a.velocities()[..n]);
+            (0..n)
+                .filter(|&i| in_pile(&x[i]) && x[i][2] < floor + 2.0 * dx)
+                .max_by(|&i, &j| speed2(&v[i]).total_cmp(&speed2(&v[j])))
+                .expect("no particle above the floor")
+        };
         let id = a.ids()[probe];
         for k in 1..=100 {
             a.run_to(Time::from_secs(start + 5e-4 * k as f64)).unwrap();
@@ -1664,40 +1673,24 @@ mod repose_resume {
         let windows = (env("SPH_DT", 2.0) / 0.1).round() as usize;
         for w in 1..=windows {
             a.run_to(Time::from_secs(start + 0.1 * w as f64)).unwrap();
-            let (ke, base, _) = split(&a);
+            let n = a.n_interior();
+            let ke = crate::diagnostics::ke_density_where(
+                &a.positions()[..n],
+                &a.velocities()[..n],
+                a.mass(),
+                rho0,
+                in_pile,
+            );
+            let grid = ke_map(&a);
+            let base: f64 = grid[..2].iter().flatten().sum();
             eprintln!(
                 "t {:.2}: pile KE {ke:.3e} J/m3, {:.1} % in the two layers above the floor ({:.0} s)",
                 start + 0.1 * w as f64,
                 100.0 * base,
                 t0.elapsed().as_secs_f64()
             );
-            // where: the KE share by 5 cm in x (columns) and by height (layers 1, 2, 3-5, 6-10,
-            // above)
-            let n = a.n_interior();
-            let (x, v) = (&a.positions()[..n], &a.velocities()[..n]);
-            let mut grid = [[0.0f64; 6]; 5];
-            let mut all = 0.0;
-            for i in 0..n {
-                if x[i][0] >= xo || x[i][2] <= floor {
-                    continue;
-                }
-                let v2 = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2];
-                let layer = ((x[i][2] - floor) / dx) as usize;
-                let row = match layer {
-                    0 => 0,
-                    1 => 1,
-                    2..=4 => 2,
-                    5..=9 => 3,
-                    _ => 4,
-                };
-                grid[row][((x[i][0] / 0.05) as usize).min(5)] += v2;
-                all += v2;
-            }
             for (row, name) in grid.iter().zip(["L1", "L2", "L3-5", "L6-10", "L11+"]) {
-                let cells: Vec<String> = row
-                    .iter()
-                    .map(|c| format!("{:5.1}", 100.0 * c / all))
-                    .collect();
+                let cells: Vec<String> = row.iter().map(|c| format!("{:5.1}", 100.0 * c)).collect();
                 eprintln!("   {name:>6} {}", cells.join(" "));
             }
         }
