@@ -1,11 +1,33 @@
 # Fluidisation of a loose bed, mirrored: gravity (1 m/s^2) points up (+z), so the bed (a rigid
-# block of grains, bulk density 1600 kg/m^3, porosity 0.36, 4 cm thick) rests against a floor
-# above it, and the gas is pushed down through it by an inlet over the whole top (rho_j = 1 kg/m^3,
-# buffer at the pressure of the gas next to it) to a pressure outlet at the bottom. The bed
-# leaves its floor when the pressure drop across it reaches its weight per area
-# (1 - eps)(rho_grain - rho_g) g H = 64.2 Pa (from the grains' mass). The inlet speed, 0.04 m/s,
-# is 1.25 x the Darcy prediction of the threshold (q* = k dp*/(mu H) = 0.032 m/s), so the
-# pressure builds up through the threshold. (Since session 10 `grainflow validate gas` reads the
+# block of grains, bulk density 1600 kg/m^3, porosity 0.36, 5 cm thick, at 4-9 cm) rests against
+# a floor above it, and the gas is pushed down through it by an inlet over the whole top of a
+# 14 cm column (rho_j = 1 kg/m^3, buffer at the pressure of the gas next to it, ramped from 0 to
+# 0.08 m/s over 0.1 s, 2.5 x the Darcy threshold flux q* = k dp*/(mu H) = 0.032 m/s) to a
+# pressure outlet at the bottom. The bed leaves its floor when the pressure drop across it
+# reaches its weight per area (1 - eps)(rho_grain - rho_g) g H = 80.2 Pa (from the grains' mass);
+# `grainflow validate gas` reads the drop at lift-off (gas::fluidisation in src/suites.rs).
+#
+# Session 31, the design (decisions; docs/VALIDATION_LOG.md, gas 3):
+# - The probes sit more than a kernel (2h = 17 mm) from every face: 3 cm above the bed and 2 cm
+#   below the inlet (z = 12 cm), 2 cm below the bed and 2 cm above the outlet (z = 2 cm). The
+#   10 cm column of sessions 4-30 put its upper probe 7.5 mm above the bed and 2.5 mm below the
+#   inlet; there the probes' drop is 0.86-0.90 of the grains' force in every 50 ms block, with or
+#   without damping, at 0.5 ms windows. In the 14 cm and 18 cm columns it is 1.00-1.03.
+# - The gas carries the Monaghan artificial viscosity, alpha = 1, beta = 0 (the actor's stated
+#   option). Without it the taller column's free gas rings (a 2-3 ms acoustic mode excited by the
+#   inlet's injection, the grains' force swinging +-25 % frame to frame), and the rigid bed lifts
+#   on a peak of that swing: at 0.5 ms windows and a 0.3 s ramp it lifted at 0.74 of its weight
+#   (mean force) and fell back 12 times. The viscosity does not move the means (the drop over the
+#   force 1.004-1.009 without it, 1.003-1.015 with it, 50 ms blocks), only the ringing; its shear
+#   stress in the plug flow is below 0.5 % of the drop.
+# - Windows of 0.5 ms, converged: 0.25 ms reads the same to 0.8 % (at 1 ms the window lag of
+#   session 9 puts the drop 6-8 % above the force).
+# Measured (session 31, one thread, two jobs on two cores): drop at lift-off 80.7 Pa (1.007),
+# the grains' force there 79.1 Pa (0.987), lift-off 0.0975 s, 53 frames lifted, none back down.
+#
+# History (the 10 cm column, the upper probe at 9.75 cm, the lower at 2.5 cm, 1 ms windows, no
+# artificial viscosity):
+# Session 4: a 4 cm bed, the inlet at 0.04 m/s (1.25 x q*). (Since session 10 `grainflow validate gas` reads the
 # drop at lift-off, see the last paragraph; before, it averaged the drop between the probes
 # above and below the bed over the frames after the bed had left its floor for good, lift above
 # 0.02 dx, and compared that with the weight, tol 5 %.) Measured (session 4, moving
@@ -78,8 +100,8 @@
 # 0.5 ms: the reading moves with the geometry by about +-7 %. An open issue.
 name: gas_fluidisation
 schedule:
-  end_time: 0.12         # s
-  max_window: 1.0e-3     # s
+  end_time: 0.15         # s
+  max_window: 5.0e-4     # s
   window: fixed
 output:
   interval: 1.0e-3       # s
@@ -89,7 +111,7 @@ actors:
     kind: sph_gas
     params:
       dx: 0.005
-      box_hi: [0.045, 0.045, 0.1]
+      box_hi: [0.045, 0.045, 0.14]
       periodic: [true, true, false]
       walls: []
       outflow: [z_lo]
@@ -101,15 +123,16 @@ actors:
       porous_fill: sparse
       smoothing_length_factor: 1.7
       pore_pressure: true
+      artificial_viscosity: { alpha: 1.0, beta: 0.0 }
       nozzle: { width: 0.045, depth: 0.045, velocity: 0.08, ramp: 0.1, density: 1.0, buffer_pressure: extrapolated }
-      probes: [[0.0225, 0.0225, 0.0975], [0.0225, 0.0225, 0.025]]
+      probes: [[0.0225, 0.0225, 0.12], [0.0225, 0.0225, 0.02]]
     inputs: { drag_coefficient: drag.drag_coefficient, partner_velocity: drag.partner_velocity, partner_density: drag.partner_density, porosity: drag.porosity, force: drag.gas_force }
   - name: grains
     kind: grain_lattice
-    params: { dx: 0.005, lo: [0, 0, 0.04], hi: [0.045, 0.045, 0.09], bulk_density: 1600.0, motion: rigid_on_floor, gravity: [0, 0, 1.0], box_hi: [0.045, 0.045, 0.1], periodic: [true, true, false] }
+    params: { dx: 0.005, lo: [0, 0, 0.04], hi: [0.045, 0.045, 0.09], bulk_density: 1600.0, motion: rigid_on_floor, gravity: [0, 0, 1.0], box_hi: [0.045, 0.045, 0.14], periodic: [true, true, false] }
     inputs: { force: drag.grain_force }
 couplers:
   - name: drag
     kind: drag
-    params: { grain_density: 2500.0, permeability: 2.0e-10, gas_viscosity: 1.0e-5, smoothing_length: 0.01, pore_pressure: false, box_hi: [0.045, 0.045, 0.1], periodic: [true, true, false] }
+    params: { grain_density: 2500.0, permeability: 2.0e-10, gas_viscosity: 1.0e-5, smoothing_length: 0.01, pore_pressure: false, box_hi: [0.045, 0.045, 0.14], periodic: [true, true, false] }
     inputs: { gas_particles: gas.particles, gas_density: gas.density, gas_pressure: gas.pressure, gas_mass: gas.mass, gas_drag_impulse: gas.drag_impulse, grains: grains.particles, grain_mass: grains.mass }

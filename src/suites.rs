@@ -767,9 +767,10 @@ fn rayon_threads() -> usize {
 ///    downward, so `dp/dz > 0`), averaged over every window from 0.1 s to 0.3 s, against
 ///    `μ_g q/k`, `q = ρ_j v_in/ρ_gas` (the inlet's mass flux over the pores' mean intrinsic
 ///    density; μ_g, k, ρ_j, v_in, c² from the scene), tol 2 %.
-/// 3. Fluidisation (`gas_fluidisation`): pressure drop across the bed (probes above and below)
-///    averaged over the frames after the bed has left its floor for good (lift above 0.02 Δx),
-///    against `(1 − ε)(ρ_grain − ρ_g) g H` from the grains' mass, tol 5 %.
+/// 3. Fluidisation (`gas_fluidisation`): the pressure drop across the bed (probes above and
+///    below it, each more than a kernel from every face) when the bed lifts off its floor, and
+///    the grains' force there ([`gas::fluidisation`]), against `(1 − ε)(ρ_grain − ρ_g) g H`
+///    from the grains' mass, tol 5 %; the same drop from window-mean probes is a third line.
 /// 4. Momentum (`gas_momentum`): gas + grains + in-flight momentum, largest change between
 ///    consecutive exchanges relative to the initial momentum, ≤ 1e-12.
 /// 5. Extremes (`gas_jet_bed` with overrides): k = 1e-12 m², jet 300 m/s, bare substrate, grains

@@ -158,7 +158,12 @@ fn darcy_pressure_gradient() {
 /// 5 % (the bed's side of the balance); while it rests, the drop stays below the weight (within
 /// the same 5 %: the packed phase); and the bed stays lifted for 20 frames or more. The weight
 /// `(1 − ε)(ρ_grain − ρ_g) g H` from the grains' mass, ρ_grain of the coupler, ρ_g the gas's
-/// ambient density and g the grains' gravity, all read from the scene. Does not pass.
+/// ambient density and g the grains' gravity, all read from the scene. Passes since session 31,
+/// when the scene became a 14 cm column with its probes more than a kernel from every face,
+/// the gas's artificial viscosity (α = 1, β = 0) and 0.5 ms windows (see the scene's header):
+/// drop at lift-off 80.7 Pa (1.007), the grains' force there 79.1 Pa (0.987), 53 frames
+/// lifted; the 10 cm column before it read 0.90 of the weight with the same damping and window.
+/// The history below is the 10 cm column's.
 /// Session 10: the inlet ramps from 0 to 0.08 m/s over 0.1 s and the check reads the drop at
 /// lift-off instead of its mean after it (a rigid bed pushed past the threshold keeps
 /// accelerating, `M a/A` 20–33 Pa, so that mean is not the weight; see `gas::fluidisation`).
@@ -173,7 +178,7 @@ fn darcy_pressure_gradient() {
 /// window start), which 0.2 ms windows or `porosity_advection` remove, but at lift-off they
 /// read 0.71 and 1.00 (noisy: 0.84–1.10 over 5–20 frames) of the weight.
 #[test]
-#[ignore = "run time about 2.5 min under load; fails: drop at lift-off 67.4 Pa vs weight 80.2 Pa (-16 %), the grains' force there 79.7 Pa"]
+#[ignore = "run time about 3 min (two jobs on two cores); passes: drop at lift-off 80.7 Pa vs weight 80.2 Pa (+0.7 %), the grains' force there 79.1 Pa (-1.3 %)"]
 fn fluidisation_threshold() {
     let _log = log_from_env();
     let f = gas::fluidisation(gas::FLUIDISATION_END, &extra_overrides()).unwrap();
@@ -310,9 +315,9 @@ fn plume_runs_and_pictures_show_the_bed() {
 #[test]
 #[ignore = "diagnostic, prints the budget; about 2.5 min under load"]
 fn fluidisation_momentum_budget() {
-    // Planes: below the bed (2.5 cm, the lower probe), the bed's lower face, its middle, its
-    // upper face, above it (9.5 cm).
-    let planes = [0.025, 0.04, 0.065, 0.09, 0.095];
+    // Planes: below the bed (2 cm, the lower probe), the bed's lower face, its middle, its
+    // upper face, above it (12 cm, the upper probe).
+    let planes = [0.02, 0.04, 0.065, 0.09, 0.12];
     let rows = gas::momentum_budget(
         gas::FLUIDISATION,
         "gas_fluidisation",
