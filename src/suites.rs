@@ -1188,6 +1188,17 @@ pub mod gas {
             read_rows(&out, "gas/mass_out")?,
         );
         let mass = |f: usize| fr.parts[f].iter().map(|p| p.2).sum::<f64>();
+        // Per frame (with `RUST_LOG`): the bed's flux and the gas mass in and out so far, per
+        // area, to tell a filling column from a steady one.
+        for (f, t) in fr.t.iter().enumerate() {
+            tracing::info!(
+                "darcy: t = {t:.3} s, bed flux over the inlet's {:.4}, in {:.6e} kg/m², out {:.6e} kg/m², gas {:.6e} kg/m²",
+                band(f) / inlet,
+                mi[f][0] / area,
+                mo[f][0] / area,
+                mass(f) / area
+            );
+        }
         let budget = (0..fr.t.len())
             .map(|f| (mass(f) - mass(0) - mi[f][0] + mo[f][0]).abs() / mass(0))
             .fold(0.0, f64::max);

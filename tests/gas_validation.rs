@@ -147,6 +147,7 @@ fn periodic_column_with_sparse_pores_gas_carries_the_darcy_velocity() {
 #[test]
 #[ignore = "run time about 1.5 min under load; passes: 1973.3 Pa/m (mean 0.1-0.3 s) vs Darcy 1970.8 (+0.13 %)"]
 fn darcy_pressure_gradient() {
+    let _log = log_from_env();
     let d = gas::darcy(0.3, &extra_overrides()).unwrap();
     println!("{d:?}");
     assert!((d.slope / d.darcy - 1.0).abs() < 0.02, "{d:?}");
@@ -163,6 +164,7 @@ fn darcy_pressure_gradient() {
 /// the gas's artificial viscosity (α = 1, β = 0) and 0.5 ms windows (see the scene's header):
 /// drop at lift-off 80.7 Pa (1.007), the grains' force there 79.1 Pa (0.987), 53 frames
 /// lifted; the 10 cm column before it read 0.90 of the weight with the same damping and window.
+/// In the default suite since session 31 (about 3 min: 174 s with one other job beside it).
 /// The history below is the 10 cm column's.
 /// Session 10: the inlet ramps from 0 to 0.08 m/s over 0.1 s and the check reads the drop at
 /// lift-off instead of its mean after it (a rigid bed pushed past the threshold keeps
@@ -178,7 +180,6 @@ fn darcy_pressure_gradient() {
 /// window start), which 0.2 ms windows or `porosity_advection` remove, but at lift-off they
 /// read 0.71 and 1.00 (noisy: 0.84–1.10 over 5–20 frames) of the weight.
 #[test]
-#[ignore = "run time about 3 min (two jobs on two cores); passes: drop at lift-off 80.7 Pa vs weight 80.2 Pa (+0.7 %), the grains' force there 79.1 Pa (-1.3 %)"]
 fn fluidisation_threshold() {
     let _log = log_from_env();
     let f = gas::fluidisation(gas::FLUIDISATION_END, &extra_overrides()).unwrap();
