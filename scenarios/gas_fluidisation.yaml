@@ -12,23 +12,24 @@
 #   below the inlet (z = 12 cm), 2 cm below the bed and 2 cm above the outlet (z = 2 cm). The
 #   10 cm column of sessions 4-30 put its upper probe 7.5 mm above the bed and 2.5 mm below the
 #   inlet; there the probes' drop is 0.86-0.90 of the grains' force in every 50 ms block, with or
-#   without damping, at 0.5 ms windows. In the 14 cm and 18 cm columns it is 1.00-1.03.
+#   without damping, at 0.5 ms windows. In the 14 cm and 18 cm columns it is 0.99-1.05.
 # - The gas carries the Monaghan artificial viscosity, alpha = 1, beta = 0 (the actor's stated
 #   option). Without it the taller column's free gas rings (a 2-3 ms acoustic mode excited by the
 #   inlet's injection, the grains' force swinging +-25 % frame to frame), and the rigid bed lifts
 #   on a peak of that swing: at 0.5 ms windows and a 0.3 s ramp it lifted at 0.74 of its weight
 #   (mean force) and fell back 12 times. The viscosity does not move the means (the drop over the
-#   force 1.004-1.009 without it, 1.003-1.015 with it, 50 ms blocks), only the ringing; its shear
-#   stress in the plug flow is below 0.5 % of the drop.
-# - Windows of 0.5 ms, converged: 0.25 ms reads the same to 0.8 % (at 1 ms the window lag of
-#   session 9 puts the drop 6-8 % above the force).
+#   force 0.988-1.026 without it, 1.001-1.027 with it, 50 ms blocks), only the ringing; its shear
+#   stress in the plug flow is below 0.5 % of the drop (an estimate).
+# - Windows of 0.5 ms, converged: 0.25 ms reads the drop the same to 0.4 % and the force to 1.5 %,
+#   1 ms gives 1.017 / 0.985 (without the viscosity the 1 ms window lag of session 9 put the drop
+#   6-8 % above the force).
 # Measured (session 31, one thread, two jobs on two cores): drop at lift-off 80.7 Pa (1.007),
 # the grains' force there 79.1 Pa (0.987), lift-off 0.0975 s, 53 frames lifted, none back down.
 #
 # History (the 10 cm column, the upper probe at 9.75 cm, the lower at 2.5 cm, 1 ms windows, no
 # artificial viscosity):
-# Session 4: a 4 cm bed, the inlet at 0.04 m/s (1.25 x q*). (Since session 10 `grainflow validate gas` reads the
-# drop at lift-off, see the last paragraph; before, it averaged the drop between the probes
+# Session 4: a 4 cm bed, the inlet at 0.04 m/s (1.25 x q*). (Since session 10 `grainflow
+# validate gas` reads the drop at lift-off, see the last paragraph; before, it averaged the drop between the probes
 # above and below the bed over the frames after the bed had left its floor for good, lift above
 # 0.02 dx, and compared that with the weight, tol 5 %.) Measured (session 4, moving
 # outlet buffer): plateau 44.7 Pa (-30 %), largest drop while resting 52.4 Pa, lift-off at
